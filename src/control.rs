@@ -1,0 +1,1 @@
+//! Error signals, controller, concurrent-learning depth estimator, reconstruction (issue 3).

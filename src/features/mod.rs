@@ -1,0 +1,1 @@
+//! Dot detection, sub-pixel centroids, identity and ROI tracking (issue 5).

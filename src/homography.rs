@@ -1,0 +1,1 @@
+//! Homography estimation, normalisation, decomposition and normal tracking (issue 2).

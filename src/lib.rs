@@ -1,0 +1,23 @@
+//! homography-servo: homography-based (2.5D) visual servoing of a camera-in-hand arm with
+//! concurrent-learning identification of the unknown depth z₁* and scene reconstruction
+//! (Parikh, Kamalapurkar, Chen, Dixon), simulated end to end.
+//!
+//! The loop, one module per stage: physics state ([`robot`]) → render ([`render`]) →
+//! features ([`features`]) → homography ([`homography`]) → controller ([`control`]) →
+//! joint mapping ([`robot`]) → physics. [`sim`] wires the stages and owns time.
+
+/// nalgebra as used by `k` (0.30): the one linear-algebra type family of the crate.
+pub use k::nalgebra as na;
+
+pub mod camera;
+pub mod control;
+pub mod features;
+pub mod geometry;
+pub mod homography;
+pub mod mesh;
+pub mod render;
+pub mod report;
+pub mod robot;
+pub mod scenario;
+pub mod sim;
+pub mod target;

@@ -1,0 +1,1 @@
+//! Off-screen wgpu renderer of the target and the arm (issue 5).

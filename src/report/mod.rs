@@ -1,0 +1,1 @@
+//! Telemetry CSV, summary JSON, plots and frame dumps (issue 6).

@@ -1,0 +1,1 @@
+//! Scenario files: serde configuration and validation (issue 6).

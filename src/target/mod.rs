@@ -1,0 +1,1 @@
+//! The planar target: dot patterns and their texture (issue 5).
