@@ -3,7 +3,7 @@
 //!
 //! Pure math: no I/O, no global state.
 
-use crate::na::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use crate::na::{Matrix3, Rotation3, Vector3};
 
 /// A camera twist: linear velocity `v` and angular velocity `w`, both expressed in the
 /// camera frame F (the paper's v_c and ω_c).
@@ -62,19 +62,37 @@ pub fn exp_so3(theta: &Vector3<f64>) -> Rotation3<f64> {
     let t = t2.sqrt();
     // a = sin t / t, b = (1 - cos t) / t²
     let (a, b) = if t < 1e-4 {
-        (1.0 - t2 / 6.0 + t2 * t2 / 120.0, 0.5 - t2 / 24.0 + t2 * t2 / 720.0)
+        (
+            1.0 - t2 / 6.0 + t2 * t2 / 120.0,
+            0.5 - t2 / 24.0 + t2 * t2 / 720.0,
+        )
     } else {
         (t.sin() / t, (1.0 - t.cos()) / t2)
     };
     let k = skew(theta);
     let m = Matrix3::identity() + k * a + k * k * b;
-    Rotation3::from_matrix_unchecked(orthonormalize(&m))
+    Rotation3::from_matrix_unchecked(m)
 }
 
-/// Nearest rotation matrix (polar factor via the quaternion of the matrix).
-fn orthonormalize(m: &Matrix3<f64>) -> Matrix3<f64> {
-    let q = UnitQuaternion::from_matrix_eps(m, 1e-15, 32, UnitQuaternion::identity());
-    *q.to_rotation_matrix().matrix()
+/// The rotation nearest to an almost-orthogonal matrix (Newton iterations of the polar
+/// decomposition, sign fixed to det = +1).
+pub fn nearest_rotation(m: &Matrix3<f64>) -> Rotation3<f64> {
+    let mut r = *m;
+    if r.determinant() < 0.0 {
+        r = -r;
+    }
+    for _ in 0..8 {
+        let Some(inv_t) = r.try_inverse().map(|i| i.transpose()) else {
+            break;
+        };
+        let next = (r + inv_t) * 0.5;
+        let delta = (next - r).norm();
+        r = next;
+        if delta < 1e-16 {
+            break;
+        }
+    }
+    Rotation3::from_matrix_unchecked(r)
 }
 
 /// The axis–angle vector Θ = u θ of a rotation, θ ∈ [0, π].
@@ -97,7 +115,7 @@ pub fn log_so3(r: &Rotation3<f64>) -> Vector3<f64> {
     // Near π: R + Rᵀ = 2 I + 2(1 − cos θ) [u]×² = 2 cos θ I + 2 (1 − cos θ) u uᵀ.
     let one_minus_c = 1.0 - c;
     let b = (m + m.transpose()) * 0.5 - Matrix3::identity() * c; // (1 − c) u uᵀ
-    // Pick the column with the largest diagonal for a stable axis.
+                                                                 // Pick the column with the largest diagonal for a stable axis.
     let (mut k, mut best) = (0, b[(0, 0)]);
     for i in 1..3 {
         if b[(i, i)] > best {
@@ -229,7 +247,11 @@ mod tests {
     fn l_omega_matches_finite_differences() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         for i in 0..300 {
-            let theta = if i % 10 == 0 { 1e-5 } else { rng.gen_range(0.0..3.0) };
+            let theta = if i % 10 == 0 {
+                1e-5
+            } else {
+                rng.gen_range(0.0..3.0)
+            };
             let th = random_axis(&mut rng) * theta;
             let w = random_axis(&mut rng) * rng.gen_range(0.1..2.0);
             let r = exp_so3(&th);
@@ -239,7 +261,10 @@ mod tests {
             let rm = exp_so3(&(w * h)) * r;
             let fd = (log_so3(&rp) - log_so3(&rm)) / (2.0 * h);
             let model = -l_omega(&th) * w;
-            assert!((fd - model).norm() < 1e-6, "θ={theta}: fd {fd:?} vs {model:?}");
+            assert!(
+                (fd - model).norm() < 1e-6,
+                "θ={theta}: fd {fd:?} vs {model:?}"
+            );
         }
     }
 
