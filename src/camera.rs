@@ -113,7 +113,7 @@ impl Intrinsics {
 
     /// Project a point given in the camera frame; `None` when it is not in front (z ≤ 0).
     pub fn project(&self, p_cam: &Point3<f64>) -> Option<Point2<f64>> {
-        if !(p_cam.z > 0.0) || !p_cam.coords.iter().all(|v| v.is_finite()) {
+        if p_cam.z.is_nan() || p_cam.z <= 0.0 || !p_cam.coords.iter().all(|v| v.is_finite()) {
             return None;
         }
         Some(self.pixel_of_normalized(&(p_cam.coords / p_cam.z)))

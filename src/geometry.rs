@@ -166,6 +166,25 @@ pub fn l_v(a: &Matrix3<f64>, m1: &Vector3<f64>) -> Matrix3<f64> {
     a0 * b
 }
 
+/// Motion over `dt` of a frame moving with a constant body twist (v, ω expressed in the
+/// moving frame): the SE(3) exponential, returned as (rotation, translation) of the new
+/// frame in the old one.
+pub fn se3_exp_body(twist: &Twist, dt: f64) -> (Rotation3<f64>, Vector3<f64>) {
+    let phi = twist.w * dt;
+    let rho = twist.v * dt;
+    let t2 = phi.norm_squared();
+    let t = t2.sqrt();
+    // V = I + b [φ]× + c [φ]×², b = (1 − cos t)/t², c = (t − sin t)/t³
+    let (b, c) = if t < 1e-4 {
+        (0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0)
+    } else {
+        ((1.0 - t.cos()) / t2, (t - t.sin()) / (t2 * t))
+    };
+    let k = skew(&phi);
+    let v = Matrix3::identity() + k * b + k * k * c;
+    (exp_so3(&phi), v * rho)
+}
+
 /// Angle (rad) of the rotation `a⁻¹ b`.
 pub fn rotation_angle_between(a: &Rotation3<f64>, b: &Rotation3<f64>) -> f64 {
     log_so3(&(a.inverse() * b)).norm()
@@ -232,6 +251,24 @@ mod tests {
             let r_na = Rotation3::new(th);
             assert!((r.matrix() - r_na.matrix()).norm() < 1e-12);
         }
+    }
+
+    #[test]
+    fn se3_exp_matches_fine_integration() {
+        let tw = Twist::new(Vector3::new(0.1, -0.2, 0.3), Vector3::new(0.5, 0.2, -0.4));
+        let (r, p) = se3_exp_body(&tw, 0.7);
+        // Integrate ṗ = R v, Ṙ = R [ω]× with many small steps.
+        let n = 20000;
+        let h = 0.7 / n as f64;
+        let mut rr = Rotation3::identity();
+        let mut pp = Vector3::zeros();
+        for _ in 0..n {
+            let (dr, dp) = (exp_so3(&(tw.w * h)), tw.v * h);
+            pp += rr * (exp_so3(&(tw.w * (h / 2.0))) * dp);
+            rr *= dr;
+        }
+        assert!((rr.matrix() - r.matrix()).norm() < 1e-9);
+        assert!((pp - p).norm() < 1e-8, "{pp:?} vs {p:?}");
     }
 
     #[test]

@@ -6,6 +6,9 @@
 //! features ([`features`]) → homography ([`homography`]) → controller ([`control`]) →
 //! joint mapping ([`robot`]) → physics. [`sim`] wires the stages and owns time.
 
+// `!(x > y)` is the crate's NaN-safe range check (it is true for NaN); keep it readable.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 /// nalgebra as used by `k` (0.30): the one linear-algebra type family of the crate.
 pub use k::nalgebra as na;
 
