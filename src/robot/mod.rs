@@ -1,1 +1,182 @@
 //! URDF arm: loading, k kinematics, rapier3d multibody, twist → joint mapping (issue 4).
+//!
+//! One URDF parse (urdf-rs) feeds both the `k` kinematic chain (forward kinematics and the
+//! camera Jacobian) and a rapier3d-f64 reduced-coordinate multibody (one rigid body per
+//! group of links welded by fixed joints, full inertia from `<inertial>`, velocity motors
+//! bounded by the effort limits, gravity on, no self-contacts). [`TwistMapper`] turns a
+//! camera twist into joint velocities under position, velocity and effort limits.
+//!
+//! Frames: the world frame is the physics frame (z up with the default gravity); the
+//! camera frame is the URDF link named by `camera_link` in the optical convention (z
+//! forward, x right, y down). Jacobians are 6×n, world frame, linear rows first,
+//! reference point the camera origin. Conversions to rapier's glam types live in
+//! [`convert`] alone.
+
+mod arm;
+pub(crate) mod convert;
+mod mapping;
+pub mod meshes;
+mod model;
+pub mod primitives;
+
+pub use arm::{Arm, ArmState, VisualInstance};
+pub use mapping::{JointCommand, MappingConfig, TwistMapper};
+
+use crate::na::Isometry3;
+use std::path::PathBuf;
+
+/// Everything that can go wrong loading or driving an arm. Messages name the file and
+/// the URDF element involved.
+#[derive(Debug, thiserror::Error)]
+pub enum RobotError {
+    /// The URDF file could not be read.
+    #[error("cannot read URDF '{path}': {message}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The OS error.
+        message: String,
+    },
+    /// The URDF is not well-formed XML or does not match the URDF schema.
+    #[error("cannot parse URDF '{path}': {message}")]
+    Parse {
+        /// The file (or `<string>`).
+        path: String,
+        /// The parser's message.
+        message: String,
+    },
+    /// The URDF is well-formed but describes an invalid or unsupported robot.
+    #[error("invalid URDF '{path}': {element}: {message}")]
+    Invalid {
+        /// The file (or `<string>`).
+        path: String,
+        /// The element, e.g. `joint 'elbow'` or `link 'tool0'`.
+        element: String,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// A mesh file named in the URDF was not found.
+    #[error("mesh file '{filename}' not found (looked in: {tried})")]
+    MeshNotFound {
+        /// The file name as written in the URDF.
+        filename: String,
+        /// The paths tried.
+        tried: String,
+    },
+    /// A mesh file could not be read or is not a valid STL/OBJ.
+    #[error("cannot load mesh '{path}': {message}")]
+    Mesh {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        message: String,
+    },
+    /// The camera link is not a link of the URDF.
+    #[error("invalid URDF '{path}': camera link '{link}' not found (links: {available})")]
+    MissingCameraLink {
+        /// The file.
+        path: String,
+        /// The requested link.
+        link: String,
+        /// The links the URDF does have.
+        available: String,
+    },
+    /// A joint vector has the wrong length or a non-finite entry.
+    #[error("bad joint vector: {0}")]
+    BadJointVector(String),
+    /// A configuration lies outside the joint position limits.
+    #[error("joint '{joint}' position {value} outside its limits [{lower}, {upper}]")]
+    OutOfLimits {
+        /// Joint name.
+        joint: String,
+        /// The requested position.
+        value: f64,
+        /// Lower limit.
+        lower: f64,
+        /// Upper limit.
+        upper: f64,
+    },
+    /// Inverse kinematics did not reach the tolerance.
+    #[error("IK did not converge: position error {pos_err:.3e} m, rotation error {rot_err:.3e} rad after {iterations} iterations")]
+    IkNoConvergence {
+        /// Remaining position error (m).
+        pos_err: f64,
+        /// Remaining rotation error (rad).
+        rot_err: f64,
+        /// Iterations used.
+        iterations: usize,
+    },
+    /// A configuration value is invalid (non-positive dt, non-finite gravity, …).
+    #[error("invalid physics configuration: {0}")]
+    Config(String),
+}
+
+/// Physics settings of an [`Arm`].
+#[derive(Debug, Clone)]
+pub struct PhysicsConfig {
+    /// Physics time step (s); default 1e-3 (1 kHz).
+    pub dt: f64,
+    /// Gravity in the world frame (m/s²); default `[0, 0, −9.81]`.
+    pub gravity: [f64; 3],
+    /// World pose of the URDF root link (fixed base) or its initial pose (floating base).
+    pub base_pose: Isometry3<f64>,
+    /// Extra folders searched for `package://NAME/…` mesh URIs (as `root/NAME` or, when
+    /// the root itself is named `NAME`, as `root`).
+    pub package_roots: Vec<PathBuf>,
+    /// A floating base: the root link is a free dynamic body instead of fixed to the world.
+    /// Also implied by a URDF `floating` joint from a massless root link (e.g. `world`).
+    pub floating_base: bool,
+    /// Create colliders (primitives; convex hulls of meshes). They never collide with each
+    /// other (arm links are in one collision group that excludes itself), only with
+    /// bodies a user adds later. Off by default: nothing else is in the scene.
+    pub colliders: bool,
+    /// Velocity-motor damping factor: 0 gives a rigid velocity constraint bounded by the
+    /// effort limit; a small positive value makes the motor soft.
+    pub motor_factor: f64,
+    /// Viscous joint damping from URDF `<dynamics damping>` is applied when true.
+    pub joint_damping: bool,
+    /// Load visual meshes (set false to skip mesh I/O when only dynamics are needed;
+    /// missing mesh files are still reported).
+    pub load_visuals: bool,
+}
+
+impl Default for PhysicsConfig {
+    fn default() -> Self {
+        Self {
+            dt: 1e-3,
+            gravity: [0.0, 0.0, -9.81],
+            base_pose: Isometry3::identity(),
+            package_roots: Vec::new(),
+            floating_base: false,
+            colliders: false,
+            motor_factor: 0.0,
+            joint_damping: true,
+            load_visuals: true,
+        }
+    }
+}
+
+/// Limits of one actuated joint, from the URDF `<limit>` element.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointLimits {
+    /// Lower position limit (rad or m); −∞ for continuous joints.
+    pub lower: f64,
+    /// Upper position limit (rad or m); +∞ for continuous joints.
+    pub upper: f64,
+    /// Velocity limit (rad/s or m/s), > 0.
+    pub velocity: f64,
+    /// Effort limit (N·m or N), > 0: the motors' maximum force.
+    pub effort: f64,
+}
+
+impl JointLimits {
+    /// True when the joint has finite position limits.
+    pub fn is_bounded(&self) -> bool {
+        self.lower.is_finite() && self.upper.is_finite()
+    }
+
+    /// `q` clamped into the position limits.
+    pub fn clamp(&self, q: f64) -> f64 {
+        q.clamp(self.lower, self.upper)
+    }
+}

@@ -1,0 +1,989 @@
+//! [`Arm`]: one URDF parse feeding a `k` serial chain (kinematics) and a rapier3d-f64
+//! multibody (dynamics).
+
+use super::convert::{iso_from_glam, iso_to_glam, rotmat_to_glam, vec_to_glam};
+use super::meshes::{load_mesh, resolve_mesh_path};
+use super::model::{axis_of, inertia_in_link, is_movable, joint_motion, pose_of, Model};
+use super::primitives::{box_mesh, capsule_mesh, cylinder_mesh, sphere_mesh};
+use super::{JointLimits, PhysicsConfig, RobotError};
+use crate::geometry::{log_so3, Twist};
+use crate::mesh::TriMesh;
+use crate::na::{self, DMatrix, DVector, Isometry3, Matrix3, UnitQuaternion, Vector3, Vector6};
+use rapier3d_f64::prelude::{
+    ColliderBuilder, GenericJointBuilder, Group, InteractionGroups, InteractionTestMode,
+    JointAxesMask, JointAxis, MassProperties, MultibodyJointHandle, PhysicsWorld,
+    RigidBodyBuilder, RigidBodyHandle,
+};
+use std::collections::HashMap;
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+/// One drawable piece of the arm: a mesh in a link, placed in the world.
+///
+/// A vertex `p` of `mesh` is drawn at `world_pose * (scale ⊙ p)`.
+#[derive(Debug, Clone)]
+pub struct VisualInstance {
+    /// The URDF link the visual belongs to.
+    pub link: String,
+    /// The mesh, in its own frame (unscaled).
+    pub mesh: Arc<TriMesh>,
+    /// World pose of the mesh frame.
+    pub world_pose: Isometry3<f64>,
+    /// Per-axis scale applied to the mesh before `world_pose`.
+    pub scale: [f64; 3],
+    /// RGBA colour from the URDF material (grey when none).
+    pub color: [f32; 4],
+}
+
+/// The measured state of the simulated arm.
+#[derive(Debug, Clone)]
+pub struct ArmState {
+    /// Joint positions (encoders), in [`Arm::joint_names`] order.
+    pub q: Vec<f64>,
+    /// Joint velocities (encoders).
+    pub qdot: Vec<f64>,
+    /// World pose of the camera optical frame, from the physics body carrying it.
+    pub camera_pose: Isometry3<f64>,
+    /// `J(q) q̇` rotated into the camera frame: the realised camera twist.
+    pub realised_twist: Twist,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Kind {
+    Revolute,
+    Prismatic,
+}
+
+impl Kind {
+    fn axis(self) -> JointAxis {
+        match self {
+            Kind::Revolute => JointAxis::AngX,
+            Kind::Prismatic => JointAxis::LinX,
+        }
+    }
+    fn coord(self) -> usize {
+        match self {
+            Kind::Revolute => 3,
+            Kind::Prismatic => 0,
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+struct VisualTemplate {
+    link: String,
+    mesh: Arc<TriMesh>,
+    /// Mesh pose in the body frame.
+    local: Isometry3<f64>,
+    body: RigidBodyHandle,
+    scale: [f64; 3],
+    color: [f32; 4],
+}
+
+/// A URDF arm: `k` kinematics and a rapier3d multibody, both from one parse.
+///
+/// Controlled joints are the movable joints on the path from the root link to the camera
+/// link. Movable joints off that path (e.g. gripper fingers) are frozen at their default
+/// position (0 clamped into the limits) and welded to their parent body.
+pub struct Arm {
+    path: String,
+    names: Vec<String>,
+    limits: Vec<JointLimits>,
+    kinds: Vec<Kind>,
+    chain: k::SerialChain<f64>,
+    full_chain: k::Chain<f64>,
+    kin_lock: Mutex<()>,
+    world: PhysicsWorld,
+    handles: Vec<MultibodyJointHandle>,
+    link_ids: Vec<usize>,
+    dof_ids: Vec<usize>,
+    root_body: RigidBodyHandle,
+    /// Pose of the physics root body relative to the URDF root link.
+    root_offset: Isometry3<f64>,
+    floating: bool,
+    camera_body: RigidBodyHandle,
+    camera_offset: Isometry3<f64>,
+    link_bodies: Vec<(String, RigidBodyHandle, Isometry3<f64>)>,
+    visuals: Vec<VisualTemplate>,
+    motor_factor: f64,
+    dt: f64,
+}
+
+impl std::fmt::Debug for Arm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Arm")
+            .field("path", &self.path)
+            .field("joints", &self.names)
+            .field("limits", &self.limits)
+            .finish_non_exhaustive()
+    }
+}
+
+fn check_cfg(cfg: &PhysicsConfig) -> Result<(), RobotError> {
+    if !(cfg.dt.is_finite() && cfg.dt > 0.0) {
+        return Err(RobotError::Config(format!("dt = {} must be positive", cfg.dt)));
+    }
+    if !cfg.gravity.iter().all(|g| g.is_finite()) {
+        return Err(RobotError::Config(format!("gravity {:?} not finite", cfg.gravity)));
+    }
+    let h = cfg.base_pose.to_homogeneous();
+    if !h.iter().all(|x| x.is_finite()) {
+        return Err(RobotError::Config("base_pose not finite".into()));
+    }
+    if !(cfg.motor_factor.is_finite() && cfg.motor_factor >= 0.0) {
+        return Err(RobotError::Config(format!(
+            "motor_factor = {} must be ≥ 0",
+            cfg.motor_factor
+        )));
+    }
+    Ok(())
+}
+
+/// Rotation taking the x axis onto unit vector `a`.
+fn x_to(a: &Vector3<f64>) -> UnitQuaternion<f64> {
+    UnitQuaternion::rotation_between(&Vector3::x(), a).unwrap_or_else(|| {
+        // Anti-parallel: half a turn about z.
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI)
+    })
+}
+
+fn color_of(v: &urdf_rs::Visual, robot: &urdf_rs::Robot) -> [f32; 4] {
+    let from = |c: &urdf_rs::Color| c.rgba.0.map(|x| x as f32);
+    if let Some(m) = &v.material {
+        if let Some(c) = &m.color {
+            return from(c);
+        }
+        if let Some(c) = robot
+            .materials
+            .iter()
+            .find(|g| g.name == m.name)
+            .and_then(|g| g.color.as_ref())
+        {
+            return from(c);
+        }
+    }
+    [0.7, 0.7, 0.72, 1.0]
+}
+
+/// Accumulated mass properties of one body (in the body frame).
+#[derive(Default)]
+struct MassAcc {
+    /// (mass, com, inertia about own com in body frame)
+    parts: Vec<(f64, Vector3<f64>, Matrix3<f64>)>,
+}
+
+impl MassAcc {
+    fn add(&mut self, offset: &Isometry3<f64>, inertial: &urdf_rs::Inertial) {
+        let m = inertial.mass.value;
+        if m <= 0.0 {
+            return;
+        }
+        let com_link = pose_of(&inertial.origin).translation.vector;
+        let com = offset.transform_point(&com_link.into()).coords;
+        let r = offset.rotation.to_rotation_matrix();
+        let i = r.matrix() * inertia_in_link(inertial) * r.matrix().transpose();
+        self.parts.push((m, com, i));
+    }
+
+    /// (mass, com, principal moments, principal frame)
+    fn total(&self) -> Option<(f64, Vector3<f64>, Vector3<f64>, Matrix3<f64>)> {
+        let mass: f64 = self.parts.iter().map(|p| p.0).sum();
+        if mass <= 0.0 {
+            return None;
+        }
+        let com = self.parts.iter().map(|p| p.1 * p.0).sum::<Vector3<f64>>() / mass;
+        let mut inertia = Matrix3::zeros();
+        for (m, c, i) in &self.parts {
+            let d = c - com;
+            inertia += i + (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * *m;
+        }
+        let inertia = (inertia + inertia.transpose()) * 0.5;
+        let eig = na::SymmetricEigen::new(inertia);
+        let mut frame = eig.eigenvectors;
+        if frame.determinant() < 0.0 {
+            let c = -frame.column(2);
+            frame.set_column(2, &c);
+        }
+        // Floor tiny principal moments (point masses): rapier treats 0 as infinite inertia.
+        let floor = 1e-9_f64.max(1e-9 * eig.eigenvalues.amax());
+        let moments = eig.eigenvalues.map(|x| x.max(floor));
+        Some((mass, com, moments, frame))
+    }
+}
+
+impl Arm {
+    /// Load a URDF file. Mesh paths resolve relative to the file's directory and
+    /// `cfg.package_roots`.
+    pub fn load(urdf_path: &Path, camera_link: &str, cfg: &PhysicsConfig) -> Result<Arm, RobotError> {
+        let xml = std::fs::read_to_string(urdf_path).map_err(|e| RobotError::Io {
+            path: urdf_path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        let base = urdf_path.parent().unwrap_or(Path::new("."));
+        Self::build(&xml, &urdf_path.display().to_string(), base, camera_link, cfg)
+    }
+
+    /// Build from URDF text; relative mesh paths resolve against `base_dir`.
+    pub fn from_urdf_str(
+        xml: &str,
+        base_dir: &Path,
+        camera_link: &str,
+        cfg: &PhysicsConfig,
+    ) -> Result<Arm, RobotError> {
+        Self::build(xml, "<string>", base_dir, camera_link, cfg)
+    }
+
+    fn build(
+        xml: &str,
+        path: &str,
+        base_dir: &Path,
+        camera_link: &str,
+        cfg: &PhysicsConfig,
+    ) -> Result<Arm, RobotError> {
+        check_cfg(cfg)?;
+        let robot = urdf_rs::read_from_string(xml).map_err(|e| RobotError::Parse {
+            path: path.to_string(),
+            message: e.to_string(),
+        })?;
+        let model = Model::new(path, robot, camera_link)?;
+        let robot = &model.robot;
+        let nlinks = robot.links.len();
+        let on_path: Vec<bool> = (0..robot.joints.len())
+            .map(|j| model.path_joints.contains(&j))
+            .collect();
+
+        // ---- k chain (from the same parse) ----
+        let full_chain: k::Chain<f64> = k::Chain::from(robot);
+        let cam_name = &robot.links[model.camera].name;
+        let end = full_chain.find_link(cam_name).ok_or_else(|| {
+            model.invalid(format!("link '{cam_name}'"), "not found in the kinematic chain".into())
+        })?;
+        let chain = k::SerialChain::from_end(end);
+        if chain.dof() != model.path_joints.len() {
+            return Err(model.invalid(
+                format!("link '{cam_name}'"),
+                format!(
+                    "kinematic chain has {} joints, expected {}",
+                    chain.dof(),
+                    model.path_joints.len()
+                ),
+            ));
+        }
+        let names: Vec<String> = chain.iter_joints().map(|j| j.name.clone()).collect();
+        for (n, &ji) in names.iter().zip(&model.path_joints) {
+            if *n != robot.joints[ji].name {
+                return Err(model.invalid(
+                    format!("joint '{n}'"),
+                    "joint order differs between kinematics and the URDF tree".into(),
+                ));
+            }
+        }
+        // Freeze off-path movable joints at their default (also in k, for link poses).
+        let default_q = |j: &urdf_rs::Joint| -> f64 {
+            if j.joint_type == urdf_rs::JointType::Continuous || j.limit.lower >= j.limit.upper {
+                0.0
+            } else {
+                0.0f64.clamp(j.limit.lower, j.limit.upper)
+            }
+        };
+        for (ji, j) in robot.joints.iter().enumerate() {
+            if is_movable(&j.joint_type) && !on_path[ji] {
+                if let Some(node) = full_chain.find(&j.name) {
+                    node.set_joint_position_unchecked(default_q(j));
+                }
+            }
+        }
+
+        // ---- bodies: links welded by fixed (or frozen) joints ----
+        let floating = cfg.floating_base || model.floating_joint.is_some();
+        let (phys_root, root_offset) = match model.floating_joint {
+            Some(fj) => (model.child_of(fj), pose_of(&robot.joints[fj].origin)),
+            None => (model.root, Isometry3::identity()),
+        };
+        // Per link: (body index, offset in body frame).
+        let mut link_body: Vec<Option<(usize, Isometry3<f64>)>> = vec![None; nlinks];
+        // Per body: (top link, parent body & joint frame1 & joint index).
+        struct BodyDef {
+            top: usize,
+            joint: Option<(usize, usize, Isometry3<f64>)>, // (parent body, joint, frame1)
+            mass: MassAcc,
+        }
+        let mut bodies = vec![BodyDef {
+            top: phys_root,
+            joint: None,
+            mass: MassAcc::default(),
+        }];
+        link_body[phys_root] = Some((0, Isometry3::identity()));
+        let mut stack = vec![phys_root];
+        while let Some(l) = stack.pop() {
+            let (b, off) = link_body[l].expect("visited link has a body");
+            bodies[b].mass.add(&off, &robot.links[l].inertial);
+            for &ji in &model.child_joints[l] {
+                let j = &robot.joints[ji];
+                let c = model.child_of(ji);
+                if on_path[ji] {
+                    let r = x_to(&axis_of(j));
+                    let frame1 = off * pose_of(&j.origin) * r;
+                    bodies.push(BodyDef {
+                        top: c,
+                        joint: Some((b, ji, frame1)),
+                        mass: MassAcc::default(),
+                    });
+                    link_body[c] = Some((bodies.len() - 1, Isometry3::identity()));
+                } else {
+                    let motion = if is_movable(&j.joint_type) {
+                        joint_motion(j, default_q(j))
+                    } else {
+                        Isometry3::identity()
+                    };
+                    link_body[c] = Some((b, off * pose_of(&j.origin) * motion));
+                }
+                stack.push(c);
+            }
+        }
+
+        // ---- rapier world ----
+        let mut world = PhysicsWorld::default();
+        world.gravity = vec_to_glam(&Vector3::from(cfg.gravity));
+        world.integration_parameters.dt = cfg.dt;
+        let root_pose = cfg.base_pose * root_offset;
+        let mut handles_rb = Vec::with_capacity(bodies.len());
+        let mut poses = Vec::with_capacity(bodies.len());
+        for (bi, b) in bodies.iter().enumerate() {
+            let top = &robot.links[b.top].name;
+            let dynamic = bi > 0 || floating;
+            let pose = match &b.joint {
+                None => root_pose,
+                Some((pb, ji, frame1)) => {
+                    let _ = ji;
+                    let r = x_to(&axis_of(&robot.joints[*ji]));
+                    poses[*pb] * frame1 * Isometry3::from_parts(na::Translation3::identity(), r.inverse())
+                }
+            };
+            poses.push(pose);
+            let mut builder = if dynamic {
+                RigidBodyBuilder::dynamic()
+            } else {
+                RigidBodyBuilder::fixed()
+            }
+            .pose(iso_to_glam(&pose))
+            .can_sleep(false)
+            .linear_damping(0.0)
+            .angular_damping(0.0);
+            if dynamic {
+                let Some((mass, com, moments, frame)) = b.mass.total() else {
+                    let by = match &b.joint {
+                        Some((_, ji, _)) => format!(" (moved by joint '{}')", robot.joints[*ji].name),
+                        None => " (floating base)".into(),
+                    };
+                    return Err(model.invalid(
+                        format!("link '{top}'"),
+                        format!("zero mass{by}: <inertial><mass> must be > 0 for a moving link"),
+                    ));
+                };
+                builder = builder.additional_mass_properties(MassProperties::with_principal_inertia_frame(
+                    vec_to_glam(&com),
+                    mass,
+                    vec_to_glam(&moments),
+                    rotmat_to_glam(&frame),
+                ));
+            }
+            handles_rb.push(world.bodies.insert(builder.build()));
+        }
+
+        // Multibody joints.
+        let mut handle_of_joint = HashMap::new();
+        for (bi, b) in bodies.iter().enumerate() {
+            let Some((pb, ji, frame1)) = &b.joint else { continue };
+            let j = &robot.joints[*ji];
+            let kind = if j.joint_type == urdf_rs::JointType::Prismatic {
+                Kind::Prismatic
+            } else {
+                Kind::Revolute
+            };
+            let mask = match kind {
+                Kind::Revolute => JointAxesMask::LOCKED_REVOLUTE_AXES,
+                Kind::Prismatic => JointAxesMask::LOCKED_PRISMATIC_AXES,
+            };
+            let r = x_to(&axis_of(j));
+            let frame2 = Isometry3::from_parts(na::Translation3::identity(), r);
+            let lim = model.limits[model.path_joints.iter().position(|x| x == ji).expect("path joint")];
+            let mut gj = GenericJointBuilder::new(mask)
+                .local_frame1(iso_to_glam(frame1))
+                .local_frame2(iso_to_glam(&frame2))
+                .contacts_enabled(false)
+                .motor_velocity(kind.axis(), 0.0, cfg.motor_factor)
+                .motor_max_force(kind.axis(), lim.effort);
+            if lim.is_bounded() {
+                gj = gj.limits(kind.axis(), [lim.lower, lim.upper]);
+            }
+            let h = world
+                .multibody_joints
+                .insert(handles_rb[*pb], handles_rb[bi], gj.build(), true)
+                .ok_or_else(|| {
+                    model.invalid(format!("joint '{}'", j.name), "rapier rejected the joint".into())
+                })?;
+            handle_of_joint.insert(*ji, (h, kind));
+        }
+        // Settle the root type (fixed or free) so that the dof layout is final.
+        if let Some((h, _)) = handle_of_joint.values().next() {
+            let (mb, _) = world.multibody_joints.get_mut(*h).expect("multibody exists");
+            mb.forward_kinematics(&world.bodies, true);
+        }
+        let mut handles = Vec::new();
+        let mut kinds = Vec::new();
+        let mut link_ids = Vec::new();
+        let mut dof_ids = Vec::new();
+        for &ji in &model.path_joints {
+            let (h, kind) = handle_of_joint[&ji];
+            let (mb, link_id) = world.multibody_joints.get(h).ok_or_else(|| {
+                model.invalid(format!("joint '{}'", robot.joints[ji].name), "missing in multibody".into())
+            })?;
+            let link = mb.link(link_id).ok_or_else(|| {
+                model.invalid(format!("joint '{}'", robot.joints[ji].name), "missing link".into())
+            })?;
+            handles.push(h);
+            kinds.push(kind);
+            link_ids.push(link_id);
+            dof_ids.push(link.assembly_id());
+        }
+        {
+            let (mb, _) = world.multibody_joints.get_mut(handles[0]).expect("multibody exists");
+            mb.set_self_contacts_enabled(false);
+            let damping = mb.damping_mut();
+            damping.fill(0.0);
+            if cfg.joint_damping {
+                for (k, &ji) in model.path_joints.iter().enumerate() {
+                    if let Some(d) = &robot.joints[ji].dynamics {
+                        if d.damping.is_finite() && d.damping > 0.0 {
+                            damping[dof_ids[k]] = d.damping;
+                        }
+                    }
+                }
+            }
+        }
+
+        // ---- visuals and colliders ----
+        let mut link_bodies = Vec::new();
+        let mut visuals = Vec::new();
+        let mut mesh_cache: HashMap<std::path::PathBuf, Arc<TriMesh>> = HashMap::new();
+        let group = InteractionGroups::new(Group::GROUP_1, Group::ALL.difference(Group::GROUP_1), InteractionTestMode::And);
+        for (li, l) in robot.links.iter().enumerate() {
+            let Some((b, off)) = link_body[li] else { continue };
+            let body = handles_rb[b];
+            link_bodies.push((l.name.clone(), body, off));
+            let el = |kind: &str, i: usize| format!("link '{}' {kind} #{i}", l.name);
+            for (vi, v) in l.visual.iter().enumerate() {
+                let local = off * pose_of(&v.origin);
+                let (mesh, scale) = geometry_mesh(&v.geometry, base_dir, cfg, &mut mesh_cache, cfg.load_visuals)
+                    .map_err(|e| with_element(e, &model, el("visual", vi)))?;
+                if let Some(mesh) = mesh {
+                    visuals.push(VisualTemplate {
+                        link: l.name.clone(),
+                        mesh,
+                        local,
+                        body,
+                        scale,
+                        color: color_of(v, robot),
+                    });
+                }
+            }
+            if cfg.colliders {
+                for (ci, c) in l.collision.iter().enumerate() {
+                    let local = off * pose_of(&c.origin);
+                    let builder = collider_of(&c.geometry, base_dir, cfg, &mut mesh_cache)
+                        .map_err(|e| with_element(e, &model, el("collision", ci)))?;
+                    if let Some(builder) = builder {
+                        let (shape_pose, cb) = builder;
+                        let col = cb
+                            .position(iso_to_glam(&(local * shape_pose)))
+                            .density(0.0)
+                            .collision_groups(group)
+                            .build();
+                        world.colliders.insert_with_parent(col, body, &mut world.bodies);
+                    }
+                }
+            }
+        }
+        let (camera_body, camera_offset) = link_body[model.camera]
+            .map(|(b, off)| (handles_rb[b], off))
+            .ok_or_else(|| model.invalid(format!("link '{cam_name}'"), "has no body".into()))?;
+
+        let mut arm = Arm {
+            path: path.to_string(),
+            names,
+            limits: model.limits.clone(),
+            kinds,
+            chain,
+            full_chain,
+            kin_lock: Mutex::new(()),
+            world,
+            handles,
+            link_ids,
+            dof_ids,
+            root_body: handles_rb[0],
+            root_offset,
+            floating,
+            camera_body,
+            camera_offset,
+            link_bodies,
+            visuals,
+            motor_factor: cfg.motor_factor,
+            dt: cfg.dt,
+        };
+        arm.chain.set_origin(cfg.base_pose);
+        let q0: Vec<f64> = arm.limits.iter().map(|l| l.clamp(0.0)).collect();
+        arm.set_configuration(&q0)?;
+        Ok(arm)
+    }
+
+    /// Number of controlled joints.
+    pub fn dof(&self) -> usize {
+        self.names.len()
+    }
+
+    /// Names of the controlled joints, root first.
+    pub fn joint_names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// Limits of the controlled joints.
+    pub fn joint_limits(&self) -> &[JointLimits] {
+        &self.limits
+    }
+
+    /// Physics time step (s).
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// The URDF file this arm came from (`<string>` for [`Arm::from_urdf_str`]).
+    pub fn source(&self) -> &str {
+        &self.path
+    }
+
+    fn check_q(&self, q: &[f64]) -> Result<(), RobotError> {
+        if q.len() != self.dof() {
+            return Err(RobotError::BadJointVector(format!(
+                "{} values for {} joints",
+                q.len(),
+                self.dof()
+            )));
+        }
+        if let Some(i) = q.iter().position(|x| !x.is_finite()) {
+            return Err(RobotError::BadJointVector(format!(
+                "joint '{}' value {} is not finite",
+                self.names[i], q[i]
+            )));
+        }
+        Ok(())
+    }
+
+    /// Scale all effort limits (motor max forces) by `factor` > 0, e.g. to simulate weak
+    /// motors. `joint_limits()` reports the scaled values.
+    pub fn scale_effort_limits(&mut self, factor: f64) -> Result<(), RobotError> {
+        if !(factor.is_finite() && factor > 0.0) {
+            return Err(RobotError::Config(format!("effort factor {factor} must be > 0")));
+        }
+        let n = self.names.len();
+        let (mb, _) = self
+            .world
+            .multibody_joints
+            .get_mut(self.handles[0])
+            .expect("multibody exists");
+        for i in 0..n {
+            self.limits[i].effort *= factor;
+            if let Some(link) = mb.link_mut(self.link_ids[i]) {
+                link.joint
+                    .data
+                    .set_motor_max_force(self.kinds[i].axis(), self.limits[i].effort);
+            }
+        }
+        Ok(())
+    }
+
+    /// Teleport both the kinematic chain and the physics to configuration `q` (within the
+    /// position limits) with zero velocities.
+    pub fn set_configuration(&mut self, q: &[f64]) -> Result<(), RobotError> {
+        self.check_q(q)?;
+        for (i, (&qi, l)) in q.iter().zip(&self.limits).enumerate() {
+            if qi < l.lower || qi > l.upper {
+                return Err(RobotError::OutOfLimits {
+                    joint: self.names[i].clone(),
+                    value: qi,
+                    lower: l.lower,
+                    upper: l.upper,
+                });
+            }
+        }
+        {
+            let _g = self.kin_lock.lock().unwrap_or_else(|e| e.into_inner());
+            self.chain.set_joint_positions_unchecked(q);
+        }
+        let world = &mut self.world;
+        let (mb, _) = world
+            .multibody_joints
+            .get_mut(self.handles[0])
+            .expect("multibody exists");
+        let mut disp = vec![0.0; mb.ndofs()];
+        for i in 0..q.len() {
+            let link = mb.link(self.link_ids[i]).expect("link exists");
+            let cur = link.joint.coords()[self.kinds[i].coord()];
+            disp[self.dof_ids[i]] = q[i] - cur;
+        }
+        mb.apply_displacements(&disp);
+        mb.generalized_velocity_mut().fill(0.0);
+        mb.forward_kinematics(&world.bodies, false);
+        mb.update_rigid_bodies(&mut world.bodies, true);
+        for (_, rb) in world.bodies.iter_mut() {
+            rb.set_linvel(Default::default(), true);
+            rb.set_angvel(Default::default(), true);
+        }
+        Ok(())
+    }
+
+    /// Joint positions and velocities from the physics.
+    pub fn joint_state(&self) -> (Vec<f64>, Vec<f64>) {
+        let (mb, _) = self
+            .world
+            .multibody_joints
+            .get(self.handles[0])
+            .expect("multibody exists");
+        let vel = mb.generalized_velocity();
+        let mut q = Vec::with_capacity(self.dof());
+        let mut qd = Vec::with_capacity(self.dof());
+        for i in 0..self.dof() {
+            let link = mb.link(self.link_ids[i]).expect("link exists");
+            q.push(link.joint.coords()[self.kinds[i].coord()]);
+            qd.push(vel[self.dof_ids[i]]);
+        }
+        (q, qd)
+    }
+
+    /// Update the k chain origin from the physics root (floating base only).
+    fn sync_base(&self) {
+        if self.floating {
+            let root = iso_from_glam(self.world.bodies[self.root_body].position());
+            self.chain.set_origin(root * self.root_offset.inverse());
+        }
+    }
+
+    /// World pose of the camera optical frame at configuration `q` (forward kinematics).
+    /// Entries of a wrong-length `q` beyond the arm are ignored, missing ones read as 0.
+    pub fn camera_pose_fk(&self, q: &[f64]) -> Isometry3<f64> {
+        let _g = self.kin_lock.lock().unwrap_or_else(|e| e.into_inner());
+        self.set_k(q);
+        self.chain.end_transform()
+    }
+
+    fn set_k(&self, q: &[f64]) {
+        let mut qq = vec![0.0; self.dof()];
+        for (d, s) in qq.iter_mut().zip(q) {
+            *d = if s.is_finite() { *s } else { 0.0 };
+        }
+        self.chain.set_joint_positions_unchecked(&qq);
+    }
+
+    /// The 6×n Jacobian of the camera frame at `q`: world frame, linear rows first,
+    /// reference point the camera origin (so `[v; ω] = J q̇`).
+    pub fn camera_jacobian(&self, q: &[f64]) -> DMatrix<f64> {
+        let _g = self.kin_lock.lock().unwrap_or_else(|e| e.into_inner());
+        self.set_k(q);
+        k::jacobian(&self.chain)
+    }
+
+    /// Camera pose and Jacobian at `q` in one kinematic pass.
+    pub fn camera_pose_and_jacobian(&self, q: &[f64]) -> (Isometry3<f64>, DMatrix<f64>) {
+        let _g = self.kin_lock.lock().unwrap_or_else(|e| e.into_inner());
+        self.set_k(q);
+        (self.chain.end_transform(), k::jacobian(&self.chain))
+    }
+
+    /// World poses of every link from the physics bodies.
+    pub fn link_poses(&self) -> Vec<(String, Isometry3<f64>)> {
+        self.link_bodies
+            .iter()
+            .map(|(n, b, off)| (n.clone(), iso_from_glam(self.world.bodies[*b].position()) * off))
+            .collect()
+    }
+
+    /// World poses of every link from `k` forward kinematics at `q` (frozen joints at
+    /// their defaults).
+    pub fn link_poses_fk(&self, q: &[f64]) -> Vec<(String, Isometry3<f64>)> {
+        let _g = self.kin_lock.lock().unwrap_or_else(|e| e.into_inner());
+        self.set_k(q);
+        self.full_chain.set_origin(self.chain.origin());
+        self.full_chain.update_transforms();
+        let mut out = Vec::new();
+        for node in self.full_chain.iter() {
+            // Never hold the link and joint guards at once (same mutex).
+            let name = node.link().as_ref().map(|l| l.name.clone());
+            let Some(name) = name else { continue };
+            if let Some(t) = node.world_transform() {
+                if self.link_bodies.iter().any(|(n, _, _)| *n == name) {
+                    out.push((name, t));
+                }
+            }
+        }
+        out
+    }
+
+    /// One physics step of `dt`: the joint velocity motors track `qdot_command` (clamped to
+    /// the velocity limits), bounded by the effort limits.
+    pub fn step(&mut self, qdot_command: &[f64]) -> Result<(), RobotError> {
+        self.check_q(qdot_command)?;
+        let n = self.names.len();
+        let (mb, _) = self
+            .world
+            .multibody_joints
+            .get_mut(self.handles[0])
+            .expect("multibody exists");
+        for i in 0..n {
+            let v = qdot_command[i].clamp(-self.limits[i].velocity, self.limits[i].velocity);
+            if let Some(link) = mb.link_mut(self.link_ids[i]) {
+                link.joint
+                    .data
+                    .set_motor_velocity(self.kinds[i].axis(), v, self.motor_factor);
+            }
+        }
+        self.world.step();
+        self.sync_base();
+        Ok(())
+    }
+
+    /// The measured state: encoders, camera pose from the physics body, realised twist.
+    pub fn state(&self) -> ArmState {
+        let (q, qdot) = self.joint_state();
+        let camera_pose = iso_from_glam(self.world.bodies[self.camera_body].position()) * self.camera_offset;
+        let j = self.camera_jacobian(&q);
+        let xd = &j * DVector::from_column_slice(&qdot);
+        let r = camera_pose.rotation.inverse();
+        let realised_twist = Twist::new(
+            r * Vector3::new(xd[0], xd[1], xd[2]),
+            r * Vector3::new(xd[3], xd[4], xd[5]),
+        );
+        ArmState {
+            q,
+            qdot,
+            camera_pose,
+            realised_twist,
+        }
+    }
+
+    /// Every visual of the arm at its current physics pose.
+    pub fn visuals(&self) -> Vec<VisualInstance> {
+        self.visuals
+            .iter()
+            .map(|v| VisualInstance {
+                link: v.link.clone(),
+                mesh: v.mesh.clone(),
+                world_pose: iso_from_glam(self.world.bodies[v.body].position()) * v.local,
+                scale: v.scale,
+                color: v.color,
+            })
+            .collect()
+    }
+
+    /// Damped-least-squares (Levenberg–Marquardt) inverse kinematics for the camera pose
+    /// `target`, starting at `seed` and staying within the position limits. Fails unless
+    /// the result is within 1e-6 m and 1e-6 rad of the target.
+    pub fn solve_ik(&self, target: &Isometry3<f64>, seed: &[f64]) -> Result<Vec<f64>, RobotError> {
+        self.check_q(seed)?;
+        if !target.to_homogeneous().iter().all(|x| x.is_finite()) {
+            return Err(RobotError::BadJointVector("IK target is not finite".into()));
+        }
+        let n = self.dof();
+        let clamp = |q: &mut [f64]| {
+            for (qi, l) in q.iter_mut().zip(&self.limits) {
+                *qi = l.clamp(*qi);
+            }
+        };
+        let err_of = |t: &Isometry3<f64>| -> Vector6<f64> {
+            let ep = target.translation.vector - t.translation.vector;
+            let er = log_so3(&(target.rotation * t.rotation.inverse()).to_rotation_matrix());
+            Vector6::new(ep.x, ep.y, ep.z, er.x, er.y, er.z)
+        };
+        let mut q = seed.to_vec();
+        clamp(&mut q);
+        let (mut t, mut jac) = self.camera_pose_and_jacobian(&q);
+        let mut e = err_of(&t);
+        let mut lambda = 1e-2;
+        let max_iter = 1000;
+        let mut it = 0;
+        while it < max_iter {
+            if e.fixed_rows::<3>(0).norm() < 1e-9 && e.fixed_rows::<3>(3).norm() < 1e-9 {
+                break;
+            }
+            it += 1;
+            let jjt = &jac * jac.transpose();
+            let mut accepted = false;
+            for _ in 0..12 {
+                let a = &jjt + DMatrix::identity(6, 6) * (lambda * lambda);
+                let Some(y) = a.cholesky().map(|c| c.solve(&DVector::from_column_slice(e.as_slice()))) else {
+                    lambda *= 10.0;
+                    continue;
+                };
+                let dq = jac.transpose() * y;
+                let mut qn: Vec<f64> = q.iter().zip(dq.iter()).map(|(a, b)| a + b).collect();
+                clamp(&mut qn);
+                let (tn, jn) = self.camera_pose_and_jacobian(&qn);
+                let en = err_of(&tn);
+                if en.norm() < e.norm() {
+                    q = qn;
+                    t = tn;
+                    jac = jn;
+                    e = en;
+                    lambda = (lambda * 0.3).max(1e-9);
+                    accepted = true;
+                    break;
+                }
+                lambda *= 4.0;
+            }
+            if !accepted {
+                break;
+            }
+        }
+        let _ = (t, n);
+        let (pe, re) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
+        if pe < 1e-6 && re < 1e-6 && q.iter().all(|x| x.is_finite()) {
+            Ok(q)
+        } else {
+            Err(RobotError::IkNoConvergence {
+                pos_err: pe,
+                rot_err: re,
+                iterations: it,
+            })
+        }
+    }
+}
+
+fn with_element(e: RobotError, model: &Model, element: String) -> RobotError {
+    match e {
+        RobotError::MeshNotFound { filename, tried } => model.invalid(
+            element,
+            format!("mesh file '{filename}' not found (looked in: {tried})"),
+        ),
+        RobotError::Mesh { path, message } => {
+            model.invalid(element, format!("cannot load mesh '{path}': {message}"))
+        }
+        other => other,
+    }
+}
+
+type MeshCache = HashMap<std::path::PathBuf, Arc<TriMesh>>;
+
+fn mesh_scale(scale: &Option<urdf_rs::Vec3>) -> [f64; 3] {
+    scale.as_ref().map(|s| s.0).unwrap_or([1.0; 3])
+}
+
+fn load_cached(path: &Path, cache: &mut MeshCache) -> Result<Arc<TriMesh>, RobotError> {
+    if let Some(m) = cache.get(path) {
+        return Ok(m.clone());
+    }
+    let m = Arc::new(load_mesh(path, [1.0; 3])?);
+    cache.insert(path.to_path_buf(), m.clone());
+    Ok(m)
+}
+
+/// The drawable mesh and scale of a URDF geometry (`None` when `load` is false; mesh
+/// files are still resolved so a missing file is reported).
+fn geometry_mesh(
+    g: &urdf_rs::Geometry,
+    base_dir: &Path,
+    cfg: &PhysicsConfig,
+    cache: &mut MeshCache,
+    load: bool,
+) -> Result<(Option<Arc<TriMesh>>, [f64; 3]), RobotError> {
+    use urdf_rs::Geometry as G;
+    let bad = |m: String| RobotError::Mesh {
+        path: "<primitive>".into(),
+        message: m,
+    };
+    let mesh = match g {
+        G::Box { size } => {
+            if !size.0.iter().all(|s| s.is_finite() && *s > 0.0) {
+                return Err(bad(format!("box size {:?} must be positive", size.0)));
+            }
+            box_mesh(size.0)
+        }
+        G::Cylinder { radius, length } => {
+            if !(*radius > 0.0 && *length > 0.0 && radius.is_finite() && length.is_finite()) {
+                return Err(bad(format!("cylinder radius {radius} length {length} must be positive")));
+            }
+            cylinder_mesh(*radius, *length, 32)
+        }
+        G::Capsule { radius, length } => {
+            if !(*radius > 0.0 && *length >= 0.0 && radius.is_finite() && length.is_finite()) {
+                return Err(bad(format!("capsule radius {radius} length {length} invalid")));
+            }
+            capsule_mesh(*radius, *length, 16, 32)
+        }
+        G::Sphere { radius } => {
+            if !(*radius > 0.0 && radius.is_finite()) {
+                return Err(bad(format!("sphere radius {radius} must be positive")));
+            }
+            sphere_mesh(*radius, 16, 32)
+        }
+        G::Mesh { filename, scale } => {
+            let p = resolve_mesh_path(filename, base_dir, &cfg.package_roots)?;
+            let s = mesh_scale(scale);
+            if !s.iter().all(|x| x.is_finite() && *x != 0.0) {
+                return Err(bad(format!("mesh scale {s:?} invalid")));
+            }
+            if !load {
+                return Ok((None, s));
+            }
+            return Ok((Some(load_cached(&p, cache)?), s));
+        }
+    };
+    if !load {
+        return Ok((None, [1.0; 3]));
+    }
+    Ok((Some(Arc::new(mesh)), [1.0; 3]))
+}
+
+/// A collider for a URDF collision geometry: (pose of the rapier shape in the geometry
+/// frame, builder). Cylinders and capsules are along z in URDF, along y in rapier.
+fn collider_of(
+    g: &urdf_rs::Geometry,
+    base_dir: &Path,
+    cfg: &PhysicsConfig,
+    cache: &mut MeshCache,
+) -> Result<Option<(Isometry3<f64>, ColliderBuilder)>, RobotError> {
+    use urdf_rs::Geometry as G;
+    let z_to_y = Isometry3::rotation(Vector3::x() * std::f64::consts::FRAC_PI_2);
+    Ok(match g {
+        G::Box { size } => Some((
+            Isometry3::identity(),
+            ColliderBuilder::cuboid(size.0[0] * 0.5, size.0[1] * 0.5, size.0[2] * 0.5),
+        )),
+        G::Cylinder { radius, length } => {
+            Some((z_to_y, ColliderBuilder::cylinder(length * 0.5, *radius)))
+        }
+        G::Capsule { radius, length } => {
+            Some((z_to_y, ColliderBuilder::capsule_y(length * 0.5, *radius)))
+        }
+        G::Sphere { radius } => Some((Isometry3::identity(), ColliderBuilder::ball(*radius))),
+        G::Mesh { filename, scale } => {
+            let p = resolve_mesh_path(filename, base_dir, &cfg.package_roots)?;
+            let s = mesh_scale(scale);
+            let mesh = load_cached(&p, cache)?;
+            let pts: Vec<_> = mesh
+                .positions
+                .iter()
+                .map(|v| {
+                    vec_to_glam(&Vector3::new(
+                        v[0] as f64 * s[0],
+                        v[1] as f64 * s[1],
+                        v[2] as f64 * s[2],
+                    ))
+                })
+                .collect();
+            let cb = ColliderBuilder::convex_hull(&pts).ok_or_else(|| RobotError::Mesh {
+                path: p.display().to_string(),
+                message: "convex hull failed (degenerate mesh)".into(),
+            })?;
+            Some((Isometry3::identity(), cb))
+        }
+    })
+}

@@ -1,0 +1,306 @@
+//! Camera twist → joint velocities: damped least squares with singularity-dependent
+//! damping, joint position limits (lock joints heading into a limit within a margin),
+//! uniform scaling to the velocity limits (direction preserved), and a null-space term
+//! keeping a redundant arm's joints away from their limits.
+
+use super::{Arm, RobotError};
+use crate::geometry::Twist;
+use crate::na::{DMatrix, DVector, Vector3};
+
+/// Tuning of [`TwistMapper`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MappingConfig {
+    /// Largest damping λ (same units as the Jacobian's singular values), used at a
+    /// singularity; default 0.05.
+    pub damping_max: f64,
+    /// Smallest singular value of the (active) Jacobian below which damping starts:
+    /// λ² = λ_max² (1 − (σ_min/threshold)²); default 0.04.
+    pub singular_threshold: f64,
+    /// Gain of the null-space joint-limit avoidance (1/s); 0 disables it; default 1.
+    pub null_space_gain: f64,
+    /// Distance to a position limit (rad, or m for prismatic joints) within which a joint
+    /// may not move further towards it; default 0.05.
+    pub limit_margin_rad: f64,
+    /// How long a command is held (s): no joint may cross its limit within that time;
+    /// default 1/30 (one camera frame).
+    pub command_period: f64,
+    /// Fraction of the URDF velocity limits the mapper may use (0, 1]; default 1.
+    pub velocity_fraction: f64,
+}
+
+impl Default for MappingConfig {
+    fn default() -> Self {
+        Self {
+            damping_max: 0.05,
+            singular_threshold: 0.04,
+            null_space_gain: 1.0,
+            limit_margin_rad: 0.05,
+            command_period: 1.0 / 30.0,
+            velocity_fraction: 1.0,
+        }
+    }
+}
+
+impl MappingConfig {
+    /// Check that every field is finite and in range.
+    pub fn validate(&self) -> Result<(), RobotError> {
+        let ok = self.damping_max.is_finite()
+            && self.damping_max >= 0.0
+            && self.singular_threshold.is_finite()
+            && self.singular_threshold > 0.0
+            && self.null_space_gain.is_finite()
+            && self.null_space_gain >= 0.0
+            && self.limit_margin_rad.is_finite()
+            && self.limit_margin_rad >= 0.0
+            && self.command_period.is_finite()
+            && self.command_period > 0.0
+            && self.velocity_fraction > 0.0
+            && self.velocity_fraction <= 1.0;
+        if ok {
+            Ok(())
+        } else {
+            Err(RobotError::Config(format!("invalid mapping configuration {self:?}")))
+        }
+    }
+}
+
+/// The joint velocities for one camera twist, with what the limits did to it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointCommand {
+    /// Joint velocities (within the velocity limits).
+    pub qdot: Vec<f64>,
+    /// Damping λ used (0 away from singularities).
+    pub damping: f64,
+    /// Uniform scale (≤ 1) applied to meet the velocity limits and the limit-crossing bound.
+    pub velocity_scale: f64,
+    /// True when a limit changed the command: velocity scaling or a position-limited joint.
+    pub saturated: bool,
+    /// Joints held because they were within the margin of a limit and heading into it.
+    pub position_limited: Vec<usize>,
+    /// `J q̇` in the camera frame: the twist this command produces.
+    pub achieved_twist: Twist,
+    /// ‖achieved − commanded‖ / max(‖commanded‖, 1e-12) (stacked [v; ω]).
+    pub twist_error: f64,
+    /// True when damping or saturation changed the twist (relative error > 1e-6).
+    pub twist_changed: bool,
+}
+
+impl JointCommand {
+    fn zero(n: usize) -> Self {
+        Self {
+            qdot: vec![0.0; n],
+            damping: 0.0,
+            velocity_scale: 0.0,
+            saturated: true,
+            position_limited: Vec::new(),
+            achieved_twist: Twist::zero(),
+            twist_error: 1.0,
+            twist_changed: true,
+        }
+    }
+}
+
+/// Maps camera twists to joint velocity commands for an [`Arm`].
+#[derive(Debug, Clone, Default)]
+pub struct TwistMapper {
+    config: MappingConfig,
+}
+
+impl TwistMapper {
+    /// A mapper with `config` (checked).
+    pub fn new(config: MappingConfig) -> Result<Self, RobotError> {
+        config.validate()?;
+        Ok(Self { config })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &MappingConfig {
+        &self.config
+    }
+
+    /// Map `twist_in_camera` (v_c, ω_c in the camera frame) at configuration `q`.
+    ///
+    /// Invalid input (wrong length, non-finite values) gives a zero command marked
+    /// saturated; use [`TwistMapper::try_map`] to get the error instead.
+    pub fn map(&self, arm: &Arm, q: &[f64], twist_in_camera: &Twist) -> JointCommand {
+        self.try_map(arm, q, twist_in_camera)
+            .unwrap_or_else(|_| JointCommand::zero(arm.dof()))
+    }
+
+    /// [`TwistMapper::map`], with invalid input reported as an error.
+    pub fn try_map(
+        &self,
+        arm: &Arm,
+        q: &[f64],
+        twist_in_camera: &Twist,
+    ) -> Result<JointCommand, RobotError> {
+        let n = arm.dof();
+        if q.len() != n || !q.iter().all(|x| x.is_finite()) {
+            return Err(RobotError::BadJointVector(format!(
+                "configuration {q:?} for {n} joints"
+            )));
+        }
+        if !twist_in_camera.is_finite() {
+            return Err(RobotError::BadJointVector(format!(
+                "twist {twist_in_camera:?} not finite"
+            )));
+        }
+        let c = &self.config;
+        let limits = arm.joint_limits();
+        let (pose, jac) = arm.camera_pose_and_jacobian(q);
+        let r = pose.rotation;
+        let vw = r * twist_in_camera.v;
+        let ww = r * twist_in_camera.w;
+        let xd = DVector::from_column_slice(&[vw.x, vw.y, vw.z, ww.x, ww.y, ww.z]);
+
+        // Null-space objective: stay near the middle of each bounded joint's range.
+        let q0: Vec<f64> = (0..n)
+            .map(|i| {
+                let l = &limits[i];
+                if !l.is_bounded() || c.null_space_gain == 0.0 {
+                    return 0.0;
+                }
+                let mid = 0.5 * (l.lower + l.upper);
+                let half = 0.5 * (l.upper - l.lower);
+                -c.null_space_gain * (q[i] - mid) / (half * half).max(1e-12) * half.min(1.0)
+            })
+            .collect();
+
+        let mut locked = vec![false; n];
+        let mut qdot = DVector::zeros(n);
+        let mut lambda = 0.0;
+        for _ in 0..=n {
+            let mut ja = jac.clone();
+            for (i, &lk) in locked.iter().enumerate() {
+                if lk {
+                    ja.column_mut(i).fill(0.0);
+                }
+            }
+            let (task, lam, proj) = dls(&ja, &xd, c);
+            lambda = lam;
+            qdot = task;
+            if n > 6 && c.null_space_gain > 0.0 {
+                let z = DVector::from_iterator(
+                    n,
+                    (0..n).map(|i| if locked[i] { 0.0 } else { q0[i] }),
+                );
+                let nz = &z - &proj * &z;
+                for i in 0..n {
+                    if !locked[i] {
+                        qdot[i] += nz[i];
+                    }
+                }
+            }
+            let mut changed = false;
+            for i in 0..n {
+                let l = &limits[i];
+                if locked[i] {
+                    qdot[i] = 0.0;
+                    continue;
+                }
+                let near_low = q[i] - l.lower < c.limit_margin_rad && qdot[i] < 0.0;
+                let near_up = l.upper - q[i] < c.limit_margin_rad && qdot[i] > 0.0;
+                if near_low || near_up {
+                    locked[i] = true;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        for i in 0..n {
+            if locked[i] || !qdot[i].is_finite() {
+                qdot[i] = 0.0;
+            }
+        }
+
+        // Uniform scaling: velocity limits and no limit crossing within one command period.
+        let mut scale: f64 = 1.0;
+        for i in 0..n {
+            let l = &limits[i];
+            let v = qdot[i];
+            if v == 0.0 {
+                continue;
+            }
+            let mut cap = l.velocity * c.velocity_fraction;
+            let dist = if v > 0.0 { l.upper - q[i] } else { q[i] - l.lower };
+            if dist.is_finite() {
+                cap = cap.min(dist.max(0.0) / c.command_period);
+            }
+            scale = scale.min(cap / v.abs());
+        }
+        let scale = scale.clamp(0.0, 1.0);
+        qdot *= scale;
+
+        let xa = &jac * &qdot;
+        let ri = r.inverse();
+        let achieved = Twist::new(
+            ri * Vector3::new(xa[0], xa[1], xa[2]),
+            ri * Vector3::new(xa[3], xa[4], xa[5]),
+        );
+        let err = (&xa - &xd).norm() / xd.norm().max(1e-12);
+        let position_limited: Vec<usize> = (0..n).filter(|&i| locked[i]).collect();
+        let saturated = scale < 1.0 - 1e-12 || !position_limited.is_empty();
+        let qdot: Vec<f64> = qdot.iter().map(|x| if x.is_finite() { *x } else { 0.0 }).collect();
+        Ok(JointCommand {
+            qdot,
+            damping: lambda,
+            velocity_scale: scale,
+            saturated,
+            position_limited,
+            achieved_twist: achieved,
+            twist_error: if err.is_finite() { err } else { 1.0 },
+            twist_changed: !(err <= 1e-6),
+        })
+    }
+}
+
+/// Damped least squares through the SVD of `j` (6×n): returns the joint velocities, the
+/// damping λ, and the projector `J⁺J` onto the row space (for the null-space term).
+fn dls(j: &DMatrix<f64>, xd: &DVector<f64>, c: &MappingConfig) -> (DVector<f64>, f64, DMatrix<f64>) {
+    let n = j.ncols();
+    // SVD of Jᵀ (n×6, n ≥ 6 or not) gives the right singular vectors of J as U.
+    let svd = j.transpose().svd(true, true);
+    let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
+        return (DVector::zeros(n), c.damping_max, DMatrix::zeros(n, n));
+    };
+    // Jᵀ = U Σ Vᵀ  ⇒  J = V Σ Uᵀ: columns of U are joint-space directions, rows of Vᵀ task.
+    let sig = &svd.singular_values;
+    let smax = sig.max();
+    let tol = 1e-10 * smax.max(1e-300);
+    // Task-space rank: min(6, n) singular values exist; the smallest non-locked one decides.
+    let m = sig.len();
+    let mut smin = f64::INFINITY;
+    for k in 0..m {
+        if sig[k] > tol {
+            smin = smin.min(sig[k]);
+        }
+    }
+    // Smallest singular value including those that should exist (a 6-task needs 6).
+    let task_rank = m.min(6);
+    let nonzero = (0..m).filter(|&k| sig[k] > tol).count();
+    if nonzero < task_rank {
+        smin = 0.0;
+    }
+    let lam2 = if smin < c.singular_threshold {
+        let r = smin / c.singular_threshold;
+        c.damping_max * c.damping_max * (1.0 - r * r)
+    } else {
+        0.0
+    };
+    let mut qd = DVector::zeros(n);
+    let mut proj = DMatrix::zeros(n, n);
+    for k in 0..m {
+        let s = sig[k];
+        if s <= tol {
+            continue;
+        }
+        let uk = u.column(k);
+        let vk = v_t.row(k).transpose();
+        let coef = s / (s * s + lam2) * vk.dot(xd);
+        qd += uk * coef;
+        proj += uk * uk.transpose();
+    }
+    (qd, lam2.sqrt(), proj)
+}
