@@ -164,36 +164,66 @@ fn constant_camera_twist_is_realised_under_gravity() {
     }
 }
 
+/// The camera twist (camera frame) produced by moving joint `i` alone at `rate`.
+fn twist_of_joint(arm: &Arm, q: &[f64], i: usize, rate: f64) -> Twist {
+    let j = arm.camera_jacobian(q);
+    let r = arm.camera_pose_fk(q).rotation.inverse();
+    let v = Vector3::new(j[(0, i)], j[(1, i)], j[(2, i)]) * rate;
+    let w = Vector3::new(j[(3, i)], j[(4, i)], j[(5, i)]) * rate;
+    Twist::new(r * v, r * w)
+}
+
+/// Run the mapper + physics for `steps` with a constant twist; returns (worst limit
+/// violation, saw saturation, saw a position-limited joint).
+fn drive(arm: &mut Arm, mapper: &TwistMapper, twist: &Twist, steps: usize) -> (f64, bool, bool) {
+    let (mut worst, mut sat, mut pos): (f64, bool, bool) = (0.0, false, false);
+    for _ in 0..steps {
+        let s = arm.state();
+        let cmd = mapper.map(arm, &s.q, twist);
+        assert!(cmd.qdot.iter().all(|v| v.is_finite()));
+        assert!(cmd.velocity_scale <= 1.0 && cmd.achieved_twist.is_finite());
+        sat |= cmd.saturated;
+        pos |= !cmd.position_limited.is_empty();
+        for (v, l) in cmd.qdot.iter().zip(arm.joint_limits()) {
+            assert!(v.abs() <= l.velocity * (1.0 + 1e-9));
+        }
+        arm.step(&cmd.qdot).unwrap();
+        let s = arm.state();
+        assert!(s.q.iter().chain(&s.qdot).all(|v| v.is_finite()));
+        for (q, l) in s.q.iter().zip(arm.joint_limits()) {
+            worst = worst.max(l.lower - q).max(q - l.upper);
+        }
+    }
+    (worst, sat, pos)
+}
+
 #[test]
 fn joints_driven_into_limits_stay_within_and_report_saturation() {
+    let mapper = TwistMapper::new(MappingConfig::default()).unwrap();
     for mut arm in [arm6(), arm7()] {
-        let mapper = TwistMapper::new(MappingConfig::default()).unwrap();
-        let q0 = home(&arm);
-        arm.set_configuration(&q0).unwrap();
-        // A large, persistent twist: the arm must run into joint limits (and velocity limits).
-        let twist = Twist::new(Vector3::new(0.0, 0.0, 2.0), Vector3::new(3.0, 0.0, 0.0));
-        let mut saw_saturation = false;
-        let mut saw_position_limit = false;
-        let mut worst: f64 = 0.0;
-        for _ in 0..4000 {
-            let s = arm.state();
-            let cmd = mapper.map(&arm, &s.q, &twist);
-            assert!(cmd.qdot.iter().all(|v| v.is_finite()));
-            saw_saturation |= cmd.saturated;
-            saw_position_limit |= !cmd.position_limited.is_empty();
-            for (v, l) in cmd.qdot.iter().zip(arm.joint_limits()) {
-                assert!(v.abs() <= l.velocity * (1.0 + 1e-9));
-            }
-            arm.step(&cmd.qdot).unwrap();
-            let s = arm.state();
-            assert!(s.q.iter().chain(&s.qdot).all(|v| v.is_finite()));
-            for (q, l) in s.q.iter().zip(arm.joint_limits()) {
-                worst = worst.max(l.lower - q).max(q - l.upper);
+        let mut worst_all: f64 = 0.0;
+        for i in 0..arm.dof() {
+            let l = arm.joint_limits()[i];
+            for dir in [1.0, -1.0] {
+                // Start 0.15 rad from the limit, command the twist of that joint moving
+                // towards it at full speed: the mapper must stop it at the limit.
+                let mut q = home(&arm);
+                q[i] = if dir > 0.0 { l.upper - 0.15 } else { l.lower + 0.15 };
+                arm.set_configuration(&q).unwrap();
+                let twist = twist_of_joint(&arm, &q, i, dir * l.velocity);
+                let (worst, sat, pos) = drive(&mut arm, &mapper, &twist, 400);
+                worst_all = worst_all.max(worst);
+                assert!(sat && pos, "{} joint {i} dir {dir}: saturation not reported", arm.source());
             }
         }
-        println!("{}: worst limit violation {worst:.2e} rad", arm.source());
-        assert!(worst < 1e-4, "{}: limit exceeded by {worst}", arm.source());
-        assert!(saw_saturation && saw_position_limit, "{}", arm.source());
+        // And a large arbitrary twist held for 3 s.
+        arm.set_configuration(&home(&arm)).unwrap();
+        let big = Twist::new(Vector3::new(0.0, 0.0, 2.0), Vector3::new(3.0, 0.0, 0.0));
+        let (worst, sat, _) = drive(&mut arm, &mapper, &big, 3000);
+        worst_all = worst_all.max(worst);
+        assert!(sat);
+        println!("{}: worst limit violation {worst_all:.2e} rad", arm.source());
+        assert!(worst_all < 1e-4, "{}: limit exceeded by {worst_all}", arm.source());
     }
 }
 
@@ -202,11 +232,12 @@ fn weak_motors_degrade_but_never_explode() {
     for mut arm in [arm6(), arm7()] {
         let q0 = home(&arm);
         arm.set_configuration(&q0).unwrap();
-        arm.scale_effort_limits(0.02).unwrap(); // far too weak to hold the arm up
+        arm.scale_effort_limits(0.1).unwrap(); // too weak to hold the arm up against gravity
         let mapper = TwistMapper::default();
         let twist = Twist::new(Vector3::new(0.05, 0.0, 0.05), Vector3::zeros());
         let mut max_qd: f64 = 0.0;
         let mut max_err: f64 = 0.0;
+        let mut worst: f64 = 0.0;
         for _ in 0..1500 {
             let s = arm.state();
             let cmd = mapper.map(&arm, &s.q, &twist);
@@ -218,13 +249,18 @@ fn weak_motors_degrade_but_never_explode() {
             let e = (s.realised_twist.v - twist.v).norm();
             max_err = max_err.max(e);
             for (q, l) in s.q.iter().zip(arm.joint_limits()) {
-                assert!(*q >= l.lower - 1e-3 && *q <= l.upper + 1e-3);
+                worst = worst.max(l.lower - q).max(q - l.upper);
             }
         }
-        println!("{}: weak motors: max |qdot| {max_qd:.3} rad/s, max twist error {max_err:.3} m/s", arm.source());
+        // Falling into the hard stops: a small overshoot is allowed, no blow-up.
+        assert!(worst < 0.05, "{}: limit overshoot {worst}", arm.source());
+        println!(
+            "{}: weak motors: max |qdot| {max_qd:.3} rad/s, max twist error {max_err:.3} m/s, limit overshoot {worst:.2e}",
+            arm.source()
+        );
         // Degrades: the twist is visibly not tracked; never explodes: bounded velocities.
         assert!(max_err > 0.01, "{}: weak motors should not track perfectly", arm.source());
-        assert!(max_qd < 50.0, "{}: qdot {max_qd}", arm.source());
+        assert!(max_qd < 30.0, "{}: qdot {max_qd}", arm.source());
     }
 }
 

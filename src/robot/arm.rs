@@ -346,6 +346,8 @@ impl Arm {
         let mut world = PhysicsWorld::default();
         world.gravity = vec_to_glam(&Vector3::from(cfg.gravity));
         world.integration_parameters.dt = cfg.dt;
+        world.integration_parameters.num_solver_iterations = cfg.solver_iterations.max(1);
+        world.integration_parameters.num_internal_pgs_iterations = cfg.pgs_iterations.max(1);
         let root_pose = cfg.base_pose * root_offset;
         let mut handles_rb = Vec::with_capacity(bodies.len());
         let mut poses = Vec::with_capacity(bodies.len());

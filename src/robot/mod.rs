@@ -135,6 +135,14 @@ pub struct PhysicsConfig {
     pub motor_factor: f64,
     /// Viscous joint damping from URDF `<dynamics damping>` is applied when true.
     pub joint_damping: bool,
+    /// Solver iterations per step (rapier's `num_solver_iterations`). The motors of a
+    /// multibody are coupled through its mass matrix and rapier does not warm-start them,
+    /// so Gauss–Seidel needs many iterations to track velocities closely. Default 1 (with
+    /// 16 internal PGS iterations: measured 0.01–0.04 % twist error at ~20 µs/step).
+    pub solver_iterations: usize,
+    /// Internal PGS iterations per solver iteration (rapier's
+    /// `num_internal_pgs_iterations`).
+    pub pgs_iterations: usize,
     /// Load visual meshes (set false to skip mesh I/O when only dynamics are needed;
     /// missing mesh files are still reported).
     pub load_visuals: bool,
@@ -151,6 +159,8 @@ impl Default for PhysicsConfig {
             colliders: false,
             motor_factor: 0.0,
             joint_damping: true,
+            solver_iterations: 1,
+            pgs_iterations: 16,
             load_visuals: true,
         }
     }
