@@ -304,3 +304,87 @@ fn dls(j: &DMatrix<f64>, xd: &DVector<f64>, c: &MappingConfig) -> (DVector<f64>,
     }
     (qd, lam2.sqrt(), proj)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::robot::PhysicsConfig;
+    use std::path::Path;
+
+    fn arm(name: &str) -> Arm {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("robots").join(name);
+        Arm::load(&p, "camera_optical_frame", &PhysicsConfig::default()).unwrap()
+    }
+
+    #[test]
+    fn exact_twist_away_from_limits_and_singularities() {
+        let a = arm("arm6.urdf");
+        let q = [0.3, -1.2, 1.4, -1.6, -1.57, 0.2];
+        let t = Twist::new(Vector3::new(0.02, 0.01, -0.03), Vector3::new(0.05, 0.0, 0.1));
+        let c = TwistMapper::default().map(&a, &q, &t);
+        assert!(!c.saturated && c.damping == 0.0 && c.velocity_scale == 1.0);
+        assert!(c.twist_error < 1e-10 && !c.twist_changed);
+        assert!((c.achieved_twist.v - t.v).norm() < 1e-12 && (c.achieved_twist.w - t.w).norm() < 1e-12);
+    }
+
+    #[test]
+    fn velocity_scaling_preserves_direction() {
+        let a = arm("arm6.urdf");
+        let q = [0.3, -1.2, 1.4, -1.6, -1.57, 0.2];
+        let t = Twist::new(Vector3::new(2.0, 1.0, -3.0), Vector3::new(5.0, 0.0, 10.0));
+        let c = TwistMapper::default().map(&a, &q, &t);
+        assert!(c.saturated && c.velocity_scale < 1.0);
+        // Achieved twist is the command scaled by velocity_scale.
+        let s = c.velocity_scale;
+        assert!((c.achieved_twist.v - t.v * s).norm() < 1e-9 * t.v.norm());
+        assert!((c.achieved_twist.w - t.w * s).norm() < 1e-9 * t.w.norm());
+        let worst = c
+            .qdot
+            .iter()
+            .zip(a.joint_limits())
+            .map(|(v, l)| v.abs() / l.velocity)
+            .fold(0.0, f64::max);
+        assert!((worst - 1.0).abs() < 1e-9, "one joint at its limit: {worst}");
+    }
+
+    #[test]
+    fn damping_grows_at_a_singularity() {
+        let a = arm("arm6.urdf");
+        // Wrist singularity: wrist_2 = 0 aligns wrist_1 and wrist_3 axes.
+        let q = [0.3, -1.2, 1.4, -1.6, 0.0, 0.2];
+        let t = Twist::new(Vector3::new(0.0, 0.0, 0.0), Vector3::new(0.1, 0.1, 0.1));
+        let c = TwistMapper::default().map(&a, &q, &t);
+        assert!(c.damping > 0.0 && c.twist_changed);
+        assert!(c.qdot.iter().all(|v| v.is_finite()));
+        let c2 = TwistMapper::default().map(&a, &[0.3, -1.2, 1.4, -1.6, -1.57, 0.2], &t);
+        assert_eq!(c2.damping, 0.0);
+    }
+
+    #[test]
+    fn null_space_moves_redundant_arm_away_from_limits_without_moving_camera() {
+        let a = arm("arm7.urdf");
+        // Joint 1 near its upper limit; zero twist: only the null-space term acts.
+        let q = [2.7, -0.4, 0.1, -2.2, 0.1, 1.9, 0.6];
+        let c = TwistMapper::default().map(&a, &q, &Twist::zero());
+        assert!(c.qdot[0] < 0.0, "joint 1 moves back from its limit: {:?}", c.qdot);
+        let j = a.camera_jacobian(&q);
+        let xd = &j * DVector::from_column_slice(&c.qdot);
+        assert!(xd.norm() < 1e-9, "camera stays still: {xd}");
+        // A 6-DOF arm has no null space: zero twist gives zero motion.
+        let a6 = arm("arm6.urdf");
+        let c6 = TwistMapper::default().map(&a6, &[0.3, -1.2, 1.4, -1.6, -1.57, 0.2], &Twist::zero());
+        assert!(c6.qdot.iter().all(|v| v.abs() < 1e-12));
+    }
+
+    #[test]
+    fn invalid_input_gives_zero_command_or_error() {
+        let a = arm("arm6.urdf");
+        let t = Twist::new(Vector3::new(f64::NAN, 0.0, 0.0), Vector3::zeros());
+        let m = TwistMapper::default();
+        assert!(m.try_map(&a, &[0.0; 6], &t).is_err());
+        let c = m.map(&a, &[0.0; 6], &t);
+        assert!(c.qdot.iter().all(|v| *v == 0.0) && c.saturated);
+        assert!(m.try_map(&a, &[0.0; 5], &Twist::zero()).is_err());
+        assert!(TwistMapper::new(MappingConfig { command_period: 0.0, ..Default::default() }).is_err());
+    }
+}
