@@ -7,7 +7,9 @@ use homography_servo::robot::{Arm, PhysicsConfig, TwistMapper};
 use std::path::Path;
 
 fn load(name: &str) -> Arm {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("robots").join(name);
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("robots")
+        .join(name);
     Arm::load(&p, "camera_optical_frame", &PhysicsConfig::default()).expect("robot loads")
 }
 
@@ -16,7 +18,10 @@ fn bench(c: &mut Criterion) {
         ("arm6", vec![0.3, -1.2, 1.4, -1.6, -1.57, 0.2]),
         ("arm7", vec![0.1, -0.4, 0.1, -2.2, 0.1, 1.9, 0.6]),
     ];
-    let twist = Twist::new(Vector3::new(0.01, -0.01, 0.02), Vector3::new(0.02, 0.01, -0.02));
+    let twist = Twist::new(
+        Vector3::new(0.01, -0.01, 0.02),
+        Vector3::new(0.02, 0.01, -0.02),
+    );
     let mapper = TwistMapper::default();
     for (name, q0) in cases {
         let mut arm = load(&format!("{name}.urdf"));
@@ -27,7 +32,11 @@ fn bench(c: &mut Criterion) {
         c.bench_function(&format!("{name}_physics_step_1khz"), |b| {
             b.iter(|| {
                 k += 1;
-                let sign = if (k / 500) % 2 == 0 { 1.0 } else { -1.0 };
+                let sign = if (k / 500).is_multiple_of(2) {
+                    1.0
+                } else {
+                    -1.0
+                };
                 let qd: Vec<f64> = cmd.iter().map(|v| v * sign).collect();
                 arm.step(black_box(&qd)).expect("valid command");
             })
@@ -36,7 +45,9 @@ fn bench(c: &mut Criterion) {
         c.bench_function(&format!("{name}_twist_mapping"), |b| {
             b.iter(|| black_box(mapper.map(&arm, black_box(&q0), black_box(&twist))))
         });
-        c.bench_function(&format!("{name}_state"), |b| b.iter(|| black_box(arm.state())));
+        c.bench_function(&format!("{name}_state"), |b| {
+            b.iter(|| black_box(arm.state()))
+        });
     }
 }
 

@@ -13,11 +13,21 @@ fn robots_dir() -> PathBuf {
 }
 
 fn arm6() -> Arm {
-    Arm::load(&robots_dir().join("arm6.urdf"), "camera_optical_frame", &PhysicsConfig::default()).unwrap()
+    Arm::load(
+        &robots_dir().join("arm6.urdf"),
+        "camera_optical_frame",
+        &PhysicsConfig::default(),
+    )
+    .unwrap()
 }
 
 fn arm7() -> Arm {
-    Arm::load(&robots_dir().join("arm7.urdf"), "camera_optical_frame", &PhysicsConfig::default()).unwrap()
+    Arm::load(
+        &robots_dir().join("arm7.urdf"),
+        "camera_optical_frame",
+        &PhysicsConfig::default(),
+    )
+    .unwrap()
 }
 
 /// A typical working configuration (camera looking down-ish, away from singularities).
@@ -33,7 +43,11 @@ fn random_q(arm: &Arm, rng: &mut ChaCha8Rng) -> Vec<f64> {
     arm.joint_limits()
         .iter()
         .map(|l| {
-            let (lo, hi) = if l.is_bounded() { (l.lower, l.upper) } else { (-3.0, 3.0) };
+            let (lo, hi) = if l.is_bounded() {
+                (l.lower, l.upper)
+            } else {
+                (-3.0, 3.0)
+            };
             let m = 0.05 * (hi - lo);
             rng.gen_range(lo + m..hi - m)
         })
@@ -56,7 +70,10 @@ fn arms_load_with_expected_dofs_and_limits() {
     assert_eq!(a7.joint_names()[6], "panda_joint7");
     let l4 = a7.joint_limits()[3];
     assert!((l4.lower + 3.0718).abs() < 1e-9 && (l4.upper + 0.0698).abs() < 1e-9);
-    assert!(a7.joint_limits().iter().all(|l| l.velocity > 0.0 && l.effort > 0.0));
+    assert!(a7
+        .joint_limits()
+        .iter()
+        .all(|l| l.velocity > 0.0 && l.effort > 0.0));
     // Initial configuration: 0 clamped into limits.
     let (q, qd) = a7.joint_state();
     assert!((q[3] + 0.0698).abs() < 1e-12 && qd.iter().all(|v| *v == 0.0));
@@ -80,8 +97,18 @@ fn check_jacobian_fd(arm: &Arm, seed: u64) {
             let v = (tp.translation.vector - tm.translation.vector) / (2.0 * h);
             let w = (tp.rotation * tm.rotation.inverse()).scaled_axis() / (2.0 * h);
             for r in 0..3 {
-                assert!((j[(r, c)] - v[r]).abs() < 1e-8, "lin r{r} c{c}: {} vs {}", j[(r, c)], v[r]);
-                assert!((j[(r + 3, c)] - w[r]).abs() < 1e-8, "ang r{r} c{c}: {} vs {}", j[(r + 3, c)], w[r]);
+                assert!(
+                    (j[(r, c)] - v[r]).abs() < 1e-8,
+                    "lin r{r} c{c}: {} vs {}",
+                    j[(r, c)],
+                    v[r]
+                );
+                assert!(
+                    (j[(r + 3, c)] - w[r]).abs() < 1e-8,
+                    "ang r{r} c{c}: {} vs {}",
+                    j[(r + 3, c)],
+                    w[r]
+                );
             }
         }
     }
@@ -100,7 +127,11 @@ fn camera_jacobian_matches_finite_differences_arm7() {
 fn check_physics_matches_fk(arm: &mut Arm, seed: u64) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     for k in 0..6 {
-        let q = if k == 0 { arm.joint_state().0 } else { random_q(arm, &mut rng) };
+        let q = if k == 0 {
+            arm.joint_state().0
+        } else {
+            random_q(arm, &mut rng)
+        };
         arm.set_configuration(&q).unwrap();
         let phys = arm.link_poses();
         let fk = arm.link_poses_fk(&q);
@@ -129,7 +160,12 @@ fn physics_link_poses_equal_forward_kinematics() {
         base_pose: Isometry3::new(Vector3::new(0.3, -0.2, 0.5), Vector3::new(0.1, 0.2, 0.7)),
         ..Default::default()
     };
-    let mut a = Arm::load(&robots_dir().join("arm7.urdf"), "camera_optical_frame", &cfg).unwrap();
+    let mut a = Arm::load(
+        &robots_dir().join("arm7.urdf"),
+        "camera_optical_frame",
+        &cfg,
+    )
+    .unwrap();
     check_physics_matches_fk(&mut a, 23);
 }
 
@@ -145,7 +181,9 @@ fn realised_twist_error(arm: &mut Arm, twist: Twist) -> f64 {
         assert!(!cmd.saturated, "step {k}: {cmd:?}");
         arm.step(&cmd.qdot).unwrap();
         let s = arm.state();
-        let e = ((s.realised_twist.v - twist.v).norm_squared() + (s.realised_twist.w - twist.w).norm_squared()).sqrt()
+        let e = ((s.realised_twist.v - twist.v).norm_squared()
+            + (s.realised_twist.w - twist.w).norm_squared())
+        .sqrt()
             / (twist.v.norm_squared() + twist.w.norm_squared()).sqrt();
         if k >= 45 {
             worst_late = worst_late.max(e);
@@ -156,10 +194,17 @@ fn realised_twist_error(arm: &mut Arm, twist: Twist) -> f64 {
 
 #[test]
 fn constant_camera_twist_is_realised_under_gravity() {
-    let twist = Twist::new(Vector3::new(0.05, -0.03, 0.04), Vector3::new(0.1, -0.2, 0.15));
+    let twist = Twist::new(
+        Vector3::new(0.05, -0.03, 0.04),
+        Vector3::new(0.1, -0.2, 0.15),
+    );
     for mut arm in [arm6(), arm7()] {
         let e = realised_twist_error(&mut arm, twist);
-        println!("{}: realised twist error after 50 ms: {:.4} %", arm.source(), 100.0 * e);
+        println!(
+            "{}: realised twist error after 50 ms: {:.4} %",
+            arm.source(),
+            100.0 * e
+        );
         assert!(e < 0.02, "{}: {e}", arm.source());
     }
 }
@@ -208,12 +253,20 @@ fn joints_driven_into_limits_stay_within_and_report_saturation() {
                 // Start 0.15 rad from the limit, command the twist of that joint moving
                 // towards it at full speed: the mapper must stop it at the limit.
                 let mut q = home(&arm);
-                q[i] = if dir > 0.0 { l.upper - 0.15 } else { l.lower + 0.15 };
+                q[i] = if dir > 0.0 {
+                    l.upper - 0.15
+                } else {
+                    l.lower + 0.15
+                };
                 arm.set_configuration(&q).unwrap();
                 let twist = twist_of_joint(&arm, &q, i, dir * l.velocity);
                 let (worst, sat, pos) = drive(&mut arm, &mapper, &twist, 400);
                 worst_all = worst_all.max(worst);
-                assert!(sat && pos, "{} joint {i} dir {dir}: saturation not reported", arm.source());
+                assert!(
+                    sat && pos,
+                    "{} joint {i} dir {dir}: saturation not reported",
+                    arm.source()
+                );
             }
         }
         // And a large arbitrary twist held for 3 s.
@@ -222,8 +275,15 @@ fn joints_driven_into_limits_stay_within_and_report_saturation() {
         let (worst, sat, _) = drive(&mut arm, &mapper, &big, 3000);
         worst_all = worst_all.max(worst);
         assert!(sat);
-        println!("{}: worst limit violation {worst_all:.2e} rad", arm.source());
-        assert!(worst_all < 1e-4, "{}: limit exceeded by {worst_all}", arm.source());
+        println!(
+            "{}: worst limit violation {worst_all:.2e} rad",
+            arm.source()
+        );
+        assert!(
+            worst_all < 1e-4,
+            "{}: limit exceeded by {worst_all}",
+            arm.source()
+        );
     }
 }
 
@@ -259,7 +319,11 @@ fn weak_motors_degrade_but_never_explode() {
             arm.source()
         );
         // Degrades: the twist is visibly not tracked; never explodes: bounded velocities.
-        assert!(max_err > 0.01, "{}: weak motors should not track perfectly", arm.source());
+        assert!(
+            max_err > 0.01,
+            "{}: weak motors should not track perfectly",
+            arm.source()
+        );
         assert!(max_qd < 30.0, "{}: qdot {max_qd}", arm.source());
     }
 }
@@ -286,7 +350,10 @@ fn ik_converges_on_both_arms() {
         }
         // Unreachable target: a clear error, not a bogus answer.
         let far = Isometry3::translation(5.0, 0.0, 0.0);
-        assert!(matches!(arm.solve_ik(&far, &q_home), Err(RobotError::IkNoConvergence { .. })));
+        assert!(matches!(
+            arm.solve_ik(&far, &q_home),
+            Err(RobotError::IkNoConvergence { .. })
+        ));
     }
 }
 
@@ -311,7 +378,12 @@ fn variant(mass: &str, parent: &str, visual: &str, extra: &str) -> String {
 }
 
 fn load_str(xml: &str, cam: &str) -> Result<Arm, RobotError> {
-    Arm::from_urdf_str(xml, Path::new(env!("CARGO_MANIFEST_DIR")), cam, &PhysicsConfig::default())
+    Arm::from_urdf_str(
+        xml,
+        Path::new(env!("CARGO_MANIFEST_DIR")),
+        cam,
+        &PhysicsConfig::default(),
+    )
 }
 
 #[test]
@@ -327,30 +399,54 @@ fn bad_urdfs_give_clear_errors() {
     let m = msg(load_str("<robot name=\"x\"><link name=\"a\"></robot>", "a"));
     assert!(m.contains("cannot parse URDF"), "{m}");
     // Missing camera link.
-    let m = msg(load_str(&variant("1", "l1", "", ""), "camera_optical_frame"));
-    assert!(m.contains("camera link 'camera_optical_frame' not found") && m.contains("cam"), "{m}");
+    let m = msg(load_str(
+        &variant("1", "l1", "", ""),
+        "camera_optical_frame",
+    ));
+    assert!(
+        m.contains("camera link 'camera_optical_frame' not found") && m.contains("cam"),
+        "{m}"
+    );
     // Joint referencing an unknown link.
     let m = msg(load_str(&variant("1", "ghost", "", ""), "cam"));
-    assert!(m.contains("joint 'jc'") && m.contains("parent link 'ghost' is not defined"), "{m}");
+    assert!(
+        m.contains("joint 'jc'") && m.contains("parent link 'ghost' is not defined"),
+        "{m}"
+    );
     // Closed loop: a link with two parents.
-    let extra = r#"<joint name="jloop" type="fixed"><parent link="base"/><child link="cam"/></joint>"#;
+    let extra =
+        r#"<joint name="jloop" type="fixed"><parent link="base"/><child link="cam"/></joint>"#;
     let m = msg(load_str(&variant("1", "l1", "", extra), "cam"));
-    assert!(m.contains("link 'cam'") && m.contains("two parent joints") && m.contains("jloop"), "{m}");
+    assert!(
+        m.contains("link 'cam'") && m.contains("two parent joints") && m.contains("jloop"),
+        "{m}"
+    );
     // Missing mesh file.
     let vis = r#"<visual><geometry><mesh filename="package://nopkg/meshes/missing.stl"/></geometry></visual>"#;
     let m = msg(load_str(&variant("1", "l1", vis, ""), "cam"));
-    assert!(m.contains("link 'l1' visual #0") && m.contains("missing.stl") && m.contains("not found"), "{m}");
+    assert!(
+        m.contains("link 'l1' visual #0") && m.contains("missing.stl") && m.contains("not found"),
+        "{m}"
+    );
     // Zero mass on a moving link.
     let m = msg(load_str(&variant("0", "l1", "", ""), "cam"));
-    assert!(m.contains("link 'l1'") && m.contains("zero mass") && m.contains("j1"), "{m}");
+    assert!(
+        m.contains("link 'l1'") && m.contains("zero mass") && m.contains("j1"),
+        "{m}"
+    );
     // Negative mass.
     let m = msg(load_str(&variant("-2", "l1", "", ""), "cam"));
     assert!(m.contains("link 'l1'") && m.contains("negative"), "{m}");
     // Missing file.
-    let m = msg(Arm::load(Path::new("/nonexistent/robot.urdf"), "cam", &PhysicsConfig::default()));
+    let m = msg(Arm::load(
+        Path::new("/nonexistent/robot.urdf"),
+        "cam",
+        &PhysicsConfig::default(),
+    ));
     assert!(m.contains("/nonexistent/robot.urdf"), "{m}");
     // A movable joint without velocity/effort limits.
-    let bad_lim = variant("1", "l1", "", "").replace(r#"velocity="1" effort="10""#, r#"velocity="0" effort="10""#);
+    let bad_lim = variant("1", "l1", "", "")
+        .replace(r#"velocity="1" effort="10""#, r#"velocity="0" effort="10""#);
     let m = msg(load_str(&bad_lim, "cam"));
     assert!(m.contains("joint 'j1'") && m.contains("velocity"), "{m}");
 }
@@ -361,13 +457,22 @@ fn write_mesh_package(root: &Path) {
     let meshes = root.join("test_pkg").join("meshes");
     std::fs::create_dir_all(&meshes).unwrap();
     // A tetrahedron as binary STL (via stl_io) and as OBJ.
-    let p = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let p = [
+        [0.0f32, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+    ];
     let faces = [[0usize, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
     let tris: Vec<stl_io::Triangle> = faces
         .iter()
         .map(|f| stl_io::Triangle {
             normal: stl_io::Normal::new([0.0, 0.0, 0.0]),
-            vertices: [stl_io::Vertex::new(p[f[0]]), stl_io::Vertex::new(p[f[1]]), stl_io::Vertex::new(p[f[2]])],
+            vertices: [
+                stl_io::Vertex::new(p[f[0]]),
+                stl_io::Vertex::new(p[f[1]]),
+                stl_io::Vertex::new(p[f[2]]),
+            ],
         })
         .collect();
     let mut file = std::fs::File::create(meshes.join("tet.stl")).unwrap();
@@ -384,7 +489,9 @@ fn write_mesh_package(root: &Path) {
 
 #[test]
 fn mesh_urdf_with_package_paths_continuous_and_prismatic_joints() {
-    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests").join("data");
+    let data = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests")
+        .join("data");
     let urdf = data.join("mesh_arm.urdf");
     let tmp = std::env::temp_dir().join(format!("hs_robot_pkg_{}", std::process::id()));
     write_mesh_package(&tmp);
@@ -396,7 +503,10 @@ fn mesh_urdf_with_package_paths_continuous_and_prismatic_joints() {
     let mut arm = Arm::load(&urdf, "tool", &cfg).unwrap();
     assert_eq!(arm.dof(), 3);
     let lim = arm.joint_limits();
-    assert!(lim[0].lower.is_infinite() && lim[0].upper.is_infinite(), "continuous");
+    assert!(
+        lim[0].lower.is_infinite() && lim[0].upper.is_infinite(),
+        "continuous"
+    );
     assert!((lim[1].upper - 0.3).abs() < 1e-12, "prismatic");
     let vis = arm.visuals();
     let stl = vis.iter().find(|v| v.link == "link_a").unwrap();
@@ -419,7 +529,11 @@ fn mesh_urdf_with_package_paths_continuous_and_prismatic_joints() {
         arm.step(&[0.5, 0.05, -0.2]).unwrap();
     }
     let s = arm.state();
-    assert!((s.qdot[0] - 0.5).abs() < 1e-3 && (s.qdot[1] - 0.05).abs() < 1e-3, "{:?}", s.qdot);
+    assert!(
+        (s.qdot[0] - 0.5).abs() < 1e-3 && (s.qdot[1] - 0.05).abs() < 1e-3,
+        "{:?}",
+        s.qdot
+    );
     assert!(s.q[0] > 4.0 + 0.04);
 }
 
@@ -429,7 +543,12 @@ fn floating_base_falls_under_gravity() {
         floating_base: true,
         ..Default::default()
     };
-    let mut arm = Arm::load(&robots_dir().join("arm6.urdf"), "camera_optical_frame", &cfg).unwrap();
+    let mut arm = Arm::load(
+        &robots_dir().join("arm6.urdf"),
+        "camera_optical_frame",
+        &cfg,
+    )
+    .unwrap();
     let z0 = arm.state().camera_pose.translation.z;
     let n = arm.dof();
     for _ in 0..100 {

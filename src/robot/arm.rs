@@ -11,8 +11,8 @@ use crate::mesh::TriMesh;
 use crate::na::{self, DMatrix, DVector, Isometry3, Matrix3, UnitQuaternion, Vector3, Vector6};
 use rapier3d_f64::prelude::{
     ColliderBuilder, GenericJointBuilder, Group, InteractionGroups, InteractionTestMode,
-    JointAxesMask, JointAxis, MassProperties, MultibodyJointHandle, PhysicsWorld,
-    RigidBodyBuilder, RigidBodyHandle,
+    JointAxesMask, JointAxis, MassProperties, MultibodyJointHandle, PhysicsWorld, RigidBodyBuilder,
+    RigidBodyHandle,
 };
 use std::collections::HashMap;
 use std::path::Path;
@@ -121,10 +121,16 @@ impl std::fmt::Debug for Arm {
 
 fn check_cfg(cfg: &PhysicsConfig) -> Result<(), RobotError> {
     if !(cfg.dt.is_finite() && cfg.dt > 0.0) {
-        return Err(RobotError::Config(format!("dt = {} must be positive", cfg.dt)));
+        return Err(RobotError::Config(format!(
+            "dt = {} must be positive",
+            cfg.dt
+        )));
     }
     if !cfg.gravity.iter().all(|g| g.is_finite()) {
-        return Err(RobotError::Config(format!("gravity {:?} not finite", cfg.gravity)));
+        return Err(RobotError::Config(format!(
+            "gravity {:?} not finite",
+            cfg.gravity
+        )));
     }
     let h = cfg.base_pose.to_homogeneous();
     if !h.iter().all(|x| x.is_finite()) {
@@ -165,6 +171,9 @@ fn color_of(v: &urdf_rs::Visual, robot: &urdf_rs::Robot) -> [f32; 4] {
     [0.7, 0.7, 0.72, 1.0]
 }
 
+/// Total mass, centre of mass, principal moments and principal frame of a body.
+type BodyMass = (f64, Vector3<f64>, Vector3<f64>, Matrix3<f64>);
+
 /// Accumulated mass properties of one body (in the body frame).
 #[derive(Default)]
 struct MassAcc {
@@ -186,7 +195,7 @@ impl MassAcc {
     }
 
     /// (mass, com, principal moments, principal frame)
-    fn total(&self) -> Option<(f64, Vector3<f64>, Vector3<f64>, Matrix3<f64>)> {
+    fn total(&self) -> Option<BodyMass> {
         let mass: f64 = self.parts.iter().map(|p| p.0).sum();
         if mass <= 0.0 {
             return None;
@@ -214,13 +223,23 @@ impl MassAcc {
 impl Arm {
     /// Load a URDF file. Mesh paths resolve relative to the file's directory and
     /// `cfg.package_roots`.
-    pub fn load(urdf_path: &Path, camera_link: &str, cfg: &PhysicsConfig) -> Result<Arm, RobotError> {
+    pub fn load(
+        urdf_path: &Path,
+        camera_link: &str,
+        cfg: &PhysicsConfig,
+    ) -> Result<Arm, RobotError> {
         let xml = std::fs::read_to_string(urdf_path).map_err(|e| RobotError::Io {
             path: urdf_path.display().to_string(),
             message: e.to_string(),
         })?;
         let base = urdf_path.parent().unwrap_or(Path::new("."));
-        Self::build(&xml, &urdf_path.display().to_string(), base, camera_link, cfg)
+        Self::build(
+            &xml,
+            &urdf_path.display().to_string(),
+            base,
+            camera_link,
+            cfg,
+        )
     }
 
     /// Build from URDF text; relative mesh paths resolve against `base_dir`.
@@ -256,7 +275,10 @@ impl Arm {
         let full_chain: k::Chain<f64> = k::Chain::from(robot);
         let cam_name = &robot.links[model.camera].name;
         let end = full_chain.find_link(cam_name).ok_or_else(|| {
-            model.invalid(format!("link '{cam_name}'"), "not found in the kinematic chain".into())
+            model.invalid(
+                format!("link '{cam_name}'"),
+                "not found in the kinematic chain".into(),
+            )
         })?;
         let chain = k::SerialChain::from_end(end);
         if chain.dof() != model.path_joints.len() {
@@ -343,8 +365,10 @@ impl Arm {
         }
 
         // ---- rapier world ----
-        let mut world = PhysicsWorld::default();
-        world.gravity = vec_to_glam(&Vector3::from(cfg.gravity));
+        let mut world = PhysicsWorld {
+            gravity: vec_to_glam(&Vector3::from(cfg.gravity)),
+            ..Default::default()
+        };
         world.integration_parameters.dt = cfg.dt;
         world.integration_parameters.num_solver_iterations = cfg.solver_iterations.max(1);
         world.integration_parameters.num_internal_pgs_iterations = cfg.pgs_iterations.max(1);
@@ -359,7 +383,9 @@ impl Arm {
                 Some((pb, ji, frame1)) => {
                     let _ = ji;
                     let r = x_to(&axis_of(&robot.joints[*ji]));
-                    poses[*pb] * frame1 * Isometry3::from_parts(na::Translation3::identity(), r.inverse())
+                    poses[*pb]
+                        * frame1
+                        * Isometry3::from_parts(na::Translation3::identity(), r.inverse())
                 }
             };
             poses.push(pose);
@@ -375,7 +401,9 @@ impl Arm {
             if dynamic {
                 let Some((mass, com, moments, frame)) = b.mass.total() else {
                     let by = match &b.joint {
-                        Some((_, ji, _)) => format!(" (moved by joint '{}')", robot.joints[*ji].name),
+                        Some((_, ji, _)) => {
+                            format!(" (moved by joint '{}')", robot.joints[*ji].name)
+                        }
                         None => " (floating base)".into(),
                     };
                     return Err(model.invalid(
@@ -383,12 +411,14 @@ impl Arm {
                         format!("zero mass{by}: <inertial><mass> must be > 0 for a moving link"),
                     ));
                 };
-                builder = builder.additional_mass_properties(MassProperties::with_principal_inertia_frame(
-                    vec_to_glam(&com),
-                    mass,
-                    vec_to_glam(&moments),
-                    rotmat_to_glam(&frame),
-                ));
+                builder = builder.additional_mass_properties(
+                    MassProperties::with_principal_inertia_frame(
+                        vec_to_glam(&com),
+                        mass,
+                        vec_to_glam(&moments),
+                        rotmat_to_glam(&frame),
+                    ),
+                );
             }
             handles_rb.push(world.bodies.insert(builder.build()));
         }
@@ -396,7 +426,9 @@ impl Arm {
         // Multibody joints.
         let mut handle_of_joint = HashMap::new();
         for (bi, b) in bodies.iter().enumerate() {
-            let Some((pb, ji, frame1)) = &b.joint else { continue };
+            let Some((pb, ji, frame1)) = &b.joint else {
+                continue;
+            };
             let j = &robot.joints[*ji];
             let kind = if j.joint_type == urdf_rs::JointType::Prismatic {
                 Kind::Prismatic
@@ -409,7 +441,11 @@ impl Arm {
             };
             let r = x_to(&axis_of(j));
             let frame2 = Isometry3::from_parts(na::Translation3::identity(), r);
-            let lim = model.limits[model.path_joints.iter().position(|x| x == ji).expect("path joint")];
+            let lim = model.limits[model
+                .path_joints
+                .iter()
+                .position(|x| x == ji)
+                .expect("path joint")];
             let mut gj = GenericJointBuilder::new(mask)
                 .local_frame1(iso_to_glam(frame1))
                 .local_frame2(iso_to_glam(&frame2))
@@ -423,13 +459,19 @@ impl Arm {
                 .multibody_joints
                 .insert(handles_rb[*pb], handles_rb[bi], gj.build(), true)
                 .ok_or_else(|| {
-                    model.invalid(format!("joint '{}'", j.name), "rapier rejected the joint".into())
+                    model.invalid(
+                        format!("joint '{}'", j.name),
+                        "rapier rejected the joint".into(),
+                    )
                 })?;
             handle_of_joint.insert(*ji, (h, kind));
         }
         // Settle the root type (fixed or free) so that the dof layout is final.
         if let Some((h, _)) = handle_of_joint.values().next() {
-            let (mb, _) = world.multibody_joints.get_mut(*h).expect("multibody exists");
+            let (mb, _) = world
+                .multibody_joints
+                .get_mut(*h)
+                .expect("multibody exists");
             mb.forward_kinematics(&world.bodies, true);
         }
         let mut handles = Vec::new();
@@ -439,10 +481,16 @@ impl Arm {
         for &ji in &model.path_joints {
             let (h, kind) = handle_of_joint[&ji];
             let (mb, link_id) = world.multibody_joints.get(h).ok_or_else(|| {
-                model.invalid(format!("joint '{}'", robot.joints[ji].name), "missing in multibody".into())
+                model.invalid(
+                    format!("joint '{}'", robot.joints[ji].name),
+                    "missing in multibody".into(),
+                )
             })?;
             let link = mb.link(link_id).ok_or_else(|| {
-                model.invalid(format!("joint '{}'", robot.joints[ji].name), "missing link".into())
+                model.invalid(
+                    format!("joint '{}'", robot.joints[ji].name),
+                    "missing link".into(),
+                )
             })?;
             handles.push(h);
             kinds.push(kind);
@@ -450,7 +498,10 @@ impl Arm {
             dof_ids.push(link.assembly_id());
         }
         {
-            let (mb, _) = world.multibody_joints.get_mut(handles[0]).expect("multibody exists");
+            let (mb, _) = world
+                .multibody_joints
+                .get_mut(handles[0])
+                .expect("multibody exists");
             mb.set_self_contacts_enabled(false);
             let damping = mb.damping_mut();
             damping.fill(0.0);
@@ -469,16 +520,28 @@ impl Arm {
         let mut link_bodies = Vec::new();
         let mut visuals = Vec::new();
         let mut mesh_cache: HashMap<std::path::PathBuf, Arc<TriMesh>> = HashMap::new();
-        let group = InteractionGroups::new(Group::GROUP_1, Group::ALL.difference(Group::GROUP_1), InteractionTestMode::And);
+        let group = InteractionGroups::new(
+            Group::GROUP_1,
+            Group::ALL.difference(Group::GROUP_1),
+            InteractionTestMode::And,
+        );
         for (li, l) in robot.links.iter().enumerate() {
-            let Some((b, off)) = link_body[li] else { continue };
+            let Some((b, off)) = link_body[li] else {
+                continue;
+            };
             let body = handles_rb[b];
             link_bodies.push((l.name.clone(), body, off));
             let el = |kind: &str, i: usize| format!("link '{}' {kind} #{i}", l.name);
             for (vi, v) in l.visual.iter().enumerate() {
                 let local = off * pose_of(&v.origin);
-                let (mesh, scale) = geometry_mesh(&v.geometry, base_dir, cfg, &mut mesh_cache, cfg.load_visuals)
-                    .map_err(|e| with_element(e, &model, el("visual", vi)))?;
+                let (mesh, scale) = geometry_mesh(
+                    &v.geometry,
+                    base_dir,
+                    cfg,
+                    &mut mesh_cache,
+                    cfg.load_visuals,
+                )
+                .map_err(|e| with_element(e, &model, el("visual", vi)))?;
                 if let Some(mesh) = mesh {
                     visuals.push(VisualTemplate {
                         link: l.name.clone(),
@@ -502,7 +565,9 @@ impl Arm {
                             .density(0.0)
                             .collision_groups(group)
                             .build();
-                        world.colliders.insert_with_parent(col, body, &mut world.bodies);
+                        world
+                            .colliders
+                            .insert_with_parent(col, body, &mut world.bodies);
                     }
                 }
             }
@@ -585,7 +650,9 @@ impl Arm {
     /// motors. `joint_limits()` reports the scaled values.
     pub fn scale_effort_limits(&mut self, factor: f64) -> Result<(), RobotError> {
         if !(factor.is_finite() && factor > 0.0) {
-            return Err(RobotError::Config(format!("effort factor {factor} must be > 0")));
+            return Err(RobotError::Config(format!(
+                "effort factor {factor} must be > 0"
+            )));
         }
         let n = self.names.len();
         let (mb, _) = self
@@ -705,7 +772,12 @@ impl Arm {
     pub fn link_poses(&self) -> Vec<(String, Isometry3<f64>)> {
         self.link_bodies
             .iter()
-            .map(|(n, b, off)| (n.clone(), iso_from_glam(self.world.bodies[*b].position()) * off))
+            .map(|(n, b, off)| {
+                (
+                    n.clone(),
+                    iso_from_glam(self.world.bodies[*b].position()) * off,
+                )
+            })
             .collect()
     }
 
@@ -740,8 +812,8 @@ impl Arm {
             .multibody_joints
             .get_mut(self.handles[0])
             .expect("multibody exists");
-        for i in 0..n {
-            let v = qdot_command[i].clamp(-self.limits[i].velocity, self.limits[i].velocity);
+        for (i, &cmd) in qdot_command.iter().enumerate().take(n) {
+            let v = cmd.clamp(-self.limits[i].velocity, self.limits[i].velocity);
             if let Some(link) = mb.link_mut(self.link_ids[i]) {
                 link.joint
                     .data
@@ -756,7 +828,8 @@ impl Arm {
     /// The measured state: encoders, camera pose from the physics body, realised twist.
     pub fn state(&self) -> ArmState {
         let (q, qdot) = self.joint_state();
-        let camera_pose = iso_from_glam(self.world.bodies[self.camera_body].position()) * self.camera_offset;
+        let camera_pose =
+            iso_from_glam(self.world.bodies[self.camera_body].position()) * self.camera_offset;
         let j = self.camera_jacobian(&q);
         let xd = &j * DVector::from_column_slice(&qdot);
         let r = camera_pose.rotation.inverse();
@@ -821,7 +894,10 @@ impl Arm {
             let mut accepted = false;
             for _ in 0..12 {
                 let a = &jjt + DMatrix::identity(6, 6) * (lambda * lambda);
-                let Some(y) = a.cholesky().map(|c| c.solve(&DVector::from_column_slice(e.as_slice()))) else {
+                let Some(y) = a
+                    .cholesky()
+                    .map(|c| c.solve(&DVector::from_column_slice(e.as_slice())))
+                else {
                     lambda *= 10.0;
                     continue;
                 };
@@ -910,13 +986,17 @@ fn geometry_mesh(
         }
         G::Cylinder { radius, length } => {
             if !(*radius > 0.0 && *length > 0.0 && radius.is_finite() && length.is_finite()) {
-                return Err(bad(format!("cylinder radius {radius} length {length} must be positive")));
+                return Err(bad(format!(
+                    "cylinder radius {radius} length {length} must be positive"
+                )));
             }
             cylinder_mesh(*radius, *length, 32)
         }
         G::Capsule { radius, length } => {
             if !(*radius > 0.0 && *length >= 0.0 && radius.is_finite() && length.is_finite()) {
-                return Err(bad(format!("capsule radius {radius} length {length} invalid")));
+                return Err(bad(format!(
+                    "capsule radius {radius} length {length} invalid"
+                )));
             }
             capsule_mesh(*radius, *length, 16, 32)
         }

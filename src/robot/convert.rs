@@ -26,7 +26,10 @@ pub(crate) fn rot_from_glam(q: Rotation) -> UnitQuaternion<f64> {
 
 /// nalgebra isometry → rapier pose.
 pub(crate) fn iso_to_glam(iso: &Isometry3<f64>) -> Pose {
-    Pose::from_parts(vec_to_glam(&iso.translation.vector), rot_to_glam(&iso.rotation))
+    Pose::from_parts(
+        vec_to_glam(&iso.translation.vector),
+        rot_to_glam(&iso.rotation),
+    )
 }
 
 /// rapier pose → nalgebra isometry.

@@ -59,7 +59,9 @@ impl MappingConfig {
         if ok {
             Ok(())
         } else {
-            Err(RobotError::Config(format!("invalid mapping configuration {self:?}")))
+            Err(RobotError::Config(format!(
+                "invalid mapping configuration {self:?}"
+            )))
         }
     }
 }
@@ -180,10 +182,8 @@ impl TwistMapper {
             lambda = lam;
             qdot = task;
             if n > 6 && c.null_space_gain > 0.0 {
-                let z = DVector::from_iterator(
-                    n,
-                    (0..n).map(|i| if locked[i] { 0.0 } else { q0[i] }),
-                );
+                let z =
+                    DVector::from_iterator(n, (0..n).map(|i| if locked[i] { 0.0 } else { q0[i] }));
                 let nz = &z - &proj * &z;
                 for i in 0..n {
                     if !locked[i] {
@@ -224,7 +224,11 @@ impl TwistMapper {
                 continue;
             }
             let mut cap = l.velocity * c.velocity_fraction;
-            let dist = if v > 0.0 { l.upper - q[i] } else { q[i] - l.lower };
+            let dist = if v > 0.0 {
+                l.upper - q[i]
+            } else {
+                q[i] - l.lower
+            };
             if dist.is_finite() {
                 cap = cap.min(dist.max(0.0) / c.command_period);
             }
@@ -242,7 +246,10 @@ impl TwistMapper {
         let err = (&xa - &xd).norm() / xd.norm().max(1e-12);
         let position_limited: Vec<usize> = (0..n).filter(|&i| locked[i]).collect();
         let saturated = scale < 1.0 - 1e-12 || !position_limited.is_empty();
-        let qdot: Vec<f64> = qdot.iter().map(|x| if x.is_finite() { *x } else { 0.0 }).collect();
+        let qdot: Vec<f64> = qdot
+            .iter()
+            .map(|x| if x.is_finite() { *x } else { 0.0 })
+            .collect();
         Ok(JointCommand {
             qdot,
             damping: lambda,
@@ -251,14 +258,18 @@ impl TwistMapper {
             position_limited,
             achieved_twist: achieved,
             twist_error: if err.is_finite() { err } else { 1.0 },
-            twist_changed: !(err <= 1e-6),
+            twist_changed: err.is_nan() || err > 1e-6,
         })
     }
 }
 
 /// Damped least squares through the SVD of `j` (6×n): returns the joint velocities, the
 /// damping λ, and the projector `J⁺J` onto the row space (for the null-space term).
-fn dls(j: &DMatrix<f64>, xd: &DVector<f64>, c: &MappingConfig) -> (DVector<f64>, f64, DMatrix<f64>) {
+fn dls(
+    j: &DMatrix<f64>,
+    xd: &DVector<f64>,
+    c: &MappingConfig,
+) -> (DVector<f64>, f64, DMatrix<f64>) {
     let n = j.ncols();
     // SVD of Jᵀ (n×6, n ≥ 6 or not) gives the right singular vectors of J as U.
     let svd = j.transpose().svd(true, true);
@@ -312,7 +323,9 @@ mod tests {
     use std::path::Path;
 
     fn arm(name: &str) -> Arm {
-        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("robots").join(name);
+        let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("robots")
+            .join(name);
         Arm::load(&p, "camera_optical_frame", &PhysicsConfig::default()).unwrap()
     }
 
@@ -320,11 +333,16 @@ mod tests {
     fn exact_twist_away_from_limits_and_singularities() {
         let a = arm("arm6.urdf");
         let q = [0.3, -1.2, 1.4, -1.6, -1.57, 0.2];
-        let t = Twist::new(Vector3::new(0.02, 0.01, -0.03), Vector3::new(0.05, 0.0, 0.1));
+        let t = Twist::new(
+            Vector3::new(0.02, 0.01, -0.03),
+            Vector3::new(0.05, 0.0, 0.1),
+        );
         let c = TwistMapper::default().map(&a, &q, &t);
         assert!(!c.saturated && c.damping == 0.0 && c.velocity_scale == 1.0);
         assert!(c.twist_error < 1e-10 && !c.twist_changed);
-        assert!((c.achieved_twist.v - t.v).norm() < 1e-12 && (c.achieved_twist.w - t.w).norm() < 1e-12);
+        assert!(
+            (c.achieved_twist.v - t.v).norm() < 1e-12 && (c.achieved_twist.w - t.w).norm() < 1e-12
+        );
     }
 
     #[test]
@@ -344,7 +362,10 @@ mod tests {
             .zip(a.joint_limits())
             .map(|(v, l)| v.abs() / l.velocity)
             .fold(0.0, f64::max);
-        assert!((worst - 1.0).abs() < 1e-9, "one joint at its limit: {worst}");
+        assert!(
+            (worst - 1.0).abs() < 1e-9,
+            "one joint at its limit: {worst}"
+        );
     }
 
     #[test]
@@ -366,13 +387,18 @@ mod tests {
         // Joint 1 near its upper limit; zero twist: only the null-space term acts.
         let q = [2.7, -0.4, 0.1, -2.2, 0.1, 1.9, 0.6];
         let c = TwistMapper::default().map(&a, &q, &Twist::zero());
-        assert!(c.qdot[0] < 0.0, "joint 1 moves back from its limit: {:?}", c.qdot);
+        assert!(
+            c.qdot[0] < 0.0,
+            "joint 1 moves back from its limit: {:?}",
+            c.qdot
+        );
         let j = a.camera_jacobian(&q);
         let xd = &j * DVector::from_column_slice(&c.qdot);
         assert!(xd.norm() < 1e-9, "camera stays still: {xd}");
         // A 6-DOF arm has no null space: zero twist gives zero motion.
         let a6 = arm("arm6.urdf");
-        let c6 = TwistMapper::default().map(&a6, &[0.3, -1.2, 1.4, -1.6, -1.57, 0.2], &Twist::zero());
+        let c6 =
+            TwistMapper::default().map(&a6, &[0.3, -1.2, 1.4, -1.6, -1.57, 0.2], &Twist::zero());
         assert!(c6.qdot.iter().all(|v| v.abs() < 1e-12));
     }
 
@@ -385,6 +411,10 @@ mod tests {
         let c = m.map(&a, &[0.0; 6], &t);
         assert!(c.qdot.iter().all(|v| *v == 0.0) && c.saturated);
         assert!(m.try_map(&a, &[0.0; 5], &Twist::zero()).is_err());
-        assert!(TwistMapper::new(MappingConfig { command_period: 0.0, ..Default::default() }).is_err());
+        assert!(TwistMapper::new(MappingConfig {
+            command_period: 0.0,
+            ..Default::default()
+        })
+        .is_err());
     }
 }

@@ -141,7 +141,7 @@ fn flat_mesh(tris: impl Iterator<Item = [[f32; 3]; 3]>) -> TriMesh {
             ab[0] * ac[1] - ab[1] * ac[0],
         ];
         let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-        if !(l > 0.0) || !l.is_finite() {
+        if l.is_nan() || l <= 0.0 || !l.is_finite() {
             continue;
         }
         let n = [n[0] / l, n[1] / l, n[2] / l];
@@ -188,7 +188,6 @@ pub fn load_obj(path: &Path) -> Result<TriMesh, RobotError> {
         triangulate: true,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     let (models, _materials) =
         tobj::load_obj(path, &opts).map_err(|e| err(format!("invalid OBJ: {e}")))?;
@@ -202,9 +201,9 @@ pub fn load_obj(path: &Path) -> Result<TriMesh, RobotError> {
         let pos = |i: u32| {
             let i = i as usize * 3;
             [
-                mesh.positions[i] as f32,
-                mesh.positions[i + 1] as f32,
-                mesh.positions[i + 2] as f32,
+                mesh.positions[i],
+                mesh.positions[i + 1],
+                mesh.positions[i + 2],
             ]
         };
         let part = if mesh.normals.len() == mesh.positions.len() {
@@ -215,9 +214,9 @@ pub fn load_obj(path: &Path) -> Result<TriMesh, RobotError> {
             };
             for i in 0..nv {
                 let n = [
-                    mesh.normals[3 * i] as f32,
-                    mesh.normals[3 * i + 1] as f32,
-                    mesh.normals[3 * i + 2] as f32,
+                    mesh.normals[3 * i],
+                    mesh.normals[3 * i + 1],
+                    mesh.normals[3 * i + 2],
                 ];
                 let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
                 part.normals.push(if l > 0.0 && l.is_finite() {
@@ -287,14 +286,23 @@ mod tests {
         let p = resolve_mesh_path("../meshes/a.stl", &urdf_dir, &[]).unwrap();
         assert!(p.is_file());
         // Via an explicit package root from elsewhere.
-        let p = resolve_mesh_path("package://my_pkg/meshes/a.stl", Path::new("/"), &[d.clone()])
-            .unwrap();
+        let p = resolve_mesh_path(
+            "package://my_pkg/meshes/a.stl",
+            Path::new("/"),
+            std::slice::from_ref(&d),
+        )
+        .unwrap();
         assert!(p.is_file());
         // Missing: error names the file and where it looked.
         let e = resolve_mesh_path("package://other/x.stl", &urdf_dir, &[]).unwrap_err();
         let msg = e.to_string();
-        assert!(msg.contains("package://other/x.stl") && msg.contains("other"), "{msg}");
-        let e = load_mesh(&d.join("x.ply"), [1.0; 3]).unwrap_err().to_string();
+        assert!(
+            msg.contains("package://other/x.stl") && msg.contains("other"),
+            "{msg}"
+        );
+        let e = load_mesh(&d.join("x.ply"), [1.0; 3])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("x.ply"), "{e}");
     }
 }

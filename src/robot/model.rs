@@ -85,7 +85,10 @@ impl Model {
         let mut link_index = HashMap::new();
         for (i, l) in robot.links.iter().enumerate() {
             if link_index.insert(l.name.clone(), i).is_some() {
-                return Err(invalid(format!("link '{}'", l.name), "defined twice".into()));
+                return Err(invalid(
+                    format!("link '{}'", l.name),
+                    "defined twice".into(),
+                ));
             }
         }
         if robot.links.is_empty() {
@@ -101,13 +104,22 @@ impl Model {
                 return Err(invalid(el, "defined twice".into()));
             }
             let p = *link_index.get(&j.parent.link).ok_or_else(|| {
-                invalid(el.clone(), format!("parent link '{}' is not defined", j.parent.link))
+                invalid(
+                    el.clone(),
+                    format!("parent link '{}' is not defined", j.parent.link),
+                )
             })?;
             let c = *link_index.get(&j.child.link).ok_or_else(|| {
-                invalid(el.clone(), format!("child link '{}' is not defined", j.child.link))
+                invalid(
+                    el.clone(),
+                    format!("child link '{}' is not defined", j.child.link),
+                )
             })?;
             if p == c {
-                return Err(invalid(el, format!("link '{}' is its own parent", j.parent.link)));
+                return Err(invalid(
+                    el,
+                    format!("link '{}' is its own parent", j.parent.link),
+                ));
             }
             if let Some(other) = parent_joint[c] {
                 return Err(invalid(
@@ -120,7 +132,12 @@ impl Model {
             }
             parent_joint[c] = Some(ji);
             child_joints[p].push(ji);
-            let finite = j.origin.xyz.iter().chain(j.origin.rpy.iter()).all(|x| x.is_finite());
+            let finite = j
+                .origin
+                .xyz
+                .iter()
+                .chain(j.origin.rpy.iter())
+                .all(|x| x.is_finite());
             if !finite {
                 return Err(invalid(el, "non-finite <origin>".into()));
             }
@@ -135,7 +152,7 @@ impl Model {
             }
             if is_movable(&j.joint_type) {
                 let a = Vector3::new(j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]);
-                if !(a.norm() > 1e-9) || !a.iter().all(|x| x.is_finite()) {
+                if !a.iter().all(|x| x.is_finite()) || a.norm() <= 1e-9 {
                     return Err(invalid(el, format!("<axis xyz> {a:?} is not a direction")));
                 }
             }
@@ -205,7 +222,11 @@ impl Model {
                 i.inertia.izz,
             ];
             if vals.iter().any(|v| !v.is_finite())
-                || i.origin.xyz.iter().chain(i.origin.rpy.iter()).any(|v| !v.is_finite())
+                || i.origin
+                    .xyz
+                    .iter()
+                    .chain(i.origin.rpy.iter())
+                    .any(|v| !v.is_finite())
             {
                 return Err(invalid(el, "non-finite value in <inertial>".into()));
             }
@@ -229,7 +250,10 @@ impl Model {
         for (ji, j) in robot.joints.iter().enumerate() {
             if j.joint_type == JointType::Floating {
                 let p = link_index[&j.parent.link];
-                if p != root || robot.links[root].inertial.mass.value != 0.0 || child_joints[root].len() != 1 {
+                if p != root
+                    || robot.links[root].inertial.mass.value != 0.0
+                    || child_joints[root].len() != 1
+                {
                     return Err(invalid(
                         format!("joint '{}'", j.name),
                         "a floating joint is only supported as the single joint of a massless root link (a free base)".into(),
@@ -238,16 +262,18 @@ impl Model {
                 floating_joint = Some(ji);
             }
         }
-        let camera = *link_index.get(camera_link).ok_or_else(|| RobotError::MissingCameraLink {
-            path: path.to_string(),
-            link: camera_link.to_string(),
-            available: robot
-                .links
-                .iter()
-                .map(|l| l.name.as_str())
-                .collect::<Vec<_>>()
-                .join(", "),
-        })?;
+        let camera = *link_index
+            .get(camera_link)
+            .ok_or_else(|| RobotError::MissingCameraLink {
+                path: path.to_string(),
+                link: camera_link.to_string(),
+                available: robot
+                    .links
+                    .iter()
+                    .map(|l| l.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })?;
         // Root → camera path.
         let mut path_joints = Vec::new();
         let mut l = camera;
@@ -269,7 +295,10 @@ impl Model {
             let j = &robot.joints[ji];
             let el = format!("joint '{}'", j.name);
             if j.mimic.is_some() {
-                return Err(invalid(el, "mimic joints on the camera path are not supported".into()));
+                return Err(invalid(
+                    el,
+                    "mimic joints on the camera path are not supported".into(),
+                ));
             }
             let lim = &j.limit;
             let (lower, upper) = if j.joint_type == JointType::Continuous {

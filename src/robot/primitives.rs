@@ -79,7 +79,12 @@ pub fn cylinder_mesh(radius: f64, length: f64, segments: usize) -> TriMesh {
     }
     for i in 0..n as u32 {
         let j = (i + 1) % n as u32;
-        let (b0, t0, b1, t1) = (side0 + 2 * i, side0 + 2 * i + 1, side0 + 2 * j, side0 + 2 * j + 1);
+        let (b0, t0, b1, t1) = (
+            side0 + 2 * i,
+            side0 + 2 * i + 1,
+            side0 + 2 * j,
+            side0 + 2 * j + 1,
+        );
         m.indices.extend_from_slice(&[b0, b1, t1, b0, t1, t0]);
     }
     // Caps.
@@ -132,7 +137,8 @@ pub fn capsule_mesh(radius: f64, length: f64, rings: usize, segments: usize) -> 
             let th = std::f32::consts::TAU * j as f32 / segs as f32;
             let (st, ct) = th.sin_cos();
             let nrm = [sp * ct, sp * st, cp];
-            m.positions.push([r * nrm[0], r * nrm[1], r * nrm[2] + offset]);
+            m.positions
+                .push([r * nrm[0], r * nrm[1], r * nrm[2] + offset]);
             m.normals.push(nrm);
         }
     }
@@ -204,7 +210,10 @@ mod tests {
         check_valid(&m);
         let exact = std::f64::consts::PI * 0.01 * 0.4;
         let v = volume(&m);
-        assert!(v > 0.0 && (v - exact).abs() / exact < 0.01, "{v} vs {exact}");
+        assert!(
+            v > 0.0 && (v - exact).abs() / exact < 0.01,
+            "{v} vs {exact}"
+        );
     }
 
     #[test]
@@ -213,7 +222,10 @@ mod tests {
         check_valid(&s);
         let exact = 4.0 / 3.0 * std::f64::consts::PI * 0.008;
         let v = volume(&s);
-        assert!(v > 0.0 && (v - exact).abs() / exact < 0.01, "{v} vs {exact}");
+        assert!(
+            v > 0.0 && (v - exact).abs() / exact < 0.01,
+            "{v} vs {exact}"
+        );
         let c = capsule_mesh(0.1, 0.3, 32, 64);
         check_valid(&c);
         let exact = 4.0 / 3.0 * std::f64::consts::PI * 0.001 + std::f64::consts::PI * 0.01 * 0.3;
