@@ -1,6 +1,5 @@
-//! Simulation beds that own time: the ideal free-flying camera (a fast mode, like ViSP's
-//! vpSimulatorCamera but with the full homography front end in the loop) and, in
-//! [`crate::sim::arm`]-style runners elsewhere, the simulated arm.
+//! The ideal free-flying camera bed: a fast mode, like ViSP's vpSimulatorCamera but with
+//! the full homography front end in the loop.
 
 use crate::camera::Intrinsics;
 use crate::control::{
@@ -14,8 +13,11 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 /// Errors of a simulation bed.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 pub enum SimError {
+    /// The arm could not be set up or driven.
+    #[error(transparent)]
+    Robot(#[from] crate::robot::RobotError),
     /// A setting is out of range.
     #[error("invalid {field}: {why}")]
     InvalidConfig {
