@@ -1,1 +1,369 @@
 //! Scenario files: serde configuration and validation (issue 6).
+//!
+//! A scenario is a TOML file with the sections `[robot]`, `[camera]`, `[target]`,
+//! `[initial]`, `[reference]`, `[desired]`, `[control]`, `[estimator]`, `[sim]`, `[stop]` and
+//! `[output]` (see `scenarios/example.toml`, which documents every field). Unknown keys are
+//! errors. Loading ([`Scenario::from_file`], [`Scenario::from_str`]) checks the schema;
+//! [`Scenario::validate`] checks everything else that can be checked without running.
+//! Command-line overrides (`--set camera.rate_hz=60`) go through
+//! [`Scenario::apply_overrides`], which edits the parsed TOML tree and deserialises again, so
+//! an override is checked exactly like the file.
+
+mod error;
+mod motion;
+mod sections;
+mod validate;
+
+pub use error::{Problem, ScenarioError};
+pub use motion::{standoff_pose, DesiredMotion};
+pub use sections::{
+    default_target_pose, CameraConfig, ControlConfig, DesiredConfig, DesiredKind,
+    EstimatorConfig, EstimatorForm, FeatureLossPolicy, Gain, InitialConfig, InitialDepth,
+    OutputConfig, PoseConfig, ReferenceConfig, ReferenceKind, RobotConfig, SimConfig, SimMode,
+    StopConfig, TargetConfig, TargetPattern, Waypoint,
+};
+
+use crate::na::Isometry3;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A whole scenario: every section of the file, with defaults filled in.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Scenario {
+    /// Free text shown by `check` and written into the summary.
+    pub description: String,
+    /// `[robot]`: the arm (required in arm mode, ignored in free-flying mode).
+    pub robot: Option<RobotConfig>,
+    /// `[camera]`: intrinsics, image size, rate, latency, noise.
+    pub camera: CameraConfig,
+    /// `[target]`: the planar pattern.
+    pub target: TargetConfig,
+    /// `[initial]`: the starting camera pose or joint positions.
+    pub initial: InitialConfig,
+    /// `[reference]`: the reference camera F*.
+    pub reference: ReferenceConfig,
+    /// `[desired]`: the desired camera F_d(t).
+    pub desired: DesiredConfig,
+    /// `[control]`: controller gains.
+    pub control: ControlConfig,
+    /// `[estimator]`: depth estimator.
+    pub estimator: EstimatorConfig,
+    /// `[sim]`: rates, duration, seed, mode.
+    pub sim: SimConfig,
+    /// `[stop]`: convergence and abort criteria.
+    pub stop: StopConfig,
+    /// `[output]`: frame dumps and plots.
+    pub output: OutputConfig,
+    /// Where the scenario came from (file path or given name); used in error messages.
+    #[serde(skip)]
+    origin: String,
+    /// The TOML tree as written (before defaults), edited by overrides.
+    #[serde(skip)]
+    source: toml::Table,
+}
+
+impl Scenario {
+    /// Read and parse a scenario file. Errors name the file, the line/column and key.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Scenario::from_str(&text, &path.display().to_string())
+    }
+
+    /// Parse scenario text; `origin` names it in error messages (usually the file path).
+    pub fn from_str(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
+        let source: toml::Table =
+            toml::from_str(text).map_err(|e| error::parse_error(origin, text, &e))?;
+        let mut scenario: Scenario =
+            toml::from_str(text).map_err(|e| error::parse_error(origin, text, &e))?;
+        scenario.origin = origin.to_string();
+        scenario.source = source;
+        Ok(scenario)
+    }
+
+    /// Where the scenario came from (file path or the name given to [`Scenario::from_str`]).
+    pub fn origin(&self) -> &str {
+        &self.origin
+    }
+
+    /// Apply `key.path=value` overrides in order (the CLI's `--set`). The value is parsed as
+    /// a TOML value (`60`, `true`, `[1, 2, 3]`, `"text"`) and falls back to a plain string
+    /// (`free-flying`). The key must be a field of the scenario schema (it need not be
+    /// written in the file: defaults can be overridden); an unknown key, a value of the
+    /// wrong type or a path through a non-table is an error naming the assignment. On error
+    /// `self` is left unchanged.
+    pub fn apply_overrides<S: AsRef<str>>(&mut self, overrides: &[S]) -> Result<(), ScenarioError> {
+        let mut tree = self.source.clone();
+        for assignment in overrides {
+            let assignment = assignment.as_ref();
+            let fail = |reason: String| ScenarioError::Override {
+                origin: self.origin.clone(),
+                assignment: assignment.to_string(),
+                reason,
+            };
+            let (key, value) = assignment
+                .split_once('=')
+                .ok_or_else(|| fail("expected KEY=VALUE".to_string()))?;
+            let key = key.trim();
+            let path: Vec<&str> = key.split('.').map(str::trim).collect();
+            if path.iter().any(|p| p.is_empty()) {
+                return Err(fail(format!("bad key path `{key}`")));
+            }
+            let value = parse_value(value.trim());
+            set_path(&mut tree, &path, value).map_err(fail)?;
+            // Check this override on its own, so the error names the key that broke.
+            deserialize_tree(&tree).map_err(|(k, m)| {
+                let k = k.unwrap_or_else(|| key.to_string());
+                if m.contains("unknown field") {
+                    fail(format!("unknown key `{key}` ({m})"))
+                } else {
+                    fail(format!("in `{k}`: {m}"))
+                }
+            })?;
+        }
+        let mut scenario = deserialize_tree(&tree).map_err(|(_, m)| ScenarioError::Override {
+            origin: self.origin.clone(),
+            assignment: overrides
+                .iter()
+                .map(|s| s.as_ref().to_string())
+                .collect::<Vec<_>>()
+                .join(" "),
+            reason: m,
+        })?;
+        scenario.origin = std::mem::take(&mut self.origin);
+        scenario.source = tree;
+        *self = scenario;
+        Ok(())
+    }
+
+    /// The directory relative paths of a scenario file are resolved against: the parent of
+    /// the file named by `origin` (or `.` for a bare file name).
+    pub fn default_base_dir(&self) -> PathBuf {
+        match Path::new(&self.origin).parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        }
+    }
+
+    /// Resolve a path written in the scenario against `base_dir` (absolute paths unchanged).
+    pub fn resolve_path(base_dir: &Path, p: &Path) -> PathBuf {
+        if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            base_dir.join(p)
+        }
+    }
+
+    /// The desired camera motion in the world; `None` when `[desired]` lacks a field its kind
+    /// needs ([`Scenario::validate`] names it).
+    pub fn desired_motion(&self) -> Option<DesiredMotion> {
+        motion::resolve(&self.desired, &self.target)
+    }
+
+    /// The target frame's pose in the world.
+    pub fn target_pose(&self) -> Isometry3<f64> {
+        self.target.pose.to_isometry()
+    }
+
+    /// A short human-readable description (what `check` prints).
+    pub fn describe(&self) -> String {
+        let mut s = String::new();
+        let name = if self.description.is_empty() {
+            self.origin.as_str()
+        } else {
+            self.description.as_str()
+        };
+        s.push_str(&format!("scenario: {name}\n"));
+        match (&self.sim.mode, &self.robot) {
+            (SimMode::Arm, Some(r)) => s.push_str(&format!(
+                "  mode: arm, URDF {}, camera link `{}`\n",
+                r.urdf.display(),
+                r.camera_link
+            )),
+            (SimMode::Arm, None) => s.push_str("  mode: arm (no [robot] section!)\n"),
+            (SimMode::FreeFlying, _) => s.push_str("  mode: free-flying camera\n"),
+        }
+        let c = &self.camera;
+        s.push_str(&format!(
+            "  camera: {}x{} px, fx {} fy {}, {} Hz, latency {} frames, noise {} px\n",
+            c.width, c.height, c.fx, c.fy, c.rate_hz, c.latency_frames, c.pixel_noise_px
+        ));
+        s.push_str(&format!(
+            "  target: {:?}, {} m square at xyz {:?}\n",
+            self.target.pattern, self.target.size_m, self.target.pose.xyz
+        ));
+        let start = match (&self.initial.joints, &self.initial.camera_pose) {
+            (Some(q), _) => format!("joints {q:?}"),
+            (None, Some(p)) => format!("camera at xyz {:?} rpy {:?}", p.xyz, p.rpy),
+            (None, None) => "unspecified".to_string(),
+        };
+        s.push_str(&format!("  initial: {start}\n"));
+        let desired = match self.desired_motion() {
+            Some(DesiredMotion::Fixed(p)) => {
+                format!("regulation to camera at {:?}", p.translation.vector.as_slice())
+            }
+            Some(DesiredMotion::Circle {
+                radius_m,
+                frequency_hz,
+                yaw_amplitude_rad,
+                ..
+            }) => format!(
+                "circle r = {radius_m} m at {frequency_hz} Hz, yaw ±{yaw_amplitude_rad} rad"
+            ),
+            Some(DesiredMotion::Waypoints(w)) => format!("{} waypoints", w.len()),
+            None => "incomplete".to_string(),
+        };
+        s.push_str(&format!("  desired: {desired}\n"));
+        let e = &self.estimator;
+        s.push_str(&format!(
+            "  control: K_ω {:?}, K_v {:?}; estimator γ₁ {} γ₂ {} N {} ({:?}, {} frames), ẑ₁*(0) {:?}\n",
+            self.control.k_omega.diagonal(),
+            self.control.k_v.diagonal(),
+            e.gamma1,
+            e.gamma2,
+            e.stack_size,
+            e.form,
+            e.window_frames,
+            e.initial_depth()
+        ));
+        s.push_str(&format!(
+            "  sim: {} s at {} Hz physics ({} steps per frame), seed {}",
+            self.sim.duration_s,
+            self.sim.physics_rate_hz,
+            self.sim.steps_per_frame(self.camera.rate_hz),
+            self.sim.seed
+        ));
+        s
+    }
+}
+
+/// Parse an override value as TOML, falling back to a plain string.
+fn parse_value(text: &str) -> toml::Value {
+    let doc = format!("v = {text}");
+    match toml::from_str::<toml::Table>(&doc) {
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or_else(|| toml::Value::String(text.to_string())),
+        Err(_) => toml::Value::String(text.to_string()),
+    }
+}
+
+/// Set `path` in `tree`, creating missing tables; array elements are addressed by index.
+fn set_path(tree: &mut toml::Table, path: &[&str], value: toml::Value) -> Result<(), String> {
+    let (last, parents) = path.split_last().ok_or("empty key")?;
+    let mut cur: &mut toml::Value = {
+        let first = parents.first().copied().unwrap_or(last);
+        if parents.is_empty() {
+            tree.insert(last.to_string(), value);
+            return Ok(());
+        }
+        tree.entry(first.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+    };
+    let mut walked = parents[0].to_string();
+    for part in &parents[1..] {
+        cur = step(cur, part, &walked)?;
+        walked = format!("{walked}.{part}");
+    }
+    match cur {
+        toml::Value::Table(t) => {
+            t.insert(last.to_string(), value);
+            Ok(())
+        }
+        toml::Value::Array(a) => {
+            let i: usize = last
+                .parse()
+                .map_err(|_| format!("`{walked}` is an array: `{last}` is not an index"))?;
+            let n = a.len();
+            let slot = a
+                .get_mut(i)
+                .ok_or_else(|| format!("`{walked}` has {n} elements, no index {i}"))?;
+            *slot = value;
+            Ok(())
+        }
+        other => Err(format!(
+            "`{walked}` is a {}, not a table",
+            other.type_str()
+        )),
+    }
+}
+
+fn step<'a>(cur: &'a mut toml::Value, part: &str, walked: &str) -> Result<&'a mut toml::Value, String> {
+    match cur {
+        toml::Value::Table(t) => Ok(t
+            .entry(part.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))),
+        toml::Value::Array(a) => {
+            let n = a.len();
+            let i: usize = part
+                .parse()
+                .map_err(|_| format!("`{walked}` is an array: `{part}` is not an index"))?;
+            a.get_mut(i)
+                .ok_or_else(|| format!("`{walked}` has {n} elements, no index {i}"))
+        }
+        other => Err(format!("`{walked}` is a {}, not a table", other.type_str())),
+    }
+}
+
+/// Deserialise a scenario from an edited tree; on error, the key path (when found) and the
+/// message.
+fn deserialize_tree(tree: &toml::Table) -> Result<Scenario, (Option<String>, String)> {
+    let text = toml::to_string(tree).map_err(|e| (None, e.to_string()))?;
+    toml::from_str::<Scenario>(&text).map_err(|e| {
+        let key = e
+            .span()
+            .and_then(|s| error::key_path_at(&text, s.start));
+        (key, e.message().trim().to_string())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_parse_from_empty_text() {
+        let s = Scenario::from_str("", "empty").unwrap();
+        assert_eq!(s.camera.fx, 800.0);
+        assert_eq!(s.camera.width, 640);
+        assert_eq!(s.estimator.stack_size, 20);
+        assert_eq!(s.estimator.initial_depth(), InitialDepth::Ratio(0.5));
+        assert_eq!(s.origin(), "empty");
+        assert_eq!(s.sim.steps_per_frame(s.camera.rate_hz), 33);
+    }
+
+    #[test]
+    fn override_values_parse_as_toml_then_string() {
+        assert_eq!(parse_value("60"), toml::Value::Integer(60));
+        assert_eq!(parse_value("true"), toml::Value::Boolean(true));
+        assert_eq!(
+            parse_value("free-flying"),
+            toml::Value::String("free-flying".into())
+        );
+        assert_eq!(parse_value("\"x y\""), toml::Value::String("x y".into()));
+        assert!(matches!(parse_value("[1, 2, 3]"), toml::Value::Array(a) if a.len() == 3));
+    }
+
+    #[test]
+    fn overrides_index_arrays_and_refuse_scalars_as_tables() {
+        let mut s = Scenario::from_str(
+            "[desired]\nkind = \"waypoints\"\n[[desired.waypoints]]\nt = 0.0\nxyz = [0, 0, 0]\nrpy = [0, 0, 0]\n",
+            "w",
+        )
+        .unwrap();
+        s.apply_overrides(&["desired.waypoints.0.t=2.5"]).unwrap();
+        assert_eq!(s.desired.waypoints[0].t, 2.5);
+        let e = s.apply_overrides(&["desired.waypoints.3.t=1"]).unwrap_err();
+        assert!(e.to_string().contains("no index 3"), "{e}");
+        let e = s.apply_overrides(&["camera.fx.deep=1"]).unwrap_err();
+        assert!(e.to_string().contains("camera.fx"), "{e}");
+        let e = s.apply_overrides(&["no_equals_sign"]).unwrap_err();
+        assert!(e.to_string().contains("KEY=VALUE"), "{e}");
+        // Failed overrides leave the scenario as it was.
+        assert_eq!(s.desired.waypoints[0].t, 2.5);
+    }
+}

@@ -1,0 +1,578 @@
+//! The sections of a scenario file, one struct per `[table]`.
+//!
+//! World frame: z up, the robot base at the origin unless `[robot] base` says otherwise.
+//! Poses are `{ xyz = [m, m, m], rpy = [rad, rad, rad] }` with the URDF convention
+//! R = R_z(yaw) · R_y(pitch) · R_x(roll) (fixed axes x, y, z). Camera poses are poses of the
+//! camera's optical frame (z forward, x right, y down; MATH.md).
+
+use crate::camera::Intrinsics;
+use crate::na::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// A rigid pose: translation in metres and roll-pitch-yaw in radians (URDF convention).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseConfig {
+    /// Translation [x, y, z] in metres.
+    #[serde(default)]
+    pub xyz: [f64; 3],
+    /// Rotation [roll, pitch, yaw] in radians: R = R_z(yaw) R_y(pitch) R_x(roll).
+    #[serde(default)]
+    pub rpy: [f64; 3],
+}
+
+impl PoseConfig {
+    /// A pose from its translation and roll-pitch-yaw angles.
+    pub fn new(xyz: [f64; 3], rpy: [f64; 3]) -> Self {
+        Self { xyz, rpy }
+    }
+
+    /// The pose as an isometry (maps points of the posed frame into the parent frame).
+    pub fn to_isometry(&self) -> Isometry3<f64> {
+        let [x, y, z] = self.xyz;
+        let [r, p, yaw] = self.rpy;
+        Isometry3::from_parts(
+            Translation3::new(x, y, z),
+            UnitQuaternion::from_euler_angles(r, p, yaw),
+        )
+    }
+
+    /// True when every number is finite.
+    pub fn is_finite(&self) -> bool {
+        self.xyz.iter().chain(self.rpy.iter()).all(|v| v.is_finite())
+    }
+}
+
+/// A gain: one number for all three axes, or one per axis.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Gain {
+    /// The same gain on every axis.
+    Scalar(f64),
+    /// One gain per axis (x, y, z of the error vector).
+    PerAxis([f64; 3]),
+}
+
+impl Gain {
+    /// The diagonal of the gain matrix.
+    pub fn diagonal(&self) -> [f64; 3] {
+        match *self {
+            Gain::Scalar(k) => [k; 3],
+            Gain::PerAxis(k) => k,
+        }
+    }
+
+    /// The diagonal as a vector.
+    pub fn as_vector(&self) -> Vector3<f64> {
+        Vector3::from(self.diagonal())
+    }
+}
+
+impl Default for Gain {
+    fn default() -> Self {
+        Gain::Scalar(1.0)
+    }
+}
+
+/// `[robot]`: the arm carrying the camera.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotConfig {
+    /// URDF file, relative to the scenario file's directory (or absolute).
+    pub urdf: PathBuf,
+    /// Name of the URDF link whose frame is the camera's optical frame (z forward, x right,
+    /// y down).
+    #[serde(default = "default_camera_link")]
+    pub camera_link: String,
+    /// Pose of the robot's root link in the world.
+    #[serde(default)]
+    pub base: PoseConfig,
+    /// Directories searched for `package://NAME/...` mesh URIs (a `package://NAME/rest`
+    /// resolves to `ROOT/NAME/rest`); relative to the scenario file's directory.
+    #[serde(default)]
+    pub package_roots: Vec<PathBuf>,
+}
+
+fn default_camera_link() -> String {
+    "camera_optical_frame".to_string()
+}
+
+/// `[camera]`: intrinsics, image size, frame rate and image imperfections.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CameraConfig {
+    /// Focal length along u, pixels.
+    pub fx: f64,
+    /// Focal length along v, pixels.
+    pub fy: f64,
+    /// Principal point u coordinate, pixels (pixel (0,0) is the centre of the top-left pixel).
+    pub u0: f64,
+    /// Principal point v coordinate, pixels.
+    pub v0: f64,
+    /// Skew of the intrinsic matrix (0 for square pixels).
+    pub skew: f64,
+    /// Image width, pixels.
+    pub width: u32,
+    /// Image height, pixels.
+    pub height: u32,
+    /// Frame rate in Hz: the controller runs once per frame.
+    pub rate_hz: f64,
+    /// Frames of delay between exposure and the controller seeing the image.
+    pub latency_frames: u32,
+    /// Standard deviation of Gaussian noise added to detected feature pixels, pixels.
+    pub pixel_noise_px: f64,
+    /// Multisample anti-aliasing sample count of the renderer: 1 (off) or 4 (the counts
+    /// every wgpu adapter supports).
+    pub samples: u32,
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        let a = Intrinsics::centered(800.0, 640, 480);
+        Self {
+            fx: a.fx,
+            fy: a.fy,
+            u0: a.u0,
+            v0: a.v0,
+            skew: 0.0,
+            width: a.width,
+            height: a.height,
+            rate_hz: 30.0,
+            latency_frames: 0,
+            pixel_noise_px: 0.0,
+            samples: 4,
+        }
+    }
+}
+
+impl CameraConfig {
+    /// The intrinsics (the paper's A) and image size.
+    pub fn intrinsics(&self) -> Intrinsics {
+        Intrinsics {
+            fx: self.fx,
+            fy: self.fy,
+            u0: self.u0,
+            v0: self.v0,
+            skew: self.skew,
+            width: self.width,
+            height: self.height,
+        }
+    }
+
+    /// Frame period in seconds (1 / rate_hz).
+    pub fn frame_period_s(&self) -> f64 {
+        1.0 / self.rate_hz
+    }
+}
+
+/// The printed pattern on the target plane.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TargetPattern {
+    /// Four dots on the corners of a `size_m` square (the paper's four coplanar points).
+    #[default]
+    FourDots,
+    /// Nine dots on a 3×3 grid spanning a `size_m` square.
+    Grid3x3,
+}
+
+impl TargetPattern {
+    /// Number of dots (features) of the pattern.
+    pub fn feature_count(&self) -> usize {
+        match self {
+            TargetPattern::FourDots => 4,
+            TargetPattern::Grid3x3 => 9,
+        }
+    }
+}
+
+/// `[target]`: the planar object the camera looks at.
+///
+/// The pattern lies in the x–y plane of the target frame, centred on its origin; its printed
+/// face looks along the target frame's +z (the plane normal, towards the camera).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TargetConfig {
+    /// Pose of the target frame in the world.
+    pub pose: PoseConfig,
+    /// Side of the square spanned by the dot centres, metres.
+    pub size_m: f64,
+    /// Radius of each dot, metres.
+    pub dot_radius_m: f64,
+    /// Dot layout: "four-dots" or "grid3x3".
+    pub pattern: TargetPattern,
+    /// Optional PNG drawn on the plane behind the dots, relative to the scenario file.
+    pub texture: Option<PathBuf>,
+}
+
+impl Default for TargetConfig {
+    fn default() -> Self {
+        Self {
+            pose: default_target_pose(),
+            size_m: 0.1,
+            dot_radius_m: 0.01,
+            pattern: TargetPattern::FourDots,
+            texture: None,
+        }
+    }
+}
+
+/// The reference target placement: a vertical plane 0.9 m in front of the base (+x), centre
+/// 0.4 m high, printed face towards the arm (target z = −x world), target x = −y world,
+/// target y = up. A camera 0.5 m from it sits 0.4 m in front of the base, mid-reach.
+pub fn default_target_pose() -> PoseConfig {
+    PoseConfig::new(
+        [0.9, 0.0, 0.4],
+        [std::f64::consts::FRAC_PI_2, 0.0, -std::f64::consts::FRAC_PI_2],
+    )
+}
+
+impl TargetConfig {
+    /// Dot centres in the target frame (z = 0), in the order features are numbered: row by
+    /// row from target (−x, −y) ... the first feature is the paper's O_1.
+    pub fn dot_centres(&self) -> Vec<[f64; 3]> {
+        let h = self.size_m / 2.0;
+        match self.pattern {
+            TargetPattern::FourDots => vec![[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]],
+            TargetPattern::Grid3x3 => {
+                let mut v = Vec::with_capacity(9);
+                for j in 0..3 {
+                    for i in 0..3 {
+                        v.push([(i as f64 - 1.0) * h, (j as f64 - 1.0) * h, 0.0]);
+                    }
+                }
+                v
+            }
+        }
+    }
+}
+
+/// `[initial]`: where the camera starts. Exactly one of `joints` and `camera_pose`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct InitialConfig {
+    /// Initial joint positions (rad or m), one per movable joint from the root to the camera
+    /// link, in chain order. Arm mode only.
+    pub joints: Option<Vec<f64>>,
+    /// Initial camera (optical frame) pose in the world; on an arm it is reached by inverse
+    /// kinematics before t = 0.
+    pub camera_pose: Option<PoseConfig>,
+    /// Joint positions to start the inverse kinematics from (arm mode, with `camera_pose`).
+    pub ik_seed: Option<Vec<f64>>,
+}
+
+/// How the reference camera F* is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReferenceKind {
+    /// F* is the camera at t = 0 (the paper's choice).
+    #[default]
+    Initial,
+    /// F* is the explicit `camera_pose`.
+    Pose,
+}
+
+/// `[reference]`: the reference camera F* whose image p_i* all homographies refer to.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ReferenceConfig {
+    /// "initial" (default) or "pose".
+    pub kind: ReferenceKind,
+    /// World pose of the reference camera, required with kind = "pose".
+    pub camera_pose: Option<PoseConfig>,
+}
+
+/// The kind of desired camera motion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DesiredKind {
+    /// Regulation to a fixed camera pose.
+    #[default]
+    Pose,
+    /// Tracking a circle with a sinusoidal yaw about the optical axis.
+    Circle,
+    /// Tracking a piecewise-linear (position) / slerp (rotation) path through waypoints.
+    Waypoints,
+}
+
+/// A waypoint of a desired path: time and camera pose in the world.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Waypoint {
+    /// Time in seconds.
+    pub t: f64,
+    /// Camera position in the world, metres.
+    pub xyz: [f64; 3],
+    /// Camera roll-pitch-yaw in the world, radians.
+    pub rpy: [f64; 3],
+}
+
+/// `[desired]`: the desired camera F_d (fixed for regulation, moving for tracking). The
+/// desired images are rendered from a virtual camera at this pose, at the camera rate
+/// (teach by showing).
+///
+/// A desired pose is either explicit (`camera_pose`, world frame) or `standoff_m` metres
+/// along the target normal, looking at the target centre with image x along target x (the
+/// camera frame is the target frame turned by π about its x axis). `kind = "pose"` and
+/// `kind = "circle"` take one of the two (the circle's centre); `kind = "waypoints"` takes
+/// `waypoints`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DesiredConfig {
+    /// "pose" (regulation), "circle" or "waypoints" (tracking).
+    pub kind: DesiredKind,
+    /// Explicit desired camera pose (or circle centre) in the world.
+    pub camera_pose: Option<PoseConfig>,
+    /// Desired camera (or circle centre) this far from the target along its normal, metres.
+    /// When neither this nor `camera_pose` is given: 0.5 m (MATH.md's reference set-up).
+    pub standoff_m: Option<f64>,
+    /// Circle radius, metres; the circle lies in the centre camera's x–y plane:
+    /// offset r (cos 2πft, sin 2πft, 0) in the centre camera's frame.
+    pub radius_m: Option<f64>,
+    /// Circle frequency, Hz.
+    pub frequency_hz: Option<f64>,
+    /// Amplitude of the yaw about the optical axis, A sin(2πft), radians.
+    pub yaw_amplitude_rad: Option<f64>,
+    /// Waypoints for kind = "waypoints", times strictly increasing; held before the first
+    /// and after the last.
+    pub waypoints: Vec<Waypoint>,
+    /// Window, in frames, of the smoother applied to the desired-image signals (p_ed, Θ_d)
+    /// and their derivatives; 1 = no smoothing.
+    pub smoother_window_frames: u32,
+}
+
+impl Default for DesiredConfig {
+    fn default() -> Self {
+        Self {
+            kind: DesiredKind::Pose,
+            camera_pose: None,
+            standoff_m: None,
+            radius_m: None,
+            frequency_hz: None,
+            yaw_amplitude_rad: None,
+            waypoints: Vec::new(),
+            smoother_window_frames: 5,
+        }
+    }
+}
+
+/// `[control]`: the controller (13)–(14).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControlConfig {
+    /// K_ω: rotation gain, scalar or [x, y, z], 1/s, > 0.
+    pub k_omega: Gain,
+    /// K_v: translation gain, scalar or [x, y, z], 1/s, > 0.
+    pub k_v: Gain,
+    /// Prior for the plane normal n* in F*, used to pick the homography decomposition until
+    /// the images give evidence; need not be unit length (it is normalised).
+    pub prior_normal: Option<[f64; 3]>,
+}
+
+impl Default for ControlConfig {
+    fn default() -> Self {
+        Self {
+            k_omega: Gain::Scalar(1.0),
+            k_v: Gain::Scalar(1.0),
+            prior_normal: None,
+        }
+    }
+}
+
+/// How the depth estimator obtains ė_v for the history stack.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EstimatorForm {
+    /// Integrate (12) over a window: no derivative (MATH.md, better at camera rates).
+    #[default]
+    Integral,
+    /// Centred Savitzky–Golay derivative of the recorded e_v.
+    SavitzkyGolay,
+}
+
+/// `[estimator]`: the concurrent-learning depth update (15).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EstimatorConfig {
+    /// γ₁ > 0, the adaptation gain (pixel units make it small: order 1e-6).
+    pub gamma1: f64,
+    /// γ₂ ≥ 0, the weight of the recorded data; 0 = classical gradient law. With the
+    /// integral form, Y is about window times smaller, so γ₂ must grow about 1/Δ².
+    pub gamma2: f64,
+    /// N ≥ 1: history-stack slots.
+    pub stack_size: u32,
+    /// ẑ₁*(0) in metres (absolute). At most one of `z_hat0` and `z_hat0_ratio`.
+    pub z_hat0: Option<f64>,
+    /// ẑ₁*(0) as a multiple of the true z₁* (for experiments); 0.5 when neither is given.
+    pub z_hat0_ratio: Option<f64>,
+    /// "integral" or "savitzky-golay".
+    pub form: EstimatorForm,
+    /// Window in frames: the integration window Δ (integral, ≥ 1) or the Savitzky–Golay
+    /// window (odd, ≥ 5).
+    pub window_frames: u32,
+    /// Finite-excitation threshold on λ_z = Σ‖Y_k‖² (units of Y²): the excitation time T is
+    /// the first time λ_z exceeds it. > 0.
+    pub excitation_threshold: f64,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        Self {
+            gamma1: 2e-6,
+            gamma2: 1.0,
+            stack_size: 20,
+            z_hat0: None,
+            z_hat0_ratio: None,
+            form: EstimatorForm::Integral,
+            window_frames: 10,
+            excitation_threshold: 1e-3,
+        }
+    }
+}
+
+/// The initial depth estimate ẑ₁*(0), resolved from `[estimator]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum InitialDepth {
+    /// ẑ₁*(0) in metres.
+    Absolute(f64),
+    /// ẑ₁*(0) = ratio · z₁* (the runner knows the truth).
+    Ratio(f64),
+}
+
+impl EstimatorConfig {
+    /// ẑ₁*(0): `z_hat0` if given, else `z_hat0_ratio`, else 0.5 z₁* (MATH.md's reference).
+    /// Validation refuses both being given.
+    pub fn initial_depth(&self) -> InitialDepth {
+        match (self.z_hat0, self.z_hat0_ratio) {
+            (Some(z), _) => InitialDepth::Absolute(z),
+            (None, Some(r)) => InitialDepth::Ratio(r),
+            (None, None) => InitialDepth::Ratio(0.5),
+        }
+    }
+}
+
+/// What is simulated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SimMode {
+    /// The camera on the arm: physics, joint mapping, limits.
+    #[default]
+    Arm,
+    /// The ideal camera bed: the camera moves with exactly the commanded twist.
+    FreeFlying,
+}
+
+/// `[sim]`: time and randomness.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimConfig {
+    /// Physics rate in Hz; an integer multiple of `camera.rate_hz` (990 = 33 × 30).
+    pub physics_rate_hz: f64,
+    /// Simulated duration, seconds, > 0.
+    pub duration_s: f64,
+    /// Seed of every random number (pixel noise, ...).
+    pub seed: u64,
+    /// "arm" or "free-flying".
+    pub mode: SimMode,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            physics_rate_hz: 990.0,
+            duration_s: 10.0,
+            seed: 0,
+            mode: SimMode::Arm,
+        }
+    }
+}
+
+impl SimConfig {
+    /// Physics steps per camera frame (`physics_rate_hz / camera_rate_hz`, rounded).
+    pub fn steps_per_frame(&self, camera_rate_hz: f64) -> u32 {
+        let r = self.physics_rate_hz / camera_rate_hz;
+        if r.is_finite() && r >= 1.0 {
+            r.round().min(u32::MAX as f64) as u32
+        } else {
+            1
+        }
+    }
+}
+
+/// What to do when features leave the image or are not detected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FeatureLossPolicy {
+    /// End the run (stop reason "features-lost").
+    #[default]
+    Stop,
+    /// Command zero velocity and keep going until the features come back or the grace time
+    /// runs out.
+    Hold,
+}
+
+/// `[stop]`: convergence and abort criteria (ground truth from the simulator).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StopConfig {
+    /// Converged when the camera–desired translation error is below this, mm, > 0.
+    pub translation_tol_mm: f64,
+    /// ... and the rotation error below this, degrees, > 0.
+    pub rotation_tol_deg: f64,
+    /// ... and, when given, |ẑ₁* − z₁*| / z₁* below this (relative, > 0).
+    pub depth_tol: Option<f64>,
+    /// The errors must stay under the tolerances for this long, seconds, ≥ 0.
+    pub hold_s: f64,
+    /// End the run once converged (otherwise run for `sim.duration_s`).
+    pub stop_when_converged: bool,
+    /// Diverged when the translation error exceeds this multiple of its initial value, > 1.
+    pub max_error_growth: f64,
+    /// Diverged when the translation error exceeds this, mm, > 0.
+    pub max_translation_error_mm: f64,
+    /// Diverged when the rotation error exceeds this, degrees, in (0, 180].
+    pub max_rotation_error_deg: f64,
+    /// "stop" or "hold" when features are lost.
+    pub on_feature_loss: FeatureLossPolicy,
+    /// Frames features may stay lost before the policy applies ("hold": before the run ends).
+    pub feature_loss_grace_frames: u32,
+}
+
+impl Default for StopConfig {
+    fn default() -> Self {
+        Self {
+            translation_tol_mm: 1.0,
+            rotation_tol_deg: 0.1,
+            depth_tol: None,
+            hold_s: 1.0,
+            stop_when_converged: false,
+            max_error_growth: 10.0,
+            max_translation_error_mm: 500.0,
+            max_rotation_error_deg: 120.0,
+            on_feature_loss: FeatureLossPolicy::Stop,
+            feature_loss_grace_frames: 0,
+        }
+    }
+}
+
+/// `[output]`: what the run writes besides telemetry and summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OutputConfig {
+    /// Write every k-th camera frame as PNG (0 = none).
+    pub frames_every: u32,
+    /// Also render a third-person view of arm, camera and target for the written frames.
+    pub write_outside_view: bool,
+    /// Write the PNG plots at the end of the run.
+    pub plots: bool,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        Self {
+            frames_every: 0,
+            write_outside_view: false,
+            plots: true,
+        }
+    }
+}

@@ -1,0 +1,511 @@
+//! [`Scenario::validate`]: everything that can be checked without running.
+
+use super::error::{Problem, ScenarioError};
+use super::sections::*;
+use super::Scenario;
+use crate::na::{Isometry3, Point3};
+use std::path::Path;
+
+/// Collects problems; every check adds at most one problem per key.
+struct Checker {
+    problems: Vec<Problem>,
+}
+
+impl Checker {
+    fn add(&mut self, key: impl Into<String>, value: impl std::fmt::Debug, reason: impl Into<String>) {
+        self.problems.push(Problem {
+            key: key.into(),
+            value: format!("{value:?}"),
+            reason: reason.into(),
+        });
+    }
+
+    fn positive(&mut self, key: &str, v: f64) {
+        if !(v.is_finite() && v > 0.0) {
+            self.add(key, v, "must be a positive finite number");
+        }
+    }
+
+    fn non_negative(&mut self, key: &str, v: f64) {
+        if !(v.is_finite() && v >= 0.0) {
+            self.add(key, v, "must be a finite number ≥ 0");
+        }
+    }
+
+    fn finite_pose(&mut self, key: &str, p: &PoseConfig) {
+        if !p.is_finite() {
+            self.add(key, p, "every number of a pose must be finite");
+        }
+    }
+
+    fn unused<T: std::fmt::Debug>(&mut self, key: &str, v: &Option<T>, why: &str) {
+        if let Some(v) = v {
+            self.add(key, v, why);
+        }
+    }
+
+    fn file(&mut self, key: &str, base_dir: &Path, p: &Path) {
+        let full = Scenario::resolve_path(base_dir, p);
+        if !full.is_file() {
+            self.add(
+                key,
+                p,
+                format!("file {} does not exist", full.display()),
+            );
+        }
+    }
+}
+
+impl Scenario {
+    /// Check everything that can be checked without running: referenced files exist
+    /// (relative paths against `base_dir`, normally the scenario file's directory, see
+    /// [`Scenario::default_base_dir`]), the URDF parses and has the camera link, joint
+    /// vectors fit the arm, rates, gains, tolerances and sizes are in range, the physics rate
+    /// is a multiple of the camera rate, exactly one way of giving each choice is used, and
+    /// the target is in view of every camera pose known before the run (initial pose, the
+    /// reference pose, the desired poses sampled over the run). All problems are reported
+    /// together in one [`ScenarioError::Invalid`].
+    pub fn validate(&self, base_dir: &Path) -> Result<(), ScenarioError> {
+        let mut c = Checker {
+            problems: Vec::new(),
+        };
+        let dof = self.check_robot(&mut c, base_dir);
+        self.check_camera(&mut c);
+        self.check_target(&mut c, base_dir);
+        self.check_initial(&mut c, dof);
+        self.check_reference(&mut c);
+        self.check_desired(&mut c);
+        self.check_control(&mut c);
+        self.check_estimator(&mut c);
+        self.check_sim(&mut c);
+        self.check_stop(&mut c);
+        if c.problems.is_empty() {
+            self.check_visibility(&mut c);
+        }
+        if c.problems.is_empty() {
+            Ok(())
+        } else {
+            Err(ScenarioError::Invalid {
+                origin: self.origin.clone(),
+                problems: c.problems,
+            })
+        }
+    }
+
+    /// Returns the number of movable joints from the root to the camera link, when known.
+    fn check_robot(&self, c: &mut Checker, base_dir: &Path) -> Option<usize> {
+        let robot = match (&self.robot, self.sim.mode) {
+            (Some(r), _) => r,
+            (None, SimMode::Arm) => {
+                c.add("robot", "missing", "sim.mode = \"arm\" needs a [robot] section");
+                return None;
+            }
+            (None, SimMode::FreeFlying) => return None,
+        };
+        c.finite_pose("robot.base", &robot.base);
+        if robot.camera_link.trim().is_empty() {
+            c.add("robot.camera_link", &robot.camera_link, "must name a link");
+        }
+        for (i, root) in robot.package_roots.iter().enumerate() {
+            let full = Scenario::resolve_path(base_dir, root);
+            if !full.is_dir() {
+                c.add(
+                    format!("robot.package_roots[{i}]"),
+                    root,
+                    format!("directory {} does not exist", full.display()),
+                );
+            }
+        }
+        let urdf = Scenario::resolve_path(base_dir, &robot.urdf);
+        if !urdf.is_file() {
+            c.add(
+                "robot.urdf",
+                &robot.urdf,
+                format!("file {} does not exist", urdf.display()),
+            );
+            return None;
+        }
+        let model = match urdf_rs::read_file(&urdf) {
+            Ok(m) => m,
+            Err(e) => {
+                c.add(
+                    "robot.urdf",
+                    &robot.urdf,
+                    format!("{} is not a readable URDF: {e}", urdf.display()),
+                );
+                return None;
+            }
+        };
+        match movable_joints_to(&model, &robot.camera_link) {
+            Ok(n) => Some(n),
+            Err(reason) => {
+                c.add("robot.camera_link", &robot.camera_link, reason);
+                None
+            }
+        }
+    }
+
+    fn check_camera(&self, c: &mut Checker) {
+        let cam = &self.camera;
+        if cam.width == 0 {
+            c.add("camera.width", cam.width, "must be non-zero");
+        }
+        if cam.height == 0 {
+            c.add("camera.height", cam.height, "must be non-zero");
+        }
+        if cam.width != 0 && cam.height != 0 {
+            if let Err(e) = cam.intrinsics().validate() {
+                c.add("camera", (cam.fx, cam.fy, cam.u0, cam.v0, cam.skew), e.to_string());
+            }
+        }
+        c.positive("camera.rate_hz", cam.rate_hz);
+        c.non_negative("camera.pixel_noise_px", cam.pixel_noise_px);
+        if ![1, 4].contains(&cam.samples) {
+            c.add("camera.samples", cam.samples, "must be 1 or 4");
+        }
+    }
+
+    fn check_target(&self, c: &mut Checker, base_dir: &Path) {
+        let t = &self.target;
+        c.finite_pose("target.pose", &t.pose);
+        c.positive("target.size_m", t.size_m);
+        c.positive("target.dot_radius_m", t.dot_radius_m);
+        // Neighbouring dot centres are size (four dots) or size/2 (3×3 grid) apart.
+        let spacing = match t.pattern {
+            TargetPattern::FourDots => t.size_m,
+            TargetPattern::Grid3x3 => t.size_m / 2.0,
+        };
+        if t.size_m > 0.0 && t.dot_radius_m > 0.0 && 2.0 * t.dot_radius_m >= spacing {
+            c.add(
+                "target.dot_radius_m",
+                t.dot_radius_m,
+                format!("dots would touch: centres are {spacing} m apart"),
+            );
+        }
+        if let Some(tex) = &t.texture {
+            let is_png = tex
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+            if !is_png {
+                c.add("target.texture", tex, "must be a .png file");
+            } else {
+                c.file("target.texture", base_dir, tex);
+            }
+        }
+    }
+
+    fn check_initial(&self, c: &mut Checker, dof: Option<usize>) {
+        let i = &self.initial;
+        match (&i.joints, &i.camera_pose) {
+            (Some(_), Some(_)) => c.add(
+                "initial",
+                "joints and camera_pose",
+                "give exactly one of `joints` and `camera_pose`",
+            ),
+            (None, None) => c.add(
+                "initial",
+                "neither",
+                "give exactly one of `joints` and `camera_pose`",
+            ),
+            _ => {}
+        }
+        if let Some(p) = &i.camera_pose {
+            c.finite_pose("initial.camera_pose", p);
+        }
+        let arm = self.sim.mode == SimMode::Arm;
+        let mut joint_vector = |key: &str, q: &Vec<f64>| {
+            if !arm {
+                c.add(key, q, "only used with sim.mode = \"arm\"");
+                return;
+            }
+            if q.iter().any(|v| !v.is_finite()) {
+                c.add(key, q, "every joint position must be finite");
+            }
+            if let Some(n) = dof {
+                if q.len() != n {
+                    c.add(
+                        key,
+                        q,
+                        format!(
+                            "has {} entries but the arm has {n} movable joints up to the camera link",
+                            q.len()
+                        ),
+                    );
+                }
+            }
+        };
+        if let Some(q) = &i.joints {
+            joint_vector("initial.joints", q);
+        }
+        if let Some(q) = &i.ik_seed {
+            if i.camera_pose.is_none() {
+                c.add("initial.ik_seed", q, "only used with `camera_pose`");
+            } else {
+                joint_vector("initial.ik_seed", q);
+            }
+        }
+    }
+
+    fn check_reference(&self, c: &mut Checker) {
+        let r = &self.reference;
+        match (r.kind, &r.camera_pose) {
+            (ReferenceKind::Pose, None) => c.add(
+                "reference.camera_pose",
+                "missing",
+                "kind = \"pose\" needs a camera_pose",
+            ),
+            (ReferenceKind::Initial, Some(p)) => c.add(
+                "reference.camera_pose",
+                p,
+                "only used with kind = \"pose\" (kind is \"initial\")",
+            ),
+            (ReferenceKind::Pose, Some(p)) => c.finite_pose("reference.camera_pose", p),
+            (ReferenceKind::Initial, None) => {}
+        }
+    }
+
+    fn check_desired(&self, c: &mut Checker) {
+        let d = &self.desired;
+        if d.smoother_window_frames == 0 {
+            c.add("desired.smoother_window_frames", 0, "must be ≥ 1 (1 = no smoothing)");
+        }
+        let pose_like = |c: &mut Checker| {
+            if let (Some(p), Some(s)) = (&d.camera_pose, d.standoff_m) {
+                c.add(
+                    "desired",
+                    (p, s),
+                    "give at most one of `camera_pose` and `standoff_m`",
+                );
+            }
+            if let Some(p) = &d.camera_pose {
+                c.finite_pose("desired.camera_pose", p);
+            }
+            if let Some(s) = d.standoff_m {
+                c.positive("desired.standoff_m", s);
+            }
+        };
+        let not_circle = "only used with kind = \"circle\"";
+        match d.kind {
+            DesiredKind::Pose => {
+                pose_like(c);
+                c.unused("desired.radius_m", &d.radius_m, not_circle);
+                c.unused("desired.frequency_hz", &d.frequency_hz, not_circle);
+                c.unused("desired.yaw_amplitude_rad", &d.yaw_amplitude_rad, not_circle);
+                if !d.waypoints.is_empty() {
+                    c.add("desired.waypoints", d.waypoints.len(), "only used with kind = \"waypoints\"");
+                }
+            }
+            DesiredKind::Circle => {
+                pose_like(c);
+                match d.radius_m {
+                    Some(r) => c.positive("desired.radius_m", r),
+                    None => c.add("desired.radius_m", "missing", "kind = \"circle\" needs it"),
+                }
+                match d.frequency_hz {
+                    Some(f) => c.positive("desired.frequency_hz", f),
+                    None => c.add("desired.frequency_hz", "missing", "kind = \"circle\" needs it"),
+                }
+                if let Some(a) = d.yaw_amplitude_rad {
+                    if !(a.is_finite() && a.abs() < std::f64::consts::PI) {
+                        c.add("desired.yaw_amplitude_rad", a, "must be finite with |A| < π");
+                    }
+                }
+                if !d.waypoints.is_empty() {
+                    c.add("desired.waypoints", d.waypoints.len(), "only used with kind = \"waypoints\"");
+                }
+            }
+            DesiredKind::Waypoints => {
+                let why = "not used with kind = \"waypoints\"";
+                c.unused("desired.camera_pose", &d.camera_pose, why);
+                c.unused("desired.standoff_m", &d.standoff_m, why);
+                c.unused("desired.radius_m", &d.radius_m, why);
+                c.unused("desired.frequency_hz", &d.frequency_hz, why);
+                c.unused("desired.yaw_amplitude_rad", &d.yaw_amplitude_rad, why);
+                if d.waypoints.is_empty() {
+                    c.add("desired.waypoints", "[]", "kind = \"waypoints\" needs at least one");
+                }
+                let mut prev = f64::NEG_INFINITY;
+                for (i, w) in d.waypoints.iter().enumerate() {
+                    let key = format!("desired.waypoints[{i}]");
+                    if !(w.t.is_finite() && w.t >= 0.0) {
+                        c.add(format!("{key}.t"), w.t, "must be finite and ≥ 0");
+                    } else if w.t <= prev {
+                        c.add(format!("{key}.t"), w.t, format!("must be later than the previous waypoint ({prev} s)"));
+                    }
+                    if w.t.is_finite() {
+                        prev = w.t;
+                    }
+                    c.finite_pose(&key, &PoseConfig::new(w.xyz, w.rpy));
+                }
+            }
+        }
+    }
+
+    fn check_control(&self, c: &mut Checker) {
+        for (key, g) in [("control.k_omega", self.control.k_omega), ("control.k_v", self.control.k_v)] {
+            if g.diagonal().iter().any(|k| !(k.is_finite() && *k > 0.0)) {
+                c.add(key, g, "every gain must be positive and finite");
+            }
+        }
+        if let Some(n) = self.control.prior_normal {
+            let norm = n.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if !(norm.is_finite() && norm > 1e-9) {
+                c.add("control.prior_normal", n, "must be a finite non-zero vector");
+            }
+        }
+    }
+
+    fn check_estimator(&self, c: &mut Checker) {
+        let e = &self.estimator;
+        c.positive("estimator.gamma1", e.gamma1);
+        c.non_negative("estimator.gamma2", e.gamma2);
+        if e.stack_size == 0 {
+            c.add("estimator.stack_size", 0, "the history stack needs N ≥ 1 slots");
+        }
+        match (e.z_hat0, e.z_hat0_ratio) {
+            (Some(z), Some(r)) => c.add(
+                "estimator",
+                (z, r),
+                "give at most one of `z_hat0` and `z_hat0_ratio`",
+            ),
+            (Some(z), None) => c.positive("estimator.z_hat0", z),
+            (None, Some(r)) => c.positive("estimator.z_hat0_ratio", r),
+            (None, None) => {}
+        }
+        match e.form {
+            EstimatorForm::Integral => {
+                if e.window_frames == 0 {
+                    c.add("estimator.window_frames", 0, "the integral form needs a window ≥ 1 frame");
+                }
+            }
+            EstimatorForm::SavitzkyGolay => {
+                if e.window_frames < 5 || e.window_frames % 2 == 0 {
+                    c.add(
+                        "estimator.window_frames",
+                        e.window_frames,
+                        "a centred Savitzky–Golay window must be odd and ≥ 5",
+                    );
+                }
+            }
+        }
+        c.positive("estimator.excitation_threshold", e.excitation_threshold);
+    }
+
+    fn check_sim(&self, c: &mut Checker) {
+        let s = &self.sim;
+        c.positive("sim.physics_rate_hz", s.physics_rate_hz);
+        c.positive("sim.duration_s", s.duration_s);
+        let cam = self.camera.rate_hz;
+        if s.physics_rate_hz.is_finite() && s.physics_rate_hz > 0.0 && cam.is_finite() && cam > 0.0 {
+            let ratio = s.physics_rate_hz / cam;
+            if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-9 * ratio.max(1.0) {
+                c.add(
+                    "sim.physics_rate_hz",
+                    s.physics_rate_hz,
+                    format!(
+                        "must be an integer multiple of camera.rate_hz = {cam} (ratio is {ratio:.4}; e.g. {})",
+                        (ratio.round().max(1.0) * cam)
+                    ),
+                );
+            }
+        }
+    }
+
+    fn check_stop(&self, c: &mut Checker) {
+        let s = &self.stop;
+        c.positive("stop.translation_tol_mm", s.translation_tol_mm);
+        c.positive("stop.rotation_tol_deg", s.rotation_tol_deg);
+        if let Some(d) = s.depth_tol {
+            c.positive("stop.depth_tol", d);
+        }
+        c.non_negative("stop.hold_s", s.hold_s);
+        if !(s.max_error_growth.is_finite() && s.max_error_growth > 1.0) {
+            c.add("stop.max_error_growth", s.max_error_growth, "must be finite and > 1");
+        }
+        c.positive("stop.max_translation_error_mm", s.max_translation_error_mm);
+        if !(s.max_rotation_error_deg > 0.0 && s.max_rotation_error_deg <= 180.0) {
+            c.add("stop.max_rotation_error_deg", s.max_rotation_error_deg, "must be in (0, 180]");
+        }
+    }
+
+    /// Every dot must be in front of the camera, on the printed side of the target, and
+    /// inside the image, for every camera pose known before the run.
+    fn check_visibility(&self, c: &mut Checker) {
+        let a = self.camera.intrinsics();
+        let target = self.target.pose.to_isometry();
+        let dots: Vec<Point3<f64>> = self
+            .target
+            .dot_centres()
+            .iter()
+            .map(|d| target * Point3::new(d[0], d[1], d[2]))
+            .collect();
+        let check = |c: &mut Checker, key: &str, what: String, cam: &Isometry3<f64>| {
+            let cam_in_target = target.inverse_transform_point(&Point3::from(cam.translation.vector));
+            if cam_in_target.z <= 0.0 {
+                c.add(key, what, "the camera is behind the target plane (it faces target +z)");
+                return;
+            }
+            for (i, d) in dots.iter().enumerate() {
+                match a.project_world(cam, d) {
+                    Some(p) if a.contains(&p, 0.0) => {}
+                    Some(p) => {
+                        c.add(
+                            key,
+                            what,
+                            format!(
+                                "dot {i} projects to ({:.1}, {:.1}), outside the {}x{} image",
+                                p.x, p.y, a.width, a.height
+                            ),
+                        );
+                        return;
+                    }
+                    None => {
+                        c.add(key, what, format!("dot {i} is behind the camera"));
+                        return;
+                    }
+                }
+            }
+        };
+        if let Some(p) = &self.initial.camera_pose {
+            check(c, "initial.camera_pose", format!("{p:?}"), &p.to_isometry());
+        }
+        if let (ReferenceKind::Pose, Some(p)) = (self.reference.kind, &self.reference.camera_pose) {
+            check(c, "reference.camera_pose", format!("{p:?}"), &p.to_isometry());
+        }
+        if let Some(m) = self.desired_motion() {
+            let n = if m.is_tracking() { 200 } else { 1 };
+            for k in 0..n {
+                let t = self.sim.duration_s * k as f64 / n as f64;
+                let before = c.problems.len();
+                check(c, "desired", format!("pose at t = {t:.2} s"), &m.pose_at(t));
+                if c.problems.len() > before {
+                    break;
+                }
+            }
+        }
+    }
+}
+
+/// Count the movable (revolute, continuous, prismatic; non-mimic) joints on the path from
+/// the root link to `link`.
+fn movable_joints_to(model: &urdf_rs::Robot, link: &str) -> Result<usize, String> {
+    if !model.links.iter().any(|l| l.name == link) {
+        let names: Vec<&str> = model.links.iter().map(|l| l.name.as_str()).collect();
+        return Err(format!("no link named `{link}` in the URDF (links: {})", names.join(", ")));
+    }
+    let mut count = 0;
+    let mut current = link.to_string();
+    let mut steps = 0;
+    while let Some(j) = model.joints.iter().find(|j| j.child.link == current) {
+        use urdf_rs::JointType as T;
+        if matches!(j.joint_type, T::Revolute | T::Continuous | T::Prismatic) && j.mimic.is_none() {
+            count += 1;
+        }
+        current = j.parent.link.clone();
+        steps += 1;
+        if steps > model.joints.len() {
+            return Err("the URDF's joints form a loop".to_string());
+        }
+    }
+    Ok(count)
+}
