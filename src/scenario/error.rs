@@ -250,7 +250,10 @@ fn header_of(line: &str) -> Option<String> {
     }
     let inner = t.trim_start_matches('[');
     let end = inner.find(']')?;
-    let name: String = inner[..end].chars().filter(|c| !c.is_whitespace()).collect();
+    let name: String = inner[..end]
+        .chars()
+        .filter(|c| !c.is_whitespace())
+        .collect();
     if name.is_empty() {
         None
     } else {

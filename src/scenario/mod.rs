@@ -17,10 +17,10 @@ mod validate;
 pub use error::{Problem, ScenarioError};
 pub use motion::{standoff_pose, DesiredMotion};
 pub use sections::{
-    default_target_pose, CameraConfig, ControlConfig, DesiredConfig, DesiredKind,
-    EstimatorConfig, EstimatorForm, FeatureLossPolicy, Gain, InitialConfig, InitialDepth,
-    OutputConfig, PoseConfig, ReferenceConfig, ReferenceKind, RobotConfig, SimConfig, SimMode,
-    StopConfig, TargetConfig, TargetPattern, Waypoint,
+    default_target_pose, CameraConfig, ControlConfig, DesiredConfig, DesiredKind, EstimatorConfig,
+    EstimatorForm, FeatureLossPolicy, Gain, InitialConfig, InitialDepth, OutputConfig, PoseConfig,
+    ReferenceConfig, ReferenceKind, RobotConfig, SimConfig, SimMode, StopConfig, TargetConfig,
+    TargetPattern, Waypoint,
 };
 
 use crate::na::Isometry3;
@@ -204,7 +204,10 @@ impl Scenario {
         s.push_str(&format!("  initial: {start}\n"));
         let desired = match self.desired_motion() {
             Some(DesiredMotion::Fixed(p)) => {
-                format!("regulation to camera at {:?}", p.translation.vector.as_slice())
+                format!(
+                    "regulation to camera at {}",
+                    fmt3(p.translation.vector.as_slice())
+                )
             }
             Some(DesiredMotion::Circle {
                 radius_m,
@@ -239,6 +242,12 @@ impl Scenario {
         ));
         s
     }
+}
+
+/// `[a, b, c]` with 3 decimals.
+fn fmt3(v: &[f64]) -> String {
+    let parts: Vec<String> = v.iter().map(|x| format!("{x:.3}")).collect();
+    format!("[{}]", parts.join(", "))
 }
 
 /// Parse an override value as TOML, falling back to a plain string.
@@ -285,14 +294,15 @@ fn set_path(tree: &mut toml::Table, path: &[&str], value: toml::Value) -> Result
             *slot = value;
             Ok(())
         }
-        other => Err(format!(
-            "`{walked}` is a {}, not a table",
-            other.type_str()
-        )),
+        other => Err(format!("`{walked}` is a {}, not a table", other.type_str())),
     }
 }
 
-fn step<'a>(cur: &'a mut toml::Value, part: &str, walked: &str) -> Result<&'a mut toml::Value, String> {
+fn step<'a>(
+    cur: &'a mut toml::Value,
+    part: &str,
+    walked: &str,
+) -> Result<&'a mut toml::Value, String> {
     match cur {
         toml::Value::Table(t) => Ok(t
             .entry(part.to_string())
@@ -314,9 +324,7 @@ fn step<'a>(cur: &'a mut toml::Value, part: &str, walked: &str) -> Result<&'a mu
 fn deserialize_tree(tree: &toml::Table) -> Result<Scenario, (Option<String>, String)> {
     let text = toml::to_string(tree).map_err(|e| (None, e.to_string()))?;
     toml::from_str::<Scenario>(&text).map_err(|e| {
-        let key = e
-            .span()
-            .and_then(|s| error::key_path_at(&text, s.start));
+        let key = e.span().and_then(|s| error::key_path_at(&text, s.start));
         (key, e.message().trim().to_string())
     })
 }

@@ -40,13 +40,19 @@ impl PoseConfig {
 
     /// True when every number is finite.
     pub fn is_finite(&self) -> bool {
-        self.xyz.iter().chain(self.rpy.iter()).all(|v| v.is_finite())
+        self.xyz
+            .iter()
+            .chain(self.rpy.iter())
+            .all(|v| v.is_finite())
     }
 }
 
 /// A gain: one number for all three axes, or one per axis.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
+#[serde(
+    untagged,
+    expecting = "a positive number or an array of 3 positive numbers"
+)]
 pub enum Gain {
     /// The same gain on every axis.
     Scalar(f64),
@@ -224,7 +230,11 @@ impl Default for TargetConfig {
 pub fn default_target_pose() -> PoseConfig {
     PoseConfig::new(
         [0.9, 0.0, 0.4],
-        [std::f64::consts::FRAC_PI_2, 0.0, -std::f64::consts::FRAC_PI_2],
+        [
+            std::f64::consts::FRAC_PI_2,
+            0.0,
+            -std::f64::consts::FRAC_PI_2,
+        ],
     )
 }
 

@@ -12,7 +12,12 @@ struct Checker {
 }
 
 impl Checker {
-    fn add(&mut self, key: impl Into<String>, value: impl std::fmt::Debug, reason: impl Into<String>) {
+    fn add(
+        &mut self,
+        key: impl Into<String>,
+        value: impl std::fmt::Debug,
+        reason: impl Into<String>,
+    ) {
         self.problems.push(Problem {
             key: key.into(),
             value: format!("{value:?}"),
@@ -47,11 +52,7 @@ impl Checker {
     fn file(&mut self, key: &str, base_dir: &Path, p: &Path) {
         let full = Scenario::resolve_path(base_dir, p);
         if !full.is_file() {
-            self.add(
-                key,
-                p,
-                format!("file {} does not exist", full.display()),
-            );
+            self.add(key, p, format!("file {} does not exist", full.display()));
         }
     }
 }
@@ -97,7 +98,11 @@ impl Scenario {
         let robot = match (&self.robot, self.sim.mode) {
             (Some(r), _) => r,
             (None, SimMode::Arm) => {
-                c.add("robot", "missing", "sim.mode = \"arm\" needs a [robot] section");
+                c.add(
+                    "robot",
+                    "missing",
+                    "sim.mode = \"arm\" needs a [robot] section",
+                );
                 return None;
             }
             (None, SimMode::FreeFlying) => return None,
@@ -155,7 +160,11 @@ impl Scenario {
         }
         if cam.width != 0 && cam.height != 0 {
             if let Err(e) = cam.intrinsics().validate() {
-                c.add("camera", (cam.fx, cam.fy, cam.u0, cam.v0, cam.skew), e.to_string());
+                c.add(
+                    "camera",
+                    (cam.fx, cam.fy, cam.u0, cam.v0, cam.skew),
+                    e.to_string(),
+                );
             }
         }
         c.positive("camera.rate_hz", cam.rate_hz);
@@ -267,7 +276,11 @@ impl Scenario {
     fn check_desired(&self, c: &mut Checker) {
         let d = &self.desired;
         if d.smoother_window_frames == 0 {
-            c.add("desired.smoother_window_frames", 0, "must be ≥ 1 (1 = no smoothing)");
+            c.add(
+                "desired.smoother_window_frames",
+                0,
+                "must be ≥ 1 (1 = no smoothing)",
+            );
         }
         let pose_like = |c: &mut Checker| {
             if let (Some(p), Some(s)) = (&d.camera_pose, d.standoff_m) {
@@ -290,9 +303,17 @@ impl Scenario {
                 pose_like(c);
                 c.unused("desired.radius_m", &d.radius_m, not_circle);
                 c.unused("desired.frequency_hz", &d.frequency_hz, not_circle);
-                c.unused("desired.yaw_amplitude_rad", &d.yaw_amplitude_rad, not_circle);
+                c.unused(
+                    "desired.yaw_amplitude_rad",
+                    &d.yaw_amplitude_rad,
+                    not_circle,
+                );
                 if !d.waypoints.is_empty() {
-                    c.add("desired.waypoints", d.waypoints.len(), "only used with kind = \"waypoints\"");
+                    c.add(
+                        "desired.waypoints",
+                        d.waypoints.len(),
+                        "only used with kind = \"waypoints\"",
+                    );
                 }
             }
             DesiredKind::Circle => {
@@ -303,15 +324,27 @@ impl Scenario {
                 }
                 match d.frequency_hz {
                     Some(f) => c.positive("desired.frequency_hz", f),
-                    None => c.add("desired.frequency_hz", "missing", "kind = \"circle\" needs it"),
+                    None => c.add(
+                        "desired.frequency_hz",
+                        "missing",
+                        "kind = \"circle\" needs it",
+                    ),
                 }
                 if let Some(a) = d.yaw_amplitude_rad {
                     if !(a.is_finite() && a.abs() < std::f64::consts::PI) {
-                        c.add("desired.yaw_amplitude_rad", a, "must be finite with |A| < π");
+                        c.add(
+                            "desired.yaw_amplitude_rad",
+                            a,
+                            "must be finite with |A| < π",
+                        );
                     }
                 }
                 if !d.waypoints.is_empty() {
-                    c.add("desired.waypoints", d.waypoints.len(), "only used with kind = \"waypoints\"");
+                    c.add(
+                        "desired.waypoints",
+                        d.waypoints.len(),
+                        "only used with kind = \"waypoints\"",
+                    );
                 }
             }
             DesiredKind::Waypoints => {
@@ -322,7 +355,11 @@ impl Scenario {
                 c.unused("desired.frequency_hz", &d.frequency_hz, why);
                 c.unused("desired.yaw_amplitude_rad", &d.yaw_amplitude_rad, why);
                 if d.waypoints.is_empty() {
-                    c.add("desired.waypoints", "[]", "kind = \"waypoints\" needs at least one");
+                    c.add(
+                        "desired.waypoints",
+                        "[]",
+                        "kind = \"waypoints\" needs at least one",
+                    );
                 }
                 let mut prev = f64::NEG_INFINITY;
                 for (i, w) in d.waypoints.iter().enumerate() {
@@ -330,7 +367,11 @@ impl Scenario {
                     if !(w.t.is_finite() && w.t >= 0.0) {
                         c.add(format!("{key}.t"), w.t, "must be finite and ≥ 0");
                     } else if w.t <= prev {
-                        c.add(format!("{key}.t"), w.t, format!("must be later than the previous waypoint ({prev} s)"));
+                        c.add(
+                            format!("{key}.t"),
+                            w.t,
+                            format!("must be later than the previous waypoint ({prev} s)"),
+                        );
                     }
                     if w.t.is_finite() {
                         prev = w.t;
@@ -342,7 +383,10 @@ impl Scenario {
     }
 
     fn check_control(&self, c: &mut Checker) {
-        for (key, g) in [("control.k_omega", self.control.k_omega), ("control.k_v", self.control.k_v)] {
+        for (key, g) in [
+            ("control.k_omega", self.control.k_omega),
+            ("control.k_v", self.control.k_v),
+        ] {
             if g.diagonal().iter().any(|k| !(k.is_finite() && *k > 0.0)) {
                 c.add(key, g, "every gain must be positive and finite");
             }
@@ -350,7 +394,11 @@ impl Scenario {
         if let Some(n) = self.control.prior_normal {
             let norm = n.iter().map(|v| v * v).sum::<f64>().sqrt();
             if !(norm.is_finite() && norm > 1e-9) {
-                c.add("control.prior_normal", n, "must be a finite non-zero vector");
+                c.add(
+                    "control.prior_normal",
+                    n,
+                    "must be a finite non-zero vector",
+                );
             }
         }
     }
@@ -360,7 +408,11 @@ impl Scenario {
         c.positive("estimator.gamma1", e.gamma1);
         c.non_negative("estimator.gamma2", e.gamma2);
         if e.stack_size == 0 {
-            c.add("estimator.stack_size", 0, "the history stack needs N ≥ 1 slots");
+            c.add(
+                "estimator.stack_size",
+                0,
+                "the history stack needs N ≥ 1 slots",
+            );
         }
         match (e.z_hat0, e.z_hat0_ratio) {
             (Some(z), Some(r)) => c.add(
@@ -375,7 +427,11 @@ impl Scenario {
         match e.form {
             EstimatorForm::Integral => {
                 if e.window_frames == 0 {
-                    c.add("estimator.window_frames", 0, "the integral form needs a window ≥ 1 frame");
+                    c.add(
+                        "estimator.window_frames",
+                        0,
+                        "the integral form needs a window ≥ 1 frame",
+                    );
                 }
             }
             EstimatorForm::SavitzkyGolay => {
@@ -396,7 +452,8 @@ impl Scenario {
         c.positive("sim.physics_rate_hz", s.physics_rate_hz);
         c.positive("sim.duration_s", s.duration_s);
         let cam = self.camera.rate_hz;
-        if s.physics_rate_hz.is_finite() && s.physics_rate_hz > 0.0 && cam.is_finite() && cam > 0.0 {
+        if s.physics_rate_hz.is_finite() && s.physics_rate_hz > 0.0 && cam.is_finite() && cam > 0.0
+        {
             let ratio = s.physics_rate_hz / cam;
             if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-9 * ratio.max(1.0) {
                 c.add(
@@ -420,11 +477,19 @@ impl Scenario {
         }
         c.non_negative("stop.hold_s", s.hold_s);
         if !(s.max_error_growth.is_finite() && s.max_error_growth > 1.0) {
-            c.add("stop.max_error_growth", s.max_error_growth, "must be finite and > 1");
+            c.add(
+                "stop.max_error_growth",
+                s.max_error_growth,
+                "must be finite and > 1",
+            );
         }
         c.positive("stop.max_translation_error_mm", s.max_translation_error_mm);
         if !(s.max_rotation_error_deg > 0.0 && s.max_rotation_error_deg <= 180.0) {
-            c.add("stop.max_rotation_error_deg", s.max_rotation_error_deg, "must be in (0, 180]");
+            c.add(
+                "stop.max_rotation_error_deg",
+                s.max_rotation_error_deg,
+                "must be in (0, 180]",
+            );
         }
     }
 
@@ -440,9 +505,14 @@ impl Scenario {
             .map(|d| target * Point3::new(d[0], d[1], d[2]))
             .collect();
         let check = |c: &mut Checker, key: &str, what: String, cam: &Isometry3<f64>| {
-            let cam_in_target = target.inverse_transform_point(&Point3::from(cam.translation.vector));
+            let cam_in_target =
+                target.inverse_transform_point(&Point3::from(cam.translation.vector));
             if cam_in_target.z <= 0.0 {
-                c.add(key, what, "the camera is behind the target plane (it faces target +z)");
+                c.add(
+                    key,
+                    what,
+                    "the camera is behind the target plane (it faces target +z)",
+                );
                 return;
             }
             for (i, d) in dots.iter().enumerate() {
@@ -470,7 +540,12 @@ impl Scenario {
             check(c, "initial.camera_pose", format!("{p:?}"), &p.to_isometry());
         }
         if let (ReferenceKind::Pose, Some(p)) = (self.reference.kind, &self.reference.camera_pose) {
-            check(c, "reference.camera_pose", format!("{p:?}"), &p.to_isometry());
+            check(
+                c,
+                "reference.camera_pose",
+                format!("{p:?}"),
+                &p.to_isometry(),
+            );
         }
         if let Some(m) = self.desired_motion() {
             let n = if m.is_tracking() { 200 } else { 1 };
@@ -491,7 +566,10 @@ impl Scenario {
 fn movable_joints_to(model: &urdf_rs::Robot, link: &str) -> Result<usize, String> {
     if !model.links.iter().any(|l| l.name == link) {
         let names: Vec<&str> = model.links.iter().map(|l| l.name.as_str()).collect();
-        return Err(format!("no link named `{link}` in the URDF (links: {})", names.join(", ")));
+        return Err(format!(
+            "no link named `{link}` in the URDF (links: {})",
+            names.join(", ")
+        ));
     }
     let mut count = 0;
     let mut current = link.to_string();

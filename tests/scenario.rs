@@ -1,0 +1,448 @@
+//! Scenario files: the shipped ones parse and validate, errors name file, key and value,
+//! `--set` overrides work.
+
+use homography_servo::scenario::{
+    DesiredMotion, EstimatorForm, Gain, InitialDepth, Scenario, ScenarioError, SimMode,
+    TargetPattern,
+};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+const SHIPPED: [&str; 5] = [
+    "regulation.toml",
+    "tracking.toml",
+    "gradient-only.toml",
+    "arm7.toml",
+    "example.toml",
+];
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A fresh empty directory under the system temp dir.
+fn temp_dir(tag: &str) -> PathBuf {
+    static N: AtomicUsize = AtomicUsize::new(0);
+    let d = std::env::temp_dir().join(format!(
+        "hs-scenario-{tag}-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::SeqCst)
+    ));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A minimal serial-chain URDF: `dof` revolute joints, then a fixed camera_optical_frame.
+fn tiny_urdf(dof: usize) -> String {
+    let mut s = String::from(
+        "<?xml version=\"1.0\"?>\n<robot name=\"tiny\">\n  <link name=\"base_link\"/>\n",
+    );
+    let mut parent = "base_link".to_string();
+    for i in 0..dof {
+        let child = format!("link{i}");
+        s.push_str(&format!(
+            "  <link name=\"{child}\"/>\n  <joint name=\"j{i}\" type=\"revolute\">\n    <parent link=\"{parent}\"/>\n    <child link=\"{child}\"/>\n    <origin xyz=\"0 0 0.1\" rpy=\"0 0 0\"/>\n    <axis xyz=\"0 0 1\"/>\n    <limit lower=\"-3\" upper=\"3\" effort=\"10\" velocity=\"2\"/>\n  </joint>\n"
+        ));
+        parent = child;
+    }
+    s.push_str(&format!(
+        "  <link name=\"camera_optical_frame\"/>\n  <joint name=\"cam\" type=\"fixed\">\n    <parent link=\"{parent}\"/>\n    <child link=\"camera_optical_frame\"/>\n  </joint>\n</robot>\n"
+    ));
+    s
+}
+
+/// A copy of the repository layout the scenarios expect: `scenarios/` beside `robots/`
+/// holding tiny arm6/arm7 URDFs. Returns the scenarios directory.
+fn fake_tree() -> PathBuf {
+    let root = temp_dir("tree");
+    std::fs::create_dir_all(root.join("robots")).unwrap();
+    std::fs::create_dir_all(root.join("scenarios")).unwrap();
+    std::fs::write(root.join("robots/arm6.urdf"), tiny_urdf(6)).unwrap();
+    std::fs::write(root.join("robots/arm7.urdf"), tiny_urdf(7)).unwrap();
+    root.join("scenarios")
+}
+
+fn shipped(name: &str) -> Scenario {
+    Scenario::from_file(repo().join("scenarios").join(name))
+        .unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+#[test]
+fn every_shipped_scenario_parses_and_validates() {
+    let dir = fake_tree();
+    for name in SHIPPED {
+        let s = shipped(name);
+        assert!(!s.description.is_empty(), "{name} has a description");
+        // Validate against the fake tree (robots/*.urdf exist there).
+        s.validate(&dir).unwrap_or_else(|e| panic!("{name}: {e}"));
+        // Against an empty directory the URDF is missing, and the error says which.
+        let empty = temp_dir("empty");
+        let err = s.validate(&empty).unwrap_err();
+        assert!(
+            err.problems().iter().any(|p| p.key == "robot.urdf"),
+            "{name}: {err}"
+        );
+        let text = err.to_string();
+        assert!(
+            text.contains(name) && text.contains("does not exist"),
+            "{text}"
+        );
+        // The description is printable.
+        assert!(s.describe().contains("desired"));
+    }
+    // When the real robots exist (another engineer writes them), validate against them too.
+    let real = repo().join("robots");
+    if real.join("arm6.urdf").is_file() && real.join("arm7.urdf").is_file() {
+        for name in SHIPPED {
+            let s = shipped(name);
+            s.validate(&s.default_base_dir())
+                .unwrap_or_else(|e| panic!("{name} against robots/: {e}"));
+        }
+    }
+}
+
+#[test]
+fn shipped_scenarios_say_what_they_are_about() {
+    let reg = shipped("regulation.toml");
+    assert_eq!(reg.sim.mode, SimMode::Arm);
+    assert_eq!(
+        reg.robot.as_ref().unwrap().camera_link,
+        "camera_optical_frame"
+    );
+    let motion = reg.desired_motion().unwrap();
+    let DesiredMotion::Fixed(desired) = motion else {
+        panic!("regulation has a fixed desired pose");
+    };
+    // 0.5 m from the target centre.
+    let centre = reg.target_pose().translation.vector;
+    assert!(((desired.translation.vector - centre).norm() - 0.5).abs() < 1e-12);
+    // Start ~0.15 m and ~25° off.
+    let start = reg.initial.camera_pose.unwrap().to_isometry();
+    let dist = (start.translation.vector - desired.translation.vector).norm();
+    let angle = (desired.rotation.inverse() * start.rotation)
+        .angle()
+        .to_degrees();
+    assert!((dist - 0.15).abs() < 0.01, "{dist}");
+    assert!((angle - 25.0).abs() < 1.0, "{angle}");
+    assert_eq!(reg.estimator.initial_depth(), InitialDepth::Ratio(0.5));
+
+    let grad = shipped("gradient-only.toml");
+    assert_eq!(grad.estimator.gamma2, 0.0);
+
+    let tr = shipped("tracking.toml");
+    match tr.desired_motion().unwrap() {
+        DesiredMotion::Circle {
+            radius_m,
+            frequency_hz,
+            yaw_amplitude_rad,
+            ..
+        } => {
+            assert_eq!(
+                (radius_m, frequency_hz, yaw_amplitude_rad),
+                (0.05, 0.1, 0.3)
+            );
+        }
+        other => panic!("tracking.toml: {other:?}"),
+    }
+    assert!(shipped("arm7.toml")
+        .robot
+        .unwrap()
+        .urdf
+        .ends_with("arm7.urdf"));
+    let ex = shipped("example.toml");
+    assert_eq!(ex.target.pattern, TargetPattern::FourDots);
+    assert_eq!(ex.estimator.form, EstimatorForm::Integral);
+    assert_eq!(ex.control.k_v, Gain::PerAxis([1.0; 3]));
+}
+
+#[test]
+fn unknown_key_names_key_and_file() {
+    let dir = temp_dir("unknown");
+    let path = dir.join("typo.toml");
+    std::fs::write(&path, "[camera]\nfx = 800.0\nrate_hx = 30.0\n").unwrap();
+    let err = Scenario::from_file(&path).unwrap_err();
+    let text = err.to_string();
+    assert!(text.contains("typo.toml"), "{text}");
+    assert!(text.contains("rate_hx"), "{text}");
+    assert!(text.contains("camera.rate_hx"), "{text}");
+    match err {
+        ScenarioError::Parse {
+            line, key, message, ..
+        } => {
+            assert_eq!(line, Some(3));
+            assert_eq!(key.as_deref(), Some("camera.rate_hx"));
+            assert!(message.contains("unknown field"), "{message}");
+        }
+        other => panic!("expected a parse error, got {other:?}"),
+    }
+    // Unknown sections too.
+    let err = Scenario::from_str("[camra]\nfx = 1.0\n", "inline.toml").unwrap_err();
+    assert!(err.to_string().contains("camra") && err.to_string().contains("inline.toml"));
+}
+
+#[test]
+fn bad_value_type_names_the_field_and_value() {
+    let err = Scenario::from_str("[camera]\nrate_hz = \"fast\"\n", "bad.toml").unwrap_err();
+    let text = err.to_string();
+    assert!(text.contains("camera.rate_hz"), "{text}");
+    assert!(text.contains("fast"), "{text}");
+    assert!(text.contains("bad.toml:2:"), "{text}");
+
+    let err = Scenario::from_str(
+        "[initial]\ncamera_pose = { xyz = [0, 0, 0], rpy = \"up\" }\n",
+        "bad.toml",
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("initial.camera_pose.rpy"), "{err}");
+
+    let err = Scenario::from_str("[sim]\nmode = \"flying\"\n", "bad.toml").unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("sim.mode") && text.contains("flying"),
+        "{text}"
+    );
+
+    let err = Scenario::from_str("[control]\nk_v = [1.0, 2.0]\n", "bad.toml").unwrap_err();
+    assert!(err.to_string().contains("control.k_v"), "{err}");
+
+    // Not TOML at all.
+    let err = Scenario::from_str("[camera\n", "broken.toml").unwrap_err();
+    assert!(err.to_string().contains("broken.toml:1"), "{err}");
+
+    // A file that does not exist.
+    let err = Scenario::from_file("/definitely/not/here.toml").unwrap_err();
+    assert!(matches!(err, ScenarioError::Read { .. }));
+    assert!(err.to_string().contains("/definitely/not/here.toml"));
+}
+
+fn free_flying(extra: &str) -> String {
+    format!(
+        "[sim]\nmode = \"free-flying\"\n[initial]\ncamera_pose = {{ xyz = [0.37, 0.02, 0.42], rpy = [-1.608631, 0.087204, -1.611811] }}\n{extra}"
+    )
+}
+
+#[test]
+fn initial_needs_exactly_one_of_joints_and_camera_pose() {
+    let dir = fake_tree();
+    let both = "[robot]\nurdf = \"../robots/arm6.urdf\"\n[initial]\njoints = [0, 0, 0, 0, 0, 0]\ncamera_pose = { xyz = [0.37, 0.02, 0.42], rpy = [-1.608631, 0.087204, -1.611811] }\n";
+    let s = Scenario::from_str(both, "both.toml").unwrap();
+    let err = s.validate(&dir).unwrap_err();
+    assert!(
+        err.problems()
+            .iter()
+            .any(|p| p.key == "initial" && p.reason.contains("exactly one")),
+        "{err}"
+    );
+    assert!(err.to_string().contains("both.toml"));
+
+    let neither = "[robot]\nurdf = \"../robots/arm6.urdf\"\n";
+    let err = Scenario::from_str(neither, "neither.toml")
+        .unwrap()
+        .validate(&dir)
+        .unwrap_err();
+    assert!(err.problems().iter().any(|p| p.key == "initial"), "{err}");
+
+    // Joints alone are fine when they fit the arm...
+    let joints =
+        "[robot]\nurdf = \"../robots/arm6.urdf\"\n[initial]\njoints = [0, 0, 0, 0, 0, 0]\n";
+    Scenario::from_str(joints, "j.toml")
+        .unwrap()
+        .validate(&dir)
+        .unwrap();
+    // ...and refused when they do not.
+    let short = "[robot]\nurdf = \"../robots/arm6.urdf\"\n[initial]\njoints = [0, 0, 0]\n";
+    let err = Scenario::from_str(short, "j.toml")
+        .unwrap()
+        .validate(&dir)
+        .unwrap_err();
+    let p = &err.problems()[0];
+    assert_eq!(p.key, "initial.joints");
+    assert!(p.reason.contains("6 movable joints"), "{p}");
+    assert!(p.value.contains("[0.0, 0.0, 0.0]"), "{p}");
+}
+
+#[test]
+fn validation_names_key_and_value_of_every_problem() {
+    let dir = temp_dir("val");
+    let text = free_flying("[camera]\nrate_hz = 30.0\npixel_noise_px = -1.0\nsamples = 3\n");
+    let mut s = Scenario::from_str(&text, "v.toml").unwrap();
+    s.sim.physics_rate_hz = 1000.0;
+    s.estimator.gamma1 = 0.0;
+    s.estimator.gamma2 = -1.0;
+    s.estimator.stack_size = 0;
+    s.sim.duration_s = 0.0;
+    s.control.k_omega = Gain::PerAxis([1.0, -1.0, 1.0]);
+    s.camera.width = 0;
+    let err = s.validate(&dir).unwrap_err();
+    let keys: Vec<&str> = err.problems().iter().map(|p| p.key.as_str()).collect();
+    for k in [
+        "camera.pixel_noise_px",
+        "camera.samples",
+        "camera.width",
+        "sim.physics_rate_hz",
+        "sim.duration_s",
+        "estimator.gamma1",
+        "estimator.gamma2",
+        "estimator.stack_size",
+        "control.k_omega",
+    ] {
+        assert!(keys.contains(&k), "{k} missing from {keys:?}");
+    }
+    let text = err.to_string();
+    assert!(text.contains("1000"), "{text}");
+    assert!(text.contains("integer multiple"), "{text}");
+
+    // γ₂ = 0 (gradient only) is allowed, and a free-flying scenario needs no robot.
+    let mut ok = Scenario::from_str(&free_flying(""), "ok.toml").unwrap();
+    ok.estimator.gamma2 = 0.0;
+    ok.validate(&dir).unwrap();
+}
+
+#[test]
+fn validation_checks_choices_files_and_visibility() {
+    let dir = temp_dir("vis");
+    // Desired both ways at once.
+    let s = Scenario::from_str(
+        &free_flying("[desired]\nstandoff_m = 0.5\ncamera_pose = { xyz = [0.4, 0.0, 0.4] }\n"),
+        "d.toml",
+    )
+    .unwrap();
+    let err = s.validate(&dir).unwrap_err();
+    assert!(err.problems().iter().any(|p| p.key == "desired"), "{err}");
+
+    // Circle without radius; circle fields on a pose.
+    let s = Scenario::from_str(
+        &free_flying("[desired]\nkind = \"circle\"\nfrequency_hz = 0.1\n"),
+        "c.toml",
+    )
+    .unwrap();
+    let err = s.validate(&dir).unwrap_err();
+    assert!(
+        err.problems().iter().any(|p| p.key == "desired.radius_m"),
+        "{err}"
+    );
+    let s = Scenario::from_str(&free_flying("[desired]\nradius_m = 0.05\n"), "c.toml").unwrap();
+    let err = s.validate(&dir).unwrap_err();
+    assert!(
+        err.problems()
+            .iter()
+            .any(|p| p.key == "desired.radius_m" && p.reason.contains("circle")),
+        "{err}"
+    );
+
+    // Waypoints out of order.
+    let s = Scenario::from_str(
+        &free_flying("[desired]\nkind = \"waypoints\"\nwaypoints = [{ t = 1.0, xyz = [0.4, 0, 0.4], rpy = [-1.5707963267948966, 0, -1.5707963267948966] }, { t = 0.5, xyz = [0.4, 0, 0.4], rpy = [-1.5707963267948966, 0, -1.5707963267948966] }]\n"),
+        "w.toml",
+    )
+    .unwrap();
+    let err = s.validate(&dir).unwrap_err();
+    assert!(
+        err.problems()
+            .iter()
+            .any(|p| p.key == "desired.waypoints[1].t"),
+        "{err}"
+    );
+
+    // A texture that does not exist, and one that does.
+    let s =
+        Scenario::from_str(&free_flying("[target]\ntexture = \"wood.png\"\n"), "t.toml").unwrap();
+    let err = s.validate(&dir).unwrap_err();
+    assert!(
+        err.problems().iter().any(|p| p.key == "target.texture"),
+        "{err}"
+    );
+    std::fs::write(dir.join("wood.png"), b"not checked beyond existence").unwrap();
+    s.validate(&dir).unwrap();
+
+    // A desired camera looking away from the target.
+    let s = Scenario::from_str(
+        &free_flying("[desired]\ncamera_pose = { xyz = [0.4, 0.0, 0.4], rpy = [0.0, 0.0, 0.0] }\n"),
+        "away.toml",
+    )
+    .unwrap();
+    let err = s.validate(&dir).unwrap_err();
+    assert!(err.problems().iter().any(|p| p.key == "desired"), "{err}");
+
+    // The camera link must exist in the URDF.
+    let tree = fake_tree();
+    let s = Scenario::from_str(
+        "[robot]\nurdf = \"../robots/arm6.urdf\"\ncamera_link = \"eye\"\n[initial]\njoints = [0, 0, 0, 0, 0, 0]\n",
+        "link.toml",
+    )
+    .unwrap();
+    let err = s.validate(&tree).unwrap_err();
+    assert!(
+        err.problems()
+            .iter()
+            .any(|p| p.key == "robot.camera_link" && p.reason.contains("eye")),
+        "{err}"
+    );
+
+    // A URDF that is not XML.
+    let bad = temp_dir("badurdf");
+    std::fs::write(bad.join("arm.urdf"), "this is not xml").unwrap();
+    let s = Scenario::from_str(
+        "[robot]\nurdf = \"arm.urdf\"\n[initial]\njoints = []\n",
+        "x.toml",
+    )
+    .unwrap();
+    let err = s.validate(&bad).unwrap_err();
+    assert!(
+        err.problems().iter().any(|p| p.key == "robot.urdf"),
+        "{err}"
+    );
+}
+
+#[test]
+fn overrides_edit_file_values_and_defaults() {
+    let mut s = shipped("regulation.toml");
+    s.apply_overrides(&[
+        "estimator.gamma2=0",
+        "camera.pixel_noise_px=0.5",
+        "sim.mode=free-flying",
+        "stop.depth_tol=0.01",
+        "control.k_v=[1.0, 2.0, 3.0]",
+        "description=\"overridden\"",
+    ])
+    .unwrap();
+    assert_eq!(s.estimator.gamma2, 0.0);
+    assert_eq!(s.camera.pixel_noise_px, 0.5);
+    assert_eq!(s.sim.mode, SimMode::FreeFlying);
+    assert_eq!(s.stop.depth_tol, Some(0.01));
+    assert_eq!(s.control.k_v, Gain::PerAxis([1.0, 2.0, 3.0]));
+    assert_eq!(s.description, "overridden");
+    // Values written in the file are kept.
+    assert_eq!(s.estimator.gamma1, 2e-6);
+    assert!(s.origin().ends_with("regulation.toml"));
+    // A later override sees the earlier ones.
+    s.apply_overrides(&["estimator.gamma2=3"]).unwrap();
+    assert_eq!(s.estimator.gamma2, 3.0);
+    assert_eq!(s.camera.pixel_noise_px, 0.5);
+}
+
+#[test]
+fn override_with_unknown_key_or_bad_value_errors() {
+    let mut s = shipped("regulation.toml");
+    let before = s.clone();
+    let err = s.apply_overrides(&["camera.rate_hx=60"]).unwrap_err();
+    let text = err.to_string();
+    assert!(matches!(err, ScenarioError::Override { .. }));
+    assert!(text.contains("camera.rate_hx"), "{text}");
+    assert!(text.contains("unknown key"), "{text}");
+    assert!(text.contains("regulation.toml"), "{text}");
+
+    let err = s.apply_overrides(&["nosuchsection.x=1"]).unwrap_err();
+    assert!(err.to_string().contains("nosuchsection.x"), "{err}");
+
+    let err = s.apply_overrides(&["camera.rate_hz=fast"]).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("camera.rate_hz") && text.contains("fast"),
+        "{text}"
+    );
+
+    // Nothing was changed by the failed overrides.
+    assert_eq!(s, before);
+}
