@@ -95,8 +95,10 @@ impl Scenario {
 
     /// Returns the number of movable joints from the root to the camera link, when known.
     fn check_robot(&self, c: &mut Checker, base_dir: &Path) -> Option<usize> {
+        // The free-flying bed ignores [robot] entirely.
         let robot = match (&self.robot, self.sim.mode) {
-            (Some(r), _) => r,
+            (_, SimMode::FreeFlying) => return None,
+            (Some(r), SimMode::Arm) => r,
             (None, SimMode::Arm) => {
                 c.add(
                     "robot",
@@ -105,7 +107,6 @@ impl Scenario {
                 );
                 return None;
             }
-            (None, SimMode::FreeFlying) => return None,
         };
         c.finite_pose("robot.base", &robot.base);
         if robot.camera_link.trim().is_empty() {
@@ -435,7 +436,7 @@ impl Scenario {
                 }
             }
             EstimatorForm::SavitzkyGolay => {
-                if e.window_frames < 5 || e.window_frames % 2 == 0 {
+                if e.window_frames < 5 || e.window_frames.is_multiple_of(2) {
                     c.add(
                         "estimator.window_frames",
                         e.window_frames,

@@ -1,0 +1,384 @@
+//! `summary.json`: the headline numbers of a run.
+
+use super::telemetry::TelemetryRow;
+use super::ReportError;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Why a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StopReason {
+    /// The convergence criteria held for the hold time (with `stop_when_converged`).
+    Converged,
+    /// The configured duration elapsed.
+    DurationElapsed,
+    /// An error grew past a divergence limit.
+    Diverged,
+    /// Features were lost and the feature-loss policy ended the run.
+    FeaturesLost,
+    /// The run was interrupted (e.g. Ctrl-C).
+    Interrupted,
+    /// A stage of the loop failed (the log says which).
+    Failed,
+}
+
+/// The tolerances that define convergence (from the scenario's `[stop]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConvergenceCriteria {
+    /// Translation error tolerance, mm.
+    pub translation_tol_mm: f64,
+    /// Rotation error tolerance, degrees.
+    pub rotation_tol_deg: f64,
+    /// Relative depth error tolerance, if depth convergence is required.
+    pub depth_tol: Option<f64>,
+    /// How long the errors must stay under the tolerances, seconds.
+    pub hold_s: f64,
+}
+
+impl Default for ConvergenceCriteria {
+    fn default() -> Self {
+        Self {
+            translation_tol_mm: 1.0,
+            rotation_tol_deg: 0.1,
+            depth_tol: None,
+            hold_s: 1.0,
+        }
+    }
+}
+
+/// What the summary needs besides the telemetry rows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SummaryInputs {
+    /// Scenario description or name, copied into the summary.
+    pub scenario: String,
+    /// Why the run ended.
+    pub stop_reason: StopReason,
+    /// Convergence criteria used for `converged`.
+    pub criteria: ConvergenceCriteria,
+    /// λ_z threshold of the finite-excitation test.
+    pub excitation_threshold: f64,
+    /// Scene-reconstruction RMS error over the features at the end, mm (runner computes).
+    pub reconstruction_rms_error_mm: Option<f64>,
+    /// Scene-reconstruction maximum error at the end, mm.
+    pub reconstruction_max_error_mm: Option<f64>,
+    /// Joint position limits (lower, upper), one per joint; empty when there is no arm.
+    /// Unbounded joints use infinite limits.
+    pub joint_limits: Vec<(f64, f64)>,
+    /// Wall-clock duration of the run, seconds.
+    pub wall_time_s: f64,
+}
+
+/// The headline numbers of a run, written as `summary.json`. Absent values (never reached,
+/// not applicable) are `null`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Scenario description or name.
+    pub scenario: String,
+    /// Whether the convergence criteria held over the last `hold_s` seconds of the run.
+    pub converged: bool,
+    /// Why the run ended.
+    pub stop_reason: StopReason,
+    /// Simulated time at the last frame, seconds.
+    pub simulated_time_s: f64,
+    /// Number of camera frames.
+    pub frames: usize,
+    /// Translation error at the last frame, mm.
+    pub final_translation_error_mm: Option<f64>,
+    /// Rotation error at the last frame, degrees.
+    pub final_rotation_error_deg: Option<f64>,
+    /// Time after which the translation error stays below 1 mm.
+    pub time_to_1mm_s: Option<f64>,
+    /// Time after which the rotation error stays below 0.1°.
+    pub time_to_0_1deg_s: Option<f64>,
+    /// True z₁* at the last frame, metres.
+    pub depth_true_m: Option<f64>,
+    /// ẑ₁* at the last frame, metres.
+    pub depth_estimate_m: Option<f64>,
+    /// |ẑ₁* − z₁*| / z₁* at the last frame.
+    pub depth_relative_error: Option<f64>,
+    /// Time after which the relative depth error stays below 1 %.
+    pub time_to_depth_1pct_s: Option<f64>,
+    /// First time λ_z exceeded the excitation threshold (finite excitation holds).
+    pub excitation_time_s: Option<f64>,
+    /// Scene-reconstruction RMS error, mm.
+    pub reconstruction_rms_error_mm: Option<f64>,
+    /// Scene-reconstruction maximum error, mm.
+    pub reconstruction_max_error_mm: Option<f64>,
+    /// Largest excursion of any joint beyond its limits over the run, rad (0 = none);
+    /// `null` without an arm.
+    pub max_joint_limit_violation_rad: Option<f64>,
+    /// Fraction of frames with a joint at a position limit.
+    pub position_limited_fraction: Option<f64>,
+    /// Fraction of frames with saturated joint velocities.
+    pub velocity_saturated_fraction: Option<f64>,
+    /// Wall-clock duration, seconds.
+    pub wall_time_s: f64,
+    /// Simulated time / wall time.
+    pub realtime_factor: Option<f64>,
+}
+
+/// The time after which `values` stays strictly below `threshold`: the time of the first
+/// sample of the final run of samples that are all below it. `None` when the last sample is
+/// not below (or not finite), or there are no samples. Samples must be in time order.
+pub fn time_below(times: &[f64], values: &[f64], threshold: f64) -> Option<f64> {
+    let n = times.len().min(values.len());
+    if n == 0 || !threshold.is_finite() {
+        return None;
+    }
+    let below = |v: f64| v.is_finite() && v < threshold;
+    let mut first = None;
+    for i in (0..n).rev() {
+        if below(values[i]) {
+            first = Some(i);
+        } else {
+            break;
+        }
+    }
+    first.map(|i| times[i]).filter(|t| t.is_finite())
+}
+
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+fn relative_depth_error(r: &TelemetryRow) -> f64 {
+    if r.depth_true.is_finite() && r.depth_true > 0.0 && r.z_hat.is_finite() {
+        (r.z_hat - r.depth_true).abs() / r.depth_true
+    } else {
+        f64::INFINITY
+    }
+}
+
+impl Summary {
+    /// Compute the summary from the telemetry rows (time order) and the facts only the
+    /// runner knows. Time-to-threshold fields are "the time after which the error stays
+    /// below": see [`time_below`].
+    pub fn from_telemetry(rows: &[TelemetryRow], inputs: &SummaryInputs) -> Summary {
+        let times: Vec<f64> = rows.iter().map(|r| r.t).collect();
+        let trans: Vec<f64> = rows.iter().map(|r| r.translation_error_mm).collect();
+        let rot: Vec<f64> = rows.iter().map(|r| r.rotation_error_deg).collect();
+        let depth: Vec<f64> = rows.iter().map(relative_depth_error).collect();
+        let last = rows.last();
+        let simulated = last.and_then(|r| finite(r.t)).unwrap_or(0.0);
+        let crit = &inputs.criteria;
+
+        // Converged: every criterion held since a time at least hold_s before the end.
+        let converged = last.is_some() && {
+            let held = |v: &[f64], tol: f64| {
+                time_below(&times, v, tol).is_some_and(|t0| simulated - t0 >= crit.hold_s - 1e-9)
+            };
+            held(&trans, crit.translation_tol_mm)
+                && held(&rot, crit.rotation_tol_deg)
+                && crit.depth_tol.is_none_or(|d| held(&depth, d))
+        };
+
+        let excitation_time_s = rows
+            .iter()
+            .find(|r| r.lambda_z.is_finite() && r.lambda_z > inputs.excitation_threshold)
+            .and_then(|r| finite(r.t));
+
+        let max_violation = if inputs.joint_limits.is_empty() {
+            None
+        } else {
+            let mut worst = 0.0f64;
+            for r in rows {
+                for (q, (lo, hi)) in r.q.iter().zip(&inputs.joint_limits) {
+                    if !q.is_finite() {
+                        continue;
+                    }
+                    let v = (lo - q).max(q - hi);
+                    if v.is_finite() && v > worst {
+                        worst = v;
+                    }
+                }
+            }
+            Some(worst)
+        };
+        let fraction = |f: fn(&TelemetryRow) -> bool| {
+            if rows.is_empty() || inputs.joint_limits.is_empty() {
+                None
+            } else {
+                Some(rows.iter().filter(|r| f(r)).count() as f64 / rows.len() as f64)
+            }
+        };
+
+        let depth_true_m = last.and_then(|r| finite(r.depth_true));
+        let depth_estimate_m = last.and_then(|r| finite(r.z_hat));
+        let wall = if inputs.wall_time_s.is_finite() && inputs.wall_time_s >= 0.0 {
+            inputs.wall_time_s
+        } else {
+            0.0
+        };
+        Summary {
+            scenario: inputs.scenario.clone(),
+            converged,
+            stop_reason: inputs.stop_reason,
+            simulated_time_s: simulated,
+            frames: rows.len(),
+            final_translation_error_mm: last.and_then(|r| finite(r.translation_error_mm)),
+            final_rotation_error_deg: last.and_then(|r| finite(r.rotation_error_deg)),
+            time_to_1mm_s: time_below(&times, &trans, 1.0),
+            time_to_0_1deg_s: time_below(&times, &rot, 0.1),
+            depth_true_m,
+            depth_estimate_m,
+            depth_relative_error: last.and_then(|r| finite(relative_depth_error(r))),
+            time_to_depth_1pct_s: time_below(&times, &depth, 0.01),
+            excitation_time_s,
+            reconstruction_rms_error_mm: inputs.reconstruction_rms_error_mm.and_then(finite),
+            reconstruction_max_error_mm: inputs.reconstruction_max_error_mm.and_then(finite),
+            max_joint_limit_violation_rad: max_violation,
+            position_limited_fraction: fraction(|r| r.position_limited),
+            velocity_saturated_fraction: fraction(|r| r.velocity_saturated),
+            wall_time_s: wall,
+            realtime_factor: (wall > 0.0).then(|| simulated / wall).and_then(finite),
+        }
+    }
+
+    /// Write as pretty-printed JSON.
+    pub fn write_json(&self, path: impl AsRef<Path>) -> Result<(), ReportError> {
+        let path = path.as_ref();
+        let text = serde_json::to_string_pretty(self).map_err(|e| ReportError::Json {
+            path: path.to_path_buf(),
+            source: e,
+        })?;
+        std::fs::write(path, text + "\n").map_err(|e| ReportError::io(path, e))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::test_support::{decaying_rows, temp_dir};
+
+    fn inputs() -> SummaryInputs {
+        SummaryInputs {
+            scenario: "synthetic".into(),
+            stop_reason: StopReason::DurationElapsed,
+            criteria: ConvergenceCriteria::default(),
+            excitation_threshold: 1e-3,
+            reconstruction_rms_error_mm: Some(0.5),
+            reconstruction_max_error_mm: None,
+            joint_limits: vec![(-1.0, 1.0), (-0.19, 1.0)],
+            wall_time_s: 2.0,
+        }
+    }
+
+    #[test]
+    fn time_below_is_the_start_of_the_final_run_below() {
+        // e^{-t} sampled at 100 Hz: below 0.01 from t = ln 100 = 4.605 s on.
+        let t: Vec<f64> = (0..1000).map(|k| k as f64 / 100.0).collect();
+        let v: Vec<f64> = t.iter().map(|t| (-t).exp()).collect();
+        let got = time_below(&t, &v, 0.01).unwrap();
+        assert!((got - 4.61).abs() < 1e-9, "{got}");
+        // A late bump above the threshold moves the time after the bump.
+        let mut bumped = v.clone();
+        bumped[700] = 0.5;
+        assert!((time_below(&t, &bumped, 0.01).unwrap() - 7.01).abs() < 1e-9);
+        // Ending above: never. Always below: the first sample. Empty: never.
+        let mut up = v.clone();
+        *up.last_mut().unwrap() = 1.0;
+        assert_eq!(time_below(&t, &up, 0.01), None);
+        assert_eq!(time_below(&t, &v, 10.0), Some(0.0));
+        assert_eq!(time_below(&[], &[], 1.0), None);
+        // NaN counts as not below.
+        let mut nan = v.clone();
+        nan[900] = f64::NAN;
+        assert!((time_below(&t, &nan, 0.01).unwrap() - 9.01).abs() < 1e-9);
+    }
+
+    #[test]
+    fn summary_from_synthetic_decay() {
+        let rows = decaying_rows(10.0);
+        let s = Summary::from_telemetry(&rows, &inputs());
+        // 150 e^{-t} < 1 mm after ln 150 = 5.01 s: first 30 Hz sample after it.
+        let expect = |c: f64| ((c.ln() * 30.0).floor() + 1.0) / 30.0;
+        assert!((s.time_to_1mm_s.unwrap() - expect(150.0)).abs() < 1e-9);
+        assert!((s.time_to_0_1deg_s.unwrap() - expect(250.0)).abs() < 1e-9);
+        // |ẑ − z| / z = 0.5 e^{-2t} < 0.01 after ln(50)/2.
+        let tz = ((50f64.ln() / 2.0 * 30.0).floor() + 1.0) / 30.0;
+        assert!((s.time_to_depth_1pct_s.unwrap() - tz).abs() < 1e-9);
+        assert_eq!(s.excitation_time_s, Some(0.5));
+        assert!(s.converged, "errors are tiny over the last second");
+        assert!((s.final_translation_error_mm.unwrap() - 150.0 * (-10f64).exp()).abs() < 1e-12);
+        assert_eq!(s.depth_true_m, Some(0.5));
+        // q1 = −0.2 + 0.01 t starts 0.01 below its lower limit −0.19.
+        assert!((s.max_joint_limit_violation_rad.unwrap() - 0.01).abs() < 1e-12);
+        assert!((s.realtime_factor.unwrap() - 5.0).abs() < 1e-12);
+        assert_eq!(s.frames, rows.len());
+
+        // Ending at 5.3 s: under 1 mm since 5.03 s, but the rotation is not yet under 0.1°
+        // and nothing has held for hold_s = 1 s: not converged.
+        let short = Summary::from_telemetry(&rows[..160], &inputs());
+        assert!((short.time_to_1mm_s.unwrap() - expect(150.0)).abs() < 1e-9);
+        assert_eq!(short.time_to_0_1deg_s, None);
+        assert!(!short.converged);
+        // Loose tolerances met since 5.03 s, and the run goes on until 6.03 s: converged.
+        let mut loose = inputs();
+        loose.criteria.rotation_tol_deg = 10.0;
+        let held = |n: usize| Summary::from_telemetry(&rows[..n], &loose).converged;
+        assert!(!held(160), "held 0.27 s < hold_s");
+        assert!(held(182), "held 1.0 s");
+        // Requiring depth convergence beyond what the data shows: not converged.
+        let mut strict = inputs();
+        strict.criteria.depth_tol = Some(1e-12);
+        assert!(!Summary::from_telemetry(&rows, &strict).converged);
+        // No rows: nothing known, nothing NaN.
+        let empty = Summary::from_telemetry(&[], &inputs());
+        assert!(!empty.converged);
+        assert_eq!(empty.final_translation_error_mm, None);
+        assert_eq!(empty.max_joint_limit_violation_rad, Some(0.0));
+    }
+
+    #[test]
+    fn summary_json_has_every_required_key() {
+        let dir = temp_dir("json");
+        let path = dir.join("summary.json");
+        let mut inp = inputs();
+        inp.joint_limits.clear();
+        inp.wall_time_s = 0.0;
+        Summary::from_telemetry(&decaying_rows(2.0), &inp)
+            .write_json(&path)
+            .unwrap();
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let obj = v.as_object().unwrap();
+        for key in [
+            "converged",
+            "stop_reason",
+            "final_translation_error_mm",
+            "final_rotation_error_deg",
+            "time_to_1mm_s",
+            "time_to_0_1deg_s",
+            "depth_true_m",
+            "depth_estimate_m",
+            "depth_relative_error",
+            "time_to_depth_1pct_s",
+            "excitation_time_s",
+            "reconstruction_rms_error_mm",
+            "reconstruction_max_error_mm",
+            "max_joint_limit_violation_rad",
+            "wall_time_s",
+            "realtime_factor",
+        ] {
+            assert!(obj.contains_key(key), "summary.json lacks `{key}`");
+        }
+        assert_eq!(obj["stop_reason"], "duration-elapsed");
+        // Options serialise as null.
+        assert!(obj["reconstruction_max_error_mm"].is_null());
+        assert!(obj["max_joint_limit_violation_rad"].is_null());
+        assert!(obj["realtime_factor"].is_null());
+        assert!(
+            obj["time_to_1mm_s"].is_null(),
+            "150 e^-2 mm is not below 1 mm"
+        );
+        // And it reads back.
+        let back: Summary = serde_json::from_value(v).unwrap();
+        assert_eq!(back.scenario, "synthetic");
+
+        let err = Summary::from_telemetry(&[], &inp)
+            .write_json(dir.join("missing/summary.json"))
+            .unwrap_err();
+        assert!(err.to_string().contains("missing/summary.json"), "{err}");
+    }
+}

@@ -1,0 +1,427 @@
+//! `telemetry.csv`: one row per camera frame.
+
+use super::ReportError;
+use std::fs::File;
+use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// One camera frame of a run. Vectors of the camera (errors, twists) are in the current
+/// camera frame F; twists are (v_x, v_y, v_z, ω_x, ω_y, ω_z) in m/s and rad/s.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TelemetryRow {
+    /// Simulated time, seconds.
+    pub t: f64,
+    /// e_v = p_e − p_ed (pixels, pixels, log ratio).
+    pub e_v: [f64; 3],
+    /// e_ω = Θ − Θ_d, radians.
+    pub e_omega: [f64; 3],
+    /// Commanded camera twist (v, ω).
+    pub twist_cmd: [f64; 6],
+    /// Realised camera twist (encoders through the Jacobian; the command on the ideal bed).
+    pub twist_real: [f64; 6],
+    /// Depth estimate ẑ₁*, metres.
+    pub z_hat: f64,
+    /// λ_z = Σ‖Y_k‖² of the history stack.
+    pub lambda_z: f64,
+    /// Joint positions (empty on the free-flying bed).
+    pub q: Vec<f64>,
+    /// Joint velocities (same length as `q`).
+    pub qd: Vec<f64>,
+    /// A joint was held at a position limit this frame.
+    pub position_limited: bool,
+    /// A joint velocity command was scaled down to its limit this frame.
+    pub velocity_saturated: bool,
+    /// The damped least-squares mapping was near a singularity (damping active).
+    pub damped: bool,
+    /// Detected feature pixels [u, v] in feature order; `None` when not detected.
+    pub features: Vec<Option<[f64; 2]>>,
+    /// Ground truth: distance between the current and desired camera positions, mm.
+    pub translation_error_mm: f64,
+    /// Ground truth: rotation angle between the current and desired camera, degrees.
+    pub rotation_error_deg: f64,
+    /// Ground truth: z₁*, the depth of feature 1 in the reference camera F*, metres.
+    pub depth_true: f64,
+}
+
+/// The CSV columns for an arm with `dof` joints and `n_features` features:
+/// `t, e_v_x.., e_w_x.., vcmd_x, vcmd_y, vcmd_z, wcmd_x.., vreal_x.., wreal_x.., z_hat,
+/// lambda_z, q0.., qd0.., position_limited, velocity_saturated, damped, u0, v0, u1, v1, ..,
+/// translation_error_mm, rotation_error_deg, depth_true`.
+pub fn telemetry_header(dof: usize, n_features: usize) -> Vec<String> {
+    let mut h: Vec<String> = vec!["t".into()];
+    for a in ["x", "y", "z"] {
+        h.push(format!("e_v_{a}"));
+    }
+    for a in ["x", "y", "z"] {
+        h.push(format!("e_w_{a}"));
+    }
+    for kind in ["cmd", "real"] {
+        for part in ["v", "w"] {
+            for a in ["x", "y", "z"] {
+                h.push(format!("{part}{kind}_{a}"));
+            }
+        }
+    }
+    h.push("z_hat".into());
+    h.push("lambda_z".into());
+    h.extend((0..dof).map(|i| format!("q{i}")));
+    h.extend((0..dof).map(|i| format!("qd{i}")));
+    h.push("position_limited".into());
+    h.push("velocity_saturated".into());
+    h.push("damped".into());
+    for i in 0..n_features {
+        h.push(format!("u{i}"));
+        h.push(format!("v{i}"));
+    }
+    h.push("translation_error_mm".into());
+    h.push("rotation_error_deg".into());
+    h.push("depth_true".into());
+    h
+}
+
+/// Writes `telemetry.csv` row by row (buffered; call [`TelemetryWriter::finish`]).
+#[derive(Debug)]
+pub struct TelemetryWriter {
+    out: BufWriter<File>,
+    path: PathBuf,
+    dof: usize,
+    n_features: usize,
+    rows: usize,
+}
+
+impl TelemetryWriter {
+    /// Create (truncate) the file and write the header.
+    pub fn create(
+        path: impl AsRef<Path>,
+        dof: usize,
+        n_features: usize,
+    ) -> Result<Self, ReportError> {
+        let path = path.as_ref().to_path_buf();
+        let file = File::create(&path).map_err(|e| ReportError::io(&path, e))?;
+        let mut w = Self {
+            out: BufWriter::new(file),
+            path,
+            dof,
+            n_features,
+            rows: 0,
+        };
+        let header = telemetry_header(dof, n_features).join(",");
+        writeln!(w.out, "{header}").map_err(|e| ReportError::io(&w.path, e))?;
+        Ok(w)
+    }
+
+    /// The file being written.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Rows written so far.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Append one row. The row must have `dof` joint positions and velocities and
+    /// `n_features` features. Non-finite numbers and undetected features are written as empty
+    /// cells.
+    pub fn write_row(&mut self, row: &TelemetryRow) -> Result<(), ReportError> {
+        for (what, got, expected) in [
+            ("joint positions", row.q.len(), self.dof),
+            ("joint velocities", row.qd.len(), self.dof),
+            ("features", row.features.len(), self.n_features),
+        ] {
+            if got != expected {
+                return Err(ReportError::Shape {
+                    path: self.path.clone(),
+                    what,
+                    expected,
+                    got,
+                });
+            }
+        }
+        let mut cells: Vec<String> = Vec::with_capacity(telemetry_width(self.dof, self.n_features));
+        cells.push(num(row.t));
+        cells.extend(row.e_v.iter().map(|v| num(*v)));
+        cells.extend(row.e_omega.iter().map(|v| num(*v)));
+        cells.extend(row.twist_cmd.iter().map(|v| num(*v)));
+        cells.extend(row.twist_real.iter().map(|v| num(*v)));
+        cells.push(num(row.z_hat));
+        cells.push(num(row.lambda_z));
+        cells.extend(row.q.iter().map(|v| num(*v)));
+        cells.extend(row.qd.iter().map(|v| num(*v)));
+        for b in [row.position_limited, row.velocity_saturated, row.damped] {
+            cells.push(if b { "1".into() } else { "0".into() });
+        }
+        for f in &row.features {
+            match f {
+                Some([u, v]) => {
+                    cells.push(num(*u));
+                    cells.push(num(*v));
+                }
+                None => {
+                    cells.push(String::new());
+                    cells.push(String::new());
+                }
+            }
+        }
+        cells.push(num(row.translation_error_mm));
+        cells.push(num(row.rotation_error_deg));
+        cells.push(num(row.depth_true));
+        writeln!(self.out, "{}", cells.join(",")).map_err(|e| ReportError::io(&self.path, e))?;
+        self.rows += 1;
+        Ok(())
+    }
+
+    /// Flush and close; returns the number of rows written.
+    pub fn finish(mut self) -> Result<usize, ReportError> {
+        self.out
+            .flush()
+            .map_err(|e| ReportError::io(&self.path, e))?;
+        Ok(self.rows)
+    }
+}
+
+fn telemetry_width(dof: usize, n_features: usize) -> usize {
+    1 + 3 + 3 + 6 + 6 + 2 + 2 * dof + 3 + 2 * n_features + 3
+}
+
+/// Shortest round-trip decimal; empty for non-finite values.
+fn num(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v}")
+    } else {
+        String::new()
+    }
+}
+
+/// A telemetry file read back.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Telemetry {
+    /// Number of joints (from the `q*` columns).
+    pub dof: usize,
+    /// Number of features (from the `u*` columns).
+    pub n_features: usize,
+    /// The rows, in file order.
+    pub rows: Vec<TelemetryRow>,
+}
+
+/// Read a `telemetry.csv` written by [`TelemetryWriter`]. The dof and feature count come
+/// from the header. Empty numeric cells (non-finite values when written) read as 0 for
+/// vectors and errors; empty feature cells read as `None`.
+pub fn read_telemetry_csv(path: impl AsRef<Path>) -> Result<Telemetry, ReportError> {
+    let path = path.as_ref();
+    let file = File::open(path).map_err(|e| ReportError::read(path, e))?;
+    let mut lines = BufReader::new(file).lines();
+    let header = match lines.next() {
+        Some(l) => l.map_err(|e| ReportError::read(path, e))?,
+        None => return Err(ReportError::parse(path, 1, "empty file, no header")),
+    };
+    let cols: Vec<&str> = header.trim_end().split(',').collect();
+    let dof = cols
+        .iter()
+        .filter(|c| c.starts_with('q') && !c.starts_with("qd") && c[1..].parse::<usize>().is_ok())
+        .count();
+    let n_features = cols
+        .iter()
+        .filter(|c| c.starts_with('u') && c[1..].parse::<usize>().is_ok())
+        .count();
+    let expected = telemetry_header(dof, n_features);
+    if cols != expected {
+        return Err(ReportError::parse(
+            path,
+            1,
+            format!(
+                "header does not match a telemetry file with {dof} joints and {n_features} features"
+            ),
+        ));
+    }
+    let mut rows = Vec::new();
+    for (i, line) in lines.enumerate() {
+        let line_no = i + 2;
+        let line = line.map_err(|e| ReportError::read(path, e))?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let cells: Vec<&str> = line.trim_end().split(',').collect();
+        if cells.len() != expected.len() {
+            return Err(ReportError::parse(
+                path,
+                line_no,
+                format!("{} cells, expected {}", cells.len(), expected.len()),
+            ));
+        }
+        let mut c = Cells {
+            cells: &cells,
+            names: &expected,
+            k: 0,
+            path,
+            line_no,
+        };
+        let t = c.num()?;
+        let e_v = to3(&c.vec(3)?);
+        let e_omega = to3(&c.vec(3)?);
+        let twist_cmd = to6(&c.vec(6)?);
+        let twist_real = to6(&c.vec(6)?);
+        let zl = c.vec(2)?;
+        let q = c.vec(dof)?;
+        let qd = c.vec(dof)?;
+        let flags = c.vec(3)?;
+        let mut features = Vec::with_capacity(n_features);
+        for _ in 0..n_features {
+            let u = c.opt()?;
+            let v = c.opt()?;
+            features.push(match (u, v) {
+                (Some(u), Some(v)) => Some([u, v]),
+                _ => None,
+            });
+        }
+        let truth = c.vec(3)?;
+        rows.push(TelemetryRow {
+            t,
+            e_v,
+            e_omega,
+            twist_cmd,
+            twist_real,
+            z_hat: zl[0],
+            lambda_z: zl[1],
+            q,
+            qd,
+            position_limited: flags[0] != 0.0,
+            velocity_saturated: flags[1] != 0.0,
+            damped: flags[2] != 0.0,
+            features,
+            translation_error_mm: truth[0],
+            rotation_error_deg: truth[1],
+            depth_true: truth[2],
+        });
+    }
+    Ok(Telemetry {
+        dof,
+        n_features,
+        rows,
+    })
+}
+
+/// A cursor over the cells of one CSV line.
+struct Cells<'a> {
+    cells: &'a [&'a str],
+    names: &'a [String],
+    k: usize,
+    path: &'a Path,
+    line_no: usize,
+}
+
+impl Cells<'_> {
+    /// The next cell: `None` when empty; an error naming the column when not a number.
+    fn opt(&mut self) -> Result<Option<f64>, ReportError> {
+        let c = self.cells.get(self.k).map_or("", |c| c.trim());
+        let col = self.names.get(self.k).map_or("?", |s| s.as_str());
+        self.k += 1;
+        if c.is_empty() {
+            return Ok(None);
+        }
+        match c.parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(Some(v)),
+            _ => Err(ReportError::parse(
+                self.path,
+                self.line_no,
+                format!("column `{col}`: `{c}` is not a finite number"),
+            )),
+        }
+    }
+
+    /// The next cell, empty read as 0.
+    fn num(&mut self) -> Result<f64, ReportError> {
+        Ok(self.opt()?.unwrap_or(0.0))
+    }
+
+    fn vec(&mut self, n: usize) -> Result<Vec<f64>, ReportError> {
+        (0..n).map(|_| self.num()).collect()
+    }
+}
+
+fn to3(v: &[f64]) -> [f64; 3] {
+    [v[0], v[1], v[2]]
+}
+
+fn to6(v: &[f64]) -> [f64; 6] {
+    [v[0], v[1], v[2], v[3], v[4], v[5]]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::test_support::{decaying_rows, temp_dir};
+
+    #[test]
+    fn csv_round_trip_keeps_header_rows_and_values() {
+        let dir = temp_dir("csv");
+        let path = dir.join("telemetry.csv");
+        let rows = decaying_rows(3.0);
+        let mut w = TelemetryWriter::create(&path, 2, 4).unwrap();
+        for r in &rows {
+            w.write_row(r).unwrap();
+        }
+        assert_eq!(w.rows(), rows.len());
+        assert_eq!(w.finish().unwrap(), rows.len());
+
+        let text = std::fs::read_to_string(&path).unwrap();
+        let header = text.lines().next().unwrap();
+        assert!(header.starts_with("t,e_v_x,e_v_y,e_v_z,e_w_x"));
+        assert!(header.contains(",q0,q1,qd0,qd1,position_limited,"));
+        assert!(header.contains(",u0,v0,u1,v1,u2,v2,u3,v3,translation_error_mm,"));
+        assert!(!header.contains("q2"));
+        assert_eq!(text.lines().count(), rows.len() + 1);
+        assert_eq!(header.split(',').count(), telemetry_width(2, 4));
+
+        let back = read_telemetry_csv(&path).unwrap();
+        assert_eq!(back.dof, 2);
+        assert_eq!(back.n_features, 4);
+        assert_eq!(back.rows.len(), rows.len());
+        // Shortest round-trip formatting: exact equality, lost features stay lost.
+        assert_eq!(back.rows, rows);
+        assert!(back.rows.last().unwrap().features[3].is_none());
+    }
+
+    #[test]
+    fn free_flying_rows_have_no_joint_columns() {
+        let h = telemetry_header(0, 9);
+        assert!(!h.iter().any(|c| c.starts_with('q')));
+        assert_eq!(h.iter().filter(|c| c.starts_with('u')).count(), 9);
+        assert_eq!(h.len(), telemetry_width(0, 9));
+    }
+
+    #[test]
+    fn wrong_row_shape_and_bad_files_name_the_path() {
+        let dir = temp_dir("shape");
+        let path = dir.join("telemetry.csv");
+        let mut w = TelemetryWriter::create(&path, 6, 4).unwrap();
+        let row = decaying_rows(0.0).remove(0); // 2 joints, 4 features
+        let err = w.write_row(&row).unwrap_err();
+        let text = err.to_string();
+        assert!(
+            text.contains("telemetry.csv") && text.contains("joint positions"),
+            "{text}"
+        );
+        w.finish().unwrap();
+
+        let err = TelemetryWriter::create(dir.join("no/such/dir/t.csv"), 0, 4).unwrap_err();
+        assert!(err.to_string().contains("no/such/dir/t.csv"), "{err}");
+
+        let bad = dir.join("bad.csv");
+        std::fs::write(&bad, "a,b,c\n1,2,3\n").unwrap();
+        let err = read_telemetry_csv(&bad).unwrap_err();
+        assert!(err.to_string().contains("bad.csv:1"), "{err}");
+
+        let mut text = telemetry_header(0, 0).join(",");
+        let mut cells = vec!["0"; telemetry_width(0, 0)];
+        cells[1] = "oops";
+        text.push('\n');
+        text.push_str(&cells.join(","));
+        std::fs::write(&bad, text).unwrap();
+        let err = read_telemetry_csv(&bad).unwrap_err();
+        assert!(
+            err.to_string().contains("bad.csv:2") && err.to_string().contains("e_v_x"),
+            "{err}"
+        );
+    }
+}
