@@ -1,1 +1,265 @@
 //! Off-screen wgpu renderer of the target and the arm (issue 5).
+//!
+//! One [`Renderer`] holds the wgpu device, the two pipelines (unlit textured target,
+//! Lambert-shaded meshes and ground), the render targets, the read-back buffer and the GPU
+//! copies of the target texture and of every mesh drawn so far; all of it is created once and
+//! reused every frame. [`Renderer::render_camera`] draws what the camera in hand sees (target
+//! and ground) with the projection built from A ([`projection_matrix`]) so that a point lands
+//! exactly on `Intrinsics::project` (pixel (0, 0) = centre of the top-left pixel), with a depth
+//! buffer and 4× MSAA; the target texture is mip-mapped and stored in linear (not sRGB) values
+//! so that an anti-aliased edge pixel is the linear blend of dot and plane by covered area,
+//! which the sub-pixel centroids of [`crate::features`] rely on.
+//! [`Renderer::render_outside`] adds meshes (e.g. the arm's links) for a third-person view.
+
+mod gpu;
+mod projection;
+
+pub use gpu::Renderer;
+pub use projection::{look_at_opt, pixel_of_ndc, projection_matrix};
+
+use crate::mesh::TriMesh;
+use crate::na::{Isometry3, Point3, Vector3};
+use image::RgbaImage;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Errors of the renderer.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    /// No wgpu adapter could be found.
+    #[error(
+        "no GPU adapter found ({0}); on a machine without a GPU install a software driver: \
+         `apt-get install mesa-vulkan-drivers` (Vulkan lavapipe) or `libegl1 libegl-mesa0 \
+         libgl1-mesa-dri` (GL llvmpipe)"
+    )]
+    NoAdapter(String),
+    /// The adapter refused to create a device.
+    #[error("cannot create a wgpu device: {0}")]
+    Device(String),
+    /// A configuration value is out of range.
+    #[error("invalid render configuration: {0}")]
+    InvalidConfig(String),
+    /// The intrinsics are unusable.
+    #[error("invalid camera: {0}")]
+    InvalidCamera(String),
+    /// A pose is not finite or degenerate.
+    #[error("invalid pose: {0}")]
+    InvalidPose(String),
+    /// A mesh has out-of-range indices or mismatched normals.
+    #[error("invalid mesh: {0}")]
+    InvalidMesh(String),
+    /// `render_*` was called before `set_target`.
+    #[error("no target set: call Renderer::set_target first")]
+    NoTarget,
+    /// The target description or its texture is unusable.
+    #[error(transparent)]
+    Target(#[from] crate::target::TargetError),
+    /// wgpu reported a validation or out-of-memory error.
+    #[error("GPU error: {0}")]
+    Gpu(String),
+    /// Mapping the read-back buffer failed.
+    #[error("read-back failed: {0}")]
+    Readback(String),
+    /// Writing or reading a PNG failed.
+    #[error("PNG {path}: {msg}")]
+    Png {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        msg: String,
+    },
+}
+
+/// The ground plane drawn under the target.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GroundConfig {
+    /// Height of the plane z = `z` in the world, metres.
+    pub z: f64,
+    /// Half side of the square ground, metres.
+    pub half_size: f64,
+    /// Linear RGBA colour.
+    pub color: [f32; 4],
+}
+
+impl Default for GroundConfig {
+    fn default() -> Self {
+        Self {
+            z: 0.0,
+            half_size: 10.0,
+            color: [0.45, 0.45, 0.45, 1.0],
+        }
+    }
+}
+
+/// Renderer settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderConfig {
+    /// Initial image width (pixels); a camera of another size resizes the targets.
+    pub width: u32,
+    /// Initial image height (pixels).
+    pub height: u32,
+    /// MSAA sample count: 1 (none) or 4.
+    pub samples: u32,
+    /// Clear colour (linear RGBA) where nothing is drawn.
+    pub background: [f32; 4],
+    /// Ground plane, drawn with a depth bias so a target lying on it stays visible.
+    pub ground: Option<GroundConfig>,
+    /// Texels per metre of the generated target texture.
+    pub target_px_per_m: f64,
+    /// Near clipping distance, metres.
+    pub near: f64,
+    /// Far clipping distance, metres.
+    pub far: f64,
+    /// Colour of the back of the target (linear RGB).
+    pub target_back_color: [f32; 3],
+    /// Ambient share of the mesh lighting (the rest is a head light from the camera).
+    pub ambient: f32,
+}
+
+impl Default for RenderConfig {
+    fn default() -> Self {
+        Self {
+            width: 640,
+            height: 480,
+            samples: 4,
+            background: [0.3, 0.3, 0.35, 1.0],
+            ground: Some(GroundConfig::default()),
+            target_px_per_m: 8000.0,
+            near: 0.01,
+            far: 50.0,
+            target_back_color: [0.6, 0.6, 0.6],
+            ambient: 0.3,
+        }
+    }
+}
+
+impl RenderConfig {
+    /// Check ranges (sizes, sample count, clip distances, colours).
+    pub fn validate(&self) -> Result<(), RenderError> {
+        if self.width == 0 || self.height == 0 || self.width > 8192 || self.height > 8192 {
+            return Err(RenderError::InvalidConfig(format!(
+                "image size {}x{} must be in 1..=8192",
+                self.width, self.height
+            )));
+        }
+        if self.samples != 1 && self.samples != 4 {
+            return Err(RenderError::InvalidConfig(format!(
+                "samples = {} (use 1 or 4)",
+                self.samples
+            )));
+        }
+        if !(self.near.is_finite()
+            && self.far.is_finite()
+            && self.near > 0.0
+            && self.far > self.near)
+        {
+            return Err(RenderError::InvalidConfig(format!(
+                "need 0 < near ({}) < far ({})",
+                self.near, self.far
+            )));
+        }
+        if !(self.target_px_per_m.is_finite() && self.target_px_per_m > 0.0) {
+            return Err(RenderError::InvalidConfig(format!(
+                "target_px_per_m = {} must be positive",
+                self.target_px_per_m
+            )));
+        }
+        let colours = self
+            .background
+            .iter()
+            .chain(self.target_back_color.iter())
+            .chain(std::iter::once(&self.ambient))
+            .chain(self.ground.iter().flat_map(|g| g.color.iter()));
+        if colours.clone().any(|c| !c.is_finite()) {
+            return Err(RenderError::InvalidConfig("non-finite colour".into()));
+        }
+        if let Some(g) = &self.ground {
+            if !(g.z.is_finite() && g.half_size.is_finite() && g.half_size > 0.0) {
+                return Err(RenderError::InvalidConfig(format!(
+                    "ground z = {}, half_size = {} must be finite and positive",
+                    g.z, g.half_size
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One mesh to draw in an outside view. The renderer keeps the GPU copy of each mesh keyed by
+/// its `Arc` (uploaded once, dropped when the caller drops its last `Arc`).
+#[derive(Debug, Clone)]
+pub struct MeshDraw<'a> {
+    /// The mesh in its own frame.
+    pub mesh: &'a Arc<TriMesh>,
+    /// Pose of the mesh frame in the world.
+    pub world_pose: Isometry3<f64>,
+    /// Scale along the mesh's own axes, applied before the pose.
+    pub scale: [f64; 3],
+    /// Linear RGBA colour.
+    pub color: [f32; 4],
+}
+
+/// A camera pose for outside views: optical frame at `eye`, z towards `target`, image up
+/// along `up` (x right, y down). Fails on a degenerate input (eye = target, `up` parallel to
+/// the view direction, non-finite values).
+pub fn look_at(
+    eye: Point3<f64>,
+    target: Point3<f64>,
+    up: Vector3<f64>,
+) -> Result<Isometry3<f64>, RenderError> {
+    look_at_opt(&eye, &target, &up).ok_or_else(|| {
+        RenderError::InvalidPose(format!(
+            "look_at: eye {eye:?}, target {target:?}, up {up:?} give no view direction"
+        ))
+    })
+}
+
+/// Write an image as PNG; the error names the path.
+pub fn save_png(img: &RgbaImage, path: impl AsRef<Path>) -> Result<(), RenderError> {
+    let path = path.as_ref();
+    img.save_with_format(path, image::ImageFormat::Png)
+        .map_err(|e| RenderError::Png {
+            path: path.to_path_buf(),
+            msg: e.to_string(),
+        })
+}
+
+/// Read a PNG (or any format the `image` crate was built with) as RGBA; the error names the path.
+pub fn load_png(path: impl AsRef<Path>) -> Result<RgbaImage, RenderError> {
+    let path = path.as_ref();
+    image::open(path)
+        .map(|i| i.to_rgba8())
+        .map_err(|e| RenderError::Png {
+            path: path.to_path_buf(),
+            msg: e.to_string(),
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn config_validation() {
+        assert!(RenderConfig::default().validate().is_ok());
+        let c = RenderConfig {
+            samples: 3,
+            ..RenderConfig::default()
+        };
+        assert!(c.validate().unwrap_err().to_string().contains("samples"));
+        let c = RenderConfig {
+            near: 0.0,
+            ..RenderConfig::default()
+        };
+        assert!(c.validate().is_err());
+    }
+
+    #[test]
+    fn png_error_names_the_path() {
+        let img = RgbaImage::new(2, 2);
+        let e = save_png(&img, "/nonexistent-dir-xyz/a.png").unwrap_err();
+        assert!(e.to_string().contains("/nonexistent-dir-xyz/a.png"));
+        let e = load_png("/nonexistent-dir-xyz/b.png").unwrap_err();
+        assert!(e.to_string().contains("b.png"));
+    }
+}
