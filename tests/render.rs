@@ -1,24 +1,401 @@
+//! Renderer + feature extractor against the pinhole model, on whatever adapter wgpu finds
+//! (llvmpipe / lavapipe on a machine without a GPU).
+
 use homography_servo::camera::Intrinsics;
-use homography_servo::na::{Point3, Vector3};
-use homography_servo::render::{look_at, save_png, RenderConfig, Renderer};
-use homography_servo::target::Target;
+use homography_servo::features::{persp, FeatureConfig, FeatureDetector, FeatureError};
+use homography_servo::mesh::TriMesh;
+use homography_servo::na::{
+    Isometry3, Matrix3, Point2, Point3, Translation3, UnitQuaternion, Vector3,
+};
+use homography_servo::render::{
+    load_png, look_at, save_png, MeshDraw, RenderConfig, Renderer,
+};
+use homography_servo::target::{PatternKind, Target};
+use image::RgbaImage;
+use rand::{Rng, SeedableRng};
+use std::f64::consts::PI;
+use std::sync::Arc;
+
+fn renderer(width: u32, height: u32) -> Renderer {
+    static XDG: std::sync::Once = std::sync::Once::new();
+    XDG.call_once(|| {
+        if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+            use std::os::unix::fs::PermissionsExt;
+            let d = std::env::temp_dir().join(format!("hs-xdg-{}", std::process::id()));
+            if std::fs::create_dir_all(&d).is_ok()
+                && std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o700)).is_ok()
+            {
+                std::env::set_var("XDG_RUNTIME_DIR", &d);
+            }
+        }
+    });
+    let r = Renderer::new(&RenderConfig {
+        width,
+        height,
+        ..RenderConfig::default()
+    })
+    .expect("a wgpu adapter (install mesa-vulkan-drivers or libegl-mesa0 on a GPU-less machine)");
+    eprintln!("adapter: {}", r.adapter_info());
+    r
+}
+
+fn camera() -> Intrinsics {
+    Intrinsics::centered(800.0, 640, 480)
+}
+
+/// A world pose for the target that is not the identity, lying on the ground (z = 0).
+fn target_on_ground(pattern: PatternKind) -> Target {
+    Target::new(
+        Isometry3::from_parts(
+            Translation3::new(0.4, 0.1, 0.0),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.3),
+        ),
+        pattern,
+    )
+}
+
+/// Plane-to-image homography of the target seen from `t_wc`.
+fn plane_homography(intr: &Intrinsics, t_wc: &Isometry3<f64>, target: &Target) -> Matrix3<f64> {
+    let t_ct = t_wc.inverse() * target.pose;
+    let r = t_ct.rotation.to_rotation_matrix();
+    let m = Matrix3::from_columns(&[
+        r.matrix().column(0).into_owned(),
+        r.matrix().column(1).into_owned(),
+        t_ct.translation.vector,
+    ]);
+    intr.matrix() * m
+}
+
+/// Every dot (centre ± radius) inside the image with `margin` px to spare.
+fn all_dots_inside(intr: &Intrinsics, t_wc: &Isometry3<f64>, target: &Target, margin: f64) -> bool {
+    target.dots().iter().all(|d| {
+        (0..16).all(|k| {
+            let a = 2.0 * PI * k as f64 / 16.0;
+            let p = target.pose.transform_point(&Point3::new(
+                d.center_target.x + d.radius * a.cos(),
+                d.center_target.y + d.radius * a.sin(),
+                0.0,
+            ));
+            intr.project_world(t_wc, &p)
+                .is_some_and(|q| intr.contains(&q, margin))
+        })
+    })
+}
+
+/// Random camera looking at the target: distance 0.3–0.7 m, tilt ≤ 40°, any roll.
+fn random_view(rng: &mut impl Rng, intr: &Intrinsics, target: &Target) -> Isometry3<f64> {
+    loop {
+        let d = rng.gen_range(0.3..0.7);
+        let tilt = rng.gen_range(0.0..40f64.to_radians());
+        let az = rng.gen_range(0.0..2.0 * PI);
+        let roll = rng.gen_range(0.0..2.0 * PI);
+        let look = Point3::new(rng.gen_range(-0.02..0.02), rng.gen_range(-0.02..0.02), 0.0);
+        let dir = Vector3::new(tilt.sin() * az.cos(), tilt.sin() * az.sin(), tilt.cos());
+        let up = Vector3::new(roll.cos(), roll.sin(), 0.0);
+        let Ok(p) = look_at(look + d * dir, look, up) else {
+            continue;
+        };
+        let t_wc = target.pose * p;
+        if all_dots_inside(intr, &t_wc, target, 4.0) {
+            return t_wc;
+        }
+    }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+/// The rendered dots land where `A m` puts their centres. The raw intensity centroid is the
+/// centroid of the imaged disc, which under perspective is the centre of the imaged ellipse,
+/// not the image of the centre: the detector removes that bias in closed form (conic centre
+/// through the fitted homography, see `features::persp`). Checked both ways: raw centroids
+/// against the true ellipse centres (renderer accuracy) and corrected pixels against `A m`
+/// (what the controller gets).
+#[test]
+fn rendered_dot_centres_match_the_pinhole_model() {
+    let intr = camera();
+    let target = target_on_ground(PatternKind::FourDots);
+    let mut r = renderer(640, 480);
+    r.set_target(&target).unwrap();
+    let mut det = FeatureDetector::new(FeatureConfig {
+        use_roi: false,
+        ..FeatureConfig::default()
+    })
+    .unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let (mut err_am, mut err_ellipse, mut bias) = (Vec::new(), Vec::new(), Vec::new());
+    let poses = 100;
+    for _ in 0..poses {
+        let t_wc = random_view(&mut rng, &intr, &target);
+        let img = r.render_camera(&intr, &t_wc).unwrap();
+        let f = det.detect(&img, &target).unwrap();
+        let h = plane_homography(&intr, &t_wc, &target);
+        for (i, (d, w)) in target.dots().iter().zip(target.dot_centers_world()).enumerate() {
+            let am = intr.project_world(&t_wc, &w).unwrap();
+            let ell = persp::imaged_disc_centroid(&h, &d.center_target, d.radius).unwrap();
+            err_am.push((f.pixels[i] - am).norm());
+            err_ellipse.push((f.raw_centroids[i] - ell).norm());
+            bias.push((ell - am).norm());
+        }
+    }
+    let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    let (ma, me, mb) = (max(&err_am), max(&err_ellipse), max(&bias));
+    let (da, de, db) = (median(&mut err_am), median(&mut err_ellipse), median(&mut bias));
+    eprintln!(
+        "{poses} poses: |pixel - A m| median {da:.4} max {ma:.4} px; \
+         |raw - ellipse centre| median {de:.4} max {me:.4} px; \
+         perspective bias median {db:.4} max {mb:.4} px"
+    );
+    assert!(da < 0.05 && ma < 0.2, "corrected pixels vs A m: median {da}, max {ma}");
+    assert!(de < 0.05 && me < 0.2, "raw centroids vs ellipse centres: median {de}, max {me}");
+}
+
+/// Identity survives in-plane rotations over the full circle, for both patterns.
+#[test]
+fn identity_survives_in_plane_rotation() {
+    let intr = camera();
+    let mut r = renderer(640, 480);
+    let mut det = FeatureDetector::new(FeatureConfig {
+        use_roi: false,
+        ..FeatureConfig::default()
+    })
+    .unwrap();
+    for (pattern, step_deg) in [(PatternKind::FourDots, 15), (PatternKind::Grid3x3, 30)] {
+        let base = target_on_ground(pattern);
+        // A fixed camera, 30° off the normal, 0.5 m away.
+        let eye_t = Point3::new(0.0, -0.25, 0.433);
+        let t_wc = base.pose * look_at(eye_t, Point3::origin(), Vector3::y()).unwrap();
+        for k in 0..360 / step_deg {
+            let a = (k * step_deg) as f64 * PI / 180.0;
+            let mut t = base.clone();
+            t.pose = base.pose * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), a);
+            r.set_target(&t).unwrap();
+            let img = r.render_camera(&intr, &t_wc).unwrap();
+            let f = det
+                .detect(&img, &t)
+                .unwrap_or_else(|e| panic!("{pattern:?} at {} deg: {e}", k * step_deg));
+            for (i, w) in t.dot_centers_world().iter().enumerate() {
+                let am = intr.project_world(&t_wc, w).unwrap();
+                let e = (f.pixels[i] - am).norm();
+                assert!(e < 0.2, "{pattern:?} at {} deg: dot {i} off by {e} px", k * step_deg);
+            }
+        }
+    }
+}
+
+/// A camera looking straight down at a target (rotated 20° in the world) from 0.5 m, its
+/// optical centre above world (cx, 0).
+fn overhead(cx: f64) -> Isometry3<f64> {
+    let rot = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI);
+    Isometry3::from_parts(Translation3::new(cx, 0.0, 0.5), rot)
+}
 
 #[test]
-fn smoke() {
-    let mut r = Renderer::new(&RenderConfig::default()).unwrap();
-    println!("{}", r.adapter_info());
-    let t = Target::default();
-    r.set_target(&t).unwrap();
-    let intr = Intrinsics::centered(800.0, 640, 480);
-    let pose = look_at(Point3::new(0.1, 0.05, 0.5), Point3::origin(), Vector3::y()).unwrap();
-    let img = r.render_camera(&intr, &pose).unwrap();
-    save_png(&img, "/tmp/render_smoke.png").unwrap();
-    let t0 = std::time::Instant::now();
-    for _ in 0..20 {
-        r.render_camera(&intr, &pose).unwrap();
+fn partly_visible_lost_and_merged_are_errors() {
+    let intr = camera();
+    let target = Target::new(
+        Isometry3::from_parts(
+            Translation3::identity(),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 20f64.to_radians()),
+        ),
+        PatternKind::FourDots,
+    );
+    let mut r = renderer(640, 480);
+    r.set_target(&target).unwrap();
+    let mut det = FeatureDetector::default();
+    let px = |t_wc: &Isometry3<f64>| -> Vec<Point2<f64>> {
+        target
+            .dot_centers_world()
+            .iter()
+            .map(|w| intr.project_world(t_wc, w).unwrap())
+            .collect()
+    };
+    let rad = 800.0 * target.dot_radius_m / 0.5;
+
+    // Dot 3 (leftmost) cut in half by the left border.
+    let cx = -(0.05 * 20f64.to_radians().cos() + 0.05 * 20f64.to_radians().sin()) + 319.5 / 1600.0;
+    let t_wc = overhead(cx);
+    let p = px(&t_wc);
+    assert!(p[3].x.abs() < 1.0, "premise: dot 3 centre on the border, {}", p[3]);
+    assert!((0..3).all(|i| intr.contains(&p[i], rad + 5.0)), "premise: others inside");
+    let img = r.render_camera(&intr, &t_wc).unwrap();
+    assert_eq!(det.detect(&img, &target), Err(FeatureError::PartlyVisible { id: 3 }));
+
+    // Dot 3 entirely out of view.
+    let t_wc = overhead(cx + 25.0 / 1600.0);
+    let p = px(&t_wc);
+    assert!(p[3].x < -rad - 2.0 && (0..3).all(|i| intr.contains(&p[i], rad + 5.0)));
+    let img = r.render_camera(&intr, &t_wc).unwrap();
+    assert_eq!(det.detect(&img, &target), Err(FeatureError::Lost { ids: vec![3] }));
+
+    // A frontal view, then two dots joined by a painted dark bar: merged.
+    let t_wc = overhead(0.0);
+    let mut img = r.render_camera(&intr, &t_wc).unwrap();
+    let ok = det.detect(&img, &target).unwrap();
+    let (a, b) = (ok.pixels[0], ok.pixels[1]);
+    let red = target.dots()[0].color;
+    for s in 0..=400 {
+        let q = a + (b - a) * (s as f64 / 400.0);
+        for dy in -3i32..=3 {
+            for dx in -3i32..=3 {
+                let (x, y) = (q.x.round() as i32 + dx, q.y.round() as i32 + dy);
+                img.put_pixel(x as u32, y as u32, image::Rgba([red[0], red[1], red[2], 255]));
+            }
+        }
     }
-    println!("{:?} per frame", t0.elapsed() / 20);
-    for (i, c) in t.dot_centers_world().iter().enumerate() {
-        println!("{i} {:?}", intr.project_world(&pose, c));
+    match det.detect(&img, &target) {
+        Err(FeatureError::Merged { ids, area_px }) => {
+            assert_eq!(ids, vec![0, 1]);
+            assert!(area_px > 2.0 * std::f64::consts::PI * rad * rad * 0.9);
+        }
+        other => panic!("expected Merged, got {other:?}"),
     }
+}
+
+/// ROI tracking over a short, slow camera motion gives the full-image answer.
+#[test]
+fn roi_tracking_agrees_with_full_search() {
+    let intr = camera();
+    let target = target_on_ground(PatternKind::FourDots);
+    let mut r = renderer(640, 480);
+    r.set_target(&target).unwrap();
+    let mut roi = FeatureDetector::default();
+    let mut full = FeatureDetector::new(FeatureConfig {
+        use_roi: false,
+        ..FeatureConfig::default()
+    })
+    .unwrap();
+    let mut used = 0;
+    for k in 0..6 {
+        let s = k as f64 * 0.004;
+        let eye = Point3::new(0.05 + s, -0.2 + s, 0.45);
+        let t_wc = target.pose * look_at(eye, Point3::new(s, 0.0, 0.0), Vector3::y()).unwrap();
+        let img = r.render_camera(&intr, &t_wc).unwrap();
+        let a = roi.detect(&img, &target).unwrap();
+        let b = full.detect(&img, &target).unwrap();
+        assert!(!b.used_roi);
+        used += a.used_roi as usize;
+        for (p, q) in a.pixels.iter().zip(&b.pixels) {
+            assert!((p - q).norm() < 1e-3, "frame {k}: roi {p} vs full {q}");
+        }
+    }
+    assert_eq!(used, 5, "every frame after the first is tracked in ROI mode");
+}
+
+/// An axis-aligned unit cube centred on its origin, 4 vertices and 2 triangles per face.
+fn unit_box() -> TriMesh {
+    let mut m = TriMesh::default();
+    let faces: [([f32; 3], [f32; 3], [f32; 3]); 6] = [
+        ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]),
+        ([-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]),
+        ([0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]),
+        ([0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
+        ([0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
+        ([0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]),
+    ];
+    for (n, u, v) in faces {
+        let base = m.positions.len() as u32;
+        for (su, sv) in [(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)] {
+            m.positions.push([
+                0.5 * n[0] + su * u[0] + sv * v[0],
+                0.5 * n[1] + su * u[1] + sv * v[1],
+                0.5 * n[2] + su * u[2] + sv * v[2],
+            ]);
+            m.normals.push(n);
+        }
+        m.indices
+            .extend_from_slice(&[base, base + 1, base + 2, base, base + 2, base + 3]);
+    }
+    m
+}
+
+#[test]
+fn outside_view_shows_the_mesh_and_png_round_trips() {
+    let intr = camera();
+    let target = Target::default();
+    let mut r = renderer(640, 480);
+    r.set_target(&target).unwrap();
+    let cube = Arc::new(unit_box());
+    let centre = Point3::new(0.0, 0.25, 0.1);
+    let draw = MeshDraw {
+        mesh: &cube,
+        world_pose: Isometry3::from_parts(
+            Translation3::from(centre.coords),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.4),
+        ),
+        scale: [0.1, 0.1, 0.2],
+        color: [1.0, 0.5, 0.0, 1.0],
+    };
+    let eye = look_at(Point3::new(0.8, -0.6, 0.7), Point3::new(0.0, 0.1, 0.05), Vector3::z())
+        .unwrap();
+    let without = r.render_outside(&intr, &eye, &[]).unwrap();
+    let with = r.render_outside(&intr, &eye, &[draw.clone()]).unwrap();
+    let again = r.render_outside(&intr, &eye, &[draw]).unwrap();
+    assert_eq!(with, again, "cached mesh renders the same");
+    let c = intr.project_world(&eye, &centre).unwrap();
+    let p = with.get_pixel(c.x.round() as u32, c.y.round() as u32).0;
+    assert!(
+        p[0] > 60 && p[0] as f64 > 1.6 * p[1] as f64 && p[2] < 10,
+        "the orange box is at its projected centre, found {p:?}"
+    );
+    assert_ne!(p, without.get_pixel(c.x.round() as u32, c.y.round() as u32).0);
+    let differing = with
+        .pixels()
+        .zip(without.pixels())
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(differing > 1000, "the box covers a visible area ({differing} px)");
+
+    // PNG written, read back, equal.
+    let dir = std::env::temp_dir().join(format!("hs-render-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("outside.png");
+    save_png(&with, &path).unwrap();
+    let back: RgbaImage = load_png(&path).unwrap();
+    assert_eq!(back, with);
+    let cam = r
+        .render_camera(&intr, &look_at(Point3::new(0.0, 0.0, 0.5), Point3::origin(), Vector3::y()).unwrap())
+        .unwrap();
+    let path2 = dir.join("camera.png");
+    save_png(&cam, &path2).unwrap();
+    assert_eq!(load_png(&path2).unwrap(), cam);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn render_errors_are_typed() {
+    let mut r = renderer(64, 48);
+    let intr = Intrinsics::centered(60.0, 64, 48);
+    let pose = Isometry3::translation(0.0, 0.0, 0.5);
+    assert!(matches!(
+        r.render_camera(&intr, &pose),
+        Err(homography_servo::render::RenderError::NoTarget)
+    ));
+    r.set_target(&Target::default()).unwrap();
+    let mut bad = intr;
+    bad.fx = f64::NAN;
+    assert!(r.render_camera(&bad, &pose).is_err());
+    let nan_pose = Isometry3::translation(f64::NAN, 0.0, 0.5);
+    assert!(r.render_camera(&intr, &nan_pose).is_err());
+    let broken = Arc::new(TriMesh {
+        positions: vec![[0.0; 3]],
+        normals: vec![[0.0, 0.0, 1.0]],
+        indices: vec![0, 1, 2],
+    });
+    let d = MeshDraw {
+        mesh: &broken,
+        world_pose: Isometry3::identity(),
+        scale: [1.0; 3],
+        color: [1.0; 4],
+    };
+    assert!(matches!(
+        r.render_outside(&intr, &pose, &[d]),
+        Err(homography_servo::render::RenderError::InvalidMesh(_))
+    ));
+    // A different image size resizes the targets.
+    let big = Intrinsics::centered(100.0, 96, 72);
+    let img = r.render_camera(&big, &pose).unwrap();
+    assert_eq!(img.dimensions(), (96, 72));
 }

@@ -1,1 +1,820 @@
 //! Dot detection, sub-pixel centroids, identity and ROI tracking (issue 5).
+//!
+//! Pipeline of [`FeatureDetector::detect`] on a full image:
+//! 1. grey (luma) image and its histogram; threshold by Otsu (or a fixed level): dark pixels
+//!    are foreground;
+//! 2. 8-connected components (`imageproc::region_labelling`);
+//! 3. per component: area, box, second moments → roundness (minor/major axis of the moment
+//!    ellipse), and whether it touches the image border;
+//! 4. per candidate: the local plane level (median of a ring around it) and the
+//!    intensity-weighted centroid with weight = max(plane − luma, 0) over the component
+//!    dilated by 2 px, so that anti-aliased edge pixels count by the fraction the dot covers
+//!    (the renderer writes linear values, so that fraction is exact up to 8-bit rounding);
+//! 5. identity from the dot colour (the mean colour of the blob's core); colours shared by
+//!    several dots (the black dots of the 3×3 grid) are resolved geometrically with the
+//!    homography fitted to the uniquely coloured dots;
+//! 6. perspective bias correction (on by default): the centroid of the image of a disc is the
+//!    centre of the imaged ellipse, not the image of the disc centre. With the plane-to-image
+//!    homography fitted to the centroids, the bias is computed in closed form from the conic
+//!    ([`persp::disc_centroid_bias`]) and subtracted (two fixed-point iterations), so that
+//!    [`Features::pixels`] estimates `A m` of each dot centre, as the homography wants.
+//!
+//! Anything that could give a wrong assignment is an error instead ([`FeatureError`]).
+//! ROI mode: after a success, the next frame first looks only in windows around the previous
+//! dots (same threshold), and falls back to the full image when any window fails.
+
+mod blob;
+pub mod persp;
+
+use crate::na::{Matrix3, Point2};
+use crate::target::{PatternKind, Target};
+use blob::{luma_u8, measure, BlobStats, Measured};
+use image::{GrayImage, Luma, RgbaImage};
+use imageproc::region_labelling::{connected_components, Connectivity};
+use serde::{Deserialize, Serialize};
+
+/// How the dark/light threshold is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Threshold {
+    /// Otsu's level on the grey histogram of the whole image.
+    #[default]
+    Otsu,
+    /// Luma strictly below this level is foreground.
+    Fixed(u8),
+}
+
+/// Settings of the detector.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FeatureConfig {
+    /// Threshold rule.
+    pub threshold: Threshold,
+    /// Smallest component area (thresholded pixels) that can be a dot.
+    pub min_area_px: u32,
+    /// Largest component area that can be a single dot.
+    pub max_area_px: u32,
+    /// Smallest minor/major axis ratio of a dot (a disc seen at tilt θ gives ≈ cos θ).
+    pub min_roundness: f64,
+    /// Margin added around the previous dot box in ROI mode, pixels.
+    pub roi_margin_px: u32,
+    /// Track dots in windows around the previous frame's dots.
+    pub use_roi: bool,
+    /// A component closer than this to the image border counts as partly visible.
+    pub border_margin_px: u32,
+    /// Largest RGB distance of a blob's core colour to its dot colour.
+    pub max_color_distance: f64,
+    /// Subtract the perspective bias of disc centroids (see the module doc).
+    pub correct_perspective_bias: bool,
+}
+
+impl Default for FeatureConfig {
+    fn default() -> Self {
+        Self {
+            threshold: Threshold::Otsu,
+            min_area_px: 12,
+            max_area_px: 40_000,
+            min_roundness: 0.5,
+            roi_margin_px: 12,
+            use_roi: true,
+            border_margin_px: 1,
+            max_color_distance: 30.0,
+            correct_perspective_bias: true,
+        }
+    }
+}
+
+impl FeatureConfig {
+    /// Check ranges.
+    pub fn validate(&self) -> Result<(), FeatureError> {
+        if self.min_area_px == 0 || self.max_area_px < self.min_area_px {
+            return Err(FeatureError::InvalidConfig(format!(
+                "need 0 < min_area_px ({}) <= max_area_px ({})",
+                self.min_area_px, self.max_area_px
+            )));
+        }
+        if !(0.0..=1.0).contains(&self.min_roundness) {
+            return Err(FeatureError::InvalidConfig(format!(
+                "min_roundness = {} must lie in [0, 1]",
+                self.min_roundness
+            )));
+        }
+        if !(self.max_color_distance.is_finite() && self.max_color_distance > 0.0) {
+            return Err(FeatureError::InvalidConfig(format!(
+                "max_color_distance = {} must be positive",
+                self.max_color_distance
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Why no features were returned.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FeatureError {
+    /// These dots were not found at all.
+    #[error("dots {ids:?} lost (not in the image)")]
+    Lost {
+        /// Missing dot ids.
+        ids: Vec<usize>,
+    },
+    /// This dot touches the image border: its centroid would be wrong.
+    #[error("dot {id} is only partly visible (touches the image border)")]
+    PartlyVisible {
+        /// The dot's id.
+        id: usize,
+    },
+    /// Missing dots and a non-round or oversized dark blob: dots merged in the image.
+    #[error("dots {ids:?} appear merged into one blob of {area_px:.0} px")]
+    Merged {
+        /// Ids missing, presumably inside the merged blob.
+        ids: Vec<usize>,
+        /// Area of the merged blob, pixels.
+        area_px: f64,
+    },
+    /// The identity of some dots cannot be decided.
+    #[error("ambiguous identity of dots {ids:?}: {reason}")]
+    Ambiguous {
+        /// The dots concerned.
+        ids: Vec<usize>,
+        /// Why.
+        reason: String,
+    },
+    /// The image is empty.
+    #[error("empty image")]
+    EmptyImage,
+    /// A configuration value is out of range.
+    #[error("invalid feature configuration: {0}")]
+    InvalidConfig(String),
+    /// The dots found are degenerate (e.g. collinear), no plane homography.
+    #[error("degenerate dot layout: {0}")]
+    Degenerate(String),
+}
+
+/// Dots found in one image.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Features {
+    /// Pixel of each dot centre, by dot id (perspective bias removed when configured).
+    pub pixels: Vec<Point2<f64>>,
+    /// Covered area of each dot, pixels.
+    pub areas: Vec<f64>,
+    /// Intensity-weighted centroids before the bias correction, by dot id.
+    pub raw_centroids: Vec<Point2<f64>>,
+    /// True when the ROI tracker found them (no full-image pass).
+    pub used_roi: bool,
+    /// Threshold used (luma).
+    pub threshold: u8,
+}
+
+/// The dot model the detector matches against.
+#[derive(Debug, Clone, PartialEq)]
+struct Model {
+    centers: Vec<Point2<f64>>,
+    radius: Vec<f64>,
+    /// Distinct colours and the ids wearing them.
+    classes: Vec<([u8; 3], Vec<usize>)>,
+    class_of: Vec<usize>,
+    pattern: PatternKind,
+}
+
+impl Model {
+    fn of(t: &Target) -> Self {
+        let dots = t.dots();
+        let mut classes: Vec<([u8; 3], Vec<usize>)> = Vec::new();
+        let mut class_of = Vec::with_capacity(dots.len());
+        for d in &dots {
+            match classes.iter().position(|(c, _)| *c == d.color) {
+                Some(k) => {
+                    classes[k].1.push(d.id);
+                    class_of.push(k);
+                }
+                None => {
+                    classes.push((d.color, vec![d.id]));
+                    class_of.push(classes.len() - 1);
+                }
+            }
+        }
+        Self {
+            centers: dots.iter().map(|d| d.center_target).collect(),
+            radius: dots.iter().map(|d| d.radius).collect(),
+            classes,
+            class_of,
+            pattern: t.pattern,
+        }
+    }
+
+    fn n(&self) -> usize {
+        self.centers.len()
+    }
+
+    /// Colour class of a core colour: nearest dot colour within `max_d`, and clearly nearer
+    /// than the second nearest.
+    fn classify(&self, rgb: &[f64; 3], max_d: f64) -> Option<usize> {
+        let mut d: Vec<(f64, usize)> = self
+            .classes
+            .iter()
+            .enumerate()
+            .map(|(k, (c, _))| {
+                let e: f64 = (0..3).map(|i| (rgb[i] - c[i] as f64).powi(2)).sum();
+                (e.sqrt(), k)
+            })
+            .collect();
+        d.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let best = d.first()?;
+        let second = d.get(1).map(|s| s.0).unwrap_or(f64::INFINITY);
+        (best.0 <= max_d && best.0 < 0.5 * second).then_some(best.1)
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Kind {
+    Dot,
+    Partial,
+    Irregular,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    stats: BlobStats,
+    m: Measured,
+    class: Option<usize>,
+    kind: Kind,
+}
+
+/// Tracking state for the ROI mode.
+#[derive(Debug, Clone)]
+struct Track {
+    model: Model,
+    boxes: Vec<[u32; 4]>,
+    threshold: u8,
+    width: u32,
+    height: u32,
+}
+
+/// Detects the target's dots; keeps buffers and the ROI tracking state between frames.
+#[derive(Debug, Clone, Default)]
+pub struct FeatureDetector {
+    config: FeatureConfig,
+    grey: Vec<u8>,
+    track: Option<Track>,
+    model_cache: Option<(Target, Model)>,
+}
+
+fn otsu(hist: &[u64; 256]) -> u8 {
+    let total: u64 = hist.iter().sum();
+    let sum: f64 = hist.iter().enumerate().map(|(i, &c)| i as f64 * c as f64).sum();
+    let (mut wb, mut sb) = (0.0f64, 0.0f64);
+    let (mut best, mut best_t) = (-1.0, 128u8);
+    for t in 0..255usize {
+        wb += hist[t] as f64;
+        if wb == 0.0 {
+            continue;
+        }
+        let wf = total as f64 - wb;
+        if wf == 0.0 {
+            break;
+        }
+        sb += t as f64 * hist[t] as f64;
+        let mb = sb / wb;
+        let mf = (sum - sb) / wf;
+        let between = wb * wf * (mb - mf) * (mb - mf);
+        if between > best {
+            best = between;
+            // Foreground is luma < threshold: everything up to t is dark.
+            best_t = (t + 1) as u8;
+        }
+    }
+    best_t
+}
+
+impl FeatureDetector {
+    /// A detector with the given settings.
+    pub fn new(config: FeatureConfig) -> Result<Self, FeatureError> {
+        config.validate()?;
+        Ok(Self {
+            config,
+            ..Self::default()
+        })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &FeatureConfig {
+        &self.config
+    }
+
+    /// Forget the ROI tracking state (the next frame is searched in full).
+    pub fn reset(&mut self) {
+        self.track = None;
+    }
+
+    fn model(&mut self, target: &Target) -> Model {
+        if let Some((t, m)) = &self.model_cache {
+            if t.size_m == target.size_m
+                && t.dot_radius_m == target.dot_radius_m
+                && t.pattern == target.pattern
+            {
+                return m.clone();
+            }
+        }
+        let m = Model::of(target);
+        self.model_cache = Some((target.clone(), m.clone()));
+        m
+    }
+
+    /// Find the target's dots in `image`: by id, sub-pixel, or a typed error.
+    pub fn detect(&mut self, image: &RgbaImage, target: &Target) -> Result<Features, FeatureError> {
+        self.config.validate()?;
+        let (w, h) = image.dimensions();
+        if w == 0 || h == 0 {
+            return Err(FeatureError::EmptyImage);
+        }
+        let model = self.model(target);
+        if self.config.use_roi {
+            if let Some(tr) = &self.track {
+                if tr.model == model && tr.width == w && tr.height == h {
+                    if let Some(f) = self.detect_roi(image, &model) {
+                        return Ok(f);
+                    }
+                }
+            }
+        }
+        let r = self.detect_full(image, &model);
+        if r.is_err() {
+            self.track = None;
+        }
+        r
+    }
+
+    fn detect_full(&mut self, image: &RgbaImage, model: &Model) -> Result<Features, FeatureError> {
+        let cfg = self.config.clone();
+        let (w, h) = image.dimensions();
+        let raw = image.as_raw();
+        let npx = w as usize * h as usize;
+        self.grey.resize(npx, 0);
+        let mut hist = [0u64; 256];
+        for (g, p) in self.grey.iter_mut().zip(raw.chunks_exact(4)) {
+            let l = luma_u8(&[p[0], p[1], p[2], p[3]]);
+            *g = l;
+            hist[l as usize] += 1;
+        }
+        let t = match cfg.threshold {
+            Threshold::Otsu => otsu(&hist),
+            Threshold::Fixed(t) => t,
+        };
+        let bin: Vec<u8> = self
+            .grey
+            .iter()
+            .map(|&g| if g < t { 255 } else { 0 })
+            .collect();
+        let bin = GrayImage::from_raw(w, h, bin).ok_or(FeatureError::EmptyImage)?;
+        let labels = connected_components(&bin, Connectivity::Eight, Luma([0u8]));
+        let lab = labels.as_raw();
+        let nlab = lab.iter().copied().max().unwrap_or(0) as usize;
+        let mut stats = vec![BlobStats::new(); nlab + 1];
+        for y in 0..h {
+            let row = &lab[(y * w) as usize..((y + 1) * w) as usize];
+            for (x, &l) in row.iter().enumerate() {
+                if l != 0 {
+                    stats[l as usize].add(x as u32, y);
+                }
+            }
+        }
+        let merged_max = cfg.max_area_px.saturating_mul(4);
+        let mut cands = Vec::new();
+        for (l, s) in stats.iter().enumerate().skip(1) {
+            if s.area < cfg.min_area_px {
+                continue;
+            }
+            let border = s.touches_border(w, h, cfg.border_margin_px);
+            let kind = if border {
+                if s.area > cfg.max_area_px {
+                    continue;
+                }
+                Kind::Partial
+            } else if s.area <= cfg.max_area_px && s.roundness() >= cfg.min_roundness {
+                Kind::Dot
+            } else if s.area <= merged_max {
+                Kind::Irregular
+            } else {
+                continue;
+            };
+            let l = l as u32;
+            let Some(m) = measure(image, s, |x, y| lab[(y * w + x) as usize] == l, 4) else {
+                continue;
+            };
+            let class = model.classify(&m.core_rgb, cfg.max_color_distance);
+            cands.push(Candidate {
+                stats: *s,
+                m,
+                class,
+                kind,
+            });
+        }
+        let assigned = self.assign(model, &cands)?;
+        let f = self.finish(model, &assigned, false, t)?;
+        self.track = Some(Track {
+            model: model.clone(),
+            boxes: assigned
+                .iter()
+                .map(|c| [c.stats.x0, c.stats.y0, c.stats.x1, c.stats.y1])
+                .collect(),
+            threshold: t,
+            width: w,
+            height: h,
+        });
+        Ok(f)
+    }
+
+    /// Identity assignment over the candidates (see the module doc); errors for anything
+    /// missing or doubtful.
+    fn assign(&self, model: &Model, cands: &[Candidate]) -> Result<Vec<Candidate>, FeatureError> {
+        let n = model.n();
+        let mut by_id: Vec<Option<Candidate>> = vec![None; n];
+        let mut shared: Vec<&Candidate> = Vec::new();
+        for c in cands.iter().filter(|c| c.kind == Kind::Dot) {
+            let Some(k) = c.class else { continue };
+            let ids = &model.classes[k].1;
+            if ids.len() == 1 {
+                let id = ids[0];
+                if by_id[id].is_some() {
+                    return Err(FeatureError::Ambiguous {
+                        ids: vec![id],
+                        reason: "two dot-like blobs have this dot's colour".into(),
+                    });
+                }
+                by_id[id] = Some(*c);
+            } else {
+                shared.push(c);
+            }
+        }
+        // Homography from the uniquely identified dots, for shared colours and error reports.
+        let h = {
+            let (src, dst): (Vec<_>, Vec<_>) = by_id
+                .iter()
+                .enumerate()
+                .filter_map(|(id, c)| {
+                    c.map(|c| (model.centers[id], Point2::new(c.m.centroid[0], c.m.centroid[1])))
+                })
+                .unzip();
+            persp::fit_homography(&src, &dst)
+        };
+        if !shared.is_empty() {
+            let Some(h) = h else {
+                let ids: Vec<usize> = shared
+                    .iter()
+                    .filter_map(|c| c.class)
+                    .flat_map(|k| model.classes[k].1.clone())
+                    .collect();
+                return Err(FeatureError::Ambiguous {
+                    ids,
+                    reason: "too few uniquely coloured dots to place the others".into(),
+                });
+            };
+            let pred: Vec<Option<Point2<f64>>> =
+                model.centers.iter().map(|c| persp::apply(&h, c)).collect();
+            let spacing = min_spacing(&pred);
+            for c in shared {
+                let k = c.class.unwrap_or(0);
+                let p = Point2::new(c.m.centroid[0], c.m.centroid[1]);
+                let best = model.classes[k]
+                    .1
+                    .iter()
+                    .filter_map(|&id| pred[id].map(|q| ((q - p).norm(), id)))
+                    .min_by(|a, b| a.0.total_cmp(&b.0));
+                match best {
+                    Some((d, id)) if d < 0.3 * spacing && by_id[id].is_none() => {
+                        by_id[id] = Some(*c)
+                    }
+                    _ => {
+                        return Err(FeatureError::Ambiguous {
+                            ids: model.classes[k].1.clone(),
+                            reason: format!(
+                                "a blob at ({:.1}, {:.1}) matches no free dot of its colour",
+                                p.x, p.y
+                            ),
+                        })
+                    }
+                }
+            }
+        }
+        let missing: Vec<usize> = (0..n).filter(|&id| by_id[id].is_none()).collect();
+        if missing.is_empty() {
+            return Ok(by_id.into_iter().flatten().collect());
+        }
+        // Explain the missing dots.
+        for c in cands.iter().filter(|c| c.kind == Kind::Partial) {
+            let Some(k) = c.class else { continue };
+            let ids: Vec<usize> = model.classes[k]
+                .1
+                .iter()
+                .copied()
+                .filter(|id| missing.contains(id))
+                .collect();
+            if ids.is_empty() {
+                continue;
+            }
+            let id = if ids.len() == 1 {
+                ids[0]
+            } else if let Some(h) = h {
+                let p = Point2::new(c.m.centroid[0], c.m.centroid[1]);
+                *ids.iter()
+                    .min_by(|&&a, &&b| {
+                        let da = persp::apply(&h, &model.centers[a]).map(|q| (q - p).norm());
+                        let db = persp::apply(&h, &model.centers[b]).map(|q| (q - p).norm());
+                        da.unwrap_or(f64::INFINITY)
+                            .total_cmp(&db.unwrap_or(f64::INFINITY))
+                    })
+                    .unwrap_or(&ids[0])
+            } else {
+                ids[0]
+            };
+            return Err(FeatureError::PartlyVisible { id });
+        }
+        if let Some(c) = cands
+            .iter()
+            .filter(|c| c.kind == Kind::Irregular)
+            .max_by(|a, b| a.m.area.total_cmp(&b.m.area))
+        {
+            return Err(FeatureError::Merged {
+                ids: missing,
+                area_px: c.m.area,
+            });
+        }
+        if cands
+            .iter()
+            .any(|c| c.kind == Kind::Dot && c.class.is_none())
+        {
+            return Err(FeatureError::Ambiguous {
+                ids: missing,
+                reason: "a dot-like blob has a colour matching no dot".into(),
+            });
+        }
+        Err(FeatureError::Lost { ids: missing })
+    }
+
+    /// Bias correction and the output record.
+    fn finish(
+        &self,
+        model: &Model,
+        by_id: &[Candidate],
+        used_roi: bool,
+        threshold: u8,
+    ) -> Result<Features, FeatureError> {
+        let raw: Vec<Point2<f64>> = by_id
+            .iter()
+            .map(|c| Point2::new(c.m.centroid[0], c.m.centroid[1]))
+            .collect();
+        let mut pixels = raw.clone();
+        if self.config.correct_perspective_bias {
+            for _ in 0..2 {
+                let h: Matrix3<f64> = persp::fit_homography(&model.centers, &pixels)
+                    .ok_or_else(|| {
+                        FeatureError::Degenerate(
+                            "no plane homography through the dot centroids".into(),
+                        )
+                    })?;
+                let mut next = Vec::with_capacity(raw.len());
+                for (i, r) in raw.iter().enumerate() {
+                    let b = persp::disc_centroid_bias(&h, &model.centers[i], model.radius[i])
+                        .ok_or_else(|| {
+                            FeatureError::Degenerate(format!(
+                                "dot {i} does not image to an ellipse"
+                            ))
+                        })?;
+                    next.push(r - b);
+                }
+                pixels = next;
+            }
+        }
+        if pixels
+            .iter()
+            .any(|p| !(p.x.is_finite() && p.y.is_finite()))
+        {
+            return Err(FeatureError::Degenerate("non-finite centroid".into()));
+        }
+        Ok(Features {
+            pixels,
+            areas: by_id.iter().map(|c| c.m.area).collect(),
+            raw_centroids: raw,
+            used_roi,
+            threshold,
+        })
+    }
+
+    /// Look for each dot in a window around its previous box; `None` → full search.
+    fn detect_roi(&mut self, image: &RgbaImage, model: &Model) -> Option<Features> {
+        let tr = self.track.clone()?;
+        let cfg = &self.config;
+        let (w, h) = image.dimensions();
+        let raw = image.as_raw();
+        let m = cfg.roi_margin_px;
+        let mut found: Vec<Candidate> = Vec::with_capacity(model.n());
+        for (id, b) in tr.boxes.iter().enumerate() {
+            // The window must lie inside the image (else the dot may be cut by the border).
+            if b[0] < m + 1 || b[1] < m + 1 || b[2] + m + 2 > w || b[3] + m + 2 > h {
+                return None;
+            }
+            let (x0, y0, x1, y1) = (b[0] - m, b[1] - m, b[2] + m, b[3] + m);
+            let (ww, wh) = (x1 - x0 + 1, y1 - y0 + 1);
+            let mut bin = Vec::with_capacity((ww * wh) as usize);
+            for y in y0..=y1 {
+                let row = &raw[4 * (y * w + x0) as usize..4 * (y * w + x1 + 1) as usize];
+                bin.extend(row.chunks_exact(4).map(|p| {
+                    if luma_u8(&[p[0], p[1], p[2], p[3]]) < tr.threshold {
+                        255u8
+                    } else {
+                        0
+                    }
+                }));
+            }
+            let bin = GrayImage::from_raw(ww, wh, bin)?;
+            let labels = connected_components(&bin, Connectivity::Eight, Luma([0u8]));
+            let lab = labels.as_raw();
+            let nlab = lab.iter().copied().max().unwrap_or(0) as usize;
+            let mut stats = vec![BlobStats::new(); nlab + 1];
+            for (i, &l) in lab.iter().enumerate() {
+                if l != 0 {
+                    stats[l as usize].add(x0 + i as u32 % ww, y0 + i as u32 / ww);
+                }
+            }
+            let mut big = stats
+                .iter()
+                .enumerate()
+                .skip(1)
+                .filter(|(_, s)| s.area >= cfg.min_area_px);
+            let (l, s) = big.next()?;
+            if big.next().is_some() {
+                return None;
+            }
+            // Not cut by the window, a dot by size and shape.
+            if s.x0 == x0 || s.y0 == y0 || s.x1 == x1 || s.y1 == y1 {
+                return None;
+            }
+            if s.area > cfg.max_area_px || s.roundness() < cfg.min_roundness {
+                return None;
+            }
+            let l = l as u32;
+            let meas = measure(
+                image,
+                s,
+                |x, y| {
+                    x >= x0
+                        && y >= y0
+                        && x <= x1
+                        && y <= y1
+                        && lab[((y - y0) * ww + (x - x0)) as usize] == l
+                },
+                4,
+            )?;
+            let class = model.classify(&meas.core_rgb, cfg.max_color_distance)?;
+            if class != model.class_of[id] {
+                return None;
+            }
+            found.push(Candidate {
+                stats: *s,
+                m: meas,
+                class: Some(class),
+                kind: Kind::Dot,
+            });
+        }
+        // Two windows must not have caught the same blob.
+        for i in 0..found.len() {
+            for j in i + 1..found.len() {
+                let (a, b) = (found[i].m.centroid, found[j].m.centroid);
+                if (a[0] - b[0]).hypot(a[1] - b[1]) < 2.0 {
+                    return None;
+                }
+            }
+        }
+        let f = self.finish(model, &found, true, tr.threshold).ok()?;
+        if let Some(t) = &mut self.track {
+            t.boxes = found
+                .iter()
+                .map(|c| [c.stats.x0, c.stats.y0, c.stats.x1, c.stats.y1])
+                .collect();
+        }
+        Some(f)
+    }
+}
+
+fn min_spacing(pred: &[Option<Point2<f64>>]) -> f64 {
+    let mut best = f64::INFINITY;
+    for i in 0..pred.len() {
+        for j in i + 1..pred.len() {
+            if let (Some(a), Some(b)) = (pred[i], pred[j]) {
+                best = best.min((a - b).norm());
+            }
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::Rgba;
+
+    /// Paint a disc with exact area coverage (16 × 16 supersampling) on a light image.
+    fn paint_disc(img: &mut RgbaImage, cx: f64, cy: f64, r: f64, col: [u8; 3]) {
+        let (w, h) = img.dimensions();
+        for y in 0..h {
+            for x in 0..w {
+                let (dx, dy) = (x as f64 - cx, y as f64 - cy);
+                if dx.hypot(dy) > r + 1.0 {
+                    continue;
+                }
+                let mut inside = 0;
+                for i in 0..16 {
+                    for j in 0..16 {
+                        let sx = x as f64 - 0.5 + (i as f64 + 0.5) / 16.0;
+                        let sy = y as f64 - 0.5 + (j as f64 + 0.5) / 16.0;
+                        if (sx - cx).hypot(sy - cy) <= r {
+                            inside += 1;
+                        }
+                    }
+                }
+                let c = inside as f64 / 256.0;
+                let p = img.get_pixel_mut(x, y);
+                for k in 0..3 {
+                    p.0[k] = (p.0[k] as f64 * (1.0 - c) + col[k] as f64 * c).round() as u8;
+                }
+            }
+        }
+    }
+
+    fn synthetic(centres: &[(f64, f64)], r: f64, t: &Target) -> RgbaImage {
+        let mut img = RgbaImage::from_pixel(200, 160, Rgba([235, 235, 235, 255]));
+        for (d, c) in t.dots().iter().zip(centres) {
+            paint_disc(&mut img, c.0, c.1, r, d.color);
+        }
+        img
+    }
+
+    #[test]
+    fn centroids_are_subpixel_on_synthetic_discs() {
+        let t = Target::default();
+        let centres = [(40.3, 120.7), (150.25, 118.1), (151.9, 30.45), (42.6, 33.33)];
+        let img = synthetic(&centres, 9.3, &t);
+        let mut det = FeatureDetector::new(FeatureConfig {
+            correct_perspective_bias: false,
+            ..FeatureConfig::default()
+        })
+        .unwrap();
+        let f = det.detect(&img, &t).unwrap();
+        for (p, c) in f.pixels.iter().zip(&centres) {
+            assert!((p.x - c.0).abs() < 0.02 && (p.y - c.1).abs() < 0.02, "{p} vs {c:?}");
+        }
+        for a in &f.areas {
+            let want = std::f64::consts::PI * 9.3 * 9.3;
+            assert!((a - want).abs() / want < 0.03, "area {a} vs {want}");
+        }
+        assert!(!f.used_roi);
+        // Second frame goes through the ROI tracker and agrees.
+        let g = det.detect(&img, &t).unwrap();
+        assert!(g.used_roi);
+        for (p, q) in f.pixels.iter().zip(&g.pixels) {
+            assert!((p - q).norm() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn duplicate_colour_is_ambiguous_and_missing_is_lost() {
+        let t = Target::default();
+        let centres = [(40.0, 120.0), (150.0, 118.0), (151.0, 30.0), (42.0, 33.0)];
+        let mut img = synthetic(&centres, 8.0, &t);
+        paint_disc(&mut img, 100.0, 80.0, 8.0, t.dots()[0].color);
+        let mut det = FeatureDetector::default();
+        match det.detect(&img, &t) {
+            Err(FeatureError::Ambiguous { ids, .. }) => assert_eq!(ids, vec![0]),
+            other => panic!("expected Ambiguous, got {other:?}"),
+        }
+        let img = synthetic(&centres[..3], 8.0, &t);
+        assert_eq!(
+            det.detect(&img, &t),
+            Err(FeatureError::Lost { ids: vec![3] })
+        );
+    }
+
+    #[test]
+    fn otsu_splits_two_modes() {
+        let mut hist = [0u64; 256];
+        hist[30] = 100;
+        hist[220] = 900;
+        let t = otsu(&hist);
+        assert!(t > 30 && t <= 220, "{t}");
+    }
+
+    #[test]
+    fn bad_config_is_an_error() {
+        let c = FeatureConfig {
+            min_area_px: 0,
+            ..FeatureConfig::default()
+        };
+        assert!(FeatureDetector::new(c).is_err());
+        let mut det = FeatureDetector::default();
+        assert_eq!(
+            det.detect(&RgbaImage::new(0, 0), &Target::default()),
+            Err(FeatureError::EmptyImage)
+        );
+    }
+}

@@ -1,0 +1,226 @@
+//! Blob statistics, sub-pixel centroids and colour of one dark blob.
+
+use image::RgbaImage;
+
+/// Luma of an RGBA pixel as f32 (a linear combination, so linear in the covered area).
+#[inline]
+pub fn luma_f(p: &[u8; 4]) -> f32 {
+    0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32
+}
+
+/// Integer luma used for thresholding.
+#[inline]
+pub fn luma_u8(p: &[u8; 4]) -> u8 {
+    ((77 * p[0] as u32 + 150 * p[1] as u32 + 29 * p[2] as u32 + 128) >> 8) as u8
+}
+
+/// Moments and box of one connected component (pixel coordinates of the whole image).
+#[derive(Debug, Clone, Copy)]
+pub struct BlobStats {
+    pub area: u32,
+    pub x0: u32,
+    pub y0: u32,
+    pub x1: u32,
+    pub y1: u32,
+    sx: f64,
+    sy: f64,
+    sxx: f64,
+    syy: f64,
+    sxy: f64,
+}
+
+impl BlobStats {
+    pub fn new() -> Self {
+        Self {
+            area: 0,
+            x0: u32::MAX,
+            y0: u32::MAX,
+            x1: 0,
+            y1: 0,
+            sx: 0.0,
+            sy: 0.0,
+            sxx: 0.0,
+            syy: 0.0,
+            sxy: 0.0,
+        }
+    }
+
+    #[inline]
+    pub fn add(&mut self, x: u32, y: u32) {
+        self.area += 1;
+        self.x0 = self.x0.min(x);
+        self.y0 = self.y0.min(y);
+        self.x1 = self.x1.max(x);
+        self.y1 = self.y1.max(y);
+        let (xf, yf) = (x as f64, y as f64);
+        self.sx += xf;
+        self.sy += yf;
+        self.sxx += xf * xf;
+        self.syy += yf * yf;
+        self.sxy += xf * yf;
+    }
+
+    /// Minor over major axis of the moment ellipse (1 for a disc, cos(tilt) for a tilted one).
+    pub fn roundness(&self) -> f64 {
+        if self.area < 3 {
+            return 0.0;
+        }
+        let n = self.area as f64;
+        let (mx, my) = (self.sx / n, self.sy / n);
+        let cxx = self.sxx / n - mx * mx + 1.0 / 12.0;
+        let cyy = self.syy / n - my * my + 1.0 / 12.0;
+        let cxy = self.sxy / n - mx * my;
+        let tr = cxx + cyy;
+        let disc = ((cxx - cyy).powi(2) + 4.0 * cxy * cxy).sqrt();
+        let (l1, l2) = ((tr + disc) / 2.0, (tr - disc) / 2.0);
+        if !(l1 > 0.0 && l2 > 0.0) {
+            return 0.0;
+        }
+        (l2 / l1).sqrt()
+    }
+
+    /// True when the box is within `margin` pixels of the border of a `w` × `h` image.
+    pub fn touches_border(&self, w: u32, h: u32, margin: u32) -> bool {
+        self.x0 <= margin
+            || self.y0 <= margin
+            || self.x1 + 1 + margin >= w
+            || self.y1 + 1 + margin >= h
+    }
+}
+
+/// What the weighted measurement of one blob gives.
+#[derive(Debug, Clone, Copy)]
+pub struct Measured {
+    /// Intensity-weighted centroid (pixel convention of the crate).
+    pub centroid: [f64; 2],
+    /// Covered area in pixels (Σ weight / full darkness).
+    pub area: f64,
+    /// Mean RGB of the blob's core (nearly fully covered) pixels.
+    pub core_rgb: [f64; 3],
+}
+
+/// Measure the blob whose pixels are `in_blob(x, y)` inside the box `b` (image coordinates):
+/// local background = median luma of the ring 4 px outside the box; weight of each pixel
+/// within 2 px (Chebyshev) of the blob = max(background − luma, 0), so that anti-aliased edge
+/// pixels count by the fraction of them the dot covers. `None` when the blob is not darker
+/// than its surroundings.
+pub fn measure(
+    img: &RgbaImage,
+    b: &BlobStats,
+    in_blob: impl Fn(u32, u32) -> bool,
+    ring: u32,
+) -> Option<Measured> {
+    let (w, h) = img.dimensions();
+    let raw = img.as_raw();
+    let px = |x: u32, y: u32| -> [u8; 4] {
+        let i = 4 * (y as usize * w as usize + x as usize);
+        [raw[i], raw[i + 1], raw[i + 2], raw[i + 3]]
+    };
+    // Ring for the background level.
+    let rx0 = b.x0 as i64 - ring as i64;
+    let ry0 = b.y0 as i64 - ring as i64;
+    let rx1 = b.x1 as i64 + ring as i64;
+    let ry1 = b.y1 as i64 + ring as i64;
+    let mut ring_vals: Vec<f32> = Vec::with_capacity(4 * (rx1 - rx0 + ry1 - ry0) as usize + 4);
+    let inside = |x: i64, y: i64| x >= 0 && y >= 0 && x < w as i64 && y < h as i64;
+    for x in rx0..=rx1 {
+        for y in [ry0, ry1] {
+            if inside(x, y) {
+                ring_vals.push(luma_f(&px(x as u32, y as u32)));
+            }
+        }
+    }
+    for y in ry0 + 1..ry1 {
+        for x in [rx0, rx1] {
+            if inside(x, y) {
+                ring_vals.push(luma_f(&px(x as u32, y as u32)));
+            }
+        }
+    }
+    if ring_vals.is_empty() {
+        return None;
+    }
+    let mid = ring_vals.len() / 2;
+    ring_vals.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+    let bg = ring_vals[mid] as f64;
+
+    // Dilated mask (2 px) of the blob within the box grown by 2.
+    let gx0 = b.x0.saturating_sub(2);
+    let gy0 = b.y0.saturating_sub(2);
+    let gx1 = (b.x1 + 2).min(w - 1);
+    let gy1 = (b.y1 + 2).min(h - 1);
+    let gw = (gx1 - gx0 + 1) as usize;
+    let gh = (gy1 - gy0 + 1) as usize;
+    let mut mask = vec![false; gw * gh];
+    for y in b.y0..=b.y1 {
+        for x in b.x0..=b.x1 {
+            if in_blob(x, y) {
+                mask[(y - gy0) as usize * gw + (x - gx0) as usize] = true;
+            }
+        }
+    }
+    // Separable dilation by 2 (rows then columns).
+    let mut tmp = vec![false; gw * gh];
+    for y in 0..gh {
+        for x in 0..gw {
+            let lo = x.saturating_sub(2);
+            let hi = (x + 2).min(gw - 1);
+            tmp[y * gw + x] = (lo..=hi).any(|k| mask[y * gw + k]);
+        }
+    }
+    for y in 0..gh {
+        for x in 0..gw {
+            let lo = y.saturating_sub(2);
+            let hi = (y + 2).min(gh - 1);
+            mask[y * gw + x] = (lo..=hi).any(|k| tmp[k * gw + x]);
+        }
+    }
+    let (mut sw, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
+    let mut min_l = f64::INFINITY;
+    for y in 0..gh {
+        for x in 0..gw {
+            if !mask[y * gw + x] {
+                continue;
+            }
+            let (ix, iy) = (gx0 + x as u32, gy0 + y as u32);
+            let l = luma_f(&px(ix, iy)) as f64;
+            min_l = min_l.min(l);
+            let wgt = bg - l;
+            if wgt > 0.0 {
+                sw += wgt;
+                sx += wgt * ix as f64;
+                sy += wgt * iy as f64;
+            }
+        }
+    }
+    let depth = bg - min_l;
+    if !(sw > 0.0 && depth > 1.0) {
+        return None;
+    }
+    // Core: pixels within 25 % of the darkest level.
+    let cut = min_l + 0.25 * depth;
+    let (mut n, mut rgb, mut cl) = (0.0, [0.0f64; 3], 0.0);
+    for y in b.y0..=b.y1 {
+        for x in b.x0..=b.x1 {
+            let p = px(x, y);
+            let l = luma_f(&p) as f64;
+            if l <= cut && in_blob(x, y) {
+                n += 1.0;
+                cl += l;
+                for k in 0..3 {
+                    rgb[k] += p[k] as f64;
+                }
+            }
+        }
+    }
+    if n == 0.0 {
+        return None;
+    }
+    let core_luma = cl / n;
+    let full = (bg - core_luma).max(1e-6);
+    Some(Measured {
+        centroid: [sx / sw, sy / sw],
+        area: sw / full,
+        core_rgb: [rgb[0] / n, rgb[1] / n, rgb[2] / n],
+    })
+}

@@ -1,0 +1,156 @@
+//! Plane-to-image homography (normalised DLT) and the perspective bias of disc centroids.
+//!
+//! The image of a circle under a homography H is an ellipse, and the centroid of the image
+//! of a filled disc is the centre of that ellipse, which is **not** the image of the circle's
+//! centre (perspective bias, up to ~0.1 px for the reference target at 40° tilt). With the
+//! conic C of the circle, the image conic is C' = H⁻ᵀ C H⁻¹ and its centre solves
+//! C'₂ₓ₂ x = −c'. [`disc_centroid_bias`] returns centre(H(disc)) − H(centre), computed in
+//! closed form this way.
+
+use crate::na::{Matrix3, Point2, SymmetricEigen, Vector2, Vector3};
+use crate::na::{DMatrix, Matrix};
+
+/// Hartley normalisation: translate to the centroid, scale to mean distance √2.
+fn normaliser(pts: &[Point2<f64>]) -> Option<Matrix3<f64>> {
+    let n = pts.len() as f64;
+    let c = pts.iter().fold(Vector2::zeros(), |a, p| a + p.coords) / n;
+    let d = pts.iter().map(|p| (p.coords - c).norm()).sum::<f64>() / n;
+    if !(d.is_finite() && d > 1e-12) {
+        return None;
+    }
+    let s = std::f64::consts::SQRT_2 / d;
+    Some(Matrix3::new(s, 0.0, -s * c.x, 0.0, s, -s * c.y, 0.0, 0.0, 1.0))
+}
+
+/// Homography H with `dst ~ H src` from ≥ 4 correspondences (normalised DLT, least squares
+/// through the 9 × 9 normal matrix). `None` when degenerate (collinear, repeated, non-finite).
+pub fn fit_homography(src: &[Point2<f64>], dst: &[Point2<f64>]) -> Option<Matrix3<f64>> {
+    if src.len() < 4 || src.len() != dst.len() {
+        return None;
+    }
+    let ts = normaliser(src)?;
+    let td = normaliser(dst)?;
+    let mut a = DMatrix::<f64>::zeros(2 * src.len(), 9);
+    for (i, (s, d)) in src.iter().zip(dst).enumerate() {
+        let s = ts * Vector3::new(s.x, s.y, 1.0);
+        let d = td * Vector3::new(d.x, d.y, 1.0);
+        let (x, y, w) = (s.x, s.y, s.z);
+        let (u, v, q) = (d.x, d.y, d.z);
+        let r0 = [0.0, 0.0, 0.0, -q * x, -q * y, -q * w, v * x, v * y, v * w];
+        let r1 = [q * x, q * y, q * w, 0.0, 0.0, 0.0, -u * x, -u * y, -u * w];
+        for k in 0..9 {
+            a[(2 * i, k)] = r0[k];
+            a[(2 * i + 1, k)] = r1[k];
+        }
+    }
+    let ata = a.transpose() * &a;
+    let ata: Matrix<f64, crate::na::U9, crate::na::U9, _> = ata.fixed_slice::<9, 9>(0, 0).into_owned();
+    if !ata.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let eig = SymmetricEigen::new(ata);
+    let mut order: Vec<usize> = (0..9).collect();
+    order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
+    // A unique solution needs a one-dimensional null space.
+    let (l0, l1) = (eig.eigenvalues[order[0]], eig.eigenvalues[order[1]]);
+    if !(l1 > 1e-10 * eig.eigenvalues[order[8]].max(1e-300)) || l0 > 0.5 * l1 {
+        return None;
+    }
+    let h = eig.eigenvectors.column(order[0]);
+    let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
+    let hm = td.try_inverse()? * hn * ts;
+    let scale = hm[(2, 2)];
+    let hm = if scale.abs() > 1e-12 { hm / scale } else { hm / hm.norm() };
+    hm.iter().all(|v| v.is_finite()).then_some(hm)
+}
+
+/// Apply a homography to a point; `None` at infinity.
+pub fn apply(h: &Matrix3<f64>, p: &Point2<f64>) -> Option<Point2<f64>> {
+    let q = h * Vector3::new(p.x, p.y, 1.0);
+    (q.z.abs() > 1e-12).then(|| Point2::new(q.x / q.z, q.y / q.z))
+}
+
+/// Centre of the image (under `h`) of the circle of centre `c`, radius `r`: the centroid of
+/// the imaged disc. `None` when the image is not an ellipse (the circle crosses the
+/// vanishing line).
+pub fn imaged_disc_centroid(h: &Matrix3<f64>, c: &Point2<f64>, r: f64) -> Option<Point2<f64>> {
+    let conic = Matrix3::new(
+        1.0,
+        0.0,
+        -c.x,
+        0.0,
+        1.0,
+        -c.y,
+        -c.x,
+        -c.y,
+        c.x * c.x + c.y * c.y - r * r,
+    );
+    let hi = h.try_inverse()?;
+    let ci = hi.transpose() * conic * hi;
+    let a = ci.fixed_slice::<2, 2>(0, 0).into_owned();
+    let b = Vector2::new(ci[(0, 2)], ci[(1, 2)]);
+    // An ellipse has a definite 2 × 2 part.
+    if a.determinant() <= 0.0 {
+        return None;
+    }
+    let x = a.try_inverse()? * (-b);
+    x.iter().all(|v| v.is_finite()).then(|| Point2::from(x))
+}
+
+/// Perspective bias centre(H(disc)) − H(centre) of a disc of centre `c` and radius `r`.
+pub fn disc_centroid_bias(h: &Matrix3<f64>, c: &Point2<f64>, r: f64) -> Option<Vector2<f64>> {
+    Some(imaged_disc_centroid(h, c, r)? - apply(h, c)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample_h() -> Matrix3<f64> {
+        Matrix3::new(800.0, 30.0, 320.0, -20.0, 790.0, 240.0, 0.4, -0.3, 1.0)
+    }
+
+    #[test]
+    fn dlt_recovers_a_homography() {
+        let h = sample_h();
+        let src: Vec<_> = [(-0.05, -0.05), (0.05, -0.05), (0.05, 0.05), (-0.05, 0.05), (0.0, 0.02)]
+            .iter()
+            .map(|&(x, y)| Point2::new(x, y))
+            .collect();
+        let dst: Vec<_> = src.iter().map(|p| apply(&h, p).unwrap()).collect();
+        let e = fit_homography(&src, &dst).unwrap();
+        for p in &src {
+            assert!((apply(&e, p).unwrap() - apply(&h, p).unwrap()).norm() < 1e-6);
+        }
+        let col: Vec<_> = (0..4).map(|i| Point2::new(i as f64, 2.0 * i as f64)).collect();
+        assert!(fit_homography(&col, &dst[..4]).is_none());
+    }
+
+    #[test]
+    fn conic_centre_matches_polygon_centroid() {
+        let h = sample_h();
+        let c = Point2::new(0.03, -0.04);
+        let r = 0.01;
+        // Centroid of the imaged polygon with many vertices.
+        let n = 4000;
+        let pts: Vec<_> = (0..n)
+            .map(|k| {
+                let t = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+                apply(&h, &Point2::new(c.x + r * t.cos(), c.y + r * t.sin())).unwrap()
+            })
+            .collect();
+        let (mut a, mut cx, mut cy) = (0.0, 0.0, 0.0);
+        for i in 0..n {
+            let (p, q) = (pts[i], pts[(i + 1) % n]);
+            let cr = p.x * q.y - q.x * p.y;
+            a += cr;
+            cx += (p.x + q.x) * cr;
+            cy += (p.y + q.y) * cr;
+        }
+        let poly = Point2::new(cx / (3.0 * a), cy / (3.0 * a));
+        let conic = imaged_disc_centroid(&h, &c, r).unwrap();
+        assert!((poly - conic).norm() < 1e-6, "{poly} vs {conic}");
+        let bias = disc_centroid_bias(&h, &c, r).unwrap();
+        assert!(bias.norm() > 1e-3, "this homography has a visible bias");
+    }
+}
