@@ -17,6 +17,14 @@ use std::f64::consts::PI;
 use std::sync::Arc;
 
 fn renderer(width: u32, height: u32) -> Renderer {
+    renderer_with(RenderConfig {
+        width,
+        height,
+        ..RenderConfig::default()
+    })
+}
+
+fn renderer_with(config: RenderConfig) -> Renderer {
     static XDG: std::sync::Once = std::sync::Once::new();
     XDG.call_once(|| {
         if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
@@ -29,12 +37,7 @@ fn renderer(width: u32, height: u32) -> Renderer {
             }
         }
     });
-    let r = Renderer::new(&RenderConfig {
-        width,
-        height,
-        ..RenderConfig::default()
-    })
-    .expect("a wgpu adapter (install mesa-vulkan-drivers or libegl-mesa0 on a GPU-less machine)");
+    let r = Renderer::new(&config).expect("a wgpu adapter (install mesa-vulkan-drivers or libegl-mesa0 on a GPU-less machine)");
     eprintln!("adapter: {}", r.adapter_info());
     r
 }
@@ -113,20 +116,20 @@ fn median(v: &mut [f64]) -> f64 {
 /// through the fitted homography, see `features::persp`). Checked both ways: raw centroids
 /// against the true ellipse centres (renderer accuracy) and corrected pixels against `A m`
 /// (what the controller gets).
-#[test]
-fn rendered_dot_centres_match_the_pinhole_model() {
+/// Errors over `poses` random views: (|pixel − A m|, |raw centroid − ellipse centre|,
+/// |ellipse centre − A m| = the perspective bias), one entry per dot.
+fn centroid_errors(config: RenderConfig, poses: usize, seed: u64) -> [Vec<f64>; 3] {
     let intr = camera();
     let target = target_on_ground(PatternKind::FourDots);
-    let mut r = renderer(640, 480);
+    let mut r = renderer_with(config);
     r.set_target(&target).unwrap();
     let mut det = FeatureDetector::new(FeatureConfig {
         use_roi: false,
         ..FeatureConfig::default()
     })
     .unwrap();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-    let (mut err_am, mut err_ellipse, mut bias) = (Vec::new(), Vec::new(), Vec::new());
-    let poses = 100;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut out = [Vec::new(), Vec::new(), Vec::new()];
     for _ in 0..poses {
         let t_wc = random_view(&mut rng, &intr, &target);
         let img = r.render_camera(&intr, &t_wc).unwrap();
@@ -135,21 +138,53 @@ fn rendered_dot_centres_match_the_pinhole_model() {
         for (i, (d, w)) in target.dots().iter().zip(target.dot_centers_world()).enumerate() {
             let am = intr.project_world(&t_wc, &w).unwrap();
             let ell = persp::imaged_disc_centroid(&h, &d.center_target, d.radius).unwrap();
-            err_am.push((f.pixels[i] - am).norm());
-            err_ellipse.push((f.raw_centroids[i] - ell).norm());
-            bias.push((ell - am).norm());
+            out[0].push((f.pixels[i] - am).norm());
+            out[1].push((f.raw_centroids[i] - ell).norm());
+            out[2].push((ell - am).norm());
         }
     }
+    out
+}
+
+fn check_centroids(label: &str, config: RenderConfig, poses: usize, seed: u64) {
+    let [mut am, mut ell, mut bias] = centroid_errors(config, poses, seed);
     let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
-    let (ma, me, mb) = (max(&err_am), max(&err_ellipse), max(&bias));
-    let (da, de, db) = (median(&mut err_am), median(&mut err_ellipse), median(&mut bias));
+    let (ma, me, mb) = (max(&am), max(&ell), max(&bias));
+    let (da, de, db) = (median(&mut am), median(&mut ell), median(&mut bias));
     eprintln!(
-        "{poses} poses: |pixel - A m| median {da:.4} max {ma:.4} px; \
+        "{label}, {poses} poses: |pixel - A m| median {da:.4} max {ma:.4} px; \
          |raw - ellipse centre| median {de:.4} max {me:.4} px; \
          perspective bias median {db:.4} max {mb:.4} px"
     );
-    assert!(da < 0.05 && ma < 0.2, "corrected pixels vs A m: median {da}, max {ma}");
-    assert!(de < 0.05 && me < 0.2, "raw centroids vs ellipse centres: median {de}, max {me}");
+    assert!(da < 0.05 && ma < 0.2, "{label}: corrected pixels vs A m: median {da}, max {ma}");
+    assert!(de < 0.05 && me < 0.2, "{label}: raw centroids vs ellipse centres: median {de}, max {me}");
+}
+
+/// The rendered dots land where `A m` puts their centres. The raw intensity centroid is the
+/// centroid of the imaged disc, which under perspective is the centre of the imaged ellipse,
+/// not the image of the centre: the detector removes that bias in closed form (conic centre
+/// through the fitted homography, see `features::persp`). Checked both ways: raw centroids
+/// against the true ellipse centres (renderer accuracy) and corrected pixels against `A m`
+/// (what the controller gets). 100 poses with the default (textured, no MSAA) renderer.
+#[test]
+fn rendered_dot_centres_match_the_pinhole_model() {
+    check_centroids("texture", RenderConfig::default(), 100, 7);
+}
+
+/// The same on the other render paths (fewer poses): analytic dots, and MSAA with the ground.
+#[test]
+fn other_render_paths_are_as_accurate() {
+    let analytic = RenderConfig {
+        analytic_dots: true,
+        ..RenderConfig::default()
+    };
+    check_centroids("analytic dots", analytic, 25, 11);
+    let msaa = RenderConfig {
+        samples: 4,
+        ground_in_camera: true,
+        ..RenderConfig::default()
+    };
+    check_centroids("texture + MSAA 4 + ground", msaa, 25, 13);
 }
 
 /// Identity survives in-plane rotations over the full circle, for both patterns.

@@ -97,6 +97,8 @@ pub struct Measured {
     pub area: f64,
     /// Mean RGB of the blob's core (nearly fully covered) pixels.
     pub core_rgb: [f64; 3],
+    /// Mean luma of the core.
+    pub core_luma: f64,
 }
 
 /// Measure the blob whose pixels are `in_blob(x, y)` inside the box `b` (image coordinates):
@@ -222,5 +224,6 @@ pub fn measure(
         centroid: [sx / sw, sy / sw],
         area: sw / full,
         core_rgb: [rgb[0] / n, rgb[1] / n, rgb[2] / n],
+        core_luma,
     })
 }

@@ -27,7 +27,7 @@ mod blob;
 pub mod persp;
 
 use crate::na::{Matrix3, Point2};
-use crate::target::{PatternKind, Target};
+use crate::target::Target;
 use blob::{luma_u8, measure, BlobStats, Measured};
 use image::{GrayImage, Luma, RgbaImage};
 use imageproc::region_labelling::{connected_components, Connectivity};
@@ -174,7 +174,8 @@ struct Model {
     /// Distinct colours and the ids wearing them.
     classes: Vec<([u8; 3], Vec<usize>)>,
     class_of: Vec<usize>,
-    pattern: PatternKind,
+    /// Luma of the lightest dot colour.
+    max_dot_luma: f64,
 }
 
 impl Model {
@@ -199,7 +200,10 @@ impl Model {
             radius: dots.iter().map(|d| d.radius).collect(),
             classes,
             class_of,
-            pattern: t.pattern,
+            max_dot_luma: dots
+                .iter()
+                .map(|d| 0.299 * d.color[0] as f64 + 0.587 * d.color[1] as f64 + 0.114 * d.color[2] as f64)
+                .fold(0.0, f64::max),
         }
     }
 
@@ -530,9 +534,10 @@ impl FeatureDetector {
             };
             return Err(FeatureError::PartlyVisible { id });
         }
+        // A non-round or oversized blob as dark as the dots: dots merged together.
         if let Some(c) = cands
             .iter()
-            .filter(|c| c.kind == Kind::Irregular)
+            .filter(|c| c.kind == Kind::Irregular && c.m.core_luma <= model.max_dot_luma + 25.0)
             .max_by(|a, b| a.m.area.total_cmp(&b.m.area))
         {
             return Err(FeatureError::Merged {

@@ -28,6 +28,19 @@ struct DrawUniform {
     light: [f32; 4],
 }
 
+/// The generated dot pattern for the analytic shader (must match `Dots` in target.wgsl).
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct DotsUniform {
+    count: [u32; 4],
+    plane_color: [f32; 4],
+    geom: [[f32; 4]; MAX_DOTS],
+    color: [[f32; 4]; MAX_DOTS],
+}
+
+/// Most dots the analytic shader draws.
+const MAX_DOTS: usize = 16;
+
 /// Vertex of the target quad.
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -77,6 +90,8 @@ struct TextureKey {
 struct TargetGpu {
     target: Target,
     key: TextureKey,
+    /// Dots drawn analytically (else the texture is sampled).
+    analytic: bool,
     bind_group: wgpu::BindGroup,
     quad: wgpu::Buffer,
 }
@@ -89,6 +104,7 @@ pub struct Renderer {
     info: wgpu::AdapterInfo,
     errors: Arc<Mutex<Vec<String>>>,
     target_pipeline: wgpu::RenderPipeline,
+    target_analytic_pipeline: wgpu::RenderPipeline,
     mesh_pipeline: wgpu::RenderPipeline,
     ground_pipeline: wgpu::RenderPipeline,
     draw_layout: wgpu::BindGroupLayout,
@@ -100,7 +116,9 @@ pub struct Renderer {
     ground: Option<GpuMesh>,
     targets: Targets,
     target: Option<TargetGpu>,
-    meshes: HashMap<*const TriMesh, (Arc<TriMesh>, GpuMesh)>,
+    /// GPU copies keyed by the `Arc`'s address; the cache holds a clone, so the address cannot
+    /// be reused by another mesh while the entry lives.
+    meshes: HashMap<usize, (Arc<TriMesh>, GpuMesh)>,
     scratch: Vec<DrawUniform>,
 }
 
@@ -233,6 +251,18 @@ impl Renderer {
                     ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
                     count: None,
                 },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 2,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: wgpu::BufferSize::new(
+                            std::mem::size_of::<DotsUniform>() as u64
+                        ),
+                    },
+                    count: None,
+                },
             ],
         });
         let target_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -257,6 +287,7 @@ impl Renderer {
         let make = |label: &str,
                     layout: &wgpu::PipelineLayout,
                     module: &wgpu::ShaderModule,
+                    fs_entry: &str,
                     vb: wgpu::VertexBufferLayout<'_>,
                     bias: wgpu::DepthBiasState| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
@@ -288,7 +319,7 @@ impl Renderer {
                 },
                 fragment: Some(wgpu::FragmentState {
                     module,
-                    entry_point: Some("fs_main"),
+                    entry_point: Some(fs_entry),
                     compilation_options: Default::default(),
                     targets: &[Some(wgpu::ColorTargetState {
                         format: COLOR_FORMAT,
@@ -312,9 +343,18 @@ impl Renderer {
             attributes: &mesh_attrs,
         };
         let target_pipeline = make(
-            "target pipeline",
+            "target pipeline (texture)",
             &target_pl,
             &target_shader,
+            "fs_texture",
+            tex_vb.clone(),
+            Default::default(),
+        );
+        let target_analytic_pipeline = make(
+            "target pipeline (analytic dots)",
+            &target_pl,
+            &target_shader,
+            "fs_analytic",
             tex_vb,
             Default::default(),
         );
@@ -322,6 +362,7 @@ impl Renderer {
             "mesh pipeline",
             &mesh_pl,
             &lambert_shader,
+            "fs_main",
             mesh_vb.clone(),
             Default::default(),
         );
@@ -330,6 +371,7 @@ impl Renderer {
             "ground pipeline",
             &mesh_pl,
             &lambert_shader,
+            "fs_main",
             mesh_vb,
             wgpu::DepthBiasState {
                 constant: 64,
@@ -381,6 +423,7 @@ impl Renderer {
             info,
             errors,
             target_pipeline,
+            target_analytic_pipeline,
             mesh_pipeline,
             ground_pipeline,
             draw_layout,
@@ -529,8 +572,14 @@ impl Renderer {
             pattern: target.pattern,
             path: target.texture_path.clone(),
         };
+        let analytic = self.config.analytic_dots && target.texture_path.is_none();
+        if target.dots().len() > MAX_DOTS {
+            return Err(RenderError::InvalidConfig(format!(
+                "the renderer draws at most {MAX_DOTS} dots"
+            )));
+        }
         if let Some(t) = &mut self.target {
-            if t.key == key {
+            if t.key == key && t.analytic == analytic {
                 t.target = target.clone();
                 return Ok(());
             }
@@ -538,7 +587,12 @@ impl Renderer {
         let max_dim = self.device.limits().max_texture_dimension_2d.min(8192);
         let side = target.plane_side_m();
         let ppm = self.config.target_px_per_m.min(max_dim as f64 / side);
-        let img = target.load_texture(ppm)?;
+        // The analytic path needs no texture: bind a 1 × 1 placeholder.
+        let img = if analytic {
+            RgbaImage::from_pixel(1, 1, image::Rgba([255; 4]))
+        } else {
+            target.load_texture(ppm)?
+        };
         let (w, h) = img.dimensions();
         if w == 0 || h == 0 || w > max_dim || h > max_dim {
             return Err(RenderError::InvalidConfig(format!(
@@ -582,6 +636,42 @@ impl Renderer {
             );
         }
         let view = texture.create_view(&Default::default());
+        let mut dots_u = DotsUniform {
+            count: [0; 4],
+            plane_color: [0.0; 4],
+            geom: [[0.0; 4]; MAX_DOTS],
+            color: [[0.0; 4]; MAX_DOTS],
+        };
+        let pc = crate::target::PLANE_COLOR;
+        dots_u.plane_color = [
+            pc[0] as f32 / 255.0,
+            pc[1] as f32 / 255.0,
+            pc[2] as f32 / 255.0,
+            1.0,
+        ];
+        let dots = target.dots();
+        dots_u.count[0] = dots.len() as u32;
+        for (i, d) in dots.iter().enumerate() {
+            dots_u.geom[i] = [
+                d.center_target.x as f32,
+                d.center_target.y as f32,
+                d.radius as f32,
+                0.0,
+            ];
+            dots_u.color[i] = [
+                d.color[0] as f32 / 255.0,
+                d.color[1] as f32 / 255.0,
+                d.color[2] as f32 / 255.0,
+                1.0,
+            ];
+        }
+        let dots_buf = self
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("target dots"),
+                contents: bytemuck::bytes_of(&dots_u),
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
         let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("target texture"),
             layout: &self.texture_layout,
@@ -593,6 +683,10 @@ impl Renderer {
                 wgpu::BindGroupEntry {
                     binding: 1,
                     resource: wgpu::BindingResource::Sampler(&self.sampler),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: dots_buf.as_entire_binding(),
                 },
             ],
         });
@@ -635,6 +729,7 @@ impl Renderer {
         self.target = Some(TargetGpu {
             target: target.clone(),
             key,
+            analytic,
             bind_group,
             quad,
         });
@@ -642,13 +737,15 @@ impl Renderer {
     }
 
     /// Render what a camera with intrinsics `intr` and optical-frame pose `t_wc` sees: the
-    /// target and the ground.
+    /// target, on the background colour (plus the ground plane when
+    /// `RenderConfig::ground_in_camera`).
     pub fn render_camera(
         &mut self,
         intr: &Intrinsics,
         t_wc: &Isometry3<f64>,
     ) -> Result<RgbaImage, RenderError> {
-        self.render_outside(intr, t_wc, &[])
+        let ground = self.config.ground_in_camera;
+        self.render_scene(intr, t_wc, &[], ground)
     }
 
     /// Render the target, the ground and `meshes` (Lambert shading with a head light) from a
@@ -658,6 +755,16 @@ impl Renderer {
         intr: &Intrinsics,
         t_wc: &Isometry3<f64>,
         meshes: &[MeshDraw<'_>],
+    ) -> Result<RgbaImage, RenderError> {
+        self.render_scene(intr, t_wc, meshes, true)
+    }
+
+    fn render_scene(
+        &mut self,
+        intr: &Intrinsics,
+        t_wc: &Isometry3<f64>,
+        meshes: &[MeshDraw<'_>],
+        with_ground: bool,
     ) -> Result<RgbaImage, RenderError> {
         intr.validate()
             .map_err(|e| RenderError::InvalidCamera(e.to_string()))?;
@@ -686,7 +793,7 @@ impl Renderer {
                     "mesh pose or scale not finite".into(),
                 ));
             }
-            let key = Arc::as_ptr(m.mesh);
+            let key = Arc::as_ptr(m.mesh) as usize;
             if !self.meshes.contains_key(&key) {
                 let gpu = gpu_mesh(&self.device, m.mesh)?;
                 self.meshes.insert(key, (m.mesh.clone(), gpu));
@@ -723,7 +830,8 @@ impl Renderer {
             [bc[0], bc[1], bc[2], 1.0],
             light,
         ));
-        if let Some(g) = &self.config.ground {
+        let ground = self.ground.as_ref().filter(|_| with_ground);
+        if let (Some(g), Some(_)) = (&self.config.ground, ground) {
             self.scratch
                 .push(draw(Matrix4::identity(), g.color, [0.0, 0.0, 1.0, 1.0]));
         }
@@ -793,13 +901,17 @@ impl Renderer {
                 multiview_mask: None,
             });
             let mut slot = 0u32;
-            pass.set_pipeline(&self.target_pipeline);
+            pass.set_pipeline(if target.analytic {
+                &self.target_analytic_pipeline
+            } else {
+                &self.target_pipeline
+            });
             pass.set_bind_group(0, &self.draw_bind_group, &[0]);
             pass.set_bind_group(1, &target.bind_group, &[]);
             pass.set_vertex_buffer(0, target.quad.slice(..));
             pass.draw(0..6, 0..1);
             slot += 1;
-            if let Some(g) = &self.ground {
+            if let Some(g) = ground {
                 pass.set_pipeline(&self.ground_pipeline);
                 pass.set_bind_group(0, &self.draw_bind_group, &[slot * DRAW_STRIDE as u32]);
                 pass.set_vertex_buffer(0, g.vertices.slice(..));
@@ -811,7 +923,7 @@ impl Renderer {
                 pass.set_pipeline(&self.mesh_pipeline);
             }
             for m in meshes {
-                let key = Arc::as_ptr(m.mesh);
+                let key = Arc::as_ptr(m.mesh) as usize;
                 if let Some((_, g)) = self.meshes.get(&key) {
                     if g.index_count > 0 {
                         pass.set_bind_group(0, &self.draw_bind_group, &[slot * DRAW_STRIDE as u32]);

@@ -6,9 +6,11 @@
 //! reused every frame. [`Renderer::render_camera`] draws what the camera in hand sees (target
 //! and ground) with the projection built from A ([`projection_matrix`]) so that a point lands
 //! exactly on `Intrinsics::project` (pixel (0, 0) = centre of the top-left pixel), with a depth
-//! buffer and 4× MSAA; the target texture is mip-mapped and stored in linear (not sRGB) values
-//! so that an anti-aliased edge pixel is the linear blend of dot and plane by covered area,
-//! which the sub-pixel centroids of [`crate::features`] rely on.
+//! buffer and anti-aliasing: the generated dots are drawn analytically (each pixel gets the
+//! exact fraction of its footprint each dot covers, `shaders/target.wgsl`), a custom texture
+//! is mip-mapped; MSAA 4× is optional. Values are linear (not sRGB), so an edge pixel is the
+//! linear blend of dot and plane by covered area, which the sub-pixel centroids of
+//! [`crate::features`] rely on.
 //! [`Renderer::render_outside`] adds meshes (e.g. the arm's links) for a third-person view.
 
 mod gpu;
@@ -98,12 +100,23 @@ pub struct RenderConfig {
     pub width: u32,
     /// Initial image height (pixels).
     pub height: u32,
-    /// MSAA sample count: 1 (none) or 4.
+    /// MSAA sample count: 1 (none) or 4. The generated dots are anti-aliased analytically
+    /// whatever this is; MSAA smooths the edges of meshes and of the target plane, and costs
+    /// about 2–3× per frame on a CPU rasteriser (llvmpipe).
     pub samples: u32,
+    /// Draw the generated dot pattern analytically in the fragment shader (exact box-filter
+    /// coverage of each pixel) instead of sampling its mip-mapped texture. Both are sub-pixel
+    /// accurate; on llvmpipe the analytic shader is several times slower, on a GPU it is free.
+    /// A target with `texture_path` always uses its texture.
+    pub analytic_dots: bool,
     /// Clear colour (linear RGBA) where nothing is drawn.
     pub background: [f32; 4],
     /// Ground plane, drawn with a depth bias so a target lying on it stays visible.
     pub ground: Option<GroundConfig>,
+    /// Draw the ground in camera views too. Off by default: in the camera in hand's view the
+    /// ground only fills the background, which the clear colour (the ground's grey by
+    /// default) does for free, while shading it costs about 1 ms per 640×480 frame on llvmpipe.
+    pub ground_in_camera: bool,
     /// Texels per metre of the generated target texture.
     pub target_px_per_m: f64,
     /// Near clipping distance, metres.
@@ -121,9 +134,11 @@ impl Default for RenderConfig {
         Self {
             width: 640,
             height: 480,
-            samples: 4,
-            background: [0.3, 0.3, 0.35, 1.0],
+            samples: 1,
+            analytic_dots: false,
+            background: [0.45, 0.45, 0.45, 1.0],
             ground: Some(GroundConfig::default()),
+            ground_in_camera: false,
             target_px_per_m: 8000.0,
             near: 0.01,
             far: 50.0,
