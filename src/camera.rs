@@ -161,10 +161,7 @@ mod tests {
         let c = Intrinsics::centered(800.0, 640, 480);
         assert!(c.project(&Point3::new(0.0, 0.0, -1.0)).is_none());
         assert!(c.project(&Point3::new(f64::NAN, 0.0, 1.0)).is_none());
-        assert_eq!(
-            c.project(&Point3::new(0.0, 0.0, 1.0)),
-            Some(Point2::new(319.5, 239.5))
-        );
+        assert_eq!(c.project(&Point3::new(0.0, 0.0, 1.0)), Some(Point2::new(319.5, 239.5)));
         let mut bad = c;
         bad.fx = -1.0;
         assert!(bad.validate().unwrap_err().to_string().contains("fx"));

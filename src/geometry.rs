@@ -62,10 +62,7 @@ pub fn exp_so3(theta: &Vector3<f64>) -> Rotation3<f64> {
     let t = t2.sqrt();
     // a = sin t / t, b = (1 - cos t) / t²
     let (a, b) = if t < 1e-4 {
-        (
-            1.0 - t2 / 6.0 + t2 * t2 / 120.0,
-            0.5 - t2 / 24.0 + t2 * t2 / 720.0,
-        )
+        (1.0 - t2 / 6.0 + t2 * t2 / 120.0, 0.5 - t2 / 24.0 + t2 * t2 / 720.0)
     } else {
         (t.sin() / t, (1.0 - t.cos()) / t2)
     };
@@ -100,7 +97,7 @@ pub fn log_so3(r: &Rotation3<f64>) -> Vector3<f64> {
     // Near π: R + Rᵀ = 2 I + 2(1 − cos θ) [u]×² = 2 cos θ I + 2 (1 − cos θ) u uᵀ.
     let one_minus_c = 1.0 - c;
     let b = (m + m.transpose()) * 0.5 - Matrix3::identity() * c; // (1 − c) u uᵀ
-                                                                 // Pick the column with the largest diagonal for a stable axis.
+    // Pick the column with the largest diagonal for a stable axis.
     let (mut k, mut best) = (0, b[(0, 0)]);
     for i in 1..3 {
         if b[(i, i)] > best {
@@ -232,11 +229,7 @@ mod tests {
     fn l_omega_matches_finite_differences() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         for i in 0..300 {
-            let theta = if i % 10 == 0 {
-                1e-5
-            } else {
-                rng.gen_range(0.0..3.0)
-            };
+            let theta = if i % 10 == 0 { 1e-5 } else { rng.gen_range(0.0..3.0) };
             let th = random_axis(&mut rng) * theta;
             let w = random_axis(&mut rng) * rng.gen_range(0.1..2.0);
             let r = exp_so3(&th);
@@ -246,10 +239,7 @@ mod tests {
             let rm = exp_so3(&(w * h)) * r;
             let fd = (log_so3(&rp) - log_so3(&rm)) / (2.0 * h);
             let model = -l_omega(&th) * w;
-            assert!(
-                (fd - model).norm() < 1e-6,
-                "θ={theta}: fd {fd:?} vs {model:?}"
-            );
+            assert!((fd - model).norm() < 1e-6, "θ={theta}: fd {fd:?} vs {model:?}");
         }
     }
 
