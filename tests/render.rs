@@ -7,9 +7,7 @@ use homography_servo::mesh::TriMesh;
 use homography_servo::na::{
     Isometry3, Matrix3, Point2, Point3, Translation3, UnitQuaternion, Vector3,
 };
-use homography_servo::render::{
-    load_png, look_at, save_png, MeshDraw, RenderConfig, Renderer,
-};
+use homography_servo::render::{load_png, look_at, save_png, MeshDraw, RenderConfig, Renderer};
 use homography_servo::target::{PatternKind, Target};
 use image::RgbaImage;
 use rand::{Rng, SeedableRng};
@@ -37,7 +35,9 @@ fn renderer_with(config: RenderConfig) -> Renderer {
             }
         }
     });
-    let r = Renderer::new(&config).expect("a wgpu adapter (install mesa-vulkan-drivers or libegl-mesa0 on a GPU-less machine)");
+    let r = Renderer::new(&config).expect(
+        "a wgpu adapter (install mesa-vulkan-drivers or libegl-mesa0 on a GPU-less machine)",
+    );
     eprintln!("adapter: {}", r.adapter_info());
     r
 }
@@ -135,7 +135,12 @@ fn centroid_errors(config: RenderConfig, poses: usize, seed: u64) -> [Vec<f64>; 
         let img = r.render_camera(&intr, &t_wc).unwrap();
         let f = det.detect(&img, &target).unwrap();
         let h = plane_homography(&intr, &t_wc, &target);
-        for (i, (d, w)) in target.dots().iter().zip(target.dot_centers_world()).enumerate() {
+        for (i, (d, w)) in target
+            .dots()
+            .iter()
+            .zip(target.dot_centers_world())
+            .enumerate()
+        {
             let am = intr.project_world(&t_wc, &w).unwrap();
             let ell = persp::imaged_disc_centroid(&h, &d.center_target, d.radius).unwrap();
             out[0].push((f.pixels[i] - am).norm());
@@ -156,8 +161,14 @@ fn check_centroids(label: &str, config: RenderConfig, poses: usize, seed: u64) {
          |raw - ellipse centre| median {de:.4} max {me:.4} px; \
          perspective bias median {db:.4} max {mb:.4} px"
     );
-    assert!(da < 0.05 && ma < 0.2, "{label}: corrected pixels vs A m: median {da}, max {ma}");
-    assert!(de < 0.05 && me < 0.2, "{label}: raw centroids vs ellipse centres: median {de}, max {me}");
+    assert!(
+        da < 0.05 && ma < 0.2,
+        "{label}: corrected pixels vs A m: median {da}, max {ma}"
+    );
+    assert!(
+        de < 0.05 && me < 0.2,
+        "{label}: raw centroids vs ellipse centres: median {de}, max {me}"
+    );
 }
 
 /// The rendered dots land where `A m` puts their centres. The raw intensity centroid is the
@@ -214,7 +225,11 @@ fn identity_survives_in_plane_rotation() {
             for (i, w) in t.dot_centers_world().iter().enumerate() {
                 let am = intr.project_world(&t_wc, w).unwrap();
                 let e = (f.pixels[i] - am).norm();
-                assert!(e < 0.2, "{pattern:?} at {} deg: dot {i} off by {e} px", k * step_deg);
+                assert!(
+                    e < 0.2,
+                    "{pattern:?} at {} deg: dot {i} off by {e} px",
+                    k * step_deg
+                );
             }
         }
     }
@@ -253,17 +268,30 @@ fn partly_visible_lost_and_merged_are_errors() {
     let cx = -(0.05 * 20f64.to_radians().cos() + 0.05 * 20f64.to_radians().sin()) + 319.5 / 1600.0;
     let t_wc = overhead(cx);
     let p = px(&t_wc);
-    assert!(p[3].x.abs() < 1.0, "premise: dot 3 centre on the border, {}", p[3]);
-    assert!((0..3).all(|i| intr.contains(&p[i], rad + 5.0)), "premise: others inside");
+    assert!(
+        p[3].x.abs() < 1.0,
+        "premise: dot 3 centre on the border, {}",
+        p[3]
+    );
+    assert!(
+        (0..3).all(|i| intr.contains(&p[i], rad + 5.0)),
+        "premise: others inside"
+    );
     let img = r.render_camera(&intr, &t_wc).unwrap();
-    assert_eq!(det.detect(&img, &target), Err(FeatureError::PartlyVisible { id: 3 }));
+    assert_eq!(
+        det.detect(&img, &target),
+        Err(FeatureError::PartlyVisible { id: 3 })
+    );
 
     // Dot 3 entirely out of view.
     let t_wc = overhead(cx + 25.0 / 1600.0);
     let p = px(&t_wc);
     assert!(p[3].x < -rad - 2.0 && (0..3).all(|i| intr.contains(&p[i], rad + 5.0)));
     let img = r.render_camera(&intr, &t_wc).unwrap();
-    assert_eq!(det.detect(&img, &target), Err(FeatureError::Lost { ids: vec![3] }));
+    assert_eq!(
+        det.detect(&img, &target),
+        Err(FeatureError::Lost { ids: vec![3] })
+    );
 
     // A frontal view, then two dots joined by a painted dark bar: merged.
     let t_wc = overhead(0.0);
@@ -276,7 +304,11 @@ fn partly_visible_lost_and_merged_are_errors() {
         for dy in -3i32..=3 {
             for dx in -3i32..=3 {
                 let (x, y) = (q.x.round() as i32 + dx, q.y.round() as i32 + dy);
-                img.put_pixel(x as u32, y as u32, image::Rgba([red[0], red[1], red[2], 255]));
+                img.put_pixel(
+                    x as u32,
+                    y as u32,
+                    image::Rgba([red[0], red[1], red[2], 255]),
+                );
             }
         }
     }
@@ -316,7 +348,10 @@ fn roi_tracking_agrees_with_full_search() {
             assert!((p - q).norm() < 1e-3, "frame {k}: roi {p} vs full {q}");
         }
     }
-    assert_eq!(used, 5, "every frame after the first is tracked in ROI mode");
+    assert_eq!(
+        used, 5,
+        "every frame after the first is tracked in ROI mode"
+    );
 }
 
 /// An axis-aligned unit cube centred on its origin, 4 vertices and 2 triangles per face.
@@ -363,10 +398,16 @@ fn outside_view_shows_the_mesh_and_png_round_trips() {
         scale: [0.1, 0.1, 0.2],
         color: [1.0, 0.5, 0.0, 1.0],
     };
-    let eye = look_at(Point3::new(0.8, -0.6, 0.7), Point3::new(0.0, 0.1, 0.05), Vector3::z())
-        .unwrap();
+    let eye = look_at(
+        Point3::new(0.8, -0.6, 0.7),
+        Point3::new(0.0, 0.1, 0.05),
+        Vector3::z(),
+    )
+    .unwrap();
     let without = r.render_outside(&intr, &eye, &[]).unwrap();
-    let with = r.render_outside(&intr, &eye, &[draw.clone()]).unwrap();
+    let with = r
+        .render_outside(&intr, &eye, std::slice::from_ref(&draw))
+        .unwrap();
     let again = r.render_outside(&intr, &eye, &[draw]).unwrap();
     assert_eq!(with, again, "cached mesh renders the same");
     let c = intr.project_world(&eye, &centre).unwrap();
@@ -375,13 +416,19 @@ fn outside_view_shows_the_mesh_and_png_round_trips() {
         p[0] > 60 && p[0] as f64 > 1.6 * p[1] as f64 && p[2] < 10,
         "the orange box is at its projected centre, found {p:?}"
     );
-    assert_ne!(p, without.get_pixel(c.x.round() as u32, c.y.round() as u32).0);
+    assert_ne!(
+        p,
+        without.get_pixel(c.x.round() as u32, c.y.round() as u32).0
+    );
     let differing = with
         .pixels()
         .zip(without.pixels())
         .filter(|(a, b)| a != b)
         .count();
-    assert!(differing > 1000, "the box covers a visible area ({differing} px)");
+    assert!(
+        differing > 1000,
+        "the box covers a visible area ({differing} px)"
+    );
 
     // PNG written, read back, equal.
     let dir = std::env::temp_dir().join(format!("hs-render-test-{}", std::process::id()));
@@ -391,7 +438,10 @@ fn outside_view_shows_the_mesh_and_png_round_trips() {
     let back: RgbaImage = load_png(&path).unwrap();
     assert_eq!(back, with);
     let cam = r
-        .render_camera(&intr, &look_at(Point3::new(0.0, 0.0, 0.5), Point3::origin(), Vector3::y()).unwrap())
+        .render_camera(
+            &intr,
+            &look_at(Point3::new(0.0, 0.0, 0.5), Point3::origin(), Vector3::y()).unwrap(),
+        )
         .unwrap();
     let path2 = dir.join("camera.png");
     save_png(&cam, &path2).unwrap();

@@ -202,7 +202,11 @@ impl Model {
             class_of,
             max_dot_luma: dots
                 .iter()
-                .map(|d| 0.299 * d.color[0] as f64 + 0.587 * d.color[1] as f64 + 0.114 * d.color[2] as f64)
+                .map(|d| {
+                    0.299 * d.color[0] as f64
+                        + 0.587 * d.color[1] as f64
+                        + 0.114 * d.color[2] as f64
+                })
                 .fold(0.0, f64::max),
         }
     }
@@ -266,11 +270,15 @@ pub struct FeatureDetector {
 
 fn otsu(hist: &[u64; 256]) -> u8 {
     let total: u64 = hist.iter().sum();
-    let sum: f64 = hist.iter().enumerate().map(|(i, &c)| i as f64 * c as f64).sum();
+    let sum: f64 = hist
+        .iter()
+        .enumerate()
+        .map(|(i, &c)| i as f64 * c as f64)
+        .sum();
     let (mut wb, mut sb) = (0.0f64, 0.0f64);
     let (mut best, mut best_t) = (-1.0, 128u8);
-    for t in 0..255usize {
-        wb += hist[t] as f64;
+    for (t, &count) in hist.iter().enumerate().take(255) {
+        wb += count as f64;
         if wb == 0.0 {
             continue;
         }
@@ -278,7 +286,7 @@ fn otsu(hist: &[u64; 256]) -> u8 {
         if wf == 0.0 {
             break;
         }
-        sb += t as f64 * hist[t] as f64;
+        sb += t as f64 * count as f64;
         let mb = sb / wb;
         let mf = (sum - sb) / wf;
         let between = wb * wf * (mb - mf) * (mb - mf);
@@ -349,6 +357,10 @@ impl FeatureDetector {
         r
     }
 
+    /// Full-image search. With Otsu, a first pass labels only pixels darker than a level just
+    /// above the lightest dot colour (so a large mid-grey ground or background stays out of the
+    /// labelling, which is most of its cost); if that does not find every dot, the plain Otsu
+    /// level decides, errors included.
     fn detect_full(&mut self, image: &RgbaImage, model: &Model) -> Result<Features, FeatureError> {
         let cfg = self.config.clone();
         let (w, h) = image.dimensions();
@@ -361,10 +373,47 @@ impl FeatureDetector {
             *g = l;
             hist[l as usize] += 1;
         }
-        let t = match cfg.threshold {
-            Threshold::Otsu => otsu(&hist),
-            Threshold::Fixed(t) => t,
+        let thresholds = match cfg.threshold {
+            Threshold::Otsu => {
+                let t = otsu(&hist);
+                // Mean luma of the light class (the plane, and whatever else is light).
+                let (mut n, mut sum) = (0u64, 0u64);
+                for (l, &c) in hist.iter().enumerate().skip(t as usize) {
+                    n += c;
+                    sum += l as u64 * c;
+                }
+                let light = if n > 0 { sum as f64 / n as f64 } else { 255.0 };
+                let cap = model.max_dot_luma + 0.3 * (light - model.max_dot_luma);
+                let capped = cap.clamp(1.0, 255.0) as u8;
+                if capped < t {
+                    vec![capped, t]
+                } else {
+                    vec![t]
+                }
+            }
+            Threshold::Fixed(t) => vec![t],
         };
+        let mut last = Err(FeatureError::Lost {
+            ids: (0..model.n()).collect(),
+        });
+        for t in thresholds {
+            last = self.detect_at(image, model, t);
+            if last.is_ok() {
+                break;
+            }
+        }
+        last
+    }
+
+    /// Label the pixels darker than `t`, measure the components, assign identities.
+    fn detect_at(
+        &mut self,
+        image: &RgbaImage,
+        model: &Model,
+        t: u8,
+    ) -> Result<Features, FeatureError> {
+        let cfg = self.config.clone();
+        let (w, h) = image.dimensions();
         let bin: Vec<u8> = self
             .grey
             .iter()
@@ -457,7 +506,12 @@ impl FeatureDetector {
                 .iter()
                 .enumerate()
                 .filter_map(|(id, c)| {
-                    c.map(|c| (model.centers[id], Point2::new(c.m.centroid[0], c.m.centroid[1])))
+                    c.map(|c| {
+                        (
+                            model.centers[id],
+                            Point2::new(c.m.centroid[0], c.m.centroid[1]),
+                        )
+                    })
                 })
                 .unzip();
             persp::fit_homography(&src, &dst)
@@ -572,8 +626,8 @@ impl FeatureDetector {
         let mut pixels = raw.clone();
         if self.config.correct_perspective_bias {
             for _ in 0..2 {
-                let h: Matrix3<f64> = persp::fit_homography(&model.centers, &pixels)
-                    .ok_or_else(|| {
+                let h: Matrix3<f64> =
+                    persp::fit_homography(&model.centers, &pixels).ok_or_else(|| {
                         FeatureError::Degenerate(
                             "no plane homography through the dot centroids".into(),
                         )
@@ -591,10 +645,7 @@ impl FeatureDetector {
                 pixels = next;
             }
         }
-        if pixels
-            .iter()
-            .any(|p| !(p.x.is_finite() && p.y.is_finite()))
-        {
+        if pixels.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
             return Err(FeatureError::Degenerate("non-finite centroid".into()));
         }
         Ok(Features {
@@ -740,8 +791,8 @@ mod tests {
                 }
                 let c = inside as f64 / 256.0;
                 let p = img.get_pixel_mut(x, y);
-                for k in 0..3 {
-                    p.0[k] = (p.0[k] as f64 * (1.0 - c) + col[k] as f64 * c).round() as u8;
+                for (v, &k) in p.0.iter_mut().zip(&col) {
+                    *v = (*v as f64 * (1.0 - c) + k as f64 * c).round() as u8;
                 }
             }
         }
@@ -758,7 +809,12 @@ mod tests {
     #[test]
     fn centroids_are_subpixel_on_synthetic_discs() {
         let t = Target::default();
-        let centres = [(40.3, 120.7), (150.25, 118.1), (151.9, 30.45), (42.6, 33.33)];
+        let centres = [
+            (40.3, 120.7),
+            (150.25, 118.1),
+            (151.9, 30.45),
+            (42.6, 33.33),
+        ];
         let img = synthetic(&centres, 9.3, &t);
         let mut det = FeatureDetector::new(FeatureConfig {
             correct_perspective_bias: false,
@@ -767,7 +823,10 @@ mod tests {
         .unwrap();
         let f = det.detect(&img, &t).unwrap();
         for (p, c) in f.pixels.iter().zip(&centres) {
-            assert!((p.x - c.0).abs() < 0.02 && (p.y - c.1).abs() < 0.02, "{p} vs {c:?}");
+            assert!(
+                (p.x - c.0).abs() < 0.02 && (p.y - c.1).abs() < 0.02,
+                "{p} vs {c:?}"
+            );
         }
         for a in &f.areas {
             let want = std::f64::consts::PI * 9.3 * 9.3;

@@ -7,8 +7,8 @@
 //! C'₂ₓ₂ x = −c'. [`disc_centroid_bias`] returns centre(H(disc)) − H(centre), computed in
 //! closed form this way.
 
-use crate::na::{Matrix3, Point2, SymmetricEigen, Vector2, Vector3};
 use crate::na::{DMatrix, Matrix};
+use crate::na::{Matrix3, Point2, SymmetricEigen, Vector2, Vector3};
 
 /// Hartley normalisation: translate to the centroid, scale to mean distance √2.
 fn normaliser(pts: &[Point2<f64>]) -> Option<Matrix3<f64>> {
@@ -19,7 +19,17 @@ fn normaliser(pts: &[Point2<f64>]) -> Option<Matrix3<f64>> {
         return None;
     }
     let s = std::f64::consts::SQRT_2 / d;
-    Some(Matrix3::new(s, 0.0, -s * c.x, 0.0, s, -s * c.y, 0.0, 0.0, 1.0))
+    Some(Matrix3::new(
+        s,
+        0.0,
+        -s * c.x,
+        0.0,
+        s,
+        -s * c.y,
+        0.0,
+        0.0,
+        1.0,
+    ))
 }
 
 /// Homography H with `dst ~ H src` from ≥ 4 correspondences (normalised DLT, least squares
@@ -44,7 +54,8 @@ pub fn fit_homography(src: &[Point2<f64>], dst: &[Point2<f64>]) -> Option<Matrix
         }
     }
     let ata = a.transpose() * &a;
-    let ata: Matrix<f64, crate::na::U9, crate::na::U9, _> = ata.fixed_slice::<9, 9>(0, 0).into_owned();
+    let ata: Matrix<f64, crate::na::U9, crate::na::U9, _> =
+        ata.fixed_slice::<9, 9>(0, 0).into_owned();
     if !ata.iter().all(|v| v.is_finite()) {
         return None;
     }
@@ -53,14 +64,19 @@ pub fn fit_homography(src: &[Point2<f64>], dst: &[Point2<f64>]) -> Option<Matrix
     order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
     // A unique solution needs a one-dimensional null space.
     let (l0, l1) = (eig.eigenvalues[order[0]], eig.eigenvalues[order[1]]);
-    if !(l1 > 1e-10 * eig.eigenvalues[order[8]].max(1e-300)) || l0 > 0.5 * l1 {
+    let tiny = 1e-10 * eig.eigenvalues[order[8]].max(1e-300);
+    if l1.is_nan() || l1 <= tiny || l0 > 0.5 * l1 {
         return None;
     }
     let h = eig.eigenvectors.column(order[0]);
     let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
     let hm = td.try_inverse()? * hn * ts;
     let scale = hm[(2, 2)];
-    let hm = if scale.abs() > 1e-12 { hm / scale } else { hm / hm.norm() };
+    let hm = if scale.abs() > 1e-12 {
+        hm / scale
+    } else {
+        hm / hm.norm()
+    };
     hm.iter().all(|v| v.is_finite()).then_some(hm)
 }
 
@@ -113,16 +129,24 @@ mod tests {
     #[test]
     fn dlt_recovers_a_homography() {
         let h = sample_h();
-        let src: Vec<_> = [(-0.05, -0.05), (0.05, -0.05), (0.05, 0.05), (-0.05, 0.05), (0.0, 0.02)]
-            .iter()
-            .map(|&(x, y)| Point2::new(x, y))
-            .collect();
+        let src: Vec<_> = [
+            (-0.05, -0.05),
+            (0.05, -0.05),
+            (0.05, 0.05),
+            (-0.05, 0.05),
+            (0.0, 0.02),
+        ]
+        .iter()
+        .map(|&(x, y)| Point2::new(x, y))
+        .collect();
         let dst: Vec<_> = src.iter().map(|p| apply(&h, p).unwrap()).collect();
         let e = fit_homography(&src, &dst).unwrap();
         for p in &src {
             assert!((apply(&e, p).unwrap() - apply(&h, p).unwrap()).norm() < 1e-6);
         }
-        let col: Vec<_> = (0..4).map(|i| Point2::new(i as f64, 2.0 * i as f64)).collect();
+        let col: Vec<_> = (0..4)
+            .map(|i| Point2::new(i as f64, 2.0 * i as f64))
+            .collect();
         assert!(fit_homography(&col, &dst[..4]).is_none());
     }
 

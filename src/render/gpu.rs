@@ -1027,7 +1027,7 @@ fn upload_mesh(device: &wgpu::Device, v: &[MeshVertex], idx: &[u32], label: &str
 /// Check a mesh, fill in missing normals (area-weighted face normals) and upload it.
 fn gpu_mesh(device: &wgpu::Device, mesh: &TriMesh) -> Result<GpuMesh, RenderError> {
     let n = mesh.positions.len();
-    if mesh.indices.len() % 3 != 0 {
+    if !mesh.indices.len().is_multiple_of(3) {
         return Err(RenderError::InvalidMesh(format!(
             "{} indices is not a multiple of 3",
             mesh.indices.len()
@@ -1102,8 +1102,8 @@ fn mip_chain(base: RgbaImage) -> Vec<RgbaImage> {
                 let mut acc = [0u32; 4];
                 for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
                     let px = prev.get_pixel((2 * x + dx).min(w - 1), (2 * y + dy).min(h - 1));
-                    for k in 0..4 {
-                        acc[k] += px.0[k] as u32;
+                    for (a, &v) in acc.iter_mut().zip(&px.0) {
+                        *a += v as u32;
                     }
                 }
                 next.put_pixel(

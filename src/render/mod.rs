@@ -88,7 +88,7 @@ impl Default for GroundConfig {
         Self {
             z: 0.0,
             half_size: 10.0,
-            color: [0.45, 0.45, 0.45, 1.0],
+            color: [0.6, 0.6, 0.6, 1.0],
         }
     }
 }
@@ -136,13 +136,13 @@ impl Default for RenderConfig {
             height: 480,
             samples: 1,
             analytic_dots: false,
-            background: [0.45, 0.45, 0.45, 1.0],
+            background: [0.6, 0.6, 0.6, 1.0],
             ground: Some(GroundConfig::default()),
             ground_in_camera: false,
             target_px_per_m: 8000.0,
             near: 0.01,
             far: 50.0,
-            target_back_color: [0.6, 0.6, 0.6],
+            target_back_color: [0.75, 0.75, 0.75],
             ambient: 0.3,
         }
     }
