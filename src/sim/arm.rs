@@ -294,7 +294,7 @@ pub fn run_arm(
         reference_pixels,
     )?;
     // Teach by showing: desired images from a virtual camera at the camera rate.
-    let desired_images = if cfg.desired.is_moving() {
+    let desired_images = if cfg.desired.is_tracking() {
         let mut v = Vec::with_capacity(frames + 1);
         for k in 0..=frames {
             let pose = cfg.desired.pose_at(k as f64 * frame_dt);

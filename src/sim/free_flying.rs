@@ -39,52 +39,7 @@ pub enum SimError {
     Servo(#[from] ServoError),
 }
 
-/// Where the desired camera is over time (world poses of the optical frame).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum DesiredMotion {
-    /// A fixed desired pose (regulation).
-    Fixed(Isometry3<f64>),
-    /// A circle in the x–y plane of `centre` (perpendicular to its optical axis) with a
-    /// sinusoidal yaw about the optical axis.
-    Circle {
-        /// Centre pose of the circle.
-        centre: Isometry3<f64>,
-        /// Radius, metres.
-        radius_m: f64,
-        /// Revolutions per second.
-        frequency_hz: f64,
-        /// Yaw amplitude about the optical axis, radians.
-        yaw_amplitude_rad: f64,
-    },
-}
-
-impl DesiredMotion {
-    /// The desired camera pose at time `t`.
-    pub fn pose_at(&self, t: f64) -> Isometry3<f64> {
-        match *self {
-            Self::Fixed(p) => p,
-            Self::Circle {
-                centre,
-                radius_m,
-                frequency_hz,
-                yaw_amplitude_rad,
-            } => {
-                let a = 2.0 * std::f64::consts::PI * frequency_hz * t;
-                let offset = Translation3::new(radius_m * a.cos(), radius_m * a.sin(), 0.0);
-                let yaw = UnitQuaternion::from_axis_angle(
-                    &Vector3::z_axis(),
-                    yaw_amplitude_rad * a.sin(),
-                );
-                centre * Isometry3::from_parts(offset, yaw)
-            }
-        }
-    }
-
-    /// True when the desired pose changes with time.
-    pub fn is_moving(&self) -> bool {
-        !matches!(self, Self::Fixed(_))
-    }
-}
+pub use crate::scenario::DesiredMotion;
 
 /// Translation (m) and rotation (rad) error between two camera poses.
 pub fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
@@ -311,7 +266,7 @@ pub fn run_free_flying(cfg: &FreeFlyingConfig) -> Result<FreeFlyingRun, SimError
         reference_pixels,
     )?;
     // Teach by showing: desired images at the camera rate.
-    let desired_images = if cfg.desired.is_moving() {
+    let desired_images = if cfg.desired.is_tracking() {
         let mut v = Vec::with_capacity(frames + 1);
         for k in 0..=frames {
             v.push(shot(

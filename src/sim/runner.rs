@@ -11,7 +11,7 @@ use crate::homography::EstimateOptions;
 use crate::na::{Isometry3, Point2, Point3, Vector3};
 use crate::render::{look_at, save_png, MeshDraw, RenderConfig, RenderError, Renderer};
 use crate::report::{
-    write_standard_plots, ConvergenceCriteria, PlotInputs, ReportError, StopReason, Summary,
+    write_standard_plots, ConvergenceCriteria, PlotInputs, PlotOptions, ReportError, StopReason, Summary,
     SummaryInputs, TelemetryRow, TelemetryWriter,
 };
 use crate::robot::{Arm, MappingConfig, PhysicsConfig, RobotError};
@@ -352,45 +352,11 @@ pub fn render_scenario(s: &Scenario, base_dir: &Path, out_dir: &Path) -> Result<
     let cam = rf.renderer.render_camera(&intr, &pose0)?;
     let p_cam = out_dir.join("camera_0000.png");
     save_png(&cam, &p_cam)?;
-    let outside = outside_view(&mut rf.renderer, &intr, &target, arm.as_ref(), &pose0)?;
+    let visuals = arm.as_ref().map(|a| a.visuals()).unwrap_or_default();
+    let outside = outside_view(&mut rf.renderer, &intr, &target, &visuals, &pose0)?;
     let p_out = out_dir.join("outside_0000.png");
     save_png(&outside, &p_out)?;
     Ok(vec![p_cam, p_out])
-}
-
-/// An outside view of arm, camera and target from a fixed viewpoint beside the scene.
-fn outside_view(
-    renderer: &mut Renderer,
-    intr: &Intrinsics,
-    target: &Target,
-    arm: Option<&Arm>,
-    camera_pose: &Isometry3<f64>,
-) -> Result<image::RgbaImage, RunError> {
-    let centre = Point3::from(
-        (target.pose.translation.vector + camera_pose.translation.vector) * 0.5,
-    );
-    let eye = centre + Vector3::new(-0.6, -1.6, 0.7);
-    let view = look_at(&eye, &centre, &Vector3::z())
-        .ok_or_else(|| RunError::Setup("degenerate outside viewpoint".into()))?;
-    let visuals = arm.map(|a| a.visuals()).unwrap_or_default();
-    let marker = std::sync::Arc::new(crate::robot::primitives::box_mesh([0.03, 0.03, 0.06]));
-    let mut draws: Vec<MeshDraw<'_>> = visuals
-        .iter()
-        .map(|v| MeshDraw {
-            mesh: &v.mesh,
-            world_pose: v.world_pose,
-            scale: v.scale,
-            color: v.color,
-        })
-        .collect();
-    draws.push(MeshDraw {
-        mesh: &marker,
-        world_pose: *camera_pose,
-        scale: [1.0; 3],
-        color: [0.9, 0.3, 0.1, 1.0],
-    });
-    let outside_intr = Intrinsics::centered(intr.fx.min(700.0), intr.width, intr.height);
-    Ok(renderer.render_outside(&outside_intr, &view, &draws)?)
 }
 
 /// Run a scenario end to end.
@@ -479,7 +445,7 @@ pub fn run_scenario(s: &Scenario, base_dir: &Path, opts: &RunOptions) -> Result<
                             save_png(&img, &p)?;
                             files.push(p);
                             if let Some(vis) = visuals {
-                                let img = outside_from_visuals(&mut src.inner.renderer, &intr, &target, &vis, &pose)?;
+                                let img = outside_view(&mut src.inner.renderer, &intr, &target, &vis, &pose)?;
                                 let p = dir.join(format!("outside_{k:05}.png"));
                                 save_png(&img, &p)?;
                                 files.push(p);
@@ -571,6 +537,7 @@ pub fn run_scenario(s: &Scenario, base_dir: &Path, opts: &RunOptions) -> Result<
                     camera_positions: run.camera_positions.clone(),
                     desired_positions: run.desired_positions.clone(),
                 },
+                &PlotOptions::default(),
             )?);
         }
     }
@@ -584,7 +551,9 @@ pub fn run_scenario(s: &Scenario, base_dir: &Path, opts: &RunOptions) -> Result<
     })
 }
 
-fn outside_from_visuals(
+/// An outside view of arm, camera (a marker box) and target from a fixed viewpoint beside
+/// the scene.
+fn outside_view(
     renderer: &mut Renderer,
     intr: &Intrinsics,
     target: &Target,
@@ -595,8 +564,7 @@ fn outside_from_visuals(
         (target.pose.translation.vector + camera_pose.translation.vector) * 0.5,
     );
     let eye = centre + Vector3::new(-0.6, -1.6, 0.7);
-    let view = look_at(&eye, &centre, &Vector3::z())
-        .ok_or_else(|| RunError::Setup("degenerate outside viewpoint".into()))?;
+    let view = look_at(eye, centre, Vector3::z())?;
     let marker = std::sync::Arc::new(crate::robot::primitives::box_mesh([0.03, 0.03, 0.06]));
     let mut draws: Vec<MeshDraw<'_>> = visuals
         .iter()
