@@ -446,3 +446,97 @@ fn override_with_unknown_key_or_bad_value_errors() {
     // Nothing was changed by the failed overrides.
     assert_eq!(s, before);
 }
+
+#[test]
+fn example_documents_every_field() {
+    let text = std::fs::read_to_string(repo().join("scenarios/example.toml")).unwrap();
+    let s = shipped("example.toml");
+    let tree = toml::Value::try_from(&s).unwrap();
+    fn keys(v: &toml::Value, out: &mut Vec<String>) {
+        if let toml::Value::Table(t) = v {
+            for (k, v) in t {
+                out.push(k.clone());
+                keys(v, out);
+            }
+        }
+    }
+    let mut all = Vec::new();
+    keys(&tree, &mut all);
+    // Optional fields that are unset in the example serialise to nothing: list them.
+    all.extend(
+        [
+            "texture",
+            "joints",
+            "ik_seed",
+            "camera_pose",
+            "standoff_m",
+            "radius_m",
+            "frequency_hz",
+            "yaw_amplitude_rad",
+            "waypoints",
+            "prior_normal",
+            "z_hat0",
+            "z_hat0_ratio",
+            "depth_tol",
+        ]
+        .map(String::from),
+    );
+    for k in all {
+        let written = text.lines().any(|l| {
+            let l = l.trim_start_matches(|c: char| c == '#' || c.is_whitespace());
+            l.starts_with(&format!("{k} ="))
+                || l.starts_with(&format!("[{k}]"))
+                || l.starts_with(&format!("[[desired.{k}]]"))
+                || l.contains(&format!(" {k} = "))
+        });
+        assert!(written, "example.toml does not show `{k}`");
+    }
+}
+
+#[test]
+fn cli_check_accepts_valid_and_rejects_invalid_scenarios() {
+    let dir = fake_tree();
+    let src = std::fs::read_to_string(repo().join("scenarios/regulation.toml")).unwrap();
+    let path = dir.join("regulation.toml");
+    std::fs::write(&path, src).unwrap();
+    let exe = env!("CARGO_BIN_EXE_homography-servo");
+    let out = std::process::Command::new(exe)
+        .args(["check"])
+        .arg(&path)
+        .args(["--set", "camera.pixel_noise_px=0.5"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("noise 0.5 px") && stdout.contains("is valid"),
+        "{stdout}"
+    );
+
+    let out = std::process::Command::new(exe)
+        .args(["check"])
+        .arg(&path)
+        .args(["--set", "camera.rate_hx=60"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        stderr.contains("camera.rate_hx") && stderr.contains("regulation.toml"),
+        "{stderr}"
+    );
+
+    let out = std::process::Command::new(exe)
+        .args(["check"])
+        .arg(&path)
+        .args(["--set", "sim.physics_rate_hz=1000"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("sim.physics_rate_hz"), "{stderr}");
+}

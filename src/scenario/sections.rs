@@ -586,3 +586,15 @@ impl Default for OutputConfig {
         }
     }
 }
+
+impl StopConfig {
+    /// The convergence tolerances in the form the report's summary takes.
+    pub fn criteria(&self) -> crate::report::ConvergenceCriteria {
+        crate::report::ConvergenceCriteria {
+            translation_tol_mm: self.translation_tol_mm,
+            rotation_tol_deg: self.rotation_tol_deg,
+            depth_tol: self.depth_tol,
+            hold_s: self.hold_s,
+        }
+    }
+}
