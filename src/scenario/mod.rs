@@ -58,9 +58,6 @@ pub struct Scenario {
     /// Where the scenario came from (file path or given name); used in error messages.
     #[serde(skip)]
     origin: String,
-    /// The TOML tree as written (before defaults), edited by overrides.
-    #[serde(skip)]
-    source: toml::Table,
 }
 
 impl Scenario {
@@ -76,12 +73,9 @@ impl Scenario {
 
     /// Parse scenario text; `origin` names it in error messages (usually the file path).
     pub fn from_str(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
-        let source: toml::Table =
-            toml::from_str(text).map_err(|e| error::parse_error(origin, text, &e))?;
         let mut scenario: Scenario =
             toml::from_str(text).map_err(|e| error::parse_error(origin, text, &e))?;
         scenario.origin = origin.to_string();
-        scenario.source = source;
         Ok(scenario)
     }
 
@@ -96,8 +90,27 @@ impl Scenario {
     /// written in the file: defaults can be overridden); an unknown key, a value of the
     /// wrong type or a path through a non-table is an error naming the assignment. On error
     /// `self` is left unchanged.
+    ///
+    /// Works on the TOML tree of the current values (file values, defaults and any changes
+    /// made in code), so nothing but the overridden keys changes.
     pub fn apply_overrides<S: AsRef<str>>(&mut self, overrides: &[S]) -> Result<(), ScenarioError> {
-        let mut tree = self.source.clone();
+        let mut tree = match toml::Value::try_from(&*self) {
+            Ok(toml::Value::Table(t)) => t,
+            Ok(other) => {
+                return Err(ScenarioError::Override {
+                    origin: self.origin.clone(),
+                    assignment: String::new(),
+                    reason: format!("scenario serialised to a {}", other.type_str()),
+                })
+            }
+            Err(e) => {
+                return Err(ScenarioError::Override {
+                    origin: self.origin.clone(),
+                    assignment: String::new(),
+                    reason: format!("cannot serialise the scenario for editing: {e}"),
+                })
+            }
+        };
         for assignment in overrides {
             let assignment = assignment.as_ref();
             let fail = |reason: String| ScenarioError::Override {
@@ -135,7 +148,6 @@ impl Scenario {
             reason: m,
         })?;
         scenario.origin = std::mem::take(&mut self.origin);
-        scenario.source = tree;
         *self = scenario;
         Ok(())
     }
@@ -193,8 +205,10 @@ impl Scenario {
             c.width, c.height, c.fx, c.fy, c.rate_hz, c.latency_frames, c.pixel_noise_px
         ));
         s.push_str(&format!(
-            "  target: {:?}, {} m square at xyz {:?}\n",
-            self.target.pattern, self.target.size_m, self.target.pose.xyz
+            "  target: {} dots, {} m square at xyz {:?}\n",
+            self.target.pattern.feature_count(),
+            self.target.size_m,
+            self.target.pose.xyz
         ));
         let start = match (&self.initial.joints, &self.initial.camera_pose) {
             (Some(q), _) => format!("joints {q:?}"),
@@ -373,5 +387,19 @@ mod tests {
         assert!(e.to_string().contains("KEY=VALUE"), "{e}");
         // Failed overrides leave the scenario as it was.
         assert_eq!(s.desired.waypoints[0].t, 2.5);
+    }
+
+    #[test]
+    fn overrides_keep_changes_made_in_code() {
+        let mut s = Scenario::default();
+        s.camera.rate_hz = 60.0;
+        s.control.prior_normal = Some([0.0, 0.0, -1.0]);
+        s.apply_overrides(&["sim.physics_rate_hz=1200", "target.pattern=grid3x3"])
+            .unwrap();
+        assert_eq!(s.camera.rate_hz, 60.0);
+        assert_eq!(s.control.prior_normal, Some([0.0, 0.0, -1.0]));
+        assert_eq!(s.sim.physics_rate_hz, 1200.0);
+        assert_eq!(s.target.pattern, TargetPattern::Grid3x3);
+        assert_eq!(s.target.dot_centres().len(), 9);
     }
 }

@@ -239,8 +239,9 @@ pub fn default_target_pose() -> PoseConfig {
 }
 
 impl TargetConfig {
-    /// Dot centres in the target frame (z = 0), in the order features are numbered: row by
-    /// row from target (−x, −y) ... the first feature is the paper's O_1.
+    /// Dot centres in the target frame (z = 0), in feature order; feature 0 is the paper's
+    /// O_1. Four dots: (−h, −h), (h, −h), (h, h), (−h, h) with h = size/2. 3×3 grid: row by
+    /// row (y = −h, 0, h), each row x = −h, 0, h.
     pub fn dot_centres(&self) -> Vec<[f64; 3]> {
         let h = self.size_m / 2.0;
         match self.pattern {
