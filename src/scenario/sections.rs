@@ -239,8 +239,9 @@ pub fn default_target_pose() -> PoseConfig {
 }
 
 impl TargetConfig {
-    /// Dot centres in the target frame (z = 0), in the order features are numbered: row by
-    /// row from target (−x, −y) ... the first feature is the paper's O_1.
+    /// Dot centres in the target frame (z = 0), in feature order; feature 0 is the paper's
+    /// O_1. Four dots: (−h, −h), (h, −h), (h, h), (−h, h) with h = size/2. 3×3 grid: row by
+    /// row (y = −h, 0, h), each row x = −h, 0, h.
     pub fn dot_centres(&self) -> Vec<[f64; 3]> {
         let h = self.size_m / 2.0;
         match self.pattern {
@@ -583,6 +584,18 @@ impl Default for OutputConfig {
             frames_every: 0,
             write_outside_view: false,
             plots: true,
+        }
+    }
+}
+
+impl StopConfig {
+    /// The convergence tolerances in the form the report's summary takes.
+    pub fn criteria(&self) -> crate::report::ConvergenceCriteria {
+        crate::report::ConvergenceCriteria {
+            translation_tol_mm: self.translation_tol_mm,
+            rotation_tol_deg: self.rotation_tol_deg,
+            depth_tol: self.depth_tol,
+            hold_s: self.hold_s,
         }
     }
 }
