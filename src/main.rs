@@ -1,15 +1,16 @@
 //! The `homography-servo` command line: a thin layer over the library.
 //!
 //! Subcommands:
-//! - `check SCENARIO [--set key=value ...]`: load, override, validate and describe a
-//!   scenario.
-//!
-//! `run` (simulate a scenario, writing telemetry, summary and plots) and `render` (render
-//! frames of a scenario) are added alongside, calling `homography_servo::sim`; add them as
-//! variants of [`Command`] and arms of the `match` in [`main`].
+//! - `run SCENARIO [--out DIR] [--frames] [--set key=value ...]`: simulate, print the
+//!   summary, write telemetry, summary, plots (and frames); exit 2 when it did not converge.
+//! - `check SCENARIO [--set key=value ...]`: validate and build the scene without running.
+//! - `render SCENARIO [--out DIR]`: the first camera and outside frames as PNG.
 
+use anyhow::Context;
 use clap::{Parser, Subcommand};
 use homography_servo::scenario::Scenario;
+use homography_servo::sim::runner::{self, FeatureMode, RunOptions};
+use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -32,7 +33,34 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
-    // `Run { .. }` and `Render { .. }` go here (they call homography_servo::sim).
+    /// Run a scenario: print the summary, write results with `--out`.
+    Run {
+        /// The scenario TOML file.
+        scenario: PathBuf,
+        /// Write telemetry.csv, summary.json and plots here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Also dump camera (and outside) view PNGs every `output.frames_every` frames.
+        #[arg(long)]
+        frames: bool,
+        /// Use ideal projected features instead of rendering (no GPU or Mesa needed).
+        #[arg(long)]
+        projected: bool,
+        /// Override a field (repeatable), as for `check`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Render the first camera frame and an outside view of a scenario.
+    Render {
+        /// The scenario TOML file.
+        scenario: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "out/render")]
+        out: PathBuf,
+        /// Override a field (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
 }
 
 /// Load a scenario, apply `--set` overrides and validate it against its own directory.
@@ -43,17 +71,34 @@ fn load_scenario(path: &PathBuf, set: &[String]) -> anyhow::Result<Scenario> {
     Ok(scenario)
 }
 
+/// The run finished but did not converge (distinct from errors, which exit 1).
+#[derive(Debug)]
+struct NotConverged(String);
+
+impl std::fmt::Display for NotConverged {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "the run did not converge: {}", self.0)
+    }
+}
+
+impl std::error::Error for NotConverged {}
+
 fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+                tracing_subscriber::EnvFilter::new("warn,homography_servo=info")
+            }),
         )
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.is::<NotConverged>() => {
+            eprintln!("{e}");
+            ExitCode::from(2)
+        }
         Err(e) => {
             // The error chain, outermost first (no backtrace noise).
             eprintln!("error: {e}");
@@ -70,7 +115,75 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Check { scenario, set } => {
             let s = load_scenario(&scenario, &set)?;
             println!("{}", s.describe());
+            let notes = runner::check_scenario(&s, &s.default_base_dir())
+                .with_context(|| format!("checking {}", scenario.display()))?;
+            for n in notes {
+                println!("  {n}");
+            }
             println!("ok: {} is valid", scenario.display());
+        }
+        Command::Render { scenario, out, set } => {
+            let s = load_scenario(&scenario, &set)?;
+            let files = runner::render_scenario(&s, &s.default_base_dir(), &out)
+                .with_context(|| format!("rendering {}", scenario.display()))?;
+            for f in files {
+                println!("wrote {}", f.display());
+            }
+        }
+        Command::Run {
+            scenario,
+            out,
+            frames,
+            projected,
+            set,
+        } => {
+            let s = load_scenario(&scenario, &set)?;
+            let bar = ProgressBar::new(1000);
+            bar.set_style(
+                ProgressStyle::with_template(
+                    "{bar:40} {percent:>3}% sim {msg} [{elapsed_precise}]",
+                )
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            );
+            let opts = RunOptions {
+                out_dir: out.clone(),
+                frames,
+                features: if projected {
+                    FeatureMode::Projected
+                } else {
+                    FeatureMode::Rendered
+                },
+            };
+            let result = runner::run_scenario_with_progress(
+                &s,
+                &s.default_base_dir(),
+                &opts,
+                &mut |t, d| {
+                    bar.set_position(((t / d).clamp(0.0, 1.0) * 1000.0) as u64);
+                    bar.set_message(format!("{t:.2} s"));
+                },
+            );
+            bar.finish_and_clear();
+            let output = result.with_context(|| format!("running {}", scenario.display()))?;
+            println!("{}", serde_json::to_string_pretty(&output.summary)?);
+            if let Some(a) = &output.adapter {
+                println!("renderer: {a}");
+            }
+            let st = output.stage_times;
+            println!(
+                "stage wall time: features {:.2} s, control {:.2} s, mapping {:.2} s, physics {:.2} s",
+                st.features, st.control, st.mapping, st.physics
+            );
+            if let Some(dir) = &out {
+                println!(
+                    "results in {} ({} files)",
+                    dir.display(),
+                    output.files.len()
+                );
+            }
+            if !output.summary.converged {
+                return Err(NotConverged(output.stop_message).into());
+            }
         }
     }
     Ok(())

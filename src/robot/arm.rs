@@ -924,6 +924,19 @@ impl Arm {
         let _ = (t, n);
         let (pe, re) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
         if pe < 1e-6 && re < 1e-6 && q.iter().all(|x| x.is_finite()) {
+            // Revolute joints: the same pose with each angle taken by whole turns as close
+            // to the seed as the limits allow (away from the ±2π ends of wide ranges).
+            let tau = std::f64::consts::TAU;
+            for (((qi, l), s0), kind) in q.iter_mut().zip(&self.limits).zip(seed).zip(&self.kinds) {
+                if *kind == Kind::Prismatic {
+                    continue;
+                }
+                let k = ((*qi - s0) / tau).round();
+                let cand = *qi - k * tau;
+                if k != 0.0 && cand >= l.lower && cand <= l.upper {
+                    *qi = cand;
+                }
+            }
             Ok(q)
         } else {
             Err(RobotError::IkNoConvergence {

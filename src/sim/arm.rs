@@ -45,7 +45,12 @@ pub struct ProjectedFeatures {
 
 impl ProjectedFeatures {
     /// A projection of `points_world` with noise σ = `noise_px` (0 for none).
-    pub fn new(intrinsics: Intrinsics, points_world: Vec<Point3<f64>>, noise_px: f64, seed: u64) -> Self {
+    pub fn new(
+        intrinsics: Intrinsics,
+        points_world: Vec<Point3<f64>>,
+        noise_px: f64,
+        seed: u64,
+    ) -> Self {
         let noise = (noise_px.is_finite() && noise_px > 0.0)
             .then(|| Normal::new(0.0, noise_px).ok())
             .flatten();
@@ -70,7 +75,10 @@ impl FeatureSource for ProjectedFeatures {
                     reason: format!("feature {i} is out of view"),
                 })?;
             out.push(match &self.noise {
-                Some(n) => Point2::new(px.x + n.sample(&mut self.rng), px.y + n.sample(&mut self.rng)),
+                Some(n) => Point2::new(
+                    px.x + n.sample(&mut self.rng),
+                    px.y + n.sample(&mut self.rng),
+                ),
                 None => px,
             });
         }
@@ -254,10 +262,16 @@ pub fn run_arm(
 ) -> Result<ArmRun, SimError> {
     let bad = |field: &'static str, why: String| SimError::InvalidConfig { field, why };
     if !(cfg.camera_rate_hz.is_finite() && cfg.camera_rate_hz > 0.0) {
-        return Err(bad("camera_rate_hz", format!("{} is not a positive rate", cfg.camera_rate_hz)));
+        return Err(bad(
+            "camera_rate_hz",
+            format!("{} is not a positive rate", cfg.camera_rate_hz),
+        ));
     }
     if !(cfg.duration_s.is_finite() && cfg.duration_s > 0.0) {
-        return Err(bad("duration_s", format!("{} is not a positive duration", cfg.duration_s)));
+        return Err(bad(
+            "duration_s",
+            format!("{} is not a positive duration", cfg.duration_s),
+        ));
     }
     let physics_dt = arm.dt();
     let frame_dt_nominal = 1.0 / cfg.camera_rate_hz;
@@ -298,7 +312,11 @@ pub fn run_arm(
         let mut v = Vec::with_capacity(frames + 1);
         for k in 0..=frames {
             let pose = cfg.desired.pose_at(k as f64 * frame_dt);
-            v.push(source.observe(&pose).map_err(|e| not_in_view("desired", e))?);
+            v.push(
+                source
+                    .observe(&pose)
+                    .map_err(|e| not_in_view("desired", e))?,
+            );
         }
         v
     } else {
@@ -329,7 +347,10 @@ pub fn run_arm(
     let mut last_out: Option<ServoOutput> = None;
     let mut initial_error: Option<f64> = None;
     let mut converged_since: Option<f64> = None;
-    let (mut stop_reason, mut stop_message) = (StopReason::DurationElapsed, String::from("duration elapsed"));
+    let (mut stop_reason, mut stop_message) = (
+        StopReason::DurationElapsed,
+        String::from("duration elapsed"),
+    );
 
     for k in 0..=frames {
         let t = k as f64 * frame_dt;
@@ -397,7 +418,10 @@ pub fn run_arm(
                             last_out = Some(out);
                         }
                         Err(e) => {
-                            halt = Some((StopReason::Failed, format!("pipeline failed at t = {t:.3} s: {e}")));
+                            halt = Some((
+                                StopReason::Failed,
+                                format!("pipeline failed at t = {t:.3} s: {e}"),
+                            ));
                         }
                     }
                 }
@@ -416,10 +440,15 @@ pub fn run_arm(
         // Divergence and convergence from ground truth.
         if halt.is_none() {
             let init = *initial_error.get_or_insert(te.max(1e-6));
-            if !(te <= cfg.stop.max_translation_error_m) || !(re <= cfg.stop.max_rotation_error_rad) {
+            if !(te <= cfg.stop.max_translation_error_m) || !(re <= cfg.stop.max_rotation_error_rad)
+            {
                 halt = Some((
                     StopReason::Diverged,
-                    format!("pose error {:.1} mm / {:.1}° past the divergence limit at t = {t:.3} s", te * 1e3, re.to_degrees()),
+                    format!(
+                        "pose error {:.1} mm / {:.1}° past the divergence limit at t = {t:.3} s",
+                        te * 1e3,
+                        re.to_degrees()
+                    ),
                 ));
             } else if te > cfg.stop.max_error_growth * init {
                 halt = Some((

@@ -2,7 +2,7 @@
 //! the camera-in-hand arm with dynamics ([`arm::run_arm`]).
 
 pub mod arm;
-pub mod runner;
 mod free_flying;
+pub mod runner;
 
 pub use free_flying::*;

@@ -11,8 +11,8 @@ use crate::homography::EstimateOptions;
 use crate::na::{Isometry3, Point2, Point3, Vector3};
 use crate::render::{look_at, save_png, MeshDraw, RenderConfig, RenderError, Renderer};
 use crate::report::{
-    write_standard_plots, ConvergenceCriteria, PlotInputs, PlotOptions, ReportError, StopReason, Summary,
-    SummaryInputs, TelemetryRow, TelemetryWriter,
+    write_standard_plots, ConvergenceCriteria, PlotInputs, PlotOptions, ReportError, StopReason,
+    Summary, SummaryInputs, TelemetryRow, TelemetryWriter,
 };
 use crate::robot::{Arm, MappingConfig, PhysicsConfig, RobotError};
 use crate::scenario::{
@@ -256,7 +256,13 @@ fn initial_of(s: &Scenario, arm: &Arm) -> Result<InitialCondition, RunError> {
             seed: s.initial.ik_seed.clone().unwrap_or_else(|| {
                 arm.joint_limits()
                     .iter()
-                    .map(|l| if l.is_bounded() { 0.5 * (l.lower + l.upper) } else { 0.0 })
+                    .map(|l| {
+                        if l.is_bounded() {
+                            0.5 * (l.lower + l.upper)
+                        } else {
+                            0.0
+                        }
+                    })
                     .collect()
             }),
         }),
@@ -336,11 +342,14 @@ fn reference_pose(s: &Scenario, pose0: &Isometry3<f64>) -> Isometry3<f64> {
 }
 
 /// Render the scenario's first camera frame and an outside view into `out_dir`.
-pub fn render_scenario(s: &Scenario, base_dir: &Path, out_dir: &Path) -> Result<Vec<PathBuf>, RunError> {
+pub fn render_scenario(
+    s: &Scenario,
+    base_dir: &Path,
+    out_dir: &Path,
+) -> Result<Vec<PathBuf>, RunError> {
     check_scenario(s, base_dir)?;
-    std::fs::create_dir_all(out_dir).map_err(|e| {
-        RunError::Setup(format!("cannot create {}: {e}", out_dir.display()))
-    })?;
+    std::fs::create_dir_all(out_dir)
+        .map_err(|e| RunError::Setup(format!("cannot create {}: {e}", out_dir.display())))?;
     let target = target_of(s, base_dir);
     let intr = intrinsics_of(s);
     let mut arm = match s.sim.mode {
@@ -360,7 +369,22 @@ pub fn render_scenario(s: &Scenario, base_dir: &Path, out_dir: &Path) -> Result<
 }
 
 /// Run a scenario end to end.
-pub fn run_scenario(s: &Scenario, base_dir: &Path, opts: &RunOptions) -> Result<RunOutput, RunError> {
+pub fn run_scenario(
+    s: &Scenario,
+    base_dir: &Path,
+    opts: &RunOptions,
+) -> Result<RunOutput, RunError> {
+    run_scenario_with_progress(s, base_dir, opts, &mut |_, _| {})
+}
+
+/// [`run_scenario`], calling `progress(t, duration)` once per camera frame.
+pub fn run_scenario_with_progress(
+    s: &Scenario,
+    base_dir: &Path,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(f64, f64),
+) -> Result<RunOutput, RunError> {
+    let duration = s.sim.duration_s;
     s.validate(base_dir)?;
     let wall = Instant::now();
     let target = target_of(s, base_dir);
@@ -394,7 +418,8 @@ pub fn run_scenario(s: &Scenario, base_dir: &Path, opts: &RunOptions) -> Result<
                 duration_s: s.sim.duration_s,
                 latency_frames: s.camera.latency_frames as usize,
                 initial: initial_of(s, &arm)?,
-                reference_pose: matches!(s.reference.kind, ReferenceKind::Pose).then_some(reference),
+                reference_pose: matches!(s.reference.kind, ReferenceKind::Pose)
+                    .then_some(reference),
                 desired: desired.clone(),
                 gains: gains_of(s),
                 estimator: estimator_of(s, depth_true),
@@ -420,8 +445,13 @@ pub fn run_scenario(s: &Scenario, base_dir: &Path, opts: &RunOptions) -> Result<
             let every = s.output.frames_every as usize;
             let run = match opts.features {
                 FeatureMode::Projected => {
-                    let mut src = ProjectedFeatures::new(intr, points.clone(), s.camera.pixel_noise_px, s.sim.seed);
-                    run_arm(&mut arm, &mut src, &cfg, &mut |_| {})?
+                    let mut src = ProjectedFeatures::new(
+                        intr,
+                        points.clone(),
+                        s.camera.pixel_noise_px,
+                        s.sim.seed,
+                    );
+                    run_arm(&mut arm, &mut src, &cfg, &mut |ev| progress(ev.t, duration))?
                 }
                 FeatureMode::Rendered => {
                     let mut src = NoisyRendered {
@@ -434,8 +464,13 @@ pub fn run_scenario(s: &Scenario, base_dir: &Path, opts: &RunOptions) -> Result<
                     let outside = s.output.write_outside_view;
                     let mut dumps = Vec::new();
                     let run = run_arm(&mut arm, &mut src, &cfg, &mut |ev: &FrameEvent<'_>| {
+                        progress(ev.t, duration);
                         if opts.frames && every > 0 && ev.index % every == 0 {
-                            dumps.push((ev.index, ev.camera_pose, outside.then(|| ev.arm.visuals())));
+                            dumps.push((
+                                ev.index,
+                                ev.camera_pose,
+                                outside.then(|| ev.arm.visuals()),
+                            ));
                         }
                     })?;
                     if let Some(dir) = &frame_dir {
@@ -445,7 +480,13 @@ pub fn run_scenario(s: &Scenario, base_dir: &Path, opts: &RunOptions) -> Result<
                             save_png(&img, &p)?;
                             files.push(p);
                             if let Some(vis) = visuals {
-                                let img = outside_view(&mut src.inner.renderer, &intr, &target, &vis, &pose)?;
+                                let img = outside_view(
+                                    &mut src.inner.renderer,
+                                    &intr,
+                                    &target,
+                                    &vis,
+                                    &pose,
+                                )?;
                                 let p = dir.join(format!("outside_{k:05}.png"));
                                 save_png(&img, &p)?;
                                 files.push(p);
@@ -465,7 +506,8 @@ pub fn run_scenario(s: &Scenario, base_dir: &Path, opts: &RunOptions) -> Result<
                 intrinsics: intr,
                 points_world: points.clone(),
                 initial_pose: pose0,
-                reference_pose: matches!(s.reference.kind, ReferenceKind::Pose).then_some(reference),
+                reference_pose: matches!(s.reference.kind, ReferenceKind::Pose)
+                    .then_some(reference),
                 desired: desired.clone(),
                 camera_rate_hz: s.camera.rate_hz,
                 duration_s: s.sim.duration_s,
@@ -510,7 +552,10 @@ pub fn run_scenario(s: &Scenario, base_dir: &Path, opts: &RunOptions) -> Result<
         summary.max_joint_limit_violation_rad = Some(run.max_joint_limit_violation);
     }
     summary.excitation_time_s = run.excitation_time;
-    if !matches!(run.stop_reason, StopReason::Converged | StopReason::DurationElapsed) {
+    if !matches!(
+        run.stop_reason,
+        StopReason::Converged | StopReason::DurationElapsed
+    ) {
         summary.converged = false;
     }
     if let Some(dir) = &opts.out_dir {
@@ -560,9 +605,8 @@ fn outside_view(
     visuals: &[crate::robot::VisualInstance],
     camera_pose: &Isometry3<f64>,
 ) -> Result<image::RgbaImage, RunError> {
-    let centre = Point3::from(
-        (target.pose.translation.vector + camera_pose.translation.vector) * 0.5,
-    );
+    let centre =
+        Point3::from((target.pose.translation.vector + camera_pose.translation.vector) * 0.5);
     let eye = centre + Vector3::new(-0.6, -1.6, 0.7);
     let view = look_at(eye, centre, Vector3::z())?;
     let marker = std::sync::Arc::new(crate::robot::primitives::box_mesh([0.03, 0.03, 0.06]));
@@ -595,7 +639,9 @@ impl ProjectedNoise {
     fn new(sigma: f64, seed: u64) -> Self {
         use rand::SeedableRng;
         Self {
-            noise: (sigma > 0.0).then(|| rand_distr::Normal::new(0.0, sigma).ok()).flatten(),
+            noise: (sigma > 0.0)
+                .then(|| rand_distr::Normal::new(0.0, sigma).ok())
+                .flatten(),
             rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed),
         }
     }
@@ -628,8 +674,22 @@ fn free_flying_as_arm_run(ff: &super::FreeFlyingRun, cfg: &FreeFlyingConfig) -> 
             t: f.t,
             e_v: f.e_v.into(),
             e_omega: f.e_omega.into(),
-            twist_cmd: [f.command.v.x, f.command.v.y, f.command.v.z, f.command.w.x, f.command.w.y, f.command.w.z],
-            twist_real: [f.command.v.x, f.command.v.y, f.command.v.z, f.command.w.x, f.command.w.y, f.command.w.z],
+            twist_cmd: [
+                f.command.v.x,
+                f.command.v.y,
+                f.command.v.z,
+                f.command.w.x,
+                f.command.w.y,
+                f.command.w.z,
+            ],
+            twist_real: [
+                f.command.v.x,
+                f.command.v.y,
+                f.command.v.z,
+                f.command.w.x,
+                f.command.w.y,
+                f.command.w.z,
+            ],
             z_hat: f.depth_estimate,
             lambda_z: f.lambda_z,
             translation_error_mm: f.translation_error_m * 1e3,
@@ -659,13 +719,20 @@ fn free_flying_as_arm_run(ff: &super::FreeFlyingRun, cfg: &FreeFlyingConfig) -> 
         } else {
             StopReason::DurationElapsed
         },
-        stop_message: ff.stop_reason.clone().unwrap_or_else(|| "duration elapsed".into()),
+        stop_message: ff
+            .stop_reason
+            .clone()
+            .unwrap_or_else(|| "duration elapsed".into()),
         depth_true: ff.depth_true,
         excitation_time: ff.excitation_time,
         reconstruction_rms_m: rms,
         reconstruction_max_m: max,
         max_joint_limit_violation: 0.0,
-        camera_positions: ff.frames.iter().map(|f| f.pose.translation.vector.into()).collect(),
+        camera_positions: ff
+            .frames
+            .iter()
+            .map(|f| f.pose.translation.vector.into())
+            .collect(),
         desired_positions: ff
             .frames
             .iter()
