@@ -859,6 +859,75 @@ impl Arm {
             .collect()
     }
 
+    /// Inverse kinematics from several seeds: the mid-range configuration and `extra`
+    /// seeded pseudo-random configurations within the limits (deterministic for `rng_seed`).
+    /// Among the converged solutions it returns the one farthest from the joint limits
+    /// (smallest normalised distance to a limit, maximised), so the loop starts with room to
+    /// move. Fails with the error of the mid-range seed when none converges.
+    pub fn solve_ik_spread(
+        &self,
+        target: &Isometry3<f64>,
+        extra: usize,
+        rng_seed: u64,
+    ) -> Result<Vec<f64>, RobotError> {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(rng_seed);
+        let span = |l: &JointLimits| {
+            if l.is_bounded() {
+                (l.lower, l.upper)
+            } else {
+                (-std::f64::consts::PI, std::f64::consts::PI)
+            }
+        };
+        let mid: Vec<f64> = self
+            .limits
+            .iter()
+            .map(|l| {
+                let (a, b) = span(l);
+                0.5 * (a + b)
+            })
+            .collect();
+        let mut seeds = vec![mid];
+        for _ in 0..extra {
+            seeds.push(
+                self.limits
+                    .iter()
+                    .map(|l| {
+                        let (a, b) = span(l);
+                        a + (b - a) * rng.gen_range(0.1..0.9)
+                    })
+                    .collect(),
+            );
+        }
+        let margin = |q: &[f64]| {
+            q.iter()
+                .zip(&self.limits)
+                .filter(|(_, l)| l.is_bounded())
+                .map(|(x, l)| ((x - l.lower).min(l.upper - x)) / (l.upper - l.lower))
+                .fold(f64::INFINITY, f64::min)
+        };
+        let mut best: Option<(f64, Vec<f64>)> = None;
+        let mut first_err = None;
+        for seed in &seeds {
+            match self.solve_ik(target, seed) {
+                Ok(q) => {
+                    let m = margin(&q);
+                    if best.as_ref().is_none_or(|(bm, _)| m > *bm) {
+                        best = Some((m, q));
+                    }
+                }
+                Err(e) => {
+                    first_err.get_or_insert(e);
+                }
+            }
+        }
+        match (best, first_err) {
+            (Some((_, q)), _) => Ok(q),
+            (None, Some(e)) => Err(e),
+            (None, None) => Err(RobotError::BadJointVector("no IK seed".into())),
+        }
+    }
+
     /// Damped-least-squares (Levenberg–Marquardt) inverse kinematics for the camera pose
     /// `target`, starting at `seed` and staying within the position limits. Fails unless
     /// the result is within 1e-6 m and 1e-6 rad of the target.

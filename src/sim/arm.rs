@@ -91,12 +91,13 @@ impl FeatureSource for ProjectedFeatures {
 pub enum InitialCondition {
     /// Joint angles.
     Joints(Vec<f64>),
-    /// A camera pose reached by inverse kinematics from `seed`.
+    /// A camera pose reached by inverse kinematics from `seed`, or (without one) the
+    /// solution farthest from the joint limits over several deterministic seeds.
     CameraPose {
         /// Requested optical-frame pose in the world.
         pose: Isometry3<f64>,
         /// IK seed (joint angles).
-        seed: Vec<f64>,
+        seed: Option<Vec<f64>>,
     },
 }
 
@@ -246,7 +247,11 @@ fn twist6(t: &Twist) -> [f64; 6] {
 pub fn apply_initial_condition(arm: &mut Arm, initial: &InitialCondition) -> Result<(), SimError> {
     let q = match initial {
         InitialCondition::Joints(q) => q.clone(),
-        InitialCondition::CameraPose { pose, seed } => arm.solve_ik(pose, seed)?,
+        InitialCondition::CameraPose {
+            pose,
+            seed: Some(seed),
+        } => arm.solve_ik(pose, seed)?,
+        InitialCondition::CameraPose { pose, seed: None } => arm.solve_ik_spread(pose, 24, 0)?,
     };
     arm.set_configuration(&q)?;
     Ok(())

@@ -248,23 +248,12 @@ pub fn load_arm(s: &Scenario, base_dir: &Path) -> Result<Arm, RunError> {
     )?)
 }
 
-fn initial_of(s: &Scenario, arm: &Arm) -> Result<InitialCondition, RunError> {
+fn initial_of(s: &Scenario) -> Result<InitialCondition, RunError> {
     match (&s.initial.joints, &s.initial.camera_pose) {
         (Some(q), _) => Ok(InitialCondition::Joints(q.clone())),
         (None, Some(p)) => Ok(InitialCondition::CameraPose {
             pose: p.to_isometry(),
-            seed: s.initial.ik_seed.clone().unwrap_or_else(|| {
-                arm.joint_limits()
-                    .iter()
-                    .map(|l| {
-                        if l.is_bounded() {
-                            0.5 * (l.lower + l.upper)
-                        } else {
-                            0.0
-                        }
-                    })
-                    .collect()
-            }),
+            seed: s.initial.ik_seed.clone(),
         }),
         (None, None) => Err(RunError::Setup(
             "[initial] needs `joints` or `camera_pose`".into(),
@@ -276,8 +265,12 @@ fn initial_of(s: &Scenario, arm: &Arm) -> Result<InitialCondition, RunError> {
 fn initial_camera_pose(s: &Scenario, arm: Option<&mut Arm>) -> Result<Isometry3<f64>, RunError> {
     match arm {
         Some(arm) => {
-            let init = initial_of(s, arm)?;
-            super::arm::apply_initial_condition(arm, &init)?;
+            let init = initial_of(s)?;
+            super::arm::apply_initial_condition(arm, &init).map_err(|e| {
+                RunError::Setup(format!(
+                    "[initial] cannot place the arm (unreachable initial pose?): {e}"
+                ))
+            })?;
             Ok(arm.state().camera_pose)
         }
         None => s
@@ -368,6 +361,44 @@ pub fn render_scenario(
     Ok(vec![p_cam, p_out])
 }
 
+/// The library form of a scenario's arm loop (places `arm` at the initial condition to
+/// find F* and the true z_1*).
+pub fn arm_loop_config(
+    s: &Scenario,
+    base_dir: &Path,
+    arm: &mut Arm,
+) -> Result<ArmLoopConfig, RunError> {
+    let target = target_of(s, base_dir);
+    let points = target.dot_centers_world();
+    let pose0 = initial_camera_pose(s, Some(arm))?;
+    let reference = reference_pose(s, &pose0);
+    let depth_true = reference.inverse_transform_point(&points[0]).z;
+    Ok(ArmLoopConfig {
+        intrinsics: intrinsics_of(s),
+        camera_rate_hz: s.camera.rate_hz,
+        duration_s: s.sim.duration_s,
+        latency_frames: s.camera.latency_frames as usize,
+        initial: initial_of(s)?,
+        reference_pose: matches!(s.reference.kind, ReferenceKind::Pose).then_some(reference),
+        desired: desired_of(s)?,
+        gains: gains_of(s),
+        estimator: estimator_of(s, depth_true),
+        estimate: EstimateOptions::default(),
+        prior_normal: s
+            .control
+            .prior_normal
+            .map(Vector3::from)
+            .unwrap_or_else(Vector3::z),
+        trajectory_half_window: (s.desired.smoother_window_frames as usize / 2).max(1),
+        mapping: MappingConfig {
+            command_period: 1.0 / s.camera.rate_hz,
+            ..MappingConfig::default()
+        },
+        stop: stop_of(s),
+        points_world: points,
+    })
+}
+
 /// Run a scenario end to end.
 pub fn run_scenario(
     s: &Scenario,
@@ -409,34 +440,7 @@ pub fn run_scenario_with_progress(
     let (run, joint_limits): (ArmRun, Vec<(f64, f64)>) = match s.sim.mode {
         SimMode::Arm => {
             let mut arm = load_arm(s, base_dir)?;
-            let pose0 = initial_camera_pose(s, Some(&mut arm))?;
-            let reference = reference_pose(s, &pose0);
-            let depth_true = reference.inverse_transform_point(&points[0]).z;
-            let cfg = ArmLoopConfig {
-                intrinsics: intr,
-                camera_rate_hz: s.camera.rate_hz,
-                duration_s: s.sim.duration_s,
-                latency_frames: s.camera.latency_frames as usize,
-                initial: initial_of(s, &arm)?,
-                reference_pose: matches!(s.reference.kind, ReferenceKind::Pose)
-                    .then_some(reference),
-                desired: desired.clone(),
-                gains: gains_of(s),
-                estimator: estimator_of(s, depth_true),
-                estimate: EstimateOptions::default(),
-                prior_normal: s
-                    .control
-                    .prior_normal
-                    .map(Vector3::from)
-                    .unwrap_or_else(Vector3::z),
-                trajectory_half_window: (s.desired.smoother_window_frames as usize / 2).max(1),
-                mapping: MappingConfig {
-                    command_period: 1.0 / s.camera.rate_hz,
-                    ..MappingConfig::default()
-                },
-                stop: stop_of(s),
-                points_world: points.clone(),
-            };
+            let cfg = arm_loop_config(s, base_dir, &mut arm)?;
             let limits = arm
                 .joint_limits()
                 .iter()

@@ -1,0 +1,231 @@
+//! The shipped scenarios run through the library, end to end (rendered camera, dot
+//! detection, homography, controller, concurrent learning, arm with dynamics), asserted
+//! from ground truth. Thresholds are issue 6's floors; each test prints what it reaches.
+
+use std::path::{Path, PathBuf};
+
+use homography_servo::na::{Isometry3, Point2};
+use homography_servo::report::StopReason;
+use homography_servo::scenario::Scenario;
+use homography_servo::sim::arm::{run_arm, FeatureLoss, FeatureSource, ProjectedFeatures};
+use homography_servo::sim::runner::{
+    check_scenario, run_scenario, FeatureMode, RunError, RunOptions, RunOutput,
+};
+
+fn setup_env() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        let d = std::env::temp_dir().join(format!("hs-xdg-{}", std::process::id()));
+        let _ = std::fs::create_dir_all(&d);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let _ = std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o700));
+        }
+        std::env::set_var("XDG_RUNTIME_DIR", d);
+    }
+}
+
+fn scenario(name: &str, set: &[&str]) -> (Scenario, PathBuf) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios")
+        .join(name);
+    let mut s = Scenario::from_file(&path).unwrap();
+    s.apply_overrides(set).unwrap();
+    let base = s.default_base_dir();
+    (s, base)
+}
+
+fn run(name: &str, set: &[&str], features: FeatureMode) -> RunOutput {
+    setup_env();
+    let (s, base) = scenario(name, set);
+    let out = run_scenario(
+        &s,
+        &base,
+        &RunOptions {
+            features,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let m = &out.summary;
+    println!(
+        "{name}: final {:.4} mm {:.5}°, ẑ error {:.3} %, depth 1 % at {:?} s, reconstruction rms {:?} mm, limit violation {:?}, stop {:?} ({}), realtime ×{:.1}",
+        m.final_translation_error_mm.unwrap(),
+        m.final_rotation_error_deg.unwrap(),
+        100.0 * m.depth_relative_error.unwrap(),
+        m.time_to_depth_1pct_s,
+        m.reconstruction_rms_error_mm,
+        m.max_joint_limit_violation_rad,
+        m.stop_reason,
+        out.stop_message,
+        m.realtime_factor.unwrap_or(0.0)
+    );
+    out
+}
+
+#[test]
+fn regulation_on_the_6dof_arm() {
+    let out = run("regulation.toml", &[], FeatureMode::Rendered);
+    let m = &out.summary;
+    assert!(m.converged);
+    assert!(m.final_translation_error_mm.unwrap() < 0.5);
+    assert!(m.final_rotation_error_deg.unwrap() < 0.05);
+    assert!(m.depth_relative_error.unwrap() < 0.02);
+    assert!(m.reconstruction_rms_error_mm.unwrap() < 2.0);
+    assert!(m.max_joint_limit_violation_rad.unwrap() <= 1e-6);
+    assert!(m.excitation_time_s.is_some());
+}
+
+#[test]
+fn gradient_only_converges_in_pose_but_not_in_depth() {
+    let out = run("gradient-only.toml", &[], FeatureMode::Rendered);
+    let m = &out.summary;
+    assert!(m.final_translation_error_mm.unwrap() < 0.5);
+    assert!(m.final_rotation_error_deg.unwrap() < 0.05);
+    assert!(m.depth_relative_error.unwrap() > 0.2);
+}
+
+#[test]
+fn tracking_stays_close_over_the_last_two_seconds() {
+    let out = run("tracking.toml", &[], FeatureMode::Rendered);
+    let t_end = out.rows.last().unwrap().t;
+    let worst = out
+        .rows
+        .iter()
+        .filter(|r| r.t >= t_end - 2.0)
+        .map(|r| r.translation_error_mm)
+        .fold(0.0, f64::max);
+    println!("tracking: max error over the last 2 s {worst:.4} mm");
+    assert!(worst < 2.0);
+    assert!(out.summary.depth_relative_error.unwrap() < 0.02);
+}
+
+#[test]
+fn the_7dof_arm_converges() {
+    let out = run("arm7.toml", &[], FeatureMode::Rendered);
+    let m = &out.summary;
+    assert!(m.converged);
+    assert!(m.final_translation_error_mm.unwrap() < 0.5);
+    assert!(m.final_rotation_error_deg.unwrap() < 0.05);
+    assert!(m.max_joint_limit_violation_rad.unwrap() <= 1e-6);
+}
+
+#[test]
+fn one_scenario_and_seed_give_identical_telemetry() {
+    let set = ["sim.duration_s=2.0", "camera.pixel_noise_px=0.3"];
+    let a = run("regulation.toml", &set, FeatureMode::Rendered);
+    let b = run("regulation.toml", &set, FeatureMode::Rendered);
+    assert_eq!(a.rows, b.rows);
+    let c = run(
+        "regulation.toml",
+        &[
+            "sim.duration_s=2.0",
+            "camera.pixel_noise_px=0.3",
+            "sim.seed=7",
+        ],
+        FeatureMode::Rendered,
+    );
+    assert_ne!(a.rows, c.rows, "another seed draws other noise");
+}
+
+#[test]
+fn rendered_features_agree_with_the_ideal_projection() {
+    let r = run(
+        "regulation.toml",
+        &["sim.duration_s=1.0"],
+        FeatureMode::Rendered,
+    );
+    let p = run(
+        "regulation.toml",
+        &["sim.duration_s=1.0"],
+        FeatureMode::Projected,
+    );
+    let mut worst = 0.0f64;
+    for (a, b) in r.rows.iter().zip(&p.rows) {
+        for (fa, fb) in a.features.iter().zip(&b.features) {
+            let (fa, fb) = (fa.unwrap(), fb.unwrap());
+            worst = worst.max(((fa[0] - fb[0]).powi(2) + (fa[1] - fb[1]).powi(2)).sqrt());
+        }
+    }
+    println!("rendered vs projected features over 1 s of closed loop: max {worst:.4} px");
+    assert!(worst < 0.3, "{worst} px");
+}
+
+#[test]
+fn bad_scenarios_give_clear_errors() {
+    let unknown = Scenario::from_str("[camera]\nrate_hx = 30\n", "bad.toml").unwrap_err();
+    let msg = unknown.to_string();
+    assert!(msg.contains("bad.toml") && msg.contains("rate_hx"), "{msg}");
+
+    let (mut s, base) = scenario("regulation.toml", &[]);
+    s.robot.as_mut().unwrap().urdf = PathBuf::from("../robots/nope.urdf");
+    let e = check_scenario(&s, &base).unwrap_err().to_string();
+    assert!(e.contains("nope.urdf"), "{e}");
+
+    // Camera turned away from the target at the start.
+    let (s, base) = scenario(
+        "regulation.toml",
+        &["initial.camera_pose.rpy=[-1.57, 0.0, 1.57]"],
+    );
+    let e = check_scenario(&s, &base).unwrap_err().to_string();
+    assert!(
+        e.contains("initial.camera_pose") && (e.contains("view") || e.contains("behind")),
+        "{e}"
+    );
+    // Target turned away only slightly: in front of the camera but outside the image.
+    let (s, base) = scenario("regulation.toml", &["target.pose.xyz=[0.9, 0.5, 0.4]"]);
+    let e = check_scenario(&s, &base).unwrap_err().to_string();
+    assert!(e.contains("view") || e.contains("image"), "{e}");
+
+    // Out of reach.
+    let (s, base) = scenario("regulation.toml", &["robot.base.xyz=[-1.5, 0.0, 0.0]"]);
+    let e = check_scenario(&s, &base).unwrap_err();
+    assert!(matches!(e, RunError::Setup(_)), "{e}");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("[initial]") && msg.contains("IK did not converge"),
+        "{msg}"
+    );
+}
+
+/// A feature source that loses the target after `after` frames.
+struct LosesFeatures {
+    inner: ProjectedFeatures,
+    calls: usize,
+    after: usize,
+}
+
+impl FeatureSource for LosesFeatures {
+    fn observe(&mut self, t_wc: &Isometry3<f64>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
+        self.calls += 1;
+        if self.calls > self.after {
+            return Err(FeatureLoss {
+                reason: "dot 2 merged with dot 3".into(),
+            });
+        }
+        self.inner.observe(t_wc)
+    }
+}
+
+#[test]
+fn lost_features_mid_run_stop_safely() {
+    use homography_servo::sim::runner::{arm_loop_config, load_arm};
+    let (s, base) = scenario("regulation.toml", &[]);
+    let mut arm = load_arm(&s, &base).unwrap();
+    let cfg = arm_loop_config(&s, &base, &mut arm).unwrap();
+    let mut src = LosesFeatures {
+        inner: ProjectedFeatures::new(cfg.intrinsics, cfg.points_world.clone(), 0.0, 0),
+        calls: 0,
+        after: 40,
+    };
+    let run = run_arm(&mut arm, &mut src, &cfg, &mut |_| {}).unwrap();
+    assert_eq!(run.stop_reason, StopReason::FeaturesLost);
+    assert!(run.stop_message.contains("merged"), "{}", run.stop_message);
+    assert!(run.rows.len() < 60);
+    // Stopped safely: joints at rest after the stop, nothing non-finite.
+    let (_, qd) = arm.joint_state();
+    let speed = qd.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    println!("joint speed after the safe stop: {speed:.2e} rad/s");
+    assert!(speed < 1e-3);
+    assert!(run.rows.iter().all(|r| r.q.iter().all(|v| v.is_finite())));
+}
