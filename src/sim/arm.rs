@@ -231,6 +231,10 @@ pub struct ArmRun {
     pub initial_camera_pose: Isometry3<f64>,
 }
 
+/// An image on its way to the controller: capture time, what was measured, and the
+/// realised motion up to the capture.
+type InFlight = (f64, Result<Vec<Point2<f64>>, FeatureLoss>, RealisedMotion);
+
 fn violation(arm: &Arm, q: &[f64]) -> f64 {
     arm.joint_limits()
         .iter()
@@ -343,8 +347,7 @@ pub fn run_arm(
     let mut rows = Vec::with_capacity(frames + 1);
     let mut camera_positions = Vec::with_capacity(frames + 1);
     let mut desired_positions = Vec::with_capacity(frames + 1);
-    let mut queue: VecDeque<(f64, Result<Vec<Point2<f64>>, FeatureLoss>, RealisedMotion)> =
-        VecDeque::new();
+    let mut queue: VecDeque<InFlight> = VecDeque::new();
     let mut qdot_cmd = vec![0.0; arm.dof()];
     let mut integral = Twist::zero();
     let mut max_violation = violation(arm, &state0.q);

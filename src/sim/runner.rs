@@ -469,7 +469,7 @@ pub fn run_scenario_with_progress(
                     let mut dumps = Vec::new();
                     let run = run_arm(&mut arm, &mut src, &cfg, &mut |ev: &FrameEvent<'_>| {
                         progress(ev.t, duration);
-                        if opts.frames && every > 0 && ev.index % every == 0 {
+                        if opts.frames && every > 0 && ev.index.is_multiple_of(every) {
                             dumps.push((
                                 ev.index,
                                 ev.camera_pose,
