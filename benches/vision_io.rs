@@ -40,9 +40,32 @@ fn bench(c: &mut Criterion) {
             b.iter(|| black_box(r.render_camera(&intr, &pose).expect("render")))
         });
     }
+    // The other render paths at 640×480, for information.
+    let intr = Intrinsics::centered(800.0, 640, 480);
+    for (name, cfg) in [
+        (
+            "640x480_analytic_dots",
+            RenderConfig {
+                analytic_dots: true,
+                ..RenderConfig::default()
+            },
+        ),
+        (
+            "640x480_msaa4",
+            RenderConfig {
+                samples: 4,
+                ..RenderConfig::default()
+            },
+        ),
+    ] {
+        let mut r = Renderer::new(&cfg).expect("wgpu adapter");
+        r.set_target(&target).expect("target");
+        g.bench_function(name, |b| {
+            b.iter(|| black_box(r.render_camera(&intr, &pose).expect("render")))
+        });
+    }
     g.finish();
 
-    let intr = Intrinsics::centered(800.0, 640, 480);
     let img = r.render_camera(&intr, &pose).expect("render");
     let mut g = c.benchmark_group("extract_640x480");
     let mut full = FeatureDetector::new(FeatureConfig {

@@ -1,5 +1,5 @@
 // The planar target. Two fragment entry points:
-// - fs_analytic: the generated dot pattern drawn analytically, each pixel the exact area
+// - fs_analytic: the generated dot pattern (at most 9 dots) drawn analytically, each pixel the exact area
 //   fraction of its (box) footprint covered by each dot, for a locally straight dot edge:
 //   the footprint on the plane is spanned by the screen derivatives of the plane coordinates,
 //   so the signed distance to a dot edge varies over the pixel as sd0 + gx*x + gy*y with
@@ -55,59 +55,46 @@ fn fs_texture(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec
     return vec4<f32>(draw.color.rgb, 1.0);
 }
 
-// P(a*X + b*Y < s) for X, Y uniform on [-1/2, 1/2], a >= b >= 0.
+// P(a*X + b*Y < s) for X, Y uniform on [-1/2, 1/2], a >= b > 0: the second difference of
+// the squared ramp, branch-free (b is kept >= a/1000 by the caller).
+fn ramp2(x: f32) -> f32 {
+    let r = max(x, 0.0);
+    return r * r;
+}
+
 fn box_cdf(s: f32, a: f32, b: f32) -> f32 {
     let t = s + 0.5 * (a + b);
-    if (t <= 0.0) {
-        return 0.0;
-    }
-    if (t >= a + b) {
-        return 1.0;
-    }
-    if (b < 1e-4 * a) {
-        return clamp(t / a, 0.0, 1.0);
-    }
-    if (t <= b) {
-        return t * t / (2.0 * a * b);
-    }
-    if (t <= a) {
-        return (t - 0.5 * b) / a;
-    }
-    let u = a + b - t;
-    return 1.0 - u * u / (2.0 * a * b);
+    let v = ramp2(t) - ramp2(t - a) - ramp2(t - b) + ramp2(t - a - b);
+    return clamp(v / (2.0 * a * b), 0.0, 1.0);
+}
+
+fn shade_dot(rgb: vec3<f32>, p: vec2<f32>, jx: vec2<f32>, jy: vec2<f32>, g: vec4<f32>, col: vec4<f32>) -> vec3<f32> {
+    let d = p - g.xy;
+    let dist = max(length(d), 1e-9);
+    let nrm = d / dist;
+    let gx = abs(dot(nrm, jx));
+    let gy = abs(dot(nrm, jy));
+    let a = max(max(gx, gy), 1e-12);
+    let b = max(min(gx, gy), 1e-3 * a);
+    return mix(rgb, col.rgb, box_cdf(g.z - dist, a, b));
 }
 
 @fragment
 fn fs_analytic(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
-    let jx = dpdxFine(in.plane);
-    let jy = dpdyFine(in.plane);
-    if (!front) {
-        return vec4<f32>(draw.color.rgb, 1.0);
-    }
+    let jx = dpdx(in.plane);
+    let jy = dpdy(in.plane);
+    let p = in.plane;
+    let n = dots.count.x;
     var rgb = dots.plane_color.rgb;
-    let n = min(dots.count.x, 16u);
-    for (var i = 0u; i < n; i = i + 1u) {
-        let g = dots.geom[i];
-        let d = in.plane - g.xy;
-        let dist = length(d);
-        // Pixel footprint half-extent bound: skip dots far from this pixel.
-        let reach = abs(jx) + abs(jy);
-        if (dist - g.z > reach.x + reach.y) {
-            continue;
-        }
-        var cov = 1.0;
-        if (dist > 1e-9) {
-            let nrm = d / dist;
-            let gx = abs(dot(nrm, jx));
-            let gy = abs(dot(nrm, jy));
-            let a = max(gx, gy);
-            let b = min(gx, gy);
-            if (a > 0.0) {
-                // Inside fraction: P(sd0 + gx X + gy Y < 0), sd0 = dist - r.
-                cov = box_cdf(g.z - dist, a, b);
-            }
-        }
-        rgb = mix(rgb, dots.color[i].rgb, cov);
-    }
-    return vec4<f32>(rgb, 1.0);
+    // Constant indices (a dynamic loop over the uniform array is slow on llvmpipe).
+    if (n > 0u) { rgb = shade_dot(rgb, p, jx, jy, dots.geom[0], dots.color[0]); }
+    if (n > 1u) { rgb = shade_dot(rgb, p, jx, jy, dots.geom[1], dots.color[1]); }
+    if (n > 2u) { rgb = shade_dot(rgb, p, jx, jy, dots.geom[2], dots.color[2]); }
+    if (n > 3u) { rgb = shade_dot(rgb, p, jx, jy, dots.geom[3], dots.color[3]); }
+    if (n > 4u) { rgb = shade_dot(rgb, p, jx, jy, dots.geom[4], dots.color[4]); }
+    if (n > 5u) { rgb = shade_dot(rgb, p, jx, jy, dots.geom[5], dots.color[5]); }
+    if (n > 6u) { rgb = shade_dot(rgb, p, jx, jy, dots.geom[6], dots.color[6]); }
+    if (n > 7u) { rgb = shade_dot(rgb, p, jx, jy, dots.geom[7], dots.color[7]); }
+    if (n > 8u) { rgb = shade_dot(rgb, p, jx, jy, dots.geom[8], dots.color[8]); }
+    return vec4<f32>(select(draw.color.rgb, rgb, front), 1.0);
 }

@@ -198,17 +198,26 @@ fn other_render_paths_are_as_accurate() {
     check_centroids("texture + MSAA 4 + ground", msaa, 25, 13);
 }
 
-/// Identity survives in-plane rotations over the full circle, for both patterns.
+/// Identity survives in-plane rotations over the full circle, for both patterns (the 3×3 grid
+/// through the analytic dot shader, the four dots through the texture).
 #[test]
 fn identity_survives_in_plane_rotation() {
     let intr = camera();
-    let mut r = renderer(640, 480);
+    let mut textured = renderer(640, 480);
+    let mut analytic = renderer_with(RenderConfig {
+        analytic_dots: true,
+        ..RenderConfig::default()
+    });
     let mut det = FeatureDetector::new(FeatureConfig {
         use_roi: false,
         ..FeatureConfig::default()
     })
     .unwrap();
     for (pattern, step_deg) in [(PatternKind::FourDots, 15), (PatternKind::Grid3x3, 30)] {
+        let r = match pattern {
+            PatternKind::FourDots => &mut textured,
+            PatternKind::Grid3x3 => &mut analytic,
+        };
         let base = target_on_ground(pattern);
         // A fixed camera, 30° off the normal, 0.5 m away.
         let eye_t = Point3::new(0.0, -0.25, 0.433);
@@ -319,6 +328,21 @@ fn partly_visible_lost_and_merged_are_errors() {
         }
         other => panic!("expected Merged, got {other:?}"),
     }
+
+    // Seen from behind, the target is blank: every dot lost (no mirrored assignment).
+    let behind = look_at(
+        Point3::new(0.02, 0.01, -0.5),
+        Point3::origin(),
+        Vector3::y(),
+    )
+    .unwrap();
+    let img = r.render_camera(&intr, &behind).unwrap();
+    assert_eq!(
+        det.detect(&img, &target),
+        Err(FeatureError::Lost {
+            ids: vec![0, 1, 2, 3]
+        })
+    );
 }
 
 /// ROI tracking over a short, slow camera motion gives the full-image answer.
@@ -352,6 +376,24 @@ fn roi_tracking_agrees_with_full_search() {
         used, 5,
         "every frame after the first is tracked in ROI mode"
     );
+
+    // A jump larger than the ROI margin: the tracker falls back to the full image.
+    let eye = Point3::new(-0.1, 0.1, 0.5);
+    let t_wc = target.pose * look_at(eye, Point3::new(0.0, 0.0, 0.0), Vector3::y()).unwrap();
+    let img = r.render_camera(&intr, &t_wc).unwrap();
+    let a = roi.detect(&img, &target).unwrap();
+    assert!(!a.used_roi, "the jump is caught by the full search");
+    for (i, w) in target.dot_centers_world().iter().enumerate() {
+        let am = intr.project_world(&t_wc, w).unwrap();
+        assert!((a.pixels[i] - am).norm() < 0.2);
+    }
+}
+
+#[test]
+fn renderer_and_detector_can_move_between_threads() {
+    fn send<T: Send>() {}
+    send::<Renderer>();
+    send::<FeatureDetector>();
 }
 
 /// An axis-aligned unit cube centred on its origin, 4 vertices and 2 triangles per face.

@@ -38,8 +38,10 @@ struct DotsUniform {
     color: [[f32; 4]; MAX_DOTS],
 }
 
-/// Most dots the analytic shader draws.
+/// Size of the dot arrays of the uniform.
 const MAX_DOTS: usize = 16;
+/// Most dots the analytic shader draws (unrolled in target.wgsl).
+const ANALYTIC_MAX_DOTS: usize = 9;
 
 /// Vertex of the target quad.
 #[repr(C)]
@@ -573,9 +575,9 @@ impl Renderer {
             path: target.texture_path.clone(),
         };
         let analytic = self.config.analytic_dots && target.texture_path.is_none();
-        if target.dots().len() > MAX_DOTS {
+        if analytic && target.dots().len() > ANALYTIC_MAX_DOTS {
             return Err(RenderError::InvalidConfig(format!(
-                "the renderer draws at most {MAX_DOTS} dots"
+                "the analytic dot shader draws at most {ANALYTIC_MAX_DOTS} dots"
             )));
         }
         if let Some(t) = &mut self.target {
@@ -650,8 +652,8 @@ impl Renderer {
             1.0,
         ];
         let dots = target.dots();
-        dots_u.count[0] = dots.len() as u32;
-        for (i, d) in dots.iter().enumerate() {
+        dots_u.count[0] = dots.len().min(MAX_DOTS) as u32;
+        for (i, d) in dots.iter().take(MAX_DOTS).enumerate() {
             dots_u.geom[i] = [
                 d.center_target.x as f32,
                 d.center_target.y as f32,
