@@ -44,9 +44,9 @@ fn bench(c: &mut Criterion) {
     let intr = Intrinsics::centered(800.0, 640, 480);
     for (name, cfg) in [
         (
-            "640x480_analytic_dots",
+            "640x480_texture",
             RenderConfig {
-                analytic_dots: true,
+                analytic_dots: false,
                 ..RenderConfig::default()
             },
         ),

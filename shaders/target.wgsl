@@ -1,6 +1,7 @@
 // The planar target. Two fragment entry points:
-// - fs_analytic: the generated dot pattern (at most 9 dots) drawn analytically, each pixel the exact area
-//   fraction of its (box) footprint covered by each dot, for a locally straight dot edge:
+// - fs_plane + fs_dot: the generated dot pattern drawn analytically: the bare plane, then one
+//   small quad per dot in which each pixel gets the exact area fraction of its (box)
+//   footprint covered by the dot, for a locally straight dot edge:
 //   the footprint on the plane is spanned by the screen derivatives of the plane coordinates,
 //   so the signed distance to a dot edge varies over the pixel as sd0 + gx*x + gy*y with
 //   x, y uniform in [-1/2, 1/2]; the covered fraction is the CDF of that sum (trapezoid law).
@@ -34,6 +35,8 @@ struct VsOut {
     @builtin(position) clip: vec4<f32>,
     @location(0) uv: vec2<f32>,
     @location(1) plane: vec2<f32>,
+    // Dot index for the per-dot quads (their uv.x).
+    @location(2) @interpolate(flat) idx: u32,
 };
 
 @vertex
@@ -42,6 +45,7 @@ fn vs_main(@location(0) pos: vec3<f32>, @location(1) uv: vec2<f32>) -> VsOut {
     out.clip = draw.mvp * vec4<f32>(pos, 1.0);
     out.uv = uv;
     out.plane = pos.xy;
+    out.idx = u32(max(uv.x, 0.0) + 0.5);
     return out;
 }
 
@@ -53,6 +57,12 @@ fn fs_texture(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec
         return vec4<f32>(c.rgb, 1.0);
     }
     return vec4<f32>(draw.color.rgb, 1.0);
+}
+
+// The bare plane under the analytic dots.
+@fragment
+fn fs_plane(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
+    return vec4<f32>(select(draw.color.rgb, dots.plane_color.rgb, front), 1.0);
 }
 
 // P(a*X + b*Y < s) for X, Y uniform on [-1/2, 1/2], a >= b > 0: the second difference of
@@ -68,33 +78,21 @@ fn box_cdf(s: f32, a: f32, b: f32) -> f32 {
     return clamp(v / (2.0 * a * b), 0.0, 1.0);
 }
 
-fn shade_dot(rgb: vec3<f32>, p: vec2<f32>, jx: vec2<f32>, jy: vec2<f32>, g: vec4<f32>, col: vec4<f32>) -> vec3<f32> {
-    let d = p - g.xy;
+// One dot's quad (a square of side 4 r around it, drawn over the plane with a depth bias):
+// plane colour blended with the dot colour by the covered fraction of the pixel.
+@fragment
+fn fs_dot(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
+    let jx = dpdx(in.plane);
+    let jy = dpdy(in.plane);
+    let i = min(in.idx, 15u);
+    let g = dots.geom[i];
+    let d = in.plane - g.xy;
     let dist = max(length(d), 1e-9);
     let nrm = d / dist;
     let gx = abs(dot(nrm, jx));
     let gy = abs(dot(nrm, jy));
     let a = max(max(gx, gy), 1e-12);
     let b = max(min(gx, gy), 1e-3 * a);
-    return mix(rgb, col.rgb, box_cdf(g.z - dist, a, b));
-}
-
-@fragment
-fn fs_analytic(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
-    let jx = dpdx(in.plane);
-    let jy = dpdy(in.plane);
-    let p = in.plane;
-    let n = dots.count.x;
-    var rgb = dots.plane_color.rgb;
-    // Constant indices (a dynamic loop over the uniform array is slow on llvmpipe).
-    if (n > 0u) { rgb = shade_dot(rgb, p, jx, jy, dots.geom[0], dots.color[0]); }
-    if (n > 1u) { rgb = shade_dot(rgb, p, jx, jy, dots.geom[1], dots.color[1]); }
-    if (n > 2u) { rgb = shade_dot(rgb, p, jx, jy, dots.geom[2], dots.color[2]); }
-    if (n > 3u) { rgb = shade_dot(rgb, p, jx, jy, dots.geom[3], dots.color[3]); }
-    if (n > 4u) { rgb = shade_dot(rgb, p, jx, jy, dots.geom[4], dots.color[4]); }
-    if (n > 5u) { rgb = shade_dot(rgb, p, jx, jy, dots.geom[5], dots.color[5]); }
-    if (n > 6u) { rgb = shade_dot(rgb, p, jx, jy, dots.geom[6], dots.color[6]); }
-    if (n > 7u) { rgb = shade_dot(rgb, p, jx, jy, dots.geom[7], dots.color[7]); }
-    if (n > 8u) { rgb = shade_dot(rgb, p, jx, jy, dots.geom[8], dots.color[8]); }
+    let rgb = mix(dots.plane_color.rgb, dots.color[i].rgb, box_cdf(g.z - dist, a, b));
     return vec4<f32>(select(draw.color.rgb, rgb, front), 1.0);
 }

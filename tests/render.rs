@@ -176,36 +176,38 @@ fn check_centroids(label: &str, config: RenderConfig, poses: usize, seed: u64) {
 /// not the image of the centre: the detector removes that bias in closed form (conic centre
 /// through the fitted homography, see `features::persp`). Checked both ways: raw centroids
 /// against the true ellipse centres (renderer accuracy) and corrected pixels against `A m`
-/// (what the controller gets). 100 poses with the default (textured, no MSAA) renderer.
+/// (what the controller gets). 100 poses with the default renderer (analytic dots, no MSAA).
 #[test]
 fn rendered_dot_centres_match_the_pinhole_model() {
-    check_centroids("texture", RenderConfig::default(), 100, 7);
+    check_centroids("analytic dots", RenderConfig::default(), 100, 7);
 }
 
-/// The same on the other render paths (fewer poses): analytic dots, and MSAA with the ground.
+/// The same on the other render paths (fewer poses): the mip-mapped texture, and the texture
+/// with MSAA and the ground plane.
 #[test]
 fn other_render_paths_are_as_accurate() {
-    let analytic = RenderConfig {
-        analytic_dots: true,
+    let texture = RenderConfig {
+        analytic_dots: false,
         ..RenderConfig::default()
     };
-    check_centroids("analytic dots", analytic, 25, 11);
+    check_centroids("texture", texture, 25, 11);
     let msaa = RenderConfig {
         samples: 4,
         ground_in_camera: true,
+        analytic_dots: false,
         ..RenderConfig::default()
     };
     check_centroids("texture + MSAA 4 + ground", msaa, 25, 13);
 }
 
-/// Identity survives in-plane rotations over the full circle, for both patterns (the 3×3 grid
-/// through the analytic dot shader, the four dots through the texture).
+/// Identity survives in-plane rotations over the full circle, for both patterns (the four dots
+/// through the analytic dot shader, the 3×3 grid through the texture).
 #[test]
 fn identity_survives_in_plane_rotation() {
     let intr = camera();
-    let mut textured = renderer(640, 480);
-    let mut analytic = renderer_with(RenderConfig {
-        analytic_dots: true,
+    let mut analytic = renderer(640, 480);
+    let mut textured = renderer_with(RenderConfig {
+        analytic_dots: false,
         ..RenderConfig::default()
     });
     let mut det = FeatureDetector::new(FeatureConfig {
@@ -215,8 +217,8 @@ fn identity_survives_in_plane_rotation() {
     .unwrap();
     for (pattern, step_deg) in [(PatternKind::FourDots, 15), (PatternKind::Grid3x3, 30)] {
         let r = match pattern {
-            PatternKind::FourDots => &mut textured,
-            PatternKind::Grid3x3 => &mut analytic,
+            PatternKind::FourDots => &mut analytic,
+            PatternKind::Grid3x3 => &mut textured,
         };
         let base = target_on_ground(pattern);
         // A fixed camera, 30° off the normal, 0.5 m away.

@@ -38,10 +38,8 @@ struct DotsUniform {
     color: [[f32; 4]; MAX_DOTS],
 }
 
-/// Size of the dot arrays of the uniform.
+/// Most dots the analytic path draws (size of the dot arrays of the uniform).
 const MAX_DOTS: usize = 16;
-/// Most dots the analytic shader draws (unrolled in target.wgsl).
-const ANALYTIC_MAX_DOTS: usize = 9;
 
 /// Vertex of the target quad.
 #[repr(C)]
@@ -94,6 +92,8 @@ struct TargetGpu {
     key: TextureKey,
     /// Dots drawn analytically (else the texture is sampled).
     analytic: bool,
+    /// One quad per dot for the analytic path (6 vertices each, uv.x = dot index).
+    dot_quads: Option<(wgpu::Buffer, u32)>,
     bind_group: wgpu::BindGroup,
     quad: wgpu::Buffer,
 }
@@ -106,7 +106,8 @@ pub struct Renderer {
     info: wgpu::AdapterInfo,
     errors: Arc<Mutex<Vec<String>>>,
     target_pipeline: wgpu::RenderPipeline,
-    target_analytic_pipeline: wgpu::RenderPipeline,
+    target_plane_pipeline: wgpu::RenderPipeline,
+    target_dots_pipeline: wgpu::RenderPipeline,
     mesh_pipeline: wgpu::RenderPipeline,
     ground_pipeline: wgpu::RenderPipeline,
     draw_layout: wgpu::BindGroupLayout,
@@ -352,13 +353,26 @@ impl Renderer {
             tex_vb.clone(),
             Default::default(),
         );
-        let target_analytic_pipeline = make(
+        let target_plane_pipeline = make(
+            "target pipeline (bare plane)",
+            &target_pl,
+            &target_shader,
+            "fs_plane",
+            tex_vb.clone(),
+            Default::default(),
+        );
+        // The dot quads lie on the plane: pulled forward in depth so that they win over it.
+        let target_dots_pipeline = make(
             "target pipeline (analytic dots)",
             &target_pl,
             &target_shader,
-            "fs_analytic",
+            "fs_dot",
             tex_vb,
-            Default::default(),
+            wgpu::DepthBiasState {
+                constant: -8,
+                slope_scale: -2.0,
+                clamp: 0.0,
+            },
         );
         let mesh_pipeline = make(
             "mesh pipeline",
@@ -425,7 +439,8 @@ impl Renderer {
             info,
             errors,
             target_pipeline,
-            target_analytic_pipeline,
+            target_plane_pipeline,
+            target_dots_pipeline,
             mesh_pipeline,
             ground_pipeline,
             draw_layout,
@@ -575,9 +590,9 @@ impl Renderer {
             path: target.texture_path.clone(),
         };
         let analytic = self.config.analytic_dots && target.texture_path.is_none();
-        if analytic && target.dots().len() > ANALYTIC_MAX_DOTS {
+        if analytic && target.dots().len() > MAX_DOTS {
             return Err(RenderError::InvalidConfig(format!(
-                "the analytic dot shader draws at most {ANALYTIC_MAX_DOTS} dots"
+                "the analytic dot shader draws at most {MAX_DOTS} dots"
             )));
         }
         if let Some(t) = &mut self.target {
@@ -721,6 +736,35 @@ impl Renderer {
                 uv: [0.0, 0.0],
             },
         ];
+        let dot_quads = analytic.then(|| {
+            let mut v = Vec::with_capacity(6 * dots.len());
+            for (i, d) in dots.iter().take(MAX_DOTS).enumerate() {
+                let (cx, cy) = (d.center_target.x as f32, d.center_target.y as f32);
+                let h = 2.0 * d.radius as f32;
+                let uv = [i as f32, 0.0];
+                for (sx, sy) in [
+                    (-1.0, -1.0),
+                    (1.0, -1.0),
+                    (1.0, 1.0),
+                    (-1.0, -1.0),
+                    (1.0, 1.0),
+                    (-1.0, 1.0),
+                ] {
+                    v.push(TexVertex {
+                        pos: [cx + sx * h, cy + sy * h, 0.0],
+                        uv,
+                    });
+                }
+            }
+            let buf = self
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("dot quads"),
+                    contents: bytemuck::cast_slice(&v),
+                    usage: wgpu::BufferUsages::VERTEX,
+                });
+            (buf, v.len() as u32)
+        });
         let quad = self
             .device
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -732,6 +776,7 @@ impl Renderer {
             target: target.clone(),
             key,
             analytic,
+            dot_quads,
             bind_group,
             quad,
         });
@@ -904,7 +949,7 @@ impl Renderer {
             });
             let mut slot = 0u32;
             pass.set_pipeline(if target.analytic {
-                &self.target_analytic_pipeline
+                &self.target_plane_pipeline
             } else {
                 &self.target_pipeline
             });
@@ -912,6 +957,11 @@ impl Renderer {
             pass.set_bind_group(1, &target.bind_group, &[]);
             pass.set_vertex_buffer(0, target.quad.slice(..));
             pass.draw(0..6, 0..1);
+            if let Some((buf, n)) = &target.dot_quads {
+                pass.set_pipeline(&self.target_dots_pipeline);
+                pass.set_vertex_buffer(0, buf.slice(..));
+                pass.draw(0..*n, 0..1);
+            }
             slot += 1;
             if let Some(g) = ground {
                 pass.set_pipeline(&self.ground_pipeline);

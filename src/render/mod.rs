@@ -1,17 +1,18 @@
 //! Off-screen wgpu renderer of the target and the arm (issue 5).
 //!
-//! One [`Renderer`] holds the wgpu device, the two pipelines (unlit textured target,
-//! Lambert-shaded meshes and ground), the render targets, the read-back buffer and the GPU
-//! copies of the target texture and of every mesh drawn so far; all of it is created once and
-//! reused every frame. [`Renderer::render_camera`] draws what the camera in hand sees (target
-//! and ground) with the projection built from A ([`projection_matrix`]) so that a point lands
-//! exactly on `Intrinsics::project` (pixel (0, 0) = centre of the top-left pixel), with a depth
-//! buffer and anti-aliasing: the generated dots are drawn analytically (each pixel gets the
-//! exact fraction of its footprint each dot covers, `shaders/target.wgsl`), a custom texture
-//! is mip-mapped; MSAA 4× is optional. Values are linear (not sRGB), so an edge pixel is the
-//! linear blend of dot and plane by covered area, which the sub-pixel centroids of
-//! [`crate::features`] rely on.
-//! [`Renderer::render_outside`] adds meshes (e.g. the arm's links) for a third-person view.
+//! One [`Renderer`] holds the wgpu device, the pipelines (target: textured, bare plane,
+//! analytic dot quads; Lambert-shaded meshes; ground), the render targets, the read-back
+//! buffer and the GPU copies of the target and of every mesh drawn so far; all of it is
+//! created once and reused every frame. [`Renderer::render_camera`] draws what the camera in
+//! hand sees (the target on the background colour) with the projection built from A
+//! ([`projection_matrix`]) so that a point lands exactly on `Intrinsics::project` (pixel
+//! (0, 0) = centre of the top-left pixel), with a depth buffer and anti-aliasing: the
+//! generated dots are drawn analytically (each pixel gets the exact fraction of its footprint
+//! the dot covers, `shaders/target.wgsl`), a texture (custom, or the generated one when
+//! `analytic_dots` is off) is mip-mapped; MSAA 4× is optional. Values are linear (not sRGB),
+//! so an edge pixel is the linear blend of dot and plane by covered area, which the sub-pixel
+//! centroids of [`crate::features`] rely on. [`Renderer::render_outside`] adds the ground
+//! plane and meshes (e.g. the arm's links) for a third-person view.
 
 mod gpu;
 mod projection;
@@ -100,14 +101,18 @@ pub struct RenderConfig {
     pub width: u32,
     /// Initial image height (pixels).
     pub height: u32,
-    /// MSAA sample count: 1 (none) or 4. The generated dots are anti-aliased analytically
-    /// whatever this is; MSAA smooths the edges of meshes and of the target plane, and costs
-    /// about 2–3× per frame on a CPU rasteriser (llvmpipe).
+    /// MSAA sample count: 1 (none, default) or 4. The dots are anti-aliased whatever this is
+    /// (analytically or by mip-mapping); MSAA smooths the edges of meshes and of the target
+    /// plane, and costs several times more per frame on a CPU rasteriser (llvmpipe).
     pub samples: u32,
-    /// Draw the generated dot pattern analytically in the fragment shader (exact box-filter
-    /// coverage of each pixel) instead of sampling its mip-mapped texture. Both are sub-pixel
-    /// accurate; on llvmpipe the analytic shader is several times slower, on a GPU it is free.
-    /// A target with `texture_path` always uses its texture.
+    /// Draw the generated dot pattern analytically (default): the bare plane, then one small
+    /// quad per dot whose fragment shader gives each pixel the exact box-filter coverage of the
+    /// dot. Otherwise the mip-mapped texture of [`Target::texture`] is sampled. Both are
+    /// sub-pixel accurate (analytic ≈ 0.0004 px, texture ≈ 0.003 px median centroid error);
+    /// the analytic path is also the faster one on llvmpipe. A target with `texture_path`
+    /// always uses its texture.
+    ///
+    /// [`Target::texture`]: crate::target::Target::texture
     pub analytic_dots: bool,
     /// Clear colour (linear RGBA) where nothing is drawn.
     pub background: [f32; 4],
@@ -135,7 +140,7 @@ impl Default for RenderConfig {
             width: 640,
             height: 480,
             samples: 1,
-            analytic_dots: false,
+            analytic_dots: true,
             background: [0.6, 0.6, 0.6, 1.0],
             ground: Some(GroundConfig::default()),
             ground_in_camera: false,
