@@ -528,3 +528,41 @@ fn render_errors_are_typed() {
     let img = r.render_camera(&big, &pose).unwrap();
     assert_eq!(img.dimensions(), (96, 72));
 }
+
+/// A target printed from an image file: the generated texture saved as PNG and loaded back
+/// through `texture_path` renders and detects like the generated one; a missing file is an
+/// error naming it.
+#[test]
+fn custom_texture_file_is_used() {
+    let intr = camera();
+    let dir = std::env::temp_dir().join(format!("hs-render-tex-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("target.png");
+    let mut target = target_on_ground(PatternKind::FourDots);
+    save_png(&target.texture(6000.0), &path).unwrap();
+    target.texture_path = Some(path.clone());
+    let mut r = renderer(640, 480);
+    r.set_target(&target).unwrap();
+    let t_wc = target.pose
+        * look_at(
+            Point3::new(0.1, -0.15, 0.4),
+            Point3::origin(),
+            Vector3::new(0.3, 1.0, 0.0),
+        )
+        .unwrap();
+    let img = r.render_camera(&intr, &t_wc).unwrap();
+    let f = FeatureDetector::default().detect(&img, &target).unwrap();
+    for (i, w) in target.dot_centers_world().iter().enumerate() {
+        let am = intr.project_world(&t_wc, w).unwrap();
+        assert!(
+            (f.pixels[i] - am).norm() < 0.05,
+            "dot {i}: {} vs {am}",
+            f.pixels[i]
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut missing = target.clone();
+    missing.texture_path = Some(dir.join("nope.png"));
+    let e = r.set_target(&missing).unwrap_err();
+    assert!(e.to_string().contains("nope.png"), "{e}");
+}
