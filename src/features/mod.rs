@@ -623,6 +623,7 @@ impl FeatureDetector {
             .iter()
             .map(|c| Point2::new(c.m.centroid[0], c.m.centroid[1]))
             .collect();
+        check_layout(model, &raw)?;
         let mut pixels = raw.clone();
         if self.config.correct_perspective_bias {
             for _ in 0..2 {
@@ -753,6 +754,38 @@ impl FeatureDetector {
     }
 }
 
+/// The found dots must be the printed layout seen from its printed side: a perspective view
+/// keeps the orientation of every triple of points, mirrored once by the image's y-down axis.
+/// A swapped pair or a mirrored view flips some triple.
+fn check_layout(model: &Model, px: &[Point2<f64>]) -> Result<(), FeatureError> {
+    let cross = |a: &Point2<f64>, b: &Point2<f64>, c: &Point2<f64>| {
+        (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x)
+    };
+    let n = px.len().min(model.n());
+    let scale = model.radius.iter().copied().fold(0.0, f64::max).max(1e-9);
+    for i in 0..n {
+        for j in i + 1..n {
+            for k in j + 1..n {
+                let m = cross(&model.centers[i], &model.centers[j], &model.centers[k]);
+                // Skip (nearly) collinear model triples (rows of the grid).
+                if m.abs() < 0.1 * scale * scale {
+                    continue;
+                }
+                let q = cross(&px[i], &px[j], &px[k]);
+                if m * q >= 0.0 {
+                    return Err(FeatureError::Ambiguous {
+                        ids: vec![i, j, k],
+                        reason: "the dots found are not in the printed order seen from the \
+                                 printed side (swapped or mirrored)"
+                            .into(),
+                    });
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 fn min_spacing(pred: &[Option<Point2<f64>>]) -> f64 {
     let mut best = f64::INFINITY;
     for i in 0..pred.len() {
@@ -857,6 +890,27 @@ mod tests {
             det.detect(&img, &t),
             Err(FeatureError::Lost { ids: vec![3] })
         );
+    }
+
+    #[test]
+    fn swapped_or_mirrored_layout_is_ambiguous() {
+        let t = Target::default();
+        // Image layout of the target seen from the front (v down): dot 0 bottom left.
+        let good = [(40.0, 120.0), (150.0, 118.0), (151.0, 30.0), (42.0, 33.0)];
+        let mut det = FeatureDetector::default();
+        assert!(det.detect(&synthetic(&good, 8.0, &t), &t).is_ok());
+        // Mirror image (as seen through the plane): rejected, not silently reflected.
+        let mirrored = [(40.0, 30.0), (150.0, 33.0), (151.0, 120.0), (42.0, 118.0)];
+        assert!(matches!(
+            det.detect(&synthetic(&mirrored, 8.0, &t), &t),
+            Err(FeatureError::Ambiguous { .. })
+        ));
+        // Two dots swapped.
+        let swapped = [(150.0, 118.0), (40.0, 120.0), (151.0, 30.0), (42.0, 33.0)];
+        assert!(matches!(
+            det.detect(&synthetic(&swapped, 8.0, &t), &t),
+            Err(FeatureError::Ambiguous { .. })
+        ));
     }
 
     #[test]
