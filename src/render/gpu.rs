@@ -1037,9 +1037,13 @@ impl Renderer {
             let data = slice
                 .get_mapped_range()
                 .map_err(|e| RenderError::Readback(e.to_string()))?;
-            for r in 0..t.height as usize {
-                let off = r * t.padded_bytes_per_row as usize;
-                out.extend_from_slice(&data[off..off + row]);
+            if t.padded_bytes_per_row as usize == row {
+                out.extend_from_slice(&data[..row * t.height as usize]);
+            } else {
+                for r in 0..t.height as usize {
+                    let off = r * t.padded_bytes_per_row as usize;
+                    out.extend_from_slice(&data[off..off + row]);
+                }
             }
         }
         t.readback.unmap();
