@@ -89,7 +89,7 @@ impl Default for GroundConfig {
         Self {
             z: 0.0,
             half_size: 10.0,
-            color: [0.6, 0.6, 0.6, 1.0],
+            color: [0.45, 0.47, 0.5, 1.0],
         }
     }
 }
