@@ -1,6 +1,7 @@
 // The planar target. Two fragment entry points:
-// - fs_analytic: the generated dot pattern drawn analytically, each pixel the exact area
-//   fraction of its (box) footprint covered by each dot, for a locally straight dot edge:
+// - fs_plane + fs_dot: the generated dot pattern drawn analytically: the bare plane, then one
+//   small quad per dot in which each pixel gets the exact area fraction of its (box)
+//   footprint covered by the dot, for a locally straight dot edge:
 //   the footprint on the plane is spanned by the screen derivatives of the plane coordinates,
 //   so the signed distance to a dot edge varies over the pixel as sd0 + gx*x + gy*y with
 //   x, y uniform in [-1/2, 1/2]; the covered fraction is the CDF of that sum (trapezoid law).
@@ -34,6 +35,8 @@ struct VsOut {
     @builtin(position) clip: vec4<f32>,
     @location(0) uv: vec2<f32>,
     @location(1) plane: vec2<f32>,
+    // Dot index for the per-dot quads (their uv.x).
+    @location(2) @interpolate(flat) idx: u32,
 };
 
 @vertex
@@ -42,6 +45,7 @@ fn vs_main(@location(0) pos: vec3<f32>, @location(1) uv: vec2<f32>) -> VsOut {
     out.clip = draw.mvp * vec4<f32>(pos, 1.0);
     out.uv = uv;
     out.plane = pos.xy;
+    out.idx = u32(max(uv.x, 0.0) + 0.5);
     return out;
 }
 
@@ -55,59 +59,40 @@ fn fs_texture(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec
     return vec4<f32>(draw.color.rgb, 1.0);
 }
 
-// P(a*X + b*Y < s) for X, Y uniform on [-1/2, 1/2], a >= b >= 0.
-fn box_cdf(s: f32, a: f32, b: f32) -> f32 {
-    let t = s + 0.5 * (a + b);
-    if (t <= 0.0) {
-        return 0.0;
-    }
-    if (t >= a + b) {
-        return 1.0;
-    }
-    if (b < 1e-4 * a) {
-        return clamp(t / a, 0.0, 1.0);
-    }
-    if (t <= b) {
-        return t * t / (2.0 * a * b);
-    }
-    if (t <= a) {
-        return (t - 0.5 * b) / a;
-    }
-    let u = a + b - t;
-    return 1.0 - u * u / (2.0 * a * b);
+// The bare plane under the analytic dots.
+@fragment
+fn fs_plane(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
+    return vec4<f32>(select(draw.color.rgb, dots.plane_color.rgb, front), 1.0);
 }
 
+// P(a*X + b*Y < s) for X, Y uniform on [-1/2, 1/2], a >= b > 0: the second difference of
+// the squared ramp, branch-free (b is kept >= a/1000 by the caller).
+fn ramp2(x: f32) -> f32 {
+    let r = max(x, 0.0);
+    return r * r;
+}
+
+fn box_cdf(s: f32, a: f32, b: f32) -> f32 {
+    let t = s + 0.5 * (a + b);
+    let v = ramp2(t) - ramp2(t - a) - ramp2(t - b) + ramp2(t - a - b);
+    return clamp(v / (2.0 * a * b), 0.0, 1.0);
+}
+
+// One dot's quad (a square of side 4 r around it, drawn over the plane with a depth bias):
+// plane colour blended with the dot colour by the covered fraction of the pixel.
 @fragment
-fn fs_analytic(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
-    let jx = dpdxFine(in.plane);
-    let jy = dpdyFine(in.plane);
-    if (!front) {
-        return vec4<f32>(draw.color.rgb, 1.0);
-    }
-    var rgb = dots.plane_color.rgb;
-    let n = min(dots.count.x, 16u);
-    for (var i = 0u; i < n; i = i + 1u) {
-        let g = dots.geom[i];
-        let d = in.plane - g.xy;
-        let dist = length(d);
-        // Pixel footprint half-extent bound: skip dots far from this pixel.
-        let reach = abs(jx) + abs(jy);
-        if (dist - g.z > reach.x + reach.y) {
-            continue;
-        }
-        var cov = 1.0;
-        if (dist > 1e-9) {
-            let nrm = d / dist;
-            let gx = abs(dot(nrm, jx));
-            let gy = abs(dot(nrm, jy));
-            let a = max(gx, gy);
-            let b = min(gx, gy);
-            if (a > 0.0) {
-                // Inside fraction: P(sd0 + gx X + gy Y < 0), sd0 = dist - r.
-                cov = box_cdf(g.z - dist, a, b);
-            }
-        }
-        rgb = mix(rgb, dots.color[i].rgb, cov);
-    }
-    return vec4<f32>(rgb, 1.0);
+fn fs_dot(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
+    let jx = dpdx(in.plane);
+    let jy = dpdy(in.plane);
+    let i = min(in.idx, 15u);
+    let g = dots.geom[i];
+    let d = in.plane - g.xy;
+    let dist = max(length(d), 1e-9);
+    let nrm = d / dist;
+    let gx = abs(dot(nrm, jx));
+    let gy = abs(dot(nrm, jy));
+    let a = max(max(gx, gy), 1e-12);
+    let b = max(min(gx, gy), 1e-3 * a);
+    let rgb = mix(dots.plane_color.rgb, dots.color[i].rgb, box_cdf(g.z - dist, a, b));
+    return vec4<f32>(select(draw.color.rgb, rgb, front), 1.0);
 }

@@ -176,39 +176,50 @@ fn check_centroids(label: &str, config: RenderConfig, poses: usize, seed: u64) {
 /// not the image of the centre: the detector removes that bias in closed form (conic centre
 /// through the fitted homography, see `features::persp`). Checked both ways: raw centroids
 /// against the true ellipse centres (renderer accuracy) and corrected pixels against `A m`
-/// (what the controller gets). 100 poses with the default (textured, no MSAA) renderer.
+/// (what the controller gets). 100 poses with the default renderer (analytic dots, no MSAA).
 #[test]
 fn rendered_dot_centres_match_the_pinhole_model() {
-    check_centroids("texture", RenderConfig::default(), 100, 7);
+    check_centroids("analytic dots", RenderConfig::default(), 100, 7);
 }
 
-/// The same on the other render paths (fewer poses): analytic dots, and MSAA with the ground.
+/// The same on the other render paths (fewer poses): the mip-mapped texture, and the texture
+/// with MSAA and the ground plane.
 #[test]
 fn other_render_paths_are_as_accurate() {
-    let analytic = RenderConfig {
-        analytic_dots: true,
+    let texture = RenderConfig {
+        analytic_dots: false,
         ..RenderConfig::default()
     };
-    check_centroids("analytic dots", analytic, 25, 11);
+    check_centroids("texture", texture, 25, 11);
     let msaa = RenderConfig {
         samples: 4,
         ground_in_camera: true,
+        analytic_dots: false,
         ..RenderConfig::default()
     };
     check_centroids("texture + MSAA 4 + ground", msaa, 25, 13);
 }
 
-/// Identity survives in-plane rotations over the full circle, for both patterns.
+/// Identity survives in-plane rotations over the full circle, for both patterns (the four dots
+/// through the analytic dot shader, the 3×3 grid through the texture).
 #[test]
 fn identity_survives_in_plane_rotation() {
     let intr = camera();
-    let mut r = renderer(640, 480);
+    let mut analytic = renderer(640, 480);
+    let mut textured = renderer_with(RenderConfig {
+        analytic_dots: false,
+        ..RenderConfig::default()
+    });
     let mut det = FeatureDetector::new(FeatureConfig {
         use_roi: false,
         ..FeatureConfig::default()
     })
     .unwrap();
     for (pattern, step_deg) in [(PatternKind::FourDots, 15), (PatternKind::Grid3x3, 30)] {
+        let r = match pattern {
+            PatternKind::FourDots => &mut analytic,
+            PatternKind::Grid3x3 => &mut textured,
+        };
         let base = target_on_ground(pattern);
         // A fixed camera, 30° off the normal, 0.5 m away.
         let eye_t = Point3::new(0.0, -0.25, 0.433);
@@ -319,6 +330,21 @@ fn partly_visible_lost_and_merged_are_errors() {
         }
         other => panic!("expected Merged, got {other:?}"),
     }
+
+    // Seen from behind, the target is blank: every dot lost (no mirrored assignment).
+    let behind = look_at(
+        Point3::new(0.02, 0.01, -0.5),
+        Point3::origin(),
+        Vector3::y(),
+    )
+    .unwrap();
+    let img = r.render_camera(&intr, &behind).unwrap();
+    assert_eq!(
+        det.detect(&img, &target),
+        Err(FeatureError::Lost {
+            ids: vec![0, 1, 2, 3]
+        })
+    );
 }
 
 /// ROI tracking over a short, slow camera motion gives the full-image answer.
@@ -352,6 +378,24 @@ fn roi_tracking_agrees_with_full_search() {
         used, 5,
         "every frame after the first is tracked in ROI mode"
     );
+
+    // A jump larger than the ROI margin: the tracker falls back to the full image.
+    let eye = Point3::new(-0.1, 0.1, 0.5);
+    let t_wc = target.pose * look_at(eye, Point3::new(0.0, 0.0, 0.0), Vector3::y()).unwrap();
+    let img = r.render_camera(&intr, &t_wc).unwrap();
+    let a = roi.detect(&img, &target).unwrap();
+    assert!(!a.used_roi, "the jump is caught by the full search");
+    for (i, w) in target.dot_centers_world().iter().enumerate() {
+        let am = intr.project_world(&t_wc, w).unwrap();
+        assert!((a.pixels[i] - am).norm() < 0.2);
+    }
+}
+
+#[test]
+fn renderer_and_detector_can_move_between_threads() {
+    fn send<T: Send>() {}
+    send::<Renderer>();
+    send::<FeatureDetector>();
 }
 
 /// An axis-aligned unit cube centred on its origin, 4 vertices and 2 triangles per face.
@@ -483,4 +527,42 @@ fn render_errors_are_typed() {
     let big = Intrinsics::centered(100.0, 96, 72);
     let img = r.render_camera(&big, &pose).unwrap();
     assert_eq!(img.dimensions(), (96, 72));
+}
+
+/// A target printed from an image file: the generated texture saved as PNG and loaded back
+/// through `texture_path` renders and detects like the generated one; a missing file is an
+/// error naming it.
+#[test]
+fn custom_texture_file_is_used() {
+    let intr = camera();
+    let dir = std::env::temp_dir().join(format!("hs-render-tex-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("target.png");
+    let mut target = target_on_ground(PatternKind::FourDots);
+    save_png(&target.texture(6000.0), &path).unwrap();
+    target.texture_path = Some(path.clone());
+    let mut r = renderer(640, 480);
+    r.set_target(&target).unwrap();
+    let t_wc = target.pose
+        * look_at(
+            Point3::new(0.1, -0.15, 0.4),
+            Point3::origin(),
+            Vector3::new(0.3, 1.0, 0.0),
+        )
+        .unwrap();
+    let img = r.render_camera(&intr, &t_wc).unwrap();
+    let f = FeatureDetector::default().detect(&img, &target).unwrap();
+    for (i, w) in target.dot_centers_world().iter().enumerate() {
+        let am = intr.project_world(&t_wc, w).unwrap();
+        assert!(
+            (f.pixels[i] - am).norm() < 0.05,
+            "dot {i}: {} vs {am}",
+            f.pixels[i]
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut missing = target.clone();
+    missing.texture_path = Some(dir.join("nope.png"));
+    let e = r.set_target(&missing).unwrap_err();
+    assert!(e.to_string().contains("nope.png"), "{e}");
 }
