@@ -21,7 +21,10 @@ fn bench(c: &mut Criterion) {
         std::env::set_var("XDG_RUNTIME_DIR", d);
     }
     let (s, base) = load();
-    for (name, features) in [("rendered", FeatureMode::Rendered), ("projected", FeatureMode::Projected)] {
+    for (name, features) in [
+        ("rendered", FeatureMode::Rendered),
+        ("projected", FeatureMode::Projected),
+    ] {
         let opts = RunOptions {
             features,
             ..Default::default()
@@ -40,7 +43,9 @@ fn bench(c: &mut Criterion) {
         );
         let mut g = c.benchmark_group("regulation 10 s");
         g.sample_size(10);
-        g.bench_function(name, |b| b.iter(|| run_scenario(&s, &base, &opts).expect("run")));
+        g.bench_function(name, |b| {
+            b.iter(|| run_scenario(&s, &base, &opts).expect("run"))
+        });
         g.finish();
     }
 }

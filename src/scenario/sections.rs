@@ -128,8 +128,9 @@ pub struct CameraConfig {
     pub latency_frames: u32,
     /// Standard deviation of Gaussian noise added to detected feature pixels, pixels.
     pub pixel_noise_px: f64,
-    /// Multisample anti-aliasing sample count of the renderer: 1 (off) or 4 (the counts
-    /// every wgpu adapter supports).
+    /// Multisample anti-aliasing sample count of the renderer: 1 (default: the dots are
+    /// drawn with their exact pixel coverage, the most accurate and fastest path) or 4
+    /// (MSAA over the textured plane; the counts every wgpu adapter supports).
     pub samples: u32,
 }
 
@@ -147,7 +148,7 @@ impl Default for CameraConfig {
             rate_hz: 30.0,
             latency_frames: 0,
             pixel_noise_px: 0.0,
-            samples: 4,
+            samples: 1,
         }
     }
 }
