@@ -33,33 +33,20 @@ fn temp_dir(tag: &str) -> PathBuf {
     d
 }
 
-/// A minimal serial-chain URDF: `dof` revolute joints, then a fixed camera_optical_frame.
-fn tiny_urdf(dof: usize) -> String {
-    let mut s = String::from(
-        "<?xml version=\"1.0\"?>\n<robot name=\"tiny\">\n  <link name=\"base_link\"/>\n",
-    );
-    let mut parent = "base_link".to_string();
-    for i in 0..dof {
-        let child = format!("link{i}");
-        s.push_str(&format!(
-            "  <link name=\"{child}\"/>\n  <joint name=\"j{i}\" type=\"revolute\">\n    <parent link=\"{parent}\"/>\n    <child link=\"{child}\"/>\n    <origin xyz=\"0 0 0.1\" rpy=\"0 0 0\"/>\n    <axis xyz=\"0 0 1\"/>\n    <limit lower=\"-3\" upper=\"3\" effort=\"10\" velocity=\"2\"/>\n  </joint>\n"
-        ));
-        parent = child;
-    }
-    s.push_str(&format!(
-        "  <link name=\"camera_optical_frame\"/>\n  <joint name=\"cam\" type=\"fixed\">\n    <parent link=\"{parent}\"/>\n    <child link=\"camera_optical_frame\"/>\n  </joint>\n</robot>\n"
-    ));
-    s
-}
-
 /// A copy of the repository layout the scenarios expect: `scenarios/` beside `robots/`
 /// holding tiny arm6/arm7 URDFs. Returns the scenarios directory.
 fn fake_tree() -> PathBuf {
     let root = temp_dir("tree");
     std::fs::create_dir_all(root.join("robots")).unwrap();
     std::fs::create_dir_all(root.join("scenarios")).unwrap();
-    std::fs::write(root.join("robots/arm6.urdf"), tiny_urdf(6)).unwrap();
-    std::fs::write(root.join("robots/arm7.urdf"), tiny_urdf(7)).unwrap();
+    // The real arms: `check` builds the scene (physics, IK), not just the file.
+    for arm in ["arm6.urdf", "arm7.urdf"] {
+        std::fs::copy(
+            repo().join("robots").join(arm),
+            root.join("robots").join(arm),
+        )
+        .unwrap();
+    }
     root.join("scenarios")
 }
 

@@ -7,77 +7,17 @@
 //! C'₂ₓ₂ x = −c'. [`disc_centroid_bias`] returns centre(H(disc)) − H(centre), computed in
 //! closed form this way.
 
-use crate::na::{DMatrix, Matrix};
-use crate::na::{Matrix3, Point2, SymmetricEigen, Vector2, Vector3};
+use crate::homography::{estimate_projective, EstimateOptions};
+use crate::na::{Matrix3, Point2, Vector2, Vector3};
 
-/// Hartley normalisation: translate to the centroid, scale to mean distance √2.
-fn normaliser(pts: &[Point2<f64>]) -> Option<Matrix3<f64>> {
-    let n = pts.len() as f64;
-    let c = pts.iter().fold(Vector2::zeros(), |a, p| a + p.coords) / n;
-    let d = pts.iter().map(|p| (p.coords - c).norm()).sum::<f64>() / n;
-    if !(d.is_finite() && d > 1e-12) {
-        return None;
-    }
-    let s = std::f64::consts::SQRT_2 / d;
-    Some(Matrix3::new(
-        s,
-        0.0,
-        -s * c.x,
-        0.0,
-        s,
-        -s * c.y,
-        0.0,
-        0.0,
-        1.0,
-    ))
-}
-
-/// Homography H with `dst ~ H src` from ≥ 4 correspondences (normalised DLT, least squares
-/// through the 9 × 9 normal matrix). `None` when degenerate (collinear, repeated, non-finite).
+/// Homography H with `dst ~ H src` from ≥ 4 correspondences: the crate's estimator
+/// ([`crate::homography::estimate_projective`]: Hartley-normalised DLT or exact 4-point
+/// solution, LM refinement for N > 4). `None` when degenerate (collinear, repeated,
+/// non-finite).
 pub fn fit_homography(src: &[Point2<f64>], dst: &[Point2<f64>]) -> Option<Matrix3<f64>> {
-    if src.len() < 4 || src.len() != dst.len() {
-        return None;
-    }
-    let ts = normaliser(src)?;
-    let td = normaliser(dst)?;
-    let mut a = DMatrix::<f64>::zeros(2 * src.len(), 9);
-    for (i, (s, d)) in src.iter().zip(dst).enumerate() {
-        let s = ts * Vector3::new(s.x, s.y, 1.0);
-        let d = td * Vector3::new(d.x, d.y, 1.0);
-        let (x, y, w) = (s.x, s.y, s.z);
-        let (u, v, q) = (d.x, d.y, d.z);
-        let r0 = [0.0, 0.0, 0.0, -q * x, -q * y, -q * w, v * x, v * y, v * w];
-        let r1 = [q * x, q * y, q * w, 0.0, 0.0, 0.0, -u * x, -u * y, -u * w];
-        for k in 0..9 {
-            a[(2 * i, k)] = r0[k];
-            a[(2 * i + 1, k)] = r1[k];
-        }
-    }
-    let ata = a.transpose() * &a;
-    let ata: Matrix<f64, crate::na::U9, crate::na::U9, _> =
-        ata.fixed_slice::<9, 9>(0, 0).into_owned();
-    if !ata.iter().all(|v| v.is_finite()) {
-        return None;
-    }
-    let eig = SymmetricEigen::new(ata);
-    let mut order: Vec<usize> = (0..9).collect();
-    order.sort_by(|&i, &j| eig.eigenvalues[i].total_cmp(&eig.eigenvalues[j]));
-    // A unique solution needs a one-dimensional null space.
-    let (l0, l1) = (eig.eigenvalues[order[0]], eig.eigenvalues[order[1]]);
-    let tiny = 1e-10 * eig.eigenvalues[order[8]].max(1e-300);
-    if l1.is_nan() || l1 <= tiny || l0 > 0.5 * l1 {
-        return None;
-    }
-    let h = eig.eigenvectors.column(order[0]);
-    let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
-    let hm = td.try_inverse()? * hn * ts;
-    let scale = hm[(2, 2)];
-    let hm = if scale.abs() > 1e-12 {
-        hm / scale
-    } else {
-        hm / hm.norm()
-    };
-    hm.iter().all(|v| v.is_finite()).then_some(hm)
+    estimate_projective(src, dst, &EstimateOptions::default())
+        .ok()
+        .map(|h| h.g)
 }
 
 /// Apply a homography to a point; `None` at infinity.

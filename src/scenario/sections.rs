@@ -240,23 +240,33 @@ pub fn default_target_pose() -> PoseConfig {
 }
 
 impl TargetConfig {
-    /// Dot centres in the target frame (z = 0), in feature order; feature 0 is the paper's
-    /// O_1. Four dots: (−h, −h), (h, −h), (h, h), (−h, h) with h = size/2. 3×3 grid: row by
-    /// row (y = −h, 0, h), each row x = −h, 0, h.
-    pub fn dot_centres(&self) -> Vec<[f64; 3]> {
-        let h = self.size_m / 2.0;
-        match self.pattern {
-            TargetPattern::FourDots => vec![[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]],
-            TargetPattern::Grid3x3 => {
-                let mut v = Vec::with_capacity(9);
-                for j in 0..3 {
-                    for i in 0..3 {
-                        v.push([(i as f64 - 1.0) * h, (j as f64 - 1.0) * h, 0.0]);
-                    }
-                }
-                v
-            }
+    /// The world target this section describes (the renderer's and the detector's model;
+    /// a relative texture path is resolved against `base_dir`).
+    pub fn to_target(&self, base_dir: &std::path::Path) -> crate::target::Target {
+        crate::target::Target {
+            pose: self.pose.to_isometry(),
+            size_m: self.size_m,
+            dot_radius_m: self.dot_radius_m,
+            pattern: match self.pattern {
+                TargetPattern::FourDots => crate::target::PatternKind::FourDots,
+                TargetPattern::Grid3x3 => crate::target::PatternKind::Grid3x3,
+            },
+            texture_path: self
+                .texture
+                .as_ref()
+                .map(|p| super::Scenario::resolve_path(base_dir, p)),
+            ..crate::target::Target::default()
         }
+    }
+
+    /// Dot centres in the target frame (z = 0), in feature order (feature 0 is the paper's
+    /// O_1), as [`crate::target::Target::dots`] lays them out.
+    pub fn dot_centres(&self) -> Vec<[f64; 3]> {
+        self.to_target(std::path::Path::new("."))
+            .dots()
+            .iter()
+            .map(|d| [d.center_target.x, d.center_target.y, 0.0])
+            .collect()
     }
 }
 

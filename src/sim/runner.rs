@@ -16,9 +16,9 @@ use crate::report::{
 };
 use crate::robot::{Arm, MappingConfig, PhysicsConfig, RobotError};
 use crate::scenario::{
-    EstimatorForm, InitialDepth, ReferenceKind, Scenario, ScenarioError, SimMode, TargetPattern,
+    EstimatorForm, InitialDepth, ReferenceKind, Scenario, ScenarioError, SimMode,
 };
-use crate::target::{PatternKind, Target};
+use crate::target::Target;
 
 use super::arm::{
     run_arm, ArmLoopConfig, ArmRun, FeatureLoss, FeatureSource, FrameEvent, InitialCondition,
@@ -89,21 +89,7 @@ pub struct RunOutput {
 
 /// The world target of a scenario.
 pub fn target_of(s: &Scenario, base_dir: &Path) -> Target {
-    Target {
-        pose: s.target_pose(),
-        size_m: s.target.size_m,
-        dot_radius_m: s.target.dot_radius_m,
-        pattern: match s.target.pattern {
-            TargetPattern::FourDots => PatternKind::FourDots,
-            TargetPattern::Grid3x3 => PatternKind::Grid3x3,
-        },
-        texture_path: s
-            .target
-            .texture
-            .as_ref()
-            .map(|p| Scenario::resolve_path(base_dir, p)),
-        ..Target::default()
-    }
+    s.target.to_target(base_dir)
 }
 
 /// Camera intrinsics of a scenario.
