@@ -6,85 +6,16 @@ use std::collections::VecDeque;
 use std::time::Instant;
 
 use crate::camera::Intrinsics;
-use crate::control::{
-    EstimatorConfig, Gains, RealisedMotion, ServoConfig, ServoOutput, VisualServo,
-};
+use crate::control::{EstimatorConfig, Gains, RealisedMotion, ServoOutput};
 use crate::geometry::Twist;
-use crate::homography::{EstimateOptions, NormalTrackerConfig};
+use crate::homography::EstimateOptions;
 use crate::na::{Isometry3, Point2, Point3, Vector3};
 use crate::report::{StopReason, TelemetryRow};
 use crate::robot::{Arm, MappingConfig, TwistMapper};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
 
+use super::source::{prepare_servo, ServoSetup};
+pub use super::source::{FeatureLoss, FeatureSource, ProjectedFeatures};
 use super::{pose_error, DesiredMotion, SimError};
-
-/// Why features could not be measured in one image.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FeatureLoss {
-    /// What happened, in words (names the features).
-    pub reason: String,
-}
-
-/// Where the loop gets feature pixels from: the renderer plus the dot detector, or an ideal
-/// projection of the known points (the fast mode and the tests' control).
-pub trait FeatureSource {
-    /// Pixels of every feature, in id order, seen by a camera with optical-frame pose `t_wc`.
-    fn observe(&mut self, t_wc: &Isometry3<f64>) -> Result<Vec<Point2<f64>>, FeatureLoss>;
-}
-
-/// Ideal features: the points projected with A, with optional seeded Gaussian noise.
-#[derive(Debug, Clone)]
-pub struct ProjectedFeatures {
-    intrinsics: Intrinsics,
-    points_world: Vec<Point3<f64>>,
-    noise: Option<Normal<f64>>,
-    rng: ChaCha8Rng,
-}
-
-impl ProjectedFeatures {
-    /// A projection of `points_world` with noise σ = `noise_px` (0 for none).
-    pub fn new(
-        intrinsics: Intrinsics,
-        points_world: Vec<Point3<f64>>,
-        noise_px: f64,
-        seed: u64,
-    ) -> Self {
-        let noise = (noise_px.is_finite() && noise_px > 0.0)
-            .then(|| Normal::new(0.0, noise_px).ok())
-            .flatten();
-        Self {
-            intrinsics,
-            points_world,
-            noise,
-            rng: ChaCha8Rng::seed_from_u64(seed),
-        }
-    }
-}
-
-impl FeatureSource for ProjectedFeatures {
-    fn observe(&mut self, t_wc: &Isometry3<f64>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
-        let mut out = Vec::with_capacity(self.points_world.len());
-        for (i, p) in self.points_world.iter().enumerate() {
-            let px = self
-                .intrinsics
-                .project_world(t_wc, p)
-                .filter(|px| self.intrinsics.contains(px, 0.0))
-                .ok_or_else(|| FeatureLoss {
-                    reason: format!("feature {i} is out of view"),
-                })?;
-            out.push(match &self.noise {
-                Some(n) => Point2::new(
-                    px.x + n.sample(&mut self.rng),
-                    px.y + n.sample(&mut self.rng),
-                ),
-                None => px,
-            });
-        }
-        Ok(out)
-    }
-}
 
 /// How the run starts.
 #[derive(Debug, Clone, PartialEq)]
@@ -293,48 +224,23 @@ pub fn run_arm(
     let state0 = arm.state();
     let initial_camera_pose = state0.camera_pose;
     let reference_pose = cfg.reference_pose.unwrap_or(initial_camera_pose);
-    let not_in_view = |which: &str, e: FeatureLoss| SimError::NotInView {
-        id: usize::MAX,
-        which: format!("{which} ({})", e.reason),
-    };
-    let reference_pixels = source
-        .observe(&reference_pose)
-        .map_err(|e| not_in_view("reference", e))?;
-    source
-        .observe(&initial_camera_pose)
-        .map_err(|e| not_in_view("initial", e))?;
-    let mut servo = VisualServo::new(
-        ServoConfig {
+    let (mut servo, desired_pixels) = prepare_servo(
+        source,
+        &reference_pose,
+        &initial_camera_pose,
+        &ServoSetup {
             intrinsics: cfg.intrinsics,
             gains: cfg.gains,
             estimator: cfg.estimator,
             estimate: cfg.estimate,
-            tracker: NormalTrackerConfig {
-                prior: cfg.prior_normal,
-                ..Default::default()
-            },
+            prior_normal: cfg.prior_normal,
+            desired: &cfg.desired,
+            frames,
+            frame_dt,
+            trajectory_half_window: cfg.trajectory_half_window,
         },
-        reference_pixels,
     )?;
-    // Teach by showing: desired images from a virtual camera at the camera rate.
-    let desired_images = if cfg.desired.is_tracking() {
-        let mut v = Vec::with_capacity(frames + 1);
-        for k in 0..=frames {
-            let pose = cfg.desired.pose_at(k as f64 * frame_dt);
-            v.push(
-                source
-                    .observe(&pose)
-                    .map_err(|e| not_in_view("desired", e))?,
-            );
-        }
-        v
-    } else {
-        vec![source
-            .observe(&cfg.desired.pose_at(0.0))
-            .map_err(|e| not_in_view("desired", e))?]
-    };
-    let desired_features = desired_images[0].iter().map(|p| [p.x, p.y]).collect();
-    servo.set_desired_images(0.0, frame_dt, &desired_images, cfg.trajectory_half_window)?;
+    let desired_features = desired_pixels.iter().map(|p| [p.x, p.y]).collect();
 
     let truth_reference: Vec<Vector3<f64>> = cfg
         .points_world

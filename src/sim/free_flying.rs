@@ -1,16 +1,12 @@
 //! The ideal free-flying camera bed: a fast mode, like ViSP's vpSimulatorCamera but with
 //! the full homography front end in the loop.
 
+use super::source::{prepare_servo, FeatureSource, ProjectedFeatures, ServoSetup};
 use crate::camera::Intrinsics;
-use crate::control::{
-    EstimatorConfig, Gains, RealisedMotion, ServoConfig, ServoError, ServoOutput, VisualServo,
-};
+use crate::control::{EstimatorConfig, Gains, RealisedMotion, ServoError, ServoOutput};
 use crate::geometry::{log_so3, se3_exp_body, Twist};
-use crate::homography::{EstimateOptions, NormalTrackerConfig};
+use crate::homography::EstimateOptions;
 use crate::na::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
 
 /// Errors of a simulation bed.
 #[derive(Debug, thiserror::Error)]
@@ -26,13 +22,13 @@ pub enum SimError {
         /// What is wrong.
         why: String,
     },
-    /// A feature is not visible in an image the run needs before it starts.
-    #[error("feature {id} is not in view of the {which} camera")]
+    /// The target is not (wholly) visible in an image the run needs before it starts.
+    #[error("the target is not in view of the {which} camera: {reason}")]
     NotInView {
-        /// Feature id.
-        id: usize,
         /// "reference", "initial" or "desired".
         which: String,
+        /// What the feature source said.
+        reason: String,
     },
     /// The pipeline failed before the run started.
     #[error(transparent)]
@@ -181,30 +177,6 @@ impl FreeFlyingRun {
     }
 }
 
-fn capture(
-    intr: &Intrinsics,
-    pose: &Isometry3<f64>,
-    points: &[Point3<f64>],
-    noise: Option<(&Normal<f64>, &mut ChaCha8Rng)>,
-) -> Result<Vec<Point2<f64>>, usize> {
-    let mut out = Vec::with_capacity(points.len());
-    let mut noise = noise;
-    for (i, p) in points.iter().enumerate() {
-        let Some(px) = intr.project_world(pose, p) else {
-            return Err(i);
-        };
-        if !intr.contains(&px, 0.0) {
-            return Err(i);
-        }
-        let px = match noise.as_mut() {
-            Some((n, rng)) => Point2::new(px.x + n.sample(*rng), px.y + n.sample(*rng)),
-            None => px,
-        };
-        out.push(px);
-    }
-    Ok(out)
-}
-
 /// Run the ideal free-flying camera bed: the camera pose is integrated exactly from the
 /// commanded twist (SE(3) exponential, twist held between frames); points are projected
 /// with A, optionally with seeded pixel noise and latency; the full homography front end,
@@ -230,56 +202,29 @@ pub fn run_free_flying(cfg: &FreeFlyingConfig) -> Result<FreeFlyingRun, SimError
     }
     let dt = 1.0 / cfg.camera_rate_hz;
     let frames = (cfg.duration_s * cfg.camera_rate_hz).round() as usize;
-    let noise =
-        Normal::new(0.0, cfg.pixel_noise_px.max(0.0)).map_err(|e| SimError::InvalidConfig {
-            field: "pixel_noise_px",
-            why: e.to_string(),
-        })?;
-    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
-    let noisy = cfg.pixel_noise_px > 0.0;
-    let shot = |pose: &Isometry3<f64>, which: &str, rng: &mut ChaCha8Rng| {
-        capture(
-            &cfg.intrinsics,
-            pose,
-            &cfg.points_world,
-            noisy.then_some((&noise, rng)),
-        )
-        .map_err(|id| SimError::NotInView {
-            id,
-            which: which.to_string(),
-        })
-    };
+    let mut source = ProjectedFeatures::new(
+        cfg.intrinsics,
+        cfg.points_world.clone(),
+        cfg.pixel_noise_px,
+        cfg.seed,
+    );
     let reference_pose = cfg.reference_pose.unwrap_or(cfg.initial_pose);
-    let reference_pixels = shot(&reference_pose, "reference", &mut rng)?;
-    shot(&cfg.initial_pose, "initial", &mut rng)?;
-    let mut servo = VisualServo::new(
-        ServoConfig {
+    let (mut servo, _) = prepare_servo(
+        &mut source,
+        &reference_pose,
+        &cfg.initial_pose,
+        &ServoSetup {
             intrinsics: cfg.intrinsics,
             gains: cfg.gains,
             estimator: cfg.estimator,
             estimate: cfg.estimate,
-            tracker: NormalTrackerConfig {
-                prior: cfg.prior_normal,
-                ..Default::default()
-            },
+            prior_normal: cfg.prior_normal,
+            desired: &cfg.desired,
+            frames,
+            frame_dt: dt,
+            trajectory_half_window: cfg.trajectory_half_window,
         },
-        reference_pixels,
     )?;
-    // Teach by showing: desired images at the camera rate.
-    let desired_images = if cfg.desired.is_tracking() {
-        let mut v = Vec::with_capacity(frames + 1);
-        for k in 0..=frames {
-            v.push(shot(
-                &cfg.desired.pose_at(k as f64 * dt),
-                "desired",
-                &mut rng,
-            )?);
-        }
-        v
-    } else {
-        vec![shot(&cfg.desired.pose_at(0.0), "desired", &mut rng)?]
-    };
-    servo.set_desired_images(0.0, dt, &desired_images, cfg.trajectory_half_window)?;
 
     let truth_reference: Vec<Vector3<f64>> = cfg
         .points_world
@@ -299,12 +244,7 @@ pub fn run_free_flying(cfg: &FreeFlyingConfig) -> Result<FreeFlyingRun, SimError
     let mut last_out: Option<ServoOutput> = None;
     for k in 0..=frames {
         let t = k as f64 * dt;
-        match capture(
-            &cfg.intrinsics,
-            &pose,
-            &cfg.points_world,
-            noisy.then_some((&noise, &mut rng)),
-        ) {
+        match source.observe(&pose) {
             Ok(px) => queue.push_back((
                 t,
                 px,
@@ -313,8 +253,8 @@ pub fn run_free_flying(cfg: &FreeFlyingConfig) -> Result<FreeFlyingRun, SimError
                     twist_integral: last_integral,
                 },
             )),
-            Err(id) => {
-                stop_reason = Some(format!("feature {id} left the image at t = {t:.3} s"));
+            Err(loss) => {
+                stop_reason = Some(format!("features lost at t = {t:.3} s: {}", loss.reason));
                 break;
             }
         }

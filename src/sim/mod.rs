@@ -4,5 +4,6 @@
 pub mod arm;
 mod free_flying;
 pub mod runner;
+mod source;
 
 pub use free_flying::*;
