@@ -160,17 +160,21 @@ fn check_points(reference: &[Point2<f64>], current: &[Point2<f64>]) -> Result<()
         {
             return Err(HomographyError::NonFinite { image, index });
         }
-        let spread = spread_of(pts);
+        let (c, scatter) = scatter_of(pts);
+        let spread = pts
+            .iter()
+            .map(|p| (p - c).norm_squared())
+            .fold(0.0, f64::max)
+            .sqrt();
+        let tol2 = (1e-9 * spread.max(1e-300)).powi(2);
         for i in 0..pts.len() {
             for j in i + 1..pts.len() {
-                if (pts[i] - pts[j]).norm() <= 1e-9 * spread.max(1e-300) {
+                if (pts[i] - pts[j]).norm_squared() <= tol2 {
                     return Err(HomographyError::RepeatedPoints { image, i, j });
                 }
             }
         }
         // All points on one line: the scatter matrix has rank 1.
-        let (c, scatter) = scatter_of(pts);
-        let _ = c;
         let eig = scatter.symmetric_eigenvalues();
         let (lo, hi) = (eig.min(), eig.max());
         if !(lo > 1e-14 * hi) {
@@ -194,11 +198,6 @@ fn check_points(reference: &[Point2<f64>], current: &[Point2<f64>]) -> Result<()
         }
     }
     Ok(())
-}
-
-fn spread_of(pts: &[Point2<f64>]) -> f64 {
-    let (c, _) = scatter_of(pts);
-    pts.iter().map(|p| (p - c).norm()).fold(0.0, f64::max)
 }
 
 fn scatter_of(pts: &[Point2<f64>]) -> (Point2<f64>, crate::na::Matrix2<f64>) {
@@ -389,7 +388,7 @@ fn refine(g0: &Matrix3<f64>, tr: &Transfer<'_>, max_iterations: usize) -> Matrix
                     g = cand;
                     cost = c;
                     lambda = (lambda * 0.1).max(1e-12);
-                    improved = rel > 1e-14;
+                    improved = rel > 1e-10;
                     break;
                 }
                 _ => lambda *= 10.0,
@@ -727,7 +726,7 @@ fn polish(
     let mut e = residual(&r, &t, &n);
     let mut cost = e.norm_squared();
     for _ in 0..3 {
-        if cost < 1e-32 {
+        if cost < 1e-26 {
             break;
         }
         // Tangent basis of the sphere at n.
