@@ -340,8 +340,11 @@ impl Transfer<'_> {
                             jb[3 * a + b] = self.w_ref * dpy_ginv_a * ys[b];
                         }
                     }
-                    **jtj += jf * jf.transpose() + jb * jb.transpose();
-                    **jtr += jf * rf[k] + jb * rb[k];
+                    // Rank-one updates of the lower triangle (mirrored in `refine`).
+                    jtj.syger(1.0, &jf, &jf, 1.0);
+                    jtj.syger(1.0, &jb, &jb, 1.0);
+                    jtr.axpy(rf[k], &jf, 1.0);
+                    jtr.axpy(rb[k], &jb, 1.0);
                 }
             }
         }
@@ -355,7 +358,7 @@ fn refine(g0: &Matrix3<f64>, tr: &Transfer<'_>, max_iterations: usize) -> Matrix
     let Some(mut cost) = tr.eval(&g, None) else {
         return g;
     };
-    let mut lambda = 1e-3;
+    let mut lambda = 1e-6;
     for _ in 0..max_iterations {
         if cost < 1e-28 {
             break;
@@ -365,6 +368,7 @@ fn refine(g0: &Matrix3<f64>, tr: &Transfer<'_>, max_iterations: usize) -> Matrix
         if tr.eval(&g, Some((&mut jtj, &mut jtr))).is_none() {
             break;
         }
+        jtj.fill_upper_triangle_with_lower_triangle();
         // Gauge: the scale of Ĝ is free; penalise steps along Ĝ itself.
         let gv = Vec9::from_row_slice(g.transpose().as_slice());
         let gauge = gv * gv.transpose() * jtj.diagonal().max();
