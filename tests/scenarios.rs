@@ -229,3 +229,118 @@ fn lost_features_mid_run_stop_safely() {
     assert!(speed < 1e-3);
     assert!(run.rows.iter().all(|r| r.q.iter().all(|v| v.is_finite())));
 }
+
+fn temp_out(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hs-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn outputs_frames_and_the_render_command() {
+    setup_env();
+    let (s, base) = scenario(
+        "regulation.toml",
+        &[
+            "sim.duration_s=0.5",
+            "output.frames_every=5",
+            "output.write_outside_view=true",
+        ],
+    );
+    let dir = temp_out("frames");
+    let out = run_scenario(
+        &s,
+        &base,
+        &RunOptions {
+            out_dir: Some(dir.clone()),
+            frames: true,
+            features: FeatureMode::Rendered,
+        },
+    )
+    .unwrap();
+    for f in [
+        "telemetry.csv",
+        "summary.json",
+        "errors.png",
+        "depth.png",
+        "features.png",
+        "joints.png",
+        "camera_path.png",
+    ] {
+        assert!(dir.join(f).is_file(), "{f} missing");
+    }
+    // 16 frames (0..=15), every 5th: 0, 5, 10, 15.
+    let cams: Vec<_> = (0..16)
+        .filter(|k| k % 5 == 0)
+        .map(|k| dir.join(format!("frames/camera_{k:05}.png")))
+        .collect();
+    for c in &cams {
+        let img = image::open(c).unwrap().to_rgba8();
+        assert_eq!(img.dimensions(), (640, 480));
+        // The dark dots are there.
+        assert!(img.pixels().filter(|p| p.0[0] < 80 && p.0[1] < 80).count() > 200);
+    }
+    assert!(dir.join("frames/outside_00005.png").is_file());
+    assert_eq!(out.rows.len(), 16);
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for k in [
+        "converged",
+        "stop_reason",
+        "final_translation_error_mm",
+        "depth_estimate_m",
+        "realtime_factor",
+    ] {
+        assert!(json.get(k).is_some(), "{k}");
+    }
+
+    let rdir = temp_out("render");
+    let files = homography_servo::sim::runner::render_scenario(&s, &base, &rdir).unwrap();
+    assert_eq!(files.len(), 2);
+    let outside = image::open(&files[1]).unwrap().to_rgba8();
+    let first = *outside.get_pixel(0, 0);
+    assert!(
+        outside.pixels().filter(|p| **p != first).count() > 10_000,
+        "outside view is empty"
+    );
+}
+
+#[test]
+fn cli_run_exits_non_zero_when_not_converged() {
+    setup_env();
+    let exe = env!("CARGO_BIN_EXE_homography-servo");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/regulation.toml");
+    let out = std::process::Command::new(exe)
+        .arg("run")
+        .arg(&path)
+        .args(["--projected", "--set", "sim.duration_s=0.5"])
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("\"converged\": false"), "{stdout}");
+    let ok = std::process::Command::new(exe)
+        .arg("run")
+        .arg(&path)
+        .arg("--projected")
+        .output()
+        .unwrap();
+    assert_eq!(
+        ok.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let bad = std::process::Command::new(exe)
+        .arg("run")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/missing.toml"))
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("missing.toml"));
+}

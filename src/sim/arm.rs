@@ -186,7 +186,7 @@ pub fn apply_initial_condition(arm: &mut Arm, initial: &InitialCondition) -> Res
             pose,
             seed: Some(seed),
         } => arm.solve_ik(pose, seed)?,
-        InitialCondition::CameraPose { pose, seed: None } => arm.solve_ik_spread(pose, 24, 0)?,
+        InitialCondition::CameraPose { pose, seed: None } => arm.solve_ik_spread(pose, 12, 0)?,
     };
     arm.set_configuration(&q)?;
     Ok(())

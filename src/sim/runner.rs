@@ -364,7 +364,8 @@ pub fn arm_loop_config(
         camera_rate_hz: s.camera.rate_hz,
         duration_s: s.sim.duration_s,
         latency_frames: s.camera.latency_frames as usize,
-        initial: initial_of(s)?,
+        // The joint angles just found (IK is not solved twice).
+        initial: InitialCondition::Joints(arm.joint_state().0),
         reference_pose: matches!(s.reference.kind, ReferenceKind::Pose).then_some(reference),
         desired: desired_of(s)?,
         gains: gains_of(s),
