@@ -389,9 +389,9 @@ fn percentile(v: &mut [f64], q: f64) -> f64 {
 fn seeded_noise_study() {
     let c = cam();
     println!(
-        "| N | σ px | rot med/p95 (deg) | x_f/d* rel med/p95 | normal med/p95 (deg) | α₁ rel med/p95 | wrong branch |"
+        "| N | σ px | rot med/p95 (deg) | x_f/d* rel med/p95 | normal med/p95 (deg) | α₁ rel med/p95 | wrong branch (prior only) | wrong branch (after 3 views) |"
     );
-    println!("|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|");
     for grid in [2usize, 4] {
         for sigma in [0.1, 0.5, 1.0] {
             let mut rng =
@@ -399,6 +399,7 @@ fn seeded_noise_study() {
             let noise = Normal::new(0.0, sigma).unwrap();
             let (mut er, mut et, mut en, mut ea) = (vec![], vec![], vec![], vec![]);
             let mut wrong = 0;
+            let mut wrong_seq = 0;
             let trials = 1000;
             for _ in 0..trials {
                 let s = random_scene(&mut rng, grid, 40f64.to_radians(), 0.2);
@@ -423,6 +424,35 @@ fn seeded_noise_study() {
                 if m.feasible[truth_i] != sol {
                     wrong += 1;
                 }
+                // The same prior, after three earlier (noisy) views of the same plane from
+                // the same reference: the tracker's consistency test at work.
+                let mut tr_seq = NormalTracker::new(NormalTrackerConfig {
+                    prior: exp_so3(&(axis * 20f64.to_radians())) * s.n_star,
+                    ..Default::default()
+                });
+                let mut views = 0;
+                while views < 3 {
+                    let r =
+                        exp_so3(&(random_unit(&mut rng) * rng.gen_range(0.0..40f64.to_radians())));
+                    let x_f = random_unit(&mut rng) * rng.gen_range(0.02..0.2);
+                    let px: Option<Vec<_>> = s
+                        .m_bar_star
+                        .iter()
+                        .map(|m| {
+                            c.project(&(x_f + r * m).into())
+                                .filter(|p| c.contains(p, 0.0))
+                        })
+                        .collect();
+                    let Some(px) = px else { continue };
+                    let px: Vec<_> = px.iter().map(|p| jitter(p, &mut rng)).collect();
+                    let _ = measure(&ps, &px, &c, &EstimateOptions::default(), &mut tr_seq);
+                    views += 1;
+                }
+                match measure(&ps, &pc, &c, &EstimateOptions::default(), &mut tr_seq) {
+                    Ok(ms)
+                        if ms.feasible[truth_solution_index(&s, &ms.feasible)] == ms.solution => {}
+                    _ => wrong_seq += 1,
+                }
                 let best = m.feasible[truth_i];
                 er.push(rot_err_deg(&best.rotation, &s.r));
                 let t_true = s.x_f / s.d_star;
@@ -434,14 +464,19 @@ fn seeded_noise_study() {
                 format!("{:.3e} / {:.3e}", percentile(v, 0.5), percentile(v, 0.95))
             };
             println!(
-                "| {} | {sigma} | {} | {} | {} | {} | {:.1} % |",
+                "| {} | {sigma} | {} | {} | {} | {} | {:.1} % | {:.1} % |",
                 grid * grid,
                 row(&mut er),
                 row(&mut et),
                 row(&mut en),
                 row(&mut ea),
-                100.0 * wrong as f64 / trials as f64
+                100.0 * wrong as f64 / trials as f64,
+                100.0 * wrong_seq as f64 / trials as f64
             );
+            if sigma <= 0.1 {
+                // With normals good to a few degrees, consistency across views decides.
+                assert!(2 * wrong_seq < wrong, "{wrong_seq} vs {wrong}");
+            }
             // Sanity: errors scale with noise and stay far below failure levels.
             assert!(percentile(&mut er, 0.5) < 8.0 * sigma, "rotation median");
             assert!(percentile(&mut ea, 0.5) < 0.05 * sigma, "alpha median");
