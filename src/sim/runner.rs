@@ -188,6 +188,19 @@ fn estimator_of(s: &Scenario, depth_true: f64) -> EstimatorConfig {
     }
 }
 
+/// The prior plane normal in F* (default: facing the camera, +z).
+fn prior_normal_of(s: &Scenario) -> Vector3<f64> {
+    s.control
+        .prior_normal
+        .map(Vector3::from)
+        .unwrap_or_else(Vector3::z)
+}
+
+/// Half window of the desired-trajectory smoother, frames.
+fn half_window_of(s: &Scenario) -> usize {
+    (s.desired.smoother_window_frames as usize / 2).max(1)
+}
+
 fn desired_of(s: &Scenario) -> Result<DesiredMotion, RunError> {
     s.desired_motion()
         .ok_or_else(|| RunError::Setup("[desired] does not describe a motion".into()))
@@ -371,12 +384,8 @@ pub fn arm_loop_config(
         gains: gains_of(s),
         estimator: estimator_of(s, depth_true),
         estimate: EstimateOptions::default(),
-        prior_normal: s
-            .control
-            .prior_normal
-            .map(Vector3::from)
-            .unwrap_or_else(Vector3::z),
-        trajectory_half_window: (s.desired.smoother_window_frames as usize / 2).max(1),
+        prior_normal: prior_normal_of(s),
+        trajectory_half_window: half_window_of(s),
         mapping: MappingConfig {
             command_period: 1.0 / s.camera.rate_hz,
             ..MappingConfig::default()
@@ -505,15 +514,11 @@ pub fn run_scenario_with_progress(
                 gains: gains_of(s),
                 estimator: estimator_of(s, depth_true),
                 estimate: EstimateOptions::default(),
-                prior_normal: s
-                    .control
-                    .prior_normal
-                    .map(Vector3::from)
-                    .unwrap_or_else(Vector3::z),
+                prior_normal: prior_normal_of(s),
                 pixel_noise_px: s.camera.pixel_noise_px,
                 latency_frames: s.camera.latency_frames as usize,
                 seed: s.sim.seed,
-                trajectory_half_window: (s.desired.smoother_window_frames as usize / 2).max(1),
+                trajectory_half_window: half_window_of(s),
             };
             let ff = run_free_flying(&cfg)?;
             (free_flying_as_arm_run(&ff, &cfg), Vec::new())
