@@ -295,18 +295,19 @@ pub fn plot_depth(
                 .y_label_formatter(&|_| String::new());
         }
         mesh.draw().map_err(s)?;
-        for (i, (name, pts)) in [("estimate", &est), ("truth", &truth)]
+        // Truth first, thin, so the estimate stays visible once it has converged onto it.
+        for (i, (name, pts, width)) in [("truth", &truth, 1), ("estimate", &est, 2)]
             .into_iter()
             .enumerate()
         {
-            let c = colour(i);
+            let c = colour(1 - i);
             let pts: Vec<(f64, f64)> = pts
                 .iter()
                 .copied()
                 .filter(|(t, v)| t.is_finite() && v.is_finite())
                 .collect();
             let drawn = chart
-                .draw_series(LineSeries::new(pts, c.stroke_width(2)))
+                .draw_series(LineSeries::new(pts, c.stroke_width(width)))
                 .map_err(s)?;
             if text {
                 drawn.label(name).legend(move |(x, y)| {
