@@ -566,3 +566,71 @@ fn custom_texture_file_is_used() {
     let e = r.set_target(&missing).unwrap_err();
     assert!(e.to_string().contains("nope.png"), "{e}");
 }
+
+/// The outside view of a real arm (robots/arm6.urdf): pixels where its links project are
+/// shaded, not background, and a view turned away from the arm shows none of it.
+#[test]
+fn outside_view_of_the_arm_is_not_empty_where_the_arm_is() {
+    use homography_servo::robot::{Arm, PhysicsConfig};
+    let urdf = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("robots/arm6.urdf");
+    let mut arm = Arm::load(&urdf, "camera_optical_frame", &PhysicsConfig::default()).unwrap();
+    arm.set_configuration(&[0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
+        .unwrap();
+    let visuals = arm.visuals();
+    let draws: Vec<MeshDraw<'_>> = visuals
+        .iter()
+        .map(|v| MeshDraw {
+            mesh: &v.mesh,
+            world_pose: v.world_pose,
+            scale: v.scale,
+            color: v.color,
+        })
+        .collect();
+    let intr = camera();
+    let mut r = renderer(intr.width, intr.height);
+    r.set_target(&target_on_ground(PatternKind::FourDots))
+        .unwrap();
+    let view = look_at(
+        Point3::new(1.2, -1.6, 0.9),
+        Point3::new(0.2, 0.0, 0.3),
+        Vector3::z(),
+    )
+    .unwrap();
+    let img = r.render_outside(&intr, &view, &draws).unwrap();
+    let empty = r.render_outside(&intr, &view, &[]).unwrap();
+    // Every link origin that projects into the image lands on arm pixels: the image there
+    // differs from the same view rendered without the arm.
+    let mut checked = 0;
+    for (name, pose) in arm.link_poses() {
+        let Some(px) = intr.project_world(&view, &Point3::from(pose.translation.vector)) else {
+            continue;
+        };
+        if !intr.contains(&px, 3.0) {
+            continue;
+        }
+        let (u, v) = (px.x.round() as u32, px.y.round() as u32);
+        let differs = (0..9).any(|k| {
+            let (du, dv) = (k % 3, k / 3);
+            img.get_pixel(u + du - 1, v + dv - 1) != empty.get_pixel(u + du - 1, v + dv - 1)
+        });
+        assert!(differs, "link {name} at {px:?} is not drawn");
+        checked += 1;
+    }
+    assert!(checked >= 4, "only {checked} links in view");
+    let changed = img
+        .pixels()
+        .zip(empty.pixels())
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(changed > 5_000, "{changed} arm pixels");
+    // Looking away from the arm: nothing of it.
+    let away = look_at(
+        Point3::new(0.0, 0.0, 0.5),
+        Point3::new(0.0, 3.0, 0.5),
+        Vector3::z(),
+    )
+    .unwrap();
+    let a = r.render_outside(&intr, &away, &draws).unwrap();
+    let b = r.render_outside(&intr, &away, &[]).unwrap();
+    assert_eq!(a, b);
+}
