@@ -214,7 +214,7 @@ fn lost_features_mid_run_stop_safely() {
     let mut arm = load_arm(&s, &base).unwrap();
     let cfg = arm_loop_config(&s, &base, &mut arm).unwrap();
     let mut src = LosesFeatures {
-        inner: ProjectedFeatures::new(cfg.intrinsics, cfg.points_world.clone(), 0.0, 0),
+        inner: ProjectedFeatures::new(cfg.servo.intrinsics, cfg.points_world.clone(), 0.0, 0),
         calls: 0,
         after: 40,
     };

@@ -62,7 +62,7 @@ fn regulation_identifies_depth_and_reconstructs() {
 #[test]
 fn gradient_only_converges_in_pose_but_not_in_depth() {
     let mut cfg = FreeFlyingConfig::reference_setup();
-    cfg.estimator.gamma2 = 0.0;
+    cfg.servo.estimator.gamma2 = 0.0;
     let run = run_free_flying(&cfg).unwrap();
     summary("regulation γ2=0", &run);
     let l = run.last().unwrap();
@@ -105,7 +105,7 @@ fn tracking_from_desired_images() {
     );
     assert!(e < 1e-4, "{e}");
     let mut g0 = tracking_setup();
-    g0.estimator.gamma2 = 0.0;
+    g0.servo.estimator.gamma2 = 0.0;
     let run0 = run_free_flying(&g0).unwrap();
     let e0 = max_error_last(&run0, 2.0);
     println!(
@@ -125,12 +125,13 @@ fn exponential_convergence_rate() {
     let lambda_z = run.last().unwrap().lambda_z;
     let bound = 0.5
         * cfg
+            .servo
             .gains
             .k_omega
             .iter()
-            .chain(&cfg.gains.k_v)
+            .chain(&cfg.servo.gains.k_v)
             .fold(f64::INFINITY, |a, &b| a.min(b))
-            .min(cfg.estimator.gamma2 * lambda_z);
+            .min(cfg.servo.estimator.gamma2 * lambda_z);
     // Least-squares slope of log‖η‖ over [T + 0.5, 6] s (before rounding floors).
     let pts: Vec<(f64, f64)> = run
         .frames
@@ -183,15 +184,15 @@ fn thirty_hz(noise: f64, form: RegressorForm) -> FreeFlyingConfig {
     let mut cfg = FreeFlyingConfig::reference_setup();
     cfg.camera_rate_hz = 30.0;
     cfg.pixel_noise_px = noise;
-    cfg.estimator = EstimatorConfig {
+    cfg.servo.estimator = EstimatorConfig {
         form,
         gamma2: match form {
             RegressorForm::Integral { window_frames } => (30.0 / window_frames as f64).powi(2),
             RegressorForm::SavitzkyGolay { .. } => 1.0,
         },
-        ..cfg.estimator
+        ..cfg.servo.estimator
     };
-    cfg.gains = Gains::default();
+    cfg.servo.gains = Gains::default();
     cfg
 }
 

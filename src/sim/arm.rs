@@ -5,10 +5,8 @@
 use std::collections::VecDeque;
 use std::time::Instant;
 
-use crate::camera::Intrinsics;
-use crate::control::{EstimatorConfig, Gains, RealisedMotion, ServoOutput};
+use crate::control::{RealisedMotion, ServoConfig, ServoOutput};
 use crate::geometry::Twist;
-use crate::homography::EstimateOptions;
 use crate::na::{Isometry3, Point2, Point3, Vector3};
 use crate::report::{StopReason, TelemetryRow};
 use crate::robot::{Arm, MappingConfig, TwistMapper};
@@ -74,8 +72,6 @@ impl Default for StopCriteria {
 /// Settings of the arm loop (the library form of a scenario).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ArmLoopConfig {
-    /// Camera intrinsics and image size.
-    pub intrinsics: Intrinsics,
     /// Camera rate, Hz (the physics rate is the arm's).
     pub camera_rate_hz: f64,
     /// Run length, seconds.
@@ -88,14 +84,8 @@ pub struct ArmLoopConfig {
     pub reference_pose: Option<Isometry3<f64>>,
     /// Desired camera pose or trajectory (rendered into desired images).
     pub desired: DesiredMotion,
-    /// K_ω, K_v.
-    pub gains: Gains,
-    /// Depth estimator.
-    pub estimator: EstimatorConfig,
-    /// Homography estimation.
-    pub estimate: EstimateOptions,
-    /// Prior plane normal in F*.
-    pub prior_normal: Vector3<f64>,
+    /// The pipeline: intrinsics A, gains, estimator, homography options, prior normal.
+    pub servo: ServoConfig,
     /// Half window of the desired-trajectory smoother, frames.
     pub trajectory_half_window: usize,
     /// Twist → joint mapping.
@@ -229,11 +219,7 @@ pub fn run_arm(
         &reference_pose,
         &initial_camera_pose,
         &ServoSetup {
-            intrinsics: cfg.intrinsics,
-            gains: cfg.gains,
-            estimator: cfg.estimator,
-            estimate: cfg.estimate,
-            prior_normal: cfg.prior_normal,
+            servo: &cfg.servo,
             desired: &cfg.desired,
             frames,
             frame_dt,

@@ -3,9 +3,11 @@
 
 use super::source::{prepare_servo, FeatureSource, ProjectedFeatures, ServoSetup};
 use crate::camera::Intrinsics;
-use crate::control::{EstimatorConfig, Gains, RealisedMotion, ServoError, ServoOutput};
+use crate::control::{
+    EstimatorConfig, Gains, RealisedMotion, ServoConfig, ServoError, ServoOutput,
+};
 use crate::geometry::{log_so3, se3_exp_body, Twist};
-use crate::homography::EstimateOptions;
+use crate::homography::{EstimateOptions, NormalTrackerConfig};
 use crate::na::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
 
 /// Errors of a simulation bed.
@@ -47,8 +49,6 @@ pub fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
 /// Settings of the free-flying camera bed.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FreeFlyingConfig {
-    /// Camera intrinsics and image size.
-    pub intrinsics: Intrinsics,
     /// Feature points in the world, in id order (id 0 is the paper's feature 1).
     pub points_world: Vec<Point3<f64>>,
     /// Camera pose at t = 0.
@@ -61,14 +61,8 @@ pub struct FreeFlyingConfig {
     pub camera_rate_hz: f64,
     /// Run length, seconds.
     pub duration_s: f64,
-    /// K_ω, K_v.
-    pub gains: Gains,
-    /// Depth estimator settings.
-    pub estimator: EstimatorConfig,
-    /// Homography estimation options.
-    pub estimate: EstimateOptions,
-    /// Prior normal of the target plane in F*.
-    pub prior_normal: Vector3<f64>,
+    /// The pipeline: intrinsics A, gains, estimator, homography options, prior normal.
+    pub servo: ServoConfig,
     /// Gaussian pixel noise σ on every image (reference and desired included).
     pub pixel_noise_px: f64,
     /// Images reach the controller this many frames late.
@@ -104,20 +98,22 @@ impl FreeFlyingConfig {
         let initial_pose = Isometry3::from_parts(Translation3::from(p0), look * roll);
         let z_true = initial_pose.inverse_transform_point(&points_world[0]).z;
         Self {
-            intrinsics,
             points_world,
             initial_pose,
             reference_pose: None,
             desired: DesiredMotion::Fixed(desired),
             camera_rate_hz: 1000.0,
             duration_s: 10.0,
-            gains: Gains::default(),
-            estimator: EstimatorConfig {
-                z_hat0: 0.5 * z_true,
-                ..Default::default()
+            servo: ServoConfig {
+                intrinsics,
+                gains: Gains::default(),
+                estimator: EstimatorConfig {
+                    z_hat0: 0.5 * z_true,
+                    ..Default::default()
+                },
+                estimate: EstimateOptions::default(),
+                tracker: NormalTrackerConfig::default(),
             },
-            estimate: EstimateOptions::default(),
-            prior_normal: Vector3::z(),
             pixel_noise_px: 0.0,
             latency_frames: 0,
             seed: 1,
@@ -203,7 +199,7 @@ pub fn run_free_flying(cfg: &FreeFlyingConfig) -> Result<FreeFlyingRun, SimError
     let dt = 1.0 / cfg.camera_rate_hz;
     let frames = (cfg.duration_s * cfg.camera_rate_hz).round() as usize;
     let mut source = ProjectedFeatures::new(
-        cfg.intrinsics,
+        cfg.servo.intrinsics,
         cfg.points_world.clone(),
         cfg.pixel_noise_px,
         cfg.seed,
@@ -214,11 +210,7 @@ pub fn run_free_flying(cfg: &FreeFlyingConfig) -> Result<FreeFlyingRun, SimError
         &reference_pose,
         &cfg.initial_pose,
         &ServoSetup {
-            intrinsics: cfg.intrinsics,
-            gains: cfg.gains,
-            estimator: cfg.estimator,
-            estimate: cfg.estimate,
-            prior_normal: cfg.prior_normal,
+            servo: &cfg.servo,
             desired: &cfg.desired,
             frames,
             frame_dt: dt,

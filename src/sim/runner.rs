@@ -5,9 +5,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::camera::Intrinsics;
-use crate::control::{EstimatorConfig, Gains, RegressorForm};
+use crate::control::{EstimatorConfig, Gains, RegressorForm, ServoConfig};
 use crate::features::{FeatureConfig, FeatureDetector};
-use crate::homography::EstimateOptions;
+use crate::homography::{EstimateOptions, NormalTrackerConfig};
 use crate::na::{Isometry3, Point2, Point3, Vector3};
 use crate::render::{look_at, save_png, MeshDraw, RenderConfig, RenderError, Renderer};
 use crate::report::{
@@ -188,12 +188,23 @@ fn estimator_of(s: &Scenario, depth_true: f64) -> EstimatorConfig {
     }
 }
 
-/// The prior plane normal in F* (default: facing the camera, +z).
-fn prior_normal_of(s: &Scenario) -> Vector3<f64> {
-    s.control
-        .prior_normal
-        .map(Vector3::from)
-        .unwrap_or_else(Vector3::z)
+/// The pipeline settings of a scenario, given the true z_1* (for `z_hat0_ratio`).
+fn servo_config_of(s: &Scenario, depth_true: f64) -> ServoConfig {
+    ServoConfig {
+        intrinsics: intrinsics_of(s),
+        gains: gains_of(s),
+        estimator: estimator_of(s, depth_true),
+        estimate: EstimateOptions::default(),
+        tracker: NormalTrackerConfig {
+            // Default: the plane faces the reference camera (+z in F*).
+            prior: s
+                .control
+                .prior_normal
+                .map(Vector3::from)
+                .unwrap_or_else(Vector3::z),
+            ..Default::default()
+        },
+    }
 }
 
 /// Half window of the desired-trajectory smoother, frames.
@@ -373,7 +384,6 @@ pub fn arm_loop_config(
     let reference = reference_pose(s, &pose0);
     let depth_true = reference.inverse_transform_point(&points[0]).z;
     Ok(ArmLoopConfig {
-        intrinsics: intrinsics_of(s),
         camera_rate_hz: s.camera.rate_hz,
         duration_s: s.sim.duration_s,
         latency_frames: s.camera.latency_frames as usize,
@@ -381,10 +391,7 @@ pub fn arm_loop_config(
         initial: InitialCondition::Joints(arm.joint_state().0),
         reference_pose: matches!(s.reference.kind, ReferenceKind::Pose).then_some(reference),
         desired: desired_of(s)?,
-        gains: gains_of(s),
-        estimator: estimator_of(s, depth_true),
-        estimate: EstimateOptions::default(),
-        prior_normal: prior_normal_of(s),
+        servo: servo_config_of(s, depth_true),
         trajectory_half_window: half_window_of(s),
         mapping: MappingConfig {
             command_period: 1.0 / s.camera.rate_hz,
@@ -503,7 +510,6 @@ pub fn run_scenario_with_progress(
             let reference = reference_pose(s, &pose0);
             let depth_true = reference.inverse_transform_point(&points[0]).z;
             let cfg = FreeFlyingConfig {
-                intrinsics: intr,
                 points_world: points.clone(),
                 initial_pose: pose0,
                 reference_pose: matches!(s.reference.kind, ReferenceKind::Pose)
@@ -511,10 +517,7 @@ pub fn run_scenario_with_progress(
                 desired: desired.clone(),
                 camera_rate_hz: s.camera.rate_hz,
                 duration_s: s.sim.duration_s,
-                gains: gains_of(s),
-                estimator: estimator_of(s, depth_true),
-                estimate: EstimateOptions::default(),
-                prior_normal: prior_normal_of(s),
+                servo: servo_config_of(s, depth_true),
                 pixel_noise_px: s.camera.pixel_noise_px,
                 latency_frames: s.camera.latency_frames as usize,
                 seed: s.sim.seed,

@@ -2,9 +2,8 @@
 //! the desired images (teach by showing) and the [`VisualServo`] pipeline.
 
 use crate::camera::Intrinsics;
-use crate::control::{EstimatorConfig, Gains, ServoConfig, VisualServo};
-use crate::homography::{EstimateOptions, NormalTrackerConfig};
-use crate::na::{Isometry3, Point2, Point3, Vector3};
+use crate::control::{ServoConfig, VisualServo};
+use crate::na::{Isometry3, Point2, Point3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -80,11 +79,7 @@ impl FeatureSource for ProjectedFeatures {
 /// What both loops need to build their pipeline.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct ServoSetup<'a> {
-    pub intrinsics: Intrinsics,
-    pub gains: Gains,
-    pub estimator: EstimatorConfig,
-    pub estimate: EstimateOptions,
-    pub prior_normal: Vector3<f64>,
+    pub servo: &'a ServoConfig,
     pub desired: &'a DesiredMotion,
     pub frames: usize,
     pub frame_dt: f64,
@@ -115,19 +110,7 @@ pub(crate) fn prepare_servo(
     } else {
         vec![shot(&setup.desired.pose_at(0.0), "desired")?]
     };
-    let mut servo = VisualServo::new(
-        ServoConfig {
-            intrinsics: setup.intrinsics,
-            gains: setup.gains,
-            estimator: setup.estimator,
-            estimate: setup.estimate,
-            tracker: NormalTrackerConfig {
-                prior: setup.prior_normal,
-                ..Default::default()
-            },
-        },
-        reference_pixels,
-    )?;
+    let mut servo = VisualServo::new(*setup.servo, reference_pixels)?;
     servo.set_desired_images(
         0.0,
         setup.frame_dt,
