@@ -344,3 +344,21 @@ fn cli_run_exits_non_zero_when_not_converged() {
     assert_eq!(bad.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("missing.toml"));
 }
+
+#[test]
+fn divergence_stops_the_run_safely_and_says_why() {
+    // A divergence limit below the initial error (151 mm): the run must stop at once.
+    let out = run(
+        "regulation.toml",
+        &["stop.max_translation_error_mm=100.0"],
+        FeatureMode::Projected,
+    );
+    assert_eq!(out.summary.stop_reason, StopReason::Diverged);
+    assert!(!out.summary.converged);
+    assert!(
+        out.stop_message.contains("divergence limit"),
+        "{}",
+        out.stop_message
+    );
+    assert_eq!(out.rows.len(), 1);
+}
