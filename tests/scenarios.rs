@@ -105,6 +105,12 @@ fn the_7dof_arm_converges() {
     let out = run("arm7.toml", &[], FeatureMode::Rendered);
     let m = &out.summary;
     assert!(m.converged);
+    // The null-space barrier keeps every joint off its limit margin.
+    assert!(
+        m.position_limited_fraction.unwrap() < 0.05,
+        "{:?}",
+        m.position_limited_fraction
+    );
     assert!(m.final_translation_error_mm.unwrap() < 0.5);
     assert!(m.final_rotation_error_deg.unwrap() < 0.05);
     assert!(m.max_joint_limit_violation_rad.unwrap() <= 1e-6);

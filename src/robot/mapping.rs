@@ -155,16 +155,20 @@ impl TwistMapper {
         let ww = r * twist_in_camera.w;
         let xd = DVector::from_column_slice(&[vw.x, vw.y, vw.z, ww.x, ww.y, ww.z]);
 
-        // Null-space objective: stay near the middle of each bounded joint's range.
+        // Null-space objective: the joint-limit barrier H = Σ r² / (4 (u − q)(q − l)) (r the
+        // range), whose gradient grows as a joint nears a limit; each component is bounded
+        // by the gain so the term never dominates the task through velocity scaling.
         let q0: Vec<f64> = (0..n)
             .map(|i| {
                 let l = &limits[i];
                 if !l.is_bounded() || c.null_space_gain == 0.0 {
                     return 0.0;
                 }
-                let mid = 0.5 * (l.lower + l.upper);
-                let half = 0.5 * (l.upper - l.lower);
-                -c.null_space_gain * (q[i] - mid) / (half * half).max(1e-12) * half.min(1.0)
+                let r = l.upper - l.lower;
+                let (du, dl) = ((l.upper - q[i]).max(1e-6), (q[i] - l.lower).max(1e-6));
+                let grad = r * r * (dl - du) / (4.0 * du * du * dl * dl);
+                (-c.null_space_gain * grad / r.max(1e-12))
+                    .clamp(-c.null_space_gain, c.null_space_gain)
             })
             .collect();
 
