@@ -977,7 +977,16 @@ impl VisualServo {
             &self.config.estimate,
             &mut self.tracker,
         )?;
-        let desired = self.trajectory.eval(t);
+        let desired_now = self.trajectory.eval(t);
+        // The command is held for `dt_next`: feed forward the desired velocities of the
+        // middle of that interval. (With the derivatives at t, a zero-order hold leaves a
+        // steady tracking error of about Θ̈_d Δt / (2K); at mid-interval it is O(Δt²).)
+        let ahead = self.trajectory.eval(t + 0.5 * dt_next.max(0.0));
+        let desired = DesiredSignals {
+            p_ed_dot: ahead.p_ed_dot,
+            theta_d_dot: ahead.theta_d_dot,
+            ..desired_now
+        };
         let alpha1 = measurement.euclidean.alphas[0];
         let errors = ErrorSignals::new(
             &measurement.solution.rotation,
@@ -991,8 +1000,8 @@ impl VisualServo {
         self.estimator.observe(&EstimatorSample {
             t,
             errors,
-            p_ed: desired.p_ed,
-            p_ed_dot: desired.p_ed_dot,
+            p_ed: desired_now.p_ed,
+            p_ed_dot: desired_now.p_ed_dot,
             twist: realised.twist,
             twist_integral: realised.twist_integral,
         })?;

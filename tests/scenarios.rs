@@ -97,6 +97,16 @@ fn tracking_stays_close_over_the_last_two_seconds() {
         .fold(0.0, f64::max);
     println!("tracking: max error over the last 2 s {worst:.4} mm");
     assert!(worst < 2.0);
+    // Feed-forward at the middle of the hold interval: without it the zero-order hold
+    // leaves ~0.4 mm and ~0.1° of lag on this circle.
+    assert!(worst < 0.3, "{worst} mm");
+    let worst_deg = out
+        .rows
+        .iter()
+        .filter(|r| r.t >= t_end - 2.0)
+        .map(|r| r.rotation_error_deg)
+        .fold(0.0, f64::max);
+    assert!(worst_deg < 0.02, "{worst_deg}°");
     assert!(out.summary.depth_relative_error.unwrap() < 0.02);
 }
 

@@ -176,6 +176,45 @@ fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
+/// The legend box, in the style every plot uses.
+fn draw_legend<'a, DB, CT>(chart: &mut ChartContext<'a, DB, CT>, font: u32) -> Result<(), String>
+where
+    DB: DrawingBackend + 'a,
+    CT: CoordTranslate,
+{
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FAMILY, font))
+        .draw()
+        .map_err(s)
+}
+
+/// A line series of `colour`, with a legend entry when `label` is given.
+fn draw_line<'a, DB, X, Y>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    pts: Vec<(f64, f64)>,
+    colour: RGBColor,
+    width: u32,
+    label: Option<&str>,
+) -> Result<(), String>
+where
+    DB: DrawingBackend + 'a,
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    let drawn = chart
+        .draw_series(LineSeries::new(pts, colour.stroke_width(width)))
+        .map_err(s)?;
+    if let Some(name) = label {
+        drawn.label(name).legend(move |(x, y)| {
+            PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+        });
+    }
+    Ok(())
+}
+
 fn colour(i: usize) -> RGBColor {
     const C: [RGBColor; 8] = [
         RGBColor(31, 119, 180),
@@ -242,23 +281,10 @@ pub fn plot_errors(
                 .copied()
                 .filter(|(t, v)| t.is_finite() && v.is_finite() && *v > 0.0)
                 .collect();
-            let drawn = chart
-                .draw_series(LineSeries::new(pts, c.stroke_width(2)))
-                .map_err(s)?;
-            if text {
-                drawn.label(*name).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
-            }
+            draw_line(&mut chart, pts, c, 2, text.then_some(*name))?;
         }
         if text {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FAMILY, 16))
-                .draw()
-                .map_err(s)?;
+            draw_legend(&mut chart, 16)?;
         }
         Ok(())
     })
@@ -306,23 +332,10 @@ pub fn plot_depth(
                 .copied()
                 .filter(|(t, v)| t.is_finite() && v.is_finite())
                 .collect();
-            let drawn = chart
-                .draw_series(LineSeries::new(pts, c.stroke_width(width)))
-                .map_err(s)?;
-            if text {
-                drawn.label(name).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
-            }
+            draw_line(&mut chart, pts, c, width, text.then_some(name))?;
         }
         if text {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FAMILY, 16))
-                .draw()
-                .map_err(s)?;
+            draw_legend(&mut chart, 16)?;
         }
         Ok(())
     })
@@ -398,13 +411,7 @@ pub fn plot_feature_paths(
             drawn
                 .label("desired")
                 .legend(|(x, y)| Cross::new((x + 10, y), 6, BLACK.stroke_width(2)));
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font((FAMILY, 16))
-                .draw()
-                .map_err(s)?;
+            draw_legend(&mut chart, 16)?;
         }
         Ok(())
     })
@@ -573,13 +580,7 @@ pub fn plot_camera_path(
                 }
             }
             if text {
-                chart
-                    .configure_series_labels()
-                    .background_style(WHITE.mix(0.85))
-                    .border_style(BLACK)
-                    .label_font((FAMILY, 14))
-                    .draw()
-                    .map_err(s)?;
+                draw_legend(&mut chart, 14)?;
             }
         }
         Ok(())
