@@ -524,10 +524,14 @@ impl DepthEstimator {
                             de += r.e_v * (j as f64 - h);
                         }
                         de /= denom;
+                        // The twist is held between frames and the centred derivative
+                        // straddles the centre frame: average φ and U over the intervals
+                        // on both sides of it.
+                        let after = self.records[half_window + 1];
                         Some(StackSample {
                             t: centre.t,
-                            y: de - centre.phi,
-                            u: centre.u,
+                            y: de - (centre.phi + after.phi) * 0.5,
+                            u: (centre.u + after.u) * 0.5,
                         })
                     }
                 } else {

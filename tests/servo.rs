@@ -213,9 +213,7 @@ fn thirty_hz_camera_identifies_depth() {
                 l.translation_error_m * 1e3,
                 l.rotation_error_rad.to_degrees()
             );
-            if matches!(form, RegressorForm::Integral { .. }) {
-                assert!(e < tol, "σ = {noise}: depth error {e}");
-            }
+            assert!(e < tol, "σ = {noise}, {form:?}: depth error {e}");
         }
     }
 }
