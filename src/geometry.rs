@@ -26,6 +26,11 @@ impl Twist {
         Self::default()
     }
 
+    /// [v_x, v_y, v_z, ω_x, ω_y, ω_z].
+    pub fn to_array(&self) -> [f64; 6] {
+        [self.v.x, self.v.y, self.v.z, self.w.x, self.w.y, self.w.z]
+    }
+
     /// True when every component is finite.
     pub fn is_finite(&self) -> bool {
         self.v.iter().chain(self.w.iter()).all(|x| x.is_finite())

@@ -423,6 +423,72 @@ fn fit(
     })
 }
 
+/// Normalised points, borrowed when every correspondence is an inlier.
+type Points<'a> = std::borrow::Cow<'a, [Vector3<f64>]>;
+
+/// Seeded RANSAC over minimal 4-point samples on normalised points: the inlier mask of the
+/// best consensus (forward transfer error below the threshold; ties by total error).
+fn ransac_inliers(
+    q_ref: &[Vector3<f64>],
+    q_cur: &[Vector3<f64>],
+    s_cur: f64,
+    ro: &RansacOptions,
+) -> Result<Vec<bool>, HomographyError> {
+    let n = q_ref.len();
+    let thr = ro.threshold_px * s_cur; // in normalised current units
+    let mut rng = ChaCha8Rng::seed_from_u64(ro.seed);
+    let mut best: Option<(usize, f64, Vec<bool>)> = None;
+    let mut needed = ro.max_iterations;
+    let mut it = 0;
+    while it < needed.min(ro.max_iterations) {
+        it += 1;
+        let idx = sample(&mut rng, n, 4).into_vec();
+        let sr: Vec<_> = idx.iter().map(|&i| q_ref[i]).collect();
+        let sc: Vec<_> = idx.iter().map(|&i| q_cur[i]).collect();
+        let Some(g) = minimal_solution(&sr, &sc) else {
+            continue;
+        };
+        let mut mask = vec![false; n];
+        let mut count = 0;
+        let mut score = 0.0;
+        for i in 0..n {
+            let x = g * q_ref[i];
+            if x.z.abs() < 1e-12 {
+                continue;
+            }
+            let e = ((q_cur[i].x - x.x / x.z).powi(2) + (q_cur[i].y - x.y / x.z).powi(2)).sqrt();
+            if e < thr {
+                mask[i] = true;
+                count += 1;
+                score += e;
+            }
+        }
+        let better = match &best {
+            None => count >= 4,
+            Some((c, s, _)) => count > *c || (count == *c && score < *s),
+        };
+        if better {
+            let frac = count as f64 / n as f64;
+            let p_good = frac.powi(4).clamp(1e-12, 1.0 - 1e-12);
+            needed = ((1.0 - ro.confidence).ln() / (1.0 - p_good).ln()).ceil() as usize;
+            best = Some((count, score, mask));
+        }
+    }
+    let Some((count, _, mask)) = best else {
+        return Err(HomographyError::RansacFailed {
+            inliers: 0,
+            total: n,
+        });
+    };
+    if count < 4 {
+        return Err(HomographyError::RansacFailed {
+            inliers: count,
+            total: n,
+        });
+    }
+    Ok(mask)
+}
+
 /// Estimate G with `p_i ∝ G p_i*` from pixel correspondences `reference[i] ↔ current[i]`.
 pub fn estimate_projective(
     reference: &[Point2<f64>],
@@ -435,91 +501,28 @@ pub fn estimate_projective(
     let q_ref: Vec<_> = reference.iter().map(|p| apply(&t_ref, p)).collect();
     let q_cur: Vec<_> = current.iter().map(|p| apply(&t_cur, p)).collect();
     let n = reference.len();
-    let mut inliers = vec![true; n];
     let degenerate =
         || HomographyError::Degenerate("the correspondences admit no homography".into());
-
-    let g_norm = if let Some(ro) = opts.ransac {
-        let thr = ro.threshold_px * s_cur; // in normalised current units
-        let mut rng = ChaCha8Rng::seed_from_u64(ro.seed);
-        let mut best: Option<(usize, f64, Vec<bool>)> = None;
-        let mut needed = ro.max_iterations;
-        let mut it = 0;
-        while it < needed.min(ro.max_iterations) {
-            it += 1;
-            let idx = sample(&mut rng, n, 4).into_vec();
-            let sr: Vec<_> = idx.iter().map(|&i| q_ref[i]).collect();
-            let sc: Vec<_> = idx.iter().map(|&i| q_cur[i]).collect();
-            let Some(g) = minimal_solution(&sr, &sc) else {
-                continue;
-            };
-            let mut mask = vec![false; n];
-            let mut count = 0;
-            let mut score = 0.0;
-            for i in 0..n {
-                let x = g * q_ref[i];
-                if x.z.abs() < 1e-12 {
-                    continue;
-                }
-                let e =
-                    ((q_cur[i].x - x.x / x.z).powi(2) + (q_cur[i].y - x.y / x.z).powi(2)).sqrt();
-                if e < thr {
-                    mask[i] = true;
-                    count += 1;
-                    score += e;
-                }
-            }
-            let better = match &best {
-                None => count >= 4,
-                Some((c, s, _)) => count > *c || (count == *c && score < *s),
-            };
-            if better {
-                let frac = count as f64 / n as f64;
-                let p_good = frac.powi(4).clamp(1e-12, 1.0 - 1e-12);
-                needed = ((1.0 - ro.confidence).ln() / (1.0 - p_good).ln()).ceil() as usize;
-                best = Some((count, score, mask));
-            }
-        }
-        let Some((count, _, mask)) = best else {
-            return Err(HomographyError::RansacFailed {
-                inliers: 0,
-                total: n,
-            });
-        };
-        if count < 4 {
-            return Err(HomographyError::RansacFailed {
-                inliers: count,
-                total: n,
-            });
-        }
-        inliers = mask;
-        let ir: Vec<_> = (0..n).filter(|&i| inliers[i]).map(|i| q_ref[i]).collect();
-        let ic: Vec<_> = (0..n).filter(|&i| inliers[i]).map(|i| q_cur[i]).collect();
-        let tr = Transfer {
-            q_ref: &ir,
-            q_cur: &ic,
-            w_ref: 1.0 / s_ref,
-            w_cur: 1.0 / s_cur,
-        };
-        fit(&ir, &ic, &tr, opts).ok_or_else(degenerate)?
-    } else {
-        let tr = Transfer {
-            q_ref: &q_ref,
-            q_cur: &q_cur,
-            w_ref: 1.0 / s_ref,
-            w_cur: 1.0 / s_cur,
-        };
-        fit(&q_ref, &q_cur, &tr, opts).ok_or_else(degenerate)?
+    let inliers = match opts.ransac {
+        Some(ro) => ransac_inliers(&q_ref, &q_cur, s_cur, &ro)?,
+        None => vec![true; n],
     };
-
-    let ir: Vec<_> = (0..n).filter(|&i| inliers[i]).map(|i| q_ref[i]).collect();
-    let ic: Vec<_> = (0..n).filter(|&i| inliers[i]).map(|i| q_cur[i]).collect();
+    // Without outliers the normalised points are used as they are (no copy).
+    let (ir, ic): (Points<'_>, Points<'_>) = if inliers.iter().all(|&k| k) {
+        (q_ref.as_slice().into(), q_cur.as_slice().into())
+    } else {
+        let pick = |q: &[Vector3<f64>]| -> Vec<Vector3<f64>> {
+            (0..n).filter(|&i| inliers[i]).map(|i| q[i]).collect()
+        };
+        (pick(&q_ref).into(), pick(&q_cur).into())
+    };
     let tr = Transfer {
         q_ref: &ir,
         q_cur: &ic,
         w_ref: 1.0 / s_ref,
         w_cur: 1.0 / s_cur,
     };
+    let g_norm = fit(&ir, &ic, &tr, opts).ok_or_else(degenerate)?;
     let cost = tr.eval(&g_norm, None).ok_or_else(degenerate)?;
     let g = t_cur.try_inverse().ok_or_else(degenerate)? * g_norm * t_ref;
     let gn = g.norm();

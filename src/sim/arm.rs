@@ -164,10 +164,6 @@ fn violation(arm: &Arm, q: &[f64]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-fn twist6(t: &Twist) -> [f64; 6] {
-    [t.v.x, t.v.y, t.v.z, t.w.x, t.w.y, t.w.z]
-}
-
 /// Put the arm at its initial configuration (IK when a camera pose is requested).
 pub fn apply_initial_condition(arm: &mut Arm, initial: &InitialCondition) -> Result<(), SimError> {
     let q = match initial {
@@ -278,7 +274,7 @@ pub fn run_arm(
         let (te, re) = pose_error(&state.camera_pose, &desired_pose);
         let mut row = TelemetryRow {
             t,
-            twist_real: twist6(&state.realised_twist),
+            twist_real: state.realised_twist.to_array(),
             q: state.q.clone(),
             qd: state.qdot.clone(),
             translation_error_mm: te * 1e3,
@@ -309,7 +305,7 @@ pub fn run_arm(
                             qdot_cmd = cmd.qdot.clone();
                             row.e_v = out.errors.e_v.into();
                             row.e_omega = out.errors.e_omega.into();
-                            row.twist_cmd = twist6(&out.command);
+                            row.twist_cmd = out.command.to_array();
                             row.z_hat = out.depth_estimate;
                             row.lambda_z = out.lambda_z;
                             row.position_limited = !cmd.position_limited.is_empty();
