@@ -903,15 +903,20 @@ impl VisualServo {
         self
     }
 
-    /// (p_ed, Θ_d) of one desired image, via its homography to the reference.
-    fn desired_sample(&mut self, pixels: &[Point2<f64>]) -> Result<[f64; 6], ServoError> {
-        let m = measure(
+    /// The homography of `pixels` to the reference image, decomposed and selected.
+    fn measure(&mut self, pixels: &[Point2<f64>]) -> Result<HomographyMeasurement, ServoError> {
+        Ok(measure(
             &self.reference_pixels,
             pixels,
             &self.config.intrinsics,
             &self.config.estimate,
             &mut self.tracker,
-        )?;
+        )?)
+    }
+
+    /// (p_ed, Θ_d) of one desired image, via its homography to the reference.
+    fn desired_sample(&mut self, pixels: &[Point2<f64>]) -> Result<[f64; 6], ServoError> {
+        let m = self.measure(pixels)?;
         let pe = p_e(&pixels[0], m.euclidean.alphas[0]);
         let th = log_so3(&m.solution.rotation);
         Ok([pe.x, pe.y, pe.z, th.x, th.y, th.z])
@@ -974,13 +979,7 @@ impl VisualServo {
         realised: &RealisedMotion,
         dt_next: f64,
     ) -> Result<ServoOutput, ServoError> {
-        let measurement = measure(
-            &self.reference_pixels,
-            pixels,
-            &self.config.intrinsics,
-            &self.config.estimate,
-            &mut self.tracker,
-        )?;
+        let measurement = self.measure(pixels)?;
         let desired_now = self.trajectory.eval(t);
         // The command is held for `dt_next`: feed forward the desired velocities of the
         // middle of that interval. (With the derivatives at t, a zero-order hold leaves a

@@ -577,15 +577,7 @@ fn outside_view_of_the_arm_is_not_empty_where_the_arm_is() {
     arm.set_configuration(&[0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
         .unwrap();
     let visuals = arm.visuals();
-    let draws: Vec<MeshDraw<'_>> = visuals
-        .iter()
-        .map(|v| MeshDraw {
-            mesh: &v.mesh,
-            world_pose: v.world_pose,
-            scale: v.scale,
-            color: v.color,
-        })
-        .collect();
+    let draws: Vec<MeshDraw<'_>> = visuals.iter().map(MeshDraw::from).collect();
     let intr = camera();
     let mut r = renderer(intr.width, intr.height);
     r.set_target(&target_on_ground(PatternKind::FourDots))

@@ -219,6 +219,18 @@ pub struct MeshDraw<'a> {
     pub color: [f32; 4],
 }
 
+impl<'a> From<&'a crate::robot::VisualInstance> for MeshDraw<'a> {
+    /// Draw an arm link's visual where the physics put it.
+    fn from(v: &'a crate::robot::VisualInstance) -> Self {
+        Self {
+            mesh: &v.mesh,
+            world_pose: v.world_pose,
+            scale: v.scale,
+            color: v.color,
+        }
+    }
+}
+
 /// A camera pose for outside views: optical frame at `eye`, z towards `target`, image up
 /// along `up` (x right, y down). Fails on a degenerate input (eye = target, `up` parallel to
 /// the view direction, non-finite values).

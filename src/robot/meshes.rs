@@ -133,22 +133,7 @@ pub fn scale_mesh(mut mesh: TriMesh, scale: [f64; 3]) -> TriMesh {
 fn flat_mesh(tris: impl Iterator<Item = [[f32; 3]; 3]>) -> TriMesh {
     let mut m = TriMesh::default();
     for [a, b, c] in tris {
-        let ab = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-        let ac = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-        let n = [
-            ab[1] * ac[2] - ab[2] * ac[1],
-            ab[2] * ac[0] - ab[0] * ac[2],
-            ab[0] * ac[1] - ab[1] * ac[0],
-        ];
-        let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-        if l.is_nan() || l <= 0.0 || !l.is_finite() {
-            continue;
-        }
-        let n = [n[0] / l, n[1] / l, n[2] / l];
-        let base = m.positions.len() as u32;
-        m.positions.extend_from_slice(&[a, b, c]);
-        m.normals.extend_from_slice(&[n, n, n]);
-        m.indices.extend_from_slice(&[base, base + 1, base + 2]);
+        m.push_flat_triangle(a, b, c);
     }
     m
 }

@@ -4,22 +4,6 @@
 
 use crate::mesh::TriMesh;
 
-fn push_tri(m: &mut TriMesh, a: [f32; 3], b: [f32; 3], c: [f32; 3]) {
-    let ab = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-    let ac = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-    let n = [
-        ab[1] * ac[2] - ab[2] * ac[1],
-        ab[2] * ac[0] - ab[0] * ac[2],
-        ab[0] * ac[1] - ab[1] * ac[0],
-    ];
-    let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt().max(1e-30);
-    let n = [n[0] / l, n[1] / l, n[2] / l];
-    let base = m.positions.len() as u32;
-    m.positions.extend_from_slice(&[a, b, c]);
-    m.normals.extend_from_slice(&[n, n, n]);
-    m.indices.extend_from_slice(&[base, base + 1, base + 2]);
-}
-
 /// An axis-aligned box of full side lengths `size`, centred at the origin (flat normals).
 pub fn box_mesh(size: [f64; 3]) -> TriMesh {
     let h = [
@@ -46,11 +30,11 @@ pub fn box_mesh(size: [f64; 3]) -> TriMesh {
                 corner(-1.0, 1.0),
             );
             if sign > 0.0 {
-                push_tri(&mut m, a, b, c);
-                push_tri(&mut m, a, c, d);
+                m.push_flat_triangle(a, b, c);
+                m.push_flat_triangle(a, c, d);
             } else {
-                push_tri(&mut m, a, c, b);
-                push_tri(&mut m, a, d, c);
+                m.push_flat_triangle(a, c, b);
+                m.push_flat_triangle(a, d, c);
             }
         }
     }

@@ -609,15 +609,7 @@ fn outside_view(
     let eye = centre + Vector3::new(-0.6, -1.6, 0.7);
     let view = look_at(eye, centre, Vector3::z())?;
     let marker = std::sync::Arc::new(crate::robot::primitives::box_mesh([0.03, 0.03, 0.06]));
-    let mut draws: Vec<MeshDraw<'_>> = visuals
-        .iter()
-        .map(|v| MeshDraw {
-            mesh: &v.mesh,
-            world_pose: v.world_pose,
-            scale: v.scale,
-            color: v.color,
-        })
-        .collect();
+    let mut draws: Vec<MeshDraw<'_>> = visuals.iter().map(MeshDraw::from).collect();
     draws.push(MeshDraw {
         mesh: &marker,
         world_pose: *camera_pose,
