@@ -3,6 +3,7 @@
 
 pub mod arm;
 mod free_flying;
+mod rendered;
 pub mod runner;
 mod source;
 

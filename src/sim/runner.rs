@@ -6,10 +6,9 @@ use std::time::Instant;
 
 use crate::camera::Intrinsics;
 use crate::control::{EstimatorConfig, Gains, RegressorForm, ServoConfig};
-use crate::features::{FeatureConfig, FeatureDetector};
 use crate::homography::{EstimateOptions, NormalTrackerConfig};
-use crate::na::{Isometry3, Point2, Point3, Vector3};
-use crate::render::{look_at, save_png, MeshDraw, RenderConfig, RenderError, Renderer};
+use crate::na::{Isometry3, Point3, Vector3};
+use crate::render::{look_at, save_png, MeshDraw, RenderError, Renderer};
 use crate::report::{
     write_standard_plots, ConvergenceCriteria, PlotInputs, PlotOptions, ReportError, StopReason,
     Summary, SummaryInputs, TelemetryRow, TelemetryWriter,
@@ -21,9 +20,11 @@ use crate::scenario::{
 use crate::target::Target;
 
 use super::arm::{
-    run_arm, ArmLoopConfig, ArmRun, FeatureLoss, FeatureSource, FrameEvent, InitialCondition,
-    ProjectedFeatures, StageTimes, StopCriteria,
+    run_arm, ArmLoopConfig, ArmRun, FeatureSource, FrameEvent, InitialCondition, ProjectedFeatures,
+    StageTimes, StopCriteria,
 };
+pub use super::rendered::RenderedFeatures;
+use super::rendered::{NoisyRendered, ProjectedNoise};
 use super::{run_free_flying, DesiredMotion, FreeFlyingConfig, SimError};
 
 /// Errors of a scenario run; each names the stage and what went wrong.
@@ -85,6 +86,12 @@ pub struct RunOutput {
     pub adapter: Option<String>,
     /// Files written.
     pub files: Vec<PathBuf>,
+    /// Ground-truth camera positions in the world, one per telemetry row.
+    pub camera_positions: Vec<[f64; 3]>,
+    /// Desired camera positions in the world, one per telemetry row.
+    pub desired_positions: Vec<[f64; 3]>,
+    /// Desired pixels of the features (first desired image).
+    pub desired_features: Vec<[f64; 2]>,
 }
 
 /// The world target of a scenario.
@@ -95,69 +102,6 @@ pub fn target_of(s: &Scenario, base_dir: &Path) -> Target {
 /// Camera intrinsics of a scenario.
 pub fn intrinsics_of(s: &Scenario) -> Intrinsics {
     s.camera.intrinsics()
-}
-
-/// Renders the camera view and detects the dots.
-pub struct RenderedFeatures {
-    renderer: Renderer,
-    detector: FeatureDetector,
-    target: Target,
-    intrinsics: Intrinsics,
-    last_image: Option<image::RgbaImage>,
-}
-
-impl RenderedFeatures {
-    /// A renderer for `target` seen through `intrinsics` with `samples` anti-aliasing.
-    pub fn new(target: Target, intrinsics: Intrinsics, samples: u32) -> Result<Self, RunError> {
-        let config = RenderConfig {
-            width: intrinsics.width,
-            height: intrinsics.height,
-            samples: samples.max(1),
-            ..RenderConfig::default()
-        };
-        let mut renderer = Renderer::new(&config)?;
-        renderer.set_target(&target)?;
-        let detector = FeatureDetector::new(FeatureConfig::default())
-            .map_err(|e| RunError::Setup(format!("feature detector: {e}")))?;
-        Ok(Self {
-            renderer,
-            detector,
-            target,
-            intrinsics,
-            last_image: None,
-        })
-    }
-
-    /// The adapter in use.
-    pub fn adapter_info(&self) -> String {
-        self.renderer.adapter_info()
-    }
-
-    /// The last rendered camera image.
-    pub fn last_image(&self) -> Option<&image::RgbaImage> {
-        self.last_image.as_ref()
-    }
-
-    /// The renderer (for outside views).
-    pub fn renderer_mut(&mut self) -> &mut Renderer {
-        &mut self.renderer
-    }
-}
-
-impl FeatureSource for RenderedFeatures {
-    fn observe(&mut self, t_wc: &Isometry3<f64>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
-        let img = self
-            .renderer
-            .render_camera(&self.intrinsics, t_wc)
-            .map_err(|e| FeatureLoss {
-                reason: format!("render failed: {e}"),
-            })?;
-        let found = self.detector.detect(&img, &self.target);
-        self.last_image = Some(img);
-        found.map(|f| f.pixels).map_err(|e| FeatureLoss {
-            reason: e.to_string(),
-        })
-    }
 }
 
 fn gains_of(s: &Scenario) -> Gains {
@@ -592,6 +536,9 @@ pub fn run_scenario_with_progress(
         stage_times: run.stage_times,
         adapter,
         files,
+        camera_positions: run.camera_positions,
+        desired_positions: run.desired_positions,
+        desired_features: run.desired_features,
     })
 }
 
@@ -618,43 +565,6 @@ fn outside_view(
     });
     let outside_intr = Intrinsics::centered(intr.fx.min(700.0), intr.width, intr.height);
     Ok(renderer.render_outside(&outside_intr, &view, &draws)?)
-}
-
-/// Seeded Gaussian pixel noise added on top of detected features.
-struct ProjectedNoise {
-    noise: Option<rand_distr::Normal<f64>>,
-    rng: rand_chacha::ChaCha8Rng,
-}
-
-impl ProjectedNoise {
-    fn new(sigma: f64, seed: u64) -> Self {
-        use rand::SeedableRng;
-        Self {
-            noise: (sigma > 0.0)
-                .then(|| rand_distr::Normal::new(0.0, sigma).ok())
-                .flatten(),
-            rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed),
-        }
-    }
-}
-
-struct NoisyRendered {
-    inner: RenderedFeatures,
-    noise: ProjectedNoise,
-}
-
-impl FeatureSource for NoisyRendered {
-    fn observe(&mut self, t_wc: &Isometry3<f64>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
-        use rand_distr::Distribution;
-        let mut px = self.inner.observe(t_wc)?;
-        if let Some(n) = &self.noise.noise {
-            for p in &mut px {
-                p.x += n.sample(&mut self.noise.rng);
-                p.y += n.sample(&mut self.noise.rng);
-            }
-        }
-        Ok(px)
-    }
 }
 
 fn free_flying_as_arm_run(ff: &super::FreeFlyingRun, cfg: &FreeFlyingConfig) -> ArmRun {
