@@ -33,9 +33,11 @@ fn bench(c: &mut Criterion) {
         let st = out.stage_times;
         let wall = out.summary.wall_time_s;
         println!(
-            "{name}: 10 s simulated in {wall:.3} s (×{:.1} real time); features {:.1} %, control {:.1} %, mapping {:.1} %, physics {:.1} %; adapter {:?}",
+            "{name}: 10 s simulated in {wall:.3} s (×{:.1} real time); setup {:.1} %, render {:.1} %, detect {:.1} %, control {:.1} %, mapping {:.1} %, physics {:.1} %; adapter {:?}",
             out.summary.realtime_factor.unwrap_or(0.0),
-            100.0 * st.features / wall,
+            100.0 * st.setup / wall,
+            100.0 * st.render / wall,
+            100.0 * st.detect / wall,
             100.0 * st.control / wall,
             100.0 * st.mapping / wall,
             100.0 * st.physics / wall,

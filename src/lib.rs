@@ -18,6 +18,7 @@ pub mod features;
 pub mod geometry;
 pub mod homography;
 pub mod mesh;
+pub mod outcome;
 pub mod render;
 pub mod report;
 pub mod robot;

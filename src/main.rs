@@ -2,17 +2,21 @@
 //!
 //! Subcommands:
 //! - `run SCENARIO [--out DIR] [--frames] [--set key=value ...]`: simulate, print the
-//!   summary, write telemetry, summary, plots (and frames); exit 2 when it did not converge.
+//!   summary, write telemetry, summary, plots (and frames). Exit status: 0 converged,
+//!   1 error, 2 usage error, 3 ended without converging, 4 interrupted.
 //! - `check SCENARIO [--set key=value ...]`: validate and build the scene without running.
 //! - `render SCENARIO [--out DIR]`: the first camera and outside frames as PNG.
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use homography_servo::outcome::StopReason;
 use homography_servo::scenario::Scenario;
-use homography_servo::sim::runner::{self, FeatureMode, RunOptions};
+use homography_servo::sim::runner::{self, FeatureMode, RunError, RunOptions};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 /// Homography-based (2.5D) visual servoing of a camera-in-hand arm, simulated end to end.
 #[derive(Debug, Parser)]
@@ -71,19 +75,65 @@ fn load_scenario(path: &PathBuf, set: &[String]) -> anyhow::Result<Scenario> {
     Ok(scenario)
 }
 
-/// The run finished but did not converge (distinct from errors, which exit 1).
-#[derive(Debug)]
-struct NotConverged(String);
+/// Exit statuses of the binary (documented in the README).
+mod exit {
+    /// The run converged; `check` and `render` succeeded.
+    pub const CONVERGED: u8 = 0;
+    /// An error: the run could not start, or its results could not be written.
+    pub const ERROR: u8 = 1;
+    /// A usage error (clap's own code): bad arguments or contradicting options.
+    pub const USAGE: u8 = 2;
+    /// The run ended without converging (duration elapsed, diverged, features lost,
+    /// a pipeline stage failed); its results are written.
+    pub const NOT_CONVERGED: u8 = 3;
+    /// The run was interrupted (SIGINT, SIGTERM); its results so far are written.
+    pub const INTERRUPTED: u8 = 4;
+}
 
-impl std::fmt::Display for NotConverged {
+/// An ending of `run` that is not an error of the tool: the status it exits with.
+#[derive(Debug)]
+struct Ended {
+    code: u8,
+    message: String,
+}
+
+impl std::fmt::Display for Ended {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "the run did not converge: {}", self.0)
+        f.write_str(&self.message)
     }
 }
 
-impl std::error::Error for NotConverged {}
+impl std::error::Error for Ended {}
+
+/// Give Mesa a private runtime folder when the environment has none (it complains on
+/// stderr otherwise, even on runs that succeed).
+fn ensure_runtime_dir() {
+    use std::os::unix::fs::{DirBuilderExt, PermissionsExt};
+    if std::env::var_os("XDG_RUNTIME_DIR").is_some() {
+        return;
+    }
+    let user = std::env::var("USER").unwrap_or_else(|_| "user".into());
+    let dir = std::env::temp_dir().join(format!("homography-servo-runtime-{user}"));
+    let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+    let private = std::fs::metadata(&dir)
+        .is_ok_and(|m| m.is_dir() && m.permissions().mode() & 0o777 == 0o700);
+    if private {
+        std::env::set_var("XDG_RUNTIME_DIR", &dir);
+    }
+}
+
+/// SIGINT and SIGTERM set this flag; the run stops at its next frame and writes results.
+fn install_interrupt() -> Arc<AtomicBool> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let f = flag.clone();
+    if let Err(e) = ctrlc::set_handler(move || f.store(true, Ordering::SeqCst)) {
+        tracing::warn!("cannot install the interrupt handler: {e}");
+    }
+    flag
+}
 
 fn main() -> ExitCode {
+    ensure_runtime_dir();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
@@ -94,18 +144,21 @@ fn main() -> ExitCode {
         .init();
     let cli = Cli::parse();
     match run(cli) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) if e.is::<NotConverged>() => {
-            eprintln!("{e}");
-            ExitCode::from(2)
-        }
+        Ok(()) => ExitCode::from(exit::CONVERGED),
         Err(e) => {
+            if let Some(ended) = e.downcast_ref::<Ended>() {
+                eprintln!("{ended}");
+                return ExitCode::from(ended.code);
+            }
             // The error chain, outermost first (no backtrace noise).
             eprintln!("error: {e}");
             for cause in e.chain().skip(1) {
                 eprintln!("  caused by: {cause}");
             }
-            ExitCode::FAILURE
+            let usage = e
+                .chain()
+                .any(|c| matches!(c.downcast_ref::<RunError>(), Some(RunError::Options(_))));
+            ExitCode::from(if usage { exit::USAGE } else { exit::ERROR })
         }
     }
 }
@@ -138,13 +191,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             set,
         } => {
             let s = load_scenario(&scenario, &set)?;
-            let bar = ProgressBar::new(1000);
-            bar.set_style(
-                ProgressStyle::with_template(
-                    "{bar:40} {percent:>3}% sim {msg} [{elapsed_precise}]",
-                )
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-            );
             let opts = RunOptions {
                 out_dir: out.clone(),
                 frames,
@@ -153,38 +199,67 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 } else {
                     FeatureMode::Rendered
                 },
+                interrupt: Some(install_interrupt()),
             };
-            let result = runner::run_scenario_with_progress(
-                &s,
-                &s.default_base_dir(),
-                &opts,
-                &mut |t, d| {
-                    bar.set_position(((t / d).clamp(0.0, 1.0) * 1000.0) as u64);
-                    bar.set_message(format!("{t:.2} s"));
-                },
-            );
-            bar.finish_and_clear();
-            let output = result.with_context(|| format!("running {}", scenario.display()))?;
-            println!("{}", serde_json::to_string_pretty(&output.summary)?);
-            if let Some(a) = &output.adapter {
-                println!("renderer: {a}");
-            }
-            let st = output.stage_times;
-            println!(
-                "stage wall time: features {:.2} s, control {:.2} s, mapping {:.2} s, physics {:.2} s",
-                st.features, st.control, st.mapping, st.physics
-            );
-            if let Some(dir) = &out {
-                println!(
-                    "results in {} ({} files)",
-                    dir.display(),
-                    output.files.len()
-                );
-            }
-            if !output.summary.converged {
-                return Err(NotConverged(output.stop_message).into());
-            }
+            let output = run_with_bar(&s, &opts)
+                .with_context(|| format!("running {}", scenario.display()))?;
+            report_run(&output, out.as_deref())?;
         }
     }
     Ok(())
+}
+
+/// Run with a progress bar on stderr.
+fn run_with_bar(s: &Scenario, opts: &RunOptions) -> Result<runner::RunOutput, RunError> {
+    let bar = ProgressBar::new(1000);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {percent:>3}% sim {msg} [{elapsed_precise}]")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let result = runner::run_scenario_with_progress(s, &s.default_base_dir(), opts, &mut |t, d| {
+        bar.set_position(((t / d).clamp(0.0, 1.0) * 1000.0) as u64);
+        bar.set_message(format!("{t:.2} s"));
+    });
+    bar.finish_and_clear();
+    result
+}
+
+/// Print the summary and where the results are; turn the ending into the exit status.
+fn report_run(output: &runner::RunOutput, out: Option<&std::path::Path>) -> anyhow::Result<()> {
+    println!("{}", serde_json::to_string_pretty(&output.summary)?);
+    if let Some(a) = &output.adapter {
+        println!("renderer: {a}");
+    }
+    let st = output.stage_times;
+    println!(
+        "stage wall time: setup {:.2} s, render {:.2} s, detect {:.2} s, control {:.2} s, mapping {:.2} s, physics {:.2} s, output {:.2} s",
+        st.setup, st.render, st.detect, st.control, st.mapping, st.physics, st.output
+    );
+    if let Some(dir) = out {
+        println!(
+            "results in {} ({} files)",
+            dir.display(),
+            output.files.len()
+        );
+        if !output.foreign_files.is_empty() {
+            println!(
+                "note: {} files in {} were not written by this tool and were left in place",
+                output.foreign_files.len(),
+                dir.display()
+            );
+        }
+    }
+    if let Some(e) = &output.write_error {
+        return Err(anyhow::anyhow!("results could not be written: {e}"));
+    }
+    let code = match output.summary.stop_reason {
+        _ if output.summary.converged => return Ok(()),
+        StopReason::Interrupted => exit::INTERRUPTED,
+        _ => exit::NOT_CONVERGED,
+    };
+    Err(Ended {
+        code,
+        message: format!("the run did not converge: {}", output.stop_message),
+    }
+    .into())
 }

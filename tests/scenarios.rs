@@ -5,12 +5,13 @@
 use std::path::{Path, PathBuf};
 
 use homography_servo::na::{Isometry3, Point2};
-use homography_servo::report::StopReason;
+use homography_servo::outcome::StopReason;
 use homography_servo::scenario::Scenario;
 use homography_servo::sim::arm::{run_arm, FeatureLoss, FeatureSource, ProjectedFeatures};
 use homography_servo::sim::runner::{
     check_scenario, run_scenario, FeatureMode, RunError, RunOptions, RunOutput,
 };
+use homography_servo::sim::NoObserver;
 
 fn setup_env() {
     if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
@@ -215,9 +216,7 @@ impl FeatureSource for LosesFeatures {
     fn observe(&mut self, t_wc: &Isometry3<f64>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
         self.calls += 1;
         if self.calls > self.after {
-            return Err(FeatureLoss {
-                reason: "dot 2 merged with dot 3".into(),
-            });
+            return Err(FeatureLoss::lost("dot 2 merged with dot 3"));
         }
         self.inner.observe(t_wc)
     }
@@ -234,9 +233,9 @@ fn lost_features_mid_run_stop_safely() {
         calls: 0,
         after: 40,
     };
-    let run = run_arm(&mut arm, &mut src, &cfg, &mut |_| {}).unwrap();
-    assert_eq!(run.stop_reason, StopReason::FeaturesLost);
-    assert!(run.stop_message.contains("merged"), "{}", run.stop_message);
+    let run = run_arm(&mut arm, &mut src, &cfg, &mut NoObserver).unwrap();
+    assert_eq!(run.stop.reason, StopReason::FeaturesLost);
+    assert!(run.stop.message.contains("merged"), "{}", run.stop.message);
     assert!(run.rows.len() < 60);
     // Stopped safely: joints at rest after the stop, nothing non-finite.
     let (_, qd) = arm.joint_state();
@@ -271,6 +270,7 @@ fn outputs_frames_and_the_render_command() {
             out_dir: Some(dir.clone()),
             frames: true,
             features: FeatureMode::Rendered,
+            interrupt: None,
         },
     )
     .unwrap();
@@ -334,7 +334,7 @@ fn cli_run_exits_non_zero_when_not_converged() {
         .unwrap();
     assert_eq!(
         out.status.code(),
-        Some(2),
+        Some(3),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );

@@ -4,16 +4,18 @@
 
 use homography_servo::control::{EstimatorConfig, Gains, RegressorForm};
 use homography_servo::na::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use homography_servo::sim::{run_free_flying, DesiredMotion, FreeFlyingConfig, FreeFlyingRun};
+use homography_servo::outcome::StopReason;
+use homography_servo::report::TelemetryRow;
+use homography_servo::sim::{run_free_flying, DesiredMotion, FreeFlyingConfig, RunOutcome};
 
-fn depth_error(run: &FreeFlyingRun, f: &homography_servo::sim::FrameLog) -> f64 {
-    (f.depth_estimate - run.depth_true).abs() / run.depth_true
+fn depth_error(run: &RunOutcome, f: &TelemetryRow) -> f64 {
+    (f.z_hat - run.depth_true).abs() / run.depth_true
 }
 
 /// First time after which the relative depth error stays below `tol`.
-fn time_depth_within(run: &FreeFlyingRun, tol: f64) -> Option<f64> {
+fn time_depth_within(run: &RunOutcome, tol: f64) -> Option<f64> {
     let mut t = None;
-    for f in &run.frames {
+    for f in &run.rows {
         if depth_error(run, f) < tol {
             t.get_or_insert(f.t);
         } else {
@@ -23,17 +25,17 @@ fn time_depth_within(run: &FreeFlyingRun, tol: f64) -> Option<f64> {
     t
 }
 
-fn summary(name: &str, run: &FreeFlyingRun) {
+fn summary(name: &str, run: &RunOutcome) {
     let l = run.last().unwrap();
     println!(
         "{name}: final {:.3e} mm, {:.3e} deg, ẑ/z = {:.5}, depth within 1 % from {:?} s, T = {:?}, reconstruction max {:.3e} mm, stop {:?}",
-        l.translation_error_m * 1e3,
-        l.rotation_error_rad.to_degrees(),
-        l.depth_estimate / run.depth_true,
+        l.translation_error_mm,
+        l.rotation_error_deg,
+        l.z_hat / run.depth_true,
         time_depth_within(run, 0.01),
         run.excitation_time,
-        l.reconstruction_max_error_m * 1e3,
-        run.stop_reason
+        run.reconstruction_max_m.unwrap_or(f64::NAN) * 1e3,
+        run.stop.message
     );
 }
 
@@ -42,20 +44,19 @@ fn regulation_identifies_depth_and_reconstructs() {
     let cfg = FreeFlyingConfig::reference_setup();
     let run = run_free_flying(&cfg).unwrap();
     summary("regulation γ2=1", &run);
-    assert!(run.stop_reason.is_none());
+    assert_eq!(run.stop.reason, StopReason::DurationElapsed);
     let l = run.last().unwrap();
     assert!((l.t - 10.0).abs() < 1e-9);
-    assert!(l.translation_error_m < 1e-5, "{} m", l.translation_error_m);
-    assert!(l.rotation_error_rad.to_degrees() < 1e-3);
+    assert!(
+        (l.translation_error_mm * 1e-3) < 1e-5,
+        "{} m",
+        (l.translation_error_mm * 1e-3)
+    );
+    assert!(l.rotation_error_deg < 1e-3);
     let t1 = time_depth_within(&run, 0.01).expect("depth never within 1 %");
     assert!(t1 < 3.0, "depth within 1 % only from {t1} s");
-    for (a, b) in run
-        .reconstruction_reference
-        .iter()
-        .zip(&run.truth_reference)
-    {
-        assert!((a - b).norm() < 1e-4, "reconstruction {a:?} vs {b:?}");
-    }
+    let worst = run.reconstruction_max_m.expect("reconstruction at the end");
+    assert!(worst < 1e-4, "reconstruction error {worst} m");
     assert!(run.excitation_time.unwrap() < 0.1);
 }
 
@@ -66,7 +67,7 @@ fn gradient_only_converges_in_pose_but_not_in_depth() {
     let run = run_free_flying(&cfg).unwrap();
     summary("regulation γ2=0", &run);
     let l = run.last().unwrap();
-    assert!(l.translation_error_m < 1e-5 && l.rotation_error_rad.to_degrees() < 1e-3);
+    assert!((l.translation_error_mm * 1e-3) < 1e-5 && l.rotation_error_deg < 1e-3);
     let e = depth_error(&run, l);
     assert!(e > 0.2, "gradient-only depth error only {e}");
     // And the concurrent-learning run, same set-up, identifies it (both sides asserted).
@@ -85,12 +86,12 @@ fn tracking_setup() -> FreeFlyingConfig {
     cfg
 }
 
-fn max_error_last(run: &FreeFlyingRun, seconds: f64) -> f64 {
+fn max_error_last(run: &RunOutcome, seconds: f64) -> f64 {
     let t_end = run.last().unwrap().t;
-    run.frames
+    run.rows
         .iter()
         .filter(|f| f.t >= t_end - seconds)
-        .map(|f| f.translation_error_m)
+        .map(|f| f.translation_error_mm * 1e-3)
         .fold(0.0, f64::max)
 }
 
@@ -134,12 +135,13 @@ fn exponential_convergence_rate() {
             .min(cfg.servo.estimator.gamma2 * lambda_z);
     // Least-squares slope of log‖η‖ over [T + 0.5, 6] s (before rounding floors).
     let pts: Vec<(f64, f64)> = run
-        .frames
+        .rows
         .iter()
         .filter(|f| f.t >= t0 + 0.5 && f.t <= 6.0)
         .map(|f| {
-            let z = f.depth_estimate - run.depth_true;
-            let eta = (f.e_omega.norm_squared() + f.e_v.norm_squared() + z * z).sqrt();
+            let z = f.z_hat - run.depth_true;
+            let sq = |v: &[f64; 3]| v.iter().map(|x| x * x).sum::<f64>();
+            let eta = (sq(&f.e_omega) + sq(&f.e_v) + z * z).sqrt();
             (f.t, eta.ln())
         })
         .collect();
@@ -164,20 +166,29 @@ fn rotation_decay_is_exactly_geometric() {
     cfg.camera_rate_hz = 30.0;
     cfg.duration_s = 7.0;
     cfg.reference_pose = Some(Isometry3::identity()); // reference at the desired pose
+                                                      // The camera starts at the goal position and moves ~10 mm while it turns: no growth
+                                                      // limit for this check of the rotation law alone.
+    cfg.stop.max_error_growth = f64::INFINITY;
     cfg.initial_pose = Isometry3::from_parts(
         Translation3::new(0.0, 0.0, 0.0),
         UnitQuaternion::from_scaled_axis(Vector3::new(0.0, 0.0, 1.0) * 35f64.to_radians()),
     );
     let run = run_free_flying(&cfg).unwrap();
+    assert_eq!(
+        run.stop.reason,
+        StopReason::DurationElapsed,
+        "{}",
+        run.stop.message
+    );
     let k = run
-        .frames
+        .rows
         .iter()
-        .position(|f| f.rotation_error_rad.to_degrees() < 0.1)
+        .position(|f| f.rotation_error_deg < 0.1)
         .unwrap();
     println!("rotation below 0.1° after {k} steps");
     assert_eq!(k, 173);
     let predicted = 35.0 * (1.0 - 1.0 / 30.0f64).powi(100);
-    assert!((run.frames[100].rotation_error_rad.to_degrees() - predicted).abs() < 1e-9);
+    assert!((run.rows[100].rotation_error_deg - predicted).abs() < 1e-9);
 }
 
 fn thirty_hz(noise: f64, form: RegressorForm) -> FreeFlyingConfig {
@@ -208,10 +219,10 @@ fn thirty_hz_camera_identifies_depth() {
             let e = depth_error(&run, l);
             println!(
                 "30 Hz σ = {noise} px {form:?}: ẑ/z = {:.5} (error {:.3} %), pose {:.3} mm {:.4}°",
-                l.depth_estimate / run.depth_true,
+                l.z_hat / run.depth_true,
                 100.0 * e,
-                l.translation_error_m * 1e3,
-                l.rotation_error_rad.to_degrees()
+                l.translation_error_mm,
+                l.rotation_error_deg
             );
             assert!(e < tol, "σ = {noise}, {form:?}: depth error {e}");
         }
@@ -224,10 +235,10 @@ fn runs_are_deterministic_and_latency_is_tolerated() {
     cfg.latency_frames = 1;
     let a = run_free_flying(&cfg).unwrap();
     let b = run_free_flying(&cfg).unwrap();
-    assert_eq!(a, b, "same scenario and seed, same log");
+    assert_eq!(a.rows, b.rows, "same scenario and seed, same log");
     cfg.seed += 1;
     let c = run_free_flying(&cfg).unwrap();
-    assert_ne!(a, c, "another seed, other noise");
+    assert_ne!(a.rows, c.rows, "another seed, other noise");
     // Noise-free with one frame of latency: still converges.
     let mut clean = thirty_hz(0.0, RegressorForm::Integral { window_frames: 10 });
     clean.latency_frames = 1;
@@ -235,11 +246,13 @@ fn runs_are_deterministic_and_latency_is_tolerated() {
     let l = run.last().unwrap();
     println!(
         "30 Hz, 1 frame latency: {:.4} mm, {:.5}°, ẑ/z = {:.4}",
-        l.translation_error_m * 1e3,
-        l.rotation_error_rad.to_degrees(),
-        l.depth_estimate / run.depth_true
+        l.translation_error_mm,
+        l.rotation_error_deg,
+        l.z_hat / run.depth_true
     );
-    assert!(l.translation_error_m < 1e-4 && (l.depth_estimate / run.depth_true - 1.0).abs() < 0.02);
+    assert!(
+        (l.translation_error_mm * 1e-3) < 1e-4 && (l.z_hat / run.depth_true - 1.0).abs() < 0.02
+    );
 }
 
 #[test]

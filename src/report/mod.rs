@@ -1,5 +1,10 @@
-//! Telemetry CSV, summary JSON and plots (issue 6). No simulation dependency: the runner
-//! hands rows and facts in; this module writes files. (Frame dumps are the renderer's.)
+//! Telemetry CSV, summary JSON, plots and the output folder. No simulation dependency: the
+//! runner hands rows and facts in; this module writes files.
+//!
+//! Every file is written under a hidden partial name and renamed into place when whole
+//! ([`write_atomic`], [`TelemetryWriter`]), so a crash never leaves half a file under a
+//! real name; [`OutDir`] checks the folder is writable before a run and removes what the
+//! previous run into it wrote (and only that).
 //!
 //! - [`TelemetryWriter`] writes `telemetry.csv`, one [`TelemetryRow`] per camera frame;
 //!   [`read_telemetry_csv`] reads it back.
@@ -8,15 +13,18 @@
 //! - [`plot_errors`], [`plot_depth`], [`plot_feature_paths`], [`plot_joints`],
 //!   [`plot_camera_path`] (or [`write_standard_plots`]) draw PNGs.
 
+mod out_dir;
 mod plots;
 mod summary;
 mod telemetry;
+
+pub use out_dir::{partial_path, save_png_atomic, write_atomic, OutDir, PreviousRun, MANIFEST};
 
 pub use plots::{
     font_available, plot_camera_path, plot_depth, plot_errors, plot_feature_paths, plot_joints,
     registered_font, write_standard_plots, PlotInputs, PlotOptions,
 };
-pub use summary::{time_below, ConvergenceCriteria, StopReason, Summary, SummaryInputs};
+pub use summary::{time_below, Summary, SummaryInputs};
 pub use telemetry::{
     read_telemetry_csv, telemetry_header, Telemetry, TelemetryRow, TelemetryWriter,
 };
@@ -155,6 +163,7 @@ pub(crate) mod test_support {
                     position_limited: k % 7 == 0,
                     velocity_saturated: k % 11 == 0,
                     damped: k % 13 == 0,
+                    features_valid: t <= 2.0,
                     features: (0..4)
                         .map(|i| {
                             if i == 3 && t > 2.0 {

@@ -109,11 +109,7 @@ where
     }
     let img = image::RgbImage::from_raw(opts.width, opts.height, buf)
         .ok_or_else(|| plot_err(path, "buffer size mismatch"))?;
-    img.save_with_format(path, image::ImageFormat::Png)
-        .map_err(|e| ReportError::Image {
-            path: path.to_path_buf(),
-            source: e,
-        })
+    super::save_png_atomic(&image::DynamicImage::ImageRgb8(img), path)
 }
 
 fn s<E: std::fmt::Debug>(e: E) -> String {

@@ -5,57 +5,18 @@ use super::ReportError;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// Why a run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum StopReason {
-    /// The convergence criteria held for the hold time (with `stop_when_converged`).
-    Converged,
-    /// The configured duration elapsed.
-    DurationElapsed,
-    /// An error grew past a divergence limit.
-    Diverged,
-    /// Features were lost and the feature-loss policy ended the run.
-    FeaturesLost,
-    /// The run was interrupted (e.g. Ctrl-C).
-    Interrupted,
-    /// A stage of the loop failed (the log says which).
-    Failed,
-}
-
-/// The tolerances that define convergence (from the scenario's `[stop]`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ConvergenceCriteria {
-    /// Translation error tolerance, mm.
-    pub translation_tol_mm: f64,
-    /// Rotation error tolerance, degrees.
-    pub rotation_tol_deg: f64,
-    /// Relative depth error tolerance, if depth convergence is required.
-    pub depth_tol: Option<f64>,
-    /// How long the errors must stay under the tolerances, seconds.
-    pub hold_s: f64,
-}
-
-impl Default for ConvergenceCriteria {
-    fn default() -> Self {
-        Self {
-            translation_tol_mm: 1.0,
-            rotation_tol_deg: 0.1,
-            depth_tol: None,
-            hold_s: 1.0,
-        }
-    }
-}
+use crate::outcome::{converged, FrameErrors};
+pub use crate::outcome::{Stage, StageTimes, Stop, StopCriteria, StopReason};
 
 /// What the summary needs besides the telemetry rows.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SummaryInputs {
     /// Scenario description or name, copied into the summary.
     pub scenario: String,
-    /// Why the run ended.
-    pub stop_reason: StopReason,
-    /// Convergence criteria used for `converged`.
-    pub criteria: ConvergenceCriteria,
+    /// How the run ended.
+    pub stop: Stop,
+    /// The scenario's stop criteria (they define `converged`).
+    pub criteria: StopCriteria,
     /// λ_z threshold of the finite-excitation test.
     pub excitation_threshold: f64,
     /// Scene-reconstruction RMS error over the features at the end, mm (runner computes).
@@ -65,8 +26,13 @@ pub struct SummaryInputs {
     /// Joint position limits (lower, upper), one per joint; empty when there is no arm.
     /// Unbounded joints use infinite limits.
     pub joint_limits: Vec<(f64, f64)>,
-    /// Wall-clock duration of the run, seconds.
+    /// Largest joint-limit excursion over every physics step, when the runner saw them;
+    /// otherwise it is taken from the rows' joint positions.
+    pub max_joint_limit_violation: Option<f64>,
+    /// Wall-clock duration of the whole run, set-up and output included, seconds.
     pub wall_time_s: f64,
+    /// Where the wall time went.
+    pub stage_times: StageTimes,
 }
 
 /// The headline numbers of a run, written as `summary.json`. Absent values (never reached,
@@ -75,14 +41,22 @@ pub struct SummaryInputs {
 pub struct Summary {
     /// Scenario description or name.
     pub scenario: String,
-    /// Whether the convergence criteria held over the last `hold_s` seconds of the run.
+    /// Whether the run ended normally and the convergence criteria held over the last
+    /// `hold_s` seconds of it ([`crate::outcome::converged`]).
     pub converged: bool,
     /// Why the run ended.
     pub stop_reason: StopReason,
+    /// The same in words, with the time and the cause.
+    pub stop_message: String,
+    /// The stage that failed, for `pipeline-failed` and `write-failed`.
+    pub failed_stage: Option<Stage>,
     /// Simulated time at the last frame, seconds.
     pub simulated_time_s: f64,
     /// Number of camera frames.
     pub frames: usize,
+    /// Frames whose features reached the controller (latency warm-up, loss and dropout
+    /// frames do not).
+    pub frames_with_features: usize,
     /// Translation error at the last frame, mm.
     pub final_translation_error_mm: Option<f64>,
     /// Rotation error at the last frame, degrees.
@@ -112,10 +86,12 @@ pub struct Summary {
     pub position_limited_fraction: Option<f64>,
     /// Fraction of frames with saturated joint velocities.
     pub velocity_saturated_fraction: Option<f64>,
-    /// Wall-clock duration, seconds.
+    /// Wall-clock duration of the whole run (set-up and output included), seconds.
     pub wall_time_s: f64,
-    /// Simulated time / wall time.
+    /// Simulated time / `wall_time_s`.
     pub realtime_factor: Option<f64>,
+    /// Where the wall time went, seconds per stage.
+    pub stage_times_s: StageTimes,
 }
 
 /// The time after which `values` stays strictly below `threshold`: the time of the first
@@ -142,7 +118,21 @@ fn finite(v: f64) -> Option<f64> {
     v.is_finite().then_some(v)
 }
 
-fn relative_depth_error(r: &TelemetryRow) -> f64 {
+/// The largest excursion of any joint past its limits over the rows (0 = none).
+fn rows_limit_violation(rows: &[TelemetryRow], limits: &[(f64, f64)]) -> f64 {
+    let mut worst = 0.0f64;
+    for r in rows {
+        for (q, (lo, hi)) in r.q.iter().zip(limits) {
+            let v = (lo - q).max(q - hi);
+            if v.is_finite() && v > worst {
+                worst = v;
+            }
+        }
+    }
+    worst
+}
+
+pub(crate) fn relative_depth_error(r: &TelemetryRow) -> f64 {
     if r.depth_true.is_finite() && r.depth_true > 0.0 && r.z_hat.is_finite() {
         (r.z_hat - r.depth_true).abs() / r.depth_true
     } else {
@@ -161,39 +151,19 @@ impl Summary {
         let depth: Vec<f64> = rows.iter().map(relative_depth_error).collect();
         let last = rows.last();
         let simulated = last.and_then(|r| finite(r.t)).unwrap_or(0.0);
-        let crit = &inputs.criteria;
-
-        // Converged: every criterion held since a time at least hold_s before the end.
-        let converged = last.is_some() && {
-            let held = |v: &[f64], tol: f64| {
-                time_below(&times, v, tol).is_some_and(|t0| simulated - t0 >= crit.hold_s - 1e-9)
-            };
-            held(&trans, crit.translation_tol_mm)
-                && held(&rot, crit.rotation_tol_deg)
-                && crit.depth_tol.is_none_or(|d| held(&depth, d))
-        };
-
+        let frame_errors: Vec<FrameErrors> = rows.iter().map(TelemetryRow::frame_errors).collect();
         let excitation_time_s = rows
             .iter()
             .find(|r| r.lambda_z.is_finite() && r.lambda_z > inputs.excitation_threshold)
             .and_then(|r| finite(r.t));
-
         let max_violation = if inputs.joint_limits.is_empty() {
             None
         } else {
-            let mut worst = 0.0f64;
-            for r in rows {
-                for (q, (lo, hi)) in r.q.iter().zip(&inputs.joint_limits) {
-                    if !q.is_finite() {
-                        continue;
-                    }
-                    let v = (lo - q).max(q - hi);
-                    if v.is_finite() && v > worst {
-                        worst = v;
-                    }
-                }
-            }
-            Some(worst)
+            Some(
+                inputs
+                    .max_joint_limit_violation
+                    .unwrap_or_else(|| rows_limit_violation(rows, &inputs.joint_limits)),
+            )
         };
         let fraction = |f: fn(&TelemetryRow) -> bool| {
             if rows.is_empty() || inputs.joint_limits.is_empty() {
@@ -202,9 +172,6 @@ impl Summary {
                 Some(rows.iter().filter(|r| f(r)).count() as f64 / rows.len() as f64)
             }
         };
-
-        let depth_true_m = last.and_then(|r| finite(r.depth_true));
-        let depth_estimate_m = last.and_then(|r| finite(r.z_hat));
         let wall = if inputs.wall_time_s.is_finite() && inputs.wall_time_s >= 0.0 {
             inputs.wall_time_s
         } else {
@@ -212,16 +179,19 @@ impl Summary {
         };
         Summary {
             scenario: inputs.scenario.clone(),
-            converged,
-            stop_reason: inputs.stop_reason,
+            converged: converged(&inputs.criteria, inputs.stop.reason, &frame_errors),
+            stop_reason: inputs.stop.reason,
+            stop_message: inputs.stop.message.clone(),
+            failed_stage: inputs.stop.stage,
             simulated_time_s: simulated,
             frames: rows.len(),
+            frames_with_features: rows.iter().filter(|r| r.features_valid).count(),
             final_translation_error_mm: last.and_then(|r| finite(r.translation_error_mm)),
             final_rotation_error_deg: last.and_then(|r| finite(r.rotation_error_deg)),
             time_to_1mm_s: time_below(&times, &trans, 1.0),
             time_to_0_1deg_s: time_below(&times, &rot, 0.1),
-            depth_true_m,
-            depth_estimate_m,
+            depth_true_m: last.and_then(|r| finite(r.depth_true)),
+            depth_estimate_m: last.and_then(|r| finite(r.z_hat)),
             depth_relative_error: last.and_then(|r| finite(relative_depth_error(r))),
             time_to_depth_1pct_s: time_below(&times, &depth, 0.01),
             excitation_time_s,
@@ -232,6 +202,7 @@ impl Summary {
             velocity_saturated_fraction: fraction(|r| r.velocity_saturated),
             wall_time_s: wall,
             realtime_factor: (wall > 0.0).then(|| simulated / wall).and_then(finite),
+            stage_times_s: inputs.stage_times,
         }
     }
 
@@ -242,7 +213,7 @@ impl Summary {
             path: path.to_path_buf(),
             source: e,
         })?;
-        std::fs::write(path, text + "\n").map_err(|e| ReportError::io(path, e))
+        super::write_atomic(path, (text + "\n").as_bytes())
     }
 }
 
@@ -254,13 +225,15 @@ mod tests {
     fn inputs() -> SummaryInputs {
         SummaryInputs {
             scenario: "synthetic".into(),
-            stop_reason: StopReason::DurationElapsed,
-            criteria: ConvergenceCriteria::default(),
+            stop: Stop::duration_elapsed(),
+            criteria: StopCriteria::default(),
             excitation_threshold: 1e-3,
             reconstruction_rms_error_mm: Some(0.5),
             reconstruction_max_error_mm: None,
             joint_limits: vec![(-1.0, 1.0), (-0.19, 1.0)],
+            max_joint_limit_violation: None,
             wall_time_s: 2.0,
+            stage_times: StageTimes::default(),
         }
     }
 

@@ -33,6 +33,9 @@ pub struct TelemetryRow {
     pub velocity_saturated: bool,
     /// The damped least-squares mapping was near a singularity (damping active).
     pub damped: bool,
+    /// Features reached the controller this frame. False during the latency warm-up and
+    /// on frames that lost or dropped their features (their feature cells are empty).
+    pub features_valid: bool,
     /// Detected feature pixels [u, v] in feature order; `None` when not detected.
     pub features: Vec<Option<[f64; 2]>>,
     /// Ground truth: distance between the current and desired camera positions, mm.
@@ -43,9 +46,22 @@ pub struct TelemetryRow {
     pub depth_true: f64,
 }
 
+impl TelemetryRow {
+    /// The ground-truth errors the stop criteria look at.
+    pub fn frame_errors(&self) -> crate::outcome::FrameErrors {
+        crate::outcome::FrameErrors {
+            t: self.t,
+            translation_mm: self.translation_error_mm,
+            rotation_deg: self.rotation_error_deg,
+            depth_relative: super::summary::relative_depth_error(self),
+        }
+    }
+}
+
 /// The CSV columns for an arm with `dof` joints and `n_features` features:
 /// `t, e_v_x.., e_w_x.., vcmd_x, vcmd_y, vcmd_z, wcmd_x.., vreal_x.., wreal_x.., z_hat,
-/// lambda_z, q0.., qd0.., position_limited, velocity_saturated, damped, u0, v0, u1, v1, ..,
+/// lambda_z, q0.., qd0.., position_limited, velocity_saturated, damped, features_valid, u0,
+/// v0, u1, v1, ..,
 /// translation_error_mm, rotation_error_deg, depth_true`.
 pub fn telemetry_header(dof: usize, n_features: usize) -> Vec<String> {
     let mut h: Vec<String> = vec!["t".into()];
@@ -69,6 +85,7 @@ pub fn telemetry_header(dof: usize, n_features: usize) -> Vec<String> {
     h.push("position_limited".into());
     h.push("velocity_saturated".into());
     h.push("damped".into());
+    h.push("features_valid".into());
     for i in 0..n_features {
         h.push(format!("u{i}"));
         h.push(format!("v{i}"));
@@ -79,11 +96,16 @@ pub fn telemetry_header(dof: usize, n_features: usize) -> Vec<String> {
     h
 }
 
-/// Writes `telemetry.csv` row by row (buffered; call [`TelemetryWriter::finish`]).
+/// Streams `telemetry.csv` row by row. Rows go to a hidden partial file next to it
+/// ([`super::partial_path`]), flushed after every row; [`TelemetryWriter::finish`] renames
+/// it into place, so the file under its real name is always whole. A writer dropped
+/// without `finish` removes its partial file.
 #[derive(Debug)]
 pub struct TelemetryWriter {
     out: BufWriter<File>,
     path: PathBuf,
+    partial: PathBuf,
+    finished: bool,
     dof: usize,
     n_features: usize,
     rows: usize,
@@ -97,16 +119,21 @@ impl TelemetryWriter {
         n_features: usize,
     ) -> Result<Self, ReportError> {
         let path = path.as_ref().to_path_buf();
-        let file = File::create(&path).map_err(|e| ReportError::io(&path, e))?;
+        let partial = super::partial_path(&path);
+        let file = File::create(&partial).map_err(|e| ReportError::io(&path, e))?;
         let mut w = Self {
             out: BufWriter::new(file),
             path,
+            partial,
+            finished: false,
             dof,
             n_features,
             rows: 0,
         };
         let header = telemetry_header(dof, n_features).join(",");
-        writeln!(w.out, "{header}").map_err(|e| ReportError::io(&w.path, e))?;
+        writeln!(w.out, "{header}")
+            .and_then(|_| w.out.flush())
+            .map_err(|e| ReportError::io(&w.path, e))?;
         Ok(w)
     }
 
@@ -148,7 +175,12 @@ impl TelemetryWriter {
         cells.push(num(row.lambda_z));
         cells.extend(row.q.iter().map(|v| num(*v)));
         cells.extend(row.qd.iter().map(|v| num(*v)));
-        for b in [row.position_limited, row.velocity_saturated, row.damped] {
+        for b in [
+            row.position_limited,
+            row.velocity_saturated,
+            row.damped,
+            row.features_valid,
+        ] {
             cells.push(if b { "1".into() } else { "0".into() });
         }
         for f in &row.features {
@@ -166,22 +198,35 @@ impl TelemetryWriter {
         cells.push(num(row.translation_error_mm));
         cells.push(num(row.rotation_error_deg));
         cells.push(num(row.depth_true));
-        writeln!(self.out, "{}", cells.join(",")).map_err(|e| ReportError::io(&self.path, e))?;
+        writeln!(self.out, "{}", cells.join(","))
+            .and_then(|_| self.out.flush())
+            .map_err(|e| ReportError::io(&self.path, e))?;
         self.rows += 1;
         Ok(())
     }
 
-    /// Flush and close; returns the number of rows written.
+    /// Flush, close and move the file into place; returns the number of rows written.
     pub fn finish(mut self) -> Result<usize, ReportError> {
         self.out
             .flush()
+            .and_then(|_| self.out.get_ref().sync_data())
             .map_err(|e| ReportError::io(&self.path, e))?;
+        std::fs::rename(&self.partial, &self.path).map_err(|e| ReportError::io(&self.path, e))?;
+        self.finished = true;
         Ok(self.rows)
     }
 }
 
+impl Drop for TelemetryWriter {
+    fn drop(&mut self) {
+        if !self.finished {
+            let _ = std::fs::remove_file(&self.partial);
+        }
+    }
+}
+
 fn telemetry_width(dof: usize, n_features: usize) -> usize {
-    1 + 3 + 3 + 6 + 6 + 2 + 2 * dof + 3 + 2 * n_features + 3
+    1 + 3 + 3 + 6 + 6 + 2 + 2 * dof + 4 + 2 * n_features + 3
 }
 
 /// Shortest round-trip decimal; empty for non-finite values.
@@ -264,7 +309,7 @@ pub fn read_telemetry_csv(path: impl AsRef<Path>) -> Result<Telemetry, ReportErr
         let zl = c.vec(2)?;
         let q = c.vec(dof)?;
         let qd = c.vec(dof)?;
-        let flags = c.vec(3)?;
+        let flags = c.vec(4)?;
         let mut features = Vec::with_capacity(n_features);
         for _ in 0..n_features {
             let u = c.opt()?;
@@ -288,6 +333,7 @@ pub fn read_telemetry_csv(path: impl AsRef<Path>) -> Result<Telemetry, ReportErr
             position_limited: flags[0] != 0.0,
             velocity_saturated: flags[1] != 0.0,
             damped: flags[2] != 0.0,
+            features_valid: flags[3] != 0.0,
             features,
             translation_error_mm: truth[0],
             rotation_error_deg: truth[1],

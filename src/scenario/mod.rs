@@ -19,7 +19,7 @@ pub use motion::{standoff_pose, DesiredMotion};
 pub use sections::{
     default_target_pose, CameraConfig, ControlConfig, DesiredConfig, DesiredKind, EstimatorConfig,
     EstimatorForm, FeatureLossPolicy, Gain, InitialConfig, InitialDepth, OutputConfig, PoseConfig,
-    ReferenceConfig, ReferenceKind, RobotConfig, SimConfig, SimMode, StopConfig, TargetConfig,
+    ReferenceConfig, ReferenceKind, RobotConfig, SimConfig, SimMode, StopCriteria, TargetConfig,
     TargetPattern, Waypoint,
 };
 
@@ -52,7 +52,7 @@ pub struct Scenario {
     /// `[sim]`: rates, duration, seed, mode.
     pub sim: SimConfig,
     /// `[stop]`: convergence and abort criteria.
-    pub stop: StopConfig,
+    pub stop: StopCriteria,
     /// `[output]`: frame dumps and plots.
     pub output: OutputConfig,
     /// Where the scenario came from (file path or given name); used in error messages.

@@ -522,60 +522,9 @@ impl SimConfig {
     }
 }
 
-/// What to do when features leave the image or are not detected.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum FeatureLossPolicy {
-    /// End the run (stop reason "features-lost").
-    #[default]
-    Stop,
-    /// Command zero velocity and keep going until the features come back or the grace time
-    /// runs out.
-    Hold,
-}
-
-/// `[stop]`: convergence and abort criteria (ground truth from the simulator).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct StopConfig {
-    /// Converged when the camera–desired translation error is below this, mm, > 0.
-    pub translation_tol_mm: f64,
-    /// ... and the rotation error below this, degrees, > 0.
-    pub rotation_tol_deg: f64,
-    /// ... and, when given, |ẑ₁* − z₁*| / z₁* below this (relative, > 0).
-    pub depth_tol: Option<f64>,
-    /// The errors must stay under the tolerances for this long, seconds, ≥ 0.
-    pub hold_s: f64,
-    /// End the run once converged (otherwise run for `sim.duration_s`).
-    pub stop_when_converged: bool,
-    /// Diverged when the translation error exceeds this multiple of its initial value, > 1.
-    pub max_error_growth: f64,
-    /// Diverged when the translation error exceeds this, mm, > 0.
-    pub max_translation_error_mm: f64,
-    /// Diverged when the rotation error exceeds this, degrees, in (0, 180].
-    pub max_rotation_error_deg: f64,
-    /// "stop" or "hold" when features are lost.
-    pub on_feature_loss: FeatureLossPolicy,
-    /// Frames features may stay lost before the policy applies ("hold": before the run ends).
-    pub feature_loss_grace_frames: u32,
-}
-
-impl Default for StopConfig {
-    fn default() -> Self {
-        Self {
-            translation_tol_mm: 1.0,
-            rotation_tol_deg: 0.1,
-            depth_tol: None,
-            hold_s: 1.0,
-            stop_when_converged: false,
-            max_error_growth: 10.0,
-            max_translation_error_mm: 500.0,
-            max_rotation_error_deg: 120.0,
-            on_feature_loss: FeatureLossPolicy::Stop,
-            feature_loss_grace_frames: 0,
-        }
-    }
-}
+/// `[stop]`: convergence and abort criteria (ground truth from the simulator); the
+/// library's own type, so every default is defined once, in [`crate::outcome`].
+pub use crate::outcome::{FeatureLossPolicy, StopCriteria};
 
 /// `[output]`: what the run writes besides telemetry and summary.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -595,18 +544,6 @@ impl Default for OutputConfig {
             frames_every: 0,
             write_outside_view: false,
             plots: true,
-        }
-    }
-}
-
-impl StopConfig {
-    /// The convergence tolerances in the form the report's summary takes.
-    pub fn criteria(&self) -> crate::report::ConvergenceCriteria {
-        crate::report::ConvergenceCriteria {
-            translation_tol_mm: self.translation_tol_mm,
-            rotation_tol_deg: self.rotation_tol_deg,
-            depth_tol: self.depth_tol,
-            hold_s: self.hold_s,
         }
     }
 }

@@ -1,14 +1,16 @@
 //! The ideal free-flying camera bed: a fast mode, like ViSP's vpSimulatorCamera but with
 //! the full homography front end in the loop.
 
+use super::core::{LoopCore, Timing};
+use super::outcome::{FrameEvent, NoObserver, RunObserver, RunOutcome};
 use super::source::{prepare_servo, FeatureSource, ProjectedFeatures, ServoSetup};
 use crate::camera::Intrinsics;
-use crate::control::{
-    EstimatorConfig, Gains, RealisedMotion, ServoConfig, ServoError, ServoOutput,
-};
+use crate::control::{EstimatorConfig, Gains, RealisedMotion, ServoConfig, ServoError};
 use crate::geometry::{log_so3, se3_exp_body, Twist};
 use crate::homography::{EstimateOptions, NormalTrackerConfig};
-use crate::na::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
+use crate::na::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use crate::outcome::{Stop, StopCriteria};
+use crate::report::TelemetryRow;
 
 /// Errors of a simulation bed.
 #[derive(Debug, thiserror::Error)]
@@ -71,6 +73,8 @@ pub struct FreeFlyingConfig {
     pub seed: u64,
     /// Half window (samples) of the desired-trajectory smoother.
     pub trajectory_half_window: usize,
+    /// Stop criteria (divergence, convergence, feature loss).
+    pub stop: StopCriteria,
 }
 
 impl FreeFlyingConfig {
@@ -118,86 +122,34 @@ impl FreeFlyingConfig {
             latency_frames: 0,
             seed: 1,
             trajectory_half_window: 4,
+            stop: StopCriteria::default(),
         }
-    }
-}
-
-/// One camera frame of a free-flying run.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FrameLog {
-    /// Frame time.
-    pub t: f64,
-    /// Ground-truth camera pose.
-    pub pose: Isometry3<f64>,
-    /// Ground-truth desired pose.
-    pub desired_pose: Isometry3<f64>,
-    /// ‖p_wc − p_wd‖, metres.
-    pub translation_error_m: f64,
-    /// Angle of R_wcᵀ R_wd, radians.
-    pub rotation_error_rad: f64,
-    /// e_v.
-    pub e_v: Vector3<f64>,
-    /// e_ω.
-    pub e_omega: Vector3<f64>,
-    /// ẑ_1* used at this frame.
-    pub depth_estimate: f64,
-    /// λ_z.
-    pub lambda_z: f64,
-    /// Commanded twist.
-    pub command: Twist,
-    /// Largest reconstruction error over the features in F*, metres.
-    pub reconstruction_max_error_m: f64,
-}
-
-/// The result of a free-flying run.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FreeFlyingRun {
-    /// One entry per processed frame.
-    pub frames: Vec<FrameLog>,
-    /// The true z_1*.
-    pub depth_true: f64,
-    /// Finite-excitation time T (first λ_z > 0).
-    pub excitation_time: Option<f64>,
-    /// Why the run stopped early (features lost, pipeline failure), if it did.
-    pub stop_reason: Option<String>,
-    /// Reconstructed feature coordinates in F* at the last frame.
-    pub reconstruction_reference: Vec<Vector3<f64>>,
-    /// True feature coordinates in F*.
-    pub truth_reference: Vec<Vector3<f64>>,
-}
-
-impl FreeFlyingRun {
-    /// The last frame.
-    pub fn last(&self) -> Option<&FrameLog> {
-        self.frames.last()
     }
 }
 
 /// Run the ideal free-flying camera bed: the camera pose is integrated exactly from the
 /// commanded twist (SE(3) exponential, twist held between frames); points are projected
 /// with A, optionally with seeded pixel noise and latency; the full homography front end,
-/// controller and estimator run on every frame.
-pub fn run_free_flying(cfg: &FreeFlyingConfig) -> Result<FreeFlyingRun, SimError> {
-    if !(cfg.camera_rate_hz.is_finite() && cfg.camera_rate_hz > 0.0) {
-        return Err(SimError::InvalidConfig {
-            field: "camera_rate_hz",
-            why: format!("{} is not a positive rate", cfg.camera_rate_hz),
-        });
-    }
-    if !(cfg.duration_s.is_finite() && cfg.duration_s > 0.0) {
-        return Err(SimError::InvalidConfig {
-            field: "duration_s",
-            why: format!("{} is not a positive duration", cfg.duration_s),
-        });
-    }
+/// controller and estimator run on every frame. Returns the same [`RunOutcome`] as the
+/// arm loop (no joint columns); the realised twist is the command.
+pub fn run_free_flying(cfg: &FreeFlyingConfig) -> Result<RunOutcome, SimError> {
+    run_free_flying_observed(cfg, &mut NoObserver)
+}
+
+/// [`run_free_flying`] with an observer (progress, streaming telemetry, interrupts).
+pub fn run_free_flying_observed(
+    cfg: &FreeFlyingConfig,
+    observer: &mut dyn RunObserver,
+) -> Result<RunOutcome, SimError> {
+    let started = std::time::Instant::now();
     if !(cfg.pixel_noise_px.is_finite() && cfg.pixel_noise_px >= 0.0) {
         return Err(SimError::InvalidConfig {
             field: "pixel_noise_px",
             why: format!("{} must be ≥ 0", cfg.pixel_noise_px),
         });
     }
-    let dt = 1.0 / cfg.camera_rate_hz;
-    let frames = (cfg.duration_s * cfg.camera_rate_hz).round() as usize;
+    let dt_nominal = 1.0 / cfg.camera_rate_hz;
+    let timing = Timing::new(cfg.camera_rate_hz, cfg.duration_s, dt_nominal)?;
     let mut source = ProjectedFeatures::new(
         cfg.servo.intrinsics,
         cfg.points_world.clone(),
@@ -205,104 +157,134 @@ pub fn run_free_flying(cfg: &FreeFlyingConfig) -> Result<FreeFlyingRun, SimError
         cfg.seed,
     );
     let reference_pose = cfg.reference_pose.unwrap_or(cfg.initial_pose);
-    let (mut servo, _) = prepare_servo(
+    let (servo, desired_pixels) = prepare_servo(
         &mut source,
         &reference_pose,
         &cfg.initial_pose,
         &ServoSetup {
             servo: &cfg.servo,
             desired: &cfg.desired,
-            frames,
-            frame_dt: dt,
+            frames: timing.frames,
+            frame_dt: timing.frame_dt,
             trajectory_half_window: cfg.trajectory_half_window,
         },
     )?;
-
     let truth_reference: Vec<Vector3<f64>> = cfg
         .points_world
         .iter()
         .map(|p| reference_pose.inverse_transform_point(p).coords)
         .collect();
-    let depth_true = truth_reference[0].z;
+    let mut run = FreeFlyingLoop {
+        core: LoopCore::new(servo, cfg.latency_frames, cfg.stop, cfg.points_world.len()),
+        depth_true: truth_reference.first().map_or(f64::NAN, |p| p.z),
+        pose: cfg.initial_pose,
+        command: Twist::zero(),
+        last_integral: Twist::zero(),
+        rows: Vec::with_capacity(timing.frames + 1),
+        camera_poses: Vec::with_capacity(timing.frames + 1),
+        desired_poses: Vec::with_capacity(timing.frames + 1),
+    };
+    run.core.times.setup = started.elapsed().as_secs_f64();
+    let stop = run.frames(&mut source, cfg, timing, observer);
+    let (reconstruction_rms_m, reconstruction_max_m) =
+        run.core.reconstruction_errors(&truth_reference);
+    Ok(RunOutcome {
+        rows: run.rows,
+        stop,
+        depth_true: run.depth_true,
+        excitation_time: run.core.servo.estimator().excitation_time(),
+        reconstruction_rms_m,
+        reconstruction_max_m,
+        max_joint_limit_violation: None,
+        camera_poses: run.camera_poses,
+        desired_poses: run.desired_poses,
+        desired_features: desired_pixels.iter().map(|p| [p.x, p.y]).collect(),
+        stage_times: run.core.times,
+    })
+}
 
-    let mut pose = cfg.initial_pose;
-    let mut command = Twist::zero();
-    let mut last_integral = Twist::zero();
-    // Images in flight: (capture time, pixels, realised motion up to that time).
-    let mut queue: std::collections::VecDeque<(f64, Vec<Point2<f64>>, RealisedMotion)> =
-        Default::default();
-    let mut logs = Vec::with_capacity(frames);
-    let mut stop_reason = None;
-    let mut last_out: Option<ServoOutput> = None;
-    for k in 0..=frames {
-        let t = k as f64 * dt;
-        match source.observe(&pose) {
-            Ok(px) => queue.push_back((
-                t,
-                px,
-                RealisedMotion {
-                    twist: command,
-                    twist_integral: last_integral,
-                },
-            )),
-            Err(loss) => {
-                stop_reason = Some(format!("features lost at t = {t:.3} s: {}", loss.reason));
+/// The state of a free-flying run between frames.
+struct FreeFlyingLoop {
+    core: LoopCore,
+    depth_true: f64,
+    pose: Isometry3<f64>,
+    /// The twist held until the next frame.
+    command: Twist,
+    /// The motion over the last frame interval (the command times dt).
+    last_integral: Twist,
+    rows: Vec<TelemetryRow>,
+    camera_poses: Vec<Isometry3<f64>>,
+    desired_poses: Vec<Isometry3<f64>>,
+}
+
+impl FreeFlyingLoop {
+    fn frames(
+        &mut self,
+        source: &mut dyn FeatureSource,
+        cfg: &FreeFlyingConfig,
+        timing: Timing,
+        observer: &mut dyn RunObserver,
+    ) -> Stop {
+        let dt = timing.frame_dt;
+        for k in 0..=timing.frames {
+            let t = k as f64 * dt;
+            if let Err(stop) = self.frame(k, t, dt, source, cfg, observer) {
+                return stop;
+            }
+            if k == timing.frames {
                 break;
             }
+            let (dr, dp) = se3_exp_body(&self.command, dt);
+            self.pose *= Isometry3::from_parts(
+                Translation3::from(dp),
+                UnitQuaternion::from_rotation_matrix(&dr),
+            );
+            self.last_integral = Twist::new(self.command.v * dt, self.command.w * dt);
         }
-        if queue.len() > cfg.latency_frames {
-            let (t_img, px, realised) = queue.pop_front().unwrap_or_default();
-            match servo.step(t_img, &px, &realised, dt) {
-                Ok(out) => {
-                    command = out.command;
-                    let desired_pose = cfg.desired.pose_at(t);
-                    let (te, re) = pose_error(&pose, &desired_pose);
-                    let rec_err = out
-                        .reconstruction
-                        .points_reference
-                        .iter()
-                        .zip(&truth_reference)
-                        .map(|(a, b)| (a - b).norm())
-                        .fold(0.0, f64::max);
-                    logs.push(FrameLog {
-                        t,
-                        pose,
-                        desired_pose,
-                        translation_error_m: te,
-                        rotation_error_rad: re,
-                        e_v: out.errors.e_v,
-                        e_omega: out.errors.e_omega,
-                        depth_estimate: out.depth_estimate,
-                        lambda_z: out.lambda_z,
-                        command,
-                        reconstruction_max_error_m: rec_err,
-                    });
-                    last_out = Some(out);
-                }
-                Err(e) => {
-                    stop_reason = Some(format!("pipeline failed at t = {t:.3} s: {e}"));
-                    break;
-                }
-            }
-        }
-        if k == frames {
-            break;
-        }
-        let (dr, dp) = se3_exp_body(&command, dt);
-        pose *= Isometry3::from_parts(
-            Translation3::from(dp),
-            UnitQuaternion::from_rotation_matrix(&dr),
-        );
-        last_integral = Twist::new(command.v * dt, command.w * dt);
+        Stop::duration_elapsed()
     }
-    Ok(FreeFlyingRun {
-        frames: logs,
-        depth_true,
-        excitation_time: servo.estimator().excitation_time(),
-        stop_reason,
-        reconstruction_reference: last_out
-            .map(|o| o.reconstruction.points_reference)
-            .unwrap_or_default(),
-        truth_reference,
-    })
+
+    fn frame(
+        &mut self,
+        index: usize,
+        t: f64,
+        dt: f64,
+        source: &mut dyn FeatureSource,
+        cfg: &FreeFlyingConfig,
+        observer: &mut dyn RunObserver,
+    ) -> Result<(), Stop> {
+        observer.on_frame(&FrameEvent {
+            index,
+            t,
+            camera_pose: self.pose,
+            arm: None,
+        })?;
+        let t0 = std::time::Instant::now();
+        let observed = source.observe(&self.pose);
+        self.core.times.detect += t0.elapsed().as_secs_f64();
+        let realised = RealisedMotion {
+            twist: self.command,
+            twist_integral: self.last_integral,
+        };
+        let desired_pose = cfg.desired.pose_at(t);
+        let (te, re) = pose_error(&self.pose, &desired_pose);
+        let mut row = self.core.row(t, te, re, self.depth_true);
+        self.camera_poses.push(self.pose);
+        self.desired_poses.push(desired_pose);
+        let processed = self.core.process(t, observed, realised, dt, &mut row);
+        let verdict = match processed {
+            Ok(out) => {
+                self.command = out.map_or_else(Twist::zero, |o| o.command);
+                self.core.judge(&row).map_or(Ok(()), Err)
+            }
+            Err(stop) => {
+                self.command = Twist::zero();
+                Err(stop)
+            }
+        };
+        row.twist_real = self.command.to_array();
+        self.rows.push(row);
+        verdict?;
+        observer.on_row(self.rows.last().expect("a row was just pushed"))
+    }
 }

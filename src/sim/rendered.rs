@@ -9,6 +9,7 @@ use crate::target::Target;
 
 use super::runner::RunError;
 use super::source::{FeatureLoss, FeatureSource};
+use crate::outcome::Stage;
 
 /// Renders the camera view and detects the dots.
 pub struct RenderedFeatures {
@@ -17,6 +18,7 @@ pub struct RenderedFeatures {
     target: Target,
     intrinsics: Intrinsics,
     last_image: Option<image::RgbaImage>,
+    render_seconds: f64,
 }
 
 impl RenderedFeatures {
@@ -38,6 +40,7 @@ impl RenderedFeatures {
             target,
             intrinsics,
             last_image: None,
+            render_seconds: 0.0,
         })
     }
 
@@ -59,17 +62,22 @@ impl RenderedFeatures {
 
 impl FeatureSource for RenderedFeatures {
     fn observe(&mut self, t_wc: &Isometry3<f64>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
-        let img = self
+        let t0 = std::time::Instant::now();
+        let rendered = self
             .renderer
             .render_camera(&self.intrinsics, t_wc)
-            .map_err(|e| FeatureLoss {
-                reason: format!("render failed: {e}"),
-            })?;
+            .map_err(|e| FeatureLoss::failed(Stage::Render, e.to_string()));
+        self.render_seconds += t0.elapsed().as_secs_f64();
+        let img = rendered?;
         let found = self.detector.detect(&img, &self.target);
         self.last_image = Some(img);
-        found.map(|f| f.pixels).map_err(|e| FeatureLoss {
-            reason: e.to_string(),
-        })
+        found
+            .map(|f| f.pixels)
+            .map_err(|e| FeatureLoss::lost(e.to_string()))
+    }
+
+    fn render_seconds(&self) -> f64 {
+        self.render_seconds
     }
 }
 
@@ -108,5 +116,9 @@ impl FeatureSource for NoisyRendered {
             }
         }
         Ok(px)
+    }
+
+    fn render_seconds(&self) -> f64 {
+        self.inner.render_seconds
     }
 }

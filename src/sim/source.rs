@@ -4,6 +4,7 @@
 use crate::camera::Intrinsics;
 use crate::control::{ServoConfig, VisualServo};
 use crate::na::{Isometry3, Point2, Point3};
+use crate::outcome::Stage;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -15,6 +16,27 @@ use super::{DesiredMotion, SimError};
 pub struct FeatureLoss {
     /// What happened, in words (names the features).
     pub reason: String,
+    /// `Some` when a stage failed (the renderer, say) rather than the features being out
+    /// of view or undetectable; the run then ends as pipeline-failed.
+    pub failed_stage: Option<Stage>,
+}
+
+impl FeatureLoss {
+    /// The features are not visible or not detectable in this image.
+    pub fn lost(reason: impl Into<String>) -> Self {
+        Self {
+            reason: reason.into(),
+            failed_stage: None,
+        }
+    }
+
+    /// A stage of the feature source failed.
+    pub fn failed(stage: Stage, reason: impl Into<String>) -> Self {
+        Self {
+            reason: reason.into(),
+            failed_stage: Some(stage),
+        }
+    }
 }
 
 /// Where the loop gets feature pixels from: the renderer plus the dot detector, or an ideal
@@ -22,6 +44,11 @@ pub struct FeatureLoss {
 pub trait FeatureSource {
     /// Pixels of every feature, in id order, seen by a camera with optical-frame pose `t_wc`.
     fn observe(&mut self, t_wc: &Isometry3<f64>) -> Result<Vec<Point2<f64>>, FeatureLoss>;
+
+    /// Wall time spent rendering so far, seconds (the rest of `observe` is detection).
+    fn render_seconds(&self) -> f64 {
+        0.0
+    }
 }
 
 /// Ideal features: the points projected with A, with optional seeded Gaussian noise.
@@ -61,9 +88,7 @@ impl FeatureSource for ProjectedFeatures {
                 .intrinsics
                 .project_world(t_wc, p)
                 .filter(|px| self.intrinsics.contains(px, 0.0))
-                .ok_or_else(|| FeatureLoss {
-                    reason: format!("feature {i} is out of view"),
-                })?;
+                .ok_or_else(|| FeatureLoss::lost(format!("feature {i} is out of view")))?;
             out.push(match &self.noise {
                 Some(n) => Point2::new(
                     px.x + n.sample(&mut self.rng),

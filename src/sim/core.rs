@@ -1,0 +1,230 @@
+//! The part of a camera frame both beds share: the latency queue, the pipeline step, the
+//! feature-loss policy, and the divergence and convergence checks against ground truth.
+
+use std::collections::VecDeque;
+use std::time::Instant;
+
+use crate::control::{RealisedMotion, ServoError, ServoOutput, VisualServo};
+use crate::na::{Point2, Vector3};
+use crate::outcome::{ConvergenceMonitor, Stage, StageTimes, Stop, StopCriteria, StopReason};
+use crate::report::TelemetryRow;
+
+use super::source::FeatureLoss;
+
+/// An image on its way to the controller: capture time, what was measured, and the
+/// realised motion up to the capture.
+type InFlight = (f64, Result<Vec<Point2<f64>>, FeatureLoss>, RealisedMotion);
+
+/// The stage a pipeline error comes from.
+fn stage_of(e: &ServoError) -> Stage {
+    match e {
+        ServoError::Homography(_) => Stage::Homography,
+        ServoError::Control(_) => Stage::Control,
+    }
+}
+
+/// Per-frame pipeline state shared by the free-flying bed and the arm loop.
+pub(crate) struct LoopCore {
+    pub servo: VisualServo,
+    queue: VecDeque<InFlight>,
+    latency: usize,
+    criteria: StopCriteria,
+    n_features: usize,
+    lost_frames: usize,
+    initial_translation_mm: Option<f64>,
+    monitor: ConvergenceMonitor,
+    /// The last successful pipeline output (for the final reconstruction).
+    pub last_out: Option<ServoOutput>,
+    /// Wall time of the stages this core runs.
+    pub times: StageTimes,
+}
+
+impl LoopCore {
+    pub fn new(
+        servo: VisualServo,
+        latency: usize,
+        criteria: StopCriteria,
+        n_features: usize,
+    ) -> Self {
+        Self {
+            servo,
+            queue: VecDeque::with_capacity(latency + 1),
+            latency,
+            criteria,
+            n_features,
+            lost_frames: 0,
+            initial_translation_mm: None,
+            monitor: ConvergenceMonitor::new(criteria),
+            last_out: None,
+            times: StageTimes::default(),
+        }
+    }
+
+    /// A row for frame time `t` with the ground truth filled in and no features yet.
+    pub fn row(
+        &self,
+        t: f64,
+        translation_m: f64,
+        rotation_rad: f64,
+        depth_true: f64,
+    ) -> TelemetryRow {
+        TelemetryRow {
+            t,
+            translation_error_mm: translation_m * 1e3,
+            rotation_error_deg: rotation_rad.to_degrees(),
+            depth_true,
+            z_hat: self.servo.estimator().depth_estimate(),
+            lambda_z: self.servo.estimator().lambda_z(),
+            features: vec![None; self.n_features],
+            ..Default::default()
+        }
+    }
+
+    /// Queue this frame's observation and run the pipeline on the one now due. Returns the
+    /// pipeline output, or `None` when no image is due (latency warm-up) or its features
+    /// were lost within the policy's grace: the caller then commands zero velocity.
+    pub fn process(
+        &mut self,
+        t: f64,
+        observed: Result<Vec<Point2<f64>>, FeatureLoss>,
+        realised: RealisedMotion,
+        frame_dt: f64,
+        row: &mut TelemetryRow,
+    ) -> Result<Option<ServoOutput>, Stop> {
+        self.queue.push_back((t, observed, realised));
+        if self.queue.len() <= self.latency {
+            return Ok(None);
+        }
+        let Some((t_img, observed, realised)) = self.queue.pop_front() else {
+            return Ok(None);
+        };
+        let pixels = match observed {
+            Ok(px) => px,
+            Err(loss) => return self.lost(t_img, loss).map(|_| None),
+        };
+        self.lost_frames = 0;
+        row.features = pixels.iter().map(|p| Some([p.x, p.y])).collect();
+        row.features_valid = true;
+        let t0 = Instant::now();
+        let step = self.servo.step(t_img, &pixels, &realised, frame_dt);
+        self.times.control += t0.elapsed().as_secs_f64();
+        let out = step.map_err(|e| {
+            Stop::failed(
+                StopReason::PipelineFailed,
+                stage_of(&e),
+                format!("{} failed at t = {t:.3} s: {e}", stage_of(&e)),
+            )
+        })?;
+        row.e_v = out.errors.e_v.into();
+        row.e_omega = out.errors.e_omega.into();
+        row.twist_cmd = out.command.to_array();
+        row.z_hat = out.depth_estimate;
+        row.lambda_z = out.lambda_z;
+        self.last_out = Some(out.clone());
+        Ok(Some(out))
+    }
+
+    /// A frame without features: a failed stage ends the run; a loss ends it once more
+    /// frames in a row than the policy allows were lost.
+    fn lost(&mut self, t_img: f64, loss: FeatureLoss) -> Result<(), Stop> {
+        if let Some(stage) = loss.failed_stage {
+            return Err(Stop::failed(
+                StopReason::PipelineFailed,
+                stage,
+                format!("{stage} failed at t = {t_img:.3} s: {}", loss.reason),
+            ));
+        }
+        self.lost_frames += 1;
+        if self.lost_frames > self.criteria.lost_frames_allowed() {
+            return Err(Stop::new(
+                StopReason::FeaturesLost,
+                format!("features lost at t = {t_img:.3} s: {}", loss.reason),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Divergence and convergence from the row's ground truth.
+    pub fn judge(&mut self, row: &TelemetryRow) -> Option<Stop> {
+        let e = row.frame_errors();
+        let init = *self.initial_translation_mm.get_or_insert(e.translation_mm);
+        if let Some(why) = self.criteria.divergence(&e, init) {
+            return Some(Stop::new(StopReason::Diverged, why));
+        }
+        self.monitor.update(&e);
+        (self.criteria.stop_when_converged && self.monitor.has_held()).then(|| {
+            Stop::new(
+                StopReason::Converged,
+                format!("converged at t = {:.3} s", e.t),
+            )
+        })
+    }
+
+    /// RMS and largest reconstruction error of the last processed frame against the true
+    /// feature coordinates in F*.
+    pub fn reconstruction_errors(
+        &self,
+        truth_reference: &[Vector3<f64>],
+    ) -> (Option<f64>, Option<f64>) {
+        match &self.last_out {
+            Some(out) if out.reconstruction.points_reference.len() == truth_reference.len() => {
+                let errs: Vec<f64> = out
+                    .reconstruction
+                    .points_reference
+                    .iter()
+                    .zip(truth_reference)
+                    .map(|(a, b)| (a - b).norm())
+                    .collect();
+                let rms =
+                    (errs.iter().map(|e| e * e).sum::<f64>() / errs.len().max(1) as f64).sqrt();
+                (Some(rms), errs.iter().copied().reduce(f64::max))
+            }
+            _ => (None, None),
+        }
+    }
+}
+
+/// The frame schedule of a run: frames of `frame_dt` (a whole number of physics steps).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Timing {
+    pub frame_dt: f64,
+    pub steps_per_frame: usize,
+    pub frames: usize,
+}
+
+impl Timing {
+    /// Frames at `camera_rate_hz` over `duration_s`, each `steps_per_frame` physics steps
+    /// of `physics_dt`.
+    pub fn new(
+        camera_rate_hz: f64,
+        duration_s: f64,
+        physics_dt: f64,
+    ) -> Result<Self, super::SimError> {
+        let bad = |field: &'static str, why: String| super::SimError::InvalidConfig { field, why };
+        if !(camera_rate_hz.is_finite() && camera_rate_hz > 0.0) {
+            return Err(bad(
+                "camera_rate_hz",
+                format!("{camera_rate_hz} is not a positive rate"),
+            ));
+        }
+        if !(duration_s.is_finite() && duration_s > 0.0) {
+            return Err(bad(
+                "duration_s",
+                format!("{duration_s} is not a positive duration"),
+            ));
+        }
+        if !(physics_dt.is_finite() && physics_dt > 0.0) {
+            return Err(bad(
+                "physics_dt",
+                format!("{physics_dt} is not a positive step"),
+            ));
+        }
+        let steps_per_frame = (1.0 / camera_rate_hz / physics_dt).round().max(1.0) as usize;
+        let frame_dt = steps_per_frame as f64 * physics_dt;
+        Ok(Self {
+            frame_dt,
+            steps_per_frame,
+            frames: (duration_s / frame_dt).round() as usize,
+        })
+    }
+}

@@ -1,0 +1,105 @@
+//! What a run of either bed returns, and how a caller watches it frame by frame.
+
+use crate::na::Isometry3;
+use crate::outcome::{StageTimes, Stop, StopReason};
+use crate::report::TelemetryRow;
+use crate::robot::Arm;
+
+/// The result of a run of either bed: the telemetry, how it ended, and the facts only
+/// the simulator knows (truth, paths, timings). Every ending of a run, early ones
+/// included, is one of these; an `Err` from a bed means the run could not start.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOutcome {
+    /// One row per camera frame, in time order.
+    pub rows: Vec<TelemetryRow>,
+    /// How the run ended.
+    pub stop: Stop,
+    /// True z₁*: depth of feature 1 in the reference camera F*, metres.
+    pub depth_true: f64,
+    /// Finite-excitation time T (first λ_z above the threshold).
+    pub excitation_time: Option<f64>,
+    /// RMS reconstruction error over the features at the last processed frame, metres.
+    pub reconstruction_rms_m: Option<f64>,
+    /// Largest reconstruction error at the last processed frame, metres.
+    pub reconstruction_max_m: Option<f64>,
+    /// Largest joint-limit excursion at any physics step (`None` without an arm).
+    pub max_joint_limit_violation: Option<f64>,
+    /// Ground-truth camera pose per row (world ← optical frame).
+    pub camera_poses: Vec<Isometry3<f64>>,
+    /// Desired camera pose per row.
+    pub desired_poses: Vec<Isometry3<f64>>,
+    /// Pixels of the features in the (first) desired image.
+    pub desired_features: Vec<[f64; 2]>,
+    /// Wall time per stage of the loop (set-up and output are the runner's).
+    pub stage_times: StageTimes,
+}
+
+impl RunOutcome {
+    /// The last row.
+    pub fn last(&self) -> Option<&TelemetryRow> {
+        self.rows.last()
+    }
+
+    /// Why the run ended.
+    pub fn stop_reason(&self) -> StopReason {
+        self.stop.reason
+    }
+
+    /// Camera positions per row, world frame.
+    pub fn camera_positions(&self) -> Vec<[f64; 3]> {
+        self.camera_poses
+            .iter()
+            .map(|p| p.translation.vector.into())
+            .collect()
+    }
+
+    /// Desired camera positions per row, world frame.
+    pub fn desired_positions(&self) -> Vec<[f64; 3]> {
+        self.desired_poses
+            .iter()
+            .map(|p| p.translation.vector.into())
+            .collect()
+    }
+}
+
+/// What an observer sees at each camera frame, before the frame is measured.
+pub struct FrameEvent<'a> {
+    /// Frame index.
+    pub index: usize,
+    /// Frame time, seconds.
+    pub t: f64,
+    /// Ground-truth camera pose.
+    pub camera_pose: Isometry3<f64>,
+    /// The arm, for outside views (`None` on the free-flying bed).
+    pub arm: Option<&'a Arm>,
+}
+
+/// Watches a run: frame dumps, progress, streaming telemetry, interrupts. Returning a
+/// [`Stop`] ends the run cleanly at that frame (zero velocity, results kept).
+pub trait RunObserver {
+    /// Called at every camera frame before it is measured.
+    fn on_frame(&mut self, _event: &FrameEvent<'_>) -> Result<(), Stop> {
+        Ok(())
+    }
+
+    /// Called with every finished telemetry row.
+    fn on_row(&mut self, _row: &TelemetryRow) -> Result<(), Stop> {
+        Ok(())
+    }
+}
+
+/// An observer that watches nothing.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoObserver;
+
+impl RunObserver for NoObserver {}
+
+/// Calls a closure at every frame (e.g. a progress bar or frame dumps).
+pub struct OnFrame<F>(pub F);
+
+impl<F: FnMut(&FrameEvent<'_>)> RunObserver for OnFrame<F> {
+    fn on_frame(&mut self, event: &FrameEvent<'_>) -> Result<(), Stop> {
+        (self.0)(event);
+        Ok(())
+    }
+}

@@ -1,0 +1,204 @@
+//! From a [`Scenario`] to the library types of a run: the arm, the pipeline settings, the
+//! loop configuration of either bed.
+
+use std::path::Path;
+
+use crate::camera::Intrinsics;
+use crate::control::{EstimatorConfig, Gains, RegressorForm, ServoConfig};
+use crate::homography::{EstimateOptions, NormalTrackerConfig};
+use crate::na::{Isometry3, Vector3};
+use crate::robot::{Arm, MappingConfig, PhysicsConfig};
+use crate::scenario::{EstimatorForm, InitialDepth, ReferenceKind, Scenario};
+use crate::sim::arm::{apply_initial_condition, ArmLoopConfig, InitialCondition};
+use crate::sim::{DesiredMotion, FreeFlyingConfig};
+use crate::target::Target;
+
+use super::RunError;
+
+/// The world target of a scenario.
+pub fn target_of(s: &Scenario, base_dir: &Path) -> Target {
+    s.target.to_target(base_dir)
+}
+
+/// Camera intrinsics of a scenario.
+pub fn intrinsics_of(s: &Scenario) -> Intrinsics {
+    s.camera.intrinsics()
+}
+
+pub(super) fn gains_of(s: &Scenario) -> Gains {
+    Gains {
+        k_omega: s.control.k_omega.diagonal(),
+        k_v: s.control.k_v.diagonal(),
+    }
+}
+
+pub(super) fn estimator_of(s: &Scenario, depth_true: f64) -> EstimatorConfig {
+    let e = &s.estimator;
+    let w = e.window_frames.max(1) as usize;
+    EstimatorConfig {
+        gamma1: e.gamma1,
+        gamma2: e.gamma2,
+        stack_size: e.stack_size as usize,
+        z_hat0: match e.initial_depth() {
+            InitialDepth::Absolute(z) => z,
+            InitialDepth::Ratio(r) => r * depth_true,
+        },
+        form: match e.form {
+            EstimatorForm::Integral => RegressorForm::Integral { window_frames: w },
+            EstimatorForm::SavitzkyGolay => RegressorForm::SavitzkyGolay {
+                half_window: (w / 2).max(1),
+            },
+        },
+        min_excitation: e.excitation_threshold,
+    }
+}
+
+/// The pipeline settings of a scenario, given the true z_1* (for `z_hat0_ratio`).
+pub(super) fn servo_config_of(s: &Scenario, depth_true: f64) -> ServoConfig {
+    ServoConfig {
+        intrinsics: intrinsics_of(s),
+        gains: gains_of(s),
+        estimator: estimator_of(s, depth_true),
+        estimate: EstimateOptions::default(),
+        tracker: NormalTrackerConfig {
+            // Default: the plane faces the reference camera (+z in F*).
+            prior: s
+                .control
+                .prior_normal
+                .map(Vector3::from)
+                .unwrap_or_else(Vector3::z),
+            ..Default::default()
+        },
+    }
+}
+
+/// Half window of the desired-trajectory smoother, frames.
+pub(super) fn half_window_of(s: &Scenario) -> usize {
+    (s.desired.smoother_window_frames as usize / 2).max(1)
+}
+
+pub(super) fn desired_of(s: &Scenario) -> Result<DesiredMotion, RunError> {
+    s.desired_motion()
+        .ok_or_else(|| RunError::Setup("[desired] does not describe a motion".into()))
+}
+
+/// Load the scenario's arm (physics at `sim.physics_rate_hz`).
+pub fn load_arm(s: &Scenario, base_dir: &Path) -> Result<Arm, RunError> {
+    let robot = s
+        .robot
+        .as_ref()
+        .ok_or_else(|| RunError::Setup("mode \"arm\" needs a [robot] section".into()))?;
+    let cfg = PhysicsConfig {
+        dt: 1.0 / s.sim.physics_rate_hz,
+        base_pose: robot.base.to_isometry(),
+        package_roots: robot
+            .package_roots
+            .iter()
+            .map(|p| Scenario::resolve_path(base_dir, p))
+            .collect(),
+        ..PhysicsConfig::default()
+    };
+    Ok(Arm::load(
+        &Scenario::resolve_path(base_dir, &robot.urdf),
+        &robot.camera_link,
+        &cfg,
+    )?)
+}
+
+pub(super) fn initial_of(s: &Scenario) -> Result<InitialCondition, RunError> {
+    match (&s.initial.joints, &s.initial.camera_pose) {
+        (Some(q), _) => Ok(InitialCondition::Joints(q.clone())),
+        (None, Some(p)) => Ok(InitialCondition::CameraPose {
+            pose: p.to_isometry(),
+            seed: s.initial.ik_seed.clone(),
+        }),
+        (None, None) => Err(RunError::Setup(
+            "[initial] needs `joints` or `camera_pose`".into(),
+        )),
+    }
+}
+
+/// The initial camera pose of a scenario (solving IK on the arm when needed).
+pub(super) fn initial_camera_pose(
+    s: &Scenario,
+    arm: Option<&mut Arm>,
+) -> Result<Isometry3<f64>, RunError> {
+    match arm {
+        Some(arm) => {
+            let init = initial_of(s)?;
+            apply_initial_condition(arm, &init).map_err(|e| {
+                RunError::Setup(format!(
+                    "[initial] cannot place the arm (unreachable initial pose?): {e}"
+                ))
+            })?;
+            Ok(arm.state().camera_pose)
+        }
+        None => s
+            .initial
+            .camera_pose
+            .map(|p| p.to_isometry())
+            .ok_or_else(|| {
+                RunError::Setup("mode \"free-flying\" needs [initial] camera_pose".into())
+            }),
+    }
+}
+
+pub(super) fn reference_pose(s: &Scenario, pose0: &Isometry3<f64>) -> Isometry3<f64> {
+    match (s.reference.kind, s.reference.camera_pose) {
+        (ReferenceKind::Pose, Some(p)) => p.to_isometry(),
+        _ => *pose0,
+    }
+}
+
+/// The library form of a scenario's arm loop (places `arm` at the initial condition to
+/// find F* and the true z_1*).
+pub fn arm_loop_config(
+    s: &Scenario,
+    base_dir: &Path,
+    arm: &mut Arm,
+) -> Result<ArmLoopConfig, RunError> {
+    let target = target_of(s, base_dir);
+    let points = target.dot_centers_world();
+    let pose0 = initial_camera_pose(s, Some(arm))?;
+    let reference = reference_pose(s, &pose0);
+    let depth_true = reference.inverse_transform_point(&points[0]).z;
+    Ok(ArmLoopConfig {
+        camera_rate_hz: s.camera.rate_hz,
+        duration_s: s.sim.duration_s,
+        latency_frames: s.camera.latency_frames as usize,
+        // The joint angles just found (IK is not solved twice).
+        initial: InitialCondition::Joints(arm.joint_state().0),
+        reference_pose: matches!(s.reference.kind, ReferenceKind::Pose).then_some(reference),
+        desired: desired_of(s)?,
+        servo: servo_config_of(s, depth_true),
+        trajectory_half_window: half_window_of(s),
+        mapping: MappingConfig {
+            command_period: 1.0 / s.camera.rate_hz,
+            ..MappingConfig::default()
+        },
+        stop: s.stop,
+        points_world: points,
+    })
+}
+
+/// The free-flying bed's configuration of a scenario.
+pub fn free_flying_config(s: &Scenario, base_dir: &Path) -> Result<FreeFlyingConfig, RunError> {
+    let points = target_of(s, base_dir).dot_centers_world();
+    let pose0 = initial_camera_pose(s, None)?;
+    let reference = reference_pose(s, &pose0);
+    let depth_true = reference.inverse_transform_point(&points[0]).z;
+    Ok(FreeFlyingConfig {
+        points_world: points,
+        initial_pose: pose0,
+        reference_pose: matches!(s.reference.kind, ReferenceKind::Pose).then_some(reference),
+        desired: desired_of(s)?,
+        camera_rate_hz: s.camera.rate_hz,
+        duration_s: s.sim.duration_s,
+        servo: servo_config_of(s, depth_true),
+        pixel_noise_px: s.camera.pixel_noise_px,
+        latency_frames: s.camera.latency_frames as usize,
+        seed: s.sim.seed,
+        trajectory_half_window: half_window_of(s),
+        stop: s.stop,
+    })
+}

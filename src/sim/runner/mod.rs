@@ -1,0 +1,324 @@
+//! Scenario runner: turns a [`Scenario`] into the arm (or free-flying) loop, runs it, and
+//! hands the results to [`crate::report`]. Everything the CLI does is callable from here.
+//!
+//! A run that starts always ends with its results: whatever stops it (convergence, the
+//! duration, divergence, feature loss, a failing stage, an interrupt, a file that cannot
+//! be written), [`run_scenario`] returns a [`RunOutput`] with the summary, and with
+//! `out_dir` the telemetry, summary and plots are in the folder. `Err` means the run could
+//! not start (bad scenario, options, robot, renderer, output folder).
+
+mod build;
+mod output;
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::Instant;
+
+use crate::camera::Intrinsics;
+use crate::na::{Isometry3, Point3, Vector3};
+use crate::outcome::StageTimes;
+use crate::render::{look_at, MeshDraw, RenderError, Renderer};
+use crate::report::{save_png_atomic, ReportError, Summary, TelemetryRow};
+use crate::robot::RobotError;
+use crate::scenario::{Scenario, ScenarioError, SimMode};
+use crate::target::Target;
+
+pub use build::{arm_loop_config, free_flying_config, intrinsics_of, load_arm, target_of};
+use build::{desired_of, initial_camera_pose, reference_pose};
+use output::{Outputs, RunWatch};
+
+use super::arm::{run_arm, FeatureSource, ProjectedFeatures};
+pub use super::rendered::RenderedFeatures;
+use super::rendered::{NoisyRendered, ProjectedNoise};
+use super::{run_free_flying_observed, RunOutcome, SimError};
+
+/// Errors that keep a run from starting; each names the stage and what went wrong.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The scenario file is invalid.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// The options contradict each other or the scenario (a usage error).
+    #[error("{0}")]
+    Options(String),
+    /// The robot could not be loaded or placed.
+    #[error(transparent)]
+    Robot(#[from] RobotError),
+    /// The renderer failed.
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    /// The loop could not start.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    /// The output folder cannot be used.
+    #[error(transparent)]
+    Report(#[from] ReportError),
+    /// Something else about the scenario that only shows when it is built.
+    #[error("{0}")]
+    Setup(String),
+}
+
+/// Where feature pixels come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FeatureMode {
+    /// Render the camera view with wgpu and detect the dots (the product).
+    #[default]
+    Rendered,
+    /// Project the dot centres with A (no renderer; fast, for tests and comparisons).
+    Projected,
+}
+
+/// Options of [`run_scenario`].
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Write telemetry, summary and plots here.
+    pub out_dir: Option<PathBuf>,
+    /// Dump camera-view (and outside-view) PNGs every `output.frames_every` frames (needs
+    /// `out_dir`, rendered features and `output.frames_every > 0`).
+    pub frames: bool,
+    /// Feature source.
+    pub features: FeatureMode,
+    /// Set to true (from a signal handler, another thread) to end the run at the next
+    /// frame with stop reason `interrupted`; its results are written as for any ending.
+    pub interrupt: Option<Arc<AtomicBool>>,
+}
+
+/// What a run produced.
+#[derive(Debug)]
+pub struct RunOutput {
+    /// The summary (also `summary.json`).
+    pub summary: Summary,
+    /// One row per camera frame (also `telemetry.csv`).
+    pub rows: Vec<TelemetryRow>,
+    /// The stop reason in words.
+    pub stop_message: String,
+    /// Wall time per stage (also in the summary).
+    pub stage_times: StageTimes,
+    /// Adapter used for rendering, if any.
+    pub adapter: Option<String>,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+    /// Files found in `out_dir` that this tool did not write (left in place).
+    pub foreign_files: Vec<PathBuf>,
+    /// Set when a result file could not be written (the summary says `write-failed`).
+    pub write_error: Option<ReportError>,
+    /// Ground-truth camera positions in the world, one per telemetry row.
+    pub camera_positions: Vec<[f64; 3]>,
+    /// Desired camera positions in the world, one per telemetry row.
+    pub desired_positions: Vec<[f64; 3]>,
+    /// Desired pixels of the features (first desired image).
+    pub desired_features: Vec<[f64; 2]>,
+}
+
+/// Checks that need the scene built (not just the file): the URDF loads, the initial pose
+/// is reachable, and the target is in view of the reference, initial and desired cameras.
+pub fn check_scenario(s: &Scenario, base_dir: &Path) -> Result<Vec<String>, RunError> {
+    s.validate(base_dir)?;
+    let mut notes = Vec::new();
+    let target = target_of(s, base_dir);
+    target
+        .validate()
+        .map_err(|e| RunError::Setup(format!("[target]: {e}")))?;
+    let intr = intrinsics_of(s);
+    let mut arm = match s.sim.mode {
+        SimMode::Arm => {
+            let a = load_arm(s, base_dir)?;
+            notes.push(format!("robot: {} joints from {}", a.dof(), a.source()));
+            Some(a)
+        }
+        SimMode::FreeFlying => None,
+    };
+    let pose0 = initial_camera_pose(s, arm.as_mut())?;
+    let points = target.dot_centers_world();
+    let desired = desired_of(s)?;
+    let reference = reference_pose(s, &pose0);
+    let dur = s.sim.duration_s;
+    for (which, pose) in [
+        ("reference", reference),
+        ("initial", pose0),
+        ("desired (t = 0)", desired.pose_at(0.0)),
+        ("desired (end)", desired.pose_at(dur)),
+    ] {
+        let mut proj = ProjectedFeatures::new(intr, points.clone(), 0.0, 0);
+        proj.observe(&pose).map_err(|e| {
+            RunError::Setup(format!(
+                "target out of view of the {which} camera: {}",
+                e.reason
+            ))
+        })?;
+    }
+    notes.push(format!(
+        "target in view of the reference, initial and desired cameras ({} features)",
+        points.len()
+    ));
+    Ok(notes)
+}
+
+/// Render the scenario's first camera frame and an outside view into `out_dir`.
+pub fn render_scenario(
+    s: &Scenario,
+    base_dir: &Path,
+    out_dir: &Path,
+) -> Result<Vec<PathBuf>, RunError> {
+    check_scenario(s, base_dir)?;
+    std::fs::create_dir_all(out_dir).map_err(|e| ReportError::io(out_dir, e))?;
+    let target = target_of(s, base_dir);
+    let intr = intrinsics_of(s);
+    let mut arm = match s.sim.mode {
+        SimMode::Arm => Some(load_arm(s, base_dir)?),
+        SimMode::FreeFlying => None,
+    };
+    let pose0 = initial_camera_pose(s, arm.as_mut())?;
+    let mut rf = RenderedFeatures::new(target.clone(), intr, s.camera.samples)?;
+    let cam = rf.renderer.render_camera(&intr, &pose0)?;
+    let p_cam = out_dir.join("camera_0000.png");
+    save_png_atomic(&cam.into(), &p_cam)?;
+    let visuals = arm.as_ref().map(|a| a.visuals()).unwrap_or_default();
+    let outside = outside_view(&mut rf.renderer, &intr, &target, &visuals, &pose0)?;
+    let p_out = out_dir.join("outside_0000.png");
+    save_png_atomic(&outside.into(), &p_out)?;
+    Ok(vec![p_cam, p_out])
+}
+
+/// Run a scenario end to end.
+pub fn run_scenario(
+    s: &Scenario,
+    base_dir: &Path,
+    opts: &RunOptions,
+) -> Result<RunOutput, RunError> {
+    run_scenario_with_progress(s, base_dir, opts, &mut |_, _| {})
+}
+
+/// [`run_scenario`], calling `progress(t, duration)` once per camera frame.
+pub fn run_scenario_with_progress(
+    s: &Scenario,
+    base_dir: &Path,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(f64, f64),
+) -> Result<RunOutput, RunError> {
+    let wall = Instant::now();
+    s.validate(base_dir)?;
+    check_options(s, opts)?;
+    let target = target_of(s, base_dir);
+    target
+        .validate()
+        .map_err(|e| RunError::Setup(format!("[target]: {e}")))?;
+    let mut outputs = Outputs::prepare(s, opts)?;
+    let mut watch = RunWatch::new(s, opts, progress);
+    let (outcome, mut renderer, adapter, limits) = match s.sim.mode {
+        SimMode::Arm => run_on_arm(s, base_dir, opts, &target, &mut outputs, &mut watch)?,
+        SimMode::FreeFlying => {
+            let cfg = free_flying_config(s, base_dir)?;
+            outputs.start_telemetry(0, cfg.points_world.len())?;
+            watch.telemetry = outputs.telemetry.take();
+            let outcome = run_free_flying_observed(&cfg, &mut watch)?;
+            (outcome, None, None, Vec::new())
+        }
+    };
+    outputs.telemetry = watch.telemetry.take();
+    let finish = output::Finish {
+        wall,
+        first_frame: watch.first_frame,
+        joint_limits: limits,
+        dumps: std::mem::take(&mut watch.dumps),
+        renderer: renderer.as_mut(),
+        target: &target,
+        adapter,
+        write_error: watch.write_error.take(),
+    };
+    Ok(outputs.finish(s, outcome, finish))
+}
+
+/// Reject option combinations that would silently do nothing.
+fn check_options(s: &Scenario, opts: &RunOptions) -> Result<(), RunError> {
+    if !opts.frames {
+        return Ok(());
+    }
+    let why = if opts.out_dir.is_none() {
+        Some("--frames needs --out: frames are written into the output folder".to_string())
+    } else if opts.features == FeatureMode::Projected {
+        Some("--frames needs rendered features: --projected draws no images".to_string())
+    } else if s.output.frames_every == 0 {
+        Some("--frames needs output.frames_every > 0 (it is 0)".to_string())
+    } else {
+        None
+    };
+    why.map_or(Ok(()), |w| Err(RunError::Options(w)))
+}
+
+/// What [`run_on_arm`] hands back: the outcome, the renderer (for frame dumps), the
+/// adapter in words, and the joint limits.
+type ArmResult = (
+    RunOutcome,
+    Option<RenderedFeatures>,
+    Option<String>,
+    Vec<(f64, f64)>,
+);
+
+/// Load the arm, build its loop and run it with the scenario's feature source.
+fn run_on_arm(
+    s: &Scenario,
+    base_dir: &Path,
+    opts: &RunOptions,
+    target: &Target,
+    outputs: &mut Outputs,
+    watch: &mut RunWatch<'_>,
+) -> Result<ArmResult, RunError> {
+    let mut arm = load_arm(s, base_dir)?;
+    let cfg = arm_loop_config(s, base_dir, &mut arm)?;
+    let limits = arm
+        .joint_limits()
+        .iter()
+        .map(|l| (l.lower, l.upper))
+        .collect();
+    outputs.start_telemetry(arm.dof(), cfg.points_world.len())?;
+    watch.telemetry = outputs.telemetry.take();
+    let intr = intrinsics_of(s);
+    match opts.features {
+        FeatureMode::Projected => {
+            let mut src = ProjectedFeatures::new(
+                intr,
+                cfg.points_world.clone(),
+                s.camera.pixel_noise_px,
+                s.sim.seed,
+            );
+            let outcome = run_arm(&mut arm, &mut src, &cfg, watch)?;
+            Ok((outcome, None, None, limits))
+        }
+        FeatureMode::Rendered => {
+            let mut src = NoisyRendered {
+                inner: RenderedFeatures::new(target.clone(), intr, s.camera.samples)?,
+                noise: ProjectedNoise::new(s.camera.pixel_noise_px, s.sim.seed),
+            };
+            let adapter = src.inner.adapter_info();
+            let outcome = run_arm(&mut arm, &mut src as &mut dyn FeatureSource, &cfg, watch)?;
+            Ok((outcome, Some(src.inner), Some(adapter), limits))
+        }
+    }
+}
+
+/// An outside view of arm, camera (a marker box) and target from a fixed viewpoint beside
+/// the scene.
+fn outside_view(
+    renderer: &mut Renderer,
+    intr: &Intrinsics,
+    target: &Target,
+    visuals: &[crate::robot::VisualInstance],
+    camera_pose: &Isometry3<f64>,
+) -> Result<image::RgbaImage, RunError> {
+    let centre =
+        Point3::from((target.pose.translation.vector + camera_pose.translation.vector) * 0.5);
+    let eye = centre + Vector3::new(-0.6, -1.6, 0.7);
+    let view = look_at(eye, centre, Vector3::z())?;
+    let marker = std::sync::Arc::new(crate::robot::primitives::box_mesh([0.03, 0.03, 0.06]));
+    let mut draws: Vec<MeshDraw<'_>> = visuals.iter().map(MeshDraw::from).collect();
+    draws.push(MeshDraw {
+        mesh: &marker,
+        world_pose: *camera_pose,
+        scale: [1.0; 3],
+        color: [0.9, 0.3, 0.1, 1.0],
+    });
+    let outside_intr = Intrinsics::centered(intr.fx.min(700.0), intr.width, intr.height);
+    Ok(renderer.render_outside(&outside_intr, &view, &draws)?)
+}

@@ -1,0 +1,335 @@
+//! A run's results: the observer that streams telemetry, notes frames to dump, reports
+//! progress and honours the interrupt flag; and the writing of everything at the end,
+//! whatever ended the run.
+
+use std::path::PathBuf;
+use std::sync::atomic::Ordering;
+use std::time::Instant;
+
+use crate::na::Isometry3;
+use crate::outcome::{Stage, Stop, StopReason};
+use crate::report::{
+    save_png_atomic, write_standard_plots, OutDir, PlotInputs, PlotOptions, ReportError, Summary,
+    SummaryInputs, TelemetryRow, TelemetryWriter,
+};
+use crate::robot::VisualInstance;
+use crate::scenario::Scenario;
+use crate::sim::{FrameEvent, RunObserver, RunOutcome};
+use crate::target::Target;
+
+use super::{intrinsics_of, outside_view, RenderedFeatures, RunError, RunOptions, RunOutput};
+
+/// Files every run with an output folder may write (besides frame dumps).
+const PLANNED: [&str; 7] = [
+    "telemetry.csv",
+    "summary.json",
+    "errors.png",
+    "depth.png",
+    "features.png",
+    "camera_path.png",
+    "joints.png",
+];
+
+/// A frame noted for dumping after the run: index, camera pose, arm visuals.
+pub(super) type FrameDump = (usize, Isometry3<f64>, Option<Vec<VisualInstance>>);
+
+/// Watches a running loop for the runner.
+pub(super) struct RunWatch<'a> {
+    progress: &'a mut dyn FnMut(f64, f64),
+    duration: f64,
+    interrupt: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+    /// Streams rows while the run goes (with an output folder).
+    pub telemetry: Option<TelemetryWriter>,
+    /// The first write error of the streaming telemetry.
+    pub write_error: Option<ReportError>,
+    dump_every: usize,
+    dump_outside: bool,
+    /// Frames to render after the run.
+    pub dumps: Vec<FrameDump>,
+    /// When the first frame began: set-up ends there.
+    pub first_frame: Option<Instant>,
+}
+
+impl<'a> RunWatch<'a> {
+    pub fn new(s: &Scenario, opts: &RunOptions, progress: &'a mut dyn FnMut(f64, f64)) -> Self {
+        Self {
+            progress,
+            duration: s.sim.duration_s,
+            interrupt: opts.interrupt.clone(),
+            telemetry: None,
+            write_error: None,
+            dump_every: if opts.frames {
+                s.output.frames_every as usize
+            } else {
+                0
+            },
+            dump_outside: s.output.write_outside_view,
+            dumps: Vec::new(),
+            first_frame: None,
+        }
+    }
+}
+
+impl RunObserver for RunWatch<'_> {
+    fn on_frame(&mut self, ev: &FrameEvent<'_>) -> Result<(), Stop> {
+        self.first_frame.get_or_insert_with(Instant::now);
+        (self.progress)(ev.t, self.duration);
+        if self
+            .interrupt
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::SeqCst))
+        {
+            return Err(Stop::new(
+                StopReason::Interrupted,
+                format!("interrupted at t = {:.3} s", ev.t),
+            ));
+        }
+        if self.dump_every > 0 && ev.index.is_multiple_of(self.dump_every) {
+            let visuals = match (self.dump_outside, ev.arm) {
+                (true, Some(arm)) => Some(arm.visuals()),
+                _ => None,
+            };
+            self.dumps.push((ev.index, ev.camera_pose, visuals));
+        }
+        Ok(())
+    }
+
+    fn on_row(&mut self, row: &TelemetryRow) -> Result<(), Stop> {
+        let Some(w) = self.telemetry.as_mut() else {
+            return Ok(());
+        };
+        w.write_row(row).map_err(|e| {
+            let stop = Stop::failed(
+                StopReason::WriteFailed,
+                Stage::Output,
+                format!("stopped at t = {:.3} s: {e}", row.t),
+            );
+            self.write_error = Some(e);
+            stop
+        })
+    }
+}
+
+/// The output folder of a run, if any, and what is being written into it.
+pub(super) struct Outputs {
+    dir: Option<OutDir>,
+    foreign: Vec<PathBuf>,
+    /// The streaming telemetry writer, handed to the [`RunWatch`] during the run.
+    pub telemetry: Option<TelemetryWriter>,
+}
+
+/// What [`Outputs::finish`] needs besides the outcome.
+pub(super) struct Finish<'a> {
+    pub wall: Instant,
+    pub first_frame: Option<Instant>,
+    pub joint_limits: Vec<(f64, f64)>,
+    pub dumps: Vec<FrameDump>,
+    pub renderer: Option<&'a mut RenderedFeatures>,
+    pub target: &'a Target,
+    pub adapter: Option<String>,
+    pub write_error: Option<ReportError>,
+}
+
+impl Outputs {
+    /// Check the output folder is writable and clear the previous run's files, before
+    /// anything is simulated.
+    pub fn prepare(_s: &Scenario, opts: &RunOptions) -> Result<Self, RunError> {
+        let Some(root) = &opts.out_dir else {
+            return Ok(Self {
+                dir: None,
+                foreign: Vec::new(),
+                telemetry: None,
+            });
+        };
+        let planned: Vec<PathBuf> = PLANNED.iter().map(PathBuf::from).collect();
+        let (dir, previous) = OutDir::prepare(root, &planned)?;
+        if !previous.removed.is_empty() {
+            tracing::info!(
+                "{}: removed {} files of the previous run",
+                root.display(),
+                previous.removed.len()
+            );
+        }
+        if !previous.foreign.is_empty() {
+            tracing::warn!(
+                "{}: {} files not written by homography-servo are left in place (e.g. {})",
+                root.display(),
+                previous.foreign.len(),
+                previous.foreign[0].display()
+            );
+        }
+        Ok(Self {
+            dir: Some(dir),
+            foreign: previous.foreign,
+            telemetry: None,
+        })
+    }
+
+    /// Open the streaming telemetry for `dof` joints and `n_features` features.
+    pub fn start_telemetry(&mut self, dof: usize, n_features: usize) -> Result<(), RunError> {
+        if let Some(dir) = self.dir.as_mut() {
+            let path = dir.file("telemetry.csv")?;
+            self.telemetry = Some(TelemetryWriter::create(path, dof, n_features)?);
+        }
+        Ok(())
+    }
+
+    /// Write everything the run produced (telemetry, frames, plots, then the summary,
+    /// which records any write failure) and assemble the [`RunOutput`].
+    pub fn finish(mut self, s: &Scenario, outcome: RunOutcome, fin: Finish<'_>) -> RunOutput {
+        let output_started = Instant::now();
+        let mut write_error = fin.write_error;
+        let mut stop = outcome.stop.clone();
+        let mut files = Vec::new();
+        if let Err(e) = self.write_files(
+            s,
+            &outcome,
+            &fin.joint_limits,
+            fin.dumps,
+            fin.renderer,
+            fin.target,
+        ) {
+            write_error.get_or_insert(e);
+        }
+        if let Some(e) = &write_error {
+            if stop.reason != StopReason::WriteFailed {
+                stop = Stop::failed(StopReason::WriteFailed, Stage::Output, e.to_string());
+            }
+        }
+        let mut times = outcome.stage_times;
+        times.setup = fin
+            .first_frame
+            .map_or(times.setup, |f| f.duration_since(fin.wall).as_secs_f64());
+        times.output = output_started.elapsed().as_secs_f64();
+        let mut summary = self.summary(s, &outcome, &stop, &fin.joint_limits, fin.wall, times);
+        if let Some(dir) = self.dir.as_mut() {
+            let written = dir
+                .file("summary.json")
+                .and_then(|p| summary.write_json(&p).map(|_| p));
+            if let Err(e) = written {
+                summary.stop_reason = StopReason::WriteFailed;
+                summary.failed_stage = Some(Stage::Output);
+                summary.stop_message = e.to_string();
+                summary.converged = false;
+                write_error.get_or_insert(e);
+            }
+            if let Err(e) = dir.finish() {
+                write_error.get_or_insert(e);
+            }
+            files = dir.written();
+        }
+        RunOutput {
+            summary,
+            stop_message: stop.message,
+            stage_times: times,
+            adapter: fin.adapter,
+            files,
+            foreign_files: self.foreign,
+            write_error,
+            camera_positions: outcome.camera_positions(),
+            desired_positions: outcome.desired_positions(),
+            desired_features: outcome.desired_features,
+            rows: outcome.rows,
+        }
+    }
+
+    /// Telemetry (renamed into place), frame dumps and plots.
+    fn write_files(
+        &mut self,
+        s: &Scenario,
+        outcome: &RunOutcome,
+        joint_limits: &[(f64, f64)],
+        dumps: Vec<FrameDump>,
+        renderer: Option<&mut RenderedFeatures>,
+        target: &Target,
+    ) -> Result<(), ReportError> {
+        let Some(dir) = self.dir.as_mut() else {
+            return Ok(());
+        };
+        if let Some(w) = self.telemetry.take() {
+            w.finish()?;
+        }
+        if let Some(rf) = renderer {
+            write_frames(dir, s, dumps, rf, target)?;
+        }
+        if s.output.plots {
+            let intr = intrinsics_of(s);
+            let written = write_standard_plots(
+                dir.root(),
+                &outcome.rows,
+                &PlotInputs {
+                    desired_features: outcome.desired_features.clone(),
+                    image_size: (intr.width, intr.height),
+                    joint_limits: joint_limits.to_vec(),
+                    camera_positions: outcome.camera_positions(),
+                    desired_positions: outcome.desired_positions(),
+                },
+                &PlotOptions::default(),
+            )?;
+            for p in written {
+                dir.record(&p);
+            }
+        }
+        Ok(())
+    }
+
+    fn summary(
+        &self,
+        s: &Scenario,
+        outcome: &RunOutcome,
+        stop: &Stop,
+        joint_limits: &[(f64, f64)],
+        wall: Instant,
+        stage_times: crate::outcome::StageTimes,
+    ) -> Summary {
+        Summary::from_telemetry(
+            &outcome.rows,
+            &SummaryInputs {
+                scenario: s.origin().to_string(),
+                stop: stop.clone(),
+                criteria: s.stop,
+                excitation_threshold: s.estimator.excitation_threshold,
+                reconstruction_rms_error_mm: outcome.reconstruction_rms_m.map(|v| v * 1e3),
+                reconstruction_max_error_mm: outcome.reconstruction_max_m.map(|v| v * 1e3),
+                joint_limits: joint_limits.to_vec(),
+                max_joint_limit_violation: outcome.max_joint_limit_violation,
+                wall_time_s: wall.elapsed().as_secs_f64(),
+                stage_times,
+            },
+        )
+    }
+}
+
+/// Render the noted frames (the renderer is deterministic: they are the images the loop
+/// saw) and the outside views, into `frames/`.
+fn write_frames(
+    dir: &mut OutDir,
+    s: &Scenario,
+    dumps: Vec<FrameDump>,
+    rf: &mut RenderedFeatures,
+    target: &Target,
+) -> Result<(), ReportError> {
+    let intr = intrinsics_of(s);
+    for (k, pose, visuals) in dumps {
+        let path = dir.file(format!("frames/camera_{k:05}.png"))?;
+        let img = rf
+            .renderer_mut()
+            .render_camera(&intr, &pose)
+            .map_err(|e| render_failed(&path, e))?;
+        save_png_atomic(&img.into(), &path)?;
+        if let Some(vis) = visuals {
+            let path = dir.file(format!("frames/outside_{k:05}.png"))?;
+            let img = outside_view(rf.renderer_mut(), &intr, target, &vis, &pose)
+                .map_err(|e| render_failed(&path, e))?;
+            save_png_atomic(&img.into(), &path)?;
+        }
+    }
+    Ok(())
+}
+
+fn render_failed(path: &std::path::Path, e: impl std::fmt::Display) -> ReportError {
+    ReportError::Plot {
+        path: path.to_path_buf(),
+        reason: format!("rendering the frame failed: {e}"),
+    }
+}
