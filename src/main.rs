@@ -150,10 +150,16 @@ fn main() -> ExitCode {
                 eprintln!("{ended}");
                 return ExitCode::from(ended.code);
             }
-            // The error chain, outermost first (no backtrace noise).
+            // The error chain, outermost first; a cause whose text its parent already
+            // shows is not repeated.
             eprintln!("error: {e}");
+            let mut shown = e.to_string();
             for cause in e.chain().skip(1) {
-                eprintln!("  caused by: {cause}");
+                let text = cause.to_string();
+                if !shown.contains(&text) {
+                    eprintln!("  caused by: {text}");
+                }
+                shown = text;
             }
             let usage = e
                 .chain()
@@ -257,9 +263,10 @@ fn report_run(output: &runner::RunOutput, out: Option<&std::path::Path>) -> anyh
         StopReason::Interrupted => exit::INTERRUPTED,
         _ => exit::NOT_CONVERGED,
     };
-    Err(Ended {
-        code,
-        message: format!("the run did not converge: {}", output.stop_message),
-    }
-    .into())
+    let message = if code == exit::INTERRUPTED {
+        format!("{}; the results so far are written", output.stop_message)
+    } else {
+        format!("the run did not converge: {}", output.stop_message)
+    };
+    Err(Ended { code, message }.into())
 }

@@ -340,7 +340,12 @@ fn validation_checks_choices_files_and_visibility() {
         err.problems().iter().any(|p| p.key == "target.texture"),
         "{err}"
     );
-    std::fs::write(dir.join("wood.png"), b"not checked beyond existence").unwrap();
+    std::fs::write(dir.join("wood.png"), b"a text file named .png").unwrap();
+    let err = s.validate(&dir).unwrap_err();
+    assert!(err.to_string().contains("does not decode"), "{err}");
+    image::RgbaImage::from_pixel(2, 2, image::Rgba([200, 150, 100, 255]))
+        .save(dir.join("wood.png"))
+        .unwrap();
     s.validate(&dir).unwrap();
 
     // A desired camera looking away from the target.

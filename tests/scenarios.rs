@@ -363,10 +363,11 @@ fn cli_run_exits_non_zero_when_not_converged() {
 
 #[test]
 fn divergence_stops_the_run_safely_and_says_why() {
-    // A divergence limit below the initial error (151 mm): the run must stop at once.
+    // A divergence limit below the initial rotation error (25.4°): the run must stop at
+    // once. (A translation limit below the start's distance is rejected by `check`.)
     let out = run(
         "regulation.toml",
-        &["stop.max_translation_error_mm=100.0"],
+        &["stop.max_rotation_error_deg=20.0"],
         FeatureMode::Projected,
     );
     assert_eq!(out.summary.stop_reason, StopReason::Diverged);

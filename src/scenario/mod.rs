@@ -10,6 +10,7 @@
 //! an override is checked exactly like the file.
 
 mod error;
+pub mod limits;
 mod motion;
 mod sections;
 mod validate;

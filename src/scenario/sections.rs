@@ -493,7 +493,9 @@ pub struct SimConfig {
     pub physics_rate_hz: f64,
     /// Simulated duration, seconds, > 0.
     pub duration_s: f64,
-    /// Seed of every random number (pixel noise, ...).
+    /// Seed of every random number (pixel noise, ...): any u64. TOML integers stop at
+    /// 2⁶³ − 1, so larger seeds are written as a string of digits.
+    #[serde(with = "seed_text")]
     pub seed: u64,
     /// "arm" or "free-flying".
     pub mode: SimMode,
@@ -544,6 +546,37 @@ impl Default for OutputConfig {
             frames_every: 0,
             write_outside_view: false,
             plots: true,
+        }
+    }
+}
+
+/// A u64 in TOML: an integer up to i64::MAX, a string of digits above it (TOML integers are
+/// signed 64-bit).
+mod seed_text {
+    use serde::{de, Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &u64, s: S) -> Result<S::Ok, S::Error> {
+        match i64::try_from(*v) {
+            Ok(i) => s.serialize_i64(i),
+            Err(_) => s.serialize_str(&v.to_string()),
+        }
+    }
+
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Seed {
+        Int(i64),
+        Text(String),
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<u64, D::Error> {
+        match Seed::deserialize(d)? {
+            Seed::Int(i) => u64::try_from(i).map_err(|_| {
+                de::Error::custom(format!("seed {i} is negative: seeds are 0 ..= 2^64 - 1"))
+            }),
+            Seed::Text(t) => t.trim().parse::<u64>().map_err(|_| {
+                de::Error::custom(format!("seed `{t}` is not an integer in 0 ..= 2^64 - 1"))
+            }),
         }
     }
 }

@@ -1,6 +1,7 @@
 //! [`Scenario::validate`]: everything that can be checked without running.
 
 use super::error::{Problem, ScenarioError};
+use super::limits::{self, *};
 use super::sections::*;
 use super::Scenario;
 use crate::na::{Isometry3, Point3};
@@ -49,10 +50,21 @@ impl Checker {
         }
     }
 
-    fn file(&mut self, key: &str, base_dir: &Path, p: &Path) {
+    /// `p` (relative to `base_dir`) must be a file; returns it when it is.
+    fn file(&mut self, key: &str, base_dir: &Path, p: &Path) -> Option<std::path::PathBuf> {
         let full = Scenario::resolve_path(base_dir, p);
-        if !full.is_file() {
+        if full.is_dir() {
+            self.add(
+                key,
+                p,
+                format!("{} is a directory, not a file", full.display()),
+            );
+            None
+        } else if !full.is_file() {
             self.add(key, p, format!("file {} does not exist", full.display()));
+            None
+        } else {
+            Some(full)
         }
     }
 }
@@ -80,6 +92,10 @@ impl Scenario {
         self.check_estimator(&mut c);
         self.check_sim(&mut c);
         self.check_stop(&mut c);
+        if c.problems.is_empty() {
+            self.check_budget(&mut c, dof);
+            self.check_windows(&mut c);
+        }
         if c.problems.is_empty() {
             self.check_visibility(&mut c);
         }
@@ -122,15 +138,7 @@ impl Scenario {
                 );
             }
         }
-        let urdf = Scenario::resolve_path(base_dir, &robot.urdf);
-        if !urdf.is_file() {
-            c.add(
-                "robot.urdf",
-                &robot.urdf,
-                format!("file {} does not exist", urdf.display()),
-            );
-            return None;
-        }
+        let urdf = c.file("robot.urdf", base_dir, &robot.urdf)?;
         let model = match urdf_rs::read_file(&urdf) {
             Ok(m) => m,
             Err(e) => {
@@ -198,8 +206,18 @@ impl Scenario {
                 .is_some_and(|e| e.eq_ignore_ascii_case("png"));
             if !is_png {
                 c.add("target.texture", tex, "must be a .png file");
-            } else {
-                c.file("target.texture", base_dir, tex);
+            } else if let Some(full) = c.file("target.texture", base_dir, tex) {
+                let decoded = image::ImageReader::open(&full)
+                    .and_then(|r| r.with_guessed_format())
+                    .map_err(|e| e.to_string())
+                    .and_then(|r| r.into_dimensions().map_err(|e| e.to_string()));
+                if let Err(e) = decoded {
+                    c.add(
+                        "target.texture",
+                        tex,
+                        format!("{} does not decode as an image: {e}", full.display()),
+                    );
+                }
             }
         }
     }
@@ -537,8 +555,10 @@ impl Scenario {
                 }
             }
         };
+        let mut poses: Vec<(&str, Isometry3<f64>)> = Vec::new();
         if let Some(p) = &self.initial.camera_pose {
             check(c, "initial.camera_pose", format!("{p:?}"), &p.to_isometry());
+            poses.push(("initial.camera_pose", p.to_isometry()));
         }
         if let (ReferenceKind::Pose, Some(p)) = (self.reference.kind, &self.reference.camera_pose) {
             check(
@@ -547,6 +567,7 @@ impl Scenario {
                 format!("{p:?}"),
                 &p.to_isometry(),
             );
+            poses.push(("reference.camera_pose", p.to_isometry()));
         }
         if let Some(m) = self.desired_motion() {
             let n = if m.is_tracking() { 200 } else { 1 };
@@ -557,7 +578,11 @@ impl Scenario {
                 if c.problems.len() > before {
                     break;
                 }
+                poses.push(("desired", m.pose_at(t)));
             }
+        }
+        if c.problems.is_empty() {
+            self.check_dot_size_and_standoff(c, &poses);
         }
     }
 }
@@ -588,3 +613,186 @@ fn movable_joints_to(model: &urdf_rs::Robot, link: &str) -> Result<usize, String
     }
     Ok(count)
 }
+
+impl Scenario {
+    /// Bounds on time, rates, memory, image size and noise ([`super::limits`]), checked
+    /// before anything is allocated.
+    fn check_budget(&self, c: &mut Checker, dof: Option<usize>) {
+        let sim = &self.sim;
+        if sim.duration_s > MAX_DURATION_S {
+            c.add(
+                "sim.duration_s",
+                sim.duration_s,
+                format!("must be at most {MAX_DURATION_S} s (one day)"),
+            );
+        }
+        if sim.physics_rate_hz > MAX_PHYSICS_RATE_HZ {
+            c.add(
+                "sim.physics_rate_hz",
+                sim.physics_rate_hz,
+                format!("must be at most {MAX_PHYSICS_RATE_HZ} Hz"),
+            );
+        }
+        let steps = sim.duration_s * sim.physics_rate_hz;
+        if sim.mode == SimMode::Arm && steps > MAX_PHYSICS_STEPS {
+            c.add(
+                "sim.duration_s",
+                sim.duration_s,
+                format!(
+                    "{steps:.3e} physics steps at {} Hz: at most {MAX_PHYSICS_STEPS:.0e} per run",
+                    sim.physics_rate_hz
+                ),
+            );
+        }
+        let cam = &self.camera;
+        let side = max_image_side();
+        for (key, v) in [("camera.width", cam.width), ("camera.height", cam.height)] {
+            if v > side {
+                c.add(
+                    key,
+                    v,
+                    format!("the renderer draws images up to {side} pixels a side"),
+                );
+            }
+        }
+        let smaller = cam.width.min(cam.height) as f64;
+        if cam.pixel_noise_px > MAX_PIXEL_NOISE_FRACTION * smaller {
+            c.add(
+                "camera.pixel_noise_px",
+                cam.pixel_noise_px,
+                format!(
+                    "must be at most {} px ({MAX_PIXEL_NOISE_FRACTION} × the image's smaller side)",
+                    MAX_PIXEL_NOISE_FRACTION * smaller
+                ),
+            );
+        }
+        self.check_memory(c, dof.unwrap_or(0));
+    }
+
+    /// The memory a run plans for must stay within [`MAX_MEMORY_BYTES`].
+    fn check_memory(&self, c: &mut Checker, dof: usize) {
+        let frames = (self.sim.duration_s * self.camera.rate_hz).ceil() + 1.0;
+        let n = self.target.dot_centres().len();
+        let tracking = self.desired_motion().is_some_and(|m| m.is_tracking());
+        let parts = [
+            (
+                "sim.duration_s",
+                frames * limits::bytes_per_frame(dof, n),
+                self.sim.duration_s,
+            ),
+            (
+                "estimator.stack_size",
+                self.estimator.stack_size as f64 * BYTES_PER_STACK_SLOT,
+                self.estimator.stack_size as f64,
+            ),
+            (
+                "camera.width",
+                limits::image_bytes(self.camera.width, self.camera.height),
+                self.camera.width as f64,
+            ),
+            (
+                "desired.kind",
+                if tracking {
+                    frames * limits::bytes_per_desired_frame(n)
+                } else {
+                    0.0
+                },
+                frames,
+            ),
+        ];
+        let total: f64 = parts.iter().map(|p| p.1).sum();
+        if total > MAX_MEMORY_BYTES {
+            let (key, bytes, value) =
+                parts
+                    .iter()
+                    .copied()
+                    .fold(("", 0.0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+            c.add(
+                key,
+                value,
+                format!(
+                    "the run would need about {:.1} GiB ({:.1} GiB for this setting), more than the {:.0} GiB limit",
+                    total / GIB,
+                    bytes / GIB,
+                    MAX_MEMORY_BYTES / GIB
+                ),
+            );
+        }
+    }
+
+    /// Windows measured in frames must fit in the run.
+    fn check_windows(&self, c: &mut Checker) {
+        let frames = (self.sim.duration_s * self.camera.rate_hz).round();
+        let e = &self.estimator;
+        if e.window_frames as f64 > frames {
+            c.add(
+                "estimator.window_frames",
+                e.window_frames,
+                format!("longer than the run ({frames} frames)"),
+            );
+        }
+        let tracking = self.desired_motion().is_some_and(|m| m.is_tracking());
+        let w = self.desired.smoother_window_frames;
+        if tracking && w as f64 > frames + 1.0 {
+            c.add(
+                "desired.smoother_window_frames",
+                w,
+                format!("longer than the run ({} frames)", frames + 1.0),
+            );
+        }
+    }
+
+    /// Dot size in pixels over the poses known before the run, and a start already past
+    /// the divergence limit.
+    fn check_dot_size_and_standoff(&self, c: &mut Checker, poses: &[(&str, Isometry3<f64>)]) {
+        let a = self.camera.intrinsics();
+        let f = a.fx.min(a.fy);
+        let target = self.target.pose.to_isometry();
+        let r = self.target.dot_radius_m;
+        let smaller = a.width.min(a.height) as f64;
+        for (key, cam) in poses {
+            for d in self.target.dot_centres() {
+                let p = target * Point3::new(d[0], d[1], d[2]);
+                let px = limits::dot_radius_px(f, r, cam, &p);
+                if px < MIN_DOT_RADIUS_PX {
+                    c.add(
+                        *key,
+                        format!("dot radius {px:.2} px"),
+                        format!(
+                            "dots are too small to detect from this pose (radius {px:.2} px < {MIN_DOT_RADIUS_PX} px): move closer, enlarge target.dot_radius_m or the focal length"
+                        ),
+                    );
+                    return;
+                }
+                if px.is_finite() && px > MAX_DOT_RADIUS_FRACTION * smaller {
+                    c.add(
+                        *key,
+                        format!("dot radius {px:.0} px"),
+                        format!(
+                            "dots are too large for the detector from this pose (radius {px:.0} px > {} px)",
+                            MAX_DOT_RADIUS_FRACTION * smaller
+                        ),
+                    );
+                    return;
+                }
+            }
+        }
+        let initial = self.initial.camera_pose.map(|p| p.to_isometry());
+        let desired = self.desired_motion().map(|m| m.pose_at(0.0));
+        if let (Some(i), Some(d)) = (initial, desired) {
+            let dist_mm = (i.translation.vector - d.translation.vector).norm() * 1e3;
+            if dist_mm > self.stop.max_translation_error_mm {
+                c.add(
+                    "desired",
+                    format!("{dist_mm:.0} mm from the start"),
+                    format!(
+                        "the desired pose is farther from the start than stop.max_translation_error_mm = {} mm: the run would stop as diverged at once",
+                        self.stop.max_translation_error_mm
+                    ),
+                );
+            }
+        }
+    }
+}
+
+const GIB: f64 = 1024.0 * 1024.0 * 1024.0;

@@ -233,9 +233,9 @@ impl ArmLoop {
             Some(stop) => Err(stop),
             None => Ok(()),
         });
+        let streamed = observer.on_row(&row);
         self.outcome_rows.push(row);
-        verdict?;
-        observer.on_row(self.outcome_rows.last().expect("a row was just pushed"))
+        verdict.and(streamed)
     }
 
     /// The joint command for the pipeline's twist (zero when there is none this frame).

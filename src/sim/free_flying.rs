@@ -283,8 +283,8 @@ impl FreeFlyingLoop {
             }
         };
         row.twist_real = self.command.to_array();
+        let streamed = observer.on_row(&row);
         self.rows.push(row);
-        verdict?;
-        observer.on_row(self.rows.last().expect("a row was just pushed"))
+        verdict.and(streamed)
     }
 }

@@ -1,0 +1,375 @@
+//! Every way a run ends keeps its results: the CLI's exit statuses, the files each ending
+//! leaves, interrupts, the output folder's hygiene, and the bounds `check` enforces before
+//! a run starts. Runs here use `--projected` (no renderer) and short durations.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use homography_servo::na::{Isometry3, Point2};
+use homography_servo::outcome::{Stage, StopReason};
+use homography_servo::report::read_telemetry_csv;
+use homography_servo::scenario::Scenario;
+use homography_servo::sim::arm::{run_arm, FeatureLoss, FeatureSource};
+use homography_servo::sim::runner::{arm_loop_config, load_arm};
+use homography_servo::sim::NoObserver;
+
+const EXE: &str = env!("CARGO_BIN_EXE_homography-servo");
+
+fn regulation() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/regulation.toml")
+}
+
+fn fresh_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hs-endings-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn cli(args: &[&str]) -> Output {
+    Command::new(EXE)
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+/// `run` on the default scenario with `--projected` and these overrides into `out`.
+fn run_projected(out: &Path, set: &[&str]) -> Output {
+    let mut cmd = Command::new(EXE);
+    cmd.arg("run").arg(regulation()).arg("--projected");
+    for s in set {
+        cmd.args(["--set", s]);
+    }
+    cmd.arg("--out").arg(out);
+    cmd.output().expect("the binary runs")
+}
+
+fn summary(out: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(out.join("summary.json")).expect("summary.json");
+    serde_json::from_str(&text).expect("summary.json is JSON")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The results every ending leaves: summary, telemetry with one row per frame, plots,
+/// and no partial file.
+fn assert_complete_results(out: &Path) -> serde_json::Value {
+    let s = summary(out);
+    let telemetry = read_telemetry_csv(out.join("telemetry.csv")).expect("telemetry.csv");
+    assert_eq!(
+        telemetry.rows.len() as u64,
+        s["frames"].as_u64().unwrap(),
+        "one telemetry row per frame"
+    );
+    for plot in ["errors.png", "depth.png", "features.png", "camera_path.png"] {
+        assert!(out.join(plot).is_file(), "{plot} missing");
+    }
+    let partial: Vec<_> = std::fs::read_dir(out)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".partial"))
+        .collect();
+    assert!(partial.is_empty(), "partial files left: {partial:?}");
+    s
+}
+
+#[test]
+fn latency_warm_up_frames_are_rows_without_features() {
+    let out = fresh_dir("latency");
+    let o = run_projected(&out, &["sim.duration_s=0.5", "camera.latency_frames=1"]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let s = assert_complete_results(&out);
+    assert_eq!(s["stop_reason"], "duration-elapsed");
+    assert_eq!(s["frames"], 16);
+    assert_eq!(
+        s["frames_with_features"], 15,
+        "the first frame waits for its image"
+    );
+    let t = read_telemetry_csv(out.join("telemetry.csv")).unwrap();
+    assert!(!t.rows[0].features_valid);
+    assert!(t.rows[0].features.iter().all(|f| f.is_none()));
+    assert!(t.rows[1].features_valid && t.rows[1].features.iter().all(|f| f.is_some()));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("\"stop_reason\": \"duration-elapsed\""),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn feature_loss_keeps_its_results() {
+    let out = fresh_dir("loss");
+    let o = run_projected(&out, &["sim.duration_s=2", "control.k_v=1e12"]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let s = assert_complete_results(&out);
+    assert_eq!(s["stop_reason"], "features-lost");
+    assert!(
+        s["stop_message"].as_str().unwrap().contains("out of view"),
+        "{}",
+        s["stop_message"]
+    );
+    let t = read_telemetry_csv(out.join("telemetry.csv")).unwrap();
+    assert!(!t.rows.last().unwrap().features_valid);
+}
+
+#[test]
+fn divergence_keeps_its_results() {
+    let out = fresh_dir("diverged");
+    // The start is 25.4° off: a 20° limit stops the run at its first frame.
+    let o = run_projected(
+        &out,
+        &["sim.duration_s=1", "stop.max_rotation_error_deg=20"],
+    );
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let s = assert_complete_results(&out);
+    assert_eq!(s["stop_reason"], "diverged");
+    assert_eq!(s["frames"], 1);
+    assert_eq!(s["converged"], false);
+}
+
+#[test]
+fn sigint_stops_the_run_and_writes_what_it_has() {
+    let out = fresh_dir("sigint");
+    let mut child = Command::new(EXE)
+        .arg("run")
+        .arg(regulation())
+        .args(["--projected", "--set", "sim.duration_s=3000", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until the run is under way (its telemetry is being streamed), then interrupt.
+    let partial = out.join(".telemetry.partial.csv");
+    for _ in 0..200 {
+        if partial.is_file() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(25));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(1000));
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
+    let s = assert_complete_results(&out);
+    assert_eq!(s["stop_reason"], "interrupted");
+    let sim = s["simulated_time_s"].as_f64().unwrap();
+    assert!(sim > 0.0 && sim < 3000.0, "interrupted at {sim} s");
+}
+
+#[test]
+fn sigterm_is_an_interrupt_too() {
+    let out = fresh_dir("sigterm");
+    let mut child = Command::new(EXE)
+        .arg("run")
+        .arg(regulation())
+        .args(["--projected", "--set", "sim.duration_s=3000", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let partial = out.join(".telemetry.partial.csv");
+    for _ in 0..400 {
+        if partial.is_file() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(25));
+    }
+    let _ = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(4));
+    assert_eq!(summary(&out)["stop_reason"], "interrupted");
+}
+
+#[test]
+fn a_second_run_leaves_only_its_own_files() {
+    let out = fresh_dir("second");
+    let o = run_projected(&out, &["sim.duration_s=0.5"]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(out.join("errors.png").is_file());
+    std::fs::write(out.join("my-notes.txt"), "not the tool's").unwrap();
+    let o = run_projected(&out, &["sim.duration_s=0.5", "output.plots=false"]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let mut names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        [
+            ".homography-servo-files",
+            "my-notes.txt",
+            "summary.json",
+            "telemetry.csv"
+        ]
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("1 files in") && stdout.contains("left in place"),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn an_unusable_out_dir_fails_before_simulating() {
+    let dir = fresh_dir("notadir");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let o = run_projected(&file.join("out"), &["sim.duration_s=600"]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(err.contains("a-file/out"), "{err}");
+    assert!(o.stdout.is_empty(), "nothing was simulated");
+}
+
+#[test]
+fn exit_statuses_are_distinct() {
+    // Usage errors: clap's own, and options that would silently do nothing.
+    assert_eq!(cli(&["run"]).status.code(), Some(2));
+    assert_eq!(cli(&["frobnicate"]).status.code(), Some(2));
+    let reg = regulation();
+    let reg = reg.to_str().unwrap();
+    for (args, why) in [
+        (
+            vec!["run", reg, "--frames", "--projected"],
+            "--frames needs --out",
+        ),
+        (
+            vec!["run", reg, "--frames", "--projected", "--out", "/tmp/hs-x"],
+            "--frames needs rendered features",
+        ),
+    ] {
+        let o = cli(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert!(stderr(&o).contains(why), "{}", stderr(&o));
+    }
+    // An error: a scenario that does not exist.
+    assert_eq!(
+        cli(&["check", "/no/such/scenario.toml"]).status.code(),
+        Some(1)
+    );
+    // Converged: the default scenario with the ideal projection.
+    let o = cli(&["run", reg, "--projected"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+}
+
+#[test]
+fn check_rejects_what_run_cannot_do_and_names_the_key() {
+    let cases: [(&[&str], &str); 10] = [
+        (&["estimator.stack_size=4000000000"], "estimator.stack_size"),
+        (&["sim.duration_s=1e9"], "sim.duration_s"),
+        (&["sim.physics_rate_hz=3e9"], "sim.physics_rate_hz"),
+        (&["camera.width=100000"], "camera.width"),
+        (&["camera.pixel_noise_px=1e12"], "camera.pixel_noise_px"),
+        (&["desired.standoff_m=100"], "too small to detect"),
+        (&["target.dot_radius_m=0.0001"], "too small to detect"),
+        (&["estimator.window_frames=400"], "estimator.window_frames"),
+        (
+            &["stop.max_translation_error_mm=100"],
+            "stop.max_translation_error_mm",
+        ),
+        (
+            &[
+                "camera.fx=2000",
+                "camera.fy=2000",
+                "target.dot_radius_m=0.049",
+            ],
+            "too large for the detector",
+        ),
+    ];
+    for (set, expect) in cases {
+        let mut args = vec!["check".to_string(), regulation().display().to_string()];
+        for kv in set {
+            args.extend(["--set".to_string(), kv.to_string()]);
+        }
+        let o = Command::new(EXE).args(&args).output().unwrap();
+        assert_eq!(o.status.code(), Some(1), "{set:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(expect), "{set:?}: {}", stderr(&o));
+    }
+}
+
+#[test]
+fn small_inputs_get_clear_messages() {
+    let reg = regulation();
+    let reg = reg.to_str().unwrap();
+    // The largest u64 seed is a seed.
+    let o = cli(&["check", reg, "--set", "sim.seed=18446744073709551615"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // A folder as URDF or texture.
+    let dir = fresh_dir("folder");
+    std::fs::create_dir_all(&dir).unwrap();
+    let set = format!("robot.urdf={}", dir.display());
+    let o = cli(&["check", reg, "--set", &set]);
+    assert!(
+        stderr(&o).contains("is a directory, not a file"),
+        "{}",
+        stderr(&o)
+    );
+    // A text file named .png.
+    let fake = dir.join("fake.png");
+    std::fs::write(&fake, "not a picture").unwrap();
+    let set = format!("target.texture={}", fake.display());
+    let o = cli(&["check", reg, "--set", &set]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("does not decode"), "{}", stderr(&o));
+    // Errors are not printed twice.
+    let o = cli(&["check", reg, "--set", "robot.camera_link=nope"]);
+    let err = stderr(&o);
+    assert_eq!(err.matches("no link named").count(), 1, "{err}");
+}
+
+/// A source whose every point is the same pixel: the homography cannot be estimated.
+struct Degenerate {
+    calls: usize,
+    inner: homography_servo::sim::arm::ProjectedFeatures,
+}
+
+impl FeatureSource for Degenerate {
+    fn observe(&mut self, t_wc: &Isometry3<f64>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
+        self.calls += 1;
+        let px = self.inner.observe(t_wc)?;
+        if self.calls <= 3 {
+            return Ok(px); // reference, initial and desired images
+        }
+        Ok(vec![px[0]; px.len()])
+    }
+}
+
+#[test]
+fn a_failing_stage_is_named_and_the_arm_stops() {
+    let path = regulation();
+    let s = Scenario::from_file(&path).unwrap();
+    let base = s.default_base_dir();
+    let mut arm = load_arm(&s, &base).unwrap();
+    let cfg = arm_loop_config(&s, &base, &mut arm).unwrap();
+    let mut src = Degenerate {
+        calls: 0,
+        inner: homography_servo::sim::arm::ProjectedFeatures::new(
+            cfg.servo.intrinsics,
+            cfg.points_world.clone(),
+            0.0,
+            0,
+        ),
+    };
+    let run = run_arm(&mut arm, &mut src, &cfg, &mut NoObserver).unwrap();
+    assert_eq!(run.stop.reason, StopReason::PipelineFailed);
+    assert_eq!(run.stop.stage, Some(Stage::Homography));
+    assert!(
+        run.stop.message.contains("coincide"),
+        "{}",
+        run.stop.message
+    );
+    assert_eq!(run.rows.len(), 1);
+    let (_, qd) = arm.joint_state();
+    assert!(qd.iter().all(|v| v.abs() < 1e-3), "{qd:?}");
+}
