@@ -131,7 +131,7 @@ fn divergence_keeps_its_results() {
 #[test]
 fn sigint_stops_the_run_and_writes_what_it_has() {
     let out = fresh_dir("sigint");
-    let mut child = Command::new(EXE)
+    let child = Command::new(EXE)
         .arg("run")
         .arg(regulation())
         .args(["--projected", "--set", "sim.duration_s=3000", "--out"])
