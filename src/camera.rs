@@ -1,6 +1,8 @@
 //! The pinhole camera: intrinsic matrix A, image size, projection and the pixel convention.
 //!
-//! Convention (MATH.md): the optical frame has z forward, x right (u grows), y down (v grows);
+//! Lens distortion is the Brown–Conrady model ([`Distortion`]) on normalised coordinates.
+//!
+//! Convention (docs/conventions.md): the optical frame has z forward, x right (u grows), y down (v grows);
 //! pixel (0, 0) is the centre of the top-left pixel, so a pixel's centre has integer
 //! coordinates and the image spans [−0.5, w − 0.5] × [−0.5, h − 0.5].
 
@@ -13,6 +15,115 @@ pub enum CameraError {
     /// The intrinsic matrix is not invertible or has a non-finite or non-positive entry.
     #[error("invalid intrinsics: {0}")]
     InvalidIntrinsics(String),
+}
+
+/// Brown–Conrady lens distortion on normalised coordinates (x, y) = (X/Z, Y/Z), with
+/// r² = x² + y²:
+///
+///   x_d = x (1 + k₁ r² + k₂ r⁴) + 2 p₁ x y + p₂ (r² + 2 x²)
+///   y_d = y (1 + k₁ r² + k₂ r⁴) + p₁ (r² + 2 y²) + 2 p₂ x y
+///
+/// and the distorted pixel is A (x_d, y_d, 1). All zero is the ideal pinhole. Scenario files
+/// write it as `[k1, k2, p1, p2]`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(from = "[f64; 4]", into = "[f64; 4]")]
+pub struct Distortion {
+    /// Radial coefficient of r².
+    pub k1: f64,
+    /// Radial coefficient of r⁴.
+    pub k2: f64,
+    /// First tangential coefficient.
+    pub p1: f64,
+    /// Second tangential coefficient.
+    pub p2: f64,
+}
+
+impl From<[f64; 4]> for Distortion {
+    fn from(c: [f64; 4]) -> Self {
+        Self {
+            k1: c[0],
+            k2: c[1],
+            p1: c[2],
+            p2: c[3],
+        }
+    }
+}
+
+impl From<Distortion> for [f64; 4] {
+    fn from(d: Distortion) -> Self {
+        [d.k1, d.k2, d.p1, d.p2]
+    }
+}
+
+impl Distortion {
+    /// No distortion.
+    pub fn is_zero(&self) -> bool {
+        self.k1 == 0.0 && self.k2 == 0.0 && self.p1 == 0.0 && self.p2 == 0.0
+    }
+
+    /// Whether every coefficient is finite.
+    pub fn is_finite(&self) -> bool {
+        [self.k1, self.k2, self.p1, self.p2]
+            .iter()
+            .all(|v| v.is_finite())
+    }
+
+    /// Distorted normalised coordinates of ideal ones.
+    pub fn distort(&self, x: f64, y: f64) -> (f64, f64) {
+        let r2 = x * x + y * y;
+        let radial = 1.0 + self.k1 * r2 + self.k2 * r2 * r2;
+        (
+            x * radial + 2.0 * self.p1 * x * y + self.p2 * (r2 + 2.0 * x * x),
+            y * radial + self.p1 * (r2 + 2.0 * y * y) + 2.0 * self.p2 * x * y,
+        )
+    }
+
+    /// The 2×2 Jacobian ∂(x_d, y_d)/∂(x, y) as [[a, b], [c, d]].
+    pub fn jacobian(&self, x: f64, y: f64) -> [[f64; 2]; 2] {
+        let r2 = x * x + y * y;
+        let radial = 1.0 + self.k1 * r2 + self.k2 * r2 * r2;
+        // ∂radial/∂x = (2 k1 + 4 k2 r²) x
+        let dr = 2.0 * self.k1 + 4.0 * self.k2 * r2;
+        [
+            [
+                radial + x * dr * x + 2.0 * self.p1 * y + 6.0 * self.p2 * x,
+                x * dr * y + 2.0 * self.p1 * x + 2.0 * self.p2 * y,
+            ],
+            [
+                y * dr * x + 2.0 * self.p1 * x + 2.0 * self.p2 * y,
+                radial + y * dr * y + 6.0 * self.p1 * y + 2.0 * self.p2 * x,
+            ],
+        ]
+    }
+
+    /// Ideal normalised coordinates of distorted ones: Newton's method on
+    /// distort(x, y) = (x_d, y_d) from (x_d, y_d). `None` when it does not converge (far
+    /// outside the field where the model is invertible).
+    pub fn undistort(&self, xd: f64, yd: f64) -> Option<(f64, f64)> {
+        if self.is_zero() {
+            return Some((xd, yd));
+        }
+        let (mut x, mut y) = (xd, yd);
+        for _ in 0..50 {
+            let (fx, fy) = self.distort(x, y);
+            let (ex, ey) = (fx - xd, fy - yd);
+            if ex.abs() < 1e-15 && ey.abs() < 1e-15 {
+                return Some((x, y));
+            }
+            let [[a, b], [c, d]] = self.jacobian(x, y);
+            let det = a * d - b * c;
+            if !(det.abs() > 1e-12) {
+                return None;
+            }
+            x -= (d * ex - b * ey) / det;
+            y -= (a * ey - c * ex) / det;
+            if !(x.is_finite() && y.is_finite()) {
+                return None;
+            }
+        }
+        let (fx, fy) = self.distort(x, y);
+        ((fx - xd).abs() < 1e-10 && (fy - yd).abs() < 1e-10).then_some((x, y))
+    }
 }
 
 /// Camera intrinsics (the paper's A) and image size.
@@ -111,6 +222,24 @@ impl Intrinsics {
         Vector3::new(x, y, 1.0)
     }
 
+    /// The pixel of normalised coordinates seen through `lens`: A (distort(m)).
+    pub fn distorted_pixel_of_normalized(
+        &self,
+        m: &Vector3<f64>,
+        lens: &Distortion,
+    ) -> Point2<f64> {
+        let (xd, yd) = lens.distort(m.x, m.y);
+        self.pixel_of_normalized(&Vector3::new(xd, yd, 1.0))
+    }
+
+    /// The ideal (undistorted) pixel of a pixel seen through `lens`, both with this A:
+    /// A undistort(A⁻¹ p). `None` where the model cannot be inverted.
+    pub fn undistort_pixel(&self, p: &Point2<f64>, lens: &Distortion) -> Option<Point2<f64>> {
+        let md = self.normalized_of_pixel(p);
+        let (x, y) = lens.undistort(md.x, md.y)?;
+        Some(self.pixel_of_normalized(&Vector3::new(x, y, 1.0)))
+    }
+
     /// Project a point given in the camera frame; `None` when it is not in front (z ≤ 0).
     pub fn project(&self, p_cam: &Point3<f64>) -> Option<Point2<f64>> {
         if p_cam.z.is_nan() || p_cam.z <= 0.0 || !p_cam.coords.iter().all(|v| v.is_finite()) {
@@ -168,5 +297,47 @@ mod tests {
         let mut bad = c;
         bad.fx = -1.0;
         assert!(bad.validate().unwrap_err().to_string().contains("fx"));
+    }
+
+    #[test]
+    fn distortion_jacobian_matches_finite_differences_and_undistort_inverts() {
+        let lens = Distortion {
+            k1: -0.25,
+            k2: 0.1,
+            p1: 1e-3,
+            p2: -2e-3,
+        };
+        let h = 1e-7;
+        for &(x, y) in &[(0.0, 0.0), (0.3, -0.2), (-0.45, 0.35), (0.1, 0.4)] {
+            let j = lens.jacobian(x, y);
+            let (px, py) = lens.distort(x + h, y);
+            let (mx, my) = lens.distort(x - h, y);
+            let (qx, qy) = lens.distort(x, y + h);
+            let (nx, ny) = lens.distort(x, y - h);
+            let fd = [
+                [(px - mx) / (2.0 * h), (qx - nx) / (2.0 * h)],
+                [(py - my) / (2.0 * h), (qy - ny) / (2.0 * h)],
+            ];
+            for r in 0..2 {
+                for c in 0..2 {
+                    assert!((j[r][c] - fd[r][c]).abs() < 1e-7, "{j:?} vs {fd:?}");
+                }
+            }
+            let (xd, yd) = lens.distort(x, y);
+            let (ux, uy) = lens.undistort(xd, yd).unwrap();
+            assert!((ux - x).abs() < 1e-12 && (uy - y).abs() < 1e-12);
+        }
+        // Barrel distortion pulls a corner point towards the centre.
+        let (xd, _) = lens.distort(0.4, 0.0);
+        assert!(xd < 0.4);
+        // Pixels round-trip through A.
+        let a = Intrinsics::centered(800.0, 640, 480);
+        let m = Vector3::new(0.3, -0.25, 1.0);
+        let pd = a.distorted_pixel_of_normalized(&m, &lens);
+        let back = a.undistort_pixel(&pd, &lens).unwrap();
+        assert!((back - a.pixel_of_normalized(&m)).norm() < 1e-9);
+        assert_eq!(Distortion::default().undistort(0.7, 0.2), Some((0.7, 0.2)));
+        let json = serde_json::to_string(&lens).unwrap();
+        assert_eq!(json, "[-0.25,0.1,0.001,-0.002]");
     }
 }

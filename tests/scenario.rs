@@ -470,6 +470,7 @@ fn example_documents_every_field() {
             "z_hat0",
             "z_hat0_ratio",
             "depth_tol",
+            "camera_mount_error",
         ]
         .map(String::from),
     );

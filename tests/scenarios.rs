@@ -132,7 +132,7 @@ fn one_scenario_and_seed_give_identical_telemetry() {
     let set = ["sim.duration_s=2.0", "camera.pixel_noise_px=0.3"];
     let a = run("regulation.toml", &set, FeatureMode::Rendered);
     let b = run("regulation.toml", &set, FeatureMode::Rendered);
-    assert_eq!(a.rows, b.rows);
+    assert_eq!(format!("{:?}", a.rows), format!("{:?}", b.rows));
     let c = run(
         "regulation.toml",
         &[
@@ -142,7 +142,11 @@ fn one_scenario_and_seed_give_identical_telemetry() {
         ],
         FeatureMode::Rendered,
     );
-    assert_ne!(a.rows, c.rows, "another seed draws other noise");
+    assert_ne!(
+        format!("{:?}", a.rows),
+        format!("{:?}", c.rows),
+        "another seed draws other noise"
+    );
 }
 
 #[test]

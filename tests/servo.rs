@@ -235,10 +235,18 @@ fn runs_are_deterministic_and_latency_is_tolerated() {
     cfg.latency_frames = 1;
     let a = run_free_flying(&cfg).unwrap();
     let b = run_free_flying(&cfg).unwrap();
-    assert_eq!(a.rows, b.rows, "same scenario and seed, same log");
+    assert_eq!(
+        format!("{:?}", a.rows),
+        format!("{:?}", b.rows),
+        "same scenario and seed, same log"
+    );
     cfg.seed += 1;
     let c = run_free_flying(&cfg).unwrap();
-    assert_ne!(a.rows, c.rows, "another seed, other noise");
+    assert_ne!(
+        format!("{:?}", a.rows),
+        format!("{:?}", c.rows),
+        "another seed, other noise"
+    );
     // Noise-free with one frame of latency: still converges.
     let mut clean = thirty_hz(0.0, RegressorForm::Integral { window_frames: 10 });
     clean.latency_frames = 1;

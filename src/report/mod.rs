@@ -22,7 +22,7 @@ pub use out_dir::{partial_path, save_png_atomic, write_atomic, OutDir, PreviousR
 
 pub use plots::{
     font_available, plot_camera_path, plot_depth, plot_errors, plot_feature_paths, plot_joints,
-    registered_font, write_standard_plots, PlotInputs, PlotOptions,
+    plot_reconstruction, registered_font, write_standard_plots, PlotInputs, PlotOptions,
 };
 pub use summary::{time_below, Summary, SummaryInputs};
 pub use telemetry::{
@@ -179,6 +179,10 @@ pub(crate) mod test_support {
                     translation_error_mm: 150.0 * d,
                     rotation_error_deg: 25.0 * d,
                     depth_true: 0.5,
+                    image_error_px: 40.0 * d,
+                    reconstruction_error_mm: (0..4).map(|i| 2.0 * d + i as f64).collect(),
+                    camera_in_reference_estimate: [0.01 * d, 0.0, -0.02],
+                    camera_in_reference: [0.01 * d, 0.0, -0.02 + 1e-4],
                 }
             })
             .collect()

@@ -247,6 +247,10 @@ pub fn plot_errors(
             "|e_w| [rad]",
             rows.iter().map(|r| (r.t, norm(&r.e_omega))).collect(),
         ),
+        (
+            "image error [px]",
+            rows.iter().map(|r| (r.t, r.image_error_px)).collect(),
+        ),
     ];
     let y = log_span(series.iter().flat_map(|(_, p)| p.iter().map(|q| q.1)));
     let x = time_span(rows);
@@ -281,6 +285,105 @@ pub fn plot_errors(
         }
         if text {
             draw_legend(&mut chart, 16)?;
+        }
+        Ok(())
+    })
+}
+
+/// Scene reconstruction, the paper's point. Left: every reconstructed feature's error
+/// ‖m̄_i*(estimate) − m̄_i*‖ over time (mm, log scale). Right: the camera path in F*
+/// recovered from the estimate (−Rᵀ x_f, x_f scaled by the identified depth) against the
+/// true path, seen from above (x right, z forward).
+pub fn plot_reconstruction(
+    path: impl AsRef<Path>,
+    rows: &[TelemetryRow],
+    opts: &PlotOptions,
+) -> Result<(), ReportError> {
+    let path = path.as_ref();
+    let n = rows
+        .iter()
+        .map(|r| r.reconstruction_error_mm.len())
+        .max()
+        .unwrap_or(0);
+    let errors: Vec<Vec<(f64, f64)>> = (0..n)
+        .map(|i| {
+            rows.iter()
+                .filter_map(|r| r.reconstruction_error_mm.get(i).map(|e| (r.t, *e)))
+                .filter(|(t, e)| t.is_finite() && e.is_finite() && *e > 0.0)
+                .collect()
+        })
+        .collect();
+    let xz = |p: &[f64; 3]| (p[0], p[2]);
+    let truth: Vec<(f64, f64)> = rows.iter().map(|r| xz(&r.camera_in_reference)).collect();
+    let est: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|r| xz(&r.camera_in_reference_estimate))
+        .filter(|(x, z)| x.is_finite() && z.is_finite())
+        .collect();
+    let y_err = log_span(errors.iter().flatten().map(|p| p.1));
+    let t = time_span(rows);
+    let px = span(truth.iter().chain(&est).map(|p| p.0), -0.1..0.1);
+    let pz = span(truth.iter().chain(&est).map(|p| p.1), -0.1..0.1);
+    render(path, opts, |root, text| {
+        let (left, right) = root.split_horizontally(opts.width / 2);
+        let mut b = ChartBuilder::on(&left);
+        b.margin(15);
+        if text {
+            b.caption("reconstruction error per feature [mm]", (FAMILY, 18))
+                .x_label_area_size(40)
+                .y_label_area_size(70);
+        }
+        let mut chart = b
+            .build_cartesian_2d(t.clone(), y_err.clone().log_scale())
+            .map_err(s)?;
+        let mut mesh = chart.configure_mesh();
+        if text {
+            mesh.x_desc("t [s]")
+                .y_label_formatter(&|v| format!("{v:.0e}"));
+        }
+        mesh.draw().map_err(s)?;
+        for (i, pts) in errors.iter().enumerate() {
+            let label = format!("feature {i}");
+            draw_line(
+                &mut chart,
+                pts.clone(),
+                colour(i),
+                2,
+                text.then_some(label.as_str()),
+            )?;
+        }
+        if text && n > 0 {
+            draw_legend(&mut chart, 14)?;
+        }
+        let mut b = ChartBuilder::on(&right);
+        b.margin(15);
+        if text {
+            b.caption("camera path in F* (top view)", (FAMILY, 18))
+                .x_label_area_size(40)
+                .y_label_area_size(70);
+        }
+        let mut chart = b.build_cartesian_2d(px.clone(), pz.clone()).map_err(s)?;
+        let mut mesh = chart.configure_mesh();
+        if text {
+            mesh.x_desc("x [m]").y_desc("z [m]");
+        }
+        mesh.draw().map_err(s)?;
+        draw_line(
+            &mut chart,
+            truth.clone(),
+            RGBColor(120, 120, 120),
+            4,
+            text.then_some("true"),
+        )?;
+        draw_line(
+            &mut chart,
+            est.clone(),
+            colour(1),
+            2,
+            text.then_some("from the estimate"),
+        )?;
+        if text {
+            draw_legend(&mut chart, 14)?;
         }
         Ok(())
     })
@@ -598,7 +701,8 @@ pub struct PlotInputs {
     pub desired_positions: Vec<[f64; 3]>,
 }
 
-/// Write `errors.png`, `depth.png`, `features.png`, `camera_path.png` and (with joints)
+/// Write `errors.png`, `depth.png`, `features.png`, `reconstruction.png`,
+/// `camera_path.png` and (with joints)
 /// `joints.png` into `dir`; returns the files written.
 pub fn write_standard_plots(
     dir: impl AsRef<Path>,
@@ -616,6 +720,9 @@ pub fn write_standard_plots(
     written.push(p);
     let p = dir.join("features.png");
     plot_feature_paths(&p, rows, &inputs.desired_features, inputs.image_size, opts)?;
+    written.push(p);
+    let p = dir.join("reconstruction.png");
+    plot_reconstruction(&p, rows, opts)?;
     written.push(p);
     let p = dir.join("camera_path.png");
     plot_camera_path(
@@ -679,7 +786,7 @@ mod tests {
             labels: true,
         };
         let files = write_standard_plots(&dir, &rows, &inputs, &opts).unwrap();
-        assert_eq!(files.len(), 5);
+        assert_eq!(files.len(), 6);
         for f in &files {
             check_png(f, 800, 600);
         }

@@ -33,6 +33,8 @@ pub struct SummaryInputs {
     pub wall_time_s: f64,
     /// Where the wall time went.
     pub stage_times: StageTimes,
+    /// Frames the camera dropped.
+    pub frames_dropped: usize,
 }
 
 /// The headline numbers of a run, written as `summary.json`. Absent values (never reached,
@@ -57,10 +59,19 @@ pub struct Summary {
     /// Frames whose features reached the controller (latency warm-up, loss and dropout
     /// frames do not).
     pub frames_with_features: usize,
+    /// Frames the camera dropped (no features delivered).
+    pub frames_dropped: usize,
     /// Translation error at the last frame, mm.
     pub final_translation_error_mm: Option<f64>,
     /// Rotation error at the last frame, degrees.
     pub final_rotation_error_deg: Option<f64>,
+    /// RMS distance between the noise-free current and desired feature pixels at the last
+    /// frame: the error the controller can see and regulates, pixels.
+    pub final_image_error_px: Option<f64>,
+    /// 95th percentile of the translation error over the last second, mm.
+    pub steady_translation_error_mm_p95: Option<f64>,
+    /// 95th percentile of the rotation error over the last second, degrees.
+    pub steady_rotation_error_deg_p95: Option<f64>,
     /// Time after which the translation error stays below 1 mm.
     pub time_to_1mm_s: Option<f64>,
     /// Time after which the rotation error stays below 0.1°.
@@ -116,6 +127,23 @@ pub fn time_below(times: &[f64], values: &[f64], threshold: f64) -> Option<f64> 
 
 fn finite(v: f64) -> Option<f64> {
     v.is_finite().then_some(v)
+}
+
+/// The 95th percentile (nearest rank) of `f` over the rows of the last second.
+fn steady_p95(rows: &[TelemetryRow], f: fn(&TelemetryRow) -> f64) -> Option<f64> {
+    let end = rows.last()?.t;
+    let mut v: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.t >= end - 1.0 - 1e-9)
+        .map(f)
+        .filter(|x| x.is_finite())
+        .collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let rank = ((0.95 * v.len() as f64).ceil() as usize).clamp(1, v.len());
+    Some(v[rank - 1])
 }
 
 /// The largest excursion of any joint past its limits over the rows (0 = none).
@@ -186,8 +214,12 @@ impl Summary {
             simulated_time_s: simulated,
             frames: rows.len(),
             frames_with_features: rows.iter().filter(|r| r.features_valid).count(),
+            frames_dropped: inputs.frames_dropped,
             final_translation_error_mm: last.and_then(|r| finite(r.translation_error_mm)),
             final_rotation_error_deg: last.and_then(|r| finite(r.rotation_error_deg)),
+            final_image_error_px: last.and_then(|r| finite(r.image_error_px)),
+            steady_translation_error_mm_p95: steady_p95(rows, |r| r.translation_error_mm),
+            steady_rotation_error_deg_p95: steady_p95(rows, |r| r.rotation_error_deg),
             time_to_1mm_s: time_below(&times, &trans, 1.0),
             time_to_0_1deg_s: time_below(&times, &rot, 0.1),
             depth_true_m: last.and_then(|r| finite(r.depth_true)),
@@ -234,6 +266,7 @@ mod tests {
             max_joint_limit_violation: None,
             wall_time_s: 2.0,
             stage_times: StageTimes::default(),
+            frames_dropped: 0,
         }
     }
 
@@ -279,6 +312,14 @@ mod tests {
         assert!((s.max_joint_limit_violation_rad.unwrap() - 0.01).abs() < 1e-12);
         assert!((s.realtime_factor.unwrap() - 5.0).abs() < 1e-12);
         assert_eq!(s.frames, rows.len());
+        // Over the last second (t ≥ 9 s, 31 rows) the largest of 150 e^{-t} is at 9 s;
+        // the 95th percentile (rank 30 of 31) is the second largest, at 9 + 1/30 s.
+        let p95 = s.steady_translation_error_mm_p95.unwrap();
+        assert!(
+            (p95 - 150.0 * (-(9.0 + 1.0 / 30.0f64)).exp()).abs() < 1e-9,
+            "{p95}"
+        );
+        assert!((s.final_image_error_px.unwrap() - 40.0 * (-10f64).exp()).abs() < 1e-12);
 
         // Ending at 5.3 s: under 1 mm since 5.03 s, but the rotation is not yet under 0.1°
         // and nothing has held for hold_s = 1 s: not converged.

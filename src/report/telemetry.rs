@@ -44,6 +44,17 @@ pub struct TelemetryRow {
     pub rotation_error_deg: f64,
     /// Ground truth: z₁*, the depth of feature 1 in the reference camera F*, metres.
     pub depth_true: f64,
+    /// Ground truth: RMS distance between the noise-free, undistorted current and desired
+    /// feature pixels (what the controller regulates), pixels.
+    pub image_error_px: f64,
+    /// Per feature: distance between the reconstructed m̄_i* and the truth, mm (non-finite
+    /// when the frame was not processed).
+    pub reconstruction_error_mm: Vec<f64>,
+    /// The camera position in F* recovered from the estimate, −Rᵀ x_f with x_f scaled by
+    /// the identified depth, metres (non-finite when the frame was not processed).
+    pub camera_in_reference_estimate: [f64; 3],
+    /// Ground truth: the camera position in F*, metres.
+    pub camera_in_reference: [f64; 3],
 }
 
 impl TelemetryRow {
@@ -62,7 +73,8 @@ impl TelemetryRow {
 /// `t, e_v_x.., e_w_x.., vcmd_x, vcmd_y, vcmd_z, wcmd_x.., vreal_x.., wreal_x.., z_hat,
 /// lambda_z, q0.., qd0.., position_limited, velocity_saturated, damped, features_valid, u0,
 /// v0, u1, v1, ..,
-/// translation_error_mm, rotation_error_deg, depth_true`.
+/// translation_error_mm, rotation_error_deg, depth_true, image_error_px, rec_err0_mm..,
+/// cam_ref_est_x.., cam_ref_x..`.
 pub fn telemetry_header(dof: usize, n_features: usize) -> Vec<String> {
     let mut h: Vec<String> = vec!["t".into()];
     for a in ["x", "y", "z"] {
@@ -93,6 +105,13 @@ pub fn telemetry_header(dof: usize, n_features: usize) -> Vec<String> {
     h.push("translation_error_mm".into());
     h.push("rotation_error_deg".into());
     h.push("depth_true".into());
+    h.push("image_error_px".into());
+    h.extend((0..n_features).map(|i| format!("rec_err{i}_mm")));
+    for prefix in ["cam_ref_est", "cam_ref"] {
+        for a in ["x", "y", "z"] {
+            h.push(format!("{prefix}_{a}"));
+        }
+    }
     h
 }
 
@@ -155,6 +174,11 @@ impl TelemetryWriter {
             ("joint positions", row.q.len(), self.dof),
             ("joint velocities", row.qd.len(), self.dof),
             ("features", row.features.len(), self.n_features),
+            (
+                "reconstruction errors",
+                row.reconstruction_error_mm.len(),
+                self.n_features,
+            ),
         ] {
             if got != expected {
                 return Err(ReportError::Shape {
@@ -198,6 +222,10 @@ impl TelemetryWriter {
         cells.push(num(row.translation_error_mm));
         cells.push(num(row.rotation_error_deg));
         cells.push(num(row.depth_true));
+        cells.push(num(row.image_error_px));
+        cells.extend(row.reconstruction_error_mm.iter().map(|v| num(*v)));
+        cells.extend(row.camera_in_reference_estimate.iter().map(|v| num(*v)));
+        cells.extend(row.camera_in_reference.iter().map(|v| num(*v)));
         writeln!(self.out, "{}", cells.join(","))
             .and_then(|_| self.out.flush())
             .map_err(|e| ReportError::io(&self.path, e))?;
@@ -226,7 +254,7 @@ impl Drop for TelemetryWriter {
 }
 
 fn telemetry_width(dof: usize, n_features: usize) -> usize {
-    1 + 3 + 3 + 6 + 6 + 2 + 2 * dof + 4 + 2 * n_features + 3
+    1 + 3 + 3 + 6 + 6 + 2 + 2 * dof + 4 + 2 * n_features + 3 + 1 + n_features + 6
 }
 
 /// Shortest round-trip decimal; empty for non-finite values.
@@ -320,6 +348,12 @@ pub fn read_telemetry_csv(path: impl AsRef<Path>) -> Result<Telemetry, ReportErr
             });
         }
         let truth = c.vec(3)?;
+        let image_error_px = c.nan()?;
+        let reconstruction_error_mm = (0..n_features)
+            .map(|_| c.nan())
+            .collect::<Result<Vec<_>, _>>()?;
+        let est = (0..3).map(|_| c.nan()).collect::<Result<Vec<_>, _>>()?;
+        let cam = c.vec(3)?;
         rows.push(TelemetryRow {
             t,
             e_v,
@@ -338,6 +372,10 @@ pub fn read_telemetry_csv(path: impl AsRef<Path>) -> Result<Telemetry, ReportErr
             translation_error_mm: truth[0],
             rotation_error_deg: truth[1],
             depth_true: truth[2],
+            image_error_px,
+            reconstruction_error_mm,
+            camera_in_reference_estimate: to3(&est),
+            camera_in_reference: to3(&cam),
         });
     }
     Ok(Telemetry {
@@ -373,6 +411,11 @@ impl Cells<'_> {
                 format!("column `{col}`: `{c}` is not a finite number"),
             )),
         }
+    }
+
+    /// The next cell, empty read as NaN (values that are unknown, not zero).
+    fn nan(&mut self) -> Result<f64, ReportError> {
+        Ok(self.opt()?.unwrap_or(f64::NAN))
     }
 
     /// The next cell, empty read as 0.

@@ -18,10 +18,10 @@ mod validate;
 pub use error::{Problem, ScenarioError};
 pub use motion::{standoff_pose, DesiredMotion};
 pub use sections::{
-    default_target_pose, CameraConfig, ControlConfig, DesiredConfig, DesiredKind, EstimatorConfig,
-    EstimatorForm, FeatureLossPolicy, Gain, InitialConfig, InitialDepth, OutputConfig, PoseConfig,
-    ReferenceConfig, ReferenceKind, RobotConfig, SimConfig, SimMode, StopCriteria, TargetConfig,
-    TargetPattern, Waypoint,
+    default_target_pose, CalibrationConfig, CameraConfig, ControlConfig, DesiredConfig,
+    DesiredKind, EstimatorConfig, EstimatorForm, FeatureLossPolicy, Gain, InitialConfig,
+    InitialDepth, OutputConfig, PoseConfig, ReferenceConfig, ReferenceKind, RobotConfig, SimConfig,
+    SimMode, StopCriteria, TargetConfig, TargetPattern, Waypoint,
 };
 
 use crate::na::Isometry3;
@@ -52,6 +52,8 @@ pub struct Scenario {
     pub estimator: EstimatorConfig,
     /// `[sim]`: rates, duration, seed, mode.
     pub sim: SimConfig,
+    /// `[calibration]`: what the controller believes about the camera.
+    pub calibration: CalibrationConfig,
     /// `[stop]`: convergence and abort criteria.
     pub stop: StopCriteria,
     /// `[output]`: frame dumps and plots.

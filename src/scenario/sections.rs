@@ -5,7 +5,7 @@
 //! R = R_z(yaw) · R_y(pitch) · R_x(roll) (fixed axes x, y, z). Camera poses are poses of the
 //! camera's optical frame (z forward, x right, y down; MATH.md).
 
-use crate::camera::Intrinsics;
+use crate::camera::{Distortion, Intrinsics};
 use crate::na::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -132,6 +132,17 @@ pub struct CameraConfig {
     /// drawn with their exact pixel coverage, the most accurate and fastest path) or 4
     /// (MSAA over the textured plane; the counts every wgpu adapter supports).
     pub samples: u32,
+    /// Brown–Conrady lens distortion `[k1, k2, p1, p2]` of the true camera (all 0: none).
+    pub distortion: Distortion,
+    /// Gaussian intensity noise added to every rendered image, σ as a fraction of full
+    /// scale (0.02 = 2 %); 0 for none.
+    pub image_noise: f64,
+    /// Gaussian point-spread of the lens, σ in pixels, applied to every rendered image;
+    /// 0 for none.
+    pub blur_px: f64,
+    /// Probability that a frame delivers no features (a dropped frame); the loop then
+    /// follows `stop.on_feature_loss`.
+    pub dropout_probability: f64,
 }
 
 impl Default for CameraConfig {
@@ -149,6 +160,10 @@ impl Default for CameraConfig {
             latency_frames: 0,
             pixel_noise_px: 0.0,
             samples: 1,
+            distortion: Distortion::default(),
+            image_noise: 0.0,
+            blur_px: 0.0,
+            dropout_probability: 0.0,
         }
     }
 }
@@ -296,13 +311,48 @@ pub enum ReferenceKind {
 }
 
 /// `[reference]`: the reference camera F* whose image p_i* all homographies refer to.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ReferenceConfig {
     /// "initial" (default) or "pose".
     pub kind: ReferenceKind,
     /// World pose of the reference camera, required with kind = "pose".
     pub camera_pose: Option<PoseConfig>,
+    /// The reference image is the average of this many captures (each with its own
+    /// noise), ≥ 1.
+    pub capture_frames: u32,
+}
+
+impl Default for ReferenceConfig {
+    fn default() -> Self {
+        Self {
+            kind: ReferenceKind::default(),
+            camera_pose: None,
+            capture_frames: 1,
+        }
+    }
+}
+
+/// `[calibration]`: what the controller believes about the camera. Every field defaults
+/// to the true camera of `[camera]` (a perfectly calibrated set-up).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CalibrationConfig {
+    /// Believed focal length along u, pixels.
+    pub fx: Option<f64>,
+    /// Believed focal length along v, pixels.
+    pub fy: Option<f64>,
+    /// Believed principal point u, pixels.
+    pub u0: Option<f64>,
+    /// Believed principal point v, pixels.
+    pub v0: Option<f64>,
+    /// Believed skew.
+    pub skew: Option<f64>,
+    /// Believed distortion `[k1, k2, p1, p2]`, used to undistort the detected points.
+    pub distortion: Option<Distortion>,
+    /// Where the true camera sits relative to where the twist → joint mapping believes it
+    /// is: true optical frame = believed optical frame × this pose.
+    pub camera_mount_error: Option<PoseConfig>,
 }
 
 /// The kind of desired camera motion.
@@ -362,6 +412,9 @@ pub struct DesiredConfig {
     /// Window, in frames, of the smoother applied to the desired-image signals (p_ed, Θ_d)
     /// and their derivatives; 1 = no smoothing.
     pub smoother_window_frames: u32,
+    /// Each desired image is the average of this many captures (each with its own
+    /// noise), ≥ 1.
+    pub capture_frames: u32,
 }
 
 impl Default for DesiredConfig {
@@ -375,6 +428,7 @@ impl Default for DesiredConfig {
             yaw_amplitude_rad: None,
             waypoints: Vec::new(),
             smoother_window_frames: 5,
+            capture_frames: 1,
         }
     }
 }

@@ -178,6 +178,7 @@ impl Scenario {
         }
         c.positive("camera.rate_hz", cam.rate_hz);
         c.non_negative("camera.pixel_noise_px", cam.pixel_noise_px);
+        self.check_imperfections(c);
         if ![1, 4].contains(&cam.samples) {
             c.add("camera.samples", cam.samples, "must be 1 or 4");
         }
@@ -796,3 +797,96 @@ impl Scenario {
 }
 
 const GIB: f64 = 1024.0 * 1024.0 * 1024.0;
+
+impl Scenario {
+    /// The imperfect-camera settings: lens, image degradation, dropout, captures and the
+    /// `[calibration]` section.
+    fn check_imperfections(&self, c: &mut Checker) {
+        let cam = &self.camera;
+        let unit = |c: &mut Checker, key: &str, v: f64, hi: f64, open: bool| {
+            let ok = v.is_finite() && v >= 0.0 && if open { v < hi } else { v <= hi };
+            if !ok {
+                let bracket = if open { ")" } else { "]" };
+                c.add(key, v, format!("must be in [0, {hi}{bracket}"));
+            }
+        };
+        unit(c, "camera.image_noise", cam.image_noise, 1.0, false);
+        unit(c, "camera.blur_px", cam.blur_px, 20.0, false);
+        unit(
+            c,
+            "camera.dropout_probability",
+            cam.dropout_probability,
+            1.0,
+            true,
+        );
+        for (key, n) in [
+            ("reference.capture_frames", self.reference.capture_frames),
+            ("desired.capture_frames", self.desired.capture_frames),
+        ] {
+            if !(1..=10_000).contains(&n) {
+                c.add(key, n, "must be in 1 ..= 10000");
+            }
+        }
+        let a = cam.intrinsics();
+        self.check_lens(c, "camera.distortion", &cam.distortion, &a);
+        let cal = &self.calibration;
+        for (key, v) in [("calibration.fx", cal.fx), ("calibration.fy", cal.fy)] {
+            if let Some(v) = v {
+                c.positive(key, v);
+            }
+        }
+        for (key, v) in [
+            ("calibration.u0", cal.u0),
+            ("calibration.v0", cal.v0),
+            ("calibration.skew", cal.skew),
+        ] {
+            if v.is_some_and(|v| !v.is_finite()) {
+                c.add(key, v, "must be finite");
+            }
+        }
+        if let Some(d) = &cal.distortion {
+            self.check_lens(c, "calibration.distortion", d, &a);
+        }
+        if let Some(m) = &cal.camera_mount_error {
+            c.finite_pose("calibration.camera_mount_error", m);
+            if self.sim.mode == SimMode::FreeFlying {
+                c.add(
+                    "calibration.camera_mount_error",
+                    m,
+                    "only used with sim.mode = \"arm\" (the free-flying camera has no mount)",
+                );
+            }
+        }
+    }
+
+    /// Finite coefficients, invertible over the whole image (the corners undistort).
+    fn check_lens(
+        &self,
+        c: &mut Checker,
+        key: &str,
+        d: &crate::camera::Distortion,
+        a: &crate::camera::Intrinsics,
+    ) {
+        if !d.is_finite() {
+            c.add(
+                key,
+                <[f64; 4]>::from(*d),
+                "every coefficient must be finite",
+            );
+            return;
+        }
+        let (w, h) = (a.width as f64 - 0.5, a.height as f64 - 0.5);
+        for (u, v) in [(-0.5, -0.5), (w, -0.5), (-0.5, h), (w, h)] {
+            if a.undistort_pixel(&crate::na::Point2::new(u, v), d)
+                .is_none()
+            {
+                c.add(
+                    key,
+                    <[f64; 4]>::from(*d),
+                    format!("the model cannot be inverted at the image corner ({u}, {v}): the coefficients fold the image"),
+                );
+                return;
+            }
+        }
+    }
+}

@@ -6,16 +6,16 @@ use std::time::Instant;
 
 use crate::control::{RealisedMotion, ServoConfig, ServoOutput};
 use crate::geometry::Twist;
-use crate::na::{Isometry3, Point3, Vector3};
+use crate::na::{Isometry3, Point3};
 use crate::outcome::{Stage, Stop, StopCriteria, StopReason};
 use crate::report::TelemetryRow;
 use crate::robot::{Arm, JointCommand, MappingConfig, TwistMapper};
 
-use super::core::{LoopCore, Timing};
+use super::core::{LoopCore, Timing, Truth};
 use super::outcome::{FrameEvent, RunObserver, RunOutcome};
-use super::source::{prepare_servo, ServoSetup};
+use super::source::{prepare_servo, CameraModel, Dropout, ServoSetup, Undistorted};
 pub use super::source::{FeatureLoss, FeatureSource, ProjectedFeatures};
-use super::{pose_error, DesiredMotion, SimError};
+use super::{DesiredMotion, SimError};
 
 /// How the run starts.
 #[derive(Debug, Clone, PartialEq)]
@@ -57,6 +57,13 @@ pub struct ArmLoopConfig {
     pub stop: StopCriteria,
     /// True feature coordinates in the world, for the reconstruction error.
     pub points_world: Vec<Point3<f64>>,
+    /// The true camera and its imperfections (the controller's belief is in `servo`).
+    pub camera: CameraModel,
+    /// The true optical frame relative to the one the arm's kinematics place (the mount
+    /// the twist → joint mapping believes in): true = believed × this.
+    pub camera_mount_error: Isometry3<f64>,
+    /// Seed of the dropped frames.
+    pub seed: u64,
 }
 
 fn violation(arm: &Arm, q: &[f64]) -> f64 {
@@ -96,10 +103,15 @@ pub fn run_arm(
     let timing = Timing::new(cfg.camera_rate_hz, cfg.duration_s, arm.dt())?;
     let mapper = TwistMapper::new(cfg.mapping)?;
     apply_initial_condition(arm, &cfg.initial)?;
-    let initial_camera_pose = arm.state().camera_pose;
+    let initial_camera_pose = arm.state().camera_pose * cfg.camera_mount_error;
     let reference_pose = cfg.reference_pose.unwrap_or(initial_camera_pose);
+    let mut source = Undistorted {
+        inner: source,
+        believed: cfg.servo.intrinsics,
+        lens: cfg.camera.believed_distortion,
+    };
     let (servo, desired_pixels) = prepare_servo(
-        source,
+        &mut source,
         &reference_pose,
         &initial_camera_pose,
         &ServoSetup {
@@ -108,16 +120,18 @@ pub fn run_arm(
             frames: timing.frames,
             frame_dt: timing.frame_dt,
             trajectory_half_window: cfg.trajectory_half_window,
+            reference_captures: cfg.camera.reference_captures,
+            desired_captures: cfg.camera.desired_captures,
         },
     )?;
-    let truth_reference: Vec<Vector3<f64>> = cfg
-        .points_world
-        .iter()
-        .map(|p| reference_pose.inverse_transform_point(p).coords)
-        .collect();
+    let truth = Truth::new(
+        cfg.camera.intrinsics,
+        cfg.points_world.clone(),
+        reference_pose,
+    );
     let mut run = ArmLoop {
-        core: LoopCore::new(servo, cfg.latency_frames, cfg.stop, cfg.points_world.len()),
-        depth_true: truth_reference.first().map_or(f64::NAN, |p| p.z),
+        core: LoopCore::new(servo, truth, cfg.latency_frames, cfg.stop),
+        dropout: Dropout::new(cfg.camera.dropout_probability, cfg.seed),
         outcome_rows: Vec::with_capacity(timing.frames + 1),
         camera_poses: Vec::with_capacity(timing.frames + 1),
         desired_poses: Vec::with_capacity(timing.frames + 1),
@@ -128,19 +142,19 @@ pub fn run_arm(
     };
     run.core.times.setup = started.elapsed().as_secs_f64();
     let rendered_in_setup = source.render_seconds();
-    let stop = run.frames(arm, source, &mapper, cfg, observer);
+    let stop = run.frames(arm, &mut source, &mapper, cfg, observer);
     run.core.times.render = source.render_seconds() - rendered_in_setup;
     run.core.times.detect = (run.core.times.detect - run.core.times.render).max(0.0);
-    let (reconstruction_rms_m, reconstruction_max_m) =
-        run.core.reconstruction_errors(&truth_reference);
+    let (reconstruction_rms_m, reconstruction_max_m) = run.core.reconstruction_errors();
     Ok(RunOutcome {
+        depth_true: run.core.truth.depth(),
         rows: run.outcome_rows,
         stop,
-        depth_true: run.depth_true,
         excitation_time: run.core.servo.estimator().excitation_time(),
         reconstruction_rms_m,
         reconstruction_max_m,
         max_joint_limit_violation: Some(run.max_violation),
+        frames_dropped: run.dropout.dropped,
         camera_poses: run.camera_poses,
         desired_poses: run.desired_poses,
         desired_features: desired_pixels.iter().map(|p| [p.x, p.y]).collect(),
@@ -151,8 +165,8 @@ pub fn run_arm(
 /// The state of an arm run between frames.
 struct ArmLoop {
     core: LoopCore,
+    dropout: Dropout,
     timing: Timing,
-    depth_true: f64,
     outcome_rows: Vec<TelemetryRow>,
     camera_poses: Vec<Isometry3<f64>>,
     desired_poses: Vec<Isometry3<f64>>,
@@ -204,26 +218,27 @@ impl ArmLoop {
         observer: &mut dyn RunObserver,
     ) -> Result<(), Stop> {
         let state = arm.state();
+        let camera_pose = state.camera_pose * cfg.camera_mount_error;
         observer.on_frame(&FrameEvent {
             index,
             t,
-            camera_pose: state.camera_pose,
+            camera_pose,
             arm: Some(arm),
         })?;
         let t0 = Instant::now();
-        let observed = source.observe(&state.camera_pose);
+        let observed = source.observe(&camera_pose);
         self.core.times.detect += t0.elapsed().as_secs_f64();
+        let observed = self.dropout.apply(t, observed);
         let realised = RealisedMotion {
             twist: state.realised_twist,
             twist_integral: std::mem::replace(&mut self.integral, Twist::zero()),
         };
         let desired_pose = cfg.desired.pose_at(t);
-        let (te, re) = pose_error(&state.camera_pose, &desired_pose);
-        let mut row = self.core.row(t, te, re, self.depth_true);
+        let mut row = self.core.row(t, &camera_pose, &desired_pose);
         row.twist_real = state.realised_twist.to_array();
         row.q = state.q.clone();
         row.qd = state.qdot.clone();
-        self.camera_poses.push(state.camera_pose);
+        self.camera_poses.push(camera_pose);
         self.desired_poses.push(desired_pose);
         let processed = self
             .core

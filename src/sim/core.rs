@@ -4,8 +4,9 @@
 use std::collections::VecDeque;
 use std::time::Instant;
 
+use crate::camera::Intrinsics;
 use crate::control::{RealisedMotion, ServoError, ServoOutput, VisualServo};
-use crate::na::{Point2, Vector3};
+use crate::na::{Isometry3, Point2, Point3, Vector3};
 use crate::outcome::{ConvergenceMonitor, Stage, StageTimes, Stop, StopCriteria, StopReason};
 use crate::report::TelemetryRow;
 
@@ -23,9 +24,64 @@ fn stage_of(e: &ServoError) -> Stage {
     }
 }
 
+/// What the simulator knows and the controller does not: the true camera, the points and
+/// the reference camera, for the ground-truth columns of every row.
+#[derive(Debug, Clone)]
+pub(crate) struct Truth {
+    /// The true intrinsics (pinhole; the image error is measured without distortion).
+    pub intrinsics: Intrinsics,
+    /// Feature points in the world, in id order.
+    pub points_world: Vec<Point3<f64>>,
+    /// The reference camera F*.
+    pub reference_pose: Isometry3<f64>,
+    /// The same points in F*.
+    pub points_reference: Vec<Vector3<f64>>,
+}
+
+impl Truth {
+    pub fn new(
+        intrinsics: Intrinsics,
+        points_world: Vec<Point3<f64>>,
+        reference_pose: Isometry3<f64>,
+    ) -> Self {
+        let points_reference = points_world
+            .iter()
+            .map(|p| reference_pose.inverse_transform_point(p).coords)
+            .collect();
+        Self {
+            intrinsics,
+            points_world,
+            reference_pose,
+            points_reference,
+        }
+    }
+
+    /// z₁*: the depth of feature 1 in F*.
+    pub fn depth(&self) -> f64 {
+        self.points_reference.first().map_or(f64::NAN, |p| p.z)
+    }
+
+    /// RMS distance between the ideal pixels seen from `camera` and from `desired`.
+    pub fn image_error_px(&self, camera: &Isometry3<f64>, desired: &Isometry3<f64>) -> f64 {
+        let mut sum = 0.0;
+        for p in &self.points_world {
+            match (
+                self.intrinsics.project_world(camera, p),
+                self.intrinsics.project_world(desired, p),
+            ) {
+                (Some(a), Some(b)) => sum += (a - b).norm_squared(),
+                _ => return f64::NAN,
+            }
+        }
+        (sum / self.points_world.len().max(1) as f64).sqrt()
+    }
+}
+
 /// Per-frame pipeline state shared by the free-flying bed and the arm loop.
 pub(crate) struct LoopCore {
     pub servo: VisualServo,
+    /// The ground truth of the scene.
+    pub truth: Truth,
     queue: VecDeque<InFlight>,
     latency: usize,
     criteria: StopCriteria,
@@ -40,14 +96,11 @@ pub(crate) struct LoopCore {
 }
 
 impl LoopCore {
-    pub fn new(
-        servo: VisualServo,
-        latency: usize,
-        criteria: StopCriteria,
-        n_features: usize,
-    ) -> Self {
+    pub fn new(servo: VisualServo, truth: Truth, latency: usize, criteria: StopCriteria) -> Self {
+        let n_features = truth.points_world.len();
         Self {
             servo,
+            truth,
             queue: VecDeque::with_capacity(latency + 1),
             latency,
             criteria,
@@ -60,22 +113,23 @@ impl LoopCore {
         }
     }
 
-    /// A row for frame time `t` with the ground truth filled in and no features yet.
-    pub fn row(
-        &self,
-        t: f64,
-        translation_m: f64,
-        rotation_rad: f64,
-        depth_true: f64,
-    ) -> TelemetryRow {
+    /// A row for frame time `t` with the ground truth of the true camera pose `camera`
+    /// against `desired` filled in, and no features yet.
+    pub fn row(&self, t: f64, camera: &Isometry3<f64>, desired: &Isometry3<f64>) -> TelemetryRow {
+        let (te, re) = super::pose_error(camera, desired);
+        let in_reference = self.truth.reference_pose.inverse() * camera;
         TelemetryRow {
             t,
-            translation_error_mm: translation_m * 1e3,
-            rotation_error_deg: rotation_rad.to_degrees(),
-            depth_true,
+            translation_error_mm: te * 1e3,
+            rotation_error_deg: re.to_degrees(),
+            depth_true: self.truth.depth(),
+            image_error_px: self.truth.image_error_px(camera, desired),
             z_hat: self.servo.estimator().depth_estimate(),
             lambda_z: self.servo.estimator().lambda_z(),
             features: vec![None; self.n_features],
+            reconstruction_error_mm: vec![f64::NAN; self.n_features],
+            camera_in_reference_estimate: [f64::NAN; 3],
+            camera_in_reference: in_reference.translation.vector.into(),
             ..Default::default()
         }
     }
@@ -120,8 +174,25 @@ impl LoopCore {
         row.twist_cmd = out.command.to_array();
         row.z_hat = out.depth_estimate;
         row.lambda_z = out.lambda_z;
+        self.record_reconstruction(&out, row);
         self.last_out = Some(out.clone());
         Ok(Some(out))
+    }
+
+    /// Reconstruction errors per feature and the camera position recovered in F*:
+    /// m̄ = x_f + R m̄*, so F's origin in F* is −Rᵀ x_f.
+    fn record_reconstruction(&self, out: &ServoOutput, row: &mut TelemetryRow) {
+        let rec = &out.reconstruction;
+        if rec.points_reference.len() == self.truth.points_reference.len() {
+            row.reconstruction_error_mm = rec
+                .points_reference
+                .iter()
+                .zip(&self.truth.points_reference)
+                .map(|(a, b)| (a - b).norm() * 1e3)
+                .collect();
+        }
+        let r = out.measurement.solution.rotation;
+        row.camera_in_reference_estimate = (-(r.transpose() * rec.x_f)).into();
     }
 
     /// A frame without features: a failed stage ends the run; a loss ends it once more
@@ -162,10 +233,8 @@ impl LoopCore {
 
     /// RMS and largest reconstruction error of the last processed frame against the true
     /// feature coordinates in F*.
-    pub fn reconstruction_errors(
-        &self,
-        truth_reference: &[Vector3<f64>],
-    ) -> (Option<f64>, Option<f64>) {
+    pub fn reconstruction_errors(&self) -> (Option<f64>, Option<f64>) {
+        let truth_reference = &self.truth.points_reference;
         match &self.last_out {
             Some(out) if out.reconstruction.points_reference.len() == truth_reference.len() => {
                 let errs: Vec<f64> = out

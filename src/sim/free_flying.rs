@@ -1,9 +1,12 @@
 //! The ideal free-flying camera bed: a fast mode, like ViSP's vpSimulatorCamera but with
 //! the full homography front end in the loop.
 
-use super::core::{LoopCore, Timing};
+use super::core::{LoopCore, Timing, Truth};
 use super::outcome::{FrameEvent, NoObserver, RunObserver, RunOutcome};
-use super::source::{prepare_servo, FeatureSource, ProjectedFeatures, ServoSetup};
+pub use super::source::CameraModel;
+use super::source::{
+    prepare_servo, Dropout, FeatureSource, ProjectedFeatures, ServoSetup, Undistorted,
+};
 use crate::camera::Intrinsics;
 use crate::control::{EstimatorConfig, Gains, RealisedMotion, ServoConfig, ServoError};
 use crate::geometry::{log_so3, se3_exp_body, Twist};
@@ -75,6 +78,9 @@ pub struct FreeFlyingConfig {
     pub trajectory_half_window: usize,
     /// Stop criteria (divergence, convergence, feature loss).
     pub stop: StopCriteria,
+    /// The true camera and its imperfections; `servo.intrinsics` is what the controller
+    /// believes.
+    pub camera: CameraModel,
 }
 
 impl FreeFlyingConfig {
@@ -123,6 +129,7 @@ impl FreeFlyingConfig {
             seed: 1,
             trajectory_half_window: 4,
             stop: StopCriteria::default(),
+            camera: CameraModel::ideal(intrinsics),
         }
     }
 }
@@ -150,12 +157,18 @@ pub fn run_free_flying_observed(
     }
     let dt_nominal = 1.0 / cfg.camera_rate_hz;
     let timing = Timing::new(cfg.camera_rate_hz, cfg.duration_s, dt_nominal)?;
-    let mut source = ProjectedFeatures::new(
-        cfg.servo.intrinsics,
+    let mut projected = ProjectedFeatures::new(
+        cfg.camera.intrinsics,
         cfg.points_world.clone(),
         cfg.pixel_noise_px,
         cfg.seed,
-    );
+    )
+    .with_distortion(cfg.camera.distortion);
+    let mut source = Undistorted {
+        inner: &mut projected,
+        believed: cfg.servo.intrinsics,
+        lens: cfg.camera.believed_distortion,
+    };
     let reference_pose = cfg.reference_pose.unwrap_or(cfg.initial_pose);
     let (servo, desired_pixels) = prepare_servo(
         &mut source,
@@ -167,16 +180,18 @@ pub fn run_free_flying_observed(
             frames: timing.frames,
             frame_dt: timing.frame_dt,
             trajectory_half_window: cfg.trajectory_half_window,
+            reference_captures: cfg.camera.reference_captures,
+            desired_captures: cfg.camera.desired_captures,
         },
     )?;
-    let truth_reference: Vec<Vector3<f64>> = cfg
-        .points_world
-        .iter()
-        .map(|p| reference_pose.inverse_transform_point(p).coords)
-        .collect();
+    let truth = Truth::new(
+        cfg.camera.intrinsics,
+        cfg.points_world.clone(),
+        reference_pose,
+    );
     let mut run = FreeFlyingLoop {
-        core: LoopCore::new(servo, cfg.latency_frames, cfg.stop, cfg.points_world.len()),
-        depth_true: truth_reference.first().map_or(f64::NAN, |p| p.z),
+        core: LoopCore::new(servo, truth, cfg.latency_frames, cfg.stop),
+        dropout: Dropout::new(cfg.camera.dropout_probability, cfg.seed),
         pose: cfg.initial_pose,
         command: Twist::zero(),
         last_integral: Twist::zero(),
@@ -186,12 +201,12 @@ pub fn run_free_flying_observed(
     };
     run.core.times.setup = started.elapsed().as_secs_f64();
     let stop = run.frames(&mut source, cfg, timing, observer);
-    let (reconstruction_rms_m, reconstruction_max_m) =
-        run.core.reconstruction_errors(&truth_reference);
+    let (reconstruction_rms_m, reconstruction_max_m) = run.core.reconstruction_errors();
     Ok(RunOutcome {
+        depth_true: run.core.truth.depth(),
+        frames_dropped: run.dropout.dropped,
         rows: run.rows,
         stop,
-        depth_true: run.depth_true,
         excitation_time: run.core.servo.estimator().excitation_time(),
         reconstruction_rms_m,
         reconstruction_max_m,
@@ -206,7 +221,7 @@ pub fn run_free_flying_observed(
 /// The state of a free-flying run between frames.
 struct FreeFlyingLoop {
     core: LoopCore,
-    depth_true: f64,
+    dropout: Dropout,
     pose: Isometry3<f64>,
     /// The twist held until the next frame.
     command: Twist,
@@ -262,13 +277,13 @@ impl FreeFlyingLoop {
         let t0 = std::time::Instant::now();
         let observed = source.observe(&self.pose);
         self.core.times.detect += t0.elapsed().as_secs_f64();
+        let observed = self.dropout.apply(t, observed);
         let realised = RealisedMotion {
             twist: self.command,
             twist_integral: self.last_integral,
         };
         let desired_pose = cfg.desired.pose_at(t);
-        let (te, re) = pose_error(&self.pose, &desired_pose);
-        let mut row = self.core.row(t, te, re, self.depth_true);
+        let mut row = self.core.row(t, &self.pose, &desired_pose);
         self.camera_poses.push(self.pose);
         self.desired_poses.push(desired_pose);
         let processed = self.core.process(t, observed, realised, dt, &mut row);

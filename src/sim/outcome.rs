@@ -24,6 +24,8 @@ pub struct RunOutcome {
     pub reconstruction_max_m: Option<f64>,
     /// Largest joint-limit excursion at any physics step (`None` without an arm).
     pub max_joint_limit_violation: Option<f64>,
+    /// Frames that delivered no features because the camera dropped them.
+    pub frames_dropped: usize,
     /// Ground-truth camera pose per row (world ← optical frame).
     pub camera_poses: Vec<Isometry3<f64>>,
     /// Desired camera pose per row.

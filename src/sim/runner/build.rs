@@ -10,7 +10,7 @@ use crate::na::{Isometry3, Vector3};
 use crate::robot::{Arm, MappingConfig, PhysicsConfig};
 use crate::scenario::{EstimatorForm, InitialDepth, ReferenceKind, Scenario};
 use crate::sim::arm::{apply_initial_condition, ArmLoopConfig, InitialCondition};
-use crate::sim::{DesiredMotion, FreeFlyingConfig};
+use crate::sim::{CameraModel, DesiredMotion, FreeFlyingConfig};
 use crate::target::Target;
 
 use super::RunError;
@@ -20,9 +20,35 @@ pub fn target_of(s: &Scenario, base_dir: &Path) -> Target {
     s.target.to_target(base_dir)
 }
 
-/// Camera intrinsics of a scenario.
+/// The true camera intrinsics of a scenario.
 pub fn intrinsics_of(s: &Scenario) -> Intrinsics {
     s.camera.intrinsics()
+}
+
+/// The intrinsics the controller believes: `[calibration]` over the true camera.
+pub fn believed_intrinsics_of(s: &Scenario) -> Intrinsics {
+    let t = s.camera.intrinsics();
+    let c = &s.calibration;
+    Intrinsics {
+        fx: c.fx.unwrap_or(t.fx),
+        fy: c.fy.unwrap_or(t.fy),
+        u0: c.u0.unwrap_or(t.u0),
+        v0: c.v0.unwrap_or(t.v0),
+        skew: c.skew.unwrap_or(t.skew),
+        ..t
+    }
+}
+
+/// The true camera and its imperfections.
+pub fn camera_model_of(s: &Scenario) -> CameraModel {
+    CameraModel {
+        intrinsics: intrinsics_of(s),
+        distortion: s.camera.distortion,
+        believed_distortion: s.calibration.distortion.unwrap_or(s.camera.distortion),
+        dropout_probability: s.camera.dropout_probability,
+        reference_captures: s.reference.capture_frames.max(1) as usize,
+        desired_captures: s.desired.capture_frames.max(1) as usize,
+    }
 }
 
 pub(super) fn gains_of(s: &Scenario) -> Gains {
@@ -56,7 +82,7 @@ pub(super) fn estimator_of(s: &Scenario, depth_true: f64) -> EstimatorConfig {
 /// The pipeline settings of a scenario, given the true z_1* (for `z_hat0_ratio`).
 pub(super) fn servo_config_of(s: &Scenario, depth_true: f64) -> ServoConfig {
     ServoConfig {
-        intrinsics: intrinsics_of(s),
+        intrinsics: believed_intrinsics_of(s),
         gains: gains_of(s),
         estimator: estimator_of(s, depth_true),
         estimate: EstimateOptions::default(),
@@ -178,6 +204,12 @@ pub fn arm_loop_config(
         },
         stop: s.stop,
         points_world: points,
+        camera: camera_model_of(s),
+        camera_mount_error: s
+            .calibration
+            .camera_mount_error
+            .map_or_else(Isometry3::identity, |p| p.to_isometry()),
+        seed: s.sim.seed,
     })
 }
 
@@ -200,5 +232,6 @@ pub fn free_flying_config(s: &Scenario, base_dir: &Path) -> Result<FreeFlyingCon
         seed: s.sim.seed,
         trajectory_half_window: half_window_of(s),
         stop: s.stop,
+        camera: camera_model_of(s),
     })
 }

@@ -20,10 +20,11 @@ use crate::target::Target;
 use super::{intrinsics_of, outside_view, RenderedFeatures, RunError, RunOptions, RunOutput};
 
 /// Files every run with an output folder may write (besides frame dumps).
-const PLANNED: [&str; 7] = [
+const PLANNED: [&str; 8] = [
     "telemetry.csv",
     "summary.json",
     "errors.png",
+    "reconstruction.png",
     "depth.png",
     "features.png",
     "camera_path.png",
@@ -295,6 +296,7 @@ impl Outputs {
                 max_joint_limit_violation: outcome.max_joint_limit_violation,
                 wall_time_s: wall.elapsed().as_secs_f64(),
                 stage_times,
+                frames_dropped: outcome.frames_dropped,
             },
         )
     }
