@@ -1,0 +1,3 @@
+//! Many runs of one scenario: parameter sweeps over grids and random draws.
+
+pub mod sweep;

@@ -1,0 +1,199 @@
+//! Plots of a sweep: each metric against each numeric grid axis, the median as a line and
+//! the 5–95 % band shaded, one line per combination of the other axes' values.
+
+use super::aggregate::{by_grid_point, metric_values, quantile, Metric};
+use super::spec::SweepSpec;
+use super::table::RunRecord;
+use super::SweepError;
+use crate::report::font_available;
+use plotters::prelude::*;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Plot size, pixels.
+const SIZE: (u32, u32) = (900, 600);
+
+/// One line of a plot: its label and, per x value, (x, p5, median, p95).
+struct Line {
+    label: String,
+    points: Vec<[f64; 4]>,
+}
+
+/// The lines of `metric` against axis `axis`: the runs of every grid point with the same
+/// values on the other axes pooled per x value. Points whose median is not finite (never
+/// reached) are left out.
+fn lines(
+    spec: &SweepSpec,
+    groups: &BTreeMap<u64, Vec<&RunRecord>>,
+    metric: &Metric,
+    axis: usize,
+    xs: &[f64],
+) -> Vec<Line> {
+    let mut by_rest: BTreeMap<Vec<usize>, BTreeMap<usize, Vec<&RunRecord>>> = BTreeMap::new();
+    for (point, runs) in groups {
+        let mut idx = spec.grid_indices(*point);
+        let xi = idx.remove(axis);
+        by_rest
+            .entry(idx)
+            .or_default()
+            .entry(xi)
+            .or_default()
+            .extend(runs.iter().copied());
+    }
+    let other: Vec<&str> = spec
+        .grid
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i != axis)
+        .map(|(_, a)| a.key.as_str())
+        .collect();
+    by_rest
+        .into_iter()
+        .map(|(rest, per_x)| {
+            let label = other
+                .iter()
+                .zip(&rest)
+                .zip(spec.grid.iter().enumerate().filter(|(i, _)| *i != axis))
+                .map(|((k, vi), (_, a))| format!("{k} = {}", super::spec::cell(&a.values[*vi])))
+                .collect::<Vec<_>>()
+                .join(", ");
+            let mut points: Vec<[f64; 4]> = per_x
+                .into_iter()
+                .filter_map(|(xi, runs)| {
+                    let v = metric_values(metric, runs);
+                    let med = quantile(&v, 0.5)?;
+                    med.is_finite().then(|| {
+                        let lo = quantile(&v, 0.05).unwrap_or(med);
+                        let hi = quantile(&v, 0.95).unwrap_or(med);
+                        [xs[xi], lo, med, hi]
+                    })
+                })
+                .collect();
+            points.sort_by(|a, b| a[0].total_cmp(&b[0]));
+            Line { label, points }
+        })
+        .filter(|l| !l.points.is_empty())
+        .collect()
+}
+
+/// Plot every metric against every numeric grid axis with at least two values; returns
+/// the files written (`plot_<metric>_vs_<axis>.png`).
+pub fn write_plots(
+    dir: &Path,
+    spec: &SweepSpec,
+    records: &BTreeMap<u64, RunRecord>,
+    metrics: &[Metric],
+) -> Result<Vec<PathBuf>, SweepError> {
+    let groups = by_grid_point(spec, records);
+    let mut files = Vec::new();
+    for (axis, a) in spec.grid.iter().enumerate() {
+        let Some(xs) = a.numeric_values().filter(|v| v.len() >= 2) else {
+            continue;
+        };
+        for m in metrics {
+            let ls = lines(spec, &groups, m, axis, &xs);
+            if ls.is_empty() {
+                continue;
+            }
+            let name = format!("plot_{}_vs_{}.png", m.column, a.key.replace('.', "_"));
+            let path = dir.join(name);
+            draw(&path, &a.key, m, &ls).map_err(|reason| SweepError::Plot {
+                path: path.clone(),
+                reason,
+            })?;
+            files.push(path);
+        }
+    }
+    Ok(files)
+}
+
+/// Values on a log10 axis when they are all positive and span more than a factor 20.
+fn use_log(ls: &[Line]) -> bool {
+    let vals = ls.iter().flat_map(|l| l.points.iter().flat_map(|p| [p[1], p[3]]));
+    let (lo, hi) = vals
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    lo > 0.0 && hi / lo > 20.0
+}
+
+fn range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    if !lo.is_finite() {
+        return 0.0..1.0;
+    }
+    let pad = if hi > lo { 0.05 * (hi - lo) } else { 0.05 * lo.abs().max(1e-3) };
+    (lo - pad)..(hi + pad)
+}
+
+fn draw(path: &Path, axis: &str, metric: &Metric, ls: &[Line]) -> Result<(), String> {
+    let log = use_log(ls);
+    let y = |v: f64| if log { v.log10() } else { v };
+    let xr = range(ls.iter().flat_map(|l| l.points.iter().map(|p| p[0])));
+    let yr = range(
+        ls.iter()
+            .flat_map(|l| l.points.iter().flat_map(|p| [y(p[1]), y(p[3])])),
+    );
+    let text = font_available();
+    let mut buf = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let mut b = ChartBuilder::on(&root);
+        b.margin(15);
+        if text {
+            b.caption(format!("{} vs {axis}", metric.label), ("sans-serif", 22))
+                .x_label_area_size(45)
+                .y_label_area_size(70);
+        }
+        let mut chart = b.build_cartesian_2d(xr, yr).map_err(|e| e.to_string())?;
+        let mut mesh = chart.configure_mesh();
+        if text {
+            let ylabel = if log {
+                format!("log10 {}", metric.label)
+            } else {
+                metric.label.to_string()
+            };
+            mesh.x_desc(axis).y_desc(ylabel);
+        } else {
+            mesh.disable_x_axis().disable_y_axis();
+        }
+        mesh.draw().map_err(|e| e.to_string())?;
+        for (i, l) in ls.iter().enumerate() {
+            let colour = Palette99::pick(i).to_rgba();
+            let mut band: Vec<(f64, f64)> = l.points.iter().map(|p| (p[0], y(p[3]))).collect();
+            band.extend(l.points.iter().rev().map(|p| (p[0], y(p[1]))));
+            chart
+                .draw_series(std::iter::once(Polygon::new(band, colour.mix(0.2).filled())))
+                .map_err(|e| e.to_string())?;
+            let median: Vec<(f64, f64)> = l.points.iter().map(|p| (p[0], y(p[2]))).collect();
+            let series = chart
+                .draw_series(LineSeries::new(median.clone(), colour.stroke_width(2)))
+                .map_err(|e| e.to_string())?;
+            if text && !l.label.is_empty() {
+                series
+                    .label(l.label.clone())
+                    .legend(move |(x, yy)| {
+                        PathElement::new(vec![(x, yy), (x + 20, yy)], colour.stroke_width(2))
+                    });
+            }
+            chart
+                .draw_series(median.into_iter().map(|p| Circle::new(p, 3, colour.filled())))
+                .map_err(|e| e.to_string())?;
+        }
+        if text && ls.iter().any(|l| !l.label.is_empty()) {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 14))
+                .draw()
+                .map_err(|e| e.to_string())?;
+        }
+        root.present().map_err(|e| e.to_string())?;
+    }
+    let img = image::RgbImage::from_raw(SIZE.0, SIZE.1, buf).ok_or("buffer size mismatch")?;
+    img.save_with_format(path, image::ImageFormat::Png)
+        .map_err(|e| e.to_string())
+}
