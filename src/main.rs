@@ -5,11 +5,14 @@
 //!   summary, write telemetry, summary, plots (and frames); exit 2 when it did not converge.
 //! - `check SCENARIO [--set key=value ...]`: validate and build the scene without running.
 //! - `render SCENARIO [--out DIR]`: the first camera and outside frames as PNG.
+//! - `sweep SWEEP --out DIR [--jobs N] [--shard K/N] [--projected] [--keep-runs]`: many
+//!   runs over a grid and random draws, resumable; `merge OUT DIR...` combines shards.
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use homography_servo::scenario::Scenario;
 use homography_servo::sim::runner::{self, FeatureMode, RunOptions};
+use homography_servo::study::sweep::{self, Shard, SweepEvent, SweepOptions, SweepSpec};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -61,6 +64,35 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Run a sweep file: many runs over a grid and random draws, on all cores. Rerunning
+    /// into the same folder resumes it.
+    Sweep {
+        /// The sweep TOML file.
+        sweep: PathBuf,
+        /// Output folder (sweep.json, runs.csv, aggregate.csv/.md, plots).
+        #[arg(long)]
+        out: PathBuf,
+        /// Worker threads. Default: all cores.
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Run only shard K of N (run ids with id mod N = K - 1).
+        #[arg(long, value_name = "K/N")]
+        shard: Option<Shard>,
+        /// Use ideal projected features instead of rendering.
+        #[arg(long)]
+        projected: bool,
+        /// Keep each run's telemetry, summary and plots in OUT/runs/<id>/.
+        #[arg(long)]
+        keep_runs: bool,
+    },
+    /// Combine the folders of a sweep's shards into one.
+    Merge {
+        /// Output folder.
+        out: PathBuf,
+        /// Shard folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+    },
 }
 
 /// Load a scenario, apply `--set` overrides and validate it against its own directory.
@@ -110,8 +142,114 @@ fn main() -> ExitCode {
     }
 }
 
+/// `sweep`: run the sweep with a progress bar over runs, then print the aggregate table.
+fn run_sweep_command(
+    file: &PathBuf,
+    out: PathBuf,
+    jobs: Option<usize>,
+    shard: Option<Shard>,
+    projected: bool,
+    keep_runs: bool,
+) -> anyhow::Result<()> {
+    let spec = SweepSpec::from_file(file)?;
+    let features = if projected {
+        FeatureMode::Projected
+    } else {
+        FeatureMode::Rendered
+    };
+    let mut opts = SweepOptions::new(&out, features);
+    if let Some(j) = jobs {
+        anyhow::ensure!(j >= 1, "--jobs {j}: need at least one worker");
+        opts.jobs = j;
+    }
+    opts.shard = shard.unwrap_or_default();
+    opts.keep_runs = keep_runs;
+    let bar = ProgressBar::hidden();
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} runs [{elapsed_precise}, ETA {eta_precise}] {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let report = sweep::run_sweep(&spec, &opts, &mut |ev| match *ev {
+        SweepEvent::Planned {
+            total_runs,
+            in_shard,
+            recorded,
+            pending,
+        } => {
+            eprintln!(
+                "sweep {}: {total_runs} runs, {in_shard} in shard {}/{}, {recorded} already recorded, {pending} to run on {} workers",
+                file.display(),
+                opts.shard.index,
+                opts.shard.count,
+                opts.jobs.min(pending.max(1) as usize)
+            );
+            bar.set_length(pending);
+            bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+        }
+        SweepEvent::RunDone { failed, .. } => {
+            bar.inc(1);
+            if failed > 0 {
+                bar.set_message(format!("{failed} failed"));
+            }
+        }
+    })
+    .with_context(|| format!("sweep {}", file.display()))?;
+    bar.finish_and_clear();
+    let per_min = if report.wall_time_s > 0.0 {
+        report.ran as f64 * 60.0 / report.wall_time_s
+    } else {
+        0.0
+    };
+    println!(
+        "ran {} runs ({} failed) in {:.1} s ({per_min:.1} runs/min); {} skipped as recorded",
+        report.ran, report.failed, report.wall_time_s, report.skipped
+    );
+    match &report.aggregate_md {
+        Some(md) => println!("{md}"),
+        None => println!("incomplete: rerun the same command to finish the remaining runs"),
+    }
+    println!("results in {}", out.display());
+    Ok(())
+}
+
+/// `merge`: combine shard folders; an error when runs are still missing.
+fn run_merge_command(out: PathBuf, dirs: &[PathBuf]) -> anyhow::Result<()> {
+    let report = sweep::merge_sweeps(&out, dirs)?;
+    println!(
+        "merged {} of {} runs into {}",
+        report.runs,
+        report.total_runs,
+        out.display()
+    );
+    if let Some(md) = &report.aggregate_md {
+        println!("{md}");
+    }
+    if !report.missing.is_empty() {
+        let first: Vec<String> = report.missing.iter().take(10).map(u64::to_string).collect();
+        anyhow::bail!(
+            "{} runs are missing (ids {}{}); run `sweep --out {}` to complete them",
+            report.missing.len(),
+            first.join(", "),
+            if report.missing.len() > 10 { ", ..." } else { "" },
+            out.display()
+        );
+    }
+    Ok(())
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Sweep {
+            sweep,
+            out,
+            jobs,
+            shard,
+            projected,
+            keep_runs,
+        } => run_sweep_command(&sweep, out, jobs, shard, projected, keep_runs)?,
+        Command::Merge { out, dirs } => run_merge_command(out, &dirs)?,
         Command::Check { scenario, set } => {
             let s = load_scenario(&scenario, &set)?;
             println!("{}", s.describe());

@@ -172,7 +172,7 @@ pub fn write_table(
     std::fs::rename(&tmp, path).map_err(|e| write_err(path, e))
 }
 
-/// Read a run table. A last line without its newline (a sweep killed while writing it) is
+/// Read a run table (empty cells kept, so the columns survive). A last line without its newline (a sweep killed while writing it) is
 /// dropped, and so is the file's tail after it when `truncate` is set, so appending can go
 /// on. Missing file: empty table.
 pub fn read_table(
@@ -228,7 +228,6 @@ pub fn read_table(
             .iter()
             .zip(row.iter())
             .skip(1)
-            .filter(|(_, v)| !v.is_empty())
             .map(|(k, v)| (k.clone(), v.to_string()))
             .collect();
         if records.insert(id, RunRecord { id, cells }).is_some() {

@@ -1,0 +1,347 @@
+//! Sweeps end to end (projected features, short runs): shards run as separate processes
+//! and merged equal the unsharded sweep, worker counts do not change results, interrupted
+//! sweeps resume without redoing runs, failed runs get rows, bad sweep files name the key.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::Ordering;
+
+use homography_servo::sim::runner::FeatureMode;
+use homography_servo::study::sweep::{
+    is_timing_column, read_table, run_sweep, RunRecord, SweepEvent, SweepOptions, SweepSpec,
+    PIPELINE_FAILED,
+};
+
+const EXE: &str = env!("CARGO_BIN_EXE_homography-servo");
+
+fn scenario_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/regulation.toml")
+}
+
+/// A fresh temporary folder for one test.
+fn temp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hs-sweep-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Write a sweep file on the default scenario with `body` after the `scenario` line.
+fn sweep_file(dir: &Path, body: &str) -> PathBuf {
+    let p = dir.join("sweep.toml");
+    let text = format!("scenario = {:?}\n{body}", scenario_path().display().to_string());
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// 2 noise levels × 2 patterns × 2 random starts × 2 seeds = 16 runs of 0.5 s.
+const SMALL: &str = r#"seeds = [1, 2]
+[set]
+"sim.duration_s" = 0.5
+[grid]
+"camera.pixel_noise_px" = [0.0, 0.5]
+"target.pattern" = ["four-dots", "grid3x3"]
+[random]
+draws = 2
+"initial.camera_pose.xyz.0" = { uniform = [0.33, 0.37] }
+"#;
+
+fn cli(args: &[&str]) -> Output {
+    let out = Command::new(EXE).args(args).output().unwrap();
+    println!(
+        "$ homography-servo {}\n{}{}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn sweep_cli(file: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--projected",
+    ];
+    args.extend_from_slice(extra);
+    let o = cli(&args);
+    assert!(o.status.success(), "sweep {extra:?} failed");
+    o
+}
+
+/// A table without its timing columns: header and rows.
+fn table_without_timing(dir: &Path) -> (Vec<String>, BTreeMap<u64, Vec<(String, String)>>) {
+    let (header, records) = read_table(&dir.join("runs.csv"), false).unwrap();
+    let strip = |r: &RunRecord| {
+        r.cells
+            .iter()
+            .filter(|(k, _)| !is_timing_column(k))
+            .cloned()
+            .collect()
+    };
+    (
+        header,
+        records.iter().map(|(id, r)| (*id, strip(r))).collect(),
+    )
+}
+
+fn read(p: &Path) -> Vec<u8> {
+    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// The aggregate and plot files of a folder (name → bytes).
+fn outputs(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.starts_with("aggregate.") || n.starts_with("plot_"))
+        .map(|n| (n.clone(), read(&dir.join(&n))))
+        .collect()
+}
+
+#[test]
+fn shards_merged_equal_the_unsharded_sweep_whatever_the_jobs() {
+    let dir = temp("shards");
+    let file = sweep_file(&dir, SMALL);
+    let one = dir.join("jobs1");
+    let two = dir.join("jobs2");
+    sweep_cli(&file, &one, &["--jobs", "1"]);
+    sweep_cli(&file, &two, &["--jobs", "2"]);
+    // The two shards as two processes at once.
+    let shard = |k: &str| {
+        Command::new(EXE)
+            .arg("sweep")
+            .arg(&file)
+            .arg("--out")
+            .arg(dir.join(format!("shard{k}")))
+            .args(["--projected", "--jobs", "1", "--shard", &format!("{k}/2")])
+            .spawn()
+            .unwrap()
+    };
+    let (mut a, mut b) = (shard("1"), shard("2"));
+    assert!(a.wait().unwrap().success() && b.wait().unwrap().success());
+    let merged = dir.join("merged");
+    let m = cli(&[
+        "merge",
+        merged.to_str().unwrap(),
+        dir.join("shard1").to_str().unwrap(),
+        dir.join("shard2").to_str().unwrap(),
+    ]);
+    assert!(m.status.success());
+
+    let (header, rows) = table_without_timing(&one);
+    assert_eq!(rows.len(), 16);
+    assert_eq!(rows.keys().copied().collect::<Vec<_>>(), (0..16).collect::<Vec<_>>());
+    assert_eq!(
+        &header[..5],
+        [
+            "id",
+            "camera.pixel_noise_px",
+            "target.pattern",
+            "initial.camera_pose.xyz.0",
+            "sim.seed"
+        ]
+    );
+    assert!(header.iter().any(|h| h == "final_translation_error_mm"));
+    assert!(header.iter().any(|h| h == "wall_time_s"));
+    // Shards hold their share only.
+    let (_, s1) = table_without_timing(&dir.join("shard1"));
+    assert!(s1.keys().all(|id| id % 2 == 0) && s1.len() == 8);
+    for other in [&two, &merged] {
+        assert_eq!(table_without_timing(other), (header.clone(), rows.clone()));
+        assert_eq!(outputs(other), outputs(&one), "{}", other.display());
+    }
+    let files = outputs(&one);
+    assert!(files.contains_key("aggregate.md") && files.contains_key("aggregate.csv"));
+    assert!(files
+        .keys()
+        .any(|k| k == "plot_final_translation_error_mm_vs_camera_pixel_noise_px.png"));
+    // The random start is applied through the array-index key: the reference camera (and
+    // so z_1*) moves with it; seeds pool the same start.
+    let (_, records) = read_table(&one.join("runs.csv"), false).unwrap();
+    let depth = |id: u64| records[&id].number("depth_true_m").unwrap();
+    let x0 = |id: u64| records[&id].number("initial.camera_pose.xyz.0").unwrap();
+    assert_eq!(x0(0), x0(1));
+    assert_ne!(x0(0), x0(2));
+    assert_ne!(depth(0), depth(2));
+    assert!((0.33..0.37).contains(&x0(2)));
+    // 16 runs grouped by the 4 grid points.
+    let agg = String::from_utf8(files["aggregate.csv"].clone()).unwrap();
+    assert_eq!(agg.lines().count(), 5, "{agg}");
+    assert!(agg.lines().skip(1).all(|l| l.contains(",4,0,")), "{agg}");
+}
+
+/// Library sweep of `file` into `out` with one worker; stops after `stop_after` runs.
+fn library_sweep(
+    file: &Path,
+    out: &Path,
+    stop_after: Option<u64>,
+) -> (homography_servo::study::sweep::SweepReport, Vec<u64>) {
+    let spec = SweepSpec::from_file(file).unwrap();
+    let mut opts = SweepOptions::new(out, FeatureMode::Projected);
+    opts.jobs = 1;
+    let stop = opts.stop.clone();
+    let mut ran = Vec::new();
+    let report = run_sweep(&spec, &opts, &mut |ev| {
+        if let SweepEvent::RunDone { id, done, .. } = *ev {
+            ran.push(id);
+            if Some(done) == stop_after {
+                stop.store(true, Ordering::SeqCst);
+            }
+        }
+    })
+    .unwrap();
+    (report, ran)
+}
+
+#[test]
+fn an_interrupted_sweep_resumes_without_redoing_runs() {
+    let dir = temp("resume");
+    let file = sweep_file(&dir, SMALL);
+    let out = dir.join("out");
+    let (first, ran_first) = library_sweep(&file, &out, Some(5));
+    assert_eq!((first.ran, first.complete), (5, false));
+    assert!(first.aggregate_md.is_none() && !out.join("aggregate.csv").exists());
+    // A sweep killed while writing leaves a torn last line; it is discarded.
+    let mut text = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    text.push_str("11,0.5,grid3x3,0.3");
+    std::fs::write(out.join("runs.csv"), text).unwrap();
+    let (second, ran_second) = library_sweep(&file, &out, None);
+    assert_eq!((second.skipped, second.ran), (5, 11));
+    assert!(second.complete && second.aggregate_md.is_some());
+    assert!(ran_second.iter().all(|id| !ran_first.contains(id)));
+    let mut all: Vec<u64> = ran_first.iter().chain(&ran_second).copied().collect();
+    all.sort_unstable();
+    assert_eq!(all, (0..16).collect::<Vec<_>>());
+    let text = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    assert_eq!(text.lines().count(), 17);
+    // Same table as a sweep that was never interrupted.
+    let fresh = dir.join("fresh");
+    library_sweep(&file, &fresh, None);
+    assert_eq!(table_without_timing(&out), table_without_timing(&fresh));
+    assert_eq!(outputs(&out), outputs(&fresh));
+}
+
+#[test]
+fn a_killed_sweep_process_resumes_where_it_stopped() {
+    let dir = temp("kill");
+    let file = sweep_file(
+        &dir,
+        "[set]\n\"sim.duration_s\" = 1.0\n[random]\ndraws = 24\n\"initial.camera_pose.xyz.1\" = { uniform = [0.08, 0.14] }\n",
+    );
+    let out = dir.join("out");
+    let mut child = Command::new(EXE)
+        .arg("sweep")
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .args(["--projected", "--jobs", "1"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let runs = out.join("runs.csv");
+    let lines = || std::fs::read_to_string(&runs).map_or(0, |t| t.lines().count());
+    let t0 = std::time::Instant::now();
+    while lines() < 4 && t0.elapsed().as_secs() < 120 {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let (_, before) = read_table(&runs, false).unwrap();
+    assert!(before.len() >= 3 && before.len() < 24, "{} runs recorded", before.len());
+    let o = sweep_cli(&file, &out, &["--jobs", "2"]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let expect = format!(
+        "ran {} runs (0 failed)",
+        24 - before.len()
+    );
+    assert!(stdout.contains(&expect), "{stdout}");
+    assert!(stdout.contains(&format!("{} skipped as recorded", before.len())), "{stdout}");
+    let (_, after) = read_table(&runs, false).unwrap();
+    assert_eq!(after.keys().copied().collect::<Vec<_>>(), (0..24).collect::<Vec<_>>());
+    for (id, r) in &before {
+        let keep = |r: &RunRecord| -> Vec<(String, String)> {
+            r.cells.iter().filter(|(k, _)| !is_timing_column(k)).cloned().collect()
+        };
+        assert_eq!(keep(r), keep(&after[id]), "run {id} changed");
+    }
+}
+
+#[test]
+fn a_failing_run_gets_a_row_and_the_sweep_goes_on() {
+    let dir = temp("fail");
+    // x = -1.2 m is out of the arm's reach: inverse kinematics fails at run time.
+    let file = sweep_file(
+        &dir,
+        "[set]\n\"sim.duration_s\" = 0.3\n[grid]\n\"initial.camera_pose.xyz.0\" = [-1.2, 0.35]\n",
+    );
+    let out = dir.join("out");
+    let (report, _) = library_sweep(&file, &out, None);
+    assert_eq!((report.ran, report.failed, report.complete), (2, 1, true));
+    let (header, records) = read_table(&out.join("runs.csv"), false).unwrap();
+    assert_eq!(header.last().map(String::as_str), Some("error"));
+    assert_eq!(records[&0].get("stop_reason"), Some(PIPELINE_FAILED));
+    assert_eq!(records[&0].get("converged"), Some("false"));
+    assert!(records[&0].get("error").unwrap().contains("IK"), "{:?}", records[&0]);
+    assert_eq!(records[&1].get("stop_reason"), Some("duration-elapsed"));
+    assert_eq!(records[&1].get("error"), None);
+    let md = report.aggregate_md.unwrap();
+    assert!(md.contains("| -1.2 | 1 | 1 | 0 % |"), "{md}");
+}
+
+#[test]
+fn bad_sweep_files_give_errors_naming_the_key_before_any_run() {
+    let dir = temp("bad");
+    let cases = [
+        ("sweeps = 3\n", "sweeps"),
+        ("[grid]\n\"camera.pixel_noise_px\" = []\n", "camera.pixel_noise_px"),
+        (
+            "[random]\ndraws = 2\n\"initial.camera_pose.xyz.0\" = { uniform = [1, 0] }\n",
+            "initial.camera_pose.xyz.0",
+        ),
+        ("[grid]\n\"camera.focal_px\" = [500, 800]\n", "camera.focal_px"),
+        ("[grid]\n\"initial.camera_pose.xyz.3\" = [0.1, 0.2]\n", "initial.camera_pose.xyz.3"),
+        ("[grid]\n\"camera.pixel_noise_px\" = [0.5, -1.0]\n", "camera.pixel_noise_px"),
+        ("[set]\n\"sim.duration\" = 1.0\n", "sim.duration"),
+        (
+            "[random]\ndraws = 2\n\"estimator.stack_size\" = { uniform = [5, 20] }\n",
+            "estimator.stack_size",
+        ),
+    ];
+    for (i, (body, key)) in cases.iter().enumerate() {
+        let file = sweep_file(&dir, body);
+        let out = dir.join(format!("out{i}"));
+        let o = cli(&[
+            "sweep",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--projected",
+        ]);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{body}");
+        assert!(stderr.contains(key), "{body}: {stderr}");
+        assert!(stderr.contains("sweep.toml"), "{body}: {stderr}");
+        assert!(!out.exists(), "{body}: a run started");
+    }
+    // Results of another sweep are not mixed in.
+    let out = dir.join("mixed");
+    let a = sweep_file(&dir, "[set]\n\"sim.duration_s\" = 0.2\n");
+    sweep_cli(&a, &out, &[]);
+    let b = sweep_file(&dir, "[set]\n\"sim.duration_s\" = 0.3\n");
+    let o = cli(&[
+        "sweep",
+        b.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--projected",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("holds another sweep"));
+    let o = cli(&["sweep", b.to_str().unwrap(), "--out", "x", "--shard", "3/2"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("3/2"));
+}
