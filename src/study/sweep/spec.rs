@@ -14,6 +14,11 @@
 //! "estimator.z_hat0_ratio" = { normal = [0.5, 0.1] }
 //! ```
 //!
+//! One grid key is the sweep's own rather than the scenario's: `"random.scale" = [0.5, 1, 2]`
+//! scales every draw's distance from the centre of its distribution (the midpoint of a
+//! uniform, the mean of a normal): `x = c + scale · (x₀ − c)`. Draw `d` then points the same
+//! way at every scale, only farther: random starts of growing size.
+//!
 //! Runs are numbered `id = (grid_point · draws + draw) · seeds + seed_index`, the grid
 //! enumerated with its last key fastest. Draw `d` is the same set of values at every grid
 //! point and seed (common random numbers: grid points are compared on the same starts),
@@ -74,11 +79,30 @@ impl Distribution {
         }
     }
 
-    /// A value inside the distribution's support, used to check the key before any run.
-    fn typical(&self) -> f64 {
+    /// The centre: the midpoint of a uniform, the mean of a normal.
+    pub fn centre(&self) -> f64 {
         match *self {
             Distribution::Uniform([a, b]) => 0.5 * (a + b),
             Distribution::Normal([mu, _]) => mu,
+        }
+    }
+
+    /// `x` moved `scale` times as far from the centre: `c + scale · (x − c)`.
+    pub fn scaled(&self, x: f64, scale: f64) -> f64 {
+        let c = self.centre();
+        c + scale * (x - c)
+    }
+
+    /// Values to check the key with before any run: the centre, and for a uniform both
+    /// ends at the largest scale.
+    fn check_values(&self, max_scale: f64) -> Vec<f64> {
+        match *self {
+            Distribution::Uniform([a, b]) => vec![
+                self.centre(),
+                self.scaled(a, max_scale),
+                self.scaled(b, max_scale),
+            ],
+            Distribution::Normal([mu, _]) => vec![mu],
         }
     }
 }
@@ -141,6 +165,9 @@ struct RawSweep {
     #[serde(default)]
     random: Option<OrderedMap<toml::Value>>,
 }
+
+/// The grid key that scales the random draws about their centres.
+pub const SCALE_KEY: &str = "random.scale";
 
 /// The key `sim.seed`, set from `seeds`.
 pub const SEED_KEY: &str = "sim.seed";
@@ -207,6 +234,7 @@ impl SweepSpec {
             seeds,
         };
         spec.check_keys_unique()?;
+        spec.check_scale()?;
         spec.total_runs()?;
         Ok(spec)
     }
@@ -236,6 +264,20 @@ impl SweepSpec {
             seen.push((key, section));
         }
         Ok(())
+    }
+
+    /// `random.scale` values are numbers ≥ 0, and there is something to scale.
+    fn check_scale(&self) -> Result<(), SweepError> {
+        let Some(axis) = self.grid.iter().find(|a| a.key == SCALE_KEY) else {
+            return Ok(());
+        };
+        if self.random.is_empty() {
+            return Err(self.key_error(SCALE_KEY, "scales the [random] draws, but there are none"));
+        }
+        match axis.numeric_values() {
+            Some(v) if v.iter().all(|x| x.is_finite() && *x >= 0.0) => Ok(()),
+            _ => Err(self.key_error(SCALE_KEY, "values must be finite numbers ≥ 0")),
+        }
     }
 
     /// Number of grid points (1 without a grid).
@@ -303,7 +345,26 @@ impl SweepSpec {
             .collect()
     }
 
-    /// The values drawn for draw `draw`, one per random key.
+    /// The `random.scale` of a grid point (1 without that axis).
+    pub fn scale_of(&self, grid_point: u64) -> f64 {
+        self.grid
+            .iter()
+            .zip(self.grid_indices(grid_point))
+            .find(|(a, _)| a.key == SCALE_KEY)
+            .and_then(|(a, i)| a.numeric_values().map(|v| v[i]))
+            .unwrap_or(1.0)
+    }
+
+    /// The largest `random.scale` (1 without that axis).
+    fn max_scale(&self) -> f64 {
+        self.grid
+            .iter()
+            .find(|a| a.key == SCALE_KEY)
+            .and_then(GridAxis::numeric_values)
+            .map_or(1.0, |v| v.into_iter().fold(0.0, f64::max))
+    }
+
+    /// The values drawn for draw `draw` (at scale 1), one per random key.
     pub fn draw_values(&self, draw: u64) -> Vec<f64> {
         let mut rng = ChaCha8Rng::seed_from_u64(self.random_seed);
         rng.set_stream(draw);
@@ -322,12 +383,13 @@ impl SweepSpec {
             .zip(self.grid_indices(grid_point))
             .map(|(a, i)| (a.key.clone(), a.values[i].clone()))
             .collect();
+        let scale = self.scale_of(grid_point);
         let drawn = self.draw_values(draw);
         varied.extend(
             self.random
                 .iter()
                 .zip(drawn)
-                .map(|((k, _), x)| (k.clone(), toml::Value::Float(x))),
+                .map(|((k, d), x)| (k.clone(), toml::Value::Float(d.scaled(x, scale)))),
         );
         if let Some(&seed) = self.seeds.get(seed_index) {
             varied.push((SEED_KEY.to_string(), seed_value(seed)));
@@ -336,6 +398,7 @@ impl SweepSpec {
             .set
             .iter()
             .chain(&varied)
+            .filter(|(k, _)| k != SCALE_KEY)
             .map(|(k, v)| assignment(k, v))
             .collect();
         RunPlan {
@@ -375,13 +438,15 @@ impl SweepSpec {
                 .and_then(|_| s.validate(&dir))
                 .map_err(|e| fail(key, e))
         };
-        for axis in &self.grid {
+        for axis in self.grid.iter().filter(|a| a.key != SCALE_KEY) {
             for v in &axis.values {
                 try_one(&axis.key, v)?;
             }
         }
         for (key, d) in &self.random {
-            try_one(key, &toml::Value::Float(d.typical()))?;
+            for x in d.check_values(self.max_scale()) {
+                try_one(key, &toml::Value::Float(x))?;
+            }
         }
         for &seed in &self.seeds {
             try_one(SEED_KEY, &seed_value(seed))?;
@@ -584,6 +649,35 @@ draws = 2
         let mut other = s.clone();
         other.random_seed = 4;
         assert_ne!(other.draw_values(17), s.draw_values(17));
+    }
+
+    #[test]
+    fn random_scale_moves_draws_away_from_the_centre() {
+        let s = spec(
+            "scenario = \"x.toml\"\n[grid]\n\"random.scale\" = [0, 1, 2.5]\n[random]\ndraws = 3\n\"a.u\" = { uniform = [0.3, 0.4] }\n\"a.n\" = { normal = [-1, 0.1] }\n",
+        )
+        .unwrap();
+        assert_eq!(s.total_runs().unwrap(), 9);
+        for draw in 0..3 {
+            let x = s.draw_values(draw);
+            let at = |point: u64| -> Vec<f64> {
+                let p = s.plan(point * 3 + draw);
+                assert_eq!(p.params[0].0, SCALE_KEY);
+                // The scale is a column, never an override.
+                assert!(p.overrides.iter().all(|o| !o.starts_with(SCALE_KEY)));
+                assert_eq!(p.overrides.len(), 2);
+                p.params[1..].iter().map(|(_, v)| v.parse().unwrap()).collect()
+            };
+            assert_eq!(at(0), [0.35, -1.0]);
+            assert_eq!(at(1), x);
+            let far = at(2);
+            assert!((far[0] - (0.35 + 2.5 * (x[0] - 0.35))).abs() < 1e-15);
+            assert!((far[1] - (-1.0 + 2.5 * (x[1] + 1.0))).abs() < 1e-15);
+        }
+        let e = err("scenario = \"x.toml\"\n[grid]\n\"random.scale\" = [1, 2]\n");
+        assert!(e.contains("random.scale") && e.contains("no"), "{e}");
+        let e = err("scenario = \"x.toml\"\n[grid]\n\"random.scale\" = [-1]\n[random]\ndraws = 1\n\"a.u\" = { uniform = [0, 1] }\n");
+        assert!(e.contains("random.scale") && e.contains("≥ 0"), "{e}");
     }
 
     fn err(text: &str) -> String {
