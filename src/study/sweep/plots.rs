@@ -13,7 +13,8 @@ use std::path::{Path, PathBuf};
 /// Plot size, pixels.
 const SIZE: (u32, u32) = (900, 600);
 
-/// One line of a plot: its label and, per x value, (x, p5, median, p95).
+/// One line of a plot: its label and, per x value, (x, p5, median, p95); the percentiles
+/// may be +∞ (never reached).
 struct Line {
     label: String,
     points: Vec<[f64; 4]>,
@@ -133,8 +134,11 @@ fn draw(path: &Path, axis: &str, metric: &Metric, ls: &[Line]) -> Result<(), Str
     let xr = range(ls.iter().flat_map(|l| l.points.iter().map(|p| p[0])));
     let yr = range(
         ls.iter()
-            .flat_map(|l| l.points.iter().flat_map(|p| [y(p[1]), y(p[3])])),
+            .flat_map(|l| l.points.iter().flat_map(|p| [y(p[1]), y(p[2]), y(p[3])])),
     );
+    // A band edge at +∞ (more than 5 % of runs never reached a time) runs off the top.
+    let top = yr.end;
+    let y = move |v: f64| if v.is_finite() { y(v) } else { top };
     let text = font_available();
     let mut buf = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
     {

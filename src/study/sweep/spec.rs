@@ -92,19 +92,6 @@ impl Distribution {
         let c = self.centre();
         c + scale * (x - c)
     }
-
-    /// Values to check the key with before any run: the centre, and for a uniform both
-    /// ends at the largest scale.
-    fn check_values(&self, max_scale: f64) -> Vec<f64> {
-        match *self {
-            Distribution::Uniform([a, b]) => vec![
-                self.centre(),
-                self.scaled(a, max_scale),
-                self.scaled(b, max_scale),
-            ],
-            Distribution::Normal([mu, _]) => vec![mu],
-        }
-    }
 }
 
 /// One grid axis: a key and the values it takes.
@@ -355,15 +342,6 @@ impl SweepSpec {
             .unwrap_or(1.0)
     }
 
-    /// The largest `random.scale` (1 without that axis).
-    fn max_scale(&self) -> f64 {
-        self.grid
-            .iter()
-            .find(|a| a.key == SCALE_KEY)
-            .and_then(GridAxis::numeric_values)
-            .map_or(1.0, |v| v.into_iter().fold(0.0, f64::max))
-    }
-
     /// The values drawn for draw `draw` (at scale 1), one per random key.
     pub fn draw_values(&self, draw: u64) -> Vec<f64> {
         let mut rng = ChaCha8Rng::seed_from_u64(self.random_seed);
@@ -410,9 +388,10 @@ impl SweepSpec {
     }
 
     /// Load the base scenario and check every key the sweep sets or varies against it,
-    /// before any run: each `[set]` key, each grid value and each random key (at a value
-    /// inside its distribution) on a copy of the scenario, then the whole first run.
-    /// Errors name the sweep file and the key.
+    /// before any run: each `[set]` key, then the random keys at the centres of their
+    /// distributions, then each grid value on that centred scenario. Errors name the sweep
+    /// file and the key. (A drawn value away from the centre can still make a run invalid,
+    /// e.g. a start with the target out of view: that run is recorded as failed.)
     pub fn load_and_check(&self) -> Result<Scenario, SweepError> {
         let mut base = Scenario::from_file(&self.scenario_path).map_err(|source| {
             SweepError::Scenario {
@@ -432,30 +411,29 @@ impl SweepSpec {
                 .map_err(|e| fail(key, e))?;
         }
         base.validate(&dir).map_err(|e| fail("set", e))?;
-        let try_one = |key: &str, value: &toml::Value| {
-            let mut s = base.clone();
-            s.apply_overrides(&[assignment(key, value)])
-                .and_then(|_| s.validate(&dir))
-                .map_err(|e| fail(key, e))
-        };
+        let mut centred = base.clone();
+        for (key, d) in &self.random {
+            centred
+                .apply_overrides(&[assignment(key, &toml::Value::Float(d.centre()))])
+                .map_err(|e| fail(key, e))?;
+        }
+        let random_keys: Vec<&str> = self.random.iter().map(|(k, _)| k.as_str()).collect();
+        centred
+            .validate(&dir)
+            .map_err(|e| fail(&random_keys.join("`, `"), e))?;
         for axis in self.grid.iter().filter(|a| a.key != SCALE_KEY) {
             for v in &axis.values {
-                try_one(&axis.key, v)?;
-            }
-        }
-        for (key, d) in &self.random {
-            for x in d.check_values(self.max_scale()) {
-                try_one(key, &toml::Value::Float(x))?;
+                let mut s = centred.clone();
+                s.apply_overrides(&[assignment(&axis.key, v)])
+                    .and_then(|_| s.validate(&dir))
+                    .map_err(|e| fail(&axis.key, e))?;
             }
         }
         for &seed in &self.seeds {
-            try_one(SEED_KEY, &seed_value(seed))?;
+            let mut s = centred.clone();
+            s.apply_overrides(&[assignment(SEED_KEY, &seed_value(seed))])
+                .map_err(|e| fail(SEED_KEY, e))?;
         }
-        let first = self.plan(0);
-        let mut s = base.clone();
-        s.apply_overrides(&first.overrides[self.set.len()..])
-            .and_then(|_| s.validate(&dir))
-            .map_err(|e| fail("run 0", e))?;
         Ok(base)
     }
 
