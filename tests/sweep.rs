@@ -40,7 +40,7 @@ const SMALL: &str = r#"seeds = [1, 2]
 [set]
 "sim.duration_s" = 0.5
 [grid]
-"camera.pixel_noise_px" = [0.0, 0.5]
+"camera.pixel_noise_px" = [0.0, 0.3]
 "target.pattern" = ["four-dots", "grid3x3"]
 [random]
 draws = 2
@@ -207,7 +207,7 @@ fn an_interrupted_sweep_resumes_without_redoing_runs() {
     assert!(first.aggregate_md.is_none() && !out.join("aggregate.csv").exists());
     // A sweep killed while writing leaves a torn last line; it is discarded.
     let mut text = std::fs::read_to_string(out.join("runs.csv")).unwrap();
-    text.push_str("11,0.5,grid3x3,0.3");
+    text.push_str("11,0.3,grid3x3,0.3");
     std::fs::write(out.join("runs.csv"), text).unwrap();
     let (second, ran_second) = library_sweep(&file, &out, None);
     assert_eq!((second.skipped, second.ran), (5, 11));

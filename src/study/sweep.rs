@@ -277,16 +277,16 @@ pub struct SweepReport {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Manifest {
+    /// The base scenario file.
     scenario_file: PathBuf,
+    /// Its text when the sweep started.
     scenario_text: String,
+    /// `rendered` or `projected`.
     features: String,
+    /// Runs of the whole sweep.
     total_runs: u64,
-    set: Vec<(String, toml::Value)>,
-    grid: Vec<(String, Vec<toml::Value>)>,
-    draws: u64,
-    random_seed: u64,
-    random: Vec<(String, Distribution)>,
-    seeds: Vec<u64>,
+    /// The sweep in canonical TOML ([`SweepSpec::canonical_toml`]).
+    sweep: String,
 }
 
 const MANIFEST: &str = "sweep.json";
@@ -311,56 +311,26 @@ impl Manifest {
             scenario_text,
             features: features_name(features).to_string(),
             total_runs: spec.total_runs()?,
-            set: spec.set.clone(),
-            grid: spec
-                .grid
-                .iter()
-                .map(|a| (a.key.clone(), a.values.clone()))
-                .collect(),
-            draws: spec.draws,
-            random_seed: spec.random_seed,
-            random: spec.random.clone(),
-            seeds: spec.seeds.clone(),
+            sweep: spec.canonical_toml(),
         })
     }
 
     /// The sweep a manifest describes (`path` names it in messages).
-    fn spec(&self, path: &Path) -> SweepSpec {
-        SweepSpec {
-            path: path.to_path_buf(),
-            scenario_path: self.scenario_file.clone(),
-            set: self.set.clone(),
-            grid: self
-                .grid
-                .iter()
-                .map(|(key, values)| GridAxis {
-                    key: key.clone(),
-                    values: values.clone(),
-                })
-                .collect(),
-            draws: self.draws,
-            random_seed: self.random_seed,
-            random: self.random.clone(),
-            seeds: self.seeds.clone(),
-        }
+    fn spec(&self, path: &Path) -> Result<SweepSpec, SweepError> {
+        SweepSpec::from_canonical(&self.sweep, &self.scenario_file, path)
     }
 
     /// What differs from `other`, if anything (the scenario's file name may).
     fn difference(&self, other: &Manifest) -> Option<&'static str> {
-        let same = Manifest {
-            scenario_file: other.scenario_file.clone(),
-            ..self.clone()
-        };
-        if same == *other {
-            return None;
-        }
-        Some(if self.scenario_text != other.scenario_text {
-            "the base scenario's text differs"
+        if self.scenario_text != other.scenario_text {
+            Some("the base scenario's text differs")
         } else if self.features != other.features {
-            "the feature mode (rendered / projected) differs"
+            Some("the feature mode (rendered / projected) differs")
+        } else if self.sweep != other.sweep || self.total_runs != other.total_runs {
+            Some("the sweep's keys or values differ")
         } else {
-            "the sweep's keys or values differ"
-        })
+            None
+        }
     }
 
     fn read(dir: &Path) -> Result<Option<Manifest>, SweepError> {
@@ -669,7 +639,7 @@ pub fn merge_sweeps(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport, SweepEr
     }
     let records: BTreeMap<u64, RunRecord> =
         records.into_iter().map(|(id, (r, _))| (id, r)).collect();
-    let spec = manifest.spec(&first_dir.join(MANIFEST));
+    let spec = manifest.spec(&first_dir.join(MANIFEST))?;
     create_dir(out)?;
     manifest.write(out)?;
     let header = canonical_header(&spec.param_columns(), records.values());

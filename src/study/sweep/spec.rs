@@ -437,6 +437,54 @@ impl SweepSpec {
         Ok(base)
     }
 
+    /// The sweep as TOML without its `scenario` line, written the same way for equal
+    /// sweeps whatever their layout and comments: what a sweep folder records to tell its
+    /// own sweep from another, and parses back to the same sweep.
+    pub fn canonical_toml(&self) -> String {
+        let key = |k: &str| toml::Value::String(k.to_string()).to_string();
+        let mut s = String::new();
+        if !self.seeds.is_empty() {
+            let seeds: Vec<String> = self.seeds.iter().map(u64::to_string).collect();
+            s.push_str(&format!("seeds = [{}]\n", seeds.join(", ")));
+        }
+        if !self.set.is_empty() {
+            s.push_str("[set]\n");
+            for (k, v) in &self.set {
+                s.push_str(&format!("{} = {v}\n", key(k)));
+            }
+        }
+        if !self.grid.is_empty() {
+            s.push_str("[grid]\n");
+            for a in &self.grid {
+                s.push_str(&format!("{} = {}\n", key(&a.key), toml::Value::Array(a.values.clone())));
+            }
+        }
+        if !self.random.is_empty() {
+            s.push_str(&format!("[random]\ndraws = {}\nseed = {}\n", self.draws, self.random_seed));
+            for (k, d) in &self.random {
+                let (name, [p, q]) = match d {
+                    Distribution::Uniform(v) => ("uniform", v),
+                    Distribution::Normal(v) => ("normal", v),
+                };
+                let (p, q) = (toml::Value::Float(*p), toml::Value::Float(*q));
+                s.push_str(&format!("{} = {{ {name} = [{p}, {q}] }}\n", key(k)));
+            }
+        }
+        s
+    }
+
+    /// The sweep of [`SweepSpec::canonical_toml`] text on `scenario_path`; `path` names it.
+    pub fn from_canonical(
+        text: &str,
+        scenario_path: &Path,
+        path: &Path,
+    ) -> Result<SweepSpec, SweepError> {
+        let scenario = toml::Value::String(scenario_path.display().to_string());
+        let mut spec = SweepSpec::from_str(&format!("scenario = {scenario}\n{text}"), path)?;
+        spec.scenario_path = scenario_path.to_path_buf();
+        Ok(spec)
+    }
+
     /// The overrides of a run that are not `[set]` (the base from
     /// [`SweepSpec::load_and_check`] has those applied).
     pub fn varied_overrides<'a>(&self, plan: &'a RunPlan) -> &'a [String] {
@@ -656,6 +704,23 @@ draws = 2
         assert!(e.contains("random.scale") && e.contains("no"), "{e}");
         let e = err("scenario = \"x.toml\"\n[grid]\n\"random.scale\" = [-1]\n[random]\ndraws = 1\n\"a.u\" = { uniform = [0, 1] }\n");
         assert!(e.contains("random.scale") && e.contains("≥ 0"), "{e}");
+    }
+
+    #[test]
+    fn the_canonical_form_parses_back_to_the_same_sweep() {
+        let text = format!(
+            "{TEXT}\"sim.physics_rate_hz\" = {{ uniform = [1e-7, {}] }}\n",
+            0.1 + 0.2
+        );
+        let text = text.replace("seeds = [7, 8]", "seeds = [7, 8] # two\n");
+        let a = spec(&text).unwrap();
+        let c = a.canonical_toml();
+        let b = SweepSpec::from_canonical(&c, &a.scenario_path, &a.path).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(b.canonical_toml(), c);
+        assert!(!c.contains("two") && !c.contains("scenario"), "{c}");
+        let bare = spec("scenario = \"x.toml\"\n").unwrap();
+        assert_eq!(bare.canonical_toml(), "");
     }
 
     fn err(text: &str) -> String {
