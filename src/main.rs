@@ -232,7 +232,11 @@ fn run_merge_command(out: PathBuf, dirs: &[PathBuf]) -> anyhow::Result<()> {
             "{} runs are missing (ids {}{}); run `sweep --out {}` to complete them",
             report.missing.len(),
             first.join(", "),
-            if report.missing.len() > 10 { ", ..." } else { "" },
+            if report.missing.len() > 10 {
+                ", ..."
+            } else {
+                ""
+            },
             out.display()
         );
     }

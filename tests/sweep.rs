@@ -30,7 +30,10 @@ fn temp(tag: &str) -> PathBuf {
 /// Write a sweep file on the default scenario with `body` after the `scenario` line.
 fn sweep_file(dir: &Path, body: &str) -> PathBuf {
     let p = dir.join("sweep.toml");
-    let text = format!("scenario = {:?}\n{body}", scenario_path().display().to_string());
+    let text = format!(
+        "scenario = {:?}\n{body}",
+        scenario_path().display().to_string()
+    );
     std::fs::write(&p, text).unwrap();
     p
 }
@@ -134,7 +137,10 @@ fn shards_merged_equal_the_unsharded_sweep_whatever_the_jobs() {
 
     let (header, rows) = table_without_timing(&one);
     assert_eq!(rows.len(), 16);
-    assert_eq!(rows.keys().copied().collect::<Vec<_>>(), (0..16).collect::<Vec<_>>());
+    assert_eq!(
+        rows.keys().copied().collect::<Vec<_>>(),
+        (0..16).collect::<Vec<_>>()
+    );
     assert_eq!(
         &header[..5],
         [
@@ -252,20 +258,31 @@ fn a_killed_sweep_process_resumes_where_it_stopped() {
     child.kill().unwrap();
     child.wait().unwrap();
     let (_, before) = read_table(&runs, false).unwrap();
-    assert!(before.len() >= 3 && before.len() < 24, "{} runs recorded", before.len());
+    assert!(
+        before.len() >= 3 && before.len() < 24,
+        "{} runs recorded",
+        before.len()
+    );
     let o = sweep_cli(&file, &out, &["--jobs", "2"]);
     let stdout = String::from_utf8_lossy(&o.stdout);
-    let expect = format!(
-        "ran {} runs (0 failed)",
-        24 - before.len()
-    );
+    let expect = format!("ran {} runs (0 failed)", 24 - before.len());
     assert!(stdout.contains(&expect), "{stdout}");
-    assert!(stdout.contains(&format!("{} skipped as recorded", before.len())), "{stdout}");
+    assert!(
+        stdout.contains(&format!("{} skipped as recorded", before.len())),
+        "{stdout}"
+    );
     let (_, after) = read_table(&runs, false).unwrap();
-    assert_eq!(after.keys().copied().collect::<Vec<_>>(), (0..24).collect::<Vec<_>>());
+    assert_eq!(
+        after.keys().copied().collect::<Vec<_>>(),
+        (0..24).collect::<Vec<_>>()
+    );
     for (id, r) in &before {
         let keep = |r: &RunRecord| -> Vec<(String, String)> {
-            r.cells.iter().filter(|(k, _)| !is_timing_column(k)).cloned().collect()
+            r.cells
+                .iter()
+                .filter(|(k, _)| !is_timing_column(k))
+                .cloned()
+                .collect()
         };
         assert_eq!(keep(r), keep(&after[id]), "run {id} changed");
     }
@@ -286,7 +303,11 @@ fn a_failing_run_gets_a_row_and_the_sweep_goes_on() {
     assert_eq!(header.last().map(String::as_str), Some("error"));
     assert_eq!(records[&0].get("stop_reason"), Some(PIPELINE_FAILED));
     assert_eq!(records[&0].get("converged"), Some("false"));
-    assert!(records[&0].get("error").unwrap().contains("IK"), "{:?}", records[&0]);
+    assert!(
+        records[&0].get("error").unwrap().contains("IK"),
+        "{:?}",
+        records[&0]
+    );
     assert_eq!(records[&1].get("stop_reason"), Some("duration-elapsed"));
     assert_eq!(records[&1].get("error"), None);
     let md = report.aggregate_md.unwrap();
@@ -298,14 +319,26 @@ fn bad_sweep_files_give_errors_naming_the_key_before_any_run() {
     let dir = temp("bad");
     let cases = [
         ("sweeps = 3\n", "sweeps"),
-        ("[grid]\n\"camera.pixel_noise_px\" = []\n", "camera.pixel_noise_px"),
+        (
+            "[grid]\n\"camera.pixel_noise_px\" = []\n",
+            "camera.pixel_noise_px",
+        ),
         (
             "[random]\ndraws = 2\n\"initial.camera_pose.xyz.0\" = { uniform = [1, 0] }\n",
             "initial.camera_pose.xyz.0",
         ),
-        ("[grid]\n\"camera.focal_px\" = [500, 800]\n", "camera.focal_px"),
-        ("[grid]\n\"initial.camera_pose.xyz.3\" = [0.1, 0.2]\n", "initial.camera_pose.xyz.3"),
-        ("[grid]\n\"camera.pixel_noise_px\" = [0.5, -1.0]\n", "camera.pixel_noise_px"),
+        (
+            "[grid]\n\"camera.focal_px\" = [500, 800]\n",
+            "camera.focal_px",
+        ),
+        (
+            "[grid]\n\"initial.camera_pose.xyz.3\" = [0.1, 0.2]\n",
+            "initial.camera_pose.xyz.3",
+        ),
+        (
+            "[grid]\n\"camera.pixel_noise_px\" = [0.5, -1.0]\n",
+            "camera.pixel_noise_px",
+        ),
         ("[set]\n\"sim.duration\" = 1.0\n", "sim.duration"),
         (
             "[random]\ndraws = 2\n\"estimator.stack_size\" = { uniform = [5, 20] }\n",

@@ -176,9 +176,17 @@ impl std::str::FromStr for Shard {
             given: s.to_string(),
             reason: reason.to_string(),
         };
-        let (k, n) = s.split_once('/').ok_or_else(|| bad("expected K/N, e.g. 2/8"))?;
-        let k: u64 = k.trim().parse().map_err(|_| bad("K is not a whole number"))?;
-        let n: u64 = n.trim().parse().map_err(|_| bad("N is not a whole number"))?;
+        let (k, n) = s
+            .split_once('/')
+            .ok_or_else(|| bad("expected K/N, e.g. 2/8"))?;
+        let k: u64 = k
+            .trim()
+            .parse()
+            .map_err(|_| bad("K is not a whole number"))?;
+        let n: u64 = n
+            .trim()
+            .parse()
+            .map_err(|_| bad("N is not a whole number"))?;
         if n == 0 || k == 0 || k > n {
             return Err(bad("need 1 ≤ K ≤ N"));
         }
@@ -410,9 +418,8 @@ fn execute(spec: &SweepSpec, base: &Scenario, plan: &RunPlan, opts: &SweepOption
         Ok(run_scenario(&s, &s.default_base_dir(), &run_opts)?.summary)
     };
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(run));
-    let failed = |msg: String| {
-        RunRecord::failed(plan.id, &plan.params, &msg, wall.elapsed().as_secs_f64())
-    };
+    let failed =
+        |msg: String| RunRecord::failed(plan.id, &plan.params, &msg, wall.elapsed().as_secs_f64());
     match outcome {
         Ok(Ok(summary)) => RunRecord::from_summary(plan.id, &plan.params, &summary)
             .unwrap_or_else(|e| failed(error_chain(&e))),
@@ -507,7 +514,9 @@ pub fn run_sweep(
         create_dir(&opts.out_dir.join("runs"))?;
     }
     let table = RunTable::open(&opts.out_dir.join(RUNS), spec.param_columns())?;
-    let shard_ids: Vec<u64> = (0..total_runs).filter(|&id| opts.shard.contains(id)).collect();
+    let shard_ids: Vec<u64> = (0..total_runs)
+        .filter(|&id| opts.shard.contains(id))
+        .collect();
     let pending: Vec<u64> = shard_ids
         .iter()
         .copied()

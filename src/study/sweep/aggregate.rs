@@ -3,7 +3,7 @@
 //! convergence times. Written as `aggregate.csv` and `aggregate.md`.
 
 use super::spec::SweepSpec;
-use super::table::{RunRecord, STOP_REASON, PIPELINE_FAILED};
+use super::table::{RunRecord, PIPELINE_FAILED, STOP_REASON};
 use super::SweepError;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -89,7 +89,10 @@ pub fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
 }
 
 /// The values of a metric over some runs, sorted (never-reached times as +∞).
-pub fn metric_values<'a>(metric: &Metric, runs: impl IntoIterator<Item = &'a RunRecord>) -> Vec<f64> {
+pub fn metric_values<'a>(
+    metric: &Metric,
+    runs: impl IntoIterator<Item = &'a RunRecord>,
+) -> Vec<f64> {
     let mut v: Vec<f64> = runs
         .into_iter()
         .filter(|r| metric.missing == Missing::Never || r.get(STOP_REASON) != Some(PIPELINE_FAILED))
@@ -144,7 +147,10 @@ pub fn aggregate(
                 .iter()
                 .filter(|r| r.get(STOP_REASON) == Some(PIPELINE_FAILED))
                 .count();
-            let converged = runs.iter().filter(|r| r.get("converged") == Some("true")).count();
+            let converged = runs
+                .iter()
+                .filter(|r| r.get("converged") == Some("true"))
+                .count();
             GroupStats {
                 grid: spec.grid_cells(point),
                 count,
@@ -278,10 +284,19 @@ mod tests {
     fn missing_times_count_as_never_and_failed_runs_have_no_error() {
         let r = |id: u64, cells: &[(&str, &str)]| RunRecord {
             id,
-            cells: cells.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect(),
+            cells: cells
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect(),
         };
         let runs = [
-            r(0, &[("time_to_1mm_s", "2"), ("final_translation_error_mm", "0.5")]),
+            r(
+                0,
+                &[
+                    ("time_to_1mm_s", "2"),
+                    ("final_translation_error_mm", "0.5"),
+                ],
+            ),
             r(1, &[("final_translation_error_mm", "3")]),
             r(2, &[(STOP_REASON, PIPELINE_FAILED)]),
         ];

@@ -119,6 +119,9 @@ mod tests {
             alpha: Option<u8>,
         }
         assert_eq!(struct_fields::<S>(), Some(&["zeta", "alpha_x"][..]));
-        assert_eq!(struct_fields::<std::collections::BTreeMap<String, f64>>(), None);
+        assert_eq!(
+            struct_fields::<std::collections::BTreeMap<String, f64>>(),
+            None
+        );
     }
 }

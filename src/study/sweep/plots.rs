@@ -110,21 +110,31 @@ pub fn write_plots(
 
 /// Values on a log10 axis when they are all positive and span more than a factor 20.
 fn use_log(ls: &[Line]) -> bool {
-    let vals = ls.iter().flat_map(|l| l.points.iter().flat_map(|p| [p[1], p[3]]));
+    let vals = ls
+        .iter()
+        .flat_map(|l| l.points.iter().flat_map(|p| [p[1], p[3]]));
     let (lo, hi) = vals
         .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
     lo > 0.0 && hi / lo > 20.0
 }
 
 fn range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
     if !lo.is_finite() {
         return 0.0..1.0;
     }
-    let pad = if hi > lo { 0.05 * (hi - lo) } else { 0.05 * lo.abs().max(1e-3) };
+    let pad = if hi > lo {
+        0.05 * (hi - lo)
+    } else {
+        0.05 * lo.abs().max(1e-3)
+    };
     (lo - pad)..(hi + pad)
 }
 
@@ -169,21 +179,26 @@ fn draw(path: &Path, axis: &str, metric: &Metric, ls: &[Line]) -> Result<(), Str
             let mut band: Vec<(f64, f64)> = l.points.iter().map(|p| (p[0], y(p[3]))).collect();
             band.extend(l.points.iter().rev().map(|p| (p[0], y(p[1]))));
             chart
-                .draw_series(std::iter::once(Polygon::new(band, colour.mix(0.2).filled())))
+                .draw_series(std::iter::once(Polygon::new(
+                    band,
+                    colour.mix(0.2).filled(),
+                )))
                 .map_err(|e| e.to_string())?;
             let median: Vec<(f64, f64)> = l.points.iter().map(|p| (p[0], y(p[2]))).collect();
             let series = chart
                 .draw_series(LineSeries::new(median.clone(), colour.stroke_width(2)))
                 .map_err(|e| e.to_string())?;
             if text && !l.label.is_empty() {
-                series
-                    .label(l.label.clone())
-                    .legend(move |(x, yy)| {
-                        PathElement::new(vec![(x, yy), (x + 20, yy)], colour.stroke_width(2))
-                    });
+                series.label(l.label.clone()).legend(move |(x, yy)| {
+                    PathElement::new(vec![(x, yy), (x + 20, yy)], colour.stroke_width(2))
+                });
             }
             chart
-                .draw_series(median.into_iter().map(|p| Circle::new(p, 3, colour.filled())))
+                .draw_series(
+                    median
+                        .into_iter()
+                        .map(|p| Circle::new(p, 3, colour.filled())),
+                )
                 .map_err(|e| e.to_string())?;
         }
         if text && ls.iter().any(|l| !l.label.is_empty()) {

@@ -56,9 +56,9 @@ impl Distribution {
             Distribution::Uniform([a, b]) if !(a < b) => Some(format!(
                 "uniform = [{a}, {b}]: the lower bound must be below the upper bound"
             )),
-            Distribution::Normal([mu, sigma]) if !(mu.is_finite() && sigma.is_finite()) => {
-                Some(format!("normal = [{mu}, {sigma}]: mean and sigma must be finite"))
-            }
+            Distribution::Normal([mu, sigma]) if !(mu.is_finite() && sigma.is_finite()) => Some(
+                format!("normal = [{mu}, {sigma}]: mean and sigma must be finite"),
+            ),
             Distribution::Normal([mu, sigma]) if !(sigma > 0.0) => {
                 Some(format!("normal = [{mu}, {sigma}]: sigma must be positive"))
             }
@@ -205,7 +205,10 @@ impl SweepSpec {
             .enumerate()
             .find(|(i, s)| seeds[..*i].contains(s))
         {
-            return Err(bad("seeds", format!("seed {s} is listed twice (entry {i})")));
+            return Err(bad(
+                "seeds",
+                format!("seed {s} is listed twice (entry {i})"),
+            ));
         }
         let spec = SweepSpec {
             path: path.to_path_buf(),
@@ -289,10 +292,7 @@ impl SweepSpec {
             .and_then(|n| n.checked_mul(self.seed_count()));
         match n {
             Some(n) if n <= MAX_RUNS => Ok(n),
-            _ => Err(self.key_error(
-                "grid",
-                format!("the sweep has more than {MAX_RUNS} runs"),
-            )),
+            _ => Err(self.key_error("grid", format!("the sweep has more than {MAX_RUNS} runs"))),
         }
     }
 
@@ -346,7 +346,10 @@ impl SweepSpec {
     pub fn draw_values(&self, draw: u64) -> Vec<f64> {
         let mut rng = ChaCha8Rng::seed_from_u64(self.random_seed);
         rng.set_stream(draw);
-        self.random.iter().map(|(_, d)| d.sample(&mut rng)).collect()
+        self.random
+            .iter()
+            .map(|(_, d)| d.sample(&mut rng))
+            .collect()
     }
 
     /// The plan of run `id` (`id < total_runs`).
@@ -393,13 +396,12 @@ impl SweepSpec {
     /// file and the key. (A drawn value away from the centre can still make a run invalid,
     /// e.g. a start with the target out of view: that run is recorded as failed.)
     pub fn load_and_check(&self) -> Result<Scenario, SweepError> {
-        let mut base = Scenario::from_file(&self.scenario_path).map_err(|source| {
-            SweepError::Scenario {
+        let mut base =
+            Scenario::from_file(&self.scenario_path).map_err(|source| SweepError::Scenario {
                 path: self.path.clone(),
                 key: "scenario".into(),
                 source,
-            }
-        })?;
+            })?;
         let dir = base.default_base_dir();
         let fail = |key: &str, source| SweepError::Scenario {
             path: self.path.clone(),
@@ -456,11 +458,18 @@ impl SweepSpec {
         if !self.grid.is_empty() {
             s.push_str("[grid]\n");
             for a in &self.grid {
-                s.push_str(&format!("{} = {}\n", key(&a.key), toml::Value::Array(a.values.clone())));
+                s.push_str(&format!(
+                    "{} = {}\n",
+                    key(&a.key),
+                    toml::Value::Array(a.values.clone())
+                ));
             }
         }
         if !self.random.is_empty() {
-            s.push_str(&format!("[random]\ndraws = {}\nseed = {}\n", self.draws, self.random_seed));
+            s.push_str(&format!(
+                "[random]\ndraws = {}\nseed = {}\n",
+                self.draws, self.random_seed
+            ));
             for (k, d) in &self.random {
                 let (name, [p, q]) = match d {
                     Distribution::Uniform(v) => ("uniform", v),
@@ -570,13 +579,19 @@ fn parse_random(
             "draws" => match value {
                 toml::Value::Integer(n) if n >= 1 => draws = Some(n as u64),
                 other => {
-                    return Err(bad("random.draws", format!("must be an integer ≥ 1, not {other}")))
+                    return Err(bad(
+                        "random.draws",
+                        format!("must be an integer ≥ 1, not {other}"),
+                    ))
                 }
             },
             "seed" => match value {
                 toml::Value::Integer(n) if n >= 0 => seed = n as u64,
                 other => {
-                    return Err(bad("random.seed", format!("must be an integer ≥ 0, not {other}")))
+                    return Err(bad(
+                        "random.seed",
+                        format!("must be an integer ≥ 0, not {other}"),
+                    ))
                 }
             },
             _ => {
@@ -628,7 +643,10 @@ draws = 2
     #[test]
     fn ids_enumerate_grid_draws_and_seeds() {
         let s = spec(TEXT).unwrap();
-        assert_eq!(s.scenario_path, Path::new("studies/../scenarios/regulation.toml"));
+        assert_eq!(
+            s.scenario_path,
+            Path::new("studies/../scenarios/regulation.toml")
+        );
         assert_eq!(s.total_runs().unwrap(), 3 * 2 * 2 * 2);
         assert_eq!(
             s.param_columns(),
@@ -692,7 +710,10 @@ draws = 2
                 // The scale is a column, never an override.
                 assert!(p.overrides.iter().all(|o| !o.starts_with(SCALE_KEY)));
                 assert_eq!(p.overrides.len(), 2);
-                p.params[1..].iter().map(|(_, v)| v.parse().unwrap()).collect()
+                p.params[1..]
+                    .iter()
+                    .map(|(_, v)| v.parse().unwrap())
+                    .collect()
             };
             assert_eq!(at(0), [0.35, -1.0]);
             assert_eq!(at(1), x);

@@ -218,12 +218,13 @@ pub fn read_table(
     for (i, row) in rd.records().enumerate() {
         let row = row.map_err(|e| csv_err(path, e))?;
         let line = i + 2;
-        let id: u64 = row.get(0).and_then(|v| v.parse().ok()).ok_or_else(|| {
-            SweepError::Csv {
+        let id: u64 = row
+            .get(0)
+            .and_then(|v| v.parse().ok())
+            .ok_or_else(|| SweepError::Csv {
                 path: path.to_path_buf(),
                 reason: format!("line {line}: `{}` is not a run id", &row[0]),
-            }
-        })?;
+            })?;
         let cells = header
             .iter()
             .zip(row.iter())
@@ -254,7 +255,10 @@ impl RunTable {
     /// Open `path`, keeping the runs already recorded (see [`read_table`]).
     pub fn open(path: &Path, params: Vec<String>) -> Result<RunTable, SweepError> {
         let (header, records) = read_table(path, true)?;
-        if let Some(missing) = params.iter().find(|p| !header.is_empty() && !header.contains(p)) {
+        if let Some(missing) = params
+            .iter()
+            .find(|p| !header.is_empty() && !header.contains(p))
+        {
             return Err(SweepError::Csv {
                 path: path.to_path_buf(),
                 reason: format!("no column `{missing}`: the table is from another sweep"),
@@ -278,10 +282,7 @@ impl RunTable {
     /// the wider header) and flush.
     pub fn insert(&mut self, record: RunRecord) -> Result<(), SweepError> {
         let id = record.id;
-        let widens = record
-            .cells
-            .iter()
-            .any(|(k, _)| !self.header.contains(k));
+        let widens = record.cells.iter().any(|(k, _)| !self.header.contains(k));
         self.records.insert(id, record);
         if widens || self.header.is_empty() {
             self.file = None;
@@ -296,7 +297,10 @@ impl RunTable {
             self.file = Some(csv::Writer::from_writer(f));
         }
         let (path, header) = (&self.path, &self.header);
-        let w = self.file.as_mut().ok_or_else(|| write_err(path, std::io::ErrorKind::NotFound.into()))?;
+        let w = self
+            .file
+            .as_mut()
+            .ok_or_else(|| write_err(path, std::io::ErrorKind::NotFound.into()))?;
         w.write_record(record_cells(&self.records[&id], header))
             .map_err(|e| csv_err(path, e))?;
         w.flush().map_err(|e| write_err(path, e))
@@ -336,10 +340,24 @@ mod tests {
     #[test]
     fn header_order_follows_the_summary_declaration() {
         let params = vec!["a.b".to_string()];
-        let r1 = rec(1, &[("a.b", "1"), ("wall_time_s", "0.1"), ("converged", "true")]);
+        let r1 = rec(
+            1,
+            &[("a.b", "1"), ("wall_time_s", "0.1"), ("converged", "true")],
+        );
         let r2 = rec(0, &[("zz_new", "x"), ("scenario", "s"), ("error", "e")]);
         let h = canonical_header(&params, [&r1, &r2]);
-        assert_eq!(h, ["id", "a.b", "scenario", "converged", "wall_time_s", "zz_new", "error"]);
+        assert_eq!(
+            h,
+            [
+                "id",
+                "a.b",
+                "scenario",
+                "converged",
+                "wall_time_s",
+                "zz_new",
+                "error"
+            ]
+        );
         assert_eq!(h, canonical_header(&params, [&r2, &r1]));
     }
 
@@ -348,9 +366,15 @@ mod tests {
         let p = tmp("torn");
         let params = vec!["k".to_string()];
         let mut t = RunTable::open(&p, params.clone()).unwrap();
-        t.insert(rec(3, &[("k", "a,b"), ("converged", "false")])).unwrap();
-        t.insert(rec(1, &[("k", "c"), ("converged", "true"), ("frames", "9")])).unwrap();
-        t.insert(rec(2, &[("k", "d"), ("converged", "true")])).unwrap();
+        t.insert(rec(3, &[("k", "a,b"), ("converged", "false")]))
+            .unwrap();
+        t.insert(rec(
+            1,
+            &[("k", "c"), ("converged", "true"), ("frames", "9")],
+        ))
+        .unwrap();
+        t.insert(rec(2, &[("k", "d"), ("converged", "true")]))
+            .unwrap();
         drop(t);
         let mut f = OpenOptions::new().append(true).open(&p).unwrap();
         f.write_all(b"4,half-writ").unwrap();
