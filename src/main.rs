@@ -66,25 +66,7 @@ enum Command {
     },
     /// Run a sweep file: many runs over a grid and random draws, on all cores. Rerunning
     /// into the same folder resumes it.
-    Sweep {
-        /// The sweep TOML file.
-        sweep: PathBuf,
-        /// Output folder (sweep.json, runs.csv, aggregate.csv/.md, plots).
-        #[arg(long)]
-        out: PathBuf,
-        /// Worker threads. Default: all cores.
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// Run only shard K of N (run ids with id mod N = K - 1).
-        #[arg(long, value_name = "K/N")]
-        shard: Option<Shard>,
-        /// Use ideal projected features instead of rendering.
-        #[arg(long)]
-        projected: bool,
-        /// Keep each run's telemetry, summary and plots in OUT/runs/<id>/.
-        #[arg(long)]
-        keep_runs: bool,
-    },
+    Sweep(SweepArgs),
     /// Combine the folders of a sweep's shards into one.
     Merge {
         /// Output folder.
@@ -93,6 +75,28 @@ enum Command {
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
     },
+}
+
+/// Arguments of `sweep`.
+#[derive(Debug, clap::Args)]
+struct SweepArgs {
+    /// The sweep TOML file.
+    sweep: PathBuf,
+    /// Output folder (sweep.json, runs.csv, aggregate.csv/.md, plots).
+    #[arg(long)]
+    out: PathBuf,
+    /// Worker threads. Default: all cores.
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Run only shard K of N (run ids with id mod N = K - 1).
+    #[arg(long, value_name = "K/N")]
+    shard: Option<Shard>,
+    /// Use ideal projected features instead of rendering.
+    #[arg(long)]
+    projected: bool,
+    /// Keep each run's telemetry, summary and plots in OUT/runs/<id>/.
+    #[arg(long)]
+    keep_runs: bool,
 }
 
 /// Load a scenario, apply `--set` overrides and validate it against its own directory.
@@ -143,14 +147,16 @@ fn main() -> ExitCode {
 }
 
 /// `sweep`: run the sweep with a progress bar over runs, then print the aggregate table.
-fn run_sweep_command(
-    file: &PathBuf,
-    out: PathBuf,
-    jobs: Option<usize>,
-    shard: Option<Shard>,
-    projected: bool,
-    keep_runs: bool,
-) -> anyhow::Result<()> {
+fn run_sweep_command(args: SweepArgs) -> anyhow::Result<()> {
+    let SweepArgs {
+        sweep: file,
+        out,
+        jobs,
+        shard,
+        projected,
+        keep_runs,
+    } = args;
+    let file = &file;
     let spec = SweepSpec::from_file(file)?;
     let features = if projected {
         FeatureMode::Projected
@@ -245,14 +251,7 @@ fn run_merge_command(out: PathBuf, dirs: &[PathBuf]) -> anyhow::Result<()> {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Sweep {
-            sweep,
-            out,
-            jobs,
-            shard,
-            projected,
-            keep_runs,
-        } => run_sweep_command(&sweep, out, jobs, shard, projected, keep_runs)?,
+        Command::Sweep(args) => run_sweep_command(args)?,
         Command::Merge { out, dirs } => run_merge_command(out, &dirs)?,
         Command::Check { scenario, set } => {
             let s = load_scenario(&scenario, &set)?;

@@ -75,8 +75,11 @@ fn sweep_cli(file: &Path, out: &Path, extra: &[&str]) -> Output {
     o
 }
 
+/// The rows of a run table by id, each as `(column, cell)`.
+type Rows = BTreeMap<u64, Vec<(String, String)>>;
+
 /// A table without its timing columns: header and rows.
-fn table_without_timing(dir: &Path) -> (Vec<String>, BTreeMap<u64, Vec<(String, String)>>) {
+fn table_without_timing(dir: &Path) -> (Vec<String>, Rows) {
     let (header, records) = read_table(&dir.join("runs.csv"), false).unwrap();
     let strip = |r: &RunRecord| {
         r.cells

@@ -89,9 +89,9 @@ pub enum SweepError {
         path: PathBuf,
         /// The key (`scenario` when the scenario itself cannot be loaded).
         key: String,
-        /// The scenario's error.
+        /// The scenario's error (boxed: it is large and this path is cold).
         #[source]
-        source: ScenarioError,
+        source: Box<ScenarioError>,
     },
     /// A run table is malformed.
     #[error("{}: {reason}", path.display())]

@@ -181,7 +181,7 @@ fn csv_number(v: Option<f64>) -> String {
 pub fn md_number(v: Option<f64>) -> String {
     match v {
         Some(x) if x.is_infinite() => "never".into(),
-        Some(x) if x == 0.0 => "0".into(),
+        Some(0.0) => "0".into(),
         Some(x) if x.abs() >= 1e-3 && x.abs() < 1e5 => {
             let digits = (2 - x.abs().log10().floor() as i32).max(0) as usize;
             format!("{x:.digits$}")

@@ -400,13 +400,13 @@ impl SweepSpec {
             Scenario::from_file(&self.scenario_path).map_err(|source| SweepError::Scenario {
                 path: self.path.clone(),
                 key: "scenario".into(),
-                source,
+                source: Box::new(source),
             })?;
         let dir = base.default_base_dir();
         let fail = |key: &str, source| SweepError::Scenario {
             path: self.path.clone(),
             key: key.to_string(),
-            source,
+            source: Box::new(source),
         };
         for (key, value) in &self.set {
             base.apply_overrides(&[assignment(key, value)])
