@@ -318,6 +318,34 @@ fn a_failing_run_gets_a_row_and_the_sweep_goes_on() {
 }
 
 #[test]
+fn keep_runs_keeps_each_runs_folder_and_nothing_else_by_default() {
+    let dir = temp("keep");
+    let file = sweep_file(
+        &dir,
+        "seeds = [1, 2]\n[set]\n\"sim.duration_s\" = 0.3\n\"output.plots\" = false\n",
+    );
+    let kept = dir.join("kept");
+    let plain = dir.join("plain");
+    sweep_cli(&file, &kept, &["--keep-runs"]);
+    sweep_cli(&file, &plain, &[]);
+    for id in ["0", "1"] {
+        let run = kept.join("runs").join(id);
+        assert!(run.join("summary.json").is_file() && run.join("telemetry.csv").is_file());
+    }
+    let names: Vec<String> = std::fs::read_dir(&plain)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert!(!plain.join("runs").exists(), "{names:?}");
+    assert!(
+        names
+            .iter()
+            .all(|n| n == "sweep.json" || n == "runs.csv" || n.starts_with("aggregate.")),
+        "{names:?}"
+    );
+}
+
+#[test]
 fn bad_sweep_files_give_errors_naming_the_key_before_any_run() {
     let dir = temp("bad");
     let cases = [

@@ -393,6 +393,25 @@ mod tests {
     }
 
     #[test]
+    fn nested_summary_objects_flatten_to_dotted_columns() {
+        let v: serde_json::Value = serde_json::from_str(
+            r#"{"stage_times_s": {"physics": 0.5, "features": 1.25}, "x": null, "ok": true, "r": "converged"}"#,
+        )
+        .unwrap();
+        let mut out = Vec::new();
+        for (k, v) in v.as_object().unwrap() {
+            flatten_json(k, v, &mut out);
+        }
+        let get = |k: &str| out.iter().find(|(c, _)| c == k).map(|(_, v)| v.as_str());
+        assert_eq!(get("stage_times_s.physics"), Some("0.5"));
+        assert_eq!(get("stage_times_s.features"), Some("1.25"));
+        assert_eq!(get("x"), Some(""));
+        assert_eq!(get("ok"), Some("true"));
+        assert_eq!(get("r"), Some("converged"));
+        assert_eq!(get("stage_times_s"), None);
+    }
+
+    #[test]
     fn failed_runs_are_one_line() {
         let r = RunRecord::failed(5, &[], "renderer:\n  no adapter", 0.5);
         assert_eq!(r.get(STOP_REASON), Some(PIPELINE_FAILED));
