@@ -297,7 +297,7 @@ fn a_failing_run_gets_a_row_and_the_sweep_goes_on() {
     // x = -1.2 m is out of the arm's reach: inverse kinematics fails at run time.
     let file = sweep_file(
         &dir,
-        "[set]\n\"sim.duration_s\" = 0.3\n[grid]\n\"initial.camera_pose.xyz.0\" = [-1.2, 0.35]\n",
+        "[set]\n\"sim.duration_s\" = 0.4\n\"stop.max_translation_error_mm\" = 5000.0\n[grid]\n\"initial.camera_pose.xyz.0\" = [-1.2, 0.35]\n",
     );
     let out = dir.join("out");
     let (report, _) = library_sweep(&file, &out, None);
@@ -322,7 +322,7 @@ fn keep_runs_keeps_each_runs_folder_and_nothing_else_by_default() {
     let dir = temp("keep");
     let file = sweep_file(
         &dir,
-        "seeds = [1, 2]\n[set]\n\"sim.duration_s\" = 0.3\n\"output.plots\" = false\n",
+        "seeds = [1, 2]\n[set]\n\"sim.duration_s\" = 0.4\n\"output.plots\" = false\n",
     );
     let kept = dir.join("kept");
     let plain = dir.join("plain");
@@ -394,9 +394,9 @@ fn bad_sweep_files_give_errors_naming_the_key_before_any_run() {
     }
     // Results of another sweep are not mixed in.
     let out = dir.join("mixed");
-    let a = sweep_file(&dir, "[set]\n\"sim.duration_s\" = 0.2\n");
+    let a = sweep_file(&dir, "[set]\n\"sim.duration_s\" = 0.4\n");
     sweep_cli(&a, &out, &[]);
-    let b = sweep_file(&dir, "[set]\n\"sim.duration_s\" = 0.3\n");
+    let b = sweep_file(&dir, "[set]\n\"sim.duration_s\" = 0.5\n");
     let o = cli(&[
         "sweep",
         b.to_str().unwrap(),
