@@ -1,0 +1,442 @@
+//! The concurrent-learning depth estimator, eq. 15 in its corrected form:
+//! dẑ_1*/dt = γ_1 e_vᵀ φ + γ_1 γ_2 Σ_k Y_kᵀ (U_k − Y_k ẑ_1*), with the history stack of
+//! recorded pairs (Y_k, U_k), z_1* Y_k = U_k, kept to maximise λ_z = Σ‖Y_k‖².
+
+use std::collections::VecDeque;
+
+use super::signals::ErrorSignals;
+use super::{finite3, ControlError};
+use crate::geometry::{skew, Twist};
+use crate::na::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// How Y_k = ė_v(t_k) − φ(t_k) is obtained for the history stack.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "form", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum RegressorForm {
+    /// Integral form over a window of `window_frames` frame intervals: Y = (e_v(t) −
+    /// e_v(t−Δ) − ∫φ)/Δ, U = (∫ −α_1 L_v v_c)/Δ (no derivative; averages pixel noise).
+    /// Dividing by Δ keeps z_1* Y = U and makes γ_2 mean the same as in the derivative
+    /// form (the raw integrals of `docs/conventions.md` need γ_2 scaled by 1/Δ² instead).
+    Integral {
+        /// Window length Δ in frame intervals.
+        window_frames: usize,
+    },
+    /// Centred Savitzky–Golay derivative of e_v over 2h + 1 frames (quadratic fit); the
+    /// sample of frame k − h enters the stack when frame k arrives.
+    SavitzkyGolay {
+        /// Half window h.
+        half_window: usize,
+    },
+}
+
+/// Settings of the concurrent-learning depth estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EstimatorConfig {
+    /// γ_1 > 0 (order 1e-6 with pixel units).
+    pub gamma1: f64,
+    /// γ_2 ≥ 0; 0 gives the classical gradient law.
+    pub gamma2: f64,
+    /// History stack size N.
+    pub stack_size: usize,
+    /// ẑ_1*(0), metres.
+    pub z_hat0: f64,
+    /// How Y_k is measured.
+    pub form: RegressorForm,
+    /// A sample enters the stack only if ‖Y‖² exceeds this (finite-excitation threshold).
+    pub min_excitation: f64,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        Self {
+            gamma1: 2e-6,
+            gamma2: 1.0,
+            stack_size: 20,
+            z_hat0: 0.25,
+            form: RegressorForm::Integral { window_frames: 10 },
+            min_excitation: 1e-9,
+        }
+    }
+}
+
+impl EstimatorConfig {
+    /// Check ranges.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        let bad = |field, value: f64, why| Err(ControlError::InvalidConfig { field, value, why });
+        if !(self.gamma1.is_finite() && self.gamma1 > 0.0) {
+            return bad("gamma1", self.gamma1, "must be positive");
+        }
+        if !(self.gamma2.is_finite() && self.gamma2 >= 0.0) {
+            return bad("gamma2", self.gamma2, "must be ≥ 0");
+        }
+        if self.stack_size == 0 {
+            return bad("stack_size", 0.0, "must be ≥ 1");
+        }
+        if !self.z_hat0.is_finite() {
+            return bad("z_hat0", self.z_hat0, "must be finite");
+        }
+        if !(self.min_excitation.is_finite() && self.min_excitation >= 0.0) {
+            return bad("min_excitation", self.min_excitation, "must be ≥ 0");
+        }
+        match self.form {
+            RegressorForm::Integral { window_frames: 0 } => {
+                bad("window_frames", 0.0, "must be ≥ 1")
+            }
+            RegressorForm::SavitzkyGolay { half_window: 0 } => {
+                bad("half_window", 0.0, "must be ≥ 1")
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+/// One recorded pair (Y_k, U_k) with z_1* Y_k = U_k.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StackSample {
+    /// Time t_k the sample refers to.
+    pub t: f64,
+    /// Y_k.
+    pub y: Vector3<f64>,
+    /// U_k.
+    pub u: Vector3<f64>,
+}
+
+/// The history stack: N slots, a new sample replacing the weakest one only if that
+/// increases λ_z = Σ‖Y_k‖² (Remark 2).
+#[derive(Debug, Clone, PartialEq)]
+pub struct HistoryStack {
+    capacity: usize,
+    samples: Vec<StackSample>,
+}
+
+impl HistoryStack {
+    /// An empty stack of `capacity` slots.
+    pub fn new(capacity: usize) -> Self {
+        Self {
+            capacity: capacity.max(1),
+            samples: Vec::with_capacity(capacity),
+        }
+    }
+
+    /// Offer a sample; returns true when it was stored.
+    pub fn offer(&mut self, s: StackSample) -> bool {
+        if !(s.y.iter().chain(s.u.iter()).all(|v| v.is_finite())) {
+            return false;
+        }
+        if self.samples.len() < self.capacity {
+            self.samples.push(s);
+            return true;
+        }
+        let (weakest, w) = self
+            .samples
+            .iter()
+            .enumerate()
+            .map(|(i, x)| (i, x.y.norm_squared()))
+            .fold((0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
+        if s.y.norm_squared() > w {
+            self.samples[weakest] = s;
+            true
+        } else {
+            false
+        }
+    }
+
+    /// λ_z = Σ‖Y_k‖².
+    pub fn lambda_z(&self) -> f64 {
+        self.samples.iter().map(|s| s.y.norm_squared()).sum()
+    }
+
+    /// Σ Y_kᵀ U_k.
+    pub fn sum_yu(&self) -> f64 {
+        self.samples.iter().map(|s| s.y.dot(&s.u)).sum()
+    }
+
+    /// The stored samples.
+    pub fn samples(&self) -> &[StackSample] {
+        &self.samples
+    }
+}
+
+/// What the estimator needs from one camera frame. Twists are the *realised* ones
+/// (encoders through the Jacobian), never the command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimatorSample {
+    /// Frame time.
+    pub t: f64,
+    /// Error signals of this frame.
+    pub errors: ErrorSignals,
+    /// p_ed at this frame.
+    pub p_ed: Vector3<f64>,
+    /// ṗ_ed at this frame.
+    pub p_ed_dot: Vector3<f64>,
+    /// Realised camera twist at the frame instant.
+    pub twist: Twist,
+    /// ∫ of the realised twist (components in the moving frame F) since the previous
+    /// frame, as integrated at the physics rate; zero for the first frame.
+    pub twist_integral: Twist,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Record {
+    t: f64,
+    e_v: Vector3<f64>,
+    p_ed: Vector3<f64>,
+    /// L_v [m_1]×
+    lm: Matrix3<f64>,
+    /// α_1 L_v
+    al: Matrix3<f64>,
+    /// Y contribution of the interval ending here: ∫ L_v[m]×ω (trapezoid on the matrix).
+    int_lm_w: Vector3<f64>,
+    /// U contribution of the interval ending here: ∫ −α_1 L_v v.
+    int_u: Vector3<f64>,
+    phi: Vector3<f64>,
+    u: Vector3<f64>,
+}
+
+/// Eq. 15 in its corrected form (`docs/conventions.md`):
+/// dẑ/dt = γ_1 e_vᵀ φ + γ_1 γ_2 Σ_k Y_kᵀ (U_k − Y_k ẑ).
+#[derive(Debug, Clone)]
+pub struct DepthEstimator {
+    config: EstimatorConfig,
+    depth_estimate: f64,
+    history_stack: HistoryStack,
+    records: VecDeque<Record>,
+    excitation_time: Option<f64>,
+}
+
+impl DepthEstimator {
+    /// A new estimator at ẑ_1* = `config.z_hat0`.
+    pub fn new(config: EstimatorConfig) -> Result<Self, ControlError> {
+        config.validate()?;
+        Ok(Self {
+            config,
+            depth_estimate: config.z_hat0,
+            history_stack: HistoryStack::new(config.stack_size),
+            records: VecDeque::new(),
+            excitation_time: None,
+        })
+    }
+
+    /// ẑ_1*.
+    pub fn depth_estimate(&self) -> f64 {
+        self.depth_estimate
+    }
+
+    /// λ_z = Σ‖Y_k‖² of the history stack.
+    pub fn lambda_z(&self) -> f64 {
+        self.history_stack.lambda_z()
+    }
+
+    /// The time T at which λ_z first became positive (Assumption 1), if it has.
+    pub fn excitation_time(&self) -> Option<f64> {
+        self.excitation_time
+    }
+
+    /// The history stack.
+    pub fn history_stack(&self) -> &HistoryStack {
+        &self.history_stack
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &EstimatorConfig {
+        &self.config
+    }
+
+    /// Record one frame and offer the stack whatever (Y, U) it completes.
+    pub fn observe(&mut self, s: &EstimatorSample) -> Result<(), ControlError> {
+        let e = &s.errors;
+        for (v, what) in [
+            (e.e_v, "e_v"),
+            (s.p_ed, "p_ed"),
+            (s.twist.v, "realised v_c"),
+            (s.twist.w, "realised ω_c"),
+            (s.twist_integral.v, "∫v_c"),
+            (s.twist_integral.w, "∫ω_c"),
+        ] {
+            finite3(&v, what)?;
+        }
+        let lm = e.l_v * skew(&e.m1);
+        let al = e.l_v * e.alpha1;
+        let (int_lm_w, int_u) = match self.records.back() {
+            Some(prev) => (
+                (prev.lm + lm) * 0.5 * s.twist_integral.w,
+                -((prev.al + al) * 0.5 * s.twist_integral.v),
+            ),
+            None => (Vector3::zeros(), Vector3::zeros()),
+        };
+        let rec = Record {
+            t: s.t,
+            e_v: e.e_v,
+            p_ed: s.p_ed,
+            lm,
+            al,
+            int_lm_w,
+            int_u,
+            phi: lm * s.twist.w - s.p_ed_dot,
+            u: -(al * s.twist.v),
+        };
+        self.records.push_back(rec);
+        let candidate = match self.config.form {
+            RegressorForm::Integral { window_frames } => {
+                while self.records.len() > window_frames + 1 {
+                    self.records.pop_front();
+                }
+                if self.records.len() == window_frames + 1 {
+                    let first = self.records.front().copied().unwrap_or(rec);
+                    let mut y = rec.e_v - first.e_v + (rec.p_ed - first.p_ed);
+                    let mut u = Vector3::zeros();
+                    for r in self.records.iter().skip(1) {
+                        y -= r.int_lm_w;
+                        u += r.int_u;
+                    }
+                    // Divide both sides by Δ: window averages of ė_v − φ and −α_1 L_v v_c,
+                    // so γ_2 means the same as with a derivative (z_1* Y = U still holds).
+                    let span = rec.t - first.t;
+                    (span > 0.0).then(|| StackSample {
+                        t: s.t,
+                        y: y / span,
+                        u: u / span,
+                    })
+                } else {
+                    None
+                }
+            }
+            RegressorForm::SavitzkyGolay { half_window } => {
+                let len = 2 * half_window + 1;
+                while self.records.len() > len {
+                    self.records.pop_front();
+                }
+                if self.records.len() == len {
+                    let centre = self.records[half_window];
+                    let span = rec.t - self.records[0].t;
+                    let dt = span / (len - 1) as f64;
+                    if !(dt > 0.0) {
+                        None
+                    } else {
+                        let h = half_window as f64;
+                        let denom = h * (h + 1.0) * (2.0 * h + 1.0) / 3.0 * dt;
+                        let mut de = Vector3::zeros();
+                        for (j, r) in self.records.iter().enumerate() {
+                            de += r.e_v * (j as f64 - h);
+                        }
+                        de /= denom;
+                        // The twist is held between frames and the centred derivative
+                        // straddles the centre frame: average φ and U over the intervals
+                        // on both sides of it.
+                        let after = self.records[half_window + 1];
+                        Some(StackSample {
+                            t: centre.t,
+                            y: de - (centre.phi + after.phi) * 0.5,
+                            u: (centre.u + after.u) * 0.5,
+                        })
+                    }
+                } else {
+                    None
+                }
+            }
+        };
+        if let Some(c) = candidate {
+            if c.y.norm_squared() > self.config.min_excitation {
+                self.history_stack.offer(c);
+            }
+        }
+        if self.excitation_time.is_none() && self.lambda_z() > self.config.min_excitation {
+            self.excitation_time = Some(s.t);
+        }
+        Ok(())
+    }
+
+    /// Integrate eq. 15 over `dt` holding e_v and φ (the gradient term) and the stack.
+    /// The concurrent-learning part is linear in ẑ and is integrated exactly
+    /// (exponential), so the update is stable for any γ_1 γ_2 λ_z dt.
+    pub fn advance(
+        &mut self,
+        e_v: &Vector3<f64>,
+        phi: &Vector3<f64>,
+        dt: f64,
+    ) -> Result<f64, ControlError> {
+        finite3(e_v, "e_v")?;
+        finite3(phi, "φ")?;
+        if !(dt.is_finite() && dt >= 0.0) {
+            return Err(ControlError::InvalidConfig {
+                field: "dt",
+                value: dt,
+                why: "must be ≥ 0",
+            });
+        }
+        let g = self.config.gamma1 * e_v.dot(phi);
+        let a = self.config.gamma1 * self.config.gamma2 * self.history_stack.lambda_z();
+        let z = self.depth_estimate;
+        let next = if a * dt > 1e-12 {
+            let b = self.config.gamma1 * self.config.gamma2 * self.history_stack.sum_yu();
+            // ż = g + b − a z  ⇒  z(dt) = z∞ + (z − z∞) e^{−a dt}, z∞ = (g + b)/a.
+            let z_inf = (g + b) / a;
+            z_inf + (z - z_inf) * (-a * dt).exp()
+        } else {
+            let b = self.config.gamma1 * self.config.gamma2 * self.history_stack.sum_yu();
+            z + (g + b - a * z) * dt
+        };
+        if !next.is_finite() {
+            return Err(ControlError::NonFinite("depth estimate"));
+        }
+        self.depth_estimate = next;
+        Ok(next)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn history_stack_maximises_lambda_z() {
+        let mut s = HistoryStack::new(2);
+        let mk = |y: f64| StackSample {
+            t: 0.0,
+            y: Vector3::new(y, 0.0, 0.0),
+            u: Vector3::new(0.5 * y, 0.0, 0.0),
+        };
+        assert!(s.offer(mk(1.0)));
+        assert!(s.offer(mk(3.0)));
+        assert!(!s.offer(mk(0.5)));
+        assert!(s.offer(mk(2.0)));
+        assert!((s.lambda_z() - 13.0).abs() < 1e-12);
+        assert!(!s.offer(StackSample {
+            t: 0.0,
+            y: Vector3::new(f64::NAN, 0.0, 0.0),
+            u: Vector3::zeros()
+        }));
+    }
+
+    #[test]
+    fn estimator_converges_on_consistent_data_and_gradient_law_when_gamma2_zero() {
+        let cfg = EstimatorConfig {
+            gamma1: 1.0,
+            gamma2: 1.0,
+            stack_size: 3,
+            z_hat0: 0.1,
+            ..Default::default()
+        };
+        let mut est = DepthEstimator::new(cfg).unwrap();
+        est.history_stack.offer(StackSample {
+            t: 0.0,
+            y: Vector3::new(1.0, 2.0, 0.0),
+            u: Vector3::new(0.5, 1.0, 0.0),
+        });
+        for _ in 0..1000 {
+            est.advance(&Vector3::zeros(), &Vector3::zeros(), 0.01)
+                .unwrap();
+        }
+        assert!((est.depth_estimate() - 0.5).abs() < 1e-9);
+        let mut grad = DepthEstimator::new(EstimatorConfig { gamma2: 0.0, ..cfg }).unwrap();
+        grad.advance(
+            &Vector3::new(1.0, 0.0, 0.0),
+            &Vector3::new(2.0, 0.0, 0.0),
+            0.1,
+        )
+        .unwrap();
+        assert!((grad.depth_estimate() - (0.1 + 0.2)).abs() < 1e-12);
+        assert!(DepthEstimator::new(EstimatorConfig { gamma1: 0.0, ..cfg }).is_err());
+    }
+}
