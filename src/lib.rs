@@ -23,4 +23,5 @@ pub mod report;
 pub mod robot;
 pub mod scenario;
 pub mod sim;
+pub mod study;
 pub mod target;

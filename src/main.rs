@@ -5,11 +5,14 @@
 //!   summary, write telemetry, summary, plots (and frames); exit 2 when it did not converge.
 //! - `check SCENARIO [--set key=value ...]`: validate and build the scene without running.
 //! - `render SCENARIO [--out DIR]`: the first camera and outside frames as PNG.
+//! - `compare SCENARIO --laws paper,classic-2.5d,ibvs,pbvs [--projected] [--set ...]
+//!   --out DIR`: the same scenario under each law, side by side.
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use homography_servo::scenario::Scenario;
 use homography_servo::sim::runner::{self, FeatureMode, RunOptions};
+use homography_servo::study::{self, CompareOptions};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -50,6 +53,23 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Run a scenario under several control laws and write them side by side.
+    Compare {
+        /// The scenario TOML file.
+        scenario: PathBuf,
+        /// Comma-separated laws: paper, classic-2.5d, ibvs, pbvs.
+        #[arg(long, default_value = "paper,classic-2.5d,ibvs,pbvs")]
+        laws: String,
+        /// Use ideal projected features instead of rendering.
+        #[arg(long)]
+        projected: bool,
+        /// Override a field (repeatable), as for `check`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Output folder: comparison.csv, comparison.md, plots and one folder per law.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Render the first camera frame and an outside view of a scenario.
     Render {
         /// The scenario TOML file.
@@ -69,6 +89,14 @@ fn load_scenario(path: &PathBuf, set: &[String]) -> anyhow::Result<Scenario> {
     scenario.apply_overrides(set)?;
     scenario.validate(&scenario.default_base_dir())?;
     Ok(scenario)
+}
+
+fn feature_mode(projected: bool) -> FeatureMode {
+    if projected {
+        FeatureMode::Projected
+    } else {
+        FeatureMode::Rendered
+    }
 }
 
 /// The run finished but did not converge (distinct from errors, which exit 1).
@@ -130,6 +158,28 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 println!("wrote {}", f.display());
             }
         }
+        Command::Compare {
+            scenario,
+            laws,
+            projected,
+            set,
+            out,
+        } => {
+            let s = load_scenario(&scenario, &set)?;
+            let opts = CompareOptions {
+                laws: study::parse_laws(&laws)?,
+                features: feature_mode(projected),
+                out_dir: out.clone(),
+                workers: 0,
+            };
+            let cmp = study::compare(&s, &s.default_base_dir(), &opts)
+                .with_context(|| format!("comparing laws on {}", scenario.display()))?;
+            print!(
+                "{}",
+                homography_servo::report::comparison_markdown(&cmp.rows)
+            );
+            println!("results in {}", out.display());
+        }
         Command::Run {
             scenario,
             out,
@@ -148,11 +198,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let opts = RunOptions {
                 out_dir: out.clone(),
                 frames,
-                features: if projected {
-                    FeatureMode::Projected
-                } else {
-                    FeatureMode::Rendered
-                },
+                features: feature_mode(projected),
             };
             let result = runner::run_scenario_with_progress(
                 &s,

@@ -8,12 +8,14 @@ use homography_servo::scenario::{
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-const SHIPPED: [&str; 5] = [
+const SHIPPED: [&str; 7] = [
     "regulation.toml",
     "tracking.toml",
     "gradient-only.toml",
     "arm7.toml",
     "example.toml",
+    "optical-axis-rotation.toml",
+    "large-translation.toml",
 ];
 
 fn repo() -> PathBuf {

@@ -1,5 +1,5 @@
 //! The control room, one file per stage: the paper's error signals ([`signals`]), the
-//! control laws behind one interface ([`law`]), the concurrent-learning depth estimator
+//! control laws behind one interface ([`law`], the classic ones in [`classic`]), the concurrent-learning depth estimator
 //! with its history stack ([`estimator`], eq. 15 in the corrected form of
 //! `docs/conventions.md`), the desired-trajectory smoother ([`trajectory`]), scene
 //! reconstruction ([`reconstruction`]) and the [`VisualServo`] pipeline that wires them
@@ -10,6 +10,7 @@
 
 use crate::na::Vector3;
 
+pub mod classic;
 pub mod estimator;
 pub mod law;
 pub mod pipeline;
@@ -17,10 +18,14 @@ pub mod reconstruction;
 pub mod signals;
 pub mod trajectory;
 
+pub use classic::{classic_25d_law, ibvs_law, pbvs_law, point_interaction};
 pub use estimator::{
     DepthEstimator, EstimatorConfig, EstimatorSample, HistoryStack, RegressorForm, StackSample,
 };
-pub use law::{control_law, ControlOutput, Gains};
+pub use law::{
+    control_law, rotation_command, ControlOutput, DepthSource, Gains, IbvsInteraction, LawConfig,
+    LawInputs, LawKind, ViewPose,
+};
 pub use pipeline::{RealisedMotion, ServoConfig, ServoError, ServoOutput, VisualServo};
 pub use reconstruction::{reconstruct, Reconstruction};
 pub use signals::{p_e, DesiredSignals, ErrorSignals};
@@ -51,6 +56,12 @@ pub enum ControlError {
         /// What is required.
         why: &'static str,
     },
+    /// A law that regulates towards the desired view was not given one.
+    #[error("the {0} law needs the desired view")]
+    NoGoalView(&'static str),
+    /// The IBVS interaction matrix cannot be formed or inverted.
+    #[error("IBVS interaction matrix: {0}")]
+    Interaction(&'static str),
     /// The desired trajectory needs samples.
     #[error("desired trajectory: {0}")]
     Trajectory(String),

@@ -5,13 +5,21 @@
 //!   [`read_telemetry_csv`] reads it back.
 //! - [`Summary::from_telemetry`] computes the headline numbers; [`Summary::write_json`]
 //!   writes `summary.json`.
+//! - [`write_comparison_csv`], [`write_comparison_markdown`] and
+//!   [`write_comparison_plots`] write the side-by-side comparison of control laws.
 //! - [`plot_errors`], [`plot_depth`], [`plot_feature_paths`], [`plot_joints`],
 //!   [`plot_camera_path`] (or [`write_standard_plots`]) draw PNGs.
 
+mod comparison;
 mod plots;
 mod summary;
 mod telemetry;
 
+pub use comparison::{
+    comparison_markdown, plot_law_camera_paths, plot_law_errors, plot_law_features,
+    write_comparison_csv, write_comparison_markdown, write_comparison_plots, ComparisonPlotInputs,
+    ComparisonRow, LawTrace, COMPARISON_COLUMNS,
+};
 pub use plots::{
     font_available, plot_camera_path, plot_depth, plot_errors, plot_feature_paths, plot_joints,
     registered_font, write_standard_plots, PlotInputs, PlotOptions,
@@ -79,6 +87,15 @@ pub enum ReportError {
         path: PathBuf,
         /// The image error.
         source: image::ImageError,
+    },
+    /// Writing a CSV table failed.
+    #[error("cannot write {}: {source}", path.display())]
+    Csv {
+        /// The file.
+        path: PathBuf,
+        /// The CSV error.
+        #[source]
+        source: csv::Error,
     },
     /// Serialising JSON failed.
     #[error("cannot serialise {}: {source}", path.display())]

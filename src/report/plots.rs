@@ -47,7 +47,7 @@ const FONT_CANDIDATES: [&str; 8] = [
 ];
 
 /// The font family name plots use.
-const FAMILY: &str = "sans-serif";
+pub(super) const FAMILY: &str = "sans-serif";
 
 static FOUND: OnceLock<Option<PathBuf>> = OnceLock::new();
 
@@ -91,7 +91,7 @@ fn plot_err(path: &Path, e: impl std::fmt::Display) -> ReportError {
 }
 
 /// Draw into an RGB buffer with `draw`, then save it as PNG at `path`.
-fn render<F>(path: &Path, opts: &PlotOptions, draw: F) -> Result<(), ReportError>
+pub(super) fn render<F>(path: &Path, opts: &PlotOptions, draw: F) -> Result<(), ReportError>
 where
     F: FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>, bool) -> Result<(), String>,
 {
@@ -116,12 +116,12 @@ where
         })
 }
 
-fn s<E: std::fmt::Debug>(e: E) -> String {
+pub(super) fn s<E: std::fmt::Debug>(e: E) -> String {
     format!("{e:?}")
 }
 
 /// A non-degenerate range covering the finite values (with 5 % padding).
-fn span(values: impl IntoIterator<Item = f64>, fallback: Range<f64>) -> Range<f64> {
+pub(super) fn span(values: impl IntoIterator<Item = f64>, fallback: Range<f64>) -> Range<f64> {
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;
     for v in values {
@@ -142,7 +142,7 @@ fn span(values: impl IntoIterator<Item = f64>, fallback: Range<f64>) -> Range<f6
 }
 
 /// A log range covering the positive finite values, padded to whole decades.
-fn log_span(values: impl IntoIterator<Item = f64>) -> Range<f64> {
+pub(super) fn log_span(values: impl IntoIterator<Item = f64>) -> Range<f64> {
     let mut lo = f64::INFINITY;
     let mut hi = f64::NEG_INFINITY;
     for v in values {
@@ -162,7 +162,7 @@ fn log_span(values: impl IntoIterator<Item = f64>) -> Range<f64> {
     lo..hi
 }
 
-fn time_span(rows: &[TelemetryRow]) -> Range<f64> {
+pub(super) fn time_span(rows: &[TelemetryRow]) -> Range<f64> {
     let r = span(rows.iter().map(|r| r.t), 0.0..1.0);
     let start = rows
         .first()
@@ -177,7 +177,10 @@ fn norm(v: &[f64]) -> f64 {
 }
 
 /// The legend box, in the style every plot uses.
-fn draw_legend<'a, DB, CT>(chart: &mut ChartContext<'a, DB, CT>, font: u32) -> Result<(), String>
+pub(super) fn draw_legend<'a, DB, CT>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    font: u32,
+) -> Result<(), String>
 where
     DB: DrawingBackend + 'a,
     CT: CoordTranslate,
@@ -192,7 +195,7 @@ where
 }
 
 /// A line series of `colour`, with a legend entry when `label` is given.
-fn draw_line<'a, DB, X, Y>(
+pub(super) fn draw_line<'a, DB, X, Y>(
     chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
     pts: Vec<(f64, f64)>,
     colour: RGBColor,
@@ -215,7 +218,7 @@ where
     Ok(())
 }
 
-fn colour(i: usize) -> RGBColor {
+pub(super) fn colour(i: usize) -> RGBColor {
     const C: [RGBColor; 8] = [
         RGBColor(31, 119, 180),
         RGBColor(214, 39, 40),

@@ -237,7 +237,8 @@ impl Scenario {
         s.push_str(&format!("  desired: {desired}\n"));
         let e = &self.estimator;
         s.push_str(&format!(
-            "  control: K_ω {:?}, K_v {:?}; estimator γ₁ {} γ₂ {} N {} ({:?}, {} frames), ẑ₁*(0) {:?}\n",
+            "  control: law {}, K_ω {:?}, K_v {:?}; estimator γ₁ {} γ₂ {} N {} ({:?}, {} frames), ẑ₁*(0) {:?}\n",
+            self.control.law,
             self.control.k_omega.diagonal(),
             self.control.k_v.diagonal(),
             e.gamma1,

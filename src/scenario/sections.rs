@@ -6,6 +6,7 @@
 //! camera's optical frame (z forward, x right, y down; MATH.md).
 
 use crate::camera::Intrinsics;
+use crate::control::{DepthSource, IbvsInteraction, LawConfig, LawKind};
 use crate::na::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -379,10 +380,12 @@ impl Default for DesiredConfig {
     }
 }
 
-/// `[control]`: the controller (13)–(14).
+/// `[control]`: the control law and its gains.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ControlConfig {
+    /// "paper" (eqs. 13–15), "classic-2.5d", "ibvs" or "pbvs".
+    pub law: LawKind,
     /// K_ω: rotation gain, scalar or [x, y, z], 1/s, > 0.
     pub k_omega: Gain,
     /// K_v: translation gain, scalar or [x, y, z], 1/s, > 0.
@@ -390,14 +393,34 @@ pub struct ControlConfig {
     /// Prior for the plane normal n* in F*, used to pick the homography decomposition until
     /// the images give evidence; need not be unit length (it is normalised).
     pub prior_normal: Option<[f64; 3]>,
+    /// Depth z₁* of the classic laws: "true" (default), "estimate" (eq. 15, as the paper's
+    /// law) or "fixed" (ẑ₁*(0) held). The paper's law always uses its estimate.
+    pub depth_source: DepthSource,
+    /// Where IBVS evaluates its interaction matrix: "current", "desired" or "mean".
+    pub ibvs_interaction: IbvsInteraction,
 }
 
 impl Default for ControlConfig {
     fn default() -> Self {
         Self {
+            law: LawKind::default(),
             k_omega: Gain::Scalar(1.0),
             k_v: Gain::Scalar(1.0),
             prior_normal: None,
+            depth_source: DepthSource::default(),
+            ibvs_interaction: IbvsInteraction::default(),
+        }
+    }
+}
+
+impl ControlConfig {
+    /// The law settings of the pipeline, given the true z₁* (the runner knows it).
+    pub fn law_config(&self, depth_true: f64) -> LawConfig {
+        LawConfig {
+            kind: self.law,
+            depth_source: self.depth_source,
+            ibvs_interaction: self.ibvs_interaction,
+            depth_true: Some(depth_true),
         }
     }
 }

@@ -4,7 +4,7 @@
 use super::source::{prepare_servo, FeatureSource, ProjectedFeatures, ServoSetup};
 use crate::camera::Intrinsics;
 use crate::control::{
-    EstimatorConfig, Gains, RealisedMotion, ServoConfig, ServoError, ServoOutput,
+    EstimatorConfig, Gains, LawConfig, RealisedMotion, ServoConfig, ServoError, ServoOutput,
 };
 use crate::geometry::{log_so3, se3_exp_body, Twist};
 use crate::homography::{EstimateOptions, NormalTrackerConfig};
@@ -113,6 +113,7 @@ impl FreeFlyingConfig {
                 },
                 estimate: EstimateOptions::default(),
                 tracker: NormalTrackerConfig::default(),
+                law: LawConfig::default(),
             },
             pixel_noise_px: 0.0,
             latency_frames: 0,
@@ -147,6 +148,8 @@ pub struct FrameLog {
     pub command: Twist,
     /// Largest reconstruction error over the features in F*, metres.
     pub reconstruction_max_error_m: f64,
+    /// The feature pixels the controller saw, in id order.
+    pub pixels: Vec<Point2<f64>>,
 }
 
 /// The result of a free-flying run.
@@ -164,6 +167,8 @@ pub struct FreeFlyingRun {
     pub reconstruction_reference: Vec<Vector3<f64>>,
     /// True feature coordinates in F*.
     pub truth_reference: Vec<Vector3<f64>>,
+    /// Pixels of the features in the first desired image.
+    pub desired_pixels: Vec<Point2<f64>>,
 }
 
 impl FreeFlyingRun {
@@ -205,7 +210,7 @@ pub fn run_free_flying(cfg: &FreeFlyingConfig) -> Result<FreeFlyingRun, SimError
         cfg.seed,
     );
     let reference_pose = cfg.reference_pose.unwrap_or(cfg.initial_pose);
-    let (mut servo, _) = prepare_servo(
+    let (mut servo, desired_pixels) = prepare_servo(
         &mut source,
         &reference_pose,
         &cfg.initial_pose,
@@ -276,6 +281,7 @@ pub fn run_free_flying(cfg: &FreeFlyingConfig) -> Result<FreeFlyingRun, SimError
                         lambda_z: out.lambda_z,
                         command,
                         reconstruction_max_error_m: rec_err,
+                        pixels: px,
                     });
                     last_out = Some(out);
                 }
@@ -304,5 +310,6 @@ pub fn run_free_flying(cfg: &FreeFlyingConfig) -> Result<FreeFlyingRun, SimError
             .map(|o| o.reconstruction.points_reference)
             .unwrap_or_default(),
         truth_reference,
+        desired_pixels,
     })
 }

@@ -148,6 +148,7 @@ fn servo_config_of(s: &Scenario, depth_true: f64) -> ServoConfig {
                 .unwrap_or_else(Vector3::z),
             ..Default::default()
         },
+        law: s.control.law_config(depth_true),
     }
 }
 
@@ -582,6 +583,7 @@ fn free_flying_as_arm_run(ff: &super::FreeFlyingRun, cfg: &FreeFlyingConfig) -> 
             translation_error_mm: f.translation_error_m * 1e3,
             rotation_error_deg: f.rotation_error_rad.to_degrees(),
             depth_true: ff.depth_true,
+            features: f.pixels.iter().map(|p| Some([p.x, p.y])).collect(),
             ..Default::default()
         })
         .collect();
@@ -625,7 +627,7 @@ fn free_flying_as_arm_run(ff: &super::FreeFlyingRun, cfg: &FreeFlyingConfig) -> 
             .iter()
             .map(|f| f.desired_pose.translation.vector.into())
             .collect(),
-        desired_features: Vec::new(),
+        desired_features: ff.desired_pixels.iter().map(|p| [p.x, p.y]).collect(),
         stage_times: StageTimes::default(),
         initial_camera_pose: cfg.initial_pose,
     }
