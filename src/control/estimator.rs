@@ -278,63 +278,8 @@ impl DepthEstimator {
         };
         self.records.push_back(rec);
         let candidate = match self.config.form {
-            RegressorForm::Integral { window_frames } => {
-                while self.records.len() > window_frames + 1 {
-                    self.records.pop_front();
-                }
-                if self.records.len() == window_frames + 1 {
-                    let first = self.records.front().copied().unwrap_or(rec);
-                    let mut y = rec.e_v - first.e_v + (rec.p_ed - first.p_ed);
-                    let mut u = Vector3::zeros();
-                    for r in self.records.iter().skip(1) {
-                        y -= r.int_lm_w;
-                        u += r.int_u;
-                    }
-                    // Divide both sides by Δ: window averages of ė_v − φ and −α_1 L_v v_c,
-                    // so γ_2 means the same as with a derivative (z_1* Y = U still holds).
-                    let span = rec.t - first.t;
-                    (span > 0.0).then(|| StackSample {
-                        t: s.t,
-                        y: y / span,
-                        u: u / span,
-                    })
-                } else {
-                    None
-                }
-            }
-            RegressorForm::SavitzkyGolay { half_window } => {
-                let len = 2 * half_window + 1;
-                while self.records.len() > len {
-                    self.records.pop_front();
-                }
-                if self.records.len() == len {
-                    let centre = self.records[half_window];
-                    let span = rec.t - self.records[0].t;
-                    let dt = span / (len - 1) as f64;
-                    if !(dt > 0.0) {
-                        None
-                    } else {
-                        let h = half_window as f64;
-                        let denom = h * (h + 1.0) * (2.0 * h + 1.0) / 3.0 * dt;
-                        let mut de = Vector3::zeros();
-                        for (j, r) in self.records.iter().enumerate() {
-                            de += r.e_v * (j as f64 - h);
-                        }
-                        de /= denom;
-                        // The twist is held between frames and the centred derivative
-                        // straddles the centre frame: average φ and U over the intervals
-                        // on both sides of it.
-                        let after = self.records[half_window + 1];
-                        Some(StackSample {
-                            t: centre.t,
-                            y: de - (centre.phi + after.phi) * 0.5,
-                            u: (centre.u + after.u) * 0.5,
-                        })
-                    }
-                } else {
-                    None
-                }
-            }
+            RegressorForm::Integral { window_frames } => self.integral_sample(window_frames),
+            RegressorForm::SavitzkyGolay { half_window } => self.savitzky_golay_sample(half_window),
         };
         if let Some(c) = candidate {
             if c.y.norm_squared() > self.config.min_excitation {
@@ -345,6 +290,67 @@ impl DepthEstimator {
             self.excitation_time = Some(s.t);
         }
         Ok(())
+    }
+
+    /// The integral-form sample of the window ending at the newest record, once the
+    /// window is full.
+    fn integral_sample(&mut self, window_frames: usize) -> Option<StackSample> {
+        while self.records.len() > window_frames + 1 {
+            self.records.pop_front();
+        }
+        if self.records.len() != window_frames + 1 {
+            return None;
+        }
+        let rec = *self.records.back()?;
+        let first = *self.records.front()?;
+        let mut y = rec.e_v - first.e_v + (rec.p_ed - first.p_ed);
+        let mut u = Vector3::zeros();
+        for r in self.records.iter().skip(1) {
+            y -= r.int_lm_w;
+            u += r.int_u;
+        }
+        // Divide both sides by Δ: window averages of ė_v − φ and −α_1 L_v v_c,
+        // so γ_2 means the same as with a derivative (z_1* Y = U still holds).
+        let span = rec.t - first.t;
+        (span > 0.0).then(|| StackSample {
+            t: rec.t,
+            y: y / span,
+            u: u / span,
+        })
+    }
+
+    /// The Savitzky–Golay sample of the centre of the 2h + 1 newest records, once there
+    /// are that many.
+    fn savitzky_golay_sample(&mut self, half_window: usize) -> Option<StackSample> {
+        let len = 2 * half_window + 1;
+        while self.records.len() > len {
+            self.records.pop_front();
+        }
+        if self.records.len() != len {
+            return None;
+        }
+        let centre = self.records[half_window];
+        let span = self.records[len - 1].t - self.records[0].t;
+        let dt = span / (len - 1) as f64;
+        if !(dt > 0.0) {
+            return None;
+        }
+        let h = half_window as f64;
+        let denom = h * (h + 1.0) * (2.0 * h + 1.0) / 3.0 * dt;
+        let mut de = Vector3::zeros();
+        for (j, r) in self.records.iter().enumerate() {
+            de += r.e_v * (j as f64 - h);
+        }
+        de /= denom;
+        // The twist is held between frames and the centred derivative
+        // straddles the centre frame: average φ and U over the intervals
+        // on both sides of it.
+        let after = self.records[half_window + 1];
+        Some(StackSample {
+            t: centre.t,
+            y: de - (centre.phi + after.phi) * 0.5,
+            u: (centre.u + after.u) * 0.5,
+        })
     }
 
     /// Integrate eq. 15 over `dt` holding e_v and φ (the gradient term) and the stack.

@@ -303,6 +303,21 @@ impl VisualServo {
         Ok(Some((view.rotation, rec)))
     }
 
+    /// The desired signals at `t`, and the ones the law uses: the values at `t` with the
+    /// derivatives of the middle of the hold interval. The command is held for `dt_next`;
+    /// with the derivatives at t, a zero-order hold leaves a steady tracking error of about
+    /// Θ̈_d Δt / (2K), at mid-interval it is O(Δt²).
+    fn desired_signals(&self, t: f64, dt_next: f64) -> (DesiredSignals, DesiredSignals) {
+        let desired_now = self.trajectory.eval(t);
+        let ahead = self.trajectory.eval(t + 0.5 * dt_next.max(0.0));
+        let desired = DesiredSignals {
+            p_ed_dot: ahead.p_ed_dot,
+            theta_d_dot: ahead.theta_d_dot,
+            ..desired_now
+        };
+        (desired_now, desired)
+    }
+
     /// One frame: pixels captured at time `t` (in feature-id order), the realised motion up
     /// to `t`, and the time `dt_next` until the next frame (the estimator is integrated
     /// over it).
@@ -314,16 +329,7 @@ impl VisualServo {
         dt_next: f64,
     ) -> Result<ServoOutput, ServoError> {
         let measurement = self.measure(pixels)?;
-        let desired_now = self.trajectory.eval(t);
-        // The command is held for `dt_next`: feed forward the desired velocities of the
-        // middle of that interval. (With the derivatives at t, a zero-order hold leaves a
-        // steady tracking error of about Θ̈_d Δt / (2K); at mid-interval it is O(Δt²).)
-        let ahead = self.trajectory.eval(t + 0.5 * dt_next.max(0.0));
-        let desired = DesiredSignals {
-            p_ed_dot: ahead.p_ed_dot,
-            theta_d_dot: ahead.theta_d_dot,
-            ..desired_now
-        };
+        let (desired_now, desired) = self.desired_signals(t, dt_next);
         let alpha1 = measurement.euclidean.alphas[0];
         let errors = ErrorSignals::new(
             &measurement.solution.rotation,
