@@ -361,3 +361,61 @@ fn law_settings_parse_and_bad_values_name_the_key() {
         .to_string();
     assert!(e.contains("laws.toml") && e.contains("ibvs2"), "{e}");
 }
+
+/// The classic laws on the estimate converge with it (a depth error in every row); on a
+/// fixed wrong depth (ẑ₁*(0) = 0.5 z₁*) 2.5D translates at half the rate and is still
+/// converging at 10 s. Tracking: the laws with feed-forward (paper, 2.5D) follow the
+/// circle; IBVS and PBVS, regulation laws, run to the end lagging behind it.
+#[test]
+fn depth_sources_and_tracking() {
+    let ff = ["sim.mode=free-flying"];
+    let (est, _) = compare_all(
+        "regulation.toml",
+        &[ff[0], "control.depth_source=estimate"],
+        "estimate",
+    );
+    for r in &est.rows {
+        assert!(r.converged, "{}", r.law);
+        assert!(r.depth_relative_error.unwrap() < 0.01, "{}", r.law);
+    }
+    let (fixed, _) = compare_all(
+        "regulation.toml",
+        &[ff[0], "control.depth_source=fixed"],
+        "fixed",
+    );
+    let (truth, _) = compare_all("regulation.toml", &ff, "true");
+    let final_mm = |c: &Comparison, l: LawKind| row_of(c, l).final_translation_error_mm.unwrap();
+    let (e_fixed, e_true) = (
+        final_mm(&fixed, LawKind::Classic25d),
+        final_mm(&truth, LawKind::Classic25d),
+    );
+    println!(
+        "2.5D final translation error: fixed depth {e_fixed:.4} mm, true depth {e_true:.4} mm"
+    );
+    assert!(
+        e_fixed > 10.0 * e_true && e_fixed < 2.0,
+        "{e_fixed} vs {e_true}"
+    );
+    assert!(row_of(&fixed, LawKind::Classic25d)
+        .depth_relative_error
+        .is_none());
+
+    let (track, _) = compare_all("tracking.toml", &ff, "tracking");
+    for law in [LawKind::Paper, LawKind::Classic25d] {
+        let r = row_of(&track, law);
+        assert!(
+            r.converged && r.final_translation_error_mm.unwrap() < 0.1,
+            "{law}"
+        );
+    }
+    for law in [LawKind::Ibvs, LawKind::Pbvs] {
+        let r = row_of(&track, law);
+        assert_eq!(r.stop_reason, "duration-elapsed");
+        let lag = r.final_translation_error_mm.unwrap();
+        assert!(lag > 5.0 && lag < 100.0, "{law}: {lag} mm");
+        assert!(
+            r.final_image_error_px.is_none(),
+            "no fixed desired image while tracking"
+        );
+    }
+}
