@@ -35,7 +35,7 @@ fn finished(
     Ok(ControlOutput { twist, phi })
 }
 
-/// Classic 2.5D: ω_c = L_ω⁻¹(K_ω e_ω − Θ̇_d), φ = L_v [m_1]× ω_c − ṗ_ed and
+/// Classic 2.5D: ω_c = L_ω⁻¹(K_ω e_ω − Θ̇_d), φ = L_v \[m_1\]× ω_c − ṗ_ed and
 /// v_c = (z_1*/α_1) L_v⁻¹ (K_v e_v + φ), with `depth` the law's z_1*. The feed-forward
 /// terms Θ̇_d and ṗ_ed vanish for regulation.
 pub fn classic_25d_law(

@@ -1,5 +1,5 @@
 //! The paper's error signals at one image: p_e, e_v = p_e − p_ed (eq. 8), e_ω = Θ − Θ_d
-//! (eq. 9), L_v, and the open-loop terms φ = L_v [m_1]× ω_c − ṗ_ed and U = −α_1 L_v v_c of
+//! (eq. 9), L_v, and the open-loop terms φ = L_v \[m_1\]× ω_c − ṗ_ed and U = −α_1 L_v v_c of
 //! z_1* ė_v = −α_1 L_v v_c + z_1* φ.
 
 use super::{finite3, ControlError};
@@ -79,7 +79,7 @@ impl ErrorSignals {
         })
     }
 
-    /// φ = L_v [m_1]× ω_c − ṗ_ed for a camera angular velocity ω_c.
+    /// φ = L_v \[m_1\]× ω_c − ṗ_ed for a camera angular velocity ω_c.
     pub fn phi(&self, omega: &Vector3<f64>, p_ed_dot: &Vector3<f64>) -> Vector3<f64> {
         self.l_v * skew(&self.m1) * omega - p_ed_dot
     }

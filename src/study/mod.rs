@@ -1,4 +1,4 @@
-//! Studies of many runs: [`compare`] runs one scenario under several control laws side
+//! Studies of many runs: [`compare()`] runs one scenario under several control laws side
 //! by side.
 
 pub mod compare;
