@@ -37,6 +37,7 @@ fn compare_all(name: &str, set: &[&str], tag: &str) -> (Comparison, PathBuf) {
             features: FeatureMode::Projected,
             out_dir: dir.clone(),
             workers: 0,
+            interrupt: None,
         },
     )
     .unwrap();
@@ -231,6 +232,7 @@ fn failed_runs_keep_their_rows() {
             features: FeatureMode::Projected,
             out_dir: dir.join("limited"),
             workers: 1,
+            interrupt: None,
         },
     )
     .unwrap();
@@ -264,6 +266,7 @@ fn failed_runs_keep_their_rows() {
             features: FeatureMode::Projected,
             out_dir: dir.join("broken"),
             workers: 2,
+            interrupt: None,
         },
     )
     .unwrap();

@@ -6,8 +6,8 @@
 //! the number of workers.
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 
 use crate::control::{LawConfig, LawKind};
 use crate::report::{
@@ -74,6 +74,8 @@ pub struct CompareOptions {
     pub out_dir: PathBuf,
     /// Runs at a time; 0 = the available cores.
     pub workers: usize,
+    /// Set to true to end every run at its next frame (stop reason `interrupted`).
+    pub interrupt: Option<Arc<AtomicBool>>,
 }
 
 /// One law's run.
@@ -188,6 +190,7 @@ fn run_law(
             out_dir: Some(opts.out_dir.join(law.name())),
             frames: false,
             features: opts.features,
+            interrupt: opts.interrupt.clone(),
         },
     );
     LawOutcome { law, run }
