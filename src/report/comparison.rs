@@ -3,7 +3,7 @@
 
 use super::plots::{colour, draw_legend, draw_line, log_span, render, s, span, FAMILY};
 use super::telemetry::TelemetryRow;
-use super::{PlotOptions, ReportError};
+use super::{write_atomic, PlotOptions, ReportError};
 use plotters::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -63,20 +63,21 @@ pub const COMPARISON_COLUMNS: [&str; 15] = [
     "message",
 ];
 
-/// Write the rows as CSV with a header line.
+/// Write the rows as CSV with a header line (atomically: a partial file, then renamed).
 pub fn write_comparison_csv(path: &Path, rows: &[ComparisonRow]) -> Result<(), ReportError> {
     let csv_err = |e: csv::Error| ReportError::Csv {
         path: path.to_path_buf(),
         source: e,
     };
-    let mut w = csv::Writer::from_path(path).map_err(csv_err)?;
+    let mut w = csv::Writer::from_writer(Vec::new());
     if rows.is_empty() {
         w.write_record(COMPARISON_COLUMNS).map_err(csv_err)?;
     }
     for r in rows {
         w.serialize(r).map_err(csv_err)?;
     }
-    w.flush().map_err(|e| ReportError::io(path, e))
+    let bytes = w.into_inner().map_err(|e| csv_err(e.into_error().into()))?;
+    write_atomic(path, &bytes)
 }
 
 fn cell(v: Option<f64>) -> String {
@@ -118,9 +119,9 @@ pub fn comparison_markdown(rows: &[ComparisonRow]) -> String {
     out
 }
 
-/// Write [`comparison_markdown`] to `path`.
+/// Write [`comparison_markdown`] to `path` (atomically).
 pub fn write_comparison_markdown(path: &Path, rows: &[ComparisonRow]) -> Result<(), ReportError> {
-    std::fs::write(path, comparison_markdown(rows)).map_err(|e| ReportError::io(path, e))
+    write_atomic(path, comparison_markdown(rows).as_bytes())
 }
 
 /// One law's run as the overlaid plots draw it.
