@@ -8,6 +8,8 @@
 //! - `render SCENARIO [--out DIR]`: the first camera and outside frames as PNG.
 //! - `sweep SWEEP --out DIR [--jobs N] [--shard K/N] [--projected] [--keep-runs]`: many
 //!   runs over a grid and random draws, resumable; `merge OUT DIR...` combines shards.
+//! - `compare SCENARIO --laws paper,classic-2.5d,ibvs,pbvs [--projected] [--set ...]
+//!   --out DIR`: the same scenario under each law, side by side.
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
@@ -15,6 +17,7 @@ use homography_servo::outcome::StopReason;
 use homography_servo::scenario::Scenario;
 use homography_servo::sim::runner::{self, FeatureMode, RunError, RunOptions};
 use homography_servo::study::sweep::{self, Shard, SweepEvent, SweepOptions, SweepSpec};
+use homography_servo::study::{self, CompareOptions};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -56,6 +59,23 @@ enum Command {
         /// Override a field (repeatable), as for `check`.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+    },
+    /// Run a scenario under several control laws and write them side by side.
+    Compare {
+        /// The scenario TOML file.
+        scenario: PathBuf,
+        /// Comma-separated laws: paper, classic-2.5d, ibvs, pbvs.
+        #[arg(long, default_value = "paper,classic-2.5d,ibvs,pbvs")]
+        laws: String,
+        /// Use ideal projected features instead of rendering.
+        #[arg(long)]
+        projected: bool,
+        /// Override a field (repeatable), as for `check`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Output folder: comparison.csv, comparison.md, plots and one folder per law.
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Render the first camera frame and an outside view of a scenario.
     Render {
@@ -159,6 +179,14 @@ fn ensure_runtime_dir() {
 }
 
 /// SIGINT and SIGTERM set this flag; the run stops at its next frame and writes results.
+fn feature_mode(projected: bool) -> FeatureMode {
+    if projected {
+        FeatureMode::Projected
+    } else {
+        FeatureMode::Rendered
+    }
+}
+
 fn install_interrupt() -> Arc<AtomicBool> {
     let flag = Arc::new(AtomicBool::new(false));
     let f = flag.clone();
@@ -325,6 +353,29 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             println!("ok: {} is valid", scenario.display());
         }
+        Command::Compare {
+            scenario,
+            laws,
+            projected,
+            set,
+            out,
+        } => {
+            let s = load_scenario(&scenario, &set)?;
+            let opts = CompareOptions {
+                laws: study::parse_laws(&laws)?,
+                features: feature_mode(projected),
+                out_dir: out.clone(),
+                workers: 0,
+                interrupt: Some(install_interrupt()),
+            };
+            let cmp = study::compare(&s, &s.default_base_dir(), &opts)
+                .with_context(|| format!("comparing laws on {}", scenario.display()))?;
+            print!(
+                "{}",
+                homography_servo::report::comparison_markdown(&cmp.rows)
+            );
+            println!("results in {}", out.display());
+        }
         Command::Render { scenario, out, set } => {
             let s = load_scenario(&scenario, &set)?;
             let files = runner::render_scenario(&s, &s.default_base_dir(), &out)
@@ -344,11 +395,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let opts = RunOptions {
                 out_dir: out.clone(),
                 frames,
-                features: if projected {
-                    FeatureMode::Projected
-                } else {
-                    FeatureMode::Rendered
-                },
+                features: feature_mode(projected),
                 interrupt: Some(install_interrupt()),
             };
             let output = run_with_bar(&s, &opts)

@@ -8,7 +8,7 @@ use super::source::{
     prepare_servo, Dropout, FeatureSource, ProjectedFeatures, ServoSetup, Undistorted,
 };
 use crate::camera::Intrinsics;
-use crate::control::{EstimatorConfig, Gains, RealisedMotion, ServoConfig, ServoError};
+use crate::control::{EstimatorConfig, Gains, LawConfig, RealisedMotion, ServoConfig, ServoError};
 use crate::geometry::{log_so3, se3_exp_body, Twist};
 use crate::homography::{EstimateOptions, NormalTrackerConfig};
 use crate::na::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
@@ -123,6 +123,7 @@ impl FreeFlyingConfig {
                 },
                 estimate: EstimateOptions::default(),
                 tracker: NormalTrackerConfig::default(),
+                law: LawConfig::default(),
             },
             pixel_noise_px: 0.0,
             latency_frames: 0,

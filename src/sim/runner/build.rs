@@ -95,6 +95,7 @@ pub(super) fn servo_config_of(s: &Scenario, depth_true: f64) -> ServoConfig {
                 .unwrap_or_else(Vector3::z),
             ..Default::default()
         },
+        law: s.control.law_config(depth_true),
     }
 }
 
