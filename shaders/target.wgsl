@@ -1,7 +1,7 @@
 // The planar target. Two fragment entry points:
 // - fs_plane + fs_dot: the generated dot pattern drawn analytically: the bare plane, then one
-//   small quad per dot in which each pixel gets the exact area fraction of its (box)
-//   footprint covered by the dot, for a locally straight dot edge:
+//   quad per dot in which each pixel gets the exact area fraction of its (box) footprint
+//   covered by the dot, for a locally straight dot edge:
 //   the footprint on the plane is spanned by the screen derivatives of the plane coordinates,
 //   so the signed distance to a dot edge varies over the pixel as sd0 + gx*x + gy*y with
 //   x, y uniform in [-1/2, 1/2]; the covered fraction is the CDF of that sum (trapezoid law).
@@ -78,8 +78,9 @@ fn box_cdf(s: f32, a: f32, b: f32) -> f32 {
     return clamp(v / (2.0 * a * b), 0.0, 1.0);
 }
 
-// One dot's quad (a square of side 4 r around it, drawn over the plane with a depth bias):
-// plane colour blended with the dot colour by the covered fraction of the pixel.
+// One dot's quad (a square around it reaching half-way to the nearest other dot at most, so
+// that no two quads overlap, and clipped to the plane; drawn over the plane): plane colour
+// blended with the dot colour by the covered fraction of the pixel.
 @fragment
 fn fs_dot(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
     let jx = dpdx(in.plane);
@@ -95,4 +96,18 @@ fn fs_dot(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f3
     let b = max(min(gx, gy), 1e-3 * a);
     let rgb = mix(dots.plane_color.rgb, dots.color[i].rgb, box_cdf(g.z - dist, a, b));
     return vec4<f32>(select(draw.color.rgb, rgb, front), 1.0);
+}
+
+// A constant colour over the whole viewport (one triangle from the vertex index): the
+// background of a region redrawn without clearing the rest of the image.
+@vertex
+fn vs_fill(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
+    let x = f32(i32(i & 1u) * 4 - 1);
+    let y = f32(i32(i >> 1u) * 4 - 1);
+    return vec4<f32>(x, y, 0.5, 1.0);
+}
+
+@fragment
+fn fs_fill() -> @location(0) vec4<f32> {
+    return draw.color;
 }

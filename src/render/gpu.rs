@@ -1,31 +1,32 @@
-//! The wgpu side of the renderer: device, pipelines, targets, read-back.
+//! The wgpu side of the renderer: adapter and device, bind groups, the target on the GPU and
+//! the render targets. Drawing a frame and reading it back is in `frame.rs`.
 
-use super::{projection_matrix, MeshDraw, RenderConfig, RenderError};
-use crate::camera::Intrinsics;
+use super::pipelines::{MeshVertex, Pipelines, TexVertex};
+use super::{backends_from_env, ImageSizeLimit, RenderConfig, RenderError};
 use crate::mesh::TriMesh;
-use crate::na::{Isometry3, Matrix4, Vector3};
+use crate::na::Vector3;
 use crate::target::Target;
 use image::RgbaImage;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use wgpu::util::DeviceExt;
 
-const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
-const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+pub(super) const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+pub(super) const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// Stride of one draw's uniforms in the shared uniform buffer (dynamic offsets).
-const DRAW_STRIDE: u64 = 256;
+pub(super) const DRAW_STRIDE: u64 = 256;
 /// Draw slots of the uniform buffer before it grows.
 const INITIAL_DRAW_SLOTS: u64 = 64;
 
 /// Per-draw uniforms (must match `Draw` in the WGSL shaders).
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct DrawUniform {
-    mvp: [f32; 16],
-    model: [f32; 16],
-    normal_mat: [f32; 16],
-    color: [f32; 4],
-    light: [f32; 4],
+pub(super) struct DrawUniform {
+    pub mvp: [f32; 16],
+    pub model: [f32; 16],
+    pub normal_mat: [f32; 16],
+    pub color: [f32; 4],
+    pub light: [f32; 4],
 }
 
 /// The generated dot pattern for the analytic shader (must match `Dots` in target.wgsl).
@@ -41,40 +42,24 @@ struct DotsUniform {
 /// Most dots the analytic path draws (size of the dot arrays of the uniform).
 const MAX_DOTS: usize = 16;
 
-/// Vertex of the target quad.
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct TexVertex {
-    pos: [f32; 3],
-    uv: [f32; 2],
-}
-
-/// Vertex of a shaded mesh.
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct MeshVertex {
-    pos: [f32; 3],
-    normal: [f32; 3],
-}
-
-struct GpuMesh {
-    vertices: wgpu::Buffer,
-    indices: wgpu::Buffer,
-    index_count: u32,
+pub(super) struct GpuMesh {
+    pub vertices: wgpu::Buffer,
+    pub indices: wgpu::Buffer,
+    pub index_count: u32,
 }
 
 /// Size-dependent render targets.
-struct Targets {
-    width: u32,
-    height: u32,
+pub(super) struct Targets {
+    pub width: u32,
+    pub height: u32,
     /// Multisampled colour (None when samples = 1).
-    msaa: Option<wgpu::TextureView>,
+    pub msaa: Option<wgpu::TextureView>,
     /// Single-sample colour (resolve target), copied to `readback`.
-    resolve: wgpu::Texture,
-    resolve_view: wgpu::TextureView,
-    depth: wgpu::TextureView,
-    readback: wgpu::Buffer,
-    padded_bytes_per_row: u32,
+    pub resolve: wgpu::Texture,
+    pub resolve_view: wgpu::TextureView,
+    pub depth: wgpu::TextureView,
+    /// Read-back buffer, large enough for the whole image with padded rows.
+    pub readback: wgpu::Buffer,
 }
 
 /// What the uploaded target texture was built from (re-upload only when it changes).
@@ -87,42 +72,40 @@ struct TextureKey {
     path: Option<std::path::PathBuf>,
 }
 
-struct TargetGpu {
-    target: Target,
+pub(super) struct TargetGpu {
+    pub target: Target,
     key: TextureKey,
     /// Dots drawn analytically (else the texture is sampled).
-    analytic: bool,
+    pub analytic: bool,
     /// One quad per dot for the analytic path (6 vertices each, uv.x = dot index).
-    dot_quads: Option<(wgpu::Buffer, u32)>,
-    bind_group: wgpu::BindGroup,
-    quad: wgpu::Buffer,
+    pub dot_quads: Option<(wgpu::Buffer, u32)>,
+    pub bind_group: wgpu::BindGroup,
+    pub quad: wgpu::Buffer,
 }
 
 /// The off-screen renderer; create once, render many frames.
 pub struct Renderer {
-    config: RenderConfig,
-    device: wgpu::Device,
-    queue: wgpu::Queue,
+    pub(super) config: RenderConfig,
+    pub(super) device: wgpu::Device,
+    pub(super) queue: wgpu::Queue,
     info: wgpu::AdapterInfo,
     errors: Arc<Mutex<Vec<String>>>,
-    target_pipeline: wgpu::RenderPipeline,
-    target_plane_pipeline: wgpu::RenderPipeline,
-    target_dots_pipeline: wgpu::RenderPipeline,
-    mesh_pipeline: wgpu::RenderPipeline,
-    ground_pipeline: wgpu::RenderPipeline,
+    pub(super) pipelines: Pipelines,
     draw_layout: wgpu::BindGroupLayout,
     texture_layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
-    uniforms: wgpu::Buffer,
+    pub(super) uniforms: wgpu::Buffer,
     uniform_slots: u64,
-    draw_bind_group: wgpu::BindGroup,
-    ground: Option<GpuMesh>,
-    targets: Targets,
-    target: Option<TargetGpu>,
+    pub(super) draw_bind_group: wgpu::BindGroup,
+    pub(super) ground: Option<GpuMesh>,
+    pub(super) targets: Targets,
+    pub(super) target: Option<TargetGpu>,
     /// GPU copies keyed by the `Arc`'s address; the cache holds a clone, so the address cannot
     /// be reused by another mesh while the entry lives.
-    meshes: HashMap<usize, (Arc<TriMesh>, GpuMesh)>,
-    scratch: Vec<DrawUniform>,
+    pub(super) meshes: HashMap<usize, (Arc<TriMesh>, GpuMesh)>,
+    pub(super) scratch: Vec<DrawUniform>,
+    /// The uniform bytes of one frame (kept to avoid an allocation per frame).
+    pub(super) uniform_bytes: Vec<u8>,
 }
 
 fn adapter_rank(info: &wgpu::AdapterInfo) -> (u8, u8) {
@@ -142,31 +125,16 @@ fn adapter_rank(info: &wgpu::AdapterInfo) -> (u8, u8) {
     (kind, backend)
 }
 
-fn mat_f32(m: &Matrix4<f64>) -> [f32; 16] {
-    let mut out = [0f32; 16];
-    for (o, v) in out.iter_mut().zip(m.as_slice()) {
-        *o = *v as f32;
-    }
-    out
-}
-
-fn pose_finite(p: &Isometry3<f64>) -> bool {
-    p.translation
-        .vector
-        .iter()
-        .chain(p.rotation.coords.iter())
-        .all(|v| v.is_finite())
-}
-
 impl Renderer {
-    /// Create the device (any backend, fallback adapters allowed, a real GPU preferred),
-    /// pipelines and render targets.
+    /// Create the device (the backends `WGPU_BACKEND` names, else any; fallback adapters
+    /// allowed, a real GPU preferred), pipelines and render targets.
     pub fn new(config: &RenderConfig) -> Result<Renderer, RenderError> {
         config.validate()?;
+        let backends = backends_from_env()?;
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
-        desc.backends = wgpu::Backends::all().with_env();
+        desc.backends = backends;
         let instance = wgpu::Instance::new(desc);
-        let mut adapters = pollster::block_on(instance.enumerate_adapters(desc_backends()));
+        let mut adapters = pollster::block_on(instance.enumerate_adapters(backends));
         adapters.sort_by_key(|a| adapter_rank(&a.get_info()));
         if adapters.is_empty() {
             if let Ok(a) =
@@ -182,8 +150,7 @@ impl Renderer {
         }
         if adapters.is_empty() {
             return Err(RenderError::NoAdapter(format!(
-                "wgpu enumerated no adapter for backends {:?}",
-                desc_backends()
+                "wgpu enumerated no adapter for backends {backends:?}"
             )));
         }
         let mut last_err = String::new();
@@ -205,21 +172,7 @@ impl Renderer {
         Err(RenderError::Device(last_err))
     }
 
-    fn with_device(
-        config: &RenderConfig,
-        device: wgpu::Device,
-        queue: wgpu::Queue,
-        info: wgpu::AdapterInfo,
-    ) -> Result<Renderer, RenderError> {
-        let errors = Arc::new(Mutex::new(Vec::new()));
-        {
-            let errors = errors.clone();
-            device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
-                if let Ok(mut v) = errors.lock() {
-                    v.push(e.to_string());
-                }
-            }));
-        }
+    fn layouts(device: &wgpu::Device) -> (wgpu::BindGroupLayout, wgpu::BindGroupLayout) {
         let draw_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("draw uniforms"),
             entries: &[wgpu::BindGroupLayoutEntry {
@@ -268,133 +221,40 @@ impl Renderer {
                 },
             ],
         });
-        let target_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("target.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/target.wgsl").into()),
-        });
-        let lambert_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("lambert.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/lambert.wgsl").into()),
-        });
-        let target_pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("target layout"),
-            bind_group_layouts: &[Some(&draw_layout), Some(&texture_layout)],
-            immediate_size: 0,
-        });
-        let mesh_pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("mesh layout"),
-            bind_group_layouts: &[Some(&draw_layout)],
-            immediate_size: 0,
-        });
-        let samples = config.samples;
-        let make = |label: &str,
-                    layout: &wgpu::PipelineLayout,
-                    module: &wgpu::ShaderModule,
-                    fs_entry: &str,
-                    vb: wgpu::VertexBufferLayout<'_>,
-                    bias: wgpu::DepthBiasState| {
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(label),
-                layout: Some(layout),
-                vertex: wgpu::VertexState {
-                    module,
-                    entry_point: Some("vs_main"),
-                    compilation_options: Default::default(),
-                    buffers: &[Some(vb)],
-                },
-                primitive: wgpu::PrimitiveState {
-                    topology: wgpu::PrimitiveTopology::TriangleList,
-                    front_face: wgpu::FrontFace::Ccw,
-                    cull_mode: None,
-                    ..Default::default()
-                },
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: DEPTH_FORMAT,
-                    depth_write_enabled: Some(true),
-                    depth_compare: Some(wgpu::CompareFunction::Less),
-                    stencil: Default::default(),
-                    bias,
-                }),
-                multisample: wgpu::MultisampleState {
-                    count: samples,
-                    mask: !0,
-                    alpha_to_coverage_enabled: false,
-                },
-                fragment: Some(wgpu::FragmentState {
-                    module,
-                    entry_point: Some(fs_entry),
-                    compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState {
-                        format: COLOR_FORMAT,
-                        blend: None,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })],
-                }),
-                multiview_mask: None,
-                cache: None,
-            })
-        };
-        let tex_vb = wgpu::VertexBufferLayout {
-            array_stride: std::mem::size_of::<TexVertex>() as u64,
-            step_mode: wgpu::VertexStepMode::Vertex,
-            attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x2],
-        };
-        let mesh_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
-        let mesh_vb = wgpu::VertexBufferLayout {
-            array_stride: std::mem::size_of::<MeshVertex>() as u64,
-            step_mode: wgpu::VertexStepMode::Vertex,
-            attributes: &mesh_attrs,
-        };
-        let target_pipeline = make(
-            "target pipeline (texture)",
-            &target_pl,
-            &target_shader,
-            "fs_texture",
-            tex_vb.clone(),
-            Default::default(),
-        );
-        let target_plane_pipeline = make(
-            "target pipeline (bare plane)",
-            &target_pl,
-            &target_shader,
-            "fs_plane",
-            tex_vb.clone(),
-            Default::default(),
-        );
-        // The dot quads lie on the plane: pulled forward in depth so that they win over it.
-        let target_dots_pipeline = make(
-            "target pipeline (analytic dots)",
-            &target_pl,
-            &target_shader,
-            "fs_dot",
-            tex_vb,
-            wgpu::DepthBiasState {
-                constant: -8,
-                slope_scale: -2.0,
-                clamp: 0.0,
-            },
-        );
-        let mesh_pipeline = make(
-            "mesh pipeline",
-            &mesh_pl,
-            &lambert_shader,
-            "fs_main",
-            mesh_vb.clone(),
-            Default::default(),
-        );
-        // The ground is pushed back in depth so that a target lying on it wins.
-        let ground_pipeline = make(
-            "ground pipeline",
-            &mesh_pl,
-            &lambert_shader,
-            "fs_main",
-            mesh_vb,
-            wgpu::DepthBiasState {
-                constant: 64,
-                slope_scale: 2.0,
-                clamp: 0.0,
-            },
-        );
+        (draw_layout, texture_layout)
+    }
+
+    fn ground_mesh(device: &wgpu::Device, config: &RenderConfig) -> Option<GpuMesh> {
+        config.ground.as_ref().map(|g| {
+            let h = g.half_size as f32;
+            let z = g.z as f32;
+            let normal = [0.0, 0.0, 1.0];
+            let v = [[-h, -h], [h, -h], [h, h], [-h, h]].map(|[x, y]| MeshVertex {
+                pos: [x, y, z],
+                normal,
+            });
+            upload_mesh(device, &v, &[0, 1, 2, 0, 2, 3], "ground")
+        })
+    }
+
+    fn with_device(
+        config: &RenderConfig,
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+        info: wgpu::AdapterInfo,
+    ) -> Result<Renderer, RenderError> {
+        let errors = Arc::new(Mutex::new(Vec::new()));
+        {
+            let errors = errors.clone();
+            device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+                if let Ok(mut v) = errors.lock() {
+                    v.push(e.to_string());
+                }
+            }));
+        }
+        ImageSizeLimit::of(&device.limits()).check(config.width, config.height)?;
+        let (draw_layout, texture_layout) = Self::layouts(&device);
+        let pipelines = Pipelines::new(&device, &draw_layout, &texture_layout, config.samples);
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("target sampler"),
             address_mode_u: wgpu::AddressMode::ClampToEdge,
@@ -407,42 +267,15 @@ impl Renderer {
         });
         let (uniforms, draw_bind_group) =
             Self::make_uniforms(&device, &draw_layout, INITIAL_DRAW_SLOTS);
-        let ground = config.ground.as_ref().map(|g| {
-            let h = g.half_size as f32;
-            let z = g.z as f32;
-            let n = [0.0, 0.0, 1.0];
-            let v = [
-                MeshVertex {
-                    pos: [-h, -h, z],
-                    normal: n,
-                },
-                MeshVertex {
-                    pos: [h, -h, z],
-                    normal: n,
-                },
-                MeshVertex {
-                    pos: [h, h, z],
-                    normal: n,
-                },
-                MeshVertex {
-                    pos: [-h, h, z],
-                    normal: n,
-                },
-            ];
-            upload_mesh(&device, &v, &[0, 1, 2, 0, 2, 3], "ground")
-        });
-        let targets = Self::make_targets(&device, config.width, config.height, samples);
+        let ground = Self::ground_mesh(&device, config);
+        let targets = Self::make_targets(&device, config.width, config.height, config.samples);
         let r = Renderer {
             config: config.clone(),
             device,
             queue,
             info,
             errors,
-            target_pipeline,
-            target_plane_pipeline,
-            target_dots_pipeline,
-            mesh_pipeline,
-            ground_pipeline,
+            pipelines,
             draw_layout,
             texture_layout,
             sampler,
@@ -454,6 +287,7 @@ impl Renderer {
             target: None,
             meshes: HashMap::new(),
             scratch: Vec::new(),
+            uniform_bytes: Vec::new(),
         };
         r.check_errors()?;
         Ok(r)
@@ -485,7 +319,23 @@ impl Renderer {
         (buf, bg)
     }
 
-    fn make_targets(device: &wgpu::Device, width: u32, height: u32, samples: u32) -> Targets {
+    /// Grow the uniform buffer to hold at least `needed` draws.
+    pub(super) fn ensure_uniform_slots(&mut self, needed: u64) {
+        if needed > self.uniform_slots {
+            let slots = needed.next_power_of_two();
+            let (u, bg) = Self::make_uniforms(&self.device, &self.draw_layout, slots);
+            self.uniforms = u;
+            self.draw_bind_group = bg;
+            self.uniform_slots = slots;
+        }
+    }
+
+    pub(super) fn make_targets(
+        device: &wgpu::Device,
+        width: u32,
+        height: u32,
+        samples: u32,
+    ) -> Targets {
         let size = wgpu::Extent3d {
             width,
             height,
@@ -542,11 +392,10 @@ impl Renderer {
             resolve_view,
             depth,
             readback,
-            padded_bytes_per_row,
         }
     }
 
-    fn check_errors(&self) -> Result<(), RenderError> {
+    pub(super) fn check_errors(&self) -> Result<(), RenderError> {
         let mut v = self
             .errors
             .lock()
@@ -578,6 +427,11 @@ impl Renderer {
         &self.config
     }
 
+    /// The largest image this renderer's device can draw and read back.
+    pub fn image_size_limit(&self) -> ImageSizeLimit {
+        ImageSizeLimit::of(&self.device.limits())
+    }
+
     /// Use `target`: upload its texture (mip-mapped, linear values) unless the same texture is
     /// already on the GPU, and remember its pose.
     pub fn set_target(&mut self, target: &Target) -> Result<(), RenderError> {
@@ -601,10 +455,71 @@ impl Renderer {
                 return Ok(());
             }
         }
+        let view = self.upload_texture(target, analytic)?;
+        let dots_buf = self
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("target dots"),
+                contents: bytemuck::bytes_of(&dots_uniform(target)),
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+        let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("target texture"),
+            layout: &self.texture_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::TextureView(&view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::Sampler(&self.sampler),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: dots_buf.as_entire_binding(),
+                },
+            ],
+        });
+        let quad = self
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("target quad"),
+                contents: bytemuck::cast_slice(&plane_quad(target.plane_side_m())),
+                usage: wgpu::BufferUsages::VERTEX,
+            });
+        let dot_quads = analytic.then(|| {
+            let v = dot_quads(target);
+            let buf = self
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("dot quads"),
+                    contents: bytemuck::cast_slice(&v),
+                    usage: wgpu::BufferUsages::VERTEX,
+                });
+            (buf, v.len() as u32)
+        });
+        self.target = Some(TargetGpu {
+            target: target.clone(),
+            key,
+            analytic,
+            dot_quads,
+            bind_group,
+            quad,
+        });
+        self.check_errors()
+    }
+
+    /// The target's texture on the GPU, mip-mapped (a 1 × 1 placeholder for the analytic
+    /// path, which needs none).
+    fn upload_texture(
+        &self,
+        target: &Target,
+        analytic: bool,
+    ) -> Result<wgpu::TextureView, RenderError> {
         let max_dim = self.device.limits().max_texture_dimension_2d.min(8192);
         let side = target.plane_side_m();
         let ppm = self.config.target_px_per_m.min(max_dim as f64 / side);
-        // The analytic path needs no texture: bind a 1 × 1 placeholder.
         let img = if analytic {
             RgbaImage::from_pixel(1, 1, image::Rgba([255; 4]))
         } else {
@@ -652,408 +567,87 @@ impl Renderer {
                 },
             );
         }
-        let view = texture.create_view(&Default::default());
-        let mut dots_u = DotsUniform {
-            count: [0; 4],
-            plane_color: [0.0; 4],
-            geom: [[0.0; 4]; MAX_DOTS],
-            color: [[0.0; 4]; MAX_DOTS],
-        };
-        let pc = crate::target::PLANE_COLOR;
-        dots_u.plane_color = [
-            pc[0] as f32 / 255.0,
-            pc[1] as f32 / 255.0,
-            pc[2] as f32 / 255.0,
-            1.0,
-        ];
-        let dots = target.dots();
-        dots_u.count[0] = dots.len().min(MAX_DOTS) as u32;
-        for (i, d) in dots.iter().take(MAX_DOTS).enumerate() {
-            dots_u.geom[i] = [
-                d.center_target.x as f32,
-                d.center_target.y as f32,
-                d.radius as f32,
-                0.0,
-            ];
-            dots_u.color[i] = [
-                d.color[0] as f32 / 255.0,
-                d.color[1] as f32 / 255.0,
-                d.color[2] as f32 / 255.0,
-                1.0,
-            ];
-        }
-        let dots_buf = self
-            .device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("target dots"),
-                contents: bytemuck::bytes_of(&dots_u),
-                usage: wgpu::BufferUsages::UNIFORM,
-            });
-        let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("target texture"),
-            layout: &self.texture_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: wgpu::BindingResource::TextureView(&view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::Sampler(&self.sampler),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: dots_buf.as_entire_binding(),
-                },
-            ],
-        });
-        // Quad in the target frame, counter-clockwise seen from +z (the printed face); uv row 0
-        // at +y as documented in `Target::texture`.
-        let l = (side / 2.0) as f32;
-        let quad_v = [
-            TexVertex {
-                pos: [-l, -l, 0.0],
-                uv: [0.0, 1.0],
-            },
-            TexVertex {
-                pos: [l, -l, 0.0],
-                uv: [1.0, 1.0],
-            },
-            TexVertex {
-                pos: [l, l, 0.0],
-                uv: [1.0, 0.0],
-            },
-            TexVertex {
-                pos: [-l, -l, 0.0],
-                uv: [0.0, 1.0],
-            },
-            TexVertex {
-                pos: [l, l, 0.0],
-                uv: [1.0, 0.0],
-            },
-            TexVertex {
-                pos: [-l, l, 0.0],
-                uv: [0.0, 0.0],
-            },
-        ];
-        let dot_quads = analytic.then(|| {
-            let mut v = Vec::with_capacity(6 * dots.len());
-            for (i, d) in dots.iter().take(MAX_DOTS).enumerate() {
-                let (cx, cy) = (d.center_target.x as f32, d.center_target.y as f32);
-                let h = 2.0 * d.radius as f32;
-                let uv = [i as f32, 0.0];
-                for (sx, sy) in [
-                    (-1.0, -1.0),
-                    (1.0, -1.0),
-                    (1.0, 1.0),
-                    (-1.0, -1.0),
-                    (1.0, 1.0),
-                    (-1.0, 1.0),
-                ] {
-                    v.push(TexVertex {
-                        pos: [cx + sx * h, cy + sy * h, 0.0],
-                        uv,
-                    });
-                }
-            }
-            let buf = self
-                .device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("dot quads"),
-                    contents: bytemuck::cast_slice(&v),
-                    usage: wgpu::BufferUsages::VERTEX,
-                });
-            (buf, v.len() as u32)
-        });
-        let quad = self
-            .device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("target quad"),
-                contents: bytemuck::cast_slice(&quad_v),
-                usage: wgpu::BufferUsages::VERTEX,
-            });
-        self.target = Some(TargetGpu {
-            target: target.clone(),
-            key,
-            analytic,
-            dot_quads,
-            bind_group,
-            quad,
-        });
-        self.check_errors()
-    }
-
-    /// Render what a camera with intrinsics `intr` and optical-frame pose `t_wc` sees: the
-    /// target, on the background colour (plus the ground plane when
-    /// `RenderConfig::ground_in_camera`).
-    pub fn render_camera(
-        &mut self,
-        intr: &Intrinsics,
-        t_wc: &Isometry3<f64>,
-    ) -> Result<RgbaImage, RenderError> {
-        let ground = self.config.ground_in_camera;
-        self.render_scene(intr, t_wc, &[], ground)
-    }
-
-    /// Render the target, the ground and `meshes` (Lambert shading with a head light) from a
-    /// camera with intrinsics `intr` and optical-frame pose `t_wc` (see [`super::look_at`]).
-    pub fn render_outside(
-        &mut self,
-        intr: &Intrinsics,
-        t_wc: &Isometry3<f64>,
-        meshes: &[MeshDraw<'_>],
-    ) -> Result<RgbaImage, RenderError> {
-        self.render_scene(intr, t_wc, meshes, true)
-    }
-
-    fn render_scene(
-        &mut self,
-        intr: &Intrinsics,
-        t_wc: &Isometry3<f64>,
-        meshes: &[MeshDraw<'_>],
-        with_ground: bool,
-    ) -> Result<RgbaImage, RenderError> {
-        intr.validate()
-            .map_err(|e| RenderError::InvalidCamera(e.to_string()))?;
-        if intr.width > 8192 || intr.height > 8192 {
-            return Err(RenderError::InvalidCamera(format!(
-                "image size {}x{} above 8192",
-                intr.width, intr.height
-            )));
-        }
-        if !pose_finite(t_wc) {
-            return Err(RenderError::InvalidPose(format!(
-                "camera pose not finite: {t_wc:?}"
-            )));
-        }
-        let Some(target) = &self.target else {
-            return Err(RenderError::NoTarget);
-        };
-        if intr.width != self.targets.width || intr.height != self.targets.height {
-            self.targets =
-                Self::make_targets(&self.device, intr.width, intr.height, self.config.samples);
-        }
-        // Upload the meshes not yet on the GPU.
-        for m in meshes {
-            if !pose_finite(&m.world_pose) || m.scale.iter().any(|s| !s.is_finite()) {
-                return Err(RenderError::InvalidPose(
-                    "mesh pose or scale not finite".into(),
-                ));
-            }
-            let key = Arc::as_ptr(m.mesh) as usize;
-            if !self.meshes.contains_key(&key) {
-                let gpu = gpu_mesh(&self.device, m.mesh)?;
-                self.meshes.insert(key, (m.mesh.clone(), gpu));
-            }
-        }
-
-        let proj = projection_matrix(intr, self.config.near, self.config.far);
-        let view_proj = proj * t_wc.inverse().to_homogeneous();
-        // Head light: from the camera along its optical axis (world direction towards camera).
-        let light_dir = t_wc.rotation * -Vector3::z();
-        let light = [
-            light_dir.x as f32,
-            light_dir.y as f32,
-            light_dir.z as f32,
-            self.config.ambient,
-        ];
-        let draw = |model: Matrix4<f64>, color: [f32; 4], light: [f32; 4]| {
-            let m3 = model.fixed_slice::<3, 3>(0, 0).into_owned();
-            let nm = m3.try_inverse().map(|i| i.transpose()).unwrap_or(m3);
-            let mut nm4 = Matrix4::identity();
-            nm4.fixed_slice_mut::<3, 3>(0, 0).copy_from(&nm);
-            DrawUniform {
-                mvp: mat_f32(&(view_proj * model)),
-                model: mat_f32(&model),
-                normal_mat: mat_f32(&nm4),
-                color,
-                light,
-            }
-        };
-        self.scratch.clear();
-        let bc = self.config.target_back_color;
-        self.scratch.push(draw(
-            target.target.pose.to_homogeneous(),
-            [bc[0], bc[1], bc[2], 1.0],
-            light,
-        ));
-        let ground = self.ground.as_ref().filter(|_| with_ground);
-        if let (Some(g), Some(_)) = (&self.config.ground, ground) {
-            self.scratch
-                .push(draw(Matrix4::identity(), g.color, [0.0, 0.0, 1.0, 1.0]));
-        }
-        for m in meshes {
-            let s = Matrix4::new_nonuniform_scaling(&Vector3::from(m.scale));
-            self.scratch
-                .push(draw(m.world_pose.to_homogeneous() * s, m.color, light));
-        }
-        let needed = self.scratch.len() as u64;
-        if needed > self.uniform_slots {
-            let slots = needed.next_power_of_two();
-            let (u, bg) = Self::make_uniforms(&self.device, &self.draw_layout, slots);
-            self.uniforms = u;
-            self.draw_bind_group = bg;
-            self.uniform_slots = slots;
-        }
-        let mut bytes = vec![0u8; (needed * DRAW_STRIDE) as usize];
-        for (i, u) in self.scratch.iter().enumerate() {
-            let off = i * DRAW_STRIDE as usize;
-            bytes[off..off + std::mem::size_of::<DrawUniform>()]
-                .copy_from_slice(bytemuck::bytes_of(u));
-        }
-        self.queue.write_buffer(&self.uniforms, 0, &bytes);
-
-        let t = &self.targets;
-        let mut encoder = self
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("frame"),
-            });
-        {
-            let bg = self.config.background;
-            let (view, resolve) = match &t.msaa {
-                Some(m) => (m, Some(&t.resolve_view)),
-                None => (&t.resolve_view, None),
-            };
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("scene"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view,
-                    depth_slice: None,
-                    resolve_target: resolve,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color {
-                            r: bg[0] as f64,
-                            g: bg[1] as f64,
-                            b: bg[2] as f64,
-                            a: bg[3] as f64,
-                        }),
-                        store: if resolve.is_some() {
-                            wgpu::StoreOp::Discard
-                        } else {
-                            wgpu::StoreOp::Store
-                        },
-                    },
-                })],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &t.depth,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Discard,
-                    }),
-                    stencil_ops: None,
-                }),
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            let mut slot = 0u32;
-            pass.set_pipeline(if target.analytic {
-                &self.target_plane_pipeline
-            } else {
-                &self.target_pipeline
-            });
-            pass.set_bind_group(0, &self.draw_bind_group, &[0]);
-            pass.set_bind_group(1, &target.bind_group, &[]);
-            pass.set_vertex_buffer(0, target.quad.slice(..));
-            pass.draw(0..6, 0..1);
-            if let Some((buf, n)) = &target.dot_quads {
-                pass.set_pipeline(&self.target_dots_pipeline);
-                pass.set_vertex_buffer(0, buf.slice(..));
-                pass.draw(0..*n, 0..1);
-            }
-            slot += 1;
-            if let Some(g) = ground {
-                pass.set_pipeline(&self.ground_pipeline);
-                pass.set_bind_group(0, &self.draw_bind_group, &[slot * DRAW_STRIDE as u32]);
-                pass.set_vertex_buffer(0, g.vertices.slice(..));
-                pass.set_index_buffer(g.indices.slice(..), wgpu::IndexFormat::Uint32);
-                pass.draw_indexed(0..g.index_count, 0, 0..1);
-                slot += 1;
-            }
-            if !meshes.is_empty() {
-                pass.set_pipeline(&self.mesh_pipeline);
-            }
-            for m in meshes {
-                let key = Arc::as_ptr(m.mesh) as usize;
-                if let Some((_, g)) = self.meshes.get(&key) {
-                    if g.index_count > 0 {
-                        pass.set_bind_group(0, &self.draw_bind_group, &[slot * DRAW_STRIDE as u32]);
-                        pass.set_vertex_buffer(0, g.vertices.slice(..));
-                        pass.set_index_buffer(g.indices.slice(..), wgpu::IndexFormat::Uint32);
-                        pass.draw_indexed(0..g.index_count, 0, 0..1);
-                    }
-                }
-                slot += 1;
-            }
-        }
-        encoder.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo {
-                texture: &t.resolve,
-                mip_level: 0,
-                origin: wgpu::Origin3d::ZERO,
-                aspect: wgpu::TextureAspect::All,
-            },
-            wgpu::TexelCopyBufferInfo {
-                buffer: &t.readback,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(t.padded_bytes_per_row),
-                    rows_per_image: Some(t.height),
-                },
-            },
-            wgpu::Extent3d {
-                width: t.width,
-                height: t.height,
-                depth_or_array_layers: 1,
-            },
-        );
-        self.queue.submit(Some(encoder.finish()));
-        let image = self.read_back()?;
-        // Drop GPU meshes whose last user Arc is gone (only the cache holds them).
-        self.meshes.retain(|_, (arc, _)| Arc::strong_count(arc) > 1);
-        self.check_errors()?;
-        Ok(image)
-    }
-
-    fn read_back(&self) -> Result<RgbaImage, RenderError> {
-        let t = &self.targets;
-        let slice = t.readback.slice(..);
-        let (tx, rx) = std::sync::mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| RenderError::Readback(e.to_string()))?;
-        match rx.recv() {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => return Err(RenderError::Readback(e.to_string())),
-            Err(e) => return Err(RenderError::Readback(e.to_string())),
-        }
-        let row = (t.width * 4) as usize;
-        let mut out = Vec::with_capacity(row * t.height as usize);
-        {
-            let data = slice
-                .get_mapped_range()
-                .map_err(|e| RenderError::Readback(e.to_string()))?;
-            if t.padded_bytes_per_row as usize == row {
-                out.extend_from_slice(&data[..row * t.height as usize]);
-            } else {
-                for r in 0..t.height as usize {
-                    let off = r * t.padded_bytes_per_row as usize;
-                    out.extend_from_slice(&data[off..off + row]);
-                }
-            }
-        }
-        t.readback.unmap();
-        RgbaImage::from_raw(t.width, t.height, out)
-            .ok_or_else(|| RenderError::Readback("buffer size mismatch".into()))
+        Ok(texture.create_view(&Default::default()))
     }
 }
 
-fn desc_backends() -> wgpu::Backends {
-    wgpu::Backends::all().with_env()
+/// The dots of `target` for the analytic shader (target-frame centres and radii, linear
+/// colours).
+fn dots_uniform(target: &Target) -> DotsUniform {
+    let rgb = |c: [u8; 3]| {
+        [
+            c[0] as f32 / 255.0,
+            c[1] as f32 / 255.0,
+            c[2] as f32 / 255.0,
+            1.0,
+        ]
+    };
+    let mut u = DotsUniform {
+        count: [0; 4],
+        plane_color: rgb(crate::target::PLANE_COLOR),
+        geom: [[0.0; 4]; MAX_DOTS],
+        color: [[0.0; 4]; MAX_DOTS],
+    };
+    let dots = target.dots();
+    u.count[0] = dots.len().min(MAX_DOTS) as u32;
+    for (i, d) in dots.iter().take(MAX_DOTS).enumerate() {
+        u.geom[i] = [
+            d.center_target.x as f32,
+            d.center_target.y as f32,
+            d.radius as f32,
+            0.0,
+        ];
+        u.color[i] = rgb(d.color);
+    }
+    u
+}
+
+/// One square per dot (two triangles, uv.x = the dot's index) for the analytic shader:
+/// centred on the dot, of half side 2 r (room for the anti-aliased edge) but at most half
+/// the distance to the nearest other dot, so that no two squares overlap (an overlap would
+/// paint one dot's square, blank there, over the next dot), and clipped to the plane (a
+/// square reaching past the plane's edge would paint plane colour on the background).
+fn dot_quads(target: &Target) -> Vec<TexVertex> {
+    let dots = target.dots();
+    let mut nearest = f64::INFINITY;
+    for (i, a) in dots.iter().enumerate() {
+        for b in &dots[i + 1..] {
+            nearest = nearest.min((a.center_target - b.center_target).norm());
+        }
+    }
+    let l = target.plane_side_m() / 2.0;
+    let mut v = Vec::with_capacity(6 * dots.len());
+    for (i, d) in dots.iter().take(MAX_DOTS).enumerate() {
+        let h = (2.0 * d.radius).min(nearest / 2.0);
+        let (c, r) = (d.center_target, |x: f64| x.clamp(-l, l) as f32);
+        let (x0, x1, y0, y1) = (r(c.x - h), r(c.x + h), r(c.y - h), r(c.y + h));
+        let uv = [i as f32, 0.0];
+        for (x, y) in [(x0, y0), (x1, y0), (x1, y1), (x0, y0), (x1, y1), (x0, y1)] {
+            v.push(TexVertex {
+                pos: [x, y, 0.0],
+                uv,
+            });
+        }
+    }
+    v
+}
+
+/// The plane of side `side` in the target frame as two triangles, counter-clockwise seen from
+/// +z (the printed face); uv row 0 at +y as documented in `Target::texture`.
+fn plane_quad(side: f64) -> [TexVertex; 6] {
+    let l = (side / 2.0) as f32;
+    [
+        ([-l, -l], [0.0, 1.0]),
+        ([l, -l], [1.0, 1.0]),
+        ([l, l], [1.0, 0.0]),
+        ([-l, -l], [0.0, 1.0]),
+        ([l, l], [1.0, 0.0]),
+        ([-l, l], [0.0, 0.0]),
+    ]
+    .map(|([x, y], uv)| TexVertex {
+        pos: [x, y, 0.0],
+        uv,
+    })
 }
 
 fn upload_mesh(device: &wgpu::Device, v: &[MeshVertex], idx: &[u32], label: &str) -> GpuMesh {
@@ -1081,7 +675,7 @@ fn upload_mesh(device: &wgpu::Device, v: &[MeshVertex], idx: &[u32], label: &str
 }
 
 /// Check a mesh, fill in missing normals (area-weighted face normals) and upload it.
-fn gpu_mesh(device: &wgpu::Device, mesh: &TriMesh) -> Result<GpuMesh, RenderError> {
+pub(super) fn gpu_mesh(device: &wgpu::Device, mesh: &TriMesh) -> Result<GpuMesh, RenderError> {
     let n = mesh.positions.len();
     if !mesh.indices.len().is_multiple_of(3) {
         return Err(RenderError::InvalidMesh(format!(

@@ -14,9 +14,12 @@
 //! centroids of [`crate::features`] rely on. [`Renderer::render_outside`] adds the ground
 //! plane and meshes (e.g. the arm's links) for a third-person view.
 
+mod frame;
 mod gpu;
+mod pipelines;
 mod projection;
 
+pub use frame::PixelRect;
 pub use gpu::Renderer;
 pub use projection::{look_at_opt, pixel_of_ndc, projection_matrix};
 
@@ -36,6 +39,33 @@ pub enum RenderError {
          libgl1-mesa-dri` (GL llvmpipe)"
     )]
     NoAdapter(String),
+    /// `WGPU_BACKEND` names no backend wgpu knows.
+    #[error(
+        "environment variable WGPU_BACKEND = {value:?}: {reason}; valid values, \
+         comma-separated: {VALID_BACKENDS} (or unset it to let wgpu choose)"
+    )]
+    BackendEnv {
+        /// The variable's value.
+        value: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// The image is larger than the device can draw or read back.
+    #[error(
+        "image size {width}x{height} is beyond the renderer's limit: each side 1..={max_side} \
+         and at most {max_buffer_bytes} bytes of read-back (4 bytes a pixel, rows padded to \
+         256 bytes)"
+    )]
+    ImageSize {
+        /// Requested width.
+        width: u32,
+        /// Requested height.
+        height: u32,
+        /// Largest side.
+        max_side: u32,
+        /// Largest read-back buffer.
+        max_buffer_bytes: u64,
+    },
     /// The adapter refused to create a device.
     #[error("cannot create a wgpu device: {0}")]
     Device(String),
@@ -154,11 +184,12 @@ impl Default for RenderConfig {
 }
 
 impl RenderConfig {
-    /// Check ranges (sizes, sample count, clip distances, colours).
+    /// Check ranges (sizes, sample count, clip distances, colours). The image size is checked
+    /// against the device's limits when the renderer is created ([`ImageSizeLimit`]).
     pub fn validate(&self) -> Result<(), RenderError> {
-        if self.width == 0 || self.height == 0 || self.width > 8192 || self.height > 8192 {
+        if self.width == 0 || self.height == 0 {
             return Err(RenderError::InvalidConfig(format!(
-                "image size {}x{} must be in 1..=8192",
+                "image size {}x{} must not be empty",
                 self.width, self.height
             )));
         }
@@ -203,6 +234,135 @@ impl RenderConfig {
         }
         Ok(())
     }
+}
+
+/// The largest image a renderer can draw and read back: each side at most `max_side` (the
+/// device's largest 2D texture) and the read-back buffer (4 bytes a pixel, rows padded to
+/// 256 bytes) at most `max_buffer_bytes`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ImageSizeLimit {
+    /// Largest width or height, pixels.
+    pub max_side: u32,
+    /// Largest buffer, bytes.
+    pub max_buffer_bytes: u64,
+}
+
+impl ImageSizeLimit {
+    /// The limit under a device's (or adapter's) limits.
+    pub fn of(limits: &wgpu::Limits) -> Self {
+        Self {
+            max_side: limits.max_texture_dimension_2d,
+            max_buffer_bytes: limits.max_buffer_size,
+        }
+    }
+
+    /// The limit under wgpu's default limits, which every adapter wgpu accepts meets: what a
+    /// scenario can be checked against before any adapter is opened (8192 × 8192).
+    pub fn wgpu_default() -> Self {
+        Self::of(&wgpu::Limits::default())
+    }
+
+    /// Whether a `width` × `height` image fits.
+    pub fn check(&self, width: u32, height: u32) -> Result<(), RenderError> {
+        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT as u64;
+        let bytes = (4 * width as u64).div_ceil(align) * align * height as u64;
+        let fits = width > 0
+            && height > 0
+            && width <= self.max_side
+            && height <= self.max_side
+            && bytes <= self.max_buffer_bytes;
+        if fits {
+            Ok(())
+        } else {
+            Err(RenderError::ImageSize {
+                width,
+                height,
+                max_side: self.max_side,
+                max_buffer_bytes: self.max_buffer_bytes,
+            })
+        }
+    }
+}
+
+/// The backend names `WGPU_BACKEND` takes (wgpu's own spellings), for error messages.
+const VALID_BACKENDS: &str = "vulkan (vk), gl (opengl, gles), metal (mtl), dx12 (d3d12), webgpu";
+
+/// The backends a comma-separated list of names selects (case and spaces ignored, wgpu's
+/// spellings); an unknown or empty name is an error naming it and the valid ones.
+pub fn parse_backends(value: &str) -> Result<wgpu::Backends, RenderError> {
+    let bad = |reason: String| RenderError::BackendEnv {
+        value: value.to_string(),
+        reason,
+    };
+    let mut out = wgpu::Backends::empty();
+    for name in value.split(',') {
+        out |= match name.trim().to_lowercase().as_str() {
+            "vulkan" | "vk" => wgpu::Backends::VULKAN,
+            "gl" | "opengl" | "gles" => wgpu::Backends::GL,
+            "metal" | "mtl" => wgpu::Backends::METAL,
+            "dx12" | "d3d12" => wgpu::Backends::DX12,
+            "webgpu" => wgpu::Backends::BROWSER_WEBGPU,
+            "" => return Err(bad("empty backend name".into())),
+            other => return Err(bad(format!("unknown backend {other:?}"))),
+        };
+    }
+    Ok(out)
+}
+
+/// The backends to open: those `WGPU_BACKEND` names, or all when it is unset.
+pub fn backends_from_env() -> Result<wgpu::Backends, RenderError> {
+    match std::env::var("WGPU_BACKEND") {
+        Ok(v) => parse_backends(&v),
+        Err(std::env::VarError::NotPresent) => Ok(wgpu::Backends::all()),
+        Err(std::env::VarError::NotUnicode(v)) => Err(RenderError::BackendEnv {
+            value: v.to_string_lossy().into_owned(),
+            reason: "not valid UTF-8".into(),
+        }),
+    }
+}
+
+/// Check that `path` is a PNG file that decodes, and give its size: what a target texture
+/// must be. The error names the file and says what is wrong (missing, a directory, not a
+/// PNG, corrupt, larger than the renderer can upload). Decodes the whole image, so a file
+/// whose header is fine but whose data is cut short is caught too.
+pub fn check_texture(path: impl AsRef<Path>) -> Result<(u32, u32), RenderError> {
+    let path = path.as_ref();
+    let err = |msg: String| {
+        RenderError::Target(crate::target::TargetError::Texture {
+            path: path.to_path_buf(),
+            msg,
+        })
+    };
+    let meta = std::fs::metadata(path).map_err(|e| err(e.to_string()))?;
+    if meta.is_dir() {
+        return Err(err("is a directory, not a PNG file".into()));
+    }
+    let open = || {
+        image::ImageReader::open(path)
+            .and_then(|r| r.with_guessed_format())
+            .map_err(|e| err(e.to_string()))
+    };
+    let reader = open()?;
+    if reader.format() != Some(image::ImageFormat::Png) {
+        return Err(err(match reader.format() {
+            Some(f) => format!("is a {f:?} image, not a PNG"),
+            None => "is not a PNG image (its content is no image format)".into(),
+        }));
+    }
+    // The size from the header first, so that a huge image is refused before it is decoded.
+    let (w, h) = reader
+        .into_dimensions()
+        .map_err(|e| err(format!("does not decode as PNG: {e}")))?;
+    let max = ImageSizeLimit::wgpu_default().max_side;
+    if w == 0 || h == 0 || w > max || h > max {
+        return Err(err(format!(
+            "is {w}x{h} pixels; a texture needs each side in 1..={max}"
+        )));
+    }
+    open()?
+        .decode()
+        .map_err(|e| err(format!("does not decode as PNG: {e}")))?;
+    Ok((w, h))
 }
 
 /// One mesh to draw in an outside view. The renderer keeps the GPU copy of each mesh keyed by

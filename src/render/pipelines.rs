@@ -1,0 +1,207 @@
+//! The render pipelines: the target (textured or analytic dots), with a depth buffer for
+//! scenes with meshes and without one for the camera in hand's view (the target alone needs
+//! no depth test), a constant fill for redrawn regions, Lambert meshes and the ground.
+
+use super::gpu::{COLOR_FORMAT, DEPTH_FORMAT};
+
+/// Every pipeline the renderer draws with.
+pub(super) struct Pipelines {
+    /// Textured target, depth-tested (outside views, ground in the camera view).
+    pub target_texture: wgpu::RenderPipeline,
+    /// The bare plane under the analytic dots, depth-tested.
+    pub target_plane: wgpu::RenderPipeline,
+    /// The analytic dots' quads, pulled forward in depth so that they win over the plane.
+    pub target_dots: wgpu::RenderPipeline,
+    /// Textured target, no depth attachment (the camera view of the target alone).
+    pub flat_texture: wgpu::RenderPipeline,
+    /// The bare plane, no depth attachment.
+    pub flat_plane: wgpu::RenderPipeline,
+    /// The analytic dots' quads, no depth attachment (drawn after the plane).
+    pub flat_dots: wgpu::RenderPipeline,
+    /// Constant colour over the viewport, no depth attachment (a region's background).
+    pub flat_fill: wgpu::RenderPipeline,
+    /// Lambert-shaded meshes.
+    pub mesh: wgpu::RenderPipeline,
+    /// The ground plane, pushed back in depth so that a target lying on it wins.
+    pub ground: wgpu::RenderPipeline,
+}
+
+/// Vertex of the target quad.
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+pub(super) struct TexVertex {
+    pub pos: [f32; 3],
+    pub uv: [f32; 2],
+}
+
+/// Vertex of a shaded mesh.
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+pub(super) struct MeshVertex {
+    pub pos: [f32; 3],
+    pub normal: [f32; 3],
+}
+
+/// What differs between the pipelines.
+struct Spec<'a> {
+    label: &'a str,
+    layout: &'a wgpu::PipelineLayout,
+    module: &'a wgpu::ShaderModule,
+    vs_entry: &'a str,
+    fs_entry: &'a str,
+    vertex: Option<wgpu::VertexBufferLayout<'a>>,
+    /// `None`: no depth attachment.
+    depth_bias: Option<wgpu::DepthBiasState>,
+}
+
+fn make(device: &wgpu::Device, samples: u32, spec: Spec<'_>) -> wgpu::RenderPipeline {
+    let buffers = [spec.vertex];
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(spec.label),
+        layout: Some(spec.layout),
+        vertex: wgpu::VertexState {
+            module: spec.module,
+            entry_point: Some(spec.vs_entry),
+            compilation_options: Default::default(),
+            buffers: if buffers[0].is_some() { &buffers } else { &[] },
+        },
+        primitive: wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            front_face: wgpu::FrontFace::Ccw,
+            cull_mode: None,
+            ..Default::default()
+        },
+        depth_stencil: spec.depth_bias.map(|bias| wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::Less),
+            stencil: Default::default(),
+            bias,
+        }),
+        multisample: wgpu::MultisampleState {
+            count: samples,
+            mask: !0,
+            alpha_to_coverage_enabled: false,
+        },
+        fragment: Some(wgpu::FragmentState {
+            module: spec.module,
+            entry_point: Some(spec.fs_entry),
+            compilation_options: Default::default(),
+            targets: &[Some(wgpu::ColorTargetState {
+                format: COLOR_FORMAT,
+                blend: None,
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
+impl Pipelines {
+    /// Compile the shaders and build every pipeline for `samples` samples per pixel.
+    pub fn new(
+        device: &wgpu::Device,
+        draw_layout: &wgpu::BindGroupLayout,
+        texture_layout: &wgpu::BindGroupLayout,
+        samples: u32,
+    ) -> Self {
+        let target_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("target.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/target.wgsl").into()),
+        });
+        let lambert_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("lambert.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/lambert.wgsl").into()),
+        });
+        let target_pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("target layout"),
+            bind_group_layouts: &[Some(draw_layout), Some(texture_layout)],
+            immediate_size: 0,
+        });
+        let mesh_pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("mesh layout"),
+            bind_group_layouts: &[Some(draw_layout)],
+            immediate_size: 0,
+        });
+        let tex_vb = wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<TexVertex>() as u64,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x2],
+        };
+        let mesh_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
+        let mesh_vb = wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<MeshVertex>() as u64,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &mesh_attrs,
+        };
+        let target = |label, fs_entry, depth_bias| Spec {
+            label,
+            layout: &target_pl,
+            module: &target_shader,
+            vs_entry: "vs_main",
+            fs_entry,
+            vertex: Some(tex_vb.clone()),
+            depth_bias,
+        };
+        let depth = Some(wgpu::DepthBiasState::default());
+        let mesh = |label, depth_bias| Spec {
+            label,
+            layout: &mesh_pl,
+            module: &lambert_shader,
+            vs_entry: "vs_main",
+            fs_entry: "fs_main",
+            vertex: Some(mesh_vb.clone()),
+            depth_bias: Some(depth_bias),
+        };
+        let ground_bias = wgpu::DepthBiasState {
+            constant: 64,
+            slope_scale: 2.0,
+            clamp: 0.0,
+        };
+        let dots_bias = wgpu::DepthBiasState {
+            constant: -8,
+            slope_scale: -2.0,
+            clamp: 0.0,
+        };
+        Self {
+            target_dots: make(
+                device,
+                samples,
+                target("target dots", "fs_dot", Some(dots_bias)),
+            ),
+            flat_dots: make(device, samples, target("flat target dots", "fs_dot", None)),
+            target_texture: make(
+                device,
+                samples,
+                target("target (texture)", "fs_texture", depth),
+            ),
+            target_plane: make(device, samples, target("target plane", "fs_plane", depth)),
+            flat_texture: make(
+                device,
+                samples,
+                target("flat target (texture)", "fs_texture", None),
+            ),
+            flat_plane: make(
+                device,
+                samples,
+                target("flat target plane", "fs_plane", None),
+            ),
+            flat_fill: make(
+                device,
+                samples,
+                Spec {
+                    label: "region fill",
+                    layout: &target_pl,
+                    module: &target_shader,
+                    vs_entry: "vs_fill",
+                    fs_entry: "fs_fill",
+                    vertex: None,
+                    depth_bias: None,
+                },
+            ),
+            mesh: make(device, samples, mesh("mesh", Default::default())),
+            ground: make(device, samples, mesh("ground", ground_bias)),
+        }
+    }
+}
