@@ -25,6 +25,7 @@
 
 mod blob;
 pub mod persp;
+pub mod size;
 
 use crate::na::{Matrix3, Point2};
 use crate::target::Target;
@@ -32,6 +33,7 @@ use blob::{luma_u8, measure, BlobStats, Measured};
 use image::{GrayImage, Luma, RgbaImage};
 use imageproc::region_labelling::{connected_components, Connectivity};
 use serde::{Deserialize, Serialize};
+pub use size::{expected_dot_radius_px, MIN_DOT_RADIUS_PX};
 
 /// How the dark/light threshold is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -50,10 +52,13 @@ pub enum Threshold {
 pub struct FeatureConfig {
     /// Threshold rule.
     pub threshold: Threshold,
-    /// Smallest component area (thresholded pixels) that can be a dot.
-    pub min_area_px: u32,
-    /// Largest component area that can be a single dot.
-    pub max_area_px: u32,
+    /// Smallest dot radius in pixels the detector accepts; smaller dark spots are reported as
+    /// too small ([`FeatureError::TooSmall`]).
+    pub min_dot_radius_px: f64,
+    /// Largest dot radius in pixels; `None` (default): the largest a dot can have with the
+    /// whole layout in view ([`size::max_dot_radius_px`]). The blob-area limits follow from
+    /// the two radii ([`size::area_limits_px`]).
+    pub max_dot_radius_px: Option<f64>,
     /// Smallest minor/major axis ratio of a dot (a disc seen at tilt θ gives ≈ cos θ).
     pub min_roundness: f64,
     /// Margin added around the previous dot box in ROI mode, pixels.
@@ -72,8 +77,8 @@ impl Default for FeatureConfig {
     fn default() -> Self {
         Self {
             threshold: Threshold::Otsu,
-            min_area_px: 12,
-            max_area_px: 40_000,
+            min_dot_radius_px: MIN_DOT_RADIUS_PX,
+            max_dot_radius_px: None,
             min_roundness: 0.5,
             roi_margin_px: 12,
             use_roi: true,
@@ -87,10 +92,13 @@ impl Default for FeatureConfig {
 impl FeatureConfig {
     /// Check ranges.
     pub fn validate(&self) -> Result<(), FeatureError> {
-        if self.min_area_px == 0 || self.max_area_px < self.min_area_px {
+        let max_ok = self
+            .max_dot_radius_px
+            .is_none_or(|m| m.is_finite() && m >= self.min_dot_radius_px);
+        if !(self.min_dot_radius_px.is_finite() && self.min_dot_radius_px >= 1.0 && max_ok) {
             return Err(FeatureError::InvalidConfig(format!(
-                "need 0 < min_area_px ({}) <= max_area_px ({})",
-                self.min_area_px, self.max_area_px
+                "need 1 <= min_dot_radius_px ({}) <= max_dot_radius_px ({:?})",
+                self.min_dot_radius_px, self.max_dot_radius_px
             )));
         }
         if !(0.0..=1.0).contains(&self.min_roundness) {
@@ -139,6 +147,22 @@ pub enum FeatureError {
         ids: Vec<usize>,
         /// Why.
         reason: String,
+    },
+    /// Dark spots where dots should be, but smaller than a detectable dot.
+    #[error(
+        "dots {ids:?} too small to detect: the largest dark spot covers {area_px} px, a dot \
+         needs {min_area_px} px (a radius of at least {min_radius_px} px; move the camera \
+         closer, raise the focal length or the dot radius)"
+    )]
+    TooSmall {
+        /// Ids missing.
+        ids: Vec<usize>,
+        /// Thresholded area of the largest small spot, pixels.
+        area_px: u32,
+        /// Smallest area accepted as a dot, pixels.
+        min_area_px: u32,
+        /// Smallest radius accepted, pixels.
+        min_radius_px: f64,
     },
     /// The image is empty.
     #[error("empty image")]
@@ -333,24 +357,94 @@ impl FeatureDetector {
         m
     }
 
-    /// Find the target's dots in `image`: by id, sub-pixel, or a typed error.
+    /// Find the target's dots in `image`: by id, sub-pixel, or a typed error. Tries the
+    /// tracked windows first ([`FeatureDetector::detect_tracked`]), then the whole image.
     pub fn detect(&mut self, image: &RgbaImage, target: &Target) -> Result<Features, FeatureError> {
+        if let Some(f) = self.detect_tracked(image, target) {
+            return Ok(f);
+        }
+        self.detect_full(image, target)
+    }
+
+    /// The dot radius range in pixels the detector accepts for `target` in a `width` ×
+    /// `height` image: (`min_dot_radius_px`, `max_dot_radius_px` or the largest a dot can
+    /// have with the whole layout in view, [`size::max_dot_radius_px`]).
+    pub fn dot_radius_range_px(&self, target: &Target, width: u32, height: u32) -> (f64, f64) {
+        let min = self.config.min_dot_radius_px;
+        let max = self
+            .config
+            .max_dot_radius_px
+            .unwrap_or_else(|| size::max_dot_radius_px(target, width, height));
+        (min, max.max(min))
+    }
+
+    fn area_limits(&self, target: &Target, width: u32, height: u32) -> (u32, u32) {
+        let (lo, hi) = self.dot_radius_range_px(target, width, height);
+        size::area_limits_px(lo, hi)
+    }
+
+    /// The track to follow in a `width` × `height` image of `target`, if any.
+    fn track_for(&self, target: &Target, width: u32, height: u32) -> Option<&Track> {
+        let tr = self.track.as_ref().filter(|_| self.config.use_roi)?;
+        (tr.width == width && tr.height == height && tr.model == Model::of(target)).then_some(tr)
+    }
+
+    /// The windows (inclusive pixel corners `[x0, y0, x1, y1]`) that
+    /// [`FeatureDetector::detect_tracked`] reads in the next `width` × `height` image of
+    /// `target`, with the ring around each blob it measures the background on; `None` when
+    /// it would not try (no track, or a window would leave the image). A caller that only
+    /// has these pixels of a frame can run `detect_tracked` on it, and needs the whole frame
+    /// only when that fails.
+    pub fn tracked_windows(
+        &self,
+        target: &Target,
+        width: u32,
+        height: u32,
+    ) -> Option<Vec<[u32; 4]>> {
+        let tr = self.track_for(target, width, height)?;
+        let m = self.config.roi_margin_px;
+        let grow = m + ROI_RING_PX;
+        tr.boxes
+            .iter()
+            .map(|b| {
+                window_inside(b, m, width, height)?;
+                Some([
+                    b[0].saturating_sub(grow),
+                    b[1].saturating_sub(grow),
+                    (b[2] + grow).min(width - 1),
+                    (b[3] + grow).min(height - 1),
+                ])
+            })
+            .collect()
+    }
+
+    /// Look for each dot only in a window around where it was in the previous frame: `None`
+    /// when there is no track or any window does not hold exactly one clean dot of the right
+    /// colour (then [`FeatureDetector::detect_full`] decides). Reads only the pixels of
+    /// [`FeatureDetector::tracked_windows`].
+    pub fn detect_tracked(&mut self, image: &RgbaImage, target: &Target) -> Option<Features> {
+        self.config.validate().ok()?;
+        let (w, h) = image.dimensions();
+        self.track_for(target, w, h)?;
+        let model = self.model(target);
+        let limits = self.area_limits(target, w, h);
+        self.detect_roi(image, &model, limits)
+    }
+
+    /// Search the whole image (the tracking state is renewed on success, dropped on failure).
+    pub fn detect_full(
+        &mut self,
+        image: &RgbaImage,
+        target: &Target,
+    ) -> Result<Features, FeatureError> {
         self.config.validate()?;
         let (w, h) = image.dimensions();
         if w == 0 || h == 0 {
             return Err(FeatureError::EmptyImage);
         }
         let model = self.model(target);
-        if self.config.use_roi {
-            if let Some(tr) = &self.track {
-                if tr.model == model && tr.width == w && tr.height == h {
-                    if let Some(f) = self.detect_roi(image, &model) {
-                        return Ok(f);
-                    }
-                }
-            }
-        }
-        let r = self.detect_full(image, &model);
+        let limits = self.area_limits(target, w, h);
+        let r = self.search_full(image, &model, limits);
         if r.is_err() {
             self.track = None;
         }
@@ -361,7 +455,12 @@ impl FeatureDetector {
     /// above the lightest dot colour (so a large mid-grey ground or background stays out of the
     /// labelling, which is most of its cost); if that does not find every dot, the plain Otsu
     /// level decides, errors included.
-    fn detect_full(&mut self, image: &RgbaImage, model: &Model) -> Result<Features, FeatureError> {
+    fn search_full(
+        &mut self,
+        image: &RgbaImage,
+        model: &Model,
+        limits: (u32, u32),
+    ) -> Result<Features, FeatureError> {
         let cfg = self.config.clone();
         let (w, h) = image.dimensions();
         let raw = image.as_raw();
@@ -397,7 +496,7 @@ impl FeatureDetector {
             ids: (0..model.n()).collect(),
         });
         for t in thresholds {
-            last = self.detect_at(image, model, t);
+            last = self.detect_at(image, model, t, limits);
             if last.is_ok() {
                 break;
             }
@@ -411,6 +510,7 @@ impl FeatureDetector {
         image: &RgbaImage,
         model: &Model,
         t: u8,
+        (min_area, max_area): (u32, u32),
     ) -> Result<Features, FeatureError> {
         let cfg = self.config.clone();
         let (w, h) = image.dimensions();
@@ -432,19 +532,23 @@ impl FeatureDetector {
                 }
             }
         }
-        let merged_max = cfg.max_area_px.saturating_mul(4);
+        let merged_max = max_area.saturating_mul(4);
         let mut cands = Vec::new();
+        let mut small = 0u32;
         for (l, s) in stats.iter().enumerate().skip(1) {
-            if s.area < cfg.min_area_px {
+            let border = s.touches_border(w, h, cfg.border_margin_px);
+            if s.area < min_area {
+                if !border {
+                    small = small.max(s.area);
+                }
                 continue;
             }
-            let border = s.touches_border(w, h, cfg.border_margin_px);
             let kind = if border {
-                if s.area > cfg.max_area_px {
+                if s.area > max_area {
                     continue;
                 }
                 Kind::Partial
-            } else if s.area <= cfg.max_area_px && s.roundness() >= cfg.min_roundness {
+            } else if s.area <= max_area && s.roundness() >= cfg.min_roundness {
                 Kind::Dot
             } else if s.area <= merged_max {
                 Kind::Irregular
@@ -452,7 +556,8 @@ impl FeatureDetector {
                 continue;
             };
             let l = l as u32;
-            let Some(m) = measure(image, s, |x, y| lab[(y * w + x) as usize] == l, 4) else {
+            let Some(m) = measure(image, s, |x, y| lab[(y * w + x) as usize] == l, ROI_RING_PX)
+            else {
                 continue;
             };
             let class = model.classify(&m.core_rgb, cfg.max_color_distance);
@@ -463,7 +568,15 @@ impl FeatureDetector {
                 kind,
             });
         }
-        let assigned = self.assign(model, &cands)?;
+        let assigned = self.assign(model, &cands).map_err(|e| match e {
+            FeatureError::Lost { ids } if small > 0 => FeatureError::TooSmall {
+                ids,
+                area_px: small,
+                min_area_px: min_area,
+                min_radius_px: cfg.min_dot_radius_px,
+            },
+            e => e,
+        })?;
         let f = self.finish(model, &assigned, false, t)?;
         self.track = Some(Track {
             model: model.clone(),
@@ -659,7 +772,12 @@ impl FeatureDetector {
     }
 
     /// Look for each dot in a window around its previous box; `None` → full search.
-    fn detect_roi(&mut self, image: &RgbaImage, model: &Model) -> Option<Features> {
+    fn detect_roi(
+        &mut self,
+        image: &RgbaImage,
+        model: &Model,
+        (min_area, max_area): (u32, u32),
+    ) -> Option<Features> {
         let tr = self.track.clone()?;
         let cfg = &self.config;
         let (w, h) = image.dimensions();
@@ -667,11 +785,7 @@ impl FeatureDetector {
         let m = cfg.roi_margin_px;
         let mut found: Vec<Candidate> = Vec::with_capacity(model.n());
         for (id, b) in tr.boxes.iter().enumerate() {
-            // The window must lie inside the image (else the dot may be cut by the border).
-            if b[0] < m + 1 || b[1] < m + 1 || b[2] + m + 2 > w || b[3] + m + 2 > h {
-                return None;
-            }
-            let (x0, y0, x1, y1) = (b[0] - m, b[1] - m, b[2] + m, b[3] + m);
+            let (x0, y0, x1, y1) = window_inside(b, m, w, h)?;
             let (ww, wh) = (x1 - x0 + 1, y1 - y0 + 1);
             let mut bin = Vec::with_capacity((ww * wh) as usize);
             for y in y0..=y1 {
@@ -698,7 +812,7 @@ impl FeatureDetector {
                 .iter()
                 .enumerate()
                 .skip(1)
-                .filter(|(_, s)| s.area >= cfg.min_area_px);
+                .filter(|(_, s)| s.area >= min_area);
             let (l, s) = big.next()?;
             if big.next().is_some() {
                 return None;
@@ -707,7 +821,7 @@ impl FeatureDetector {
             if s.x0 == x0 || s.y0 == y0 || s.x1 == x1 || s.y1 == y1 {
                 return None;
             }
-            if s.area > cfg.max_area_px || s.roundness() < cfg.min_roundness {
+            if s.area > max_area || s.roundness() < cfg.min_roundness {
                 return None;
             }
             let l = l as u32;
@@ -721,7 +835,7 @@ impl FeatureDetector {
                         && y <= y1
                         && lab[((y - y0) * ww + (x - x0)) as usize] == l
                 },
-                4,
+                ROI_RING_PX,
             )?;
             let class = model.classify(&meas.core_rgb, cfg.max_color_distance)?;
             if class != model.class_of[id] {
@@ -752,6 +866,18 @@ impl FeatureDetector {
         }
         Some(f)
     }
+}
+
+/// Distance (pixels) from a blob's box to the ring on which its background level is measured.
+const ROI_RING_PX: u32 = 4;
+
+/// The tracking window around a previous box `b` (margin `m`): its corners when it lies
+/// inside the `w` × `h` image with a pixel to spare (else the dot may be cut by the border).
+fn window_inside(b: &[u32; 4], m: u32, w: u32, h: u32) -> Option<(u32, u32, u32, u32)> {
+    if b[0] < m + 1 || b[1] < m + 1 || b[2] + m + 2 > w || b[3] + m + 2 > h {
+        return None;
+    }
+    Some((b[0] - m, b[1] - m, b[2] + m, b[3] + m))
 }
 
 /// The found dots must be the printed layout seen from its printed side: a perspective view
@@ -925,7 +1051,7 @@ mod tests {
     #[test]
     fn bad_config_is_an_error() {
         let c = FeatureConfig {
-            min_area_px: 0,
+            min_dot_radius_px: 0.0,
             ..FeatureConfig::default()
         };
         assert!(FeatureDetector::new(c).is_err());

@@ -9,6 +9,7 @@
 //! tracking a few dots this way costs a small part of a whole frame.
 
 use super::gpu::{gpu_mesh, DrawUniform, Renderer, DRAW_STRIDE};
+use super::pipelines::Kind;
 use super::{projection_matrix, MeshDraw, RenderError};
 use crate::camera::Intrinsics;
 use crate::na::{Isometry3, Matrix4, Vector3};
@@ -352,11 +353,11 @@ impl Renderer {
             multiview_mask: None,
         });
         let p = &self.pipelines;
-        let target_pipeline = if target.analytic {
-            &p.flat_plane
+        let target_pipeline = p.get(if target.analytic {
+            Kind::FlatPlane
         } else {
-            &p.flat_texture
-        };
+            Kind::FlatTexture
+        });
         let stride = DRAW_STRIDE as u32;
         pass.set_bind_group(1, &target.bind_group, &[]);
         let full = [PixelRect::from_corners(
@@ -368,7 +369,7 @@ impl Renderer {
         for r in regions.unwrap_or(&full) {
             if regions.is_some() {
                 pass.set_scissor_rect(r.x, r.y, r.width, r.height);
-                pass.set_pipeline(&p.flat_fill);
+                pass.set_pipeline(p.get(Kind::FlatFill));
                 pass.set_bind_group(0, &self.draw_bind_group, &[SLOT_FILL * stride]);
                 pass.draw(0..3, 0..1);
             }
@@ -377,7 +378,7 @@ impl Renderer {
             pass.set_vertex_buffer(0, target.quad.slice(..));
             pass.draw(0..6, 0..1);
             if let Some((buf, n)) = &target.dot_quads {
-                pass.set_pipeline(&p.flat_dots);
+                pass.set_pipeline(p.get(Kind::FlatDots));
                 pass.set_vertex_buffer(0, buf.slice(..));
                 pass.draw(0..*n, 0..1);
             }
@@ -427,23 +428,23 @@ impl Renderer {
         });
         let p = &self.pipelines;
         let stride = DRAW_STRIDE as u32;
-        pass.set_pipeline(if target.analytic {
-            &p.target_plane
+        pass.set_pipeline(p.get(if target.analytic {
+            Kind::TargetPlane
         } else {
-            &p.target_texture
-        });
+            Kind::TargetTexture
+        }));
         pass.set_bind_group(0, &self.draw_bind_group, &[SLOT_TARGET * stride]);
         pass.set_bind_group(1, &target.bind_group, &[]);
         pass.set_vertex_buffer(0, target.quad.slice(..));
         pass.draw(0..6, 0..1);
         if let Some((buf, n)) = &target.dot_quads {
-            pass.set_pipeline(&p.target_dots);
+            pass.set_pipeline(p.get(Kind::TargetDots));
             pass.set_vertex_buffer(0, buf.slice(..));
             pass.draw(0..*n, 0..1);
         }
         let mut slot = SLOT_SCENE;
         if let (Some(g), true) = (&self.ground, with_ground && self.config.ground.is_some()) {
-            pass.set_pipeline(&p.ground);
+            pass.set_pipeline(p.get(Kind::Ground));
             pass.set_bind_group(0, &self.draw_bind_group, &[slot * stride]);
             pass.set_vertex_buffer(0, g.vertices.slice(..));
             pass.set_index_buffer(g.indices.slice(..), wgpu::IndexFormat::Uint32);
@@ -451,7 +452,7 @@ impl Renderer {
             slot += 1;
         }
         if !meshes.is_empty() {
-            pass.set_pipeline(&p.mesh);
+            pass.set_pipeline(p.get(Kind::Mesh));
         }
         for m in meshes {
             let key = Arc::as_ptr(m.mesh) as usize;

@@ -126,50 +126,44 @@ fn adapter_rank(info: &wgpu::AdapterInfo) -> (u8, u8) {
 }
 
 impl Renderer {
-    /// Create the device (the backends `WGPU_BACKEND` names, else any; fallback adapters
-    /// allowed, a real GPU preferred), pipelines and render targets.
+    /// Create the device, pipelines and render targets. The adapter: among the backends
+    /// `WGPU_BACKEND` names, else the primary ones (Vulkan, Metal, DX12) and only when they
+    /// have none the secondary ones (GL), whose start-up costs time; a real GPU preferred,
+    /// a software one (llvmpipe) accepted.
     pub fn new(config: &RenderConfig) -> Result<Renderer, RenderError> {
         config.validate()?;
-        let backends = backends_from_env()?;
-        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
-        desc.backends = backends;
-        let instance = wgpu::Instance::new(desc);
-        let mut adapters = pollster::block_on(instance.enumerate_adapters(backends));
-        adapters.sort_by_key(|a| adapter_rank(&a.get_info()));
-        if adapters.is_empty() {
-            if let Ok(a) =
-                pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-                    power_preference: wgpu::PowerPreference::HighPerformance,
-                    force_fallback_adapter: true,
-                    compatible_surface: None,
-                    apply_limit_buckets: false,
-                }))
-            {
-                adapters.push(a);
+        let tries = match backends_from_env()? {
+            Some(b) => vec![b],
+            None => vec![wgpu::Backends::PRIMARY, wgpu::Backends::SECONDARY],
+        };
+        let mut last_err = None;
+        for backends in &tries {
+            let adapters = adapters_of(*backends);
+            if adapters.is_empty() {
+                continue;
+            }
+            for adapter in adapters {
+                let info = adapter.get_info();
+                let dev = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+                    label: Some("homography-servo renderer"),
+                    required_features: wgpu::Features::empty(),
+                    required_limits: adapter.limits(),
+                    experimental_features: wgpu::ExperimentalFeatures::disabled(),
+                    memory_hints: wgpu::MemoryHints::Performance,
+                    trace: wgpu::Trace::Off,
+                }));
+                match dev {
+                    Ok((device, queue)) => return Self::with_device(config, device, queue, info),
+                    Err(e) => last_err = Some(format!("{} ({:?}): {e}", info.name, info.backend)),
+                }
             }
         }
-        if adapters.is_empty() {
-            return Err(RenderError::NoAdapter(format!(
-                "wgpu enumerated no adapter for backends {backends:?}"
-            )));
-        }
-        let mut last_err = String::new();
-        for adapter in adapters {
-            let info = adapter.get_info();
-            let dev = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-                label: Some("homography-servo renderer"),
-                required_features: wgpu::Features::empty(),
-                required_limits: adapter.limits(),
-                experimental_features: wgpu::ExperimentalFeatures::disabled(),
-                memory_hints: wgpu::MemoryHints::Performance,
-                trace: wgpu::Trace::Off,
-            }));
-            match dev {
-                Ok((device, queue)) => return Self::with_device(config, device, queue, info),
-                Err(e) => last_err = format!("{} ({:?}): {e}", info.name, info.backend),
+        Err(match last_err {
+            Some(e) => RenderError::Device(e),
+            None => {
+                RenderError::NoAdapter(format!("wgpu enumerated no adapter for backends {tries:?}"))
             }
-        }
-        Err(RenderError::Device(last_err))
+        })
     }
 
     fn layouts(device: &wgpu::Device) -> (wgpu::BindGroupLayout, wgpu::BindGroupLayout) {
@@ -569,6 +563,26 @@ impl Renderer {
         }
         Ok(texture.create_view(&Default::default()))
     }
+}
+
+/// The adapters of `backends`, best first (a fallback adapter when none is enumerated).
+fn adapters_of(backends: wgpu::Backends) -> Vec<wgpu::Adapter> {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+    desc.backends = backends;
+    let instance = wgpu::Instance::new(desc);
+    let mut adapters = pollster::block_on(instance.enumerate_adapters(backends));
+    adapters.sort_by_key(|a| adapter_rank(&a.get_info()));
+    if adapters.is_empty() {
+        if let Ok(a) = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            force_fallback_adapter: true,
+            compatible_surface: None,
+            apply_limit_buckets: false,
+        })) {
+            adapters.push(a);
+        }
+    }
+    adapters
 }
 
 /// The dots of `target` for the analytic shader (target-frame centres and radii, linear

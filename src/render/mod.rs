@@ -309,11 +309,11 @@ pub fn parse_backends(value: &str) -> Result<wgpu::Backends, RenderError> {
     Ok(out)
 }
 
-/// The backends to open: those `WGPU_BACKEND` names, or all when it is unset.
-pub fn backends_from_env() -> Result<wgpu::Backends, RenderError> {
+/// The backends `WGPU_BACKEND` names; `None` when it is unset (any backend will do).
+pub fn backends_from_env() -> Result<Option<wgpu::Backends>, RenderError> {
     match std::env::var("WGPU_BACKEND") {
-        Ok(v) => parse_backends(&v),
-        Err(std::env::VarError::NotPresent) => Ok(wgpu::Backends::all()),
+        Ok(v) => parse_backends(&v).map(Some),
+        Err(std::env::VarError::NotPresent) => Ok(None),
         Err(std::env::VarError::NotUnicode(v)) => Err(RenderError::BackendEnv {
             value: v.to_string_lossy().into_owned(),
             reason: "not valid UTF-8".into(),

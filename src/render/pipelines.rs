@@ -1,29 +1,45 @@
 //! The render pipelines: the target (textured or analytic dots), with a depth buffer for
 //! scenes with meshes and without one for the camera in hand's view (the target alone needs
-//! no depth test), a constant fill for redrawn regions, Lambert meshes and the ground.
+//! no depth test), a constant fill for redrawn regions, Lambert meshes and the ground. Each
+//! is built the first time it is used.
 
 use super::gpu::{COLOR_FORMAT, DEPTH_FORMAT};
 
-/// Every pipeline the renderer draws with.
-pub(super) struct Pipelines {
+/// The pipelines the renderer draws with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Kind {
     /// Textured target, depth-tested (outside views, ground in the camera view).
-    pub target_texture: wgpu::RenderPipeline,
+    TargetTexture,
     /// The bare plane under the analytic dots, depth-tested.
-    pub target_plane: wgpu::RenderPipeline,
+    TargetPlane,
     /// The analytic dots' quads, pulled forward in depth so that they win over the plane.
-    pub target_dots: wgpu::RenderPipeline,
+    TargetDots,
     /// Textured target, no depth attachment (the camera view of the target alone).
-    pub flat_texture: wgpu::RenderPipeline,
+    FlatTexture,
     /// The bare plane, no depth attachment.
-    pub flat_plane: wgpu::RenderPipeline,
+    FlatPlane,
     /// The analytic dots' quads, no depth attachment (drawn after the plane).
-    pub flat_dots: wgpu::RenderPipeline,
+    FlatDots,
     /// Constant colour over the viewport, no depth attachment (a region's background).
-    pub flat_fill: wgpu::RenderPipeline,
+    FlatFill,
     /// Lambert-shaded meshes.
-    pub mesh: wgpu::RenderPipeline,
+    Mesh,
     /// The ground plane, pushed back in depth so that a target lying on it wins.
-    pub ground: wgpu::RenderPipeline,
+    Ground,
+}
+
+const KINDS: usize = 9;
+
+/// The shaders and layouts, and each pipeline built the first time it is drawn with (on a
+/// CPU rasteriser every pipeline is a compilation, and a camera-only run needs three).
+pub(super) struct Pipelines {
+    device: wgpu::Device,
+    samples: u32,
+    target_shader: wgpu::ShaderModule,
+    lambert_shader: wgpu::ShaderModule,
+    target_layout: wgpu::PipelineLayout,
+    mesh_layout: wgpu::PipelineLayout,
+    built: [std::sync::OnceLock<wgpu::RenderPipeline>; KINDS],
 }
 
 /// Vertex of the target quad.
@@ -99,7 +115,8 @@ fn make(device: &wgpu::Device, samples: u32, spec: Spec<'_>) -> wgpu::RenderPipe
 }
 
 impl Pipelines {
-    /// Compile the shaders and build every pipeline for `samples` samples per pixel.
+    /// Compile the shaders and make the layouts for `samples` samples per pixel; no pipeline
+    /// is built yet.
     pub fn new(
         device: &wgpu::Device,
         draw_layout: &wgpu::BindGroupLayout,
@@ -114,16 +131,33 @@ impl Pipelines {
             label: Some("lambert.wgsl"),
             source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/lambert.wgsl").into()),
         });
-        let target_pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        let target_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("target layout"),
             bind_group_layouts: &[Some(draw_layout), Some(texture_layout)],
             immediate_size: 0,
         });
-        let mesh_pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        let mesh_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("mesh layout"),
             bind_group_layouts: &[Some(draw_layout)],
             immediate_size: 0,
         });
+        Self {
+            device: device.clone(),
+            samples,
+            target_shader,
+            lambert_shader,
+            target_layout,
+            mesh_layout,
+            built: Default::default(),
+        }
+    }
+
+    /// The pipeline of `kind`, built on first use.
+    pub fn get(&self, kind: Kind) -> &wgpu::RenderPipeline {
+        self.built[kind as usize].get_or_init(|| self.build(kind))
+    }
+
+    fn build(&self, kind: Kind) -> wgpu::RenderPipeline {
         let tex_vb = wgpu::VertexBufferLayout {
             array_stride: std::mem::size_of::<TexVertex>() as u64,
             step_mode: wgpu::VertexStepMode::Vertex,
@@ -137,71 +171,57 @@ impl Pipelines {
         };
         let target = |label, fs_entry, depth_bias| Spec {
             label,
-            layout: &target_pl,
-            module: &target_shader,
+            layout: &self.target_layout,
+            module: &self.target_shader,
             vs_entry: "vs_main",
             fs_entry,
             vertex: Some(tex_vb.clone()),
             depth_bias,
         };
-        let depth = Some(wgpu::DepthBiasState::default());
         let mesh = |label, depth_bias| Spec {
             label,
-            layout: &mesh_pl,
-            module: &lambert_shader,
+            layout: &self.mesh_layout,
+            module: &self.lambert_shader,
             vs_entry: "vs_main",
             fs_entry: "fs_main",
             vertex: Some(mesh_vb.clone()),
             depth_bias: Some(depth_bias),
         };
-        let ground_bias = wgpu::DepthBiasState {
-            constant: 64,
-            slope_scale: 2.0,
-            clamp: 0.0,
-        };
-        let dots_bias = wgpu::DepthBiasState {
-            constant: -8,
-            slope_scale: -2.0,
-            clamp: 0.0,
-        };
-        Self {
-            target_dots: make(
-                device,
-                samples,
-                target("target dots", "fs_dot", Some(dots_bias)),
+        let depth = Some(wgpu::DepthBiasState::default());
+        let spec = match kind {
+            Kind::TargetTexture => target("target (texture)", "fs_texture", depth),
+            Kind::TargetPlane => target("target plane", "fs_plane", depth),
+            Kind::TargetDots => target(
+                "target dots",
+                "fs_dot",
+                Some(wgpu::DepthBiasState {
+                    constant: -8,
+                    slope_scale: -2.0,
+                    clamp: 0.0,
+                }),
             ),
-            flat_dots: make(device, samples, target("flat target dots", "fs_dot", None)),
-            target_texture: make(
-                device,
-                samples,
-                target("target (texture)", "fs_texture", depth),
-            ),
-            target_plane: make(device, samples, target("target plane", "fs_plane", depth)),
-            flat_texture: make(
-                device,
-                samples,
-                target("flat target (texture)", "fs_texture", None),
-            ),
-            flat_plane: make(
-                device,
-                samples,
-                target("flat target plane", "fs_plane", None),
-            ),
-            flat_fill: make(
-                device,
-                samples,
-                Spec {
-                    label: "region fill",
-                    layout: &target_pl,
-                    module: &target_shader,
-                    vs_entry: "vs_fill",
-                    fs_entry: "fs_fill",
-                    vertex: None,
-                    depth_bias: None,
+            Kind::FlatTexture => target("flat target (texture)", "fs_texture", None),
+            Kind::FlatPlane => target("flat target plane", "fs_plane", None),
+            Kind::FlatDots => target("flat target dots", "fs_dot", None),
+            Kind::FlatFill => Spec {
+                label: "region fill",
+                layout: &self.target_layout,
+                module: &self.target_shader,
+                vs_entry: "vs_fill",
+                fs_entry: "fs_fill",
+                vertex: None,
+                depth_bias: None,
+            },
+            Kind::Mesh => mesh("mesh", Default::default()),
+            Kind::Ground => mesh(
+                "ground",
+                wgpu::DepthBiasState {
+                    constant: 64,
+                    slope_scale: 2.0,
+                    clamp: 0.0,
                 },
             ),
-            mesh: make(device, samples, mesh("mesh", Default::default())),
-            ground: make(device, samples, mesh("ground", ground_bias)),
-        }
+        };
+        make(&self.device, self.samples, spec)
     }
 }

@@ -1,10 +1,15 @@
 //! The rendered feature source: the wgpu camera view of the target, the dot detector on
 //! it, and optional seeded pixel noise on the detected centres.
+//!
+//! While the detector tracks the dots, a frame draws and reads back only the windows it will
+//! look in ([`FeatureDetector::tracked_windows`]), into one image kept between frames; the
+//! pixels there are the ones a whole frame has, so the result is the whole frame's. When
+//! the tracked search fails, the whole frame is drawn and searched.
 
 use crate::camera::Intrinsics;
 use crate::features::{FeatureConfig, FeatureDetector};
 use crate::na::{Isometry3, Point2};
-use crate::render::{RenderConfig, Renderer};
+use crate::render::{PixelRect, RenderConfig, RenderError, Renderer};
 use crate::target::Target;
 
 use super::runner::RunError;
@@ -16,7 +21,14 @@ pub struct RenderedFeatures {
     detector: FeatureDetector,
     target: Target,
     intrinsics: Intrinsics,
-    last_image: Option<image::RgbaImage>,
+    /// The frame buffer, reused; outside the tracked windows it may hold older frames.
+    image: image::RgbaImage,
+}
+
+fn render_loss(e: RenderError) -> FeatureLoss {
+    FeatureLoss {
+        reason: format!("render failed: {e}"),
+    }
 }
 
 impl RenderedFeatures {
@@ -37,18 +49,13 @@ impl RenderedFeatures {
             detector,
             target,
             intrinsics,
-            last_image: None,
+            image: image::RgbaImage::new(0, 0),
         })
     }
 
     /// The adapter in use.
     pub fn adapter_info(&self) -> String {
         self.renderer.adapter_info()
-    }
-
-    /// The last rendered camera image.
-    pub fn last_image(&self) -> Option<&image::RgbaImage> {
-        self.last_image.as_ref()
     }
 
     /// The renderer (for outside views).
@@ -59,17 +66,33 @@ impl RenderedFeatures {
 
 impl FeatureSource for RenderedFeatures {
     fn observe(&mut self, t_wc: &Isometry3<f64>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
-        let img = self
-            .renderer
-            .render_camera(&self.intrinsics, t_wc)
+        let (w, h) = (self.intrinsics.width, self.intrinsics.height);
+        let mut whole = false;
+        if let Some(windows) = self.detector.tracked_windows(&self.target, w, h) {
+            let rects: Vec<PixelRect> = windows
+                .iter()
+                .map(|b| PixelRect::from_corners(b[0], b[1], b[2], b[3]))
+                .collect();
+            let partial = self
+                .renderer
+                .render_camera_into(&self.intrinsics, t_wc, Some(&rects), &mut self.image)
+                .map_err(render_loss)?;
+            if let Some(f) = self.detector.detect_tracked(&self.image, &self.target) {
+                return Ok(f.pixels);
+            }
+            whole = !partial;
+        }
+        if !whole {
+            self.renderer
+                .render_camera_into(&self.intrinsics, t_wc, None, &mut self.image)
+                .map_err(render_loss)?;
+        }
+        self.detector
+            .detect_full(&self.image, &self.target)
+            .map(|f| f.pixels)
             .map_err(|e| FeatureLoss {
-                reason: format!("render failed: {e}"),
-            })?;
-        let found = self.detector.detect(&img, &self.target);
-        self.last_image = Some(img);
-        found.map(|f| f.pixels).map_err(|e| FeatureLoss {
-            reason: e.to_string(),
-        })
+                reason: e.to_string(),
+            })
     }
 }
 
