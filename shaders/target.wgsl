@@ -66,16 +66,21 @@ fn fs_plane(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<
 }
 
 // P(a*X + b*Y < s) for X, Y uniform on [-1/2, 1/2], a >= b > 0: the second difference of
-// the squared ramp, branch-free (b is kept >= a/1000 by the caller).
+// the squared ramp, branch-free (b is kept >= a/1000 by the caller). Exactly 0 or 1 once
+// |s| >= (a + b) / 2: there the four squares are large next to 2ab and their difference in
+// f32 would lose the digits (a pixel deep inside a dot seen nearly along a grid axis came
+// out several per cent light).
 fn ramp2(x: f32) -> f32 {
     let r = max(x, 0.0);
     return r * r;
 }
 
 fn box_cdf(s: f32, a: f32, b: f32) -> f32 {
-    let t = s + 0.5 * (a + b);
+    let h = 0.5 * (a + b);
+    let t = s + h;
     let v = ramp2(t) - ramp2(t - a) - ramp2(t - b) + ramp2(t - a - b);
-    return clamp(v / (2.0 * a * b), 0.0, 1.0);
+    let inside = clamp(v / (2.0 * a * b), 0.0, 1.0);
+    return select(select(inside, 1.0, s >= h), 0.0, s <= -h);
 }
 
 // One dot's quad (a square around it reaching half-way to the nearest other dot at most, so

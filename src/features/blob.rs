@@ -102,7 +102,7 @@ pub struct Measured {
 }
 
 /// Measure the blob whose pixels are `in_blob(x, y)` inside the box `b` (image coordinates):
-/// local background = median luma of the ring 4 px outside the box; weight of each pixel
+/// local background = upper quartile of the luma on the ring `ring` px outside the box; weight of each pixel
 /// within 2 px (Chebyshev) of the blob = max(background − luma, 0), so that anti-aliased edge
 /// pixels count by the fraction of them the dot covers. `None` when the blob is not darker
 /// than its surroundings.
@@ -142,9 +142,12 @@ pub fn measure(
     if ring_vals.is_empty() {
         return None;
     }
-    let mid = ring_vals.len() / 2;
-    ring_vals.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
-    let bg = ring_vals[mid] as f64;
+    // The plane is the light level around a dark dot: neighbouring dots (large dots nearly
+    // touching) and the background past the plane's edge only darken parts of the ring, so
+    // its upper quartile, not its median, is the plane level.
+    let q = ring_vals.len() * 3 / 4;
+    ring_vals.select_nth_unstable_by(q, |a, b| a.total_cmp(b));
+    let bg = ring_vals[q] as f64;
 
     // Dilated mask (2 px) of the blob within the box grown by 2.
     let gx0 = b.x0.saturating_sub(2);

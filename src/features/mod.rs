@@ -16,8 +16,9 @@
 //! 6. perspective bias correction (on by default): the centroid of the image of a disc is the
 //!    centre of the imaged ellipse, not the image of the disc centre. With the plane-to-image
 //!    homography fitted to the centroids, the bias is computed in closed form from the conic
-//!    ([`persp::disc_centroid_bias`]) and subtracted (two fixed-point iterations), so that
-//!    [`Features::pixels`] estimates `A m` of each dot centre, as the homography wants.
+//!    ([`persp::disc_centroid_bias`]) and subtracted (fixed-point iterations until no centre
+//!    moves by 1e-6 px), so that [`Features::pixels`] estimates `A m` of each dot centre, as
+//!    the homography wants.
 //!
 //! Anything that could give a wrong assignment is an error instead ([`FeatureError`]).
 //! ROI mode: after a success, the next frame first looks only in windows around the previous
@@ -737,28 +738,11 @@ impl FeatureDetector {
             .map(|c| Point2::new(c.m.centroid[0], c.m.centroid[1]))
             .collect();
         check_layout(model, &raw)?;
-        let mut pixels = raw.clone();
-        if self.config.correct_perspective_bias {
-            for _ in 0..2 {
-                let h: Matrix3<f64> =
-                    persp::fit_homography(&model.centers, &pixels).ok_or_else(|| {
-                        FeatureError::Degenerate(
-                            "no plane homography through the dot centroids".into(),
-                        )
-                    })?;
-                let mut next = Vec::with_capacity(raw.len());
-                for (i, r) in raw.iter().enumerate() {
-                    let b = persp::disc_centroid_bias(&h, &model.centers[i], model.radius[i])
-                        .ok_or_else(|| {
-                            FeatureError::Degenerate(format!(
-                                "dot {i} does not image to an ellipse"
-                            ))
-                        })?;
-                    next.push(r - b);
-                }
-                pixels = next;
-            }
-        }
+        let pixels = if self.config.correct_perspective_bias {
+            remove_perspective_bias(model, &raw)?
+        } else {
+            raw.clone()
+        };
         if pixels.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
             return Err(FeatureError::Degenerate("non-finite centroid".into()));
         }
@@ -866,6 +850,41 @@ impl FeatureDetector {
         }
         Some(f)
     }
+}
+
+/// Most fixed-point iterations of the perspective bias correction.
+const BIAS_ITERATIONS: usize = 10;
+/// The bias correction stops once no pixel moves by more than this, pixels.
+const BIAS_TOLERANCE_PX: f64 = 1e-6;
+
+/// Dot centres `A m` from the raw centroids: the homography fitted to the current estimates
+/// gives each dot's bias centre(H(disc)) − H(centre) ([`persp::disc_centroid_bias`]), which is
+/// subtracted from the raw centroid; repeated until the estimates settle. The bias grows
+/// with the dot's image size (∝ ρ²), and so does the error left by a fixed number of
+/// iterations: two leave 0.01 px on dots of half the spacing, this loop leaves none.
+fn remove_perspective_bias(
+    model: &Model,
+    raw: &[Point2<f64>],
+) -> Result<Vec<Point2<f64>>, FeatureError> {
+    let mut pixels = raw.to_vec();
+    for _ in 0..BIAS_ITERATIONS {
+        let h: Matrix3<f64> = persp::fit_homography(&model.centers, &pixels).ok_or_else(|| {
+            FeatureError::Degenerate("no plane homography through the dot centroids".into())
+        })?;
+        let mut moved = 0.0f64;
+        for (i, (r, p)) in raw.iter().zip(pixels.iter_mut()).enumerate() {
+            let b = persp::disc_centroid_bias(&h, &model.centers[i], model.radius[i]).ok_or_else(
+                || FeatureError::Degenerate(format!("dot {i} does not image to an ellipse")),
+            )?;
+            let next = r - b;
+            moved = moved.max((next - *p).norm());
+            *p = next;
+        }
+        if !(moved > BIAS_TOLERANCE_PX) {
+            break;
+        }
+    }
+    Ok(pixels)
 }
 
 /// Distance (pixels) from a blob's box to the ring on which its background level is measured.

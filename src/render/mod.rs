@@ -337,18 +337,29 @@ pub fn check_texture(path: impl AsRef<Path>) -> Result<(u32, u32), RenderError> 
     if meta.is_dir() {
         return Err(err("is a directory, not a PNG file".into()));
     }
+    let mut head = [0u8; 32];
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
+        .map_err(|e| err(e.to_string()))?;
+    match image::guess_format(&head[..n]) {
+        Ok(image::ImageFormat::Png) => {}
+        Ok(f) => return Err(err(format!("is a {f:?} image, not a PNG"))),
+        Err(_) => {
+            return Err(err(
+                "is not a PNG image (the file does not start with the PNG signature)".into(),
+            ))
+        }
+    }
     let open = || {
         image::ImageReader::open(path)
-            .and_then(|r| r.with_guessed_format())
+            .map(|r| {
+                let mut r = r;
+                r.set_format(image::ImageFormat::Png);
+                r
+            })
             .map_err(|e| err(e.to_string()))
     };
     let reader = open()?;
-    if reader.format() != Some(image::ImageFormat::Png) {
-        return Err(err(match reader.format() {
-            Some(f) => format!("is a {f:?} image, not a PNG"),
-            None => "is not a PNG image (its content is no image format)".into(),
-        }));
-    }
     // The size from the header first, so that a huge image is refused before it is decoded.
     let (w, h) = reader
         .into_dimensions()
