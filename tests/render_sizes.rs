@@ -376,3 +376,53 @@ fn a_texture_that_is_not_a_png_is_caught_before_rendering() {
     assert!(e.contains("missing.png"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The regulation scenario through a 5120×3840 camera with fx = 6400 (the default field of
+/// view at eight times the resolution), rendered, for a few frames: every frame detects its
+/// dots and the error decreases.
+#[test]
+fn a_5120x3840_rendered_regulation_detects_every_frame() {
+    use homography_servo::scenario::Scenario;
+    use homography_servo::sim::runner::{run_scenario, FeatureMode, RunOptions};
+    let _ = renderer(64, 48);
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/regulation.toml");
+    let mut s = Scenario::from_file(&path).unwrap();
+    s.apply_overrides(&[
+        "camera.width=5120",
+        "camera.height=3840",
+        "camera.fx=6400",
+        "camera.fy=6400",
+        "camera.u0=2559.5",
+        "camera.v0=1919.5",
+        "sim.duration_s=0.3",
+    ])
+    .unwrap();
+    let base = s.default_base_dir();
+    let out = run_scenario(
+        &s,
+        &base,
+        &RunOptions {
+            features: FeatureMode::Rendered,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(out.rows.len() >= 9, "{} frames", out.rows.len());
+    for row in &out.rows {
+        assert!(
+            row.features.len() == 4 && row.features.iter().all(|f| f.is_some()),
+            "t = {}: features {:?}",
+            row.t,
+            row.features
+        );
+    }
+    let (first, last) = (&out.rows[0], out.rows.last().unwrap());
+    eprintln!(
+        "5120x3840 rendered: {} frames, error {:.2} -> {:.2} mm, stop {:?}",
+        out.rows.len(),
+        first.translation_error_mm,
+        last.translation_error_mm,
+        out.summary.stop_reason
+    );
+    assert!(last.translation_error_mm < first.translation_error_mm);
+}
