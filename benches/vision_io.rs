@@ -1,11 +1,12 @@
-//! Per-frame cost of the vision I/O: render + read-back at two sizes, and dot extraction on
-//! the full image and in ROI-tracking mode. Run with `cargo bench --bench vision_io`.
+//! Per-frame cost of the vision I/O: render + read-back at two sizes and of the tracked
+//! windows alone (what a tracked frame of a run draws), and dot extraction on the full image
+//! and in ROI-tracking mode. Run with `cargo bench --bench vision_io`.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use homography_servo::camera::Intrinsics;
 use homography_servo::features::{FeatureConfig, FeatureDetector};
 use homography_servo::na::{Point3, Vector3};
-use homography_servo::render::{look_at, RenderConfig, Renderer};
+use homography_servo::render::{look_at, PixelRect, RenderConfig, Renderer};
 use homography_servo::target::Target;
 
 fn ensure_xdg() {
@@ -40,6 +41,23 @@ fn bench(c: &mut Criterion) {
             b.iter(|| black_box(r.render_camera(&intr, &pose).expect("render")))
         });
     }
+    // A tracked frame: only the windows the detector will look in are drawn and read back.
+    let intr = Intrinsics::centered(800.0, 640, 480);
+    let mut frame = r.render_camera(&intr, &pose).expect("render");
+    let mut det = FeatureDetector::default();
+    det.detect(&frame, &target).expect("dots");
+    let rects: Vec<PixelRect> = det
+        .tracked_windows(&target, 640, 480)
+        .expect("tracked")
+        .iter()
+        .map(|b| PixelRect::from_corners(b[0], b[1], b[2], b[3]))
+        .collect();
+    g.bench_function("640x480_tracked_windows", |b| {
+        b.iter(|| {
+            let drawn = r.render_camera_into(&intr, &pose, Some(&rects), &mut frame);
+            black_box(drawn.expect("render"))
+        })
+    });
     // The other render paths at 640×480, for information.
     let intr = Intrinsics::centered(800.0, 640, 480);
     for (name, cfg) in [

@@ -109,8 +109,8 @@ fn worst_pixel_error(img: &RgbaImage, h: &Matrix3<f64>, target: &Target) -> (f64
     for (x, y, p) in img.enumerate_pixels() {
         if let Some(e) = expected_pixel(&hinv, target, x as f64, y as f64) {
             n += 1;
-            for k in 0..3 {
-                worst = worst.max((p.0[k] as f64 - e[k]).abs());
+            for (got, want) in p.0.iter().zip(&e) {
+                worst = worst.max((*got as f64 - want).abs());
             }
         }
     }
