@@ -1,4 +1,4 @@
-//! Dot detection, sub-pixel centroids, identity and ROI tracking (issue 5).
+//! Dot detection, sub-pixel centroids, identity and ROI tracking.
 //!
 //! Pipeline of [`FeatureDetector::detect`] on a full image:
 //! 1. grey (luma) image and its histogram; threshold by Otsu (or a fixed level): dark pixels
@@ -21,8 +21,14 @@
 //!    the homography wants.
 //!
 //! Anything that could give a wrong assignment is an error instead ([`FeatureError`]).
+//! Dot sizes: a component is a dot candidate when its area lies between the areas of the
+//! smallest and the largest dot the detector accepts ([`FeatureDetector::dot_radius_range_px`],
+//! derived from the image size and the target in [`size`]); dark spots smaller than that are
+//! reported as [`FeatureError::TooSmall`].
+//!
 //! ROI mode: after a success, the next frame first looks only in windows around the previous
-//! dots (same threshold), and falls back to the full image when any window fails.
+//! dots (same threshold), and falls back to the full image when any window fails. The windows
+//! are public ([`FeatureDetector::tracked_windows`]) so that a renderer can draw only them.
 
 mod blob;
 pub mod persp;

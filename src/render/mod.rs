@@ -1,15 +1,19 @@
-//! Off-screen wgpu renderer of the target and the arm (issue 5).
+//! Off-screen wgpu renderer of the target and the arm.
 //!
 //! One [`Renderer`] holds the wgpu device, the pipelines (target: textured, bare plane,
-//! analytic dot quads; Lambert-shaded meshes; ground), the render targets, the read-back
-//! buffer and the GPU copies of the target and of every mesh drawn so far; all of it is
-//! created once and reused every frame. [`Renderer::render_camera`] draws what the camera in
-//! hand sees (the target on the background colour) with the projection built from A
-//! ([`projection_matrix`]) so that a point lands exactly on `Intrinsics::project` (pixel
-//! (0, 0) = centre of the top-left pixel), with a depth buffer and anti-aliasing: the
-//! generated dots are drawn analytically (each pixel gets the exact fraction of its footprint
-//! the dot covers, `shaders/target.wgsl`), a texture (custom, or the generated one when
-//! `analytic_dots` is off) is mip-mapped; MSAA 4× is optional. Values are linear (not sRGB),
+//! analytic dot quads, with and without depth test; region fill; Lambert-shaded meshes;
+//! ground; each built on first use), the render targets, the read-back buffer and the GPU
+//! copies of the target and of every mesh drawn so far; all of it is created once and reused
+//! every frame. [`Renderer::render_camera`] draws what the camera in hand sees (the target on
+//! the background colour) with the projection built from A ([`projection_matrix`]) so that a
+//! point lands exactly on `Intrinsics::project` (pixel (0, 0) = centre of the top-left
+//! pixel), with anti-aliasing: the generated dots are drawn analytically (each pixel gets the
+//! exact fraction of its footprint the dot covers, `shaders/target.wgsl`, on one square per
+//! dot that never overlaps another dot's nor leaves the plane, so any dot radius up to half
+//! the spacing draws a whole disc), a texture (custom, or the generated one when
+//! `analytic_dots` is off) is mip-mapped; MSAA 4× is optional.
+//! [`Renderer::render_camera_into`] redraws and reads back only some rectangles of a frame
+//! (the dots being tracked), with the whole frame's pixels there. Values are linear (not sRGB),
 //! so an edge pixel is the linear blend of dot and plane by covered area, which the sub-pixel
 //! centroids of [`crate::features`] rely on. [`Renderer::render_outside`] adds the ground
 //! plane and meshes (e.g. the arm's links) for a third-person view.
