@@ -1,7 +1,7 @@
 // The planar target. Two fragment entry points:
 // - fs_plane + fs_dot: the generated dot pattern drawn analytically: the bare plane, then one
-//   small quad per dot in which each pixel gets the exact area fraction of its (box)
-//   footprint covered by the dot, for a locally straight dot edge:
+//   quad per dot in which each pixel gets the exact area fraction of its (box) footprint
+//   covered by the dot, for a locally straight dot edge:
 //   the footprint on the plane is spanned by the screen derivatives of the plane coordinates,
 //   so the signed distance to a dot edge varies over the pixel as sd0 + gx*x + gy*y with
 //   x, y uniform in [-1/2, 1/2]; the covered fraction is the CDF of that sum (trapezoid law).
@@ -66,20 +66,26 @@ fn fs_plane(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<
 }
 
 // P(a*X + b*Y < s) for X, Y uniform on [-1/2, 1/2], a >= b > 0: the second difference of
-// the squared ramp, branch-free (b is kept >= a/1000 by the caller).
+// the squared ramp, branch-free (b is kept >= a/1000 by the caller). Exactly 0 or 1 once
+// |s| >= (a + b) / 2: there the four squares are large next to 2ab and their difference in
+// f32 would lose the digits (a pixel deep inside a dot seen nearly along a grid axis came
+// out several per cent light).
 fn ramp2(x: f32) -> f32 {
     let r = max(x, 0.0);
     return r * r;
 }
 
 fn box_cdf(s: f32, a: f32, b: f32) -> f32 {
-    let t = s + 0.5 * (a + b);
+    let h = 0.5 * (a + b);
+    let t = s + h;
     let v = ramp2(t) - ramp2(t - a) - ramp2(t - b) + ramp2(t - a - b);
-    return clamp(v / (2.0 * a * b), 0.0, 1.0);
+    let inside = clamp(v / (2.0 * a * b), 0.0, 1.0);
+    return select(select(inside, 1.0, s >= h), 0.0, s <= -h);
 }
 
-// One dot's quad (a square of side 4 r around it, drawn over the plane with a depth bias):
-// plane colour blended with the dot colour by the covered fraction of the pixel.
+// One dot's quad (a square around it reaching half-way to the nearest other dot at most, so
+// that no two quads overlap, and clipped to the plane; drawn over the plane): plane colour
+// blended with the dot colour by the covered fraction of the pixel.
 @fragment
 fn fs_dot(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
     let jx = dpdx(in.plane);
@@ -95,4 +101,18 @@ fn fs_dot(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f3
     let b = max(min(gx, gy), 1e-3 * a);
     let rgb = mix(dots.plane_color.rgb, dots.color[i].rgb, box_cdf(g.z - dist, a, b));
     return vec4<f32>(select(draw.color.rgb, rgb, front), 1.0);
+}
+
+// A constant colour over the whole viewport (one triangle from the vertex index): the
+// background of a region redrawn without clearing the rest of the image.
+@vertex
+fn vs_fill(@builtin(vertex_index) i: u32) -> @builtin(position) vec4<f32> {
+    let x = f32(i32(i & 1u) * 4 - 1);
+    let y = f32(i32(i >> 1u) * 4 - 1);
+    return vec4<f32>(x, y, 0.5, 1.0);
+}
+
+@fragment
+fn fs_fill() -> @location(0) vec4<f32> {
+    return draw.color;
 }

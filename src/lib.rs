@@ -23,6 +23,7 @@ pub mod render;
 pub mod report;
 pub mod robot;
 pub mod scenario;
+pub mod sensor;
 pub mod sim;
 pub mod study;
 pub mod target;

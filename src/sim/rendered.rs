@@ -1,15 +1,23 @@
 //! The rendered feature source: the wgpu camera view of the target, the dot detector on
 //! it, and optional seeded pixel noise on the detected centres.
+//!
+//! While the detector tracks the dots, a frame draws and reads back only the windows it will
+//! look in ([`FeatureDetector::tracked_windows`]), into one image kept between frames; the
+//! pixels there are the ones a whole frame has, so the result is the whole frame's. When
+//! the tracked search fails, the whole frame is drawn and searched. A degraded camera
+//! ([`crate::sensor::Degradation`]: intensity noise, blur) always draws whole frames, so
+//! that the blur never reads pixels of an older frame.
 
 use crate::camera::Intrinsics;
 use crate::features::{FeatureConfig, FeatureDetector};
 use crate::na::{Isometry3, Point2};
-use crate::render::{RenderConfig, Renderer};
+use crate::render::{PixelRect, RenderConfig, RenderError, Renderer};
 use crate::target::Target;
 
 use super::runner::RunError;
 use super::source::{FeatureLoss, FeatureSource};
 use crate::outcome::Stage;
+use crate::sensor::Degradation;
 
 /// Renders the camera view and detects the dots.
 pub struct RenderedFeatures {
@@ -17,8 +25,16 @@ pub struct RenderedFeatures {
     detector: FeatureDetector,
     target: Target,
     intrinsics: Intrinsics,
-    last_image: Option<image::RgbaImage>,
+    /// The frame buffer, reused; outside the tracked windows it may hold older frames.
+    image: image::RgbaImage,
+    /// What the camera does to each picture before detection.
+    degradation: Degradation,
+    /// Wall time spent rendering so far, seconds.
     render_seconds: f64,
+}
+
+fn render_loss(e: RenderError) -> FeatureLoss {
+    FeatureLoss::failed(Stage::Render, e.to_string())
 }
 
 impl RenderedFeatures {
@@ -39,19 +55,21 @@ impl RenderedFeatures {
             detector,
             target,
             intrinsics,
-            last_image: None,
+            image: image::RgbaImage::new(0, 0),
+            degradation: Degradation::none(),
             render_seconds: 0.0,
         })
+    }
+
+    /// The same source with a degraded camera (intensity noise, blur).
+    pub fn with_degradation(mut self, degradation: Degradation) -> Self {
+        self.degradation = degradation;
+        self
     }
 
     /// The adapter in use.
     pub fn adapter_info(&self) -> String {
         self.renderer.adapter_info()
-    }
-
-    /// The last rendered camera image.
-    pub fn last_image(&self) -> Option<&image::RgbaImage> {
-        self.last_image.as_ref()
     }
 
     /// The renderer (for outside views).
@@ -62,22 +80,53 @@ impl RenderedFeatures {
 
 impl FeatureSource for RenderedFeatures {
     fn observe(&mut self, t_wc: &Isometry3<f64>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
-        let t0 = std::time::Instant::now();
-        let rendered = self
-            .renderer
-            .render_camera(&self.intrinsics, t_wc)
-            .map_err(|e| FeatureLoss::failed(Stage::Render, e.to_string()));
-        self.render_seconds += t0.elapsed().as_secs_f64();
-        let img = rendered?;
-        let found = self.detector.detect(&img, &self.target);
-        self.last_image = Some(img);
-        found
+        let (w, h) = (self.intrinsics.width, self.intrinsics.height);
+        let mut whole = false;
+        let windows = if self.degradation.is_none() {
+            self.detector.tracked_windows(&self.target, w, h)
+        } else {
+            None
+        };
+        if let Some(windows) = windows {
+            let rects: Vec<PixelRect> = windows
+                .iter()
+                .map(|b| PixelRect::from_corners(b[0], b[1], b[2], b[3]))
+                .collect();
+            let partial = self.render(t_wc, Some(&rects))?;
+            if let Some(f) = self.detector.detect_tracked(&self.image, &self.target) {
+                return Ok(f.pixels);
+            }
+            whole = !partial;
+        }
+        if !whole {
+            self.render(t_wc, None)?;
+            self.degradation.apply(&mut self.image);
+        }
+        self.detector
+            .detect_full(&self.image, &self.target)
             .map(|f| f.pixels)
             .map_err(|e| FeatureLoss::lost(e.to_string()))
     }
 
     fn render_seconds(&self) -> f64 {
         self.render_seconds
+    }
+}
+
+impl RenderedFeatures {
+    /// Draw (the `rects` of) the camera view into the kept image; timed as rendering.
+    fn render(
+        &mut self,
+        t_wc: &Isometry3<f64>,
+        rects: Option<&[PixelRect]>,
+    ) -> Result<bool, FeatureLoss> {
+        let t0 = std::time::Instant::now();
+        let drawn = self
+            .renderer
+            .render_camera_into(&self.intrinsics, t_wc, rects, &mut self.image)
+            .map_err(render_loss);
+        self.render_seconds += t0.elapsed().as_secs_f64();
+        drawn
     }
 }
 

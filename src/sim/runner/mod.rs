@@ -22,6 +22,7 @@ use crate::render::{look_at, MeshDraw, RenderError, Renderer};
 use crate::report::{save_png_atomic, ReportError, Summary, TelemetryRow};
 use crate::robot::RobotError;
 use crate::scenario::{Scenario, ScenarioError, SimMode};
+use crate::sensor::Degradation;
 use crate::target::Target;
 
 pub use build::{arm_loop_config, free_flying_config, intrinsics_of, load_arm, target_of};
@@ -282,13 +283,16 @@ fn run_on_arm(
                 cfg.points_world.clone(),
                 s.camera.pixel_noise_px,
                 s.sim.seed,
-            );
+            )
+            .with_distortion(s.camera.distortion);
             let outcome = run_arm(&mut arm, &mut src, &cfg, watch)?;
             Ok((outcome, None, None, limits))
         }
         FeatureMode::Rendered => {
+            let degradation = Degradation::new(s.camera.blur_px, s.camera.image_noise, s.sim.seed);
             let mut src = NoisyRendered {
-                inner: RenderedFeatures::new(target.clone(), intr, s.camera.samples)?,
+                inner: RenderedFeatures::new(target.clone(), intr, s.camera.samples)?
+                    .with_degradation(degradation),
                 noise: ProjectedNoise::new(s.camera.pixel_noise_px, s.sim.seed),
             };
             let adapter = src.inner.adapter_info();
