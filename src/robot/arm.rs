@@ -264,7 +264,12 @@ impl Arm {
             path: path.to_string(),
             message: e.to_string(),
         })?;
-        let model = Model::new(path, robot, camera_link)?;
+        let mut robot = robot;
+        let camera_link = match &cfg.camera_mount {
+            Some(m) => mount_camera(&mut robot, path, m)?,
+            None => camera_link,
+        };
+        let model = Model::new(path, robot, camera_link, &cfg.joint_overrides)?;
         let robot = &model.robot;
         let nlinks = robot.links.len();
         let on_path: Vec<bool> = (0..robot.joints.len())
@@ -300,19 +305,12 @@ impl Arm {
                 ));
             }
         }
-        // Freeze off-path movable joints at their default (also in k, for link poses).
-        let default_q = |j: &urdf_rs::Joint| -> f64 {
-            if j.joint_type == urdf_rs::JointType::Continuous || j.limit.lower >= j.limit.upper {
-                0.0
-            } else {
-                0.0f64.clamp(j.limit.lower, j.limit.upper)
-            }
-        };
-        for (ji, j) in robot.joints.iter().enumerate() {
-            if is_movable(&j.joint_type) && !on_path[ji] {
-                if let Some(node) = full_chain.find(&j.name) {
-                    node.set_joint_position_unchecked(default_q(j));
-                }
+        // Hold off-path movable joints (fixed by the configuration, following their mimic
+        // leader, or at their default), in k too for link poses.
+        let held = held_positions(&model, &on_path, &cfg.fixed_joints)?;
+        for (&ji, &q) in &held {
+            if let Some(node) = full_chain.find(&robot.joints[ji].name) {
+                node.set_joint_position_unchecked(q);
             }
         }
 
@@ -353,8 +351,8 @@ impl Arm {
                     });
                     link_body[c] = Some((bodies.len() - 1, Isometry3::identity()));
                 } else {
-                    let motion = if is_movable(&j.joint_type) {
-                        joint_motion(j, default_q(j))
+                    let motion = if let Some(&q) = held.get(&ji) {
+                        joint_motion(j, q)
                     } else {
                         Isometry3::identity()
                     };
@@ -1014,6 +1012,160 @@ impl Arm {
                 iterations: it,
             })
         }
+    }
+}
+
+/// Name of the optical frame link a [`CameraMount`](super::CameraMount) adds.
+pub const MOUNT_LINK: &str = "camera_mount_optical_frame";
+
+/// Add the mount's optical frame to `robot` as a massless link on a fixed joint from the
+/// mount's parent link; returns the new link's name.
+fn mount_camera(
+    robot: &mut urdf_rs::Robot,
+    path: &str,
+    mount: &super::CameraMount,
+) -> Result<&'static str, RobotError> {
+    let invalid = |message: String| RobotError::Invalid {
+        path: path.to_string(),
+        element: "camera_mount".into(),
+        message,
+    };
+    if !robot.links.iter().any(|l| l.name == mount.parent) {
+        let names: Vec<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
+        return Err(invalid(format!(
+            "parent link '{}' not found (links: {})",
+            mount.parent,
+            names.join(", ")
+        )));
+    }
+    if robot.links.iter().any(|l| l.name == MOUNT_LINK) {
+        return Err(invalid(format!(
+            "the URDF already has a link named '{MOUNT_LINK}'"
+        )));
+    }
+    if !mount.xyz.iter().chain(&mount.rpy).all(|x| x.is_finite()) {
+        return Err(invalid("xyz/rpy not finite".into()));
+    }
+    robot.links.push(urdf_rs::Link {
+        name: MOUNT_LINK.into(),
+        inertial: Default::default(),
+        visual: Vec::new(),
+        collision: Vec::new(),
+    });
+    robot.joints.push(urdf_rs::Joint {
+        name: format!("{MOUNT_LINK}_joint"),
+        joint_type: urdf_rs::JointType::Fixed,
+        origin: urdf_rs::Pose {
+            xyz: urdf_rs::Vec3(mount.xyz),
+            rpy: urdf_rs::Vec3(mount.rpy),
+        },
+        parent: urdf_rs::LinkName {
+            link: mount.parent.clone(),
+        },
+        child: urdf_rs::LinkName {
+            link: MOUNT_LINK.into(),
+        },
+        axis: Default::default(),
+        limit: Default::default(),
+        calibration: None,
+        dynamics: None,
+        mimic: None,
+        safety_controller: None,
+    });
+    Ok(MOUNT_LINK)
+}
+
+/// Positions of the movable joints off the camera path, which are held: the configured
+/// value (`fixed`, within the joint's limits), `multiplier · leader + offset` for a
+/// `<mimic>` joint, or the default (0 clamped into the limits).
+fn held_positions(
+    model: &Model,
+    on_path: &[bool],
+    fixed: &std::collections::BTreeMap<String, f64>,
+) -> Result<HashMap<usize, f64>, RobotError> {
+    let robot = &model.robot;
+    let index_of = |name: &str| robot.joints.iter().position(|j| j.name == name);
+    for (name, &v) in fixed {
+        let el = format!("fixed_joints.{name}");
+        let Some(ji) = index_of(name).filter(|&ji| is_movable(&robot.joints[ji].joint_type))
+        else {
+            return Err(model.invalid(el, "names no movable joint of the URDF".into()));
+        };
+        let j = &robot.joints[ji];
+        if on_path[ji] {
+            return Err(model.invalid(
+                el,
+                "is a joint of the camera chain (the controller moves it)".into(),
+            ));
+        }
+        if let Some(m) = &j.mimic {
+            return Err(model.invalid(
+                el,
+                format!("is a mimic joint: it follows '{}', set that one", m.joint),
+            ));
+        }
+        let lim = super::model::limits_of(j, None).map_err(|m| model.invalid(el.clone(), m))?;
+        if !(v.is_finite() && v >= lim.lower && v <= lim.upper) {
+            return Err(model.invalid(
+                el,
+                format!("value {v} outside the joint's limits [{}, {}]", lim.lower, lim.upper),
+            ));
+        }
+    }
+    let mut held = HashMap::new();
+    for (ji, j) in robot.joints.iter().enumerate() {
+        if !is_movable(&j.joint_type) || on_path[ji] {
+            continue;
+        }
+        // Follow the mimic chain to its first leader (bounded: the joints are finite).
+        let (mut scale, mut shift, mut cur) = (1.0, 0.0, ji);
+        for _ in 0..=robot.joints.len() {
+            let Some(m) = &robot.joints[cur].mimic else {
+                break;
+            };
+            let lead = index_of(&m.joint).expect("mimic leader validated");
+            let (k, c) = (m.multiplier.unwrap_or(1.0), m.offset.unwrap_or(0.0));
+            shift += scale * c;
+            scale *= k;
+            cur = lead;
+            if on_path[cur] {
+                return Err(model.invalid(
+                    format!("joint '{}'", j.name),
+                    format!(
+                        "<mimic> follows '{}' of the camera chain: not supported",
+                        robot.joints[cur].name
+                    ),
+                ));
+            }
+        }
+        if robot.joints[cur].mimic.is_some() {
+            return Err(model.invalid(
+                format!("joint '{}'", j.name),
+                "<mimic> joints follow each other in a loop".into(),
+            ));
+        }
+        let lead = &robot.joints[cur];
+        let base = match fixed.get(&lead.name) {
+            Some(&v) => v,
+            None => default_position(lead),
+        };
+        let q = scale * base + shift;
+        if !q.is_finite() {
+            return Err(model.invalid(
+                format!("joint '{}'", j.name),
+                "<mimic multiplier/offset> give a non-finite position".into(),
+            ));
+        }
+        held.insert(ji, q);
+    }
+    Ok(held)
+}
+
+/// 0 clamped into the joint's URDF position limits (0 for a continuous joint).
+fn default_position(j: &urdf_rs::Joint) -> f64 {
+    match super::model::limits_of(j, None) {
+        Ok(l) if l.is_bounded() => l.clamp(0.0),
+        _ => 0.0,
     }
 }
 

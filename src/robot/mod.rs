@@ -19,10 +19,11 @@ pub mod meshes;
 mod model;
 pub mod primitives;
 
-pub use arm::{Arm, ArmState, VisualInstance};
+pub use arm::{Arm, ArmState, VisualInstance, MOUNT_LINK};
 pub use mapping::{JointCommand, MappingConfig, TwistMapper};
 
 use crate::na::Isometry3;
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 /// Everything that can go wrong loading or driving an arm. Messages name the file and
@@ -146,6 +147,40 @@ pub struct PhysicsConfig {
     /// Load visual meshes (set false to skip mesh I/O when only dynamics are needed;
     /// missing mesh files are still reported).
     pub load_visuals: bool,
+    /// The camera's optical frame at a fixed offset from a link, added to the robot without
+    /// editing the URDF (the `camera_link` argument of [`Arm::load`] is then unused).
+    pub camera_mount: Option<CameraMount>,
+    /// Per joint (URDF name): limits that replace the URDF's (and its soft limits).
+    pub joint_overrides: BTreeMap<String, LimitOverride>,
+    /// Per joint off the camera chain (URDF name): the position it is held at (a gripper
+    /// opening). `<mimic>` joints follow their leader's held position.
+    pub fixed_joints: BTreeMap<String, f64>,
+}
+
+/// The camera's optical frame (z forward, x right, y down) at `xyz`, `rpy` (URDF origin
+/// convention) from the link `parent`: a massless link named [`MOUNT_LINK`] on a fixed
+/// joint, as if the URDF had it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraMount {
+    /// The link carrying the camera.
+    pub parent: String,
+    /// Offset from the parent link's frame, metres.
+    pub xyz: [f64; 3],
+    /// Roll, pitch, yaw of the optical frame in the parent link's frame, radians.
+    pub rpy: [f64; 3],
+}
+
+/// Limits of one joint set from the configuration; `None` keeps the URDF's value.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LimitOverride {
+    /// Lower position limit (rad or m).
+    pub lower: Option<f64>,
+    /// Upper position limit (rad or m).
+    pub upper: Option<f64>,
+    /// Velocity limit (rad/s or m/s).
+    pub velocity: Option<f64>,
+    /// Effort limit (N·m or N).
+    pub effort: Option<f64>,
 }
 
 impl Default for PhysicsConfig {
@@ -162,11 +197,15 @@ impl Default for PhysicsConfig {
             solver_iterations: 1,
             pgs_iterations: 16,
             load_visuals: true,
+            camera_mount: None,
+            joint_overrides: BTreeMap::new(),
+            fixed_joints: BTreeMap::new(),
         }
     }
 }
 
-/// Limits of one actuated joint, from the URDF `<limit>` element.
+/// Limits of one actuated joint: the URDF `<limit>` element, its `<safety_controller>`
+/// soft range in place of the position range when present, and any [`LimitOverride`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointLimits {
     /// Lower position limit (rad or m); −∞ for continuous joints.

@@ -1,6 +1,7 @@
 //! URDF validation and the link/joint tree shared by the kinematic and physics builders.
 
-use super::{JointLimits, RobotError};
+use super::{JointLimits, LimitOverride, RobotError};
+use std::collections::BTreeMap;
 use crate::na::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use std::collections::HashMap;
 use urdf_rs::JointType;
@@ -25,6 +26,57 @@ pub(crate) struct Model {
     pub limits: Vec<JointLimits>,
     /// A URDF `floating` joint from the (massless) root: its index.
     pub floating_joint: Option<usize>,
+}
+
+/// The limits of movable joint `j`: its `<limit>` (±∞ position limits for a continuous
+/// joint), the `<safety_controller>` soft range in place of the position range when
+/// present, then any field of `over` in place of the URDF's.
+pub(crate) fn limits_of(
+    j: &urdf_rs::Joint,
+    over: Option<&LimitOverride>,
+) -> Result<JointLimits, String> {
+    let lim = &j.limit;
+    let (mut lower, mut upper) = if j.joint_type == JointType::Continuous {
+        (f64::NEG_INFINITY, f64::INFINITY)
+    } else {
+        (lim.lower, lim.upper)
+    };
+    if let Some(sc) = &j.safety_controller {
+        lower = sc.soft_lower_limit;
+        upper = sc.soft_upper_limit;
+    }
+    let (mut velocity, mut effort) = (lim.velocity, lim.effort);
+    if let Some(o) = over {
+        lower = o.lower.unwrap_or(lower);
+        upper = o.upper.unwrap_or(upper);
+        velocity = o.velocity.unwrap_or(velocity);
+        effort = o.effort.unwrap_or(effort);
+    }
+    let continuous = j.joint_type == JointType::Continuous
+        && lower == f64::NEG_INFINITY
+        && upper == f64::INFINITY;
+    if !continuous && !(lower.is_finite() && upper.is_finite() && lower < upper) {
+        let from = match (over, &j.safety_controller) {
+            (Some(o), _) if o.lower.is_some() || o.upper.is_some() => "the override's",
+            (_, Some(_)) => "<safety_controller soft_lower_limit/soft_upper_limit>",
+            _ => "<limit lower/upper>",
+        };
+        return Err(format!(
+            "position limits [{lower}, {upper}] (from {from}) must be finite with lower < upper"
+        ));
+    }
+    if !(velocity.is_finite() && velocity > 0.0) {
+        return Err(format!("velocity limit {velocity} must be positive"));
+    }
+    if !(effort.is_finite() && effort > 0.0) {
+        return Err(format!("effort limit {effort} must be positive"));
+    }
+    Ok(JointLimits {
+        lower,
+        upper,
+        velocity,
+        effort,
+    })
 }
 
 /// `origin` of a URDF element as an isometry (rpy = fixed-axis roll, pitch, yaw).
@@ -76,7 +128,12 @@ pub(crate) fn inertia_in_link(i: &urdf_rs::Inertial) -> Matrix3<f64> {
 
 impl Model {
     /// Validate `robot` (parsed from `path`) and locate the camera link.
-    pub fn new(path: &str, robot: urdf_rs::Robot, camera_link: &str) -> Result<Self, RobotError> {
+    pub fn new(
+        path: &str,
+        robot: urdf_rs::Robot,
+        camera_link: &str,
+        overrides: &BTreeMap<String, LimitOverride>,
+    ) -> Result<Self, RobotError> {
         let invalid = |element: String, message: String| RobotError::Invalid {
             path: path.to_string(),
             element,
@@ -290,49 +347,30 @@ impl Model {
                 "no movable joint between the root link and the camera link".into(),
             ));
         }
+        for name in overrides.keys() {
+            let movable = robot
+                .joints
+                .iter()
+                .any(|j| j.name == *name && is_movable(&j.joint_type));
+            if !movable {
+                return Err(invalid(
+                    format!("joint_overrides.{name}"),
+                    "names no movable joint of the URDF".into(),
+                ));
+            }
+        }
         let mut limits = Vec::new();
         for &ji in &path_joints {
             let j = &robot.joints[ji];
-            let el = format!("joint '{}'", j.name);
             if j.mimic.is_some() {
                 return Err(invalid(
-                    el,
+                    format!("joint '{}'", j.name),
                     "mimic joints on the camera path are not supported".into(),
                 ));
             }
-            let lim = &j.limit;
-            let (lower, upper) = if j.joint_type == JointType::Continuous {
-                (f64::NEG_INFINITY, f64::INFINITY)
-            } else {
-                if !(lim.lower.is_finite() && lim.upper.is_finite() && lim.lower < lim.upper) {
-                    return Err(invalid(
-                        el,
-                        format!(
-                            "<limit lower=\"{}\" upper=\"{}\"> must be finite with lower < upper",
-                            lim.lower, lim.upper
-                        ),
-                    ));
-                }
-                (lim.lower, lim.upper)
-            };
-            if !(lim.velocity.is_finite() && lim.velocity > 0.0) {
-                return Err(invalid(
-                    el,
-                    format!("<limit velocity=\"{}\"> must be positive", lim.velocity),
-                ));
-            }
-            if !(lim.effort.is_finite() && lim.effort > 0.0) {
-                return Err(invalid(
-                    el,
-                    format!("<limit effort=\"{}\"> must be positive", lim.effort),
-                ));
-            }
-            limits.push(JointLimits {
-                lower,
-                upper,
-                velocity: lim.velocity,
-                effort: lim.effort,
-            });
+            let lim = limits_of(j, overrides.get(&j.name))
+                .map_err(|m| invalid(format!("joint '{}'", j.name), m))?;
+            limits.push(lim);
         }
         Ok(Self {
             path: path.to_string(),
