@@ -2,7 +2,7 @@
 //! multibody (dynamics).
 
 use super::convert::{iso_from_glam, iso_to_glam, rotmat_to_glam, vec_to_glam};
-use super::meshes::{load_mesh, resolve_mesh_path};
+use super::meshes::{load_mesh_parts, resolve_mesh_path};
 use super::model::{axis_of, inertia_in_link, is_movable, joint_motion, pose_of, Model};
 use super::primitives::{box_mesh, capsule_mesh, cylinder_mesh, sphere_mesh};
 use super::{JointLimits, PhysicsConfig, RobotError};
@@ -153,22 +153,85 @@ fn x_to(a: &Vector3<f64>) -> UnitQuaternion<f64> {
     })
 }
 
-fn color_of(v: &urdf_rs::Visual, robot: &urdf_rs::Robot) -> [f32; 4] {
+/// Grey, for visuals without a colour in the URDF or the mesh file.
+const DEFAULT_COLOR: [f32; 4] = [0.7, 0.7, 0.72, 1.0];
+
+/// The URDF `<material>` colour of a visual: inline `<color>`, or the colour of the
+/// robot-level material of that name.
+fn color_of(v: &urdf_rs::Visual, robot: &urdf_rs::Robot) -> Option<[f32; 4]> {
     let from = |c: &urdf_rs::Color| c.rgba.0.map(|x| x as f32);
-    if let Some(m) = &v.material {
-        if let Some(c) = &m.color {
-            return from(c);
+    let m = v.material.as_ref()?;
+    if let Some(c) = &m.color {
+        return Some(from(c));
+    }
+    robot
+        .materials
+        .iter()
+        .find(|g| g.name == m.name)
+        .and_then(|g| g.color.as_ref())
+        .map(from)
+}
+
+/// What the visuals of one link need to know about it.
+struct LinkCtx<'a> {
+    model: &'a Model,
+    base_dir: &'a Path,
+    cfg: &'a PhysicsConfig,
+    body: RigidBodyHandle,
+    /// The link's pose in its body's frame.
+    off: Isometry3<f64>,
+}
+
+/// The visuals of link `l`, one per mesh part: coloured by the URDF material when the
+/// visual has one, else by the mesh file's material, else grey. A visual mesh that cannot
+/// be loaded is replaced by the link's collision geometry (once per link), with a warning
+/// naming the file.
+fn link_visuals(
+    ctx: &LinkCtx<'_>,
+    l: &urdf_rs::Link,
+    cache: &mut MeshCache,
+    out: &mut Vec<VisualTemplate>,
+) -> Result<(), RobotError> {
+    let el = |kind: &str, i: usize| format!("link '{}' {kind} #{i}", l.name);
+    let load = ctx.cfg.load_visuals;
+    let mut fell_back = false;
+    let mut push = |parts: Vec<MeshPart>, origin: &urdf_rs::Pose, scale, color: Option<[f32; 4]>| {
+        for (mesh, part_color) in parts {
+            out.push(VisualTemplate {
+                link: l.name.clone(),
+                mesh,
+                local: ctx.off * pose_of(origin),
+                body: ctx.body,
+                scale,
+                color: color.or(part_color).unwrap_or(DEFAULT_COLOR),
+            });
         }
-        if let Some(c) = robot
-            .materials
-            .iter()
-            .find(|g| g.name == m.name)
-            .and_then(|g| g.color.as_ref())
-        {
-            return from(c);
+    };
+    for (vi, v) in l.visual.iter().enumerate() {
+        let color = color_of(v, &ctx.model.robot);
+        match geometry_mesh(&v.geometry, ctx.base_dir, ctx.cfg, cache, load) {
+            Ok((parts, scale)) => push(parts, &v.origin, scale, color),
+            Err(e) if matches!(v.geometry, urdf_rs::Geometry::Mesh { .. }) => {
+                tracing::warn!(
+                    "{}: {e}; drawing the link's collision geometry instead",
+                    el("visual", vi)
+                );
+                if fell_back {
+                    continue;
+                }
+                fell_back = true;
+                for (ci, c) in l.collision.iter().enumerate() {
+                    let (parts, scale) =
+                        geometry_mesh(&c.geometry, ctx.base_dir, ctx.cfg, cache, load).map_err(
+                            |e| with_element(e, ctx.model, el("collision (visual fallback)", ci)),
+                        )?;
+                    push(parts, &c.origin, scale, color);
+                }
+            }
+            Err(e) => return Err(with_element(e, ctx.model, el("visual", vi))),
         }
     }
-    [0.7, 0.7, 0.72, 1.0]
+    Ok(())
 }
 
 /// Total mass, centre of mass, principal moments and principal frame of a body.
@@ -517,7 +580,7 @@ impl Arm {
         // ---- visuals and colliders ----
         let mut link_bodies = Vec::new();
         let mut visuals = Vec::new();
-        let mut mesh_cache: HashMap<std::path::PathBuf, Arc<TriMesh>> = HashMap::new();
+        let mut mesh_cache = MeshCache::new();
         let group = InteractionGroups::new(
             Group::GROUP_1,
             Group::ALL.difference(Group::GROUP_1),
@@ -530,27 +593,14 @@ impl Arm {
             let body = handles_rb[b];
             link_bodies.push((l.name.clone(), body, off));
             let el = |kind: &str, i: usize| format!("link '{}' {kind} #{i}", l.name);
-            for (vi, v) in l.visual.iter().enumerate() {
-                let local = off * pose_of(&v.origin);
-                let (mesh, scale) = geometry_mesh(
-                    &v.geometry,
-                    base_dir,
-                    cfg,
-                    &mut mesh_cache,
-                    cfg.load_visuals,
-                )
-                .map_err(|e| with_element(e, &model, el("visual", vi)))?;
-                if let Some(mesh) = mesh {
-                    visuals.push(VisualTemplate {
-                        link: l.name.clone(),
-                        mesh,
-                        local,
-                        body,
-                        scale,
-                        color: color_of(v, robot),
-                    });
-                }
-            }
+            let ctx = LinkCtx {
+                model: &model,
+                base_dir,
+                cfg,
+                body,
+                off,
+            };
+            link_visuals(&ctx, l, &mut mesh_cache, &mut visuals)?;
             if cfg.colliders {
                 for (ci, c) in l.collision.iter().enumerate() {
                     let local = off * pose_of(&c.origin);
@@ -1182,22 +1232,30 @@ fn with_element(e: RobotError, model: &Model, element: String) -> RobotError {
     }
 }
 
-type MeshCache = HashMap<std::path::PathBuf, Arc<TriMesh>>;
+/// The parts of a mesh file: a mesh and the file's material colour, if any.
+type MeshPart = (Arc<TriMesh>, Option<[f32; 4]>);
+
+/// Mesh files loaded so far, by path (a file used by several visuals is read once).
+type MeshCache = HashMap<std::path::PathBuf, Arc<Vec<MeshPart>>>;
 
 fn mesh_scale(scale: &Option<urdf_rs::Vec3>) -> [f64; 3] {
     scale.as_ref().map(|s| s.0).unwrap_or([1.0; 3])
 }
 
-fn load_cached(path: &Path, cache: &mut MeshCache) -> Result<Arc<TriMesh>, RobotError> {
+fn load_cached(path: &Path, cache: &mut MeshCache) -> Result<Arc<Vec<MeshPart>>, RobotError> {
     if let Some(m) = cache.get(path) {
         return Ok(m.clone());
     }
-    let m = Arc::new(load_mesh(path, [1.0; 3])?);
+    let parts: Vec<MeshPart> = load_mesh_parts(path)?
+        .into_iter()
+        .map(|p| (Arc::new(p.mesh), p.color))
+        .collect();
+    let m = Arc::new(parts);
     cache.insert(path.to_path_buf(), m.clone());
     Ok(m)
 }
 
-/// The drawable mesh and scale of a URDF geometry (`None` when `load` is false; mesh
+/// The drawable mesh parts and scale of a URDF geometry (none when `load` is false; mesh
 /// files are still resolved so a missing file is reported).
 fn geometry_mesh(
     g: &urdf_rs::Geometry,
@@ -1205,7 +1263,7 @@ fn geometry_mesh(
     cfg: &PhysicsConfig,
     cache: &mut MeshCache,
     load: bool,
-) -> Result<(Option<Arc<TriMesh>>, [f64; 3]), RobotError> {
+) -> Result<(Vec<MeshPart>, [f64; 3]), RobotError> {
     use urdf_rs::Geometry as G;
     let bad = |m: String| RobotError::Mesh {
         path: "<primitive>".into(),
@@ -1247,15 +1305,15 @@ fn geometry_mesh(
                 return Err(bad(format!("mesh scale {s:?} invalid")));
             }
             if !load {
-                return Ok((None, s));
+                return Ok((Vec::new(), s));
             }
-            return Ok((Some(load_cached(&p, cache)?), s));
+            return Ok((load_cached(&p, cache)?.as_ref().clone(), s));
         }
     };
     if !load {
-        return Ok((None, [1.0; 3]));
+        return Ok((Vec::new(), [1.0; 3]));
     }
-    Ok((Some(Arc::new(mesh)), [1.0; 3]))
+    Ok((vec![(Arc::new(mesh), None)], [1.0; 3]))
 }
 
 /// A collider for a URDF collision geometry: (pose of the rapier shape in the geometry
@@ -1283,10 +1341,10 @@ fn collider_of(
         G::Mesh { filename, scale } => {
             let p = resolve_mesh_path(filename, base_dir, &cfg.package_roots)?;
             let s = mesh_scale(scale);
-            let mesh = load_cached(&p, cache)?;
-            let pts: Vec<_> = mesh
-                .positions
+            let parts = load_cached(&p, cache)?;
+            let pts: Vec<_> = parts
                 .iter()
+                .flat_map(|(m, _)| m.positions.iter())
                 .map(|v| {
                     vec_to_glam(&Vector3::new(
                         v[0] as f64 * s[0],

@@ -1,6 +1,7 @@
-//! Mesh files for URDF visuals and collisions: STL (binary or ASCII) and Wavefront OBJ
-//! loaded into [`TriMesh`], and URDF mesh file names (`package://`, `file://`, relative,
-//! absolute) resolved to paths.
+//! Mesh files for URDF visuals and collisions: STL (binary or ASCII), Wavefront OBJ (with
+//! its `.mtl` materials) and Collada `.dae` (through `mesh-loader`, with its materials)
+//! loaded into [`TriMesh`] parts, one per material colour, and URDF mesh file names
+//! (`package://`, `file://`, relative, absolute) resolved to paths.
 
 use super::RobotError;
 use crate::mesh::TriMesh;
@@ -69,32 +70,106 @@ pub fn resolve_mesh_path(
     })
 }
 
-/// Load an STL or OBJ file (by extension, case-insensitive) into a [`TriMesh`], with
-/// `scale` applied per axis (normals follow the inverse-transpose of the scale). A mirror
-/// scale (odd number of negative factors) keeps triangles counter-clockwise from outside.
-pub fn load_mesh(path: &Path, scale: [f64; 3]) -> Result<TriMesh, RobotError> {
-    let ext = path
-        .extension()
+/// One part of a mesh file: the triangles drawn in one material colour.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeshPart {
+    /// The triangles, in the file's frame and units.
+    pub mesh: TriMesh,
+    /// The material's diffuse RGBA colour, when the file gives one.
+    pub color: Option<[f32; 4]>,
+}
+
+/// The lower-case extension of `path`.
+fn extension(path: &Path) -> String {
+    path.extension()
         .and_then(|e| e.to_str())
         .map(|e| e.to_ascii_lowercase())
-        .unwrap_or_default();
-    let mesh = match ext.as_str() {
-        "stl" => load_stl(path)?,
-        "obj" => load_obj(path)?,
+        .unwrap_or_default()
+}
+
+/// Load an STL, OBJ or Collada file (by extension, case-insensitive) as parts, one per
+/// material colour (STL: one uncoloured part). Fails on a file without triangles.
+pub fn load_mesh_parts(path: &Path) -> Result<Vec<MeshPart>, RobotError> {
+    let ext = extension(path);
+    let parts = match ext.as_str() {
+        "stl" => vec![MeshPart {
+            mesh: load_stl(path)?,
+            color: None,
+        }],
+        "obj" => load_obj_parts(path)?,
+        "dae" => load_collada_parts(path)?,
         _ => {
             return Err(RobotError::Mesh {
                 path: path.display().to_string(),
-                message: format!("unsupported mesh format '{ext}' (STL and OBJ are supported)"),
+                message: format!(
+                    "unsupported mesh format '{ext}' (STL, OBJ and Collada .dae are supported)"
+                ),
             })
         }
     };
-    if mesh.indices.is_empty() {
+    let parts = merge_same_colour(parts);
+    if parts.iter().all(|p| p.mesh.indices.is_empty()) {
         return Err(RobotError::Mesh {
             path: path.display().to_string(),
             message: "mesh has no triangles".into(),
         });
     }
+    Ok(parts)
+}
+
+/// Load a mesh file (see [`load_mesh_parts`]) as one mesh with `scale` applied per axis
+/// (normals follow the inverse-transpose of the scale). A mirror scale (odd number of
+/// negative factors) keeps triangles counter-clockwise from outside.
+pub fn load_mesh(path: &Path, scale: [f64; 3]) -> Result<TriMesh, RobotError> {
+    let mut mesh = TriMesh::default();
+    for p in load_mesh_parts(path)? {
+        super::primitives::append(&mut mesh, &p.mesh);
+    }
     Ok(scale_mesh(mesh, scale))
+}
+
+/// Parts with the same colour joined into one (fewer draws); empty parts dropped; the
+/// order of first appearance kept.
+fn merge_same_colour(parts: Vec<MeshPart>) -> Vec<MeshPart> {
+    let mut out: Vec<MeshPart> = Vec::new();
+    for p in parts.into_iter().filter(|p| !p.mesh.indices.is_empty()) {
+        match out.iter_mut().find(|o| o.color == p.color) {
+            Some(o) => super::primitives::append(&mut o.mesh, &p.mesh),
+            None => out.push(p),
+        }
+    }
+    out
+}
+
+/// Load a Collada file with `mesh-loader`: one part per geometry, coloured by its
+/// material's diffuse colour (the document's unit and node transforms applied).
+pub fn load_collada_parts(path: &Path) -> Result<Vec<MeshPart>, RobotError> {
+    let err = |message: String| RobotError::Mesh {
+        path: path.display().to_string(),
+        message,
+    };
+    let scene = mesh_loader::Loader::default()
+        .load_collada(path)
+        .map_err(|e| err(format!("invalid Collada: {e}")))?;
+    let mut parts = Vec::with_capacity(scene.meshes.len());
+    for (i, m) in scene.meshes.iter().enumerate() {
+        let nv = m.vertices.len();
+        if m.faces.iter().flatten().any(|&k| k as usize >= nv) {
+            return Err(err(format!("geometry '{}': index out of range", m.name)));
+        }
+        let mut mesh = TriMesh::default();
+        for f in &m.faces {
+            let v = |k: u32| m.vertices[k as usize];
+            mesh.push_flat_triangle(v(f[0]), v(f[1]), v(f[2]));
+        }
+        let color = scene
+            .materials
+            .get(i)
+            .and_then(|mat| mat.color.diffuse)
+            .filter(|c| c.iter().all(|x| x.is_finite()));
+        parts.push(MeshPart { mesh, color });
+    }
+    Ok(parts)
 }
 
 /// Scale a mesh per axis, fixing normals and winding.
@@ -161,9 +236,11 @@ pub fn load_stl(path: &Path) -> Result<TriMesh, RobotError> {
     })))
 }
 
-/// Load a Wavefront OBJ file (all objects merged, polygons triangulated; file normals
-/// when present, flat face normals otherwise). Materials are ignored.
-pub fn load_obj(path: &Path) -> Result<TriMesh, RobotError> {
+/// Load a Wavefront OBJ file: one part per object, coloured by its `.mtl` material's
+/// diffuse colour (`Kd`, alpha from `d`); polygons triangulated; file normals when present,
+/// flat face normals otherwise. A material library that cannot be read leaves the parts
+/// uncoloured, with a warning naming the file.
+pub fn load_obj_parts(path: &Path) -> Result<Vec<MeshPart>, RobotError> {
     let err = |message: String| RobotError::Mesh {
         path: path.display().to_string(),
         message,
@@ -174,53 +251,68 @@ pub fn load_obj(path: &Path) -> Result<TriMesh, RobotError> {
         ignore_points: true,
         ignore_lines: true,
     };
-    let (models, _materials) =
+    let (models, materials) =
         tobj::load_obj(path, &opts).map_err(|e| err(format!("invalid OBJ: {e}")))?;
-    let mut out = TriMesh::default();
+    let materials = materials.unwrap_or_else(|e| {
+        tracing::warn!(
+            "mesh '{}': materials not loaded ({e}); drawn in the URDF colour",
+            path.display()
+        );
+        Vec::new()
+    });
+    let mut parts = Vec::with_capacity(models.len());
     for model in models {
-        let mesh = model.mesh;
-        let nv = mesh.positions.len() / 3;
-        if mesh.indices.iter().any(|&i| i as usize >= nv) {
-            return Err(err(format!("object '{}': index out of range", model.name)));
-        }
-        let pos = |i: u32| {
-            let i = i as usize * 3;
-            [
-                mesh.positions[i],
-                mesh.positions[i + 1],
-                mesh.positions[i + 2],
-            ]
-        };
-        let part = if mesh.normals.len() == mesh.positions.len() {
-            let mut part = TriMesh {
-                positions: (0..nv as u32).map(pos).collect(),
-                normals: Vec::with_capacity(nv),
-                indices: mesh.indices.clone(),
-            };
-            for i in 0..nv {
-                let n = [
-                    mesh.normals[3 * i],
-                    mesh.normals[3 * i + 1],
-                    mesh.normals[3 * i + 2],
-                ];
-                let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-                part.normals.push(if l > 0.0 && l.is_finite() {
-                    [n[0] / l, n[1] / l, n[2] / l]
-                } else {
-                    [0.0, 0.0, 1.0]
-                });
-            }
-            part
-        } else {
-            flat_mesh(
-                mesh.indices
-                    .chunks_exact(3)
-                    .map(|t| [pos(t[0]), pos(t[1]), pos(t[2])]),
-            )
-        };
-        super::primitives::append(&mut out, &part);
+        let color = model
+            .mesh
+            .material_id
+            .and_then(|i| materials.get(i))
+            .and_then(|m| {
+                let [r, g, b] = m.diffuse?;
+                Some([r, g, b, m.dissolve.unwrap_or(1.0)])
+            })
+            .filter(|c| c.iter().all(|x| x.is_finite()));
+        let mesh = obj_model_mesh(&model).map_err(err)?;
+        parts.push(MeshPart { mesh, color });
     }
-    Ok(out)
+    Ok(parts)
+}
+
+/// The triangles of one OBJ model.
+fn obj_model_mesh(model: &tobj::Model) -> Result<TriMesh, String> {
+    let mesh = &model.mesh;
+    let nv = mesh.positions.len() / 3;
+    if mesh.indices.iter().any(|&i| i as usize >= nv) {
+        return Err(format!("object '{}': index out of range", model.name));
+    }
+    let pos = |i: u32| {
+        let i = i as usize * 3;
+        [
+            mesh.positions[i],
+            mesh.positions[i + 1],
+            mesh.positions[i + 2],
+        ]
+    };
+    if mesh.normals.len() != mesh.positions.len() {
+        return Ok(flat_mesh(
+            mesh.indices
+                .chunks_exact(3)
+                .map(|t| [pos(t[0]), pos(t[1]), pos(t[2])]),
+        ));
+    }
+    let mut part = TriMesh {
+        positions: (0..nv as u32).map(pos).collect(),
+        normals: Vec::with_capacity(nv),
+        indices: mesh.indices.clone(),
+    };
+    for n in mesh.normals.chunks_exact(3) {
+        let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+        part.normals.push(if l > 0.0 && l.is_finite() {
+            [n[0] / l, n[1] / l, n[2] / l]
+        } else {
+            [0.0, 0.0, 1.0]
+        });
+    }
+    Ok(part)
 }
 
 #[cfg(test)]
