@@ -6,9 +6,9 @@ use super::meshes::{load_mesh_parts, resolve_mesh_path};
 use super::model::{axis_of, inertia_in_link, is_movable, joint_motion, pose_of, Model};
 use super::primitives::{box_mesh, capsule_mesh, cylinder_mesh, sphere_mesh};
 use super::{JointLimits, PhysicsConfig, RobotError};
-use crate::geometry::{log_so3, Twist};
+use crate::geometry::Twist;
 use crate::mesh::TriMesh;
-use crate::na::{self, DMatrix, DVector, Isometry3, Matrix3, UnitQuaternion, Vector3, Vector6};
+use crate::na::{self, DMatrix, DVector, Isometry3, Matrix3, UnitQuaternion, Vector3};
 use rapier3d_f64::prelude::{
     ColliderBuilder, GenericJointBuilder, Group, InteractionGroups, InteractionTestMode,
     JointAxesMask, JointAxis, MassProperties, MultibodyJointHandle, PhysicsWorld, RigidBodyBuilder,
@@ -17,6 +17,9 @@ use rapier3d_f64::prelude::{
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
+
+mod ik;
+pub use ik::KEEP_AWAY;
 
 /// One drawable piece of the arm: a mesh in a link, placed in the world.
 ///
@@ -195,18 +198,19 @@ fn link_visuals(
     let el = |kind: &str, i: usize| format!("link '{}' {kind} #{i}", l.name);
     let load = ctx.cfg.load_visuals;
     let mut fell_back = false;
-    let mut push = |parts: Vec<MeshPart>, origin: &urdf_rs::Pose, scale, color: Option<[f32; 4]>| {
-        for (mesh, part_color) in parts {
-            out.push(VisualTemplate {
-                link: l.name.clone(),
-                mesh,
-                local: ctx.off * pose_of(origin),
-                body: ctx.body,
-                scale,
-                color: color.or(part_color).unwrap_or(DEFAULT_COLOR),
-            });
-        }
-    };
+    let mut push =
+        |parts: Vec<MeshPart>, origin: &urdf_rs::Pose, scale, color: Option<[f32; 4]>| {
+            for (mesh, part_color) in parts {
+                out.push(VisualTemplate {
+                    link: l.name.clone(),
+                    mesh,
+                    local: ctx.off * pose_of(origin),
+                    body: ctx.body,
+                    scale,
+                    color: color.or(part_color).unwrap_or(DEFAULT_COLOR),
+                });
+            }
+        };
     for (vi, v) in l.visual.iter().enumerate() {
         let color = color_of(v, &ctx.model.robot);
         match geometry_mesh(&v.geometry, ctx.base_dir, ctx.cfg, cache, load) {
@@ -906,163 +910,6 @@ impl Arm {
             })
             .collect()
     }
-
-    /// Inverse kinematics from several seeds: the mid-range configuration and `extra`
-    /// seeded pseudo-random configurations within the limits (deterministic for `rng_seed`).
-    /// Among the converged solutions it returns the one farthest from the joint limits
-    /// (smallest normalised distance to a limit, maximised), so the loop starts with room to
-    /// move. Fails with the error of the mid-range seed when none converges.
-    pub fn solve_ik_spread(
-        &self,
-        target: &Isometry3<f64>,
-        extra: usize,
-        rng_seed: u64,
-    ) -> Result<Vec<f64>, RobotError> {
-        use rand::{Rng, SeedableRng};
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(rng_seed);
-        let span = |l: &JointLimits| {
-            if l.is_bounded() {
-                (l.lower, l.upper)
-            } else {
-                (-std::f64::consts::PI, std::f64::consts::PI)
-            }
-        };
-        let mid: Vec<f64> = self
-            .limits
-            .iter()
-            .map(|l| {
-                let (a, b) = span(l);
-                0.5 * (a + b)
-            })
-            .collect();
-        let mut seeds = vec![mid];
-        for _ in 0..extra {
-            seeds.push(
-                self.limits
-                    .iter()
-                    .map(|l| {
-                        let (a, b) = span(l);
-                        a + (b - a) * rng.gen_range(0.1..0.9)
-                    })
-                    .collect(),
-            );
-        }
-        let margin = |q: &[f64]| {
-            q.iter()
-                .zip(&self.limits)
-                .filter(|(_, l)| l.is_bounded())
-                .map(|(x, l)| ((x - l.lower).min(l.upper - x)) / (l.upper - l.lower))
-                .fold(f64::INFINITY, f64::min)
-        };
-        let mut best: Option<(f64, Vec<f64>)> = None;
-        let mut first_err = None;
-        for seed in &seeds {
-            match self.solve_ik(target, seed) {
-                Ok(q) => {
-                    let m = margin(&q);
-                    if best.as_ref().is_none_or(|(bm, _)| m > *bm) {
-                        best = Some((m, q));
-                    }
-                }
-                Err(e) => {
-                    first_err.get_or_insert(e);
-                }
-            }
-        }
-        match (best, first_err) {
-            (Some((_, q)), _) => Ok(q),
-            (None, Some(e)) => Err(e),
-            (None, None) => Err(RobotError::BadJointVector("no IK seed".into())),
-        }
-    }
-
-    /// Damped-least-squares (Levenberg–Marquardt) inverse kinematics for the camera pose
-    /// `target`, starting at `seed` and staying within the position limits. Fails unless
-    /// the result is within 1e-6 m and 1e-6 rad of the target.
-    pub fn solve_ik(&self, target: &Isometry3<f64>, seed: &[f64]) -> Result<Vec<f64>, RobotError> {
-        self.check_q(seed)?;
-        if !target.to_homogeneous().iter().all(|x| x.is_finite()) {
-            return Err(RobotError::BadJointVector("IK target is not finite".into()));
-        }
-        let n = self.dof();
-        let clamp = |q: &mut [f64]| {
-            for (qi, l) in q.iter_mut().zip(&self.limits) {
-                *qi = l.clamp(*qi);
-            }
-        };
-        let err_of = |t: &Isometry3<f64>| -> Vector6<f64> {
-            let ep = target.translation.vector - t.translation.vector;
-            let er = log_so3(&(target.rotation * t.rotation.inverse()).to_rotation_matrix());
-            Vector6::new(ep.x, ep.y, ep.z, er.x, er.y, er.z)
-        };
-        let mut q = seed.to_vec();
-        clamp(&mut q);
-        let (mut t, mut jac) = self.camera_pose_and_jacobian(&q);
-        let mut e = err_of(&t);
-        let mut lambda = 1e-2;
-        let max_iter = 1000;
-        let mut it = 0;
-        while it < max_iter {
-            if e.fixed_rows::<3>(0).norm() < 1e-9 && e.fixed_rows::<3>(3).norm() < 1e-9 {
-                break;
-            }
-            it += 1;
-            let jjt = &jac * jac.transpose();
-            let mut accepted = false;
-            for _ in 0..12 {
-                let a = &jjt + DMatrix::identity(6, 6) * (lambda * lambda);
-                let Some(y) = a
-                    .cholesky()
-                    .map(|c| c.solve(&DVector::from_column_slice(e.as_slice())))
-                else {
-                    lambda *= 10.0;
-                    continue;
-                };
-                let dq = jac.transpose() * y;
-                let mut qn: Vec<f64> = q.iter().zip(dq.iter()).map(|(a, b)| a + b).collect();
-                clamp(&mut qn);
-                let (tn, jn) = self.camera_pose_and_jacobian(&qn);
-                let en = err_of(&tn);
-                if en.norm() < e.norm() {
-                    q = qn;
-                    t = tn;
-                    jac = jn;
-                    e = en;
-                    lambda = (lambda * 0.3).max(1e-9);
-                    accepted = true;
-                    break;
-                }
-                lambda *= 4.0;
-            }
-            if !accepted {
-                break;
-            }
-        }
-        let _ = (t, n);
-        let (pe, re) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
-        if pe < 1e-6 && re < 1e-6 && q.iter().all(|x| x.is_finite()) {
-            // Revolute joints: the same pose with each angle taken by whole turns as close
-            // to the seed as the limits allow (away from the ±2π ends of wide ranges).
-            let tau = std::f64::consts::TAU;
-            for (((qi, l), s0), kind) in q.iter_mut().zip(&self.limits).zip(seed).zip(&self.kinds) {
-                if *kind == Kind::Prismatic {
-                    continue;
-                }
-                let k = ((*qi - s0) / tau).round();
-                let cand = *qi - k * tau;
-                if k != 0.0 && cand >= l.lower && cand <= l.upper {
-                    *qi = cand;
-                }
-            }
-            Ok(q)
-        } else {
-            Err(RobotError::IkNoConvergence {
-                pos_err: pe,
-                rot_err: re,
-                iterations: it,
-            })
-        }
-    }
 }
 
 /// Name of the optical frame link a [`CameraMount`](super::CameraMount) adds.
@@ -1137,8 +984,7 @@ fn held_positions(
     let index_of = |name: &str| robot.joints.iter().position(|j| j.name == name);
     for (name, &v) in fixed {
         let el = format!("fixed_joints.{name}");
-        let Some(ji) = index_of(name).filter(|&ji| is_movable(&robot.joints[ji].joint_type))
-        else {
+        let Some(ji) = index_of(name).filter(|&ji| is_movable(&robot.joints[ji].joint_type)) else {
             return Err(model.invalid(el, "names no movable joint of the URDF".into()));
         };
         let j = &robot.joints[ji];
@@ -1158,7 +1004,10 @@ fn held_positions(
         if !(v.is_finite() && v >= lim.lower && v <= lim.upper) {
             return Err(model.invalid(
                 el,
-                format!("value {v} outside the joint's limits [{}, {}]", lim.lower, lim.upper),
+                format!(
+                    "value {v} outside the joint's limits [{}, {}]",
+                    lim.lower, lim.upper
+                ),
             ));
         }
     }

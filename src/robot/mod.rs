@@ -19,7 +19,7 @@ pub mod meshes;
 mod model;
 pub mod primitives;
 
-pub use arm::{Arm, ArmState, VisualInstance, MOUNT_LINK};
+pub use arm::{Arm, ArmState, VisualInstance, KEEP_AWAY, MOUNT_LINK};
 pub use mapping::{JointCommand, MappingConfig, TwistMapper};
 
 use crate::na::Isometry3;
@@ -106,6 +106,18 @@ pub enum RobotError {
         rot_err: f64,
         /// Iterations used.
         iterations: usize,
+    },
+    /// A pose the arm reaches only with a joint past its limits.
+    #[error("out of reach within the joint limits: joint '{joint}' would need {value:.4}, outside its limits [{lower:.4}, {upper:.4}]")]
+    BlockedByLimit {
+        /// The joint whose limit blocks the pose.
+        joint: String,
+        /// The position it would need.
+        value: f64,
+        /// Its lower limit.
+        lower: f64,
+        /// Its upper limit.
+        upper: f64,
     },
     /// A configuration value is invalid (non-positive dt, non-finite gravity, …).
     #[error("invalid physics configuration: {0}")]

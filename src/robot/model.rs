@@ -1,8 +1,8 @@
 //! URDF validation and the link/joint tree shared by the kinematic and physics builders.
 
 use super::{JointLimits, LimitOverride, RobotError};
-use std::collections::BTreeMap;
 use crate::na::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
+use std::collections::BTreeMap;
 use std::collections::HashMap;
 use urdf_rs::JointType;
 
