@@ -18,10 +18,10 @@ mod validate;
 pub use error::{Problem, ScenarioError};
 pub use motion::{standoff_pose, DesiredMotion};
 pub use sections::{
-    default_target_pose, CameraConfig, ControlConfig, DesiredConfig, DesiredKind, EstimatorConfig,
-    EstimatorForm, FeatureLossPolicy, Gain, InitialConfig, InitialDepth, OutputConfig, PoseConfig,
-    ReferenceConfig, ReferenceKind, RobotConfig, SimConfig, SimMode, StopCriteria, TargetConfig,
-    TargetPattern, Waypoint,
+    default_target_pose, CameraConfig, CameraMountConfig, ControlConfig, DesiredConfig,
+    DesiredKind, EstimatorConfig, EstimatorForm, FeatureLossPolicy, Gain, InitialConfig,
+    InitialDepth, JointOverrideConfig, OutputConfig, PoseConfig, ReferenceConfig, ReferenceKind,
+    RobotConfig, SimConfig, SimMode, StopCriteria, TargetConfig, TargetPattern, Waypoint,
 };
 
 use crate::na::Isometry3;

@@ -8,6 +8,7 @@
 use crate::camera::Intrinsics;
 use crate::na::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 /// A rigid pose: translation in metres and roll-pitch-yaw in radians (URDF convention).
@@ -98,9 +99,57 @@ pub struct RobotConfig {
     /// resolves to `ROOT/NAME/rest`); relative to the scenario file's directory.
     #[serde(default)]
     pub package_roots: Vec<PathBuf>,
+    /// The camera's optical frame at an offset from a link, without editing the URDF
+    /// (`camera_link` is then unused). Default: none (the optical frame is `camera_link`).
+    #[serde(default)]
+    pub camera_mount: Option<CameraMountConfig>,
+    /// Preferred joint posture (one angle per movable joint of the camera chain): inverse
+    /// kinematics picks, among its solutions, the one closest to it that keeps away from
+    /// the limits. Default: none (the solution farthest from the limits).
+    #[serde(default)]
+    pub home: Option<Vec<f64>>,
+    /// Per joint (URDF name): limits replacing the URDF's `<limit>` and soft limits.
+    /// Default: none.
+    #[serde(default)]
+    pub joint_overrides: BTreeMap<String, JointOverrideConfig>,
+    /// Per joint off the camera chain (URDF name): the position it is held at, e.g. a
+    /// gripper opening; `<mimic>` joints follow. Default: none (0 clamped into the limits).
+    #[serde(default)]
+    pub fixed_joints: BTreeMap<String, f64>,
 }
 
-fn default_camera_link() -> String {
+/// `[robot.camera_mount]`: the optical frame (z forward, x right, y down) at `xyz`, `rpy`
+/// (URDF origin convention) from the link `parent`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraMountConfig {
+    /// The URDF link carrying the camera.
+    pub parent: String,
+    /// Offset from the parent link's frame, metres. Default [0, 0, 0].
+    #[serde(default)]
+    pub xyz: [f64; 3],
+    /// Roll, pitch, yaw of the optical frame in the parent link's frame, radians.
+    /// Default [0, 0, 0].
+    #[serde(default)]
+    pub rpy: [f64; 3],
+}
+
+/// `robot.joint_overrides.NAME`: limits of one joint; a field left out keeps the URDF's.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointOverrideConfig {
+    /// Lower position limit (rad or m).
+    pub lower: Option<f64>,
+    /// Upper position limit (rad or m).
+    pub upper: Option<f64>,
+    /// Velocity limit (rad/s or m/s), > 0.
+    pub velocity: Option<f64>,
+    /// Effort limit (N·m or N), > 0.
+    pub effort: Option<f64>,
+}
+
+/// The default of `robot.camera_link`.
+pub(crate) fn default_camera_link() -> String {
     "camera_optical_frame".to_string()
 }
 

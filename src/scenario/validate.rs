@@ -125,6 +125,22 @@ impl Scenario {
             }
         };
         c.finite_pose("robot.base", &robot.base);
+        if let Some(m) = &robot.camera_mount {
+            c.finite_pose(
+                "robot.camera_mount",
+                &PoseConfig {
+                    xyz: m.xyz,
+                    rpy: m.rpy,
+                },
+            );
+            if robot.camera_link != super::sections::default_camera_link() {
+                c.add(
+                    "robot.camera_link",
+                    &robot.camera_link,
+                    "not used with [robot.camera_mount] (the optical frame is the mount): leave it out",
+                );
+            }
+        }
         if robot.camera_link.trim().is_empty() {
             c.add("robot.camera_link", &robot.camera_link, "must name a link");
         }
@@ -150,13 +166,19 @@ impl Scenario {
                 return None;
             }
         };
-        match movable_joints_to(&model, &robot.camera_link) {
+        let (key, link) = match &robot.camera_mount {
+            Some(m) => ("robot.camera_mount.parent", m.parent.as_str()),
+            None => ("robot.camera_link", robot.camera_link.as_str()),
+        };
+        let dof = match movable_joints_to(&model, link) {
             Ok(n) => Some(n),
             Err(reason) => {
-                c.add("robot.camera_link", &robot.camera_link, reason);
+                c.add(key, link, reason);
                 None
             }
-        }
+        };
+        check_robot_joints(c, robot, &model, link, dof);
+        dof
     }
 
     fn check_camera(&self, c: &mut Checker) {
@@ -585,6 +607,114 @@ impl Scenario {
             self.check_dot_size_and_standoff(c, &poses);
         }
     }
+}
+
+/// `robot.home`, `robot.joint_overrides` and `robot.fixed_joints` against the URDF: known
+/// movable joints, finite values, positive rates, joints held only off the camera chain
+/// (`chain_end` is the link the camera chain ends at).
+fn check_robot_joints(
+    c: &mut Checker,
+    robot: &RobotConfig,
+    model: &urdf_rs::Robot,
+    chain_end: &str,
+    dof: Option<usize>,
+) {
+    use urdf_rs::JointType as T;
+    let movable = |name: &str| {
+        model.joints.iter().find(|j| {
+            j.name == name && matches!(j.joint_type, T::Revolute | T::Continuous | T::Prismatic)
+        })
+    };
+    let names = || {
+        model
+            .joints
+            .iter()
+            .filter(|j| matches!(j.joint_type, T::Revolute | T::Continuous | T::Prismatic))
+            .map(|j| j.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    if let Some(h) = &robot.home {
+        if !h.iter().all(|x| x.is_finite()) {
+            c.add("robot.home", h, "every joint position must be finite");
+        }
+        if let Some(n) = dof.filter(|&n| n != h.len()) {
+            c.add(
+                "robot.home",
+                h,
+                format!(
+                    "has {} entries but the camera chain has {n} movable joints",
+                    h.len()
+                ),
+            );
+        }
+    }
+    for (name, o) in &robot.joint_overrides {
+        let key = format!("robot.joint_overrides.{name}");
+        if movable(name).is_none() {
+            c.add(
+                &key,
+                name,
+                format!("no movable joint of that name (joints: {})", names()),
+            );
+            continue;
+        }
+        let vals = [o.lower, o.upper, o.velocity, o.effort];
+        if !vals.iter().flatten().all(|x| x.is_finite()) {
+            c.add(&key, o, "every value must be finite");
+        }
+        if let (Some(l), Some(u)) = (o.lower, o.upper) {
+            if l >= u {
+                c.add(&key, o, "lower must be below upper");
+            }
+        }
+        for (field, v) in [("velocity", o.velocity), ("effort", o.effort)] {
+            if v.is_some_and(|v| v <= 0.0) {
+                c.add(format!("{key}.{field}"), v, "must be positive");
+            }
+        }
+    }
+    let chain = chain_joints(model, chain_end);
+    for (name, &v) in &robot.fixed_joints {
+        let key = format!("robot.fixed_joints.{name}");
+        let Some(j) = movable(name) else {
+            c.add(
+                &key,
+                v,
+                format!("no movable joint of that name (joints: {})", names()),
+            );
+            continue;
+        };
+        if chain.contains(&j.name.as_str()) {
+            c.add(
+                &key,
+                v,
+                "is a joint of the camera chain (the controller moves it)",
+            );
+        } else if let Some(m) = &j.mimic {
+            c.add(
+                &key,
+                v,
+                format!("is a <mimic> joint: it follows `{}`, set that one", m.joint),
+            );
+        } else if !v.is_finite() {
+            c.add(&key, v, "must be finite");
+        }
+    }
+}
+
+/// Names of the joints on the path from the root link to `link`.
+fn chain_joints<'a>(model: &'a urdf_rs::Robot, link: &str) -> Vec<&'a str> {
+    let mut out = Vec::new();
+    let mut current = link.to_string();
+    while let Some(j) = model.joints.iter().find(|j| j.child.link == current) {
+        if out.len() > model.joints.len() {
+            break;
+        }
+        out.push(j.name.as_str());
+        current = j.parent.link.clone();
+    }
+    out
 }
 
 /// Count the movable (revolute, continuous, prismatic; non-mimic) joints on the path from

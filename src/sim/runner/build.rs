@@ -7,9 +7,9 @@ use crate::camera::Intrinsics;
 use crate::control::{EstimatorConfig, Gains, RegressorForm, ServoConfig};
 use crate::homography::{EstimateOptions, NormalTrackerConfig};
 use crate::na::{Isometry3, Vector3};
-use crate::robot::{Arm, MappingConfig, PhysicsConfig};
+use crate::robot::{Arm, CameraMount, LimitOverride, MappingConfig, PhysicsConfig, RobotError};
 use crate::scenario::{EstimatorForm, InitialDepth, ReferenceKind, Scenario};
-use crate::sim::arm::{apply_initial_condition, ArmLoopConfig, InitialCondition};
+use crate::sim::arm::{ArmLoopConfig, InitialCondition};
 use crate::sim::{DesiredMotion, FreeFlyingConfig};
 use crate::target::Target;
 
@@ -96,6 +96,25 @@ pub fn load_arm(s: &Scenario, base_dir: &Path) -> Result<Arm, RunError> {
             .iter()
             .map(|p| Scenario::resolve_path(base_dir, p))
             .collect(),
+        camera_mount: robot.camera_mount.as_ref().map(|m| CameraMount {
+            parent: m.parent.clone(),
+            xyz: m.xyz,
+            rpy: m.rpy,
+        }),
+        joint_overrides: robot
+            .joint_overrides
+            .iter()
+            .map(|(name, o)| {
+                let o = LimitOverride {
+                    lower: o.lower,
+                    upper: o.upper,
+                    velocity: o.velocity,
+                    effort: o.effort,
+                };
+                (name.clone(), o)
+            })
+            .collect(),
+        fixed_joints: robot.fixed_joints.clone(),
         ..PhysicsConfig::default()
     };
     Ok(Arm::load(
@@ -105,32 +124,46 @@ pub fn load_arm(s: &Scenario, base_dir: &Path) -> Result<Arm, RunError> {
     )?)
 }
 
-pub(super) fn initial_of(s: &Scenario) -> Result<InitialCondition, RunError> {
-    match (&s.initial.joints, &s.initial.camera_pose) {
-        (Some(q), _) => Ok(InitialCondition::Joints(q.clone())),
-        (None, Some(p)) => Ok(InitialCondition::CameraPose {
-            pose: p.to_isometry(),
-            seed: s.initial.ik_seed.clone(),
-        }),
-        (None, None) => Err(RunError::Setup(
+/// The joint angles an arm starts at: `initial.joints`, or inverse kinematics of
+/// `initial.camera_pose` (from `initial.ik_seed` alone when given, else over several seeds
+/// preferring `robot.home`).
+pub(super) fn initial_joints(s: &Scenario, arm: &Arm) -> Result<Vec<f64>, RunError> {
+    let place = |e: RobotError| {
+        RunError::Setup(format!(
+            "[initial] cannot place the arm at camera_pose: {e}"
+        ))
+    };
+    match (
+        &s.initial.joints,
+        &s.initial.camera_pose,
+        &s.initial.ik_seed,
+    ) {
+        (Some(q), _, _) => Ok(q.clone()),
+        (None, Some(p), Some(seed)) => arm.solve_ik(&p.to_isometry(), seed).map_err(place),
+        (None, Some(p), None) => {
+            let home = s.robot.as_ref().and_then(|r| r.home.as_deref());
+            arm.solve_ik_preferring(&p.to_isometry(), home, IK_EXTRA_SEEDS, 0)
+                .map_err(place)
+        }
+        (None, None, _) => Err(RunError::Setup(
             "[initial] needs `joints` or `camera_pose`".into(),
         )),
     }
 }
 
-/// The initial camera pose of a scenario (solving IK on the arm when needed).
+/// Pseudo-random IK seeds tried besides the home and mid-range postures.
+pub(super) const IK_EXTRA_SEEDS: usize = 12;
+
+/// The initial camera pose of a scenario (placing the arm, by IK when needed).
 pub(super) fn initial_camera_pose(
     s: &Scenario,
     arm: Option<&mut Arm>,
 ) -> Result<Isometry3<f64>, RunError> {
     match arm {
         Some(arm) => {
-            let init = initial_of(s)?;
-            apply_initial_condition(arm, &init).map_err(|e| {
-                RunError::Setup(format!(
-                    "[initial] cannot place the arm (unreachable initial pose?): {e}"
-                ))
-            })?;
+            let q = initial_joints(s, arm)?;
+            arm.set_configuration(&q)
+                .map_err(|e| RunError::Setup(format!("[initial] cannot place the arm: {e}")))?;
             Ok(arm.state().camera_pose)
         }
         None => s

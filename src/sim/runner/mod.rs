@@ -9,6 +9,7 @@
 
 mod build;
 mod output;
+mod reach;
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -27,6 +28,7 @@ use crate::target::Target;
 pub use build::{arm_loop_config, free_flying_config, intrinsics_of, load_arm, target_of};
 use build::{desired_of, initial_camera_pose, reference_pose};
 use output::{Outputs, RunWatch};
+pub use reach::describe_joints;
 
 use super::arm::{run_arm, FeatureSource, ProjectedFeatures};
 pub use super::rendered::RenderedFeatures;
@@ -112,7 +114,10 @@ pub struct RunOutput {
 }
 
 /// Checks that need the scene built (not just the file): the URDF loads, the initial pose
-/// is reachable, and the target is in view of the reference, initial and desired cameras.
+/// is reachable, the desired pose (or the desired trajectory, sampled) is reachable within
+/// the joint limits (the notes give the chosen joints and their limit margins; the error
+/// names the joint that blocks an unreachable pose), and the target is in view of the
+/// reference, initial and desired cameras.
 pub fn check_scenario(s: &Scenario, base_dir: &Path) -> Result<Vec<String>, RunError> {
     s.validate(base_dir)?;
     let mut notes = Vec::new();
@@ -132,6 +137,9 @@ pub fn check_scenario(s: &Scenario, base_dir: &Path) -> Result<Vec<String>, RunE
     let pose0 = initial_camera_pose(s, arm.as_mut())?;
     let points = target.dot_centers_world();
     let desired = desired_of(s)?;
+    if let Some(arm) = &arm {
+        notes.extend(reach::reach_notes(s, arm, &arm.joint_state().0, &desired)?);
+    }
     let reference = reference_pose(s, &pose0);
     let dur = s.sim.duration_s;
     for (which, pose) in [
