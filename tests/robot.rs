@@ -421,11 +421,19 @@ fn bad_urdfs_give_clear_errors() {
         m.contains("link 'cam'") && m.contains("two parent joints") && m.contains("jloop"),
         "{m}"
     );
-    // Missing mesh file.
+    // Missing visual mesh file: the link's collision geometry stands in (none here: the
+    // link is drawn without it); when that cannot be loaded either, the error names both.
     let vis = r#"<visual><geometry><mesh filename="package://nopkg/meshes/missing.stl"/></geometry></visual>"#;
-    let m = msg(load_str(&variant("1", "l1", vis, ""), "cam"));
+    let arm = load_str(&variant("1", "l1", vis, ""), "cam").unwrap();
+    assert!(arm.visuals().iter().all(|v| v.link != "l1"));
+    let vis_col = format!(
+        "{vis}<collision><geometry><mesh filename=\"gone.stl\"/></geometry></collision>"
+    );
+    let m = msg(load_str(&variant("1", "l1", &vis_col, ""), "cam"));
     assert!(
-        m.contains("link 'l1' visual #0") && m.contains("missing.stl") && m.contains("not found"),
+        m.contains("link 'l1' collision (visual fallback) #0")
+            && m.contains("gone.stl")
+            && m.contains("not found"),
         "{m}"
     );
     // Zero mass on a moving link.
