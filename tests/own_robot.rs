@@ -39,11 +39,23 @@ fn mount_on_the_flange_reproduces_the_shipped_scenario() {
     let mut shipped = regulation();
     shipped.sim.duration_s = 2.0;
     let mut mounted = shipped.clone();
-    // The shipped optical frame: ee_link → (0.02, 0, 0) → rpy (−π/2, 0, −π/2).
+    // The shipped optical frame: ee_link → camera_mount (a translation) → camera_optical_
+    // joint (a rotation); one offset with that translation and rotation is the same frame.
+    let urdf = urdf_rs::read_file(repo().join("robots/arm6.urdf")).unwrap();
+    let joint = |n: &str| {
+        urdf.joints
+            .iter()
+            .find(|j| j.name == n)
+            .unwrap()
+            .origin
+            .clone()
+    };
+    let (t, r) = (joint("camera_mount"), joint("camera_optical_joint"));
+    assert_eq!((t.rpy.0, r.xyz.0), ([0.0; 3], [0.0; 3]));
     mounted.robot.as_mut().unwrap().camera_mount = Some(CameraMountConfig {
         parent: "ee_link".into(),
-        xyz: [0.02, 0.0, 0.0],
-        rpy: [-1.570796327, 0.0, -1.570796327],
+        xyz: t.xyz.0,
+        rpy: r.rpy.0,
     });
     let opts = RunOptions {
         features: FeatureMode::Projected,
@@ -53,7 +65,10 @@ fn mount_on_the_flange_reproduces_the_shipped_scenario() {
     let a = run_scenario(&shipped, &dir, &opts).unwrap();
     let b = run_scenario(&mounted, &dir, &opts).unwrap();
     assert_eq!(a.rows.len(), 61);
-    assert!(a.rows == b.rows, "telemetry differs between URDF frame and mount");
+    assert!(
+        a.rows == b.rows,
+        "telemetry differs between URDF frame and mount"
+    );
     assert_eq!(a.camera_positions, b.camera_positions);
     // And the mounted frame moved the camera (not a run that stood still).
     let (p0, p1) = (a.camera_positions[0], a.camera_positions[60]);
@@ -114,7 +129,10 @@ fn check_rejects_a_desired_pose_blocked_by_a_limit_and_names_the_joint() {
     let dir = s.default_base_dir();
     // Reachable: the notes give joints and margins for the start and the desired pose.
     let notes = check_scenario(&s, &dir).unwrap().join("\n");
-    assert!(notes.contains("start joints: shoulder_pan_joint = "), "{notes}");
+    assert!(
+        notes.contains("start joints: shoulder_pan_joint = "),
+        "{notes}"
+    );
     assert!(notes.contains("desired joints (t = 0): "), "{notes}");
     assert!(notes.contains("margins"), "{notes}");
     // Start at the IK solution of the initial pose (seeded there) and squeeze the elbow's
@@ -204,7 +222,11 @@ fn ik_prefers_the_solution_closest_to_home_away_from_limits() {
         let q = arm
             .solve_ik_preferring(&target, Some(&home), 12, 0)
             .unwrap();
-        let d = q.iter().zip(s).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let d = q
+            .iter()
+            .zip(s)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
         assert!(d < 1e-5, "home {home:?} gave {q:?}, expected {s:?}");
         let pose = arm.camera_pose_fk(&q);
         assert!((pose.translation.vector - target.translation.vector).norm() < 1e-6);
@@ -219,8 +241,16 @@ fn materials_and_meshes_reach_the_visuals() {
     // OBJ with two .mtl materials: two parts in their Kd colours (alpha from d).
     let base = of("base");
     assert_eq!(base.len(), 2);
-    assert!(close(base[0].color, [0.1, 0.8, 0.2, 1.0]), "{:?}", base[0].color);
-    assert!(close(base[1].color, [0.9, 0.9, 0.1, 0.5]), "{:?}", base[1].color);
+    assert!(
+        close(base[0].color, [0.1, 0.8, 0.2, 1.0]),
+        "{:?}",
+        base[0].color
+    );
+    assert!(
+        close(base[1].color, [0.9, 0.9, 0.1, 0.5]),
+        "{:?}",
+        base[1].color
+    );
     assert_eq!(base[0].mesh.indices.len(), 6);
     assert_eq!(base[1].mesh.indices.len(), 3);
     // Robot-level named material and an inline colour.
@@ -229,7 +259,11 @@ fn materials_and_meshes_reach_the_visuals() {
     // Collada: 4 triangles in its material's diffuse colour, its unit (cm) applied.
     let flange = of("flange");
     assert_eq!(flange.len(), 1);
-    assert!(close(flange[0].color, [0.8, 0.1, 0.1, 1.0]), "{:?}", flange[0].color);
+    assert!(
+        close(flange[0].color, [0.8, 0.1, 0.1, 1.0]),
+        "{:?}",
+        flange[0].color
+    );
     assert_eq!(flange[0].mesh.indices.len(), 12);
     let extent = flange[0]
         .mesh
@@ -243,7 +277,8 @@ fn materials_and_meshes_reach_the_visuals() {
     assert_eq!(finger.len(), 1);
     assert!(close(finger[0].color, [0.0, 0.0, 1.0, 1.0]));
     let xs: Vec<f32> = finger[0].mesh.positions.iter().map(|p| p[0]).collect();
-    let span = xs.iter().cloned().fold(f32::MIN, f32::max) - xs.iter().cloned().fold(f32::MAX, f32::min);
+    let span =
+        xs.iter().cloned().fold(f32::MIN, f32::max) - xs.iter().cloned().fold(f32::MAX, f32::min);
     assert!((span - 0.02).abs() < 1e-6, "collision box x extent {span}");
     // No material anywhere: grey.
     assert!(close(of("finger_right")[0].color, [0.7, 0.7, 0.72, 1.0]));
@@ -282,9 +317,15 @@ fn soft_limits_and_overrides_bound_the_joints_and_are_never_crossed() {
                 last = q[i];
             }
             let l = arm.joint_limits()[i];
-            assert!(worst < 1e-4, "joint {i} dir {dir}: soft limit crossed by {worst}");
+            assert!(
+                worst < 1e-4,
+                "joint {i} dir {dir}: soft limit crossed by {worst}"
+            );
             let bound = if dir > 0.0 { l.upper } else { l.lower };
-            assert!((last - bound).abs() < 0.05, "joint {i} stopped at {last}, not at {bound}");
+            assert!(
+                (last - bound).abs() < 0.05,
+                "joint {i} stopped at {last}, not at {bound}"
+            );
         }
     }
     // Overrides replace the soft range too; an unknown joint is named.
@@ -299,8 +340,12 @@ fn soft_limits_and_overrides_bound_the_joints_and_are_never_crossed() {
     );
     let arm = own_arm(&over).unwrap();
     let l = arm.joint_limits()[0];
-    assert_eq!((l.lower, l.upper, l.velocity, l.effort), (-0.5, 1.0, 0.7, 100.0));
-    over.joint_overrides.insert("nope".into(), LimitOverride::default());
+    assert_eq!(
+        (l.lower, l.upper, l.velocity, l.effort),
+        (-0.5, 1.0, 0.7, 100.0)
+    );
+    over.joint_overrides
+        .insert("nope".into(), LimitOverride::default());
     let e = own_arm(&over).unwrap_err().to_string();
     assert!(e.contains("joint_overrides.nope"), "{e}");
 }
@@ -319,8 +364,14 @@ fn mimic_fingers_follow_the_held_leader_in_physics_and_visuals() {
     let check = |arm: &Arm| {
         let left = local(arm, "finger_left").translation.vector;
         let right = local(arm, "finger_right").translation.vector;
-        assert!((left - Vector3::new(0.03, 0.03, 0.0)).norm() < 1e-9, "{left:?}");
-        assert!((right - Vector3::new(0.03, -0.03, 0.0)).norm() < 1e-9, "{right:?}");
+        assert!(
+            (left - Vector3::new(0.03, 0.03, 0.0)).norm() < 1e-9,
+            "{left:?}"
+        );
+        assert!(
+            (right - Vector3::new(0.03, -0.03, 0.0)).norm() < 1e-9,
+            "{right:?}"
+        );
         // The visual of finger_right sits at its link pose (origin 0.01 along x).
         let link = arm
             .link_poses()
@@ -361,7 +412,10 @@ fn mimic_fingers_follow_the_held_leader_in_physics_and_visuals() {
         let mut cfg = PhysicsConfig::default();
         cfg.fixed_joints.insert(name.into(), v);
         let e = own_arm(&cfg).unwrap_err().to_string();
-        assert!(e.contains(&format!("fixed_joints.{name}")) && e.contains(what), "{e}");
+        assert!(
+            e.contains(&format!("fixed_joints.{name}")) && e.contains(what),
+            "{e}"
+        );
     }
 }
 

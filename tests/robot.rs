@@ -426,9 +426,8 @@ fn bad_urdfs_give_clear_errors() {
     let vis = r#"<visual><geometry><mesh filename="package://nopkg/meshes/missing.stl"/></geometry></visual>"#;
     let arm = load_str(&variant("1", "l1", vis, ""), "cam").unwrap();
     assert!(arm.visuals().iter().all(|v| v.link != "l1"));
-    let vis_col = format!(
-        "{vis}<collision><geometry><mesh filename=\"gone.stl\"/></geometry></collision>"
-    );
+    let vis_col =
+        format!("{vis}<collision><geometry><mesh filename=\"gone.stl\"/></geometry></collision>");
     let m = msg(load_str(&variant("1", "l1", &vis_col, ""), "cam"));
     assert!(
         m.contains("link 'l1' collision (visual fallback) #0")

@@ -55,7 +55,8 @@ pub(crate) fn limits_of(
     let continuous = j.joint_type == JointType::Continuous
         && lower == f64::NEG_INFINITY
         && upper == f64::INFINITY;
-    if !continuous && !(lower.is_finite() && upper.is_finite() && lower < upper) {
+    let bounded = lower.is_finite() && upper.is_finite() && lower < upper;
+    if !(continuous || bounded) {
         let from = match (over, &j.safety_controller) {
             (Some(o), _) if o.lower.is_some() || o.upper.is_some() => "the override's",
             (_, Some(_)) => "<safety_controller soft_lower_limit/soft_upper_limit>",
