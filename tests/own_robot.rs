@@ -166,6 +166,18 @@ fn check_rejects_a_desired_pose_blocked_by_a_limit_and_names_the_joint() {
         .insert("elbow".into(), JointOverrideConfig::default());
     let e = typo.validate(&dir).unwrap_err().to_string();
     assert!(e.contains("robot.joint_overrides.elbow"), "{e}");
+    // Holding a joint of the camera chain is refused with its key.
+    let mut held = s.clone();
+    held.robot
+        .as_mut()
+        .unwrap()
+        .fixed_joints
+        .insert("wrist_1_joint".into(), 0.0);
+    let e = held.validate(&dir).unwrap_err().to_string();
+    assert!(
+        e.contains("robot.fixed_joints.wrist_1_joint") && e.contains("camera chain"),
+        "{e}"
+    );
     // A home posture of the wrong length is refused.
     let mut short = s.clone();
     short.robot.as_mut().unwrap().home = Some(vec![0.0; 3]);

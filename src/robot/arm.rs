@@ -972,14 +972,13 @@ fn mount_camera(
     Ok(MOUNT_LINK)
 }
 
-/// Positions of the movable joints off the camera path, which are held: the configured
-/// value (`fixed`, within the joint's limits), `multiplier · leader + offset` for a
-/// `<mimic>` joint, or the default (0 clamped into the limits).
-fn held_positions(
+/// `fixed`: each name a movable joint off the camera chain, not a mimic, its value within
+/// the joint's limits.
+fn check_fixed_joints(
     model: &Model,
     on_path: &[bool],
     fixed: &std::collections::BTreeMap<String, f64>,
-) -> Result<HashMap<usize, f64>, RobotError> {
+) -> Result<(), RobotError> {
     let robot = &model.robot;
     let index_of = |name: &str| robot.joints.iter().position(|j| j.name == name);
     for (name, &v) in fixed {
@@ -1011,6 +1010,20 @@ fn held_positions(
             ));
         }
     }
+    Ok(())
+}
+
+/// Positions of the movable joints off the camera path, which are held: the configured
+/// value (`fixed`, within the joint's limits), `multiplier · leader + offset` for a
+/// `<mimic>` joint, or the default (0 clamped into the limits).
+fn held_positions(
+    model: &Model,
+    on_path: &[bool],
+    fixed: &std::collections::BTreeMap<String, f64>,
+) -> Result<HashMap<usize, f64>, RobotError> {
+    check_fixed_joints(model, on_path, fixed)?;
+    let robot = &model.robot;
+    let index_of = |name: &str| robot.joints.iter().position(|j| j.name == name);
     let mut held = HashMap::new();
     for (ji, j) in robot.joints.iter().enumerate() {
         if !is_movable(&j.joint_type) || on_path[ji] {

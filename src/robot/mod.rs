@@ -1,4 +1,4 @@
-//! URDF arm: loading, k kinematics, rapier3d multibody, twist → joint mapping (issue 4).
+//! URDF arm: loading, k kinematics, rapier3d multibody, twist → joint mapping, IK.
 //!
 //! One URDF parse (urdf-rs) feeds both the `k` kinematic chain (forward kinematics and the
 //! camera Jacobian) and a rapier3d-f64 reduced-coordinate multibody (one rigid body per
@@ -6,9 +6,16 @@
 //! bounded by the effort limits, gravity on, no self-contacts). [`TwistMapper`] turns a
 //! camera twist into joint velocities under position, velocity and effort limits.
 //!
+//! What a URDF from elsewhere needs: a camera frame mounted at an offset from any link
+//! ([`CameraMount`]) without editing the file; STL, OBJ (with `.mtl` materials) and
+//! Collada meshes, URDF `<material>` colours, and the collision geometry drawn in place of
+//! a visual mesh that cannot be loaded; `<safety_controller>` soft limits in place of the
+//! hard range, and [`LimitOverride`]s over both; joints off the camera chain held at a
+//! configured position, `<mimic>` joints following their leader.
+//!
 //! Frames: the world frame is the physics frame (z up with the default gravity); the
-//! camera frame is the URDF link named by `camera_link` in the optical convention (z
-//! forward, x right, y down). Jacobians are 6×n, world frame, linear rows first,
+//! camera frame is the URDF link named by `camera_link` (or the mount) in the optical
+//! convention (z forward, x right, y down). Jacobians are 6×n, world frame, linear rows first,
 //! reference point the camera origin. Conversions to rapier's glam types live in
 //! [`convert`] alone.
 

@@ -625,15 +625,6 @@ fn check_robot_joints(
             j.name == name && matches!(j.joint_type, T::Revolute | T::Continuous | T::Prismatic)
         })
     };
-    let names = || {
-        model
-            .joints
-            .iter()
-            .filter(|j| matches!(j.joint_type, T::Revolute | T::Continuous | T::Prismatic))
-            .map(|j| j.name.as_str())
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
     if let Some(h) = &robot.home {
         if !h.iter().all(|x| x.is_finite()) {
             c.add("robot.home", h, "every joint position must be finite");
@@ -655,7 +646,10 @@ fn check_robot_joints(
             c.add(
                 &key,
                 name,
-                format!("no movable joint of that name (joints: {})", names()),
+                format!(
+                    "no movable joint of that name (joints: {})",
+                    movable_names(model)
+                ),
             );
             continue;
         }
@@ -674,6 +668,23 @@ fn check_robot_joints(
             }
         }
     }
+    check_fixed_joints(c, robot, model, chain_end);
+}
+
+/// `robot.fixed_joints`: known movable joints off the camera chain, not mimic joints,
+/// finite values.
+fn check_fixed_joints(
+    c: &mut Checker,
+    robot: &RobotConfig,
+    model: &urdf_rs::Robot,
+    chain_end: &str,
+) {
+    use urdf_rs::JointType as T;
+    let movable = |name: &str| {
+        model.joints.iter().find(|j| {
+            j.name == name && matches!(j.joint_type, T::Revolute | T::Continuous | T::Prismatic)
+        })
+    };
     let chain = chain_joints(model, chain_end);
     for (name, &v) in &robot.fixed_joints {
         let key = format!("robot.fixed_joints.{name}");
@@ -681,7 +692,10 @@ fn check_robot_joints(
             c.add(
                 &key,
                 v,
-                format!("no movable joint of that name (joints: {})", names()),
+                format!(
+                    "no movable joint of that name (joints: {})",
+                    movable_names(model)
+                ),
             );
             continue;
         };
@@ -701,6 +715,18 @@ fn check_robot_joints(
             c.add(&key, v, "must be finite");
         }
     }
+}
+
+/// The movable joints of the URDF, for messages.
+fn movable_names(model: &urdf_rs::Robot) -> String {
+    use urdf_rs::JointType as T;
+    model
+        .joints
+        .iter()
+        .filter(|j| matches!(j.joint_type, T::Revolute | T::Continuous | T::Prismatic))
+        .map(|j| j.name.as_str())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// Names of the joints on the path from the root link to `link`.

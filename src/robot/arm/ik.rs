@@ -193,6 +193,21 @@ impl Arm {
         self.solve_ik_from(target, seed, true)
     }
 
+    /// Revolute joints of `q`: the same pose with each angle taken by whole turns as close
+    /// to `seed` as the limits allow (when `bounded`), away from the ±2π ends of wide ranges.
+    fn wrap_towards(&self, q: &mut [f64], seed: &[f64], bounded: bool) {
+        for (((qi, l), s0), kind) in q.iter_mut().zip(&self.limits).zip(seed).zip(&self.kinds) {
+            if *kind == Kind::Prismatic {
+                continue;
+            }
+            let k = ((*qi - s0) / TAU).round();
+            let cand = *qi - k * TAU;
+            if k != 0.0 && (!bounded || (cand >= l.lower && cand <= l.upper)) {
+                *qi = cand;
+            }
+        }
+    }
+
     /// [`Arm::solve_ik`], within the position limits when `bounded`.
     fn solve_ik_from(
         &self,
@@ -265,18 +280,7 @@ impl Arm {
                 iterations: it,
             });
         }
-        // Revolute joints: the same pose with each angle taken by whole turns as close to
-        // the seed as the limits allow (away from the ±2π ends of wide ranges).
-        for (((qi, l), s0), kind) in q.iter_mut().zip(&self.limits).zip(seed).zip(&self.kinds) {
-            if *kind == Kind::Prismatic {
-                continue;
-            }
-            let k = ((*qi - s0) / TAU).round();
-            let cand = *qi - k * TAU;
-            if k != 0.0 && (!bounded || (cand >= l.lower && cand <= l.upper)) {
-                *qi = cand;
-            }
-        }
+        self.wrap_towards(&mut q, seed, bounded);
         Ok(q)
     }
 }
