@@ -451,3 +451,45 @@ fn example_documents_the_robot_fields() {
     // The documented mount is valid on the shipped arm.
     let _ = Path::new("unused");
 }
+
+#[test]
+fn robot_home_steers_the_start_posture_of_a_scenario() {
+    let s = regulation();
+    let dir = s.default_base_dir();
+    let arm = load_arm(&s, &dir).unwrap();
+    let start = s.initial.camera_pose.unwrap().to_isometry();
+    let q_default = arm.solve_ik_spread(&start, 12, 0).unwrap();
+    // Another solution of the start pose, clear of the limits: flip the shoulder.
+    let mut other = None;
+    for k in 0..24 {
+        let mut seed = q_default.clone();
+        seed[0] += std::f64::consts::PI;
+        seed[1] = -3.0 + 0.25 * k as f64;
+        seed[2] = -seed[2];
+        if let Ok(q) = arm.solve_ik(&start, &seed) {
+            let far = q.iter().zip(&q_default).any(|(a, b)| (a - b).abs() > 0.3);
+            if far && arm.limit_margin(&q) >= KEEP_AWAY {
+                other = Some(q);
+                break;
+            }
+        }
+    }
+    let other = other.expect("a second IK branch");
+    let start_line = |s: &Scenario| {
+        check_scenario(s, &dir)
+            .unwrap()
+            .into_iter()
+            .find(|n| n.starts_with("start joints:"))
+            .unwrap()
+    };
+    let mut homed = s.clone();
+    homed.robot.as_mut().unwrap().home = Some(other.clone());
+    let line = start_line(&homed);
+    let want = format!("shoulder_pan_joint = {:.4} ", other[0]);
+    assert!(line.contains(&want), "{line} (wanted {want})");
+    // Without home: the default (farthest from the limits), which differs.
+    let line = start_line(&s);
+    let want = format!("shoulder_pan_joint = {:.4} ", q_default[0]);
+    assert!(line.contains(&want), "{line} (wanted {want})");
+    assert!((other[0] - q_default[0]).abs() > 1e-3 || (other[1] - q_default[1]).abs() > 1e-3);
+}
