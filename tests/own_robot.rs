@@ -12,7 +12,7 @@ use homography_servo::scenario::{CameraMountConfig, JointOverrideConfig, Scenari
 use homography_servo::sim::runner::{
     check_scenario, load_arm, run_scenario, FeatureMode, RunOptions,
 };
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -198,8 +198,6 @@ fn ik_prefers_the_solution_closest_to_home_away_from_limits() {
     // Distinct solutions of the same pose from many seeds.
     let mut solutions: Vec<Vec<f64>> = Vec::new();
     for seed in 0..40 {
-        let q = arm.solve_ik_spread(&target, 0, seed).unwrap();
-        let _ = q;
         let mut rng_q = q_true.clone();
         for (k, x) in rng_q.iter_mut().enumerate() {
             *x += ((seed * 7 + k as u64 * 3) % 11) as f64 * 0.5 - 2.5;
@@ -448,8 +446,6 @@ fn example_documents_the_robot_fields() {
     ] {
         assert!(text.contains(k), "example.toml does not show `{k}`");
     }
-    // The documented mount is valid on the shipped arm.
-    let _ = Path::new("unused");
 }
 
 #[test]
