@@ -661,7 +661,8 @@ impl Arm {
         self.names.len()
     }
 
-    /// Names of the controlled joints, root first.
+    /// The movable joints of the camera chain by their URDF names, root first: the order of
+    /// `q`, `q̇`, the Jacobian's columns and [`Arm::joint_limits`].
     pub fn joint_names(&self) -> &[String] {
         &self.names
     }
