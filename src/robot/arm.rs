@@ -2,13 +2,13 @@
 //! multibody (dynamics).
 
 use super::convert::{iso_from_glam, iso_to_glam, rotmat_to_glam, vec_to_glam};
-use super::meshes::{load_mesh, resolve_mesh_path};
+use super::meshes::{load_mesh_parts, resolve_mesh_path};
 use super::model::{axis_of, inertia_in_link, is_movable, joint_motion, pose_of, Model};
 use super::primitives::{box_mesh, capsule_mesh, cylinder_mesh, sphere_mesh};
 use super::{JointLimits, PhysicsConfig, RobotError};
-use crate::geometry::{log_so3, Twist};
+use crate::geometry::Twist;
 use crate::mesh::TriMesh;
-use crate::na::{self, DMatrix, DVector, Isometry3, Matrix3, UnitQuaternion, Vector3, Vector6};
+use crate::na::{self, DMatrix, DVector, Isometry3, Matrix3, UnitQuaternion, Vector3};
 use rapier3d_f64::prelude::{
     ColliderBuilder, GenericJointBuilder, Group, InteractionGroups, InteractionTestMode,
     JointAxesMask, JointAxis, MassProperties, MultibodyJointHandle, PhysicsWorld, RigidBodyBuilder,
@@ -17,6 +17,9 @@ use rapier3d_f64::prelude::{
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
+
+mod ik;
+pub use ik::KEEP_AWAY;
 
 /// One drawable piece of the arm: a mesh in a link, placed in the world.
 ///
@@ -153,22 +156,86 @@ fn x_to(a: &Vector3<f64>) -> UnitQuaternion<f64> {
     })
 }
 
-fn color_of(v: &urdf_rs::Visual, robot: &urdf_rs::Robot) -> [f32; 4] {
+/// Grey, for visuals without a colour in the URDF or the mesh file.
+const DEFAULT_COLOR: [f32; 4] = [0.7, 0.7, 0.72, 1.0];
+
+/// The URDF `<material>` colour of a visual: inline `<color>`, or the colour of the
+/// robot-level material of that name.
+fn color_of(v: &urdf_rs::Visual, robot: &urdf_rs::Robot) -> Option<[f32; 4]> {
     let from = |c: &urdf_rs::Color| c.rgba.0.map(|x| x as f32);
-    if let Some(m) = &v.material {
-        if let Some(c) = &m.color {
-            return from(c);
-        }
-        if let Some(c) = robot
-            .materials
-            .iter()
-            .find(|g| g.name == m.name)
-            .and_then(|g| g.color.as_ref())
-        {
-            return from(c);
+    let m = v.material.as_ref()?;
+    if let Some(c) = &m.color {
+        return Some(from(c));
+    }
+    robot
+        .materials
+        .iter()
+        .find(|g| g.name == m.name)
+        .and_then(|g| g.color.as_ref())
+        .map(from)
+}
+
+/// What the visuals of one link need to know about it.
+struct LinkCtx<'a> {
+    model: &'a Model,
+    base_dir: &'a Path,
+    cfg: &'a PhysicsConfig,
+    body: RigidBodyHandle,
+    /// The link's pose in its body's frame.
+    off: Isometry3<f64>,
+}
+
+/// The visuals of link `l`, one per mesh part: coloured by the URDF material when the
+/// visual has one, else by the mesh file's material, else grey. A visual mesh that cannot
+/// be loaded is replaced by the link's collision geometry (once per link), with a warning
+/// naming the file.
+fn link_visuals(
+    ctx: &LinkCtx<'_>,
+    l: &urdf_rs::Link,
+    cache: &mut MeshCache,
+    out: &mut Vec<VisualTemplate>,
+) -> Result<(), RobotError> {
+    let el = |kind: &str, i: usize| format!("link '{}' {kind} #{i}", l.name);
+    let load = ctx.cfg.load_visuals;
+    let mut fell_back = false;
+    let mut push =
+        |parts: Vec<MeshPart>, origin: &urdf_rs::Pose, scale, color: Option<[f32; 4]>| {
+            for (mesh, part_color) in parts {
+                out.push(VisualTemplate {
+                    link: l.name.clone(),
+                    mesh,
+                    local: ctx.off * pose_of(origin),
+                    body: ctx.body,
+                    scale,
+                    color: color.or(part_color).unwrap_or(DEFAULT_COLOR),
+                });
+            }
+        };
+    for (vi, v) in l.visual.iter().enumerate() {
+        let color = color_of(v, &ctx.model.robot);
+        match geometry_mesh(&v.geometry, ctx.base_dir, ctx.cfg, cache, load) {
+            Ok((parts, scale)) => push(parts, &v.origin, scale, color),
+            Err(e) if matches!(v.geometry, urdf_rs::Geometry::Mesh { .. }) => {
+                tracing::warn!(
+                    "{}: {e}; drawing the link's collision geometry instead",
+                    el("visual", vi)
+                );
+                if fell_back {
+                    continue;
+                }
+                fell_back = true;
+                for (ci, c) in l.collision.iter().enumerate() {
+                    let (parts, scale) =
+                        geometry_mesh(&c.geometry, ctx.base_dir, ctx.cfg, cache, load).map_err(
+                            |e| with_element(e, ctx.model, el("collision (visual fallback)", ci)),
+                        )?;
+                    push(parts, &c.origin, scale, color);
+                }
+            }
+            Err(e) => return Err(with_element(e, ctx.model, el("visual", vi))),
         }
     }
-    [0.7, 0.7, 0.72, 1.0]
+    Ok(())
 }
 
 /// Total mass, centre of mass, principal moments and principal frame of a body.
@@ -264,7 +331,12 @@ impl Arm {
             path: path.to_string(),
             message: e.to_string(),
         })?;
-        let model = Model::new(path, robot, camera_link)?;
+        let mut robot = robot;
+        let camera_link = match &cfg.camera_mount {
+            Some(m) => mount_camera(&mut robot, path, m)?,
+            None => camera_link,
+        };
+        let model = Model::new(path, robot, camera_link, &cfg.joint_overrides)?;
         let robot = &model.robot;
         let nlinks = robot.links.len();
         let on_path: Vec<bool> = (0..robot.joints.len())
@@ -300,19 +372,12 @@ impl Arm {
                 ));
             }
         }
-        // Freeze off-path movable joints at their default (also in k, for link poses).
-        let default_q = |j: &urdf_rs::Joint| -> f64 {
-            if j.joint_type == urdf_rs::JointType::Continuous || j.limit.lower >= j.limit.upper {
-                0.0
-            } else {
-                0.0f64.clamp(j.limit.lower, j.limit.upper)
-            }
-        };
-        for (ji, j) in robot.joints.iter().enumerate() {
-            if is_movable(&j.joint_type) && !on_path[ji] {
-                if let Some(node) = full_chain.find(&j.name) {
-                    node.set_joint_position_unchecked(default_q(j));
-                }
+        // Hold off-path movable joints (fixed by the configuration, following their mimic
+        // leader, or at their default), in k too for link poses.
+        let held = held_positions(&model, &on_path, &cfg.fixed_joints)?;
+        for (&ji, &q) in &held {
+            if let Some(node) = full_chain.find(&robot.joints[ji].name) {
+                node.set_joint_position_unchecked(q);
             }
         }
 
@@ -353,8 +418,8 @@ impl Arm {
                     });
                     link_body[c] = Some((bodies.len() - 1, Isometry3::identity()));
                 } else {
-                    let motion = if is_movable(&j.joint_type) {
-                        joint_motion(j, default_q(j))
+                    let motion = if let Some(&q) = held.get(&ji) {
+                        joint_motion(j, q)
                     } else {
                         Isometry3::identity()
                     };
@@ -519,7 +584,7 @@ impl Arm {
         // ---- visuals and colliders ----
         let mut link_bodies = Vec::new();
         let mut visuals = Vec::new();
-        let mut mesh_cache: HashMap<std::path::PathBuf, Arc<TriMesh>> = HashMap::new();
+        let mut mesh_cache = MeshCache::new();
         let group = InteractionGroups::new(
             Group::GROUP_1,
             Group::ALL.difference(Group::GROUP_1),
@@ -532,27 +597,14 @@ impl Arm {
             let body = handles_rb[b];
             link_bodies.push((l.name.clone(), body, off));
             let el = |kind: &str, i: usize| format!("link '{}' {kind} #{i}", l.name);
-            for (vi, v) in l.visual.iter().enumerate() {
-                let local = off * pose_of(&v.origin);
-                let (mesh, scale) = geometry_mesh(
-                    &v.geometry,
-                    base_dir,
-                    cfg,
-                    &mut mesh_cache,
-                    cfg.load_visuals,
-                )
-                .map_err(|e| with_element(e, &model, el("visual", vi)))?;
-                if let Some(mesh) = mesh {
-                    visuals.push(VisualTemplate {
-                        link: l.name.clone(),
-                        mesh,
-                        local,
-                        body,
-                        scale,
-                        color: color_of(v, robot),
-                    });
-                }
-            }
+            let ctx = LinkCtx {
+                model: &model,
+                base_dir,
+                cfg,
+                body,
+                off,
+            };
+            link_visuals(&ctx, l, &mut mesh_cache, &mut visuals)?;
             if cfg.colliders {
                 for (ci, c) in l.collision.iter().enumerate() {
                     let local = off * pose_of(&c.origin);
@@ -609,7 +661,8 @@ impl Arm {
         self.names.len()
     }
 
-    /// Names of the controlled joints, root first.
+    /// The movable joints of the camera chain by their URDF names, root first: the order of
+    /// `q`, `q̇`, the Jacobian's columns and [`Arm::joint_limits`].
     pub fn joint_names(&self) -> &[String] {
         &self.names
     }
@@ -858,162 +911,174 @@ impl Arm {
             })
             .collect()
     }
+}
 
-    /// Inverse kinematics from several seeds: the mid-range configuration and `extra`
-    /// seeded pseudo-random configurations within the limits (deterministic for `rng_seed`).
-    /// Among the converged solutions it returns the one farthest from the joint limits
-    /// (smallest normalised distance to a limit, maximised), so the loop starts with room to
-    /// move. Fails with the error of the mid-range seed when none converges.
-    pub fn solve_ik_spread(
-        &self,
-        target: &Isometry3<f64>,
-        extra: usize,
-        rng_seed: u64,
-    ) -> Result<Vec<f64>, RobotError> {
-        use rand::{Rng, SeedableRng};
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(rng_seed);
-        let span = |l: &JointLimits| {
-            if l.is_bounded() {
-                (l.lower, l.upper)
-            } else {
-                (-std::f64::consts::PI, std::f64::consts::PI)
-            }
+/// Name of the optical frame link a [`CameraMount`](super::CameraMount) adds.
+pub const MOUNT_LINK: &str = "camera_mount_optical_frame";
+
+/// Add the mount's optical frame to `robot` as a massless link on a fixed joint from the
+/// mount's parent link; returns the new link's name.
+fn mount_camera(
+    robot: &mut urdf_rs::Robot,
+    path: &str,
+    mount: &super::CameraMount,
+) -> Result<&'static str, RobotError> {
+    let invalid = |message: String| RobotError::Invalid {
+        path: path.to_string(),
+        element: "camera_mount".into(),
+        message,
+    };
+    if !robot.links.iter().any(|l| l.name == mount.parent) {
+        let names: Vec<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
+        return Err(invalid(format!(
+            "parent link '{}' not found (links: {})",
+            mount.parent,
+            names.join(", ")
+        )));
+    }
+    if robot.links.iter().any(|l| l.name == MOUNT_LINK) {
+        return Err(invalid(format!(
+            "the URDF already has a link named '{MOUNT_LINK}'"
+        )));
+    }
+    if !mount.xyz.iter().chain(&mount.rpy).all(|x| x.is_finite()) {
+        return Err(invalid("xyz/rpy not finite".into()));
+    }
+    robot.links.push(urdf_rs::Link {
+        name: MOUNT_LINK.into(),
+        inertial: Default::default(),
+        visual: Vec::new(),
+        collision: Vec::new(),
+    });
+    robot.joints.push(urdf_rs::Joint {
+        name: format!("{MOUNT_LINK}_joint"),
+        joint_type: urdf_rs::JointType::Fixed,
+        origin: urdf_rs::Pose {
+            xyz: urdf_rs::Vec3(mount.xyz),
+            rpy: urdf_rs::Vec3(mount.rpy),
+        },
+        parent: urdf_rs::LinkName {
+            link: mount.parent.clone(),
+        },
+        child: urdf_rs::LinkName {
+            link: MOUNT_LINK.into(),
+        },
+        axis: Default::default(),
+        limit: Default::default(),
+        calibration: None,
+        dynamics: None,
+        mimic: None,
+        safety_controller: None,
+    });
+    Ok(MOUNT_LINK)
+}
+
+/// `fixed`: each name a movable joint off the camera chain, not a mimic, its value within
+/// the joint's limits.
+fn check_fixed_joints(
+    model: &Model,
+    on_path: &[bool],
+    fixed: &std::collections::BTreeMap<String, f64>,
+) -> Result<(), RobotError> {
+    let robot = &model.robot;
+    let index_of = |name: &str| robot.joints.iter().position(|j| j.name == name);
+    for (name, &v) in fixed {
+        let el = format!("fixed_joints.{name}");
+        let Some(ji) = index_of(name).filter(|&ji| is_movable(&robot.joints[ji].joint_type)) else {
+            return Err(model.invalid(el, "names no movable joint of the URDF".into()));
         };
-        let mid: Vec<f64> = self
-            .limits
-            .iter()
-            .map(|l| {
-                let (a, b) = span(l);
-                0.5 * (a + b)
-            })
-            .collect();
-        let mut seeds = vec![mid];
-        for _ in 0..extra {
-            seeds.push(
-                self.limits
-                    .iter()
-                    .map(|l| {
-                        let (a, b) = span(l);
-                        a + (b - a) * rng.gen_range(0.1..0.9)
-                    })
-                    .collect(),
-            );
+        let j = &robot.joints[ji];
+        if on_path[ji] {
+            return Err(model.invalid(
+                el,
+                "is a joint of the camera chain (the controller moves it)".into(),
+            ));
         }
-        let margin = |q: &[f64]| {
-            q.iter()
-                .zip(&self.limits)
-                .filter(|(_, l)| l.is_bounded())
-                .map(|(x, l)| ((x - l.lower).min(l.upper - x)) / (l.upper - l.lower))
-                .fold(f64::INFINITY, f64::min)
-        };
-        let mut best: Option<(f64, Vec<f64>)> = None;
-        let mut first_err = None;
-        for seed in &seeds {
-            match self.solve_ik(target, seed) {
-                Ok(q) => {
-                    let m = margin(&q);
-                    if best.as_ref().is_none_or(|(bm, _)| m > *bm) {
-                        best = Some((m, q));
-                    }
-                }
-                Err(e) => {
-                    first_err.get_or_insert(e);
-                }
-            }
+        if let Some(m) = &j.mimic {
+            return Err(model.invalid(
+                el,
+                format!("is a mimic joint: it follows '{}', set that one", m.joint),
+            ));
         }
-        match (best, first_err) {
-            (Some((_, q)), _) => Ok(q),
-            (None, Some(e)) => Err(e),
-            (None, None) => Err(RobotError::BadJointVector("no IK seed".into())),
+        let lim = super::model::limits_of(j, None).map_err(|m| model.invalid(el.clone(), m))?;
+        if !(v.is_finite() && v >= lim.lower && v <= lim.upper) {
+            return Err(model.invalid(
+                el,
+                format!(
+                    "value {v} outside the joint's limits [{}, {}]",
+                    lim.lower, lim.upper
+                ),
+            ));
         }
     }
+    Ok(())
+}
 
-    /// Damped-least-squares (Levenberg–Marquardt) inverse kinematics for the camera pose
-    /// `target`, starting at `seed` and staying within the position limits. Fails unless
-    /// the result is within 1e-6 m and 1e-6 rad of the target.
-    pub fn solve_ik(&self, target: &Isometry3<f64>, seed: &[f64]) -> Result<Vec<f64>, RobotError> {
-        self.check_q(seed)?;
-        if !target.to_homogeneous().iter().all(|x| x.is_finite()) {
-            return Err(RobotError::BadJointVector("IK target is not finite".into()));
+/// Positions of the movable joints off the camera path, which are held: the configured
+/// value (`fixed`, within the joint's limits), `multiplier · leader + offset` for a
+/// `<mimic>` joint, or the default (0 clamped into the limits).
+fn held_positions(
+    model: &Model,
+    on_path: &[bool],
+    fixed: &std::collections::BTreeMap<String, f64>,
+) -> Result<HashMap<usize, f64>, RobotError> {
+    check_fixed_joints(model, on_path, fixed)?;
+    let robot = &model.robot;
+    let index_of = |name: &str| robot.joints.iter().position(|j| j.name == name);
+    let mut held = HashMap::new();
+    for (ji, j) in robot.joints.iter().enumerate() {
+        if !is_movable(&j.joint_type) || on_path[ji] {
+            continue;
         }
-        let n = self.dof();
-        let clamp = |q: &mut [f64]| {
-            for (qi, l) in q.iter_mut().zip(&self.limits) {
-                *qi = l.clamp(*qi);
-            }
-        };
-        let err_of = |t: &Isometry3<f64>| -> Vector6<f64> {
-            let ep = target.translation.vector - t.translation.vector;
-            let er = log_so3(&(target.rotation * t.rotation.inverse()).to_rotation_matrix());
-            Vector6::new(ep.x, ep.y, ep.z, er.x, er.y, er.z)
-        };
-        let mut q = seed.to_vec();
-        clamp(&mut q);
-        let (mut t, mut jac) = self.camera_pose_and_jacobian(&q);
-        let mut e = err_of(&t);
-        let mut lambda = 1e-2;
-        let max_iter = 1000;
-        let mut it = 0;
-        while it < max_iter {
-            if e.fixed_rows::<3>(0).norm() < 1e-9 && e.fixed_rows::<3>(3).norm() < 1e-9 {
+        // Follow the mimic chain to its first leader (bounded: the joints are finite).
+        let (mut scale, mut shift, mut cur) = (1.0, 0.0, ji);
+        for _ in 0..=robot.joints.len() {
+            let Some(m) = &robot.joints[cur].mimic else {
                 break;
-            }
-            it += 1;
-            let jjt = &jac * jac.transpose();
-            let mut accepted = false;
-            for _ in 0..12 {
-                let a = &jjt + DMatrix::identity(6, 6) * (lambda * lambda);
-                let Some(y) = a
-                    .cholesky()
-                    .map(|c| c.solve(&DVector::from_column_slice(e.as_slice())))
-                else {
-                    lambda *= 10.0;
-                    continue;
-                };
-                let dq = jac.transpose() * y;
-                let mut qn: Vec<f64> = q.iter().zip(dq.iter()).map(|(a, b)| a + b).collect();
-                clamp(&mut qn);
-                let (tn, jn) = self.camera_pose_and_jacobian(&qn);
-                let en = err_of(&tn);
-                if en.norm() < e.norm() {
-                    q = qn;
-                    t = tn;
-                    jac = jn;
-                    e = en;
-                    lambda = (lambda * 0.3).max(1e-9);
-                    accepted = true;
-                    break;
-                }
-                lambda *= 4.0;
-            }
-            if !accepted {
-                break;
+            };
+            let lead = index_of(&m.joint).expect("mimic leader validated");
+            let (k, c) = (m.multiplier.unwrap_or(1.0), m.offset.unwrap_or(0.0));
+            shift += scale * c;
+            scale *= k;
+            cur = lead;
+            if on_path[cur] {
+                return Err(model.invalid(
+                    format!("joint '{}'", j.name),
+                    format!(
+                        "<mimic> follows '{}' of the camera chain: not supported",
+                        robot.joints[cur].name
+                    ),
+                ));
             }
         }
-        let _ = (t, n);
-        let (pe, re) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
-        if pe < 1e-6 && re < 1e-6 && q.iter().all(|x| x.is_finite()) {
-            // Revolute joints: the same pose with each angle taken by whole turns as close
-            // to the seed as the limits allow (away from the ±2π ends of wide ranges).
-            let tau = std::f64::consts::TAU;
-            for (((qi, l), s0), kind) in q.iter_mut().zip(&self.limits).zip(seed).zip(&self.kinds) {
-                if *kind == Kind::Prismatic {
-                    continue;
-                }
-                let k = ((*qi - s0) / tau).round();
-                let cand = *qi - k * tau;
-                if k != 0.0 && cand >= l.lower && cand <= l.upper {
-                    *qi = cand;
-                }
-            }
-            Ok(q)
-        } else {
-            Err(RobotError::IkNoConvergence {
-                pos_err: pe,
-                rot_err: re,
-                iterations: it,
-            })
+        if robot.joints[cur].mimic.is_some() {
+            return Err(model.invalid(
+                format!("joint '{}'", j.name),
+                "<mimic> joints follow each other in a loop".into(),
+            ));
         }
+        let lead = &robot.joints[cur];
+        let base = match fixed.get(&lead.name) {
+            Some(&v) => v,
+            None => default_position(lead),
+        };
+        let q = scale * base + shift;
+        if !q.is_finite() {
+            return Err(model.invalid(
+                format!("joint '{}'", j.name),
+                "<mimic multiplier/offset> give a non-finite position".into(),
+            ));
+        }
+        held.insert(ji, q);
+    }
+    Ok(held)
+}
+
+/// 0 clamped into the joint's URDF position limits (0 for a continuous joint).
+fn default_position(j: &urdf_rs::Joint) -> f64 {
+    match super::model::limits_of(j, None) {
+        Ok(l) if l.is_bounded() => l.clamp(0.0),
+        _ => 0.0,
     }
 }
 
@@ -1030,22 +1095,30 @@ fn with_element(e: RobotError, model: &Model, element: String) -> RobotError {
     }
 }
 
-type MeshCache = HashMap<std::path::PathBuf, Arc<TriMesh>>;
+/// The parts of a mesh file: a mesh and the file's material colour, if any.
+type MeshPart = (Arc<TriMesh>, Option<[f32; 4]>);
+
+/// Mesh files loaded so far, by path (a file used by several visuals is read once).
+type MeshCache = HashMap<std::path::PathBuf, Arc<Vec<MeshPart>>>;
 
 fn mesh_scale(scale: &Option<urdf_rs::Vec3>) -> [f64; 3] {
     scale.as_ref().map(|s| s.0).unwrap_or([1.0; 3])
 }
 
-fn load_cached(path: &Path, cache: &mut MeshCache) -> Result<Arc<TriMesh>, RobotError> {
+fn load_cached(path: &Path, cache: &mut MeshCache) -> Result<Arc<Vec<MeshPart>>, RobotError> {
     if let Some(m) = cache.get(path) {
         return Ok(m.clone());
     }
-    let m = Arc::new(load_mesh(path, [1.0; 3])?);
+    let parts: Vec<MeshPart> = load_mesh_parts(path)?
+        .into_iter()
+        .map(|p| (Arc::new(p.mesh), p.color))
+        .collect();
+    let m = Arc::new(parts);
     cache.insert(path.to_path_buf(), m.clone());
     Ok(m)
 }
 
-/// The drawable mesh and scale of a URDF geometry (`None` when `load` is false; mesh
+/// The drawable mesh parts and scale of a URDF geometry (none when `load` is false; mesh
 /// files are still resolved so a missing file is reported).
 fn geometry_mesh(
     g: &urdf_rs::Geometry,
@@ -1053,7 +1126,7 @@ fn geometry_mesh(
     cfg: &PhysicsConfig,
     cache: &mut MeshCache,
     load: bool,
-) -> Result<(Option<Arc<TriMesh>>, [f64; 3]), RobotError> {
+) -> Result<(Vec<MeshPart>, [f64; 3]), RobotError> {
     use urdf_rs::Geometry as G;
     let bad = |m: String| RobotError::Mesh {
         path: "<primitive>".into(),
@@ -1095,15 +1168,15 @@ fn geometry_mesh(
                 return Err(bad(format!("mesh scale {s:?} invalid")));
             }
             if !load {
-                return Ok((None, s));
+                return Ok((Vec::new(), s));
             }
-            return Ok((Some(load_cached(&p, cache)?), s));
+            return Ok((load_cached(&p, cache)?.as_ref().clone(), s));
         }
     };
     if !load {
-        return Ok((None, [1.0; 3]));
+        return Ok((Vec::new(), [1.0; 3]));
     }
-    Ok((Some(Arc::new(mesh)), [1.0; 3]))
+    Ok((vec![(Arc::new(mesh), None)], [1.0; 3]))
 }
 
 /// A collider for a URDF collision geometry: (pose of the rapier shape in the geometry
@@ -1131,10 +1204,10 @@ fn collider_of(
         G::Mesh { filename, scale } => {
             let p = resolve_mesh_path(filename, base_dir, &cfg.package_roots)?;
             let s = mesh_scale(scale);
-            let mesh = load_cached(&p, cache)?;
-            let pts: Vec<_> = mesh
-                .positions
+            let parts = load_cached(&p, cache)?;
+            let pts: Vec<_> = parts
                 .iter()
+                .flat_map(|(m, _)| m.positions.iter())
                 .map(|v| {
                     vec_to_glam(&Vector3::new(
                         v[0] as f64 * s[0],

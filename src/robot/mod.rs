@@ -1,4 +1,4 @@
-//! URDF arm: loading, k kinematics, rapier3d multibody, twist → joint mapping (issue 4).
+//! URDF arm: loading, k kinematics, rapier3d multibody, twist → joint mapping, IK.
 //!
 //! One URDF parse (urdf-rs) feeds both the `k` kinematic chain (forward kinematics and the
 //! camera Jacobian) and a rapier3d-f64 reduced-coordinate multibody (one rigid body per
@@ -6,9 +6,16 @@
 //! bounded by the effort limits, gravity on, no self-contacts). [`TwistMapper`] turns a
 //! camera twist into joint velocities under position, velocity and effort limits.
 //!
+//! What a URDF from elsewhere needs: a camera frame mounted at an offset from any link
+//! ([`CameraMount`]) without editing the file; STL, OBJ (with `.mtl` materials) and
+//! Collada meshes, URDF `<material>` colours, and the collision geometry drawn in place of
+//! a visual mesh that cannot be loaded; `<safety_controller>` soft limits in place of the
+//! hard range, and [`LimitOverride`]s over both; joints off the camera chain held at a
+//! configured position, `<mimic>` joints following their leader.
+//!
 //! Frames: the world frame is the physics frame (z up with the default gravity); the
-//! camera frame is the URDF link named by `camera_link` in the optical convention (z
-//! forward, x right, y down). Jacobians are 6×n, world frame, linear rows first,
+//! camera frame is the URDF link named by `camera_link` (or the mount) in the optical
+//! convention (z forward, x right, y down). Jacobians are 6×n, world frame, linear rows first,
 //! reference point the camera origin. Conversions to rapier's glam types live in
 //! [`convert`] alone.
 
@@ -19,10 +26,11 @@ pub mod meshes;
 mod model;
 pub mod primitives;
 
-pub use arm::{Arm, ArmState, VisualInstance};
+pub use arm::{Arm, ArmState, VisualInstance, KEEP_AWAY, MOUNT_LINK};
 pub use mapping::{JointCommand, MappingConfig, TwistMapper};
 
 use crate::na::Isometry3;
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 /// Everything that can go wrong loading or driving an arm. Messages name the file and
@@ -106,6 +114,18 @@ pub enum RobotError {
         /// Iterations used.
         iterations: usize,
     },
+    /// A pose the arm reaches only with a joint past its limits.
+    #[error("out of reach within the joint limits: joint '{joint}' would need {value:.4}, outside its limits [{lower:.4}, {upper:.4}]")]
+    BlockedByLimit {
+        /// The joint whose limit blocks the pose.
+        joint: String,
+        /// The position it would need.
+        value: f64,
+        /// Its lower limit.
+        lower: f64,
+        /// Its upper limit.
+        upper: f64,
+    },
     /// A configuration value is invalid (non-positive dt, non-finite gravity, …).
     #[error("invalid physics configuration: {0}")]
     Config(String),
@@ -146,6 +166,40 @@ pub struct PhysicsConfig {
     /// Load visual meshes (set false to skip mesh I/O when only dynamics are needed;
     /// missing mesh files are still reported).
     pub load_visuals: bool,
+    /// The camera's optical frame at a fixed offset from a link, added to the robot without
+    /// editing the URDF (the `camera_link` argument of [`Arm::load`] is then unused).
+    pub camera_mount: Option<CameraMount>,
+    /// Per joint (URDF name): limits that replace the URDF's (and its soft limits).
+    pub joint_overrides: BTreeMap<String, LimitOverride>,
+    /// Per joint off the camera chain (URDF name): the position it is held at (a gripper
+    /// opening). `<mimic>` joints follow their leader's held position.
+    pub fixed_joints: BTreeMap<String, f64>,
+}
+
+/// The camera's optical frame (z forward, x right, y down) at `xyz`, `rpy` (URDF origin
+/// convention) from the link `parent`: a massless link named [`MOUNT_LINK`] on a fixed
+/// joint, as if the URDF had it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraMount {
+    /// The link carrying the camera.
+    pub parent: String,
+    /// Offset from the parent link's frame, metres.
+    pub xyz: [f64; 3],
+    /// Roll, pitch, yaw of the optical frame in the parent link's frame, radians.
+    pub rpy: [f64; 3],
+}
+
+/// Limits of one joint set from the configuration; `None` keeps the URDF's value.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LimitOverride {
+    /// Lower position limit (rad or m).
+    pub lower: Option<f64>,
+    /// Upper position limit (rad or m).
+    pub upper: Option<f64>,
+    /// Velocity limit (rad/s or m/s).
+    pub velocity: Option<f64>,
+    /// Effort limit (N·m or N).
+    pub effort: Option<f64>,
 }
 
 impl Default for PhysicsConfig {
@@ -162,11 +216,15 @@ impl Default for PhysicsConfig {
             solver_iterations: 1,
             pgs_iterations: 16,
             load_visuals: true,
+            camera_mount: None,
+            joint_overrides: BTreeMap::new(),
+            fixed_joints: BTreeMap::new(),
         }
     }
 }
 
-/// Limits of one actuated joint, from the URDF `<limit>` element.
+/// Limits of one actuated joint: the URDF `<limit>` element, its `<safety_controller>`
+/// soft range in place of the position range when present, and any [`LimitOverride`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointLimits {
     /// Lower position limit (rad or m); −∞ for continuous joints.
