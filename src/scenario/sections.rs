@@ -625,6 +625,10 @@ pub struct SimConfig {
     pub seed: u64,
     /// "arm" or "free-flying".
     pub mode: SimMode,
+    /// With `camera.latency_frames` ≥ 1 on the arm: render and detect each frame on a
+    /// second thread while the physics of the next interval runs. The telemetry is the
+    /// same either way; only the wall time changes.
+    pub overlap_camera: bool,
 }
 
 impl Default for SimConfig {
@@ -634,6 +638,7 @@ impl Default for SimConfig {
             duration_s: 10.0,
             seed: 0,
             mode: SimMode::Arm,
+            overlap_camera: true,
         }
     }
 }

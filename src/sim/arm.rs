@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use crate::control::{RealisedMotion, ServoConfig, ServoOutput};
 use crate::geometry::Twist;
-use crate::na::{Isometry3, Point3};
+use crate::na::{Isometry3, Point2, Point3};
 use crate::outcome::{Stage, Stop, StopCriteria, StopReason};
 use crate::report::TelemetryRow;
 use crate::robot::{Arm, JointCommand, MappingConfig, TwistMapper};
@@ -64,6 +64,9 @@ pub struct ArmLoopConfig {
     pub camera_mount_error: Isometry3<f64>,
     /// Seed of the dropped frames.
     pub seed: u64,
+    /// With ≥ 1 frame of latency, render and detect each frame on a second thread while
+    /// the physics of the next interval runs (same telemetry, less wall time).
+    pub overlap_camera: bool,
 }
 
 fn violation(arm: &Arm, q: &[f64]) -> f64 {
@@ -95,7 +98,7 @@ pub fn apply_initial_condition(arm: &mut Arm, initial: &InitialCondition) -> Res
 /// run could not start.
 pub fn run_arm(
     arm: &mut Arm,
-    source: &mut dyn FeatureSource,
+    source: &mut (dyn FeatureSource + Send),
     cfg: &ArmLoopConfig,
     observer: &mut dyn RunObserver,
 ) -> Result<RunOutcome, SimError> {
@@ -129,8 +132,11 @@ pub fn run_arm(
         cfg.points_world.clone(),
         reference_pose,
     );
+    let overlapped = cfg.overlap_camera && cfg.latency_frames >= 1;
+    // Overlapped, each image reaches the queue one frame after its capture.
+    let queue_latency = cfg.latency_frames - usize::from(overlapped);
     let mut run = ArmLoop {
-        core: LoopCore::new(servo, truth, cfg.latency_frames, cfg.stop),
+        core: LoopCore::new(servo, truth, queue_latency, cfg.stop),
         dropout: Dropout::new(cfg.camera.dropout_probability, cfg.seed),
         outcome_rows: Vec::with_capacity(timing.frames + 1),
         camera_poses: Vec::with_capacity(timing.frames + 1),
@@ -142,7 +148,17 @@ pub fn run_arm(
     };
     run.core.times.setup = started.elapsed().as_secs_f64();
     let rendered_in_setup = source.render_seconds();
-    let stop = run.frames(arm, &mut source, &mapper, cfg, observer);
+    let stop = if overlapped {
+        run.frames_overlapped(arm, &mut source, &mapper, cfg, observer)
+    } else {
+        run.frames(
+            arm,
+            &mut Camera::Inline(&mut source),
+            &mapper,
+            cfg,
+            observer,
+        )
+    };
     run.core.times.render = source.render_seconds() - rendered_in_setup;
     run.core.times.detect = (run.core.times.detect - run.core.times.render).max(0.0);
     let (reconstruction_rms_m, reconstruction_max_m) = run.core.reconstruction_errors();
@@ -160,6 +176,30 @@ pub fn run_arm(
         desired_features: desired_pixels.iter().map(|p| [p.x, p.y]).collect(),
         stage_times: run.core.times,
     })
+}
+
+/// A measurement from the camera thread and the seconds it took.
+type Observed = (Result<Vec<Point2<f64>>, FeatureLoss>, f64);
+
+/// Where a frame's picture is taken.
+enum Camera<'s> {
+    /// Measured in the loop, before the frame's control.
+    Inline(&'s mut (dyn FeatureSource + Send)),
+    /// Measured on the camera thread during the next physics interval.
+    Overlapped {
+        requests: std::sync::mpsc::Sender<Isometry3<f64>>,
+        results: std::sync::mpsc::Receiver<Observed>,
+        /// The capture in flight: its time and realised motion.
+        pending: Option<(f64, RealisedMotion)>,
+    },
+}
+
+fn camera_thread_stopped(t: f64) -> Stop {
+    Stop::failed(
+        StopReason::PipelineFailed,
+        Stage::Render,
+        format!("the camera thread stopped at t = {t:.3} s"),
+    )
 }
 
 /// The state of an arm run between frames.
@@ -182,14 +222,14 @@ impl ArmLoop {
     fn frames(
         &mut self,
         arm: &mut Arm,
-        source: &mut dyn FeatureSource,
+        camera: &mut Camera<'_>,
         mapper: &TwistMapper,
         cfg: &ArmLoopConfig,
         observer: &mut dyn RunObserver,
     ) -> Stop {
         for k in 0..=self.timing.frames {
             let t = k as f64 * self.timing.frame_dt;
-            if let Err(stop) = self.frame(k, t, arm, source, mapper, cfg, observer) {
+            if let Err(stop) = self.frame(k, t, arm, camera, mapper, cfg, observer) {
                 self.come_to_rest(arm);
                 return stop;
             }
@@ -204,6 +244,39 @@ impl ArmLoop {
         Stop::duration_elapsed()
     }
 
+    /// [`ArmLoop::frames`] with the camera on its own thread: the image of frame k is
+    /// rendered and detected while the physics of the interval after k runs, and reaches
+    /// the controller at frame k + 1 (so this needs ≥ 1 frame of latency, which it then
+    /// takes from). The telemetry is the same as with the camera inline.
+    fn frames_overlapped(
+        &mut self,
+        arm: &mut Arm,
+        source: &mut (dyn FeatureSource + Send),
+        mapper: &TwistMapper,
+        cfg: &ArmLoopConfig,
+        observer: &mut dyn RunObserver,
+    ) -> Stop {
+        let (requests, jobs) = std::sync::mpsc::channel::<Isometry3<f64>>();
+        let (done, results) = std::sync::mpsc::channel::<Observed>();
+        std::thread::scope(|scope| {
+            scope.spawn(move || {
+                while let Ok(pose) = jobs.recv() {
+                    let t0 = Instant::now();
+                    let observed = source.observe(&pose);
+                    if done.send((observed, t0.elapsed().as_secs_f64())).is_err() {
+                        break;
+                    }
+                }
+            });
+            let mut camera = Camera::Overlapped {
+                requests,
+                results,
+                pending: None,
+            };
+            self.frames(arm, &mut camera, mapper, cfg, observer)
+        })
+    }
+
     /// One camera frame: observe, process the image that is due, map the twist, record
     /// the row and judge it.
     #[allow(clippy::too_many_arguments)]
@@ -212,7 +285,7 @@ impl ArmLoop {
         index: usize,
         t: f64,
         arm: &Arm,
-        source: &mut dyn FeatureSource,
+        camera: &mut Camera<'_>,
         mapper: &TwistMapper,
         cfg: &ArmLoopConfig,
         observer: &mut dyn RunObserver,
@@ -225,14 +298,11 @@ impl ArmLoop {
             camera_pose,
             arm: Some(arm),
         })?;
-        let t0 = Instant::now();
-        let observed = source.observe(&camera_pose);
-        self.core.times.detect += t0.elapsed().as_secs_f64();
-        let observed = self.dropout.apply(t, observed);
         let realised = RealisedMotion {
             twist: state.realised_twist,
             twist_integral: std::mem::replace(&mut self.integral, Twist::zero()),
         };
+        self.capture(camera, t, &camera_pose, realised)?;
         let desired_pose = cfg.desired.pose_at(t);
         let mut row = self.core.row(t, &camera_pose, &desired_pose);
         row.twist_real = state.realised_twist.to_array();
@@ -240,9 +310,7 @@ impl ArmLoop {
         row.qd = state.qdot.clone();
         self.camera_poses.push(camera_pose);
         self.desired_poses.push(desired_pose);
-        let processed = self
-            .core
-            .process(t, observed, realised, self.timing.frame_dt, &mut row);
+        let processed = self.core.process(t, self.timing.frame_dt, &mut row);
         let result = processed.and_then(|out| self.command(arm, mapper, &state.q, out, &mut row));
         let verdict = result.and_then(|_| match self.core.judge(&row) {
             Some(stop) => Err(stop),
@@ -251,6 +319,43 @@ impl ArmLoop {
         let streamed = observer.on_row(&row);
         self.outcome_rows.push(row);
         verdict.and(streamed)
+    }
+
+    /// Take this frame's picture: measured now (inline), or handed to the camera thread
+    /// after collecting the previous frame's measurement (overlapped). Either way the
+    /// measurements reach the queue in capture order, each with its own realised motion.
+    fn capture(
+        &mut self,
+        camera: &mut Camera<'_>,
+        t: f64,
+        pose: &Isometry3<f64>,
+        realised: RealisedMotion,
+    ) -> Result<(), Stop> {
+        match camera {
+            Camera::Inline(source) => {
+                let t0 = Instant::now();
+                let observed = source.observe(pose);
+                self.core.times.detect += t0.elapsed().as_secs_f64();
+                let observed = self.dropout.apply(t, observed);
+                self.core.push(t, observed, realised);
+            }
+            Camera::Overlapped {
+                requests,
+                results,
+                pending,
+            } => {
+                if let Some((t_prev, realised_prev)) = pending.take() {
+                    let (observed, seconds) =
+                        results.recv().map_err(|_| camera_thread_stopped(t))?;
+                    self.core.times.detect += seconds;
+                    let observed = self.dropout.apply(t_prev, observed);
+                    self.core.push(t_prev, observed, realised_prev);
+                }
+                requests.send(*pose).map_err(|_| camera_thread_stopped(t))?;
+                *pending = Some((t, realised));
+            }
+        }
+        Ok(())
     }
 
     /// The joint command for the pipeline's twist (zero when there is none this frame).

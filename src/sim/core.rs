@@ -134,18 +134,27 @@ impl LoopCore {
         }
     }
 
-    /// Queue this frame's observation and run the pipeline on the one now due. Returns the
-    /// pipeline output, or `None` when no image is due (latency warm-up) or its features
-    /// were lost within the policy's grace: the caller then commands zero velocity.
+    /// Queue the observation of the frame captured at `t_img`, with the realised motion up
+    /// to that capture.
+    pub fn push(
+        &mut self,
+        t_img: f64,
+        observed: Result<Vec<Point2<f64>>, FeatureLoss>,
+        realised: RealisedMotion,
+    ) {
+        self.queue.push_back((t_img, observed, realised));
+    }
+
+    /// Run the pipeline, at frame time `t`, on the queued image now due (more than
+    /// `latency` images queued). Returns the pipeline output, or `None` when no image is
+    /// due (latency warm-up) or its features were lost within the policy's grace: the
+    /// caller then commands zero velocity.
     pub fn process(
         &mut self,
         t: f64,
-        observed: Result<Vec<Point2<f64>>, FeatureLoss>,
-        realised: RealisedMotion,
         frame_dt: f64,
         row: &mut TelemetryRow,
     ) -> Result<Option<ServoOutput>, Stop> {
-        self.queue.push_back((t, observed, realised));
         if self.queue.len() <= self.latency {
             return Ok(None);
         }

@@ -287,7 +287,8 @@ impl FreeFlyingLoop {
         let mut row = self.core.row(t, &self.pose, &desired_pose);
         self.camera_poses.push(self.pose);
         self.desired_poses.push(desired_pose);
-        let processed = self.core.process(t, observed, realised, dt, &mut row);
+        self.core.push(t, observed, realised);
+        let processed = self.core.process(t, dt, &mut row);
         let verdict = match processed {
             Ok(out) => {
                 self.command = out.map_or_else(Twist::zero, |o| o.command);

@@ -151,7 +151,7 @@ impl CameraModel {
 /// Detections undistorted with the believed intrinsics and distortion:
 /// p = A undistort(A⁻¹ p_d). The identity when the believed distortion is zero.
 pub(crate) struct Undistorted<'a> {
-    pub inner: &'a mut dyn FeatureSource,
+    pub inner: &'a mut (dyn FeatureSource + Send),
     pub believed: Intrinsics,
     pub lens: Distortion,
 }

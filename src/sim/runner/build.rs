@@ -244,6 +244,7 @@ pub fn arm_loop_config(
             .camera_mount_error
             .map_or_else(Isometry3::identity, |p| p.to_isometry()),
         seed: s.sim.seed,
+        overlap_camera: s.sim.overlap_camera,
     })
 }
 

@@ -304,7 +304,7 @@ fn run_on_arm(
                 noise: ProjectedNoise::new(s.camera.pixel_noise_px, s.sim.seed),
             };
             let adapter = src.inner.adapter_info();
-            let outcome = run_arm(&mut arm, &mut src as &mut dyn FeatureSource, &cfg, watch)?;
+            let outcome = run_arm(&mut arm, &mut src, &cfg, watch)?;
             Ok((outcome, Some(src.inner), Some(adapter), limits))
         }
     }
