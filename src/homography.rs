@@ -1,6 +1,6 @@
 //! Homography estimation, Euclidean normalisation, decomposition and normal tracking.
 //!
-//! Data flow (MATH.md, "From pixels to feedback"):
+//! Data flow (conventions in docs/conventions.md, "Homography"):
 //! 1. [`estimate_projective`]: the projective homography G with `p_i ∝ G p_i*` from N ≥ 4
 //!    pixel correspondences — Hartley normalisation, an exact minimal solution for N = 4 or
 //!    a linear DLT for N > 4, then Levenberg–Marquardt on the symmetric transfer error;

@@ -382,7 +382,7 @@ fn percentile(v: &mut [f64], q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
-/// The noise study of issue 2: N = 4 and 16, σ = 0.1, 0.5, 1 px on both images, rotations
+/// The noise study of the homography core: N = 4 and 16, σ = 0.1, 0.5, 1 px on both images, rotations
 /// up to 40°, translations up to 0.2 m at 0.5 m depth. Prints the table; asserts loose
 /// sanity bounds so a broken estimator fails.
 #[test]

@@ -1,6 +1,6 @@
 //! The shipped scenarios run through the library, end to end (rendered camera, dot
 //! detection, homography, controller, concurrent learning, arm with dynamics), asserted
-//! from ground truth. Thresholds are issue 6's floors; each test prints what it reaches.
+//! from ground truth. Thresholds are floors; each test prints what it reaches.
 
 use std::path::{Path, PathBuf};
 

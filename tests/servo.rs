@@ -1,5 +1,5 @@
 //! The paper's controller and concurrent-learning depth identification on the ideal
-//! free-flying camera bed, with the full homography front end in the loop (issue 3).
+//! free-flying camera bed, with the full homography front end in the loop.
 //! Thresholds are floors; every test prints what it reaches.
 
 use homography_servo::control::{EstimatorConfig, Gains, RegressorForm};

@@ -84,7 +84,7 @@ pub struct FreeFlyingConfig {
 }
 
 impl FreeFlyingConfig {
-    /// MATH.md's reference set-up: f = 800 px, 640×480, 4 points on a 0.1 m square at
+    /// The reference set-up (docs/conventions.md): f = 800 px, 640×480, 4 points on a 0.1 m square at
     /// 0.5 m in front of the desired camera, start 0.146 m and 20° off, ẑ_1*(0) = 0.5 z_1*,
     /// 1 kHz, K = 1, γ_1 = 2e-6, γ_2 = 1, N = 20.
     pub fn reference_setup() -> Self {

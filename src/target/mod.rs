@@ -1,4 +1,4 @@
-//! The planar target: dot patterns and their texture (issue 5).
+//! The planar target: dot patterns and their texture.
 //!
 //! # Geometry
 //! The target frame is given by [`Target::pose`] (target frame in the world). The target is
@@ -11,7 +11,7 @@
 //! # Identity
 //! The dots are dark on a light plane, and coloured: the colours keep the identity of every
 //! dot under any in-plane rotation, while each colour stays dark in grey (so a grey
-//! threshold still finds every dot). [`PatternKind::FourDots`] is the MATH.md reference
+//! threshold still finds every dot). [`PatternKind::FourDots`] is the reference
 //! set-up: four dots at the corners of a `size_m` square (dark red, dark green, dark blue and
 //! black). [`PatternKind::Grid3x3`] has nine dots on a 3×3 grid (for estimators that want
 //! N > 4): the four corners carry the four distinct colours (dark red, dark green, dark blue,
@@ -96,7 +96,7 @@ pub struct Target {
 }
 
 impl Default for Target {
-    /// The MATH.md reference target: a 0.1 m square of four 10 mm-radius dots with a 5 cm
+    /// The reference target: a 0.1 m square of four 10 mm-radius dots with a 5 cm
     /// margin, at the world origin, its printed face towards world +z.
     fn default() -> Self {
         Self {
