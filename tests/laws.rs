@@ -249,11 +249,11 @@ fn failed_runs_keep_their_rows() {
     // A run that returns an error: a row saying so, with the error text.
     let outcome = LawOutcome {
         law: LawKind::Pbvs,
-        run: Err(RunError::Setup("the camera is somewhere else".into())),
+        run: Err(RunError::Worker("law ibvs".into())),
     };
     let row = comparison_row(&s, &outcome);
     assert_eq!(row.stop_reason, "pipeline-failed");
-    assert!(!row.converged && row.message.contains("somewhere else"));
+    assert!(!row.converged && row.message.contains("law ibvs"));
     assert!(row.camera_path_length_m.is_none());
     // Every law failing to start (a URDF that is not there) still writes the whole table.
     let mut broken = s.clone();

@@ -152,7 +152,7 @@ fn check_rejects_a_desired_pose_blocked_by_a_limit_and_names_the_joint() {
             ..JointOverrideConfig::default()
         },
     );
-    let e = check_scenario(&blocked, &dir).unwrap_err().to_string();
+    let e = chain(&check_scenario(&blocked, &dir).unwrap_err());
     assert!(
         e.contains("desired camera pose") && e.contains("joint 'elbow_joint'"),
         "{e}"
@@ -488,4 +488,16 @@ fn robot_home_steers_the_start_posture_of_a_scenario() {
     let want = format!("shoulder_pan_joint = {:.4} ", q_default[0]);
     assert!(line.contains(&want), "{line} (wanted {want})");
     assert!((other[0] - q_default[0]).abs() > 1e-3 || (other[1] - q_default[1]).abs() > 1e-3);
+}
+
+/// An error and its causes, outermost first, as the CLI prints them.
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        text.push_str(": ");
+        text.push_str(&c.to_string());
+        cause = c.source();
+    }
+    text
 }

@@ -201,12 +201,12 @@ fn bad_scenarios_give_clear_errors() {
     // Out of reach.
     let (s, base) = scenario("regulation.toml", &["robot.base.xyz=[-1.5, 0.0, 0.0]"]);
     let e = check_scenario(&s, &base).unwrap_err();
-    assert!(matches!(e, RunError::Setup(_)), "{e}");
-    let msg = e.to_string();
-    assert!(
-        msg.contains("[initial]") && msg.contains("IK did not converge"),
-        "{msg}"
-    );
+    assert!(matches!(e, RunError::Unreachable { .. }), "{e}");
+    assert!(e.to_string().contains("[initial]"), "{e}");
+    let cause = std::error::Error::source(&e)
+        .map(|c| c.to_string())
+        .unwrap_or_default();
+    assert!(cause.contains("IK did not converge"), "{cause}");
 }
 
 /// A feature source that loses the target after `after` frames.

@@ -175,15 +175,13 @@ pub fn run_free_flying_observed(
         &mut source,
         &reference_pose,
         &cfg.initial_pose,
-        &ServoSetup {
-            servo: &cfg.servo,
-            desired: &cfg.desired,
-            frames: timing.frames,
-            frame_dt: timing.frame_dt,
-            trajectory_half_window: cfg.trajectory_half_window,
-            reference_captures: cfg.camera.reference_captures,
-            desired_captures: cfg.camera.desired_captures,
-        },
+        &ServoSetup::new(
+            &cfg.servo,
+            &cfg.desired,
+            (timing.frames, timing.frame_dt),
+            cfg.trajectory_half_window,
+            &cfg.camera,
+        ),
     )?;
     let truth = Truth::new(
         cfg.camera.intrinsics,

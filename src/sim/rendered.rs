@@ -48,8 +48,8 @@ impl RenderedFeatures {
         };
         let mut renderer = Renderer::new(&config)?;
         renderer.set_target(&target)?;
-        let detector = FeatureDetector::new(FeatureConfig::default())
-            .map_err(|e| RunError::Setup(format!("feature detector: {e}")))?;
+        let detector =
+            FeatureDetector::new(FeatureConfig::default()).map_err(RunError::Detector)?;
         Ok(Self {
             renderer,
             detector,

@@ -248,6 +248,27 @@ pub(crate) struct ServoSetup<'a> {
     pub desired_captures: usize,
 }
 
+impl<'a> ServoSetup<'a> {
+    /// The set-up of a run of `frames` frames of `frame_dt` with `camera`'s captures.
+    pub fn new(
+        servo: &'a ServoConfig,
+        desired: &'a DesiredMotion,
+        (frames, frame_dt): (usize, f64),
+        trajectory_half_window: usize,
+        camera: &CameraModel,
+    ) -> Self {
+        Self {
+            servo,
+            desired,
+            frames,
+            frame_dt,
+            trajectory_half_window,
+            reference_captures: camera.reference_captures,
+            desired_captures: camera.desired_captures,
+        }
+    }
+}
+
 /// Capture the reference image at `reference_pose`, check the initial view, render the
 /// desired images (one for regulation, one per frame for tracking) and build the pipeline.
 /// Returns it with the pixels of the first desired image.

@@ -167,9 +167,7 @@ fn run_laws(scenario: &Scenario, base_dir: &Path, opts: &CompareOptions) -> Vec<
         .map(|(slot, &law)| {
             slot.unwrap_or_else(|| LawOutcome {
                 law,
-                run: Err(RunError::Setup(
-                    "the worker running this law stopped".into(),
-                )),
+                run: Err(RunError::Worker(format!("law {law}"))),
             })
         })
         .collect()

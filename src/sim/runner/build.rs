@@ -105,16 +105,18 @@ pub(super) fn half_window_of(s: &Scenario) -> usize {
 }
 
 pub(super) fn desired_of(s: &Scenario) -> Result<DesiredMotion, RunError> {
-    s.desired_motion()
-        .ok_or_else(|| RunError::Setup("[desired] does not describe a motion".into()))
+    s.desired_motion().ok_or(RunError::Incomplete {
+        section: "[desired]",
+        why: "does not describe a motion",
+    })
 }
 
 /// Load the scenario's arm (physics at `sim.physics_rate_hz`).
 pub fn load_arm(s: &Scenario, base_dir: &Path) -> Result<Arm, RunError> {
-    let robot = s
-        .robot
-        .as_ref()
-        .ok_or_else(|| RunError::Setup("mode \"arm\" needs a [robot] section".into()))?;
+    let robot = s.robot.as_ref().ok_or(RunError::Incomplete {
+        section: "[robot]",
+        why: "sim.mode = \"arm\" needs a [robot] section",
+    })?;
     let cfg = PhysicsConfig {
         dt: 1.0 / s.sim.physics_rate_hz,
         base_pose: robot.base.to_isometry(),
@@ -155,10 +157,9 @@ pub fn load_arm(s: &Scenario, base_dir: &Path) -> Result<Arm, RunError> {
 /// `initial.camera_pose` (from `initial.ik_seed` alone when given, else over several seeds
 /// preferring `robot.home`).
 pub(super) fn initial_joints(s: &Scenario, arm: &Arm) -> Result<Vec<f64>, RunError> {
-    let place = |e: RobotError| {
-        RunError::Setup(format!(
-            "[initial] cannot place the arm at camera_pose: {e}"
-        ))
+    let place = |source: RobotError| RunError::Unreachable {
+        what: "[initial] camera_pose".into(),
+        source,
     };
     match (
         &s.initial.joints,
@@ -172,9 +173,10 @@ pub(super) fn initial_joints(s: &Scenario, arm: &Arm) -> Result<Vec<f64>, RunErr
             arm.solve_ik_preferring(&p.to_isometry(), home, IK_EXTRA_SEEDS, 0)
                 .map_err(place)
         }
-        (None, None, _) => Err(RunError::Setup(
-            "[initial] needs `joints` or `camera_pose`".into(),
-        )),
+        (None, None, _) => Err(RunError::Incomplete {
+            section: "[initial]",
+            why: "needs `joints` or `camera_pose`",
+        }),
     }
 }
 
@@ -190,15 +192,19 @@ pub(super) fn initial_camera_pose(
         Some(arm) => {
             let q = initial_joints(s, arm)?;
             arm.set_configuration(&q)
-                .map_err(|e| RunError::Setup(format!("[initial] cannot place the arm: {e}")))?;
+                .map_err(|source| RunError::Unreachable {
+                    what: "[initial] joints".into(),
+                    source,
+                })?;
             Ok(arm.state().camera_pose)
         }
         None => s
             .initial
             .camera_pose
             .map(|p| p.to_isometry())
-            .ok_or_else(|| {
-                RunError::Setup("mode \"free-flying\" needs [initial] camera_pose".into())
+            .ok_or(RunError::Incomplete {
+                section: "[initial]",
+                why: "sim.mode = \"free-flying\" needs camera_pose",
             }),
     }
 }

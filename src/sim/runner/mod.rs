@@ -57,9 +57,41 @@ pub enum RunError {
     /// The output folder cannot be used.
     #[error(transparent)]
     Report(#[from] ReportError),
-    /// Something else about the scenario that only shows when it is built.
-    #[error("{0}")]
-    Setup(String),
+    /// A section the chosen mode needs is missing or incomplete (normally caught by
+    /// validation; this is the library's own guard).
+    #[error("{section}: {why}")]
+    Incomplete {
+        /// The scenario section or key.
+        section: &'static str,
+        /// What is missing.
+        why: &'static str,
+    },
+    /// The arm cannot be placed at a pose the run needs.
+    #[error("{what} cannot be reached")]
+    Unreachable {
+        /// Which pose, in words ("[initial] camera_pose", "desired camera pose at t = …").
+        what: String,
+        /// Why (IK, limits).
+        #[source]
+        source: RobotError,
+    },
+    /// The target is not wholly in view of a camera the run needs.
+    #[error("target out of view of the {which} camera: {reason}")]
+    NotInView {
+        /// Which camera.
+        which: &'static str,
+        /// What the projection found.
+        reason: String,
+    },
+    /// The target pattern is invalid.
+    #[error("[target]")]
+    Target(#[source] crate::target::TargetError),
+    /// The dot detector cannot be configured.
+    #[error("feature detector")]
+    Detector(#[source] crate::features::FeatureError),
+    /// A worker thread stopped without a result.
+    #[error("the worker running {0} stopped")]
+    Worker(String),
 }
 
 /// Where feature pixels come from.
@@ -123,9 +155,7 @@ pub fn check_scenario(s: &Scenario, base_dir: &Path) -> Result<Vec<String>, RunE
     s.validate(base_dir)?;
     let mut notes = Vec::new();
     let target = target_of(s, base_dir);
-    target
-        .validate()
-        .map_err(|e| RunError::Setup(format!("[target]: {e}")))?;
+    target.validate().map_err(RunError::Target)?;
     let intr = intrinsics_of(s);
     let mut arm = match s.sim.mode {
         SimMode::Arm => {
@@ -150,11 +180,9 @@ pub fn check_scenario(s: &Scenario, base_dir: &Path) -> Result<Vec<String>, RunE
         ("desired (end)", desired.pose_at(dur)),
     ] {
         let mut proj = ProjectedFeatures::new(intr, points.clone(), 0.0, 0);
-        proj.observe(&pose).map_err(|e| {
-            RunError::Setup(format!(
-                "target out of view of the {which} camera: {}",
-                e.reason
-            ))
+        proj.observe(&pose).map_err(|e| RunError::NotInView {
+            which,
+            reason: e.reason,
         })?;
     }
     notes.push(format!(
@@ -210,9 +238,7 @@ pub fn run_scenario_with_progress(
     s.validate(base_dir)?;
     check_options(s, opts)?;
     let target = target_of(s, base_dir);
-    target
-        .validate()
-        .map_err(|e| RunError::Setup(format!("[target]: {e}")))?;
+    target.validate().map_err(RunError::Target)?;
     let mut outputs = Outputs::prepare(s, opts)?;
     let mut watch = RunWatch::new(s, opts, progress);
     let (outcome, mut renderer, adapter, limits) = match s.sim.mode {

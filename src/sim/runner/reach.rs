@@ -72,10 +72,9 @@ pub fn reach_notes(
     let mut q = q0.to_vec();
     let mut worst: Option<(f64, f64, Vec<f64>)> = None;
     for &t in &times {
-        q = reach(arm, &desired.pose_at(t), &q, home).map_err(|e| {
-            RunError::Setup(format!(
-                "desired camera pose at t = {t:.3} s cannot be reached: {e}"
-            ))
+        q = reach(arm, &desired.pose_at(t), &q, home).map_err(|source| RunError::Unreachable {
+            what: format!("desired camera pose at t = {t:.3} s"),
+            source,
         })?;
         if t == 0.0 {
             notes.push(format!(
