@@ -373,3 +373,55 @@ fn a_failing_stage_is_named_and_the_arm_stops() {
     let (_, qd) = arm.joint_state();
     assert!(qd.iter().all(|v| v.abs() < 1e-3), "{qd:?}");
 }
+
+#[test]
+fn a_run_without_xdg_runtime_dir_prints_no_error() {
+    let out = fresh_dir("xdg");
+    let o = Command::new(EXE)
+        .args(["render"])
+        .arg(regulation())
+        .arg("--out")
+        .arg(&out)
+        .env_remove("XDG_RUNTIME_DIR")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
+    assert!(!err.contains("error"), "{err}");
+}
+
+#[test]
+fn results_that_cannot_be_written_still_reach_stdout() {
+    let out = fresh_dir("unwritable");
+    let child = Command::new(EXE)
+        .arg("run")
+        .arg(regulation())
+        .args(["--projected", "--set", "sim.duration_s=3000", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let partial = out.join(".telemetry.partial.csv");
+    for _ in 0..400 {
+        if partial.is_file() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(25));
+    }
+    // The folder disappears under the running simulation: nothing can be put in place.
+    std::fs::remove_dir_all(&out).unwrap();
+    let _ = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status();
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("\"stop_reason\": \"write-failed\""),
+        "{stdout}"
+    );
+    assert!(stdout.contains("\"failed_stage\": \"output\""), "{stdout}");
+    assert!(stderr(&o).contains("telemetry.csv"), "{}", stderr(&o));
+}
