@@ -6,6 +6,12 @@
 //   so the signed distance to a dot edge varies over the pixel as sd0 + gx*x + gy*y with
 //   x, y uniform in [-1/2, 1/2]; the covered fraction is the CDF of that sum (trapezoid law).
 // - fs_texture: a custom image, mip-mapped, sampled trilinearly.
+// Through a lens (draw.intr2.w = 1, camera views only): vs_main moves each vertex to its
+// distorted pixel A distort(m), so triangles land approximately where the lens puts them, and
+// fs_dot finds each pixel's exact point on the plane by undistorting the pixel centre's
+// normalised coordinates (Newton steps) and meeting the plane with that ray, so the dots'
+// coverage is exact; the plane's outline and the texture follow the distorted triangle
+// corners only.
 // The printed face is the front face (counter-clockwise seen from the target's +z); the back
 // face shows the plain colour `draw.color`.
 
@@ -15,6 +21,14 @@ struct Draw {
     normal_mat: mat4x4<f32>,
     color: vec4<f32>,
     light: vec4<f32>,
+    // T_tc: the target frame from the camera's optical frame.
+    target_from_camera: mat4x4<f32>,
+    // (k1, k2, p1, p2), Brown-Conrady on normalised coordinates.
+    lens: vec4<f32>,
+    // (fx, fy, u0, v0).
+    intr: vec4<f32>,
+    // (skew, width, height, lens on when > 0.5).
+    intr2: vec4<f32>,
 };
 
 struct Dots {
@@ -39,10 +53,88 @@ struct VsOut {
     @location(2) @interpolate(flat) idx: u32,
 };
 
+fn lens_on() -> bool {
+    return draw.intr2.w > 0.5;
+}
+
+// x_d = x (1 + k1 r^2 + k2 r^4) + 2 p1 x y + p2 (r^2 + 2 x^2), y_d likewise.
+fn distort(m: vec2<f32>) -> vec2<f32> {
+    let k = draw.lens;
+    let r2 = dot(m, m);
+    let radial = 1.0 + k.x * r2 + k.y * r2 * r2;
+    return vec2<f32>(
+        m.x * radial + 2.0 * k.z * m.x * m.y + k.w * (r2 + 2.0 * m.x * m.x),
+        m.y * radial + k.z * (r2 + 2.0 * m.y * m.y) + 2.0 * k.w * m.x * m.y,
+    );
+}
+
+// Ideal normalised coordinates of distorted ones: Newton's method on distort(m) = md from md,
+// with the analytic Jacobian (a b; c d) = d(x_d, y_d)/d(x, y).
+fn undistort(md: vec2<f32>) -> vec2<f32> {
+    let k = draw.lens;
+    var m = md;
+    for (var i = 0; i < 8; i++) {
+        let r2 = dot(m, m);
+        let radial = 1.0 + k.x * r2 + k.y * r2 * r2;
+        let dr = 2.0 * k.x + 4.0 * k.y * r2;
+        let a = radial + m.x * dr * m.x + 2.0 * k.z * m.y + 6.0 * k.w * m.x;
+        let b = m.x * dr * m.y + 2.0 * k.z * m.x + 2.0 * k.w * m.y;
+        let d = radial + m.y * dr * m.y + 6.0 * k.z * m.y + 2.0 * k.w * m.x;
+        let det = a * d - b * b;
+        let e = distort(m) - md;
+        let safe = select(det, 1e-6, abs(det) < 1e-6);
+        m -= vec2<f32>(d * e.x - b * e.y, a * e.y - b * e.x) / safe;
+    }
+    return m;
+}
+
+fn pixel_of_normalized(m: vec2<f32>) -> vec2<f32> {
+    return vec2<f32>(
+        draw.intr.x * m.x + draw.intr2.x * m.y + draw.intr.z,
+        draw.intr.y * m.y + draw.intr.w,
+    );
+}
+
+fn normalized_of_pixel(p: vec2<f32>) -> vec2<f32> {
+    let y = (p.y - draw.intr.w) / draw.intr.y;
+    return vec2<f32>((p.x - draw.intr.z - draw.intr2.x * y) / draw.intr.x, y);
+}
+
+// The point of the target plane (target frame, z = 0) seen at pixel p (crate convention)
+// through the lens: the ray of undistort(A^-1 p) met with the plane.
+fn plane_at_pixel(p: vec2<f32>) -> vec2<f32> {
+    let tc = draw.target_from_camera;
+    let m = undistort(normalized_of_pixel(p));
+    let dir = mat3x3<f32>(tc[0].xyz, tc[1].xyz, tc[2].xyz) * vec3<f32>(m, 1.0);
+    let o = tc[3].xyz;
+    let s = -o.z / select(dir.z, 1e-9, abs(dir.z) < 1e-9);
+    return o.xy + s * dir.xy;
+}
+
+// Clip position of a target-frame vertex through the lens: the pinhole clip position with
+// x, y moved to the distorted pixel (clip w is the depth z, unchanged by the lens).
+fn clip_through_lens(pos: vec3<f32>, clip: vec4<f32>) -> vec4<f32> {
+    let tc = draw.target_from_camera;
+    let r = mat3x3<f32>(tc[0].xyz, tc[1].xyz, tc[2].xyz);
+    let xc = transpose(r) * (pos - tc[3].xyz);
+    if (xc.z <= 1e-6) {
+        return clip;
+    }
+    let p = pixel_of_normalized(distort(xc.xy / xc.z));
+    let ndc = vec2<f32>(
+        2.0 * (p.x + 0.5) / draw.intr2.y - 1.0,
+        1.0 - 2.0 * (p.y + 0.5) / draw.intr2.z,
+    );
+    return vec4<f32>(ndc * clip.w, clip.z, clip.w);
+}
+
 @vertex
 fn vs_main(@location(0) pos: vec3<f32>, @location(1) uv: vec2<f32>) -> VsOut {
     var out: VsOut;
     out.clip = draw.mvp * vec4<f32>(pos, 1.0);
+    if (lens_on()) {
+        out.clip = clip_through_lens(pos, out.clip);
+    }
     out.uv = uv;
     out.plane = pos.xy;
     out.idx = u32(max(uv.x, 0.0) + 0.5);
@@ -88,11 +180,15 @@ fn box_cdf(s: f32, a: f32, b: f32) -> f32 {
 // blended with the dot colour by the covered fraction of the pixel.
 @fragment
 fn fs_dot(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
-    let jx = dpdx(in.plane);
-    let jy = dpdy(in.plane);
+    var plane = in.plane;
+    if (lens_on()) {
+        plane = plane_at_pixel(in.clip.xy - vec2<f32>(0.5, 0.5));
+    }
+    let jx = dpdx(plane);
+    let jy = dpdy(plane);
     let i = min(in.idx, 15u);
     let g = dots.geom[i];
-    let d = in.plane - g.xy;
+    let d = plane - g.xy;
     let dist = max(length(d), 1e-9);
     let nrm = d / dist;
     let gx = abs(dot(nrm, jx));

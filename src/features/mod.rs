@@ -18,7 +18,10 @@
 //!    homography fitted to the centroids, the bias is computed in closed form from the conic
 //!    ([`persp::disc_centroid_bias`]) and subtracted (fixed-point iterations until no centre
 //!    moves by 1e-6 px), so that [`Features::pixels`] estimates `A m` of each dot centre, as
-//!    the homography wants.
+//!    the homography wants. Through a lens ([`FeatureDetector::set_lens`]) the image of a
+//!    disc is not a conic: the homography is fitted to the undistorted estimates and the
+//!    bias is that of the disc's boundary mapped through it and the lens
+//!    ([`persp::distorted_disc_centroid_bias`]), so the pixels estimate A distort(m).
 //!
 //! Anything that could give a wrong assignment is an error instead ([`FeatureError`]).
 //! Dot sizes: a component is a dot candidate when its area lies between the areas of the
@@ -294,6 +297,8 @@ struct Track {
 #[derive(Debug, Clone, Default)]
 pub struct FeatureDetector {
     config: FeatureConfig,
+    /// The camera's A and lens when its pictures are distorted (bias correction through it).
+    lens: Option<(crate::camera::Intrinsics, crate::camera::Distortion)>,
     grey: Vec<u8>,
     track: Option<Track>,
     model_cache: Option<(Target, Model)>,
@@ -338,6 +343,13 @@ impl FeatureDetector {
             config,
             ..Self::default()
         })
+    }
+
+    /// Pictures come through a lens with distortion `lens` on the camera `intr`: the
+    /// perspective bias correction then follows the lens (the pixels estimate
+    /// A distort(m) of each dot centre). A zero lens is the pinhole (the default).
+    pub fn set_lens(&mut self, intr: crate::camera::Intrinsics, lens: crate::camera::Distortion) {
+        self.lens = (!lens.is_zero()).then_some((intr, lens));
     }
 
     /// The settings.
@@ -745,7 +757,7 @@ impl FeatureDetector {
             .collect();
         check_layout(model, &raw)?;
         let pixels = if self.config.correct_perspective_bias {
-            remove_perspective_bias(model, &raw)?
+            remove_perspective_bias(model, &raw, self.lens.as_ref())?
         } else {
             raw.clone()
         };
@@ -868,20 +880,33 @@ const BIAS_TOLERANCE_PX: f64 = 1e-6;
 /// subtracted from the raw centroid; repeated until the estimates settle. The bias grows
 /// with the dot's image size (∝ ρ²), and so does the error left by a fixed number of
 /// iterations: two leave 0.01 px on dots of half the spacing, this loop leaves none.
+/// With a lens the homography is fitted to the undistorted estimates A undistort(A⁻¹ p).
 fn remove_perspective_bias(
     model: &Model,
     raw: &[Point2<f64>],
+    lens: Option<&(crate::camera::Intrinsics, crate::camera::Distortion)>,
 ) -> Result<Vec<Point2<f64>>, FeatureError> {
     let mut pixels = raw.to_vec();
     for _ in 0..BIAS_ITERATIONS {
-        let h: Matrix3<f64> = persp::fit_homography(&model.centers, &pixels).ok_or_else(|| {
-            FeatureError::Degenerate("no plane homography through the dot centroids".into())
-        })?;
+        let ideal: Option<Vec<Point2<f64>>> = match lens {
+            None => Some(pixels.clone()),
+            Some((a, d)) => pixels.iter().map(|p| a.undistort_pixel(p, d)).collect(),
+        };
+        let h: Matrix3<f64> = ideal
+            .and_then(|ideal| persp::fit_homography(&model.centers, &ideal))
+            .ok_or_else(|| {
+                FeatureError::Degenerate("no plane homography through the dot centroids".into())
+            })?;
         let mut moved = 0.0f64;
         for (i, (r, p)) in raw.iter().zip(pixels.iter_mut()).enumerate() {
-            let b = persp::disc_centroid_bias(&h, &model.centers[i], model.radius[i]).ok_or_else(
-                || FeatureError::Degenerate(format!("dot {i} does not image to an ellipse")),
-            )?;
+            let (c, rad) = (&model.centers[i], model.radius[i]);
+            let b = match lens {
+                None => persp::disc_centroid_bias(&h, c, rad),
+                Some((a, d)) => persp::distorted_disc_centroid_bias(&h, c, rad, a, d),
+            }
+            .ok_or_else(|| {
+                FeatureError::Degenerate(format!("dot {i} does not image to a closed curve"))
+            })?;
             let next = r - b;
             moved = moved.max((next - *p).norm());
             *p = next;

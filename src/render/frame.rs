@@ -11,7 +11,7 @@
 use super::gpu::{gpu_mesh, DrawUniform, Renderer, DRAW_STRIDE};
 use super::pipelines::Kind;
 use super::{projection_matrix, MeshDraw, RenderError};
-use crate::camera::Intrinsics;
+use crate::camera::{Distortion, Intrinsics};
 use crate::na::{Isometry3, Matrix4, Vector3};
 use image::RgbaImage;
 use std::sync::Arc;
@@ -98,6 +98,20 @@ fn mat_f32(m: &Matrix4<f64>) -> [f32; 16] {
     out
 }
 
+/// Fill the lens part of a target draw's uniforms: T_tc (target from camera), the
+/// distortion, A and the image size, and the flag that turns the lens on in the shader.
+fn lens_uniforms(
+    u: &mut DrawUniform,
+    intr: &Intrinsics,
+    t_tc: &Isometry3<f64>,
+    lens: &Distortion,
+) {
+    u.target_from_camera = mat_f32(&t_tc.to_homogeneous());
+    u.lens = [lens.k1, lens.k2, lens.p1, lens.p2].map(|v| v as f32);
+    u.intr = [intr.fx, intr.fy, intr.u0, intr.v0].map(|v| v as f32);
+    u.intr2 = [intr.skew as f32, intr.width as f32, intr.height as f32, 1.0];
+}
+
 fn pose_finite(p: &Isometry3<f64>) -> bool {
     p.translation
         .vector
@@ -134,7 +148,7 @@ impl Renderer {
         image: &mut RgbaImage,
     ) -> Result<bool, RenderError> {
         let with_ground = self.config.ground_in_camera;
-        self.prepare(intr, t_wc, &[], with_ground)?;
+        self.prepare(intr, t_wc, &[], with_ground, self.lens)?;
         let (w, h) = (intr.width, intr.height);
         if image.dimensions() != (w, h) {
             *image = RgbaImage::new(w, h);
@@ -183,7 +197,7 @@ impl Renderer {
         t_wc: &Isometry3<f64>,
         meshes: &[MeshDraw<'_>],
     ) -> Result<RgbaImage, RenderError> {
-        self.prepare(intr, t_wc, meshes, true)?;
+        self.prepare(intr, t_wc, meshes, true, Distortion::default())?;
         let (w, h) = (intr.width, intr.height);
         let mut encoder = self
             .device
@@ -205,13 +219,14 @@ impl Renderer {
     }
 
     /// Check the inputs, size the render targets, upload new meshes and write the uniforms
-    /// of one frame.
+    /// of one frame seen through `lens`.
     fn prepare(
         &mut self,
         intr: &Intrinsics,
         t_wc: &Isometry3<f64>,
         meshes: &[MeshDraw<'_>],
         with_ground: bool,
+        lens: Distortion,
     ) -> Result<(), RenderError> {
         intr.validate()
             .map_err(|e| RenderError::InvalidCamera(e.to_string()))?;
@@ -242,17 +257,20 @@ impl Renderer {
                 self.meshes.insert(key, (m.mesh.clone(), gpu));
             }
         }
-        self.write_uniforms(intr, t_wc, meshes, with_ground);
+        self.write_uniforms(intr, t_wc, meshes, with_ground, lens);
         Ok(())
     }
 
     /// One uniform slot per draw: the target, the background fill, the ground, the meshes.
+    /// The target's slot carries the lens (and T_tc, the ray-to-plane map) when it is not
+    /// zero.
     fn write_uniforms(
         &mut self,
         intr: &Intrinsics,
         t_wc: &Isometry3<f64>,
         meshes: &[MeshDraw<'_>],
         with_ground: bool,
+        lens: Distortion,
     ) {
         let proj = projection_matrix(intr, self.config.near, self.config.far);
         let view_proj = proj * t_wc.inverse().to_homogeneous();
@@ -275,6 +293,10 @@ impl Renderer {
                 normal_mat: mat_f32(&nm4),
                 color,
                 light,
+                target_from_camera: mat_f32(&Matrix4::identity()),
+                lens: [0.0; 4],
+                intr: [0.0; 4],
+                intr2: [0.0; 4],
             }
         };
         let pose = self
@@ -284,11 +306,11 @@ impl Renderer {
             .unwrap_or_default();
         let bc = self.config.target_back_color;
         self.scratch.clear();
-        self.scratch.push(draw(
-            pose.to_homogeneous(),
-            [bc[0], bc[1], bc[2], 1.0],
-            light,
-        ));
+        let mut target_draw = draw(pose.to_homogeneous(), [bc[0], bc[1], bc[2], 1.0], light);
+        if !lens.is_zero() {
+            lens_uniforms(&mut target_draw, intr, &(pose.inverse() * t_wc), &lens);
+        }
+        self.scratch.push(target_draw);
         self.scratch
             .push(draw(Matrix4::identity(), self.config.background, light));
         if let (Some(g), Some(_), true) = (&self.config.ground, &self.ground, with_ground) {

@@ -3,6 +3,7 @@
 
 use super::pipelines::{MeshVertex, Pipelines, TexVertex};
 use super::{backends_from_env, ImageSizeLimit, RenderConfig, RenderError};
+use crate::camera::Distortion;
 use crate::mesh::TriMesh;
 use crate::na::Vector3;
 use crate::target::Target;
@@ -14,7 +15,7 @@ use wgpu::util::DeviceExt;
 pub(super) const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 pub(super) const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// Stride of one draw's uniforms in the shared uniform buffer (dynamic offsets).
-pub(super) const DRAW_STRIDE: u64 = 256;
+pub(super) const DRAW_STRIDE: u64 = 512;
 /// Draw slots of the uniform buffer before it grows.
 const INITIAL_DRAW_SLOTS: u64 = 64;
 
@@ -27,6 +28,15 @@ pub(super) struct DrawUniform {
     pub normal_mat: [f32; 16],
     pub color: [f32; 4],
     pub light: [f32; 4],
+    /// The target frame from the camera's optical frame, T_tc (the target draw of a camera
+    /// view through a lens; identity otherwise).
+    pub target_from_camera: [f32; 16],
+    /// Lens distortion (k1, k2, p1, p2).
+    pub lens: [f32; 4],
+    /// Intrinsics (fx, fy, u0, v0).
+    pub intr: [f32; 4],
+    /// (skew, image width, image height, 1 when the lens is applied else 0).
+    pub intr2: [f32; 4],
 }
 
 /// The generated dot pattern for the analytic shader (must match `Dots` in target.wgsl).
@@ -106,6 +116,8 @@ pub struct Renderer {
     pub(super) scratch: Vec<DrawUniform>,
     /// The uniform bytes of one frame (kept to avoid an allocation per frame).
     pub(super) uniform_bytes: Vec<u8>,
+    /// The lens of the camera in hand's views ([`Renderer::set_distortion`]).
+    pub(super) lens: Distortion,
 }
 
 fn adapter_rank(info: &wgpu::AdapterInfo) -> (u8, u8) {
@@ -282,6 +294,7 @@ impl Renderer {
             meshes: HashMap::new(),
             scratch: Vec::new(),
             uniform_bytes: Vec::new(),
+            lens: Distortion::default(),
         };
         r.check_errors()?;
         Ok(r)
@@ -414,6 +427,30 @@ impl Renderer {
             self.info.driver,
             self.info.driver_info
         )
+    }
+
+    /// Draw the camera in hand's views ([`Renderer::render_camera`],
+    /// [`Renderer::render_camera_into`]) through a Brown–Conrady lens: a point of normalised
+    /// coordinates m lands on A·distort(m). The analytic dots stay exact: each fragment finds
+    /// its ray by undistorting its pixel centre (Newton steps in `shaders/target.wgsl`) and
+    /// meets the plane with it, so its coverage is that of the true footprint; the plane's
+    /// outline and a textured target's texels follow the distorted corners of their
+    /// triangles, an approximation. Outside views stay pinhole. All zero (the default) is
+    /// the pinhole camera. A non-finite coefficient is an error naming it.
+    pub fn set_distortion(&mut self, lens: Distortion) -> Result<(), RenderError> {
+        if !lens.is_finite() {
+            return Err(RenderError::InvalidCamera(format!(
+                "lens distortion [k1, k2, p1, p2] = {:?} must be finite",
+                <[f64; 4]>::from(lens)
+            )));
+        }
+        self.lens = lens;
+        Ok(())
+    }
+
+    /// The lens of the camera in hand's views.
+    pub fn distortion(&self) -> Distortion {
+        self.lens
     }
 
     /// The configuration the renderer was built with.

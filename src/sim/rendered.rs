@@ -8,7 +8,7 @@
 //! ([`crate::sensor::Degradation`]: intensity noise, blur) always draws whole frames, so
 //! that the blur never reads pixels of an older frame.
 
-use crate::camera::Intrinsics;
+use crate::camera::{Distortion, Intrinsics};
 use crate::features::{FeatureConfig, FeatureDetector};
 use crate::na::{Isometry3, Point2};
 use crate::render::{PixelRect, RenderConfig, RenderError, Renderer};
@@ -65,6 +65,15 @@ impl RenderedFeatures {
     pub fn with_degradation(mut self, degradation: Degradation) -> Self {
         self.degradation = degradation;
         self
+    }
+
+    /// The same source seen through a lens with `distortion` (the true camera's): the
+    /// renderer draws the dots where the lens puts them, and the detector's bias correction
+    /// follows the lens, so the detections estimate A distort(m) of each dot centre.
+    pub fn with_distortion(mut self, distortion: Distortion) -> Result<Self, RunError> {
+        self.renderer.set_distortion(distortion)?;
+        self.detector.set_lens(self.intrinsics, distortion);
+        Ok(self)
     }
 
     /// The adapter in use.

@@ -179,7 +179,8 @@ pub fn render_scenario(
         SimMode::FreeFlying => None,
     };
     let pose0 = initial_camera_pose(s, arm.as_mut())?;
-    let mut rf = RenderedFeatures::new(target.clone(), intr, s.camera.samples)?;
+    let mut rf = RenderedFeatures::new(target.clone(), intr, s.camera.samples)?
+        .with_distortion(s.camera.distortion)?;
     let cam = rf.renderer.render_camera(&intr, &pose0)?;
     let p_cam = out_dir.join("camera_0000.png");
     save_png_atomic(&cam.into(), &p_cam)?;
@@ -300,6 +301,7 @@ fn run_on_arm(
             let degradation = Degradation::new(s.camera.blur_px, s.camera.image_noise, s.sim.seed);
             let mut src = NoisyRendered {
                 inner: RenderedFeatures::new(target.clone(), intr, s.camera.samples)?
+                    .with_distortion(s.camera.distortion)?
                     .with_degradation(degradation),
                 noise: ProjectedNoise::new(s.camera.pixel_noise_px, s.sim.seed),
             };

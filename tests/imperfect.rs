@@ -1,0 +1,358 @@
+//! Imperfect cameras: lens distortion in the renderer, miscalibration, pixel noise with
+//! averaged teaching captures, dropped frames and degraded images. Each test prints what it
+//! measures and asserts a floor. Runs use the projected source (no renderer) except where
+//! the renderer is what is tested, and short durations.
+
+use std::f64::consts::PI;
+use std::path::Path;
+
+use homography_servo::camera::{Distortion, Intrinsics};
+use homography_servo::features::{FeatureConfig, FeatureDetector};
+use homography_servo::na::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use homography_servo::render::{look_at, PixelRect, RenderConfig, Renderer};
+use homography_servo::report::TelemetryRow;
+use homography_servo::scenario::Scenario;
+use homography_servo::sensor::Degradation;
+use homography_servo::sim::runner::{run_scenario, FeatureMode, RunOptions, RunOutput};
+use homography_servo::target::{PatternKind, Target};
+use rand::{Rng, SeedableRng};
+
+/// The lens of the distortion tests: strong barrel distortion (about 14 px at the image
+/// corners of a 640 × 480, f = 800 px camera).
+const LENS: Distortion = Distortion {
+    k1: -0.25,
+    k2: 0.1,
+    p1: 0.0,
+    p2: 0.0,
+};
+
+fn setup_env() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        let d = std::env::temp_dir().join(format!("hs-xdg-{}", std::process::id()));
+        let _ = std::fs::create_dir_all(&d);
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let _ = std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o700));
+        }
+        std::env::set_var("XDG_RUNTIME_DIR", d);
+    }
+}
+
+fn renderer(target: &Target) -> Renderer {
+    setup_env();
+    let mut r = Renderer::new(&RenderConfig::default()).expect(
+        "a wgpu adapter (install mesa-vulkan-drivers or libegl-mesa0 on a GPU-less machine)",
+    );
+    r.set_target(target).unwrap();
+    r
+}
+
+fn target_on_ground() -> Target {
+    Target::new(
+        Isometry3::from_parts(
+            Translation3::new(0.4, 0.1, 0.0),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.3),
+        ),
+        PatternKind::FourDots,
+    )
+}
+
+/// Every dot (centre ± radius) inside the pinhole image with `margin` px to spare (barrel
+/// distortion only pulls points towards the centre, so the distorted dots are inside too).
+fn all_dots_inside(intr: &Intrinsics, t_wc: &Isometry3<f64>, target: &Target, margin: f64) -> bool {
+    target.dots().iter().all(|d| {
+        (0..16).all(|k| {
+            let a = 2.0 * PI * k as f64 / 16.0;
+            let p = target.pose.transform_point(&Point3::new(
+                d.center_target.x + d.radius * a.cos(),
+                d.center_target.y + d.radius * a.sin(),
+                0.0,
+            ));
+            intr.project_world(t_wc, &p)
+                .is_some_and(|q| intr.contains(&q, margin))
+        })
+    })
+}
+
+/// Random camera looking at the target: distance 0.3–0.7 m, tilt ≤ 40°, any roll, aimed
+/// up to 0.15 m off the target centre so that dots reach the image's distorted edges.
+fn random_view(rng: &mut impl Rng, intr: &Intrinsics, target: &Target) -> Isometry3<f64> {
+    loop {
+        let d = rng.gen_range(0.3..0.7);
+        let tilt = rng.gen_range(0.0..40f64.to_radians());
+        let az = rng.gen_range(0.0..2.0 * PI);
+        let roll = rng.gen_range(0.0..2.0 * PI);
+        let look = Point3::new(rng.gen_range(-0.15..0.15), rng.gen_range(-0.1..0.1), 0.0);
+        let dir = Vector3::new(tilt.sin() * az.cos(), tilt.sin() * az.sin(), tilt.cos());
+        let up = Vector3::new(roll.cos(), roll.sin(), 0.0);
+        let Ok(p) = look_at(look + d * dir, look, up) else {
+            continue;
+        };
+        let t_wc = target.pose * p;
+        if all_dots_inside(intr, &t_wc, target, 4.0) {
+            return t_wc;
+        }
+    }
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+fn max(v: &[f64]) -> f64 {
+    v.iter().copied().fold(0.0, f64::max)
+}
+
+/// Detected centres against where the camera model puts the dot centres (A distort(m)),
+/// one entry per dot over `poses` random views, and how far the lens moved them
+/// (|A distort(m) − A m|). `degrade` is applied to every picture before detection.
+fn detection_errors(
+    lens: Distortion,
+    mut degrade: Degradation,
+    poses: usize,
+    seed: u64,
+) -> (Vec<f64>, Vec<f64>) {
+    let intr = Intrinsics::centered(800.0, 640, 480);
+    let target = target_on_ground();
+    let mut r = renderer(&target);
+    r.set_distortion(lens).unwrap();
+    let mut det = FeatureDetector::new(FeatureConfig {
+        use_roi: false,
+        ..FeatureConfig::default()
+    })
+    .unwrap();
+    det.set_lens(intr, lens);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let (mut err, mut moved) = (Vec::new(), Vec::new());
+    for _ in 0..poses {
+        let t_wc = random_view(&mut rng, &intr, &target);
+        let mut img = r.render_camera(&intr, &t_wc).unwrap();
+        degrade.apply(&mut img);
+        let f = det.detect(&img, &target).unwrap();
+        for (i, w) in target.dot_centers_world().iter().enumerate() {
+            let c = t_wc.inverse_transform_point(w);
+            let m = c.coords / c.z;
+            let want = intr.distorted_pixel_of_normalized(&m, &lens);
+            err.push((f.pixels[i] - want).norm());
+            moved.push((want - intr.pixel_of_normalized(&m)).norm());
+        }
+    }
+    (err, moved)
+}
+
+#[test]
+fn rendered_distorted_dots_land_on_the_distorted_projection() {
+    let (mut err, mut moved) = detection_errors(LENS, Degradation::none(), 100, 11);
+    let (e_max, m_max) = (max(&err), max(&moved));
+    let (e_med, m_med) = (median(&mut err), median(&mut moved));
+    eprintln!(
+        "k1 = -0.25, k2 = 0.1, 100 poses: |detected - A distort(m)| median {e_med:.4} max \
+         {e_max:.4} px; the lens moved the centres by median {m_med:.2} max {m_max:.2} px"
+    );
+    assert!(m_med > 1.0, "the poses must see the distortion: {m_med} px");
+    assert!(e_med <= 0.01, "median {e_med} px");
+    assert!(e_max <= 0.01, "max {e_max} px");
+}
+
+#[test]
+fn distorted_regions_are_the_whole_frame_pixels() {
+    let intr = Intrinsics::centered(800.0, 640, 480);
+    let target = target_on_ground();
+    let mut r = renderer(&target);
+    r.set_distortion(LENS).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let t_wc = random_view(&mut rng, &intr, &target);
+    let whole = r.render_camera(&intr, &t_wc).unwrap();
+    let rects = [
+        PixelRect::from_corners(10, 20, 200, 180),
+        PixelRect::from_corners(300, 250, 500, 400),
+    ];
+    let mut part = image::RgbaImage::new(640, 480);
+    assert!(r
+        .render_camera_into(&intr, &t_wc, Some(&rects), &mut part)
+        .unwrap());
+    for rect in &rects {
+        for y in rect.y..rect.y + rect.height {
+            for x in rect.x..rect.x + rect.width {
+                assert_eq!(whole.get_pixel(x, y), part.get_pixel(x, y), "pixel {x},{y}");
+            }
+        }
+    }
+    // And the lens changes the picture (the dots moved), while zero is the pinhole again.
+    r.set_distortion(Distortion::default()).unwrap();
+    let pinhole = r.render_camera(&intr, &t_wc).unwrap();
+    assert_ne!(pinhole, whole);
+    assert!(r
+        .set_distortion(Distortion {
+            k1: f64::NAN,
+            ..LENS
+        })
+        .unwrap_err()
+        .to_string()
+        .contains("distortion"));
+}
+
+#[test]
+fn blurred_noisy_pictures_keep_centres_within_five_hundredths() {
+    let (mut err, _) = detection_errors(
+        Distortion::default(),
+        Degradation::new(1.0, 0.02, 3),
+        100,
+        12,
+    );
+    let e_max = max(&err);
+    let e_med = median(&mut err);
+    eprintln!(
+        "blur 1 px, intensity noise 2 %, 100 poses: |detected - A m| median {e_med:.4} max \
+         {e_max:.4} px"
+    );
+    assert!(e_med <= 0.05, "median {e_med} px");
+}
+
+fn regulation(set: &[String]) -> Scenario {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/regulation.toml");
+    let mut s = Scenario::from_file(&path).unwrap();
+    s.apply_overrides(set).unwrap();
+    s
+}
+
+fn run(label: &str, set: &[String], features: FeatureMode) -> RunOutput {
+    setup_env();
+    let s = regulation(set);
+    let out = run_scenario(
+        &s,
+        &s.default_base_dir(),
+        &RunOptions {
+            features,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let m = &out.summary;
+    eprintln!(
+        "{label}: final image error {:.4} px, pose {:.4} mm {:.4}°, depth error {:.2} %, \
+         converged {}, frames dropped {}, stop {:?}",
+        m.final_image_error_px.unwrap_or(f64::NAN),
+        m.final_translation_error_mm.unwrap_or(f64::NAN),
+        m.final_rotation_error_deg.unwrap_or(f64::NAN),
+        100.0 * m.depth_relative_error.unwrap_or(f64::NAN),
+        m.converged,
+        m.frames_dropped,
+        m.stop_reason,
+    );
+    out
+}
+
+fn sets(v: &[&str]) -> Vec<String> {
+    v.iter().map(|s| s.to_string()).collect()
+}
+
+#[test]
+fn distorted_rendered_regulation_converges_with_correct_calibration() {
+    let out = run(
+        "rendered, k1 = -0.25, k2 = 0.1, calibrated",
+        &sets(&["camera.distortion=[-0.25, 0.1, 0.0, 0.0]"]),
+        FeatureMode::Rendered,
+    );
+    let m = &out.summary;
+    assert!(m.converged);
+    assert!(m.final_translation_error_mm.unwrap() <= 0.05);
+    assert!(m.final_rotation_error_deg.unwrap() <= 0.01);
+}
+
+#[test]
+fn miscalibrated_runs_complete_and_regulate_the_image() {
+    let cases: [(&str, &[&str]); 4] = [
+        (
+            "uncorrected distortion",
+            &[
+                "camera.distortion=[-0.25, 0.1, 0.0, 0.0]",
+                "calibration.distortion=[0.0, 0.0, 0.0, 0.0]",
+            ],
+        ),
+        ("5 % focal-length error", &["calibration.fx=840.0", "calibration.fy=840.0"]),
+        ("10 px principal-point error", &["calibration.u0=329.5"]),
+        (
+            "1 cm / 2° mount error",
+            &["calibration.camera_mount_error={ xyz = [0.01, 0.0, 0.0], rpy = [0.0, 0.0, 0.0349066] }"],
+        ),
+    ];
+    for (label, set) in cases {
+        let mut set = sets(set);
+        set.push("sim.duration_s=6.0".into());
+        let out = run(label, &set, FeatureMode::Projected);
+        let m = &out.summary;
+        assert!(
+            m.final_translation_error_mm.is_some_and(f64::is_finite),
+            "{label}: no final pose error"
+        );
+        let img = m.final_image_error_px.unwrap();
+        assert!(img < 0.05, "{label}: image error {img} px");
+    }
+}
+
+/// Final translation error (mm) of regulation with σ = 0.5 px on the detected centres and
+/// `k` captures averaged into each taught image.
+fn noisy_final_error(k: u32, seed: u64) -> f64 {
+    let out = run(
+        &format!("σ = 0.5 px, capture_frames = {k}, seed {seed}"),
+        &[
+            "camera.pixel_noise_px=0.5".to_string(),
+            format!("reference.capture_frames={k}"),
+            format!("desired.capture_frames={k}"),
+            format!("sim.seed={seed}"),
+            "sim.duration_s=6.0".into(),
+        ],
+        FeatureMode::Projected,
+    );
+    out.summary.steady_translation_error_mm_p95.unwrap()
+}
+
+#[test]
+fn averaged_captures_shrink_the_pose_error_from_noise() {
+    let (mut one, mut thirty) = (0.0, 0.0);
+    for seed in [1, 2, 3] {
+        one += noisy_final_error(1, seed);
+        thirty += noisy_final_error(30, seed);
+    }
+    eprintln!(
+        "σ = 0.5 px, 3 seeds: mean steady translation error (p95) {:.2} mm with 1 capture, \
+         {:.2} mm with 30 (×{:.1})",
+        one / 3.0,
+        thirty / 3.0,
+        one / thirty
+    );
+    assert!(one >= 3.0 * thirty, "1 capture {one}, 30 captures {thirty}");
+}
+
+/// First time after which the translation error stays under 1 mm.
+fn time_to_1mm(rows: &[TelemetryRow]) -> Option<f64> {
+    let last_above = rows
+        .iter()
+        .rposition(|r| !(r.translation_error_mm < 1.0))
+        .map_or(0, |i| i + 1);
+    rows.get(last_above).map(|r| r.t)
+}
+
+#[test]
+fn dropped_frames_delay_but_do_not_stop_convergence() {
+    let base = sets(&["sim.duration_s=8.0"]);
+    let clean = run("no dropout", &base, FeatureMode::Projected);
+    let mut set = base.clone();
+    set.extend(sets(&[
+        "camera.dropout_probability=0.3",
+        "stop.on_feature_loss=\"hold\"",
+        "stop.feature_loss_grace_frames=10",
+    ]));
+    let dropped = run("dropout 0.3", &set, FeatureMode::Projected);
+    let (t0, t1) = (time_to_1mm(&clean.rows), time_to_1mm(&dropped.rows));
+    eprintln!(
+        "time to 1 mm: {t0:?} s without dropout, {t1:?} s with 30 % of frames dropped ({} of {})",
+        dropped.summary.frames_dropped,
+        dropped.rows.len()
+    );
+    assert!(dropped.summary.converged);
+    assert!(dropped.summary.frames_dropped > dropped.rows.len() / 5);
+    assert!(t1.is_some() && t0.is_some());
+}
