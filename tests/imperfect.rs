@@ -279,9 +279,7 @@ fn miscalibrated_runs_complete_and_regulate_the_image() {
         ),
     ];
     for (label, set) in cases {
-        let mut set = sets(set);
-        set.push("sim.duration_s=6.0".into());
-        let out = run(label, &set, FeatureMode::Projected);
+        let out = run(label, &sets(set), FeatureMode::Projected);
         let m = &out.summary;
         assert!(
             m.final_translation_error_mm.is_some_and(f64::is_finite),
@@ -293,7 +291,8 @@ fn miscalibrated_runs_complete_and_regulate_the_image() {
 }
 
 /// Final translation error (mm) of regulation with σ = 0.5 px on the detected centres and
-/// `k` captures averaged into each taught image.
+/// `k` captures averaged into each taught image (6 s: the error has settled to its noise
+/// floor by then).
 fn noisy_final_error(k: u32, seed: u64) -> f64 {
     let out = run(
         &format!("σ = 0.5 px, capture_frames = {k}, seed {seed}"),
@@ -306,21 +305,23 @@ fn noisy_final_error(k: u32, seed: u64) -> f64 {
         ],
         FeatureMode::Projected,
     );
-    out.summary.steady_translation_error_mm_p95.unwrap()
+    out.summary.final_translation_error_mm.unwrap()
 }
 
 #[test]
 fn averaged_captures_shrink_the_pose_error_from_noise() {
     let (mut one, mut thirty) = (0.0, 0.0);
-    for seed in [1, 2, 3] {
+    let seeds = [0, 1, 2, 3];
+    for seed in seeds {
         one += noisy_final_error(1, seed);
         thirty += noisy_final_error(30, seed);
     }
+    let n = seeds.len() as f64;
     eprintln!(
-        "σ = 0.5 px, 3 seeds: mean steady translation error (p95) {:.2} mm with 1 capture, \
+        "σ = 0.5 px, {n} seeds: mean final translation error {:.2} mm with 1 capture, \
          {:.2} mm with 30 (×{:.1})",
-        one / 3.0,
-        thirty / 3.0,
+        one / n,
+        thirty / n,
         one / thirty
     );
     assert!(one >= 3.0 * thirty, "1 capture {one}, 30 captures {thirty}");
@@ -337,7 +338,7 @@ fn time_to_1mm(rows: &[TelemetryRow]) -> Option<f64> {
 
 #[test]
 fn dropped_frames_delay_but_do_not_stop_convergence() {
-    let base = sets(&["sim.duration_s=8.0"]);
+    let base = sets(&["sim.duration_s=12.0"]);
     let clean = run("no dropout", &base, FeatureMode::Projected);
     let mut set = base.clone();
     set.extend(sets(&[

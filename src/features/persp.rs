@@ -7,8 +7,8 @@
 //! C'₂ₓ₂ x = −c'. [`disc_centroid_bias`] returns centre(H(disc)) − H(centre), computed in
 //! closed form this way.
 
-use crate::homography::{estimate_projective, EstimateOptions};
 use crate::camera::{Distortion, Intrinsics};
+use crate::homography::{estimate_projective, EstimateOptions};
 use crate::na::{Matrix3, Point2, Vector2, Vector3};
 
 /// Homography H with `dst ~ H src` from ≥ 4 correspondences: the crate's estimator
@@ -176,9 +176,8 @@ mod tests {
     #[test]
     fn distorted_disc_centroid_matches_closed_form_and_area_integral() {
         let intr = Intrinsics::centered(800.0, 640, 480);
-        let h = intr.matrix()
-            * Matrix3::new(0.9, 0.1, 0.08, -0.05, 0.95, -0.06, 0.3, -0.2, 0.5)
-            / 0.5;
+        let h =
+            intr.matrix() * Matrix3::new(0.9, 0.1, 0.08, -0.05, 0.95, -0.06, 0.3, -0.2, 0.5) / 0.5;
         let c = Point2::new(0.03, -0.04);
         let r = 0.01;
         let none = Distortion::default();
@@ -202,8 +201,10 @@ mod tests {
             for k in 0..nt {
                 let t = 2.0 * std::f64::consts::PI * (k as f64 + 0.5) / nt as f64;
                 let q = Point2::new(c.x + rho * t.cos(), c.y + rho * t.sin());
-                let dx = (map(q + Vector2::new(e, 0.0)) - map(q - Vector2::new(e, 0.0))) / (2.0 * e);
-                let dy = (map(q + Vector2::new(0.0, e)) - map(q - Vector2::new(0.0, e))) / (2.0 * e);
+                let dx =
+                    (map(q + Vector2::new(e, 0.0)) - map(q - Vector2::new(e, 0.0))) / (2.0 * e);
+                let dy =
+                    (map(q + Vector2::new(0.0, e)) - map(q - Vector2::new(0.0, e))) / (2.0 * e);
                 let w = (dx.x * dy.y - dx.y * dy.x).abs() * rho;
                 w_sum += w;
                 x_sum += w * map(q).coords;
@@ -216,6 +217,9 @@ mod tests {
         assert!(bias.norm() > 1e-2, "a visible bias: {bias}");
         // The lens changes the bias (else the pinhole correction would do).
         let pinhole_bias = disc_centroid_bias(&h, &c, r).unwrap();
-        assert!((bias - pinhole_bias).norm() > 1e-3, "{bias} vs {pinhole_bias}");
+        assert!(
+            (bias - pinhole_bias).norm() > 1e-3,
+            "{bias} vs {pinhole_bias}"
+        );
     }
 }

@@ -100,12 +100,7 @@ fn mat_f32(m: &Matrix4<f64>) -> [f32; 16] {
 
 /// Fill the lens part of a target draw's uniforms: T_tc (target from camera), the
 /// distortion, A and the image size, and the flag that turns the lens on in the shader.
-fn lens_uniforms(
-    u: &mut DrawUniform,
-    intr: &Intrinsics,
-    t_tc: &Isometry3<f64>,
-    lens: &Distortion,
-) {
+fn lens_uniforms(u: &mut DrawUniform, intr: &Intrinsics, t_tc: &Isometry3<f64>, lens: &Distortion) {
     u.target_from_camera = mat_f32(&t_tc.to_homogeneous());
     u.lens = [lens.k1, lens.k2, lens.p1, lens.p2].map(|v| v as f32);
     u.intr = [intr.fx, intr.fy, intr.u0, intr.v0].map(|v| v as f32);
