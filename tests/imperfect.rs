@@ -331,7 +331,7 @@ fn averaged_captures_shrink_the_pose_error_from_noise() {
 fn time_to_1mm(rows: &[TelemetryRow]) -> Option<f64> {
     let last_above = rows
         .iter()
-        .rposition(|r| !(r.translation_error_mm < 1.0))
+        .rposition(|r| r.translation_error_mm.is_nan() || r.translation_error_mm >= 1.0)
         .map_or(0, |i| i + 1);
     rows.get(last_above).map(|r| r.t)
 }
