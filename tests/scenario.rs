@@ -8,7 +8,7 @@ use homography_servo::scenario::{
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-const SHIPPED: [&str; 7] = [
+const SHIPPED: [&str; 8] = [
     "regulation.toml",
     "tracking.toml",
     "gradient-only.toml",
@@ -16,6 +16,7 @@ const SHIPPED: [&str; 7] = [
     "example.toml",
     "optical-axis-rotation.toml",
     "large-translation.toml",
+    "imperfect-camera.toml",
 ];
 
 fn repo() -> PathBuf {

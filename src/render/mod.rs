@@ -12,6 +12,8 @@
 //! dot that never overlaps another dot's nor leaves the plane, so any dot radius up to half
 //! the spacing draws a whole disc), a texture (custom, or the generated one when
 //! `analytic_dots` is off) is mip-mapped; MSAA 4× is optional.
+//! [`Renderer::set_distortion`] puts a Brown–Conrady lens in front of the camera in hand: the
+//! analytic dots are evaluated at each pixel's undistorted ray, so they stay exact.
 //! [`Renderer::render_camera_into`] redraws and reads back only some rectangles of a frame
 //! (the dots being tracked), with the whole frame's pixels there. Values are linear (not sRGB),
 //! so an edge pixel is the linear blend of dot and plane by covered area, which the sub-pixel

@@ -7,6 +7,8 @@
 //! the tracked search fails, the whole frame is drawn and searched. A degraded camera
 //! ([`crate::sensor::Degradation`]: intensity noise, blur) always draws whole frames, so
 //! that the blur never reads pixels of an older frame.
+//! Through a lens ([`RenderedFeatures::with_distortion`]) the renderer draws the true
+//! distortion and the detector's bias correction follows it.
 
 use crate::camera::{Distortion, Intrinsics};
 use crate::features::{FeatureConfig, FeatureDetector};
