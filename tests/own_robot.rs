@@ -489,3 +489,41 @@ fn robot_home_steers_the_start_posture_of_a_scenario() {
     assert!(line.contains(&want), "{line} (wanted {want})");
     assert!((other[0] - q_default[0]).abs() > 1e-3 || (other[1] - q_default[1]).abs() > 1e-3);
 }
+
+#[test]
+fn telemetry_columns_and_joint_plot_name_the_urdf_joints() {
+    let mut s = regulation();
+    s.apply_overrides(&["sim.duration_s=0.5"]).unwrap();
+    let out = std::env::temp_dir().join(format!("hs-own-names-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let opts = RunOptions {
+        out_dir: Some(out.clone()),
+        features: FeatureMode::Projected,
+        ..RunOptions::default()
+    };
+    run_scenario(&s, &s.default_base_dir(), &opts).unwrap();
+    let text = std::fs::read_to_string(out.join("telemetry.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let arm6 = [
+        "shoulder_pan_joint",
+        "shoulder_lift_joint",
+        "elbow_joint",
+        "wrist_1_joint",
+        "wrist_2_joint",
+        "wrist_3_joint",
+    ];
+    let at = header.iter().position(|c| *c == "lambda_z").unwrap() + 1;
+    let want: Vec<String> = arm6
+        .iter()
+        .map(|n| format!("q_{n}"))
+        .chain(arm6.iter().map(|n| format!("qd_{n}")))
+        .collect();
+    assert_eq!(&header[at..at + 12], &want[..], "{header:?}");
+    assert_eq!(header[at + 12], "position_limited");
+    let back = homography_servo::report::read_telemetry_csv(out.join("telemetry.csv")).unwrap();
+    assert_eq!(back.joint_names, Some(arm6.map(String::from).to_vec()));
+    assert_eq!(back.dof, 6);
+    assert!(!back.rows.is_empty() && back.rows.iter().all(|r| r.q.len() == 6));
+    assert!(out.join("joints.png").is_file());
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -53,6 +53,7 @@ fn plots_without_a_font_draw_no_text_and_still_succeed() {
         dir.join("joints.png"),
         &rows,
         &[(-1.0, 1.0), (-0.5, 0.5)],
+        &["j1".to_string()],
         &opts,
     )
     .unwrap();

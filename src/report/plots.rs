@@ -519,13 +519,15 @@ pub fn plot_feature_paths(
     })
 }
 
-/// Joint positions against time, one panel per joint, with the position limits drawn as
-/// dashed-red horizontal lines (infinite limits are not drawn). `limits` may be empty or
-/// shorter than the number of joints.
+/// Joint positions against time, one panel per joint labelled with the joint's name (the
+/// URDF name; `q<index>` where `names` has none), with the position limits drawn as
+/// dashed-red horizontal lines (infinite limits are not drawn). `limits` and `names` may
+/// be empty or shorter than the number of joints.
 pub fn plot_joints(
     path: impl AsRef<Path>,
     rows: &[TelemetryRow],
     limits: &[(f64, f64)],
+    names: &[String],
     opts: &PlotOptions,
 ) -> Result<(), ReportError> {
     let path = path.as_ref();
@@ -568,9 +570,8 @@ pub fn plot_joints(
                     .y_label_formatter(&|_| String::new());
             }
             mesh.draw().map_err(s)?;
-            chart
-                .draw_series(LineSeries::new(q, colour(0).stroke_width(2)))
-                .map_err(s)?;
+            let name = names.get(j).cloned().unwrap_or_else(|| format!("q{j}"));
+            draw_line(&mut chart, q, colour(0), 2, text.then_some(name.as_str()))?;
             if let Some((lo, hi)) = lim {
                 for v in [lo, hi].into_iter().filter(|v| v.is_finite()) {
                     chart
@@ -582,6 +583,9 @@ pub fn plot_joints(
                         ))
                         .map_err(s)?;
                 }
+            }
+            if text {
+                draw_legend(&mut chart, 14)?;
             }
         }
         Ok(())
@@ -698,6 +702,8 @@ pub struct PlotInputs {
     pub image_size: (u32, u32),
     /// Joint position limits; empty without an arm (then no joint plot is written).
     pub joint_limits: Vec<(f64, f64)>,
+    /// Joint names (URDF), in the order of `q`: the joint plot's legends.
+    pub joint_names: Vec<String>,
     /// Camera positions in the world over the run.
     pub camera_positions: Vec<[f64; 3]>,
     /// Desired camera positions in the world (one for regulation).
@@ -738,7 +744,7 @@ pub fn write_standard_plots(
     let has_joints = rows.iter().any(|r| !r.q.is_empty()) || !inputs.joint_limits.is_empty();
     if has_joints {
         let p = dir.join("joints.png");
-        plot_joints(&p, rows, &inputs.joint_limits, opts)?;
+        plot_joints(&p, rows, &inputs.joint_limits, &inputs.joint_names, opts)?;
         written.push(p);
     }
     Ok(written)
@@ -775,6 +781,7 @@ mod tests {
             ],
             image_size: (640, 480),
             joint_limits: vec![(-1.0, 1.0), (f64::NEG_INFINITY, f64::INFINITY)],
+            joint_names: vec!["shoulder_joint".into(), "elbow_joint".into()],
             camera_positions: (0..100)
                 .map(|k| {
                     let d = (-(k as f64) / 20.0).exp();
@@ -824,7 +831,7 @@ mod tests {
         plot_depth(dir.join("d.png"), &rows, &opts).unwrap();
         plot_errors(dir.join("e2.png"), &rows, &opts).unwrap();
         plot_camera_path(dir.join("c.png"), &[], &[], &opts).unwrap();
-        plot_joints(dir.join("j.png"), &[], &[], &opts).unwrap();
+        plot_joints(dir.join("j.png"), &[], &[], &[], &opts).unwrap();
         for f in ["e.png", "d.png", "e2.png", "c.png", "j.png"] {
             let img = image::open(dir.join(f)).unwrap();
             assert_eq!((img.width(), img.height()), (1000, 700));

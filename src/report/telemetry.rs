@@ -69,13 +69,51 @@ impl TelemetryRow {
     }
 }
 
-/// The CSV columns for an arm with `dof` joints and `n_features` features:
+/// The CSV columns for an arm whose joints are named `joint_names` (the URDF names, in the
+/// order of `q`; empty on the free-flying bed) and `n_features` features:
 /// `t, e_v_x.., e_w_x.., vcmd_x, vcmd_y, vcmd_z, wcmd_x.., vreal_x.., wreal_x.., z_hat,
-/// lambda_z, q0.., qd0.., position_limited, velocity_saturated, damped, features_valid, u0,
-/// v0, u1, v1, ..,
+/// lambda_z, q_<name>.., qd_<name>.., position_limited, velocity_saturated, damped,
+/// features_valid, u0, v0, u1, v1, ..,
 /// translation_error_mm, rotation_error_deg, depth_true, image_error_px, rec_err0_mm..,
-/// cam_ref_est_x.., cam_ref_x..`.
-pub fn telemetry_header(dof: usize, n_features: usize) -> Vec<String> {
+/// cam_ref_est_x.., cam_ref_x..`. A character of a name that would break the CSV (anything
+/// but letters, digits and `_-.:/`) is written as `_`.
+pub fn telemetry_header(joint_names: &[String], n_features: usize) -> Vec<String> {
+    let names: Vec<String> = joint_names.iter().map(|n| column_name(n)).collect();
+    header_with_joint_columns(
+        names.iter().map(|n| format!("q_{n}")).collect(),
+        names.iter().map(|n| format!("qd_{n}")).collect(),
+        n_features,
+    )
+}
+
+/// The header files had before joints were named: `q0.., qd0..` by index.
+fn indexed_header(dof: usize, n_features: usize) -> Vec<String> {
+    header_with_joint_columns(
+        (0..dof).map(|i| format!("q{i}")).collect(),
+        (0..dof).map(|i| format!("qd{i}")).collect(),
+        n_features,
+    )
+}
+
+/// A joint name as it appears in a column: CSV-breaking characters replaced by `_`.
+fn column_name(name: &str) -> String {
+    name.chars()
+        .map(|c| {
+            if c.is_alphanumeric() || "_-.:/".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// The header with the given joint position and velocity columns.
+fn header_with_joint_columns(
+    q_cols: Vec<String>,
+    qd_cols: Vec<String>,
+    n_features: usize,
+) -> Vec<String> {
     let mut h: Vec<String> = vec!["t".into()];
     for a in ["x", "y", "z"] {
         h.push(format!("e_v_{a}"));
@@ -92,8 +130,8 @@ pub fn telemetry_header(dof: usize, n_features: usize) -> Vec<String> {
     }
     h.push("z_hat".into());
     h.push("lambda_z".into());
-    h.extend((0..dof).map(|i| format!("q{i}")));
-    h.extend((0..dof).map(|i| format!("qd{i}")));
+    h.extend(q_cols);
+    h.extend(qd_cols);
     h.push("position_limited".into());
     h.push("velocity_saturated".into());
     h.push("damped".into());
@@ -131,12 +169,14 @@ pub struct TelemetryWriter {
 }
 
 impl TelemetryWriter {
-    /// Create (truncate) the file and write the header.
+    /// Create (truncate) the file and write the header for joints named `joint_names`
+    /// (empty on the free-flying bed) and `n_features` features.
     pub fn create(
         path: impl AsRef<Path>,
-        dof: usize,
+        joint_names: &[String],
         n_features: usize,
     ) -> Result<Self, ReportError> {
+        let dof = joint_names.len();
         let path = path.as_ref().to_path_buf();
         let partial = super::partial_path(&path);
         let file = File::create(&partial).map_err(|e| ReportError::io(&path, e))?;
@@ -149,7 +189,7 @@ impl TelemetryWriter {
             n_features,
             rows: 0,
         };
-        let header = telemetry_header(dof, n_features).join(",");
+        let header = telemetry_header(joint_names, n_features).join(",");
         writeln!(w.out, "{header}")
             .and_then(|_| w.out.flush())
             .map_err(|e| ReportError::io(&w.path, e))?;
@@ -269,8 +309,11 @@ fn num(v: f64) -> String {
 /// A telemetry file read back.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Telemetry {
-    /// Number of joints (from the `q*` columns).
+    /// Number of joints (from the joint columns).
     pub dof: usize,
+    /// The joint names of the `q_<name>` columns; `None` for a file whose columns name the
+    /// joints by index (`q0`, `qd0`, ...).
+    pub joint_names: Option<Vec<String>>,
     /// Number of features (from the `u*` columns).
     pub n_features: usize,
     /// The rows, in file order.
@@ -289,15 +332,20 @@ pub fn read_telemetry_csv(path: impl AsRef<Path>) -> Result<Telemetry, ReportErr
         None => return Err(ReportError::parse(path, 1, "empty file, no header")),
     };
     let cols: Vec<&str> = header.trim_end().split(',').collect();
-    let dof = cols
-        .iter()
-        .filter(|c| c.starts_with('q') && !c.starts_with("qd") && c[1..].parse::<usize>().is_ok())
-        .count();
+    let (expected, joint_names) = expected_header(&cols).ok_or_else(|| {
+        ReportError::parse(
+            path,
+            1,
+            "not a telemetry header (no `t,e_v_x,..,lambda_z,..,position_limited` columns)",
+        )
+    })?;
+    let dof = joint_names
+        .as_ref()
+        .map_or_else(|| joint_columns(&cols).0, Vec::len);
     let n_features = cols
         .iter()
         .filter(|c| c.starts_with('u') && c[1..].parse::<usize>().is_ok())
         .count();
-    let expected = telemetry_header(dof, n_features);
     if cols != expected {
         return Err(ReportError::parse(
             path,
@@ -380,9 +428,44 @@ pub fn read_telemetry_csv(path: impl AsRef<Path>) -> Result<Telemetry, ReportErr
     }
     Ok(Telemetry {
         dof,
+        joint_names,
         n_features,
         rows,
     })
+}
+
+/// The number of joints of a header (the columns between `lambda_z` and
+/// `position_limited`, half positions and half velocities) and where their columns start;
+/// `(0, 0)` when the header has neither column.
+fn joint_columns(cols: &[&str]) -> (usize, usize) {
+    let start = cols.iter().position(|c| *c == "lambda_z").map(|i| i + 1);
+    let end = cols.iter().position(|c| *c == "position_limited");
+    match (start, end) {
+        (Some(s), Some(e)) if e >= s => ((e - s) / 2, s),
+        _ => (0, 0),
+    }
+}
+
+/// The header a file with these columns must have, and its joint names: named columns
+/// (`q_<name>`, `qd_<name>`) give the names, indexed ones (`q0`, `qd0`) give `None`.
+/// `None` when the columns are not a telemetry header at all.
+fn expected_header(cols: &[&str]) -> Option<(Vec<String>, Option<Vec<String>>)> {
+    let (dof, start) = joint_columns(cols);
+    if start == 0 {
+        return None;
+    }
+    let n_features = cols
+        .iter()
+        .filter(|c| c.starts_with('u') && c[1..].parse::<usize>().is_ok())
+        .count();
+    let named: Option<Vec<String>> = cols[start..start + dof]
+        .iter()
+        .map(|c| c.strip_prefix("q_").map(String::from))
+        .collect();
+    match named {
+        Some(names) => Some((telemetry_header(&names, n_features), Some(names))),
+        None => Some((indexed_header(dof, n_features), None)),
+    }
 }
 
 /// A cursor over the cells of one CSV line.
@@ -446,7 +529,8 @@ mod tests {
         let dir = temp_dir("csv");
         let path = dir.join("telemetry.csv");
         let rows = decaying_rows(3.0);
-        let mut w = TelemetryWriter::create(&path, 2, 4).unwrap();
+        let names = ["shoulder".to_string(), "elbow joint".to_string()];
+        let mut w = TelemetryWriter::create(&path, &names, 4).unwrap();
         for r in &rows {
             w.write_row(r).unwrap();
         }
@@ -456,14 +540,21 @@ mod tests {
         let text = std::fs::read_to_string(&path).unwrap();
         let header = text.lines().next().unwrap();
         assert!(header.starts_with("t,e_v_x,e_v_y,e_v_z,e_w_x"));
-        assert!(header.contains(",q0,q1,qd0,qd1,position_limited,"));
+        // The names (a space would be fine in CSV, but a name is one token: it becomes `_`).
+        assert!(header.contains(
+            ",lambda_z,q_shoulder,q_elbow_joint,qd_shoulder,qd_elbow_joint,position_limited,"
+        ));
         assert!(header.contains(",u0,v0,u1,v1,u2,v2,u3,v3,translation_error_mm,"));
-        assert!(!header.contains("q2"));
+        assert!(!header.contains(",q0,"));
         assert_eq!(text.lines().count(), rows.len() + 1);
         assert_eq!(header.split(',').count(), telemetry_width(2, 4));
 
         let back = read_telemetry_csv(&path).unwrap();
         assert_eq!(back.dof, 2);
+        assert_eq!(
+            back.joint_names,
+            Some(vec!["shoulder".to_string(), "elbow_joint".to_string()])
+        );
         assert_eq!(back.n_features, 4);
         assert_eq!(back.rows.len(), rows.len());
         // Shortest round-trip formatting: exact equality, lost features stay lost.
@@ -473,7 +564,7 @@ mod tests {
 
     #[test]
     fn free_flying_rows_have_no_joint_columns() {
-        let h = telemetry_header(0, 9);
+        let h = telemetry_header(&[], 9);
         assert!(!h.iter().any(|c| c.starts_with('q')));
         assert_eq!(h.iter().filter(|c| c.starts_with('u')).count(), 9);
         assert_eq!(h.len(), telemetry_width(0, 9));
@@ -483,7 +574,8 @@ mod tests {
     fn wrong_row_shape_and_bad_files_name_the_path() {
         let dir = temp_dir("shape");
         let path = dir.join("telemetry.csv");
-        let mut w = TelemetryWriter::create(&path, 6, 4).unwrap();
+        let six: Vec<String> = (1..=6).map(|i| format!("j{i}")).collect();
+        let mut w = TelemetryWriter::create(&path, &six, 4).unwrap();
         let row = decaying_rows(0.0).remove(0); // 2 joints, 4 features
         let err = w.write_row(&row).unwrap_err();
         let text = err.to_string();
@@ -493,7 +585,7 @@ mod tests {
         );
         w.finish().unwrap();
 
-        let err = TelemetryWriter::create(dir.join("no/such/dir/t.csv"), 0, 4).unwrap_err();
+        let err = TelemetryWriter::create(dir.join("no/such/dir/t.csv"), &[], 4).unwrap_err();
         assert!(err.to_string().contains("no/such/dir/t.csv"), "{err}");
 
         let bad = dir.join("bad.csv");
@@ -501,7 +593,7 @@ mod tests {
         let err = read_telemetry_csv(&bad).unwrap_err();
         assert!(err.to_string().contains("bad.csv:1"), "{err}");
 
-        let mut text = telemetry_header(0, 0).join(",");
+        let mut text = telemetry_header(&[], 0).join(",");
         let mut cells = vec!["0"; telemetry_width(0, 0)];
         cells[1] = "oops";
         text.push('\n');
@@ -512,5 +604,36 @@ mod tests {
             err.to_string().contains("bad.csv:2") && err.to_string().contains("e_v_x"),
             "{err}"
         );
+    }
+
+    /// A file whose header names the joints by index (`q0.., qd0..`) reads back the same
+    /// rows as the file with named columns; a header mixing the two is refused.
+    #[test]
+    fn files_with_indexed_joint_columns_still_read_back() {
+        let dir = temp_dir("indexed");
+        let named = dir.join("named.csv");
+        let rows = decaying_rows(2.0);
+        let names = ["a".to_string(), "b".to_string()];
+        let mut w = TelemetryWriter::create(&named, &names, 4).unwrap();
+        for r in &rows {
+            w.write_row(r).unwrap();
+        }
+        w.finish().unwrap();
+        let text = std::fs::read_to_string(&named).unwrap();
+        let (header, body) = text.split_once('\n').unwrap();
+        let old_header = header.replace(",q_a,q_b,qd_a,qd_b,", ",q0,q1,qd0,qd1,");
+        assert_ne!(old_header, header);
+        assert_eq!(old_header, indexed_header(2, 4).join(","));
+        let old = dir.join("indexed.csv");
+        std::fs::write(&old, format!("{old_header}\n{body}")).unwrap();
+        let back = read_telemetry_csv(&old).unwrap();
+        assert_eq!((back.dof, back.n_features, back.joint_names), (2, 4, None));
+        assert_eq!(back.rows, rows);
+
+        let mixed = dir.join("mixed.csv");
+        let mixed_header = header.replace(",q_b,", ",q1,");
+        std::fs::write(&mixed, format!("{mixed_header}\n{body}")).unwrap();
+        let err = read_telemetry_csv(&mixed).unwrap_err();
+        assert!(err.to_string().contains("mixed.csv:1"), "{err}");
     }
 }

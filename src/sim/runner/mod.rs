@@ -215,21 +215,22 @@ pub fn run_scenario_with_progress(
         .map_err(|e| RunError::Setup(format!("[target]: {e}")))?;
     let mut outputs = Outputs::prepare(s, opts)?;
     let mut watch = RunWatch::new(s, opts, progress);
-    let (outcome, mut renderer, adapter, limits) = match s.sim.mode {
+    let (outcome, mut renderer, adapter, joints) = match s.sim.mode {
         SimMode::Arm => run_on_arm(s, base_dir, opts, &target, &mut outputs, &mut watch)?,
         SimMode::FreeFlying => {
             let cfg = free_flying_config(s, base_dir)?;
-            outputs.start_telemetry(0, cfg.points_world.len())?;
+            outputs.start_telemetry(&[], cfg.points_world.len())?;
             watch.telemetry = outputs.telemetry.take();
             let outcome = run_free_flying_observed(&cfg, &mut watch)?;
-            (outcome, None, None, Vec::new())
+            (outcome, None, None, ArmJoints::default())
         }
     };
     outputs.telemetry = watch.telemetry.take();
     let finish = output::Finish {
         wall,
         first_frame: watch.first_frame,
-        joint_limits: limits,
+        joint_limits: joints.limits,
+        joint_names: joints.names,
         dumps: std::mem::take(&mut watch.dumps),
         renderer: renderer.as_mut(),
         target: &target,
@@ -256,13 +257,22 @@ fn check_options(s: &Scenario, opts: &RunOptions) -> Result<(), RunError> {
     why.map_or(Ok(()), |w| Err(RunError::Options(w)))
 }
 
+/// The controlled joints of a run's arm, for the results (none on the free-flying bed).
+#[derive(Debug, Clone, Default)]
+struct ArmJoints {
+    /// Position limits (lower, upper), in the order of `q`.
+    limits: Vec<(f64, f64)>,
+    /// URDF names, in the order of `q`.
+    names: Vec<String>,
+}
+
 /// What [`run_on_arm`] hands back: the outcome, the renderer (for frame dumps), the
-/// adapter in words, and the joint limits.
+/// adapter in words, and the joints.
 type ArmResult = (
     RunOutcome,
     Option<RenderedFeatures>,
     Option<String>,
-    Vec<(f64, f64)>,
+    ArmJoints,
 );
 
 /// Load the arm, build its loop and run it with the scenario's feature source.
@@ -276,12 +286,15 @@ fn run_on_arm(
 ) -> Result<ArmResult, RunError> {
     let mut arm = load_arm(s, base_dir)?;
     let cfg = arm_loop_config(s, base_dir, &mut arm)?;
-    let limits = arm
-        .joint_limits()
-        .iter()
-        .map(|l| (l.lower, l.upper))
-        .collect();
-    outputs.start_telemetry(arm.dof(), cfg.points_world.len())?;
+    let joints = ArmJoints {
+        limits: arm
+            .joint_limits()
+            .iter()
+            .map(|l| (l.lower, l.upper))
+            .collect(),
+        names: arm.joint_names().to_vec(),
+    };
+    outputs.start_telemetry(&joints.names, cfg.points_world.len())?;
     watch.telemetry = outputs.telemetry.take();
     let intr = intrinsics_of(s);
     match opts.features {
@@ -294,7 +307,7 @@ fn run_on_arm(
             )
             .with_distortion(s.camera.distortion);
             let outcome = run_arm(&mut arm, &mut src, &cfg, watch)?;
-            Ok((outcome, None, None, limits))
+            Ok((outcome, None, None, joints))
         }
         FeatureMode::Rendered => {
             let degradation = Degradation::new(s.camera.blur_px, s.camera.image_noise, s.sim.seed);
@@ -305,7 +318,7 @@ fn run_on_arm(
             };
             let adapter = src.inner.adapter_info();
             let outcome = run_arm(&mut arm, &mut src as &mut dyn FeatureSource, &cfg, watch)?;
-            Ok((outcome, Some(src.inner), Some(adapter), limits))
+            Ok((outcome, Some(src.inner), Some(adapter), joints))
         }
     }
 }

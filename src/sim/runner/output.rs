@@ -124,6 +124,7 @@ pub(super) struct Finish<'a> {
     pub wall: Instant,
     pub first_frame: Option<Instant>,
     pub joint_limits: Vec<(f64, f64)>,
+    pub joint_names: Vec<String>,
     pub dumps: Vec<FrameDump>,
     pub renderer: Option<&'a mut RenderedFeatures>,
     pub target: &'a Target,
@@ -166,30 +167,28 @@ impl Outputs {
         })
     }
 
-    /// Open the streaming telemetry for `dof` joints and `n_features` features.
-    pub fn start_telemetry(&mut self, dof: usize, n_features: usize) -> Result<(), RunError> {
+    /// Open the streaming telemetry for the joints `joint_names` (URDF names, in the order
+    /// of `q`; none on the free-flying bed) and `n_features` features.
+    pub fn start_telemetry(
+        &mut self,
+        joint_names: &[String],
+        n_features: usize,
+    ) -> Result<(), RunError> {
         if let Some(dir) = self.dir.as_mut() {
             let path = dir.file("telemetry.csv")?;
-            self.telemetry = Some(TelemetryWriter::create(path, dof, n_features)?);
+            self.telemetry = Some(TelemetryWriter::create(path, joint_names, n_features)?);
         }
         Ok(())
     }
 
     /// Write everything the run produced (telemetry, frames, plots, then the summary,
     /// which records any write failure) and assemble the [`RunOutput`].
-    pub fn finish(mut self, s: &Scenario, outcome: RunOutcome, fin: Finish<'_>) -> RunOutput {
+    pub fn finish(mut self, s: &Scenario, outcome: RunOutcome, mut fin: Finish<'_>) -> RunOutput {
         let output_started = Instant::now();
-        let mut write_error = fin.write_error;
+        let mut write_error = fin.write_error.take();
         let mut stop = outcome.stop.clone();
         let mut files = Vec::new();
-        if let Err(e) = self.write_files(
-            s,
-            &outcome,
-            &fin.joint_limits,
-            fin.dumps,
-            fin.renderer,
-            fin.target,
-        ) {
+        if let Err(e) = self.write_files(s, &outcome, &mut fin) {
             write_error.get_or_insert(e);
         }
         if let Some(e) = &write_error {
@@ -234,15 +233,12 @@ impl Outputs {
         }
     }
 
-    /// Telemetry (renamed into place), frame dumps and plots.
+    /// Telemetry (renamed into place), frame dumps (taken from `fin`) and plots.
     fn write_files(
         &mut self,
         s: &Scenario,
         outcome: &RunOutcome,
-        joint_limits: &[(f64, f64)],
-        dumps: Vec<FrameDump>,
-        renderer: Option<&mut RenderedFeatures>,
-        target: &Target,
+        fin: &mut Finish<'_>,
     ) -> Result<(), ReportError> {
         let Some(dir) = self.dir.as_mut() else {
             return Ok(());
@@ -250,8 +246,8 @@ impl Outputs {
         if let Some(w) = self.telemetry.take() {
             w.finish()?;
         }
-        if let Some(rf) = renderer {
-            write_frames(dir, s, dumps, rf, target)?;
+        if let Some(rf) = fin.renderer.as_deref_mut() {
+            write_frames(dir, s, std::mem::take(&mut fin.dumps), rf, fin.target)?;
         }
         if s.output.plots {
             let intr = intrinsics_of(s);
@@ -261,7 +257,8 @@ impl Outputs {
                 &PlotInputs {
                     desired_features: outcome.desired_features.clone(),
                     image_size: (intr.width, intr.height),
-                    joint_limits: joint_limits.to_vec(),
+                    joint_limits: fin.joint_limits.clone(),
+                    joint_names: fin.joint_names.clone(),
                     camera_positions: outcome.camera_positions(),
                     desired_positions: outcome.desired_positions(),
                 },
