@@ -10,7 +10,8 @@ use homography_servo::robot::{
 };
 use homography_servo::scenario::{CameraMountConfig, JointOverrideConfig, Scenario};
 use homography_servo::sim::runner::{
-    check_scenario, load_arm, run_scenario, FeatureMode, RunOptions,
+    arm_loop_config, check_scenario, intrinsics_of, load_arm, outside_view_of, run_scenario,
+    scene_points, target_of, ArmSnapshot, FeatureMode, RunOptions,
 };
 use std::path::PathBuf;
 
@@ -526,4 +527,73 @@ fn telemetry_columns_and_joint_plot_name_the_urdf_joints() {
     assert!(!back.rows.is_empty() && back.rows.iter().all(|r| r.q.len() == 6));
     assert!(out.join("joints.png").is_file());
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// The default outside view of a shipped scenario's start: every link's origin and the
+/// target centre project inside the image, and the scene is not lost in a corner of it.
+#[test]
+fn default_outside_view_frames_every_link_and_the_target() {
+    for file in ["regulation.toml", "arm7.toml"] {
+        let s = Scenario::from_file(repo().join("scenarios").join(file)).unwrap();
+        let dir = s.default_base_dir();
+        let mut arm = load_arm(&s, &dir).unwrap();
+        arm_loop_config(&s, &dir, &mut arm).unwrap();
+        let target = target_of(&s, &dir);
+        let camera = arm.state().camera_pose;
+        let snapshot = ArmSnapshot::of(&arm);
+        let points = scene_points(&target, &[&snapshot], &[camera]);
+        let view = outside_view_of(&s, &intrinsics_of(&s), &points).unwrap();
+        let intr = view.intrinsics;
+        let links = arm.link_poses();
+        assert!(links.len() > arm.dof(), "{file}: {} links", links.len());
+        let mut px = Vec::new();
+        for (name, p) in links
+            .iter()
+            .map(|(n, p)| (n.as_str(), p.translation.vector))
+            .chain([("target centre", target.pose.translation.vector)])
+        {
+            let uv = intr
+                .project_world(&view.pose, &p.into())
+                .unwrap_or_else(|| panic!("{file}: {name} is behind the outside camera"));
+            assert!(
+                intr.contains(&uv, 0.0),
+                "{file}: {name} at {uv:?} is out of the picture"
+            );
+            px.push(uv);
+        }
+        let extent = |f: fn(&homography_servo::na::Point2<f64>) -> f64| {
+            let v: Vec<f64> = px.iter().map(f).collect();
+            v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min)
+        };
+        let fill = (extent(|p| p.x) / intr.width as f64).max(extent(|p| p.y) / intr.height as f64);
+        assert!(
+            fill > 0.3,
+            "{file}: the scene spans only {fill:.2} of the picture"
+        );
+    }
+}
+
+/// `output.outside_view` replaces the framing; a view with no direction is refused with
+/// the key named.
+#[test]
+fn outside_view_setting_is_used_and_checked() {
+    let mut s = regulation();
+    s.apply_overrides(&[
+        "output.outside_view={ eye = [1.0, -2.0, 1.5], look_at = [0.5, 0.0, 0.4] }",
+    ])
+    .unwrap();
+    let view = outside_view_of(&s, &intrinsics_of(&s), &[]).unwrap();
+    assert!((view.pose.translation.vector - Vector3::new(1.0, -2.0, 1.5)).norm() < 1e-12);
+    let axis = view.pose.rotation * Vector3::z();
+    let want = (Vector3::new(0.5, 0.0, 0.4) - Vector3::new(1.0, -2.0, 1.5)).normalize();
+    assert!((axis - want).norm() < 1e-9, "{axis:?}");
+    for bad in [
+        "output.outside_view.look_at=[1.0, -2.0, 1.5]",
+        "output.outside_view.look_at=[1.0, -2.0, 0.0]",
+    ] {
+        let mut b = s.clone();
+        b.apply_overrides(&[bad]).unwrap();
+        let e = b.validate(&b.default_base_dir()).unwrap_err().to_string();
+        assert!(e.contains("output.outside_view"), "{bad}: {e}");
+    }
 }

@@ -473,6 +473,7 @@ fn example_documents_every_field() {
             "z_hat0_ratio",
             "depth_tol",
             "camera_mount_error",
+            "outside_view",
         ]
         .map(String::from),
     );

@@ -20,9 +20,9 @@ pub use motion::{standoff_pose, DesiredMotion};
 pub use sections::{
     default_target_pose, CalibrationConfig, CameraConfig, CameraMountConfig, ControlConfig,
     DesiredConfig, DesiredKind, EstimatorConfig, EstimatorForm, FeatureLossPolicy, Gain,
-    InitialConfig, InitialDepth, JointOverrideConfig, OutputConfig, PoseConfig, ReferenceConfig,
-    ReferenceKind, RobotConfig, SimConfig, SimMode, StopCriteria, TargetConfig, TargetPattern,
-    Waypoint,
+    InitialConfig, InitialDepth, JointOverrideConfig, OutputConfig, OutsideViewConfig, PoseConfig,
+    ReferenceConfig, ReferenceKind, RobotConfig, SimConfig, SimMode, StopCriteria, TargetConfig,
+    TargetPattern, Waypoint,
 };
 
 use crate::na::Isometry3;

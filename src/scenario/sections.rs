@@ -664,6 +664,9 @@ pub struct OutputConfig {
     pub write_outside_view: bool,
     /// Write the PNG plots at the end of the run.
     pub plots: bool,
+    /// Viewpoint of the outside views (`render` and `--frames`). Default: none, framed on
+    /// the arm, the camera and the target so that all of them are in the picture.
+    pub outside_view: Option<OutsideViewConfig>,
 }
 
 impl Default for OutputConfig {
@@ -672,8 +675,21 @@ impl Default for OutputConfig {
             frames_every: 0,
             write_outside_view: false,
             plots: true,
+            outside_view: None,
         }
     }
+}
+
+/// `output.outside_view`: a viewpoint in the world looking at a point, world z up in the
+/// picture.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutsideViewConfig {
+    /// Where the outside camera is, world metres.
+    pub eye: [f64; 3],
+    /// The world point at the centre of the picture, metres; not straight above or below
+    /// `eye` (world z is up in the picture).
+    pub look_at: [f64; 3],
 }
 
 /// A u64 in TOML: an integer up to i64::MAX, a string of digits above it (TOML integers are

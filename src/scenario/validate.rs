@@ -92,6 +92,7 @@ impl Scenario {
         self.check_estimator(&mut c);
         self.check_sim(&mut c);
         self.check_stop(&mut c);
+        self.check_output(&mut c);
         if c.problems.is_empty() {
             self.check_budget(&mut c, dof);
             self.check_windows(&mut c);
@@ -507,6 +508,31 @@ impl Scenario {
                     ),
                 );
             }
+        }
+    }
+
+    fn check_output(&self, c: &mut Checker) {
+        let Some(v) = &self.output.outside_view else {
+            return;
+        };
+        if !v.eye.iter().chain(&v.look_at).all(|x| x.is_finite()) {
+            c.add("output.outside_view", v, "eye and look_at must be finite");
+            return;
+        }
+        let d: Vec<f64> = v.look_at.iter().zip(&v.eye).map(|(a, b)| a - b).collect();
+        let len = d.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if len < 1e-6 {
+            c.add(
+                "output.outside_view",
+                v,
+                "eye and look_at are the same point",
+            );
+        } else if (d[0] * d[0] + d[1] * d[1]).sqrt() < 1e-3 * len {
+            c.add(
+                "output.outside_view",
+                v,
+                "look_at is straight above or below eye: world z cannot be up in the picture",
+            );
         }
     }
 

@@ -9,6 +9,7 @@
 
 mod build;
 mod output;
+mod outside;
 mod reach;
 
 use std::path::{Path, PathBuf};
@@ -16,10 +17,8 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::Instant;
 
-use crate::camera::Intrinsics;
-use crate::na::{Isometry3, Point3, Vector3};
 use crate::outcome::StageTimes;
-use crate::render::{look_at, MeshDraw, RenderError, Renderer};
+use crate::render::RenderError;
 use crate::report::{save_png_atomic, ReportError, Summary, TelemetryRow};
 use crate::robot::RobotError;
 use crate::scenario::{Scenario, ScenarioError, SimMode};
@@ -29,6 +28,9 @@ use crate::target::Target;
 pub use build::{arm_loop_config, free_flying_config, intrinsics_of, load_arm, target_of};
 use build::{desired_of, initial_camera_pose, reference_pose};
 use output::{Outputs, RunWatch};
+pub use outside::{
+    framed_view, outside_intrinsics, outside_view_of, scene_points, ArmSnapshot, OutsideView,
+};
 pub use reach::describe_joints;
 
 use super::arm::{run_arm, FeatureSource, ProjectedFeatures};
@@ -183,8 +185,11 @@ pub fn render_scenario(
     let cam = rf.renderer.render_camera(&intr, &pose0)?;
     let p_cam = out_dir.join("camera_0000.png");
     save_png_atomic(&cam.into(), &p_cam)?;
-    let visuals = arm.as_ref().map(|a| a.visuals()).unwrap_or_default();
-    let outside = outside_view(&mut rf.renderer, &intr, &target, &visuals, &pose0)?;
+    let snapshot = arm.as_ref().map(ArmSnapshot::of);
+    let points = scene_points(&target, &snapshot.iter().collect::<Vec<_>>(), &[pose0]);
+    let view = outside_view_of(s, &intr, &points)?;
+    let visuals = snapshot.map(|a| a.visuals).unwrap_or_default();
+    let outside = outside::render_outside_view(&mut rf.renderer, &view, &visuals, &pose0)?;
     let p_out = out_dir.join("outside_0000.png");
     save_png_atomic(&outside.into(), &p_out)?;
     Ok(vec![p_cam, p_out])
@@ -321,29 +326,4 @@ fn run_on_arm(
             Ok((outcome, Some(src.inner), Some(adapter), joints))
         }
     }
-}
-
-/// An outside view of arm, camera (a marker box) and target from a fixed viewpoint beside
-/// the scene.
-fn outside_view(
-    renderer: &mut Renderer,
-    intr: &Intrinsics,
-    target: &Target,
-    visuals: &[crate::robot::VisualInstance],
-    camera_pose: &Isometry3<f64>,
-) -> Result<image::RgbaImage, RunError> {
-    let centre =
-        Point3::from((target.pose.translation.vector + camera_pose.translation.vector) * 0.5);
-    let eye = centre + Vector3::new(-0.6, -1.6, 0.7);
-    let view = look_at(eye, centre, Vector3::z())?;
-    let marker = std::sync::Arc::new(crate::robot::primitives::box_mesh([0.03, 0.03, 0.06]));
-    let mut draws: Vec<MeshDraw<'_>> = visuals.iter().map(MeshDraw::from).collect();
-    draws.push(MeshDraw {
-        mesh: &marker,
-        world_pose: *camera_pose,
-        scale: [1.0; 3],
-        color: [0.9, 0.3, 0.1, 1.0],
-    });
-    let outside_intr = Intrinsics::centered(intr.fx.min(700.0), intr.width, intr.height);
-    Ok(renderer.render_outside(&outside_intr, &view, &draws)?)
 }

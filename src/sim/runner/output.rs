@@ -12,12 +12,12 @@ use crate::report::{
     save_png_atomic, write_standard_plots, OutDir, PlotInputs, PlotOptions, ReportError, Summary,
     SummaryInputs, TelemetryRow, TelemetryWriter,
 };
-use crate::robot::VisualInstance;
 use crate::scenario::Scenario;
 use crate::sim::{FrameEvent, RunObserver, RunOutcome};
 use crate::target::Target;
 
-use super::{intrinsics_of, outside_view, RenderedFeatures, RunError, RunOptions, RunOutput};
+use super::outside::{outside_view_of, render_outside_view, scene_points, ArmSnapshot};
+use super::{intrinsics_of, RenderedFeatures, RunError, RunOptions, RunOutput};
 
 /// Files every run with an output folder may write (besides frame dumps).
 const PLANNED: [&str; 8] = [
@@ -31,8 +31,9 @@ const PLANNED: [&str; 8] = [
     "joints.png",
 ];
 
-/// A frame noted for dumping after the run: index, camera pose, arm visuals.
-pub(super) type FrameDump = (usize, Isometry3<f64>, Option<Vec<VisualInstance>>);
+/// A frame noted for dumping after the run: index, camera pose, the arm for the outside
+/// view.
+pub(super) type FrameDump = (usize, Isometry3<f64>, Option<ArmSnapshot>);
 
 /// Watches a running loop for the runner.
 pub(super) struct RunWatch<'a> {
@@ -87,7 +88,7 @@ impl RunObserver for RunWatch<'_> {
         }
         if self.dump_every > 0 && ev.index.is_multiple_of(self.dump_every) {
             let visuals = match (self.dump_outside, ev.arm) {
-                (true, Some(arm)) => Some(arm.visuals()),
+                (true, Some(arm)) => Some(ArmSnapshot::of(arm)),
                 _ => None,
             };
             self.dumps.push((ev.index, ev.camera_pose, visuals));
@@ -300,7 +301,9 @@ impl Outputs {
 }
 
 /// Render the noted frames (the renderer is deterministic: they are the images the loop
-/// saw) and the outside views, into `frames/`.
+/// saw) and the outside views, into `frames/`. The outside views share one viewpoint,
+/// framed on the arm and camera of every noted frame and the target (unless the scenario
+/// gives one).
 fn write_frames(
     dir: &mut OutDir,
     s: &Scenario,
@@ -309,16 +312,33 @@ fn write_frames(
     target: &Target,
 ) -> Result<(), ReportError> {
     let intr = intrinsics_of(s);
-    for (k, pose, visuals) in dumps {
+    let arms: Vec<&ArmSnapshot> = dumps.iter().filter_map(|d| d.2.as_ref()).collect();
+    let poses: Vec<Isometry3<f64>> = dumps
+        .iter()
+        .filter(|d| d.2.is_some())
+        .map(|d| d.1)
+        .collect();
+    let view = if arms.is_empty() {
+        None
+    } else {
+        let points = scene_points(target, &arms, &poses);
+        Some(
+            outside_view_of(s, &intr, &points).map_err(|e| ReportError::Plot {
+                path: dir.root().join("frames"),
+                reason: format!("the outside view cannot be placed: {e}"),
+            })?,
+        )
+    };
+    for (k, pose, arm) in dumps {
         let path = dir.file(format!("frames/camera_{k:05}.png"))?;
         let img = rf
             .renderer_mut()
             .render_camera(&intr, &pose)
             .map_err(|e| render_failed(&path, e))?;
         save_png_atomic(&img.into(), &path)?;
-        if let Some(vis) = visuals {
+        if let (Some(arm), Some(view)) = (arm, &view) {
             let path = dir.file(format!("frames/outside_{k:05}.png"))?;
-            let img = outside_view(rf.renderer_mut(), &intr, target, &vis, &pose)
+            let img = render_outside_view(rf.renderer_mut(), view, &arm.visuals, &pose)
                 .map_err(|e| render_failed(&path, e))?;
             save_png_atomic(&img.into(), &path)?;
         }
