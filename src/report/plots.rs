@@ -519,8 +519,8 @@ pub fn plot_feature_paths(
     })
 }
 
-/// Joint positions against time, one panel per joint labelled with the joint's name (the
-/// URDF name; `q<index>` where `names` has none), with the position limits drawn as
+/// Joint positions against time, one panel per joint titled with the joint's name (the
+/// URDF name and its index in `q`; the index alone where `names` has none), with the position limits drawn as
 /// dashed-red horizontal lines (infinite limits are not drawn). `limits` and `names` may
 /// be empty or shorter than the number of joints.
 pub fn plot_joints(
@@ -559,19 +559,23 @@ pub fn plot_joints(
             let mut b = ChartBuilder::on(panel);
             b.margin(5);
             if text {
-                b.x_label_area_size(20).y_label_area_size(60);
+                let name = names
+                    .get(j)
+                    .map_or_else(|| format!("q{j}"), |n| format!("{n} (q{j})"));
+                b.caption(name, (FAMILY, 13))
+                    .x_label_area_size(20)
+                    .y_label_area_size(60);
             }
             let mut chart = b.build_cartesian_2d(x.clone(), y).map_err(s)?;
             let mut mesh = chart.configure_mesh();
             if text {
-                mesh.y_desc(format!("q{j}")).x_labels(5).y_labels(3);
+                mesh.x_labels(5).y_labels(3);
             } else {
                 mesh.x_label_formatter(&|_| String::new())
                     .y_label_formatter(&|_| String::new());
             }
             mesh.draw().map_err(s)?;
-            let name = names.get(j).cloned().unwrap_or_else(|| format!("q{j}"));
-            draw_line(&mut chart, q, colour(0), 2, text.then_some(name.as_str()))?;
+            draw_line(&mut chart, q, colour(0), 2, None)?;
             if let Some((lo, hi)) = lim {
                 for v in [lo, hi].into_iter().filter(|v| v.is_finite()) {
                     chart
@@ -583,9 +587,6 @@ pub fn plot_joints(
                         ))
                         .map_err(s)?;
                 }
-            }
-            if text {
-                draw_legend(&mut chart, 14)?;
             }
         }
         Ok(())
