@@ -597,3 +597,21 @@ fn outside_view_setting_is_used_and_checked() {
         assert!(e.contains("output.outside_view"), "{bad}: {e}");
     }
 }
+
+#[test]
+fn describe_names_the_mount_instead_of_the_camera_link() {
+    let mut s = regulation();
+    let d = s.describe();
+    assert!(d.contains("camera link `camera_optical_frame`"), "{d}");
+    s.robot.as_mut().unwrap().camera_mount = Some(CameraMountConfig {
+        parent: "ee_link".into(),
+        xyz: [0.02, 0.0, 0.0],
+        rpy: [-1.570796327, 0.0, -1.570796327],
+    });
+    let d = s.describe();
+    assert!(
+        d.contains("camera mounted on link `ee_link` at xyz [0.020, 0.000, 0.000] rpy [-1.571, 0.000, -1.571]"),
+        "{d}"
+    );
+    assert!(!d.contains("camera link"), "{d}");
+}

@@ -196,9 +196,9 @@ impl Scenario {
         s.push_str(&format!("scenario: {name}\n"));
         match (&self.sim.mode, &self.robot) {
             (SimMode::Arm, Some(r)) => s.push_str(&format!(
-                "  mode: arm, URDF {}, camera link `{}`\n",
+                "  mode: arm, URDF {}, {}\n",
                 r.urdf.display(),
-                r.camera_link
+                describe_camera_frame(r)
             )),
             (SimMode::Arm, None) => s.push_str("  mode: arm (no [robot] section!)\n"),
             (SimMode::FreeFlying, _) => s.push_str("  mode: free-flying camera\n"),
@@ -264,6 +264,20 @@ impl Scenario {
 }
 
 /// `[a, b, c]` with 3 decimals.
+/// Where the camera's optical frame is: the mount (parent link and offset) when
+/// `[robot.camera_mount]` is set, else the camera link.
+fn describe_camera_frame(r: &RobotConfig) -> String {
+    match &r.camera_mount {
+        Some(m) => format!(
+            "camera mounted on link `{}` at xyz {} rpy {}",
+            m.parent,
+            fmt3(&m.xyz),
+            fmt3(&m.rpy)
+        ),
+        None => format!("camera link `{}`", r.camera_link),
+    }
+}
+
 fn fmt3(v: &[f64]) -> String {
     let parts: Vec<String> = v.iter().map(|x| format!("{x:.3}")).collect();
     format!("[{}]", parts.join(", "))
