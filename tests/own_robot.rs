@@ -606,7 +606,11 @@ fn describe_names_the_mount_instead_of_the_camera_link() {
     s.robot.as_mut().unwrap().camera_mount = Some(CameraMountConfig {
         parent: "ee_link".into(),
         xyz: [0.02, 0.0, 0.0],
-        rpy: [-1.570796327, 0.0, -1.570796327],
+        rpy: [
+            -std::f64::consts::FRAC_PI_2,
+            0.0,
+            -std::f64::consts::FRAC_PI_2,
+        ],
     });
     let d = s.describe();
     assert!(
