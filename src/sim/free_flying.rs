@@ -84,7 +84,7 @@ pub struct FreeFlyingConfig {
 }
 
 impl FreeFlyingConfig {
-    /// MATH.md's reference set-up: f = 800 px, 640×480, 4 points on a 0.1 m square at
+    /// The reference set-up (docs/conventions.md): f = 800 px, 640×480, 4 points on a 0.1 m square at
     /// 0.5 m in front of the desired camera, start 0.146 m and 20° off, ẑ_1*(0) = 0.5 z_1*,
     /// 1 kHz, K = 1, γ_1 = 2e-6, γ_2 = 1, N = 20.
     pub fn reference_setup() -> Self {
@@ -175,15 +175,13 @@ pub fn run_free_flying_observed(
         &mut source,
         &reference_pose,
         &cfg.initial_pose,
-        &ServoSetup {
-            servo: &cfg.servo,
-            desired: &cfg.desired,
-            frames: timing.frames,
-            frame_dt: timing.frame_dt,
-            trajectory_half_window: cfg.trajectory_half_window,
-            reference_captures: cfg.camera.reference_captures,
-            desired_captures: cfg.camera.desired_captures,
-        },
+        &ServoSetup::new(
+            &cfg.servo,
+            &cfg.desired,
+            (timing.frames, timing.frame_dt),
+            cfg.trajectory_half_window,
+            &cfg.camera,
+        ),
     )?;
     let truth = Truth::new(
         cfg.camera.intrinsics,
@@ -287,7 +285,8 @@ impl FreeFlyingLoop {
         let mut row = self.core.row(t, &self.pose, &desired_pose);
         self.camera_poses.push(self.pose);
         self.desired_poses.push(desired_pose);
-        let processed = self.core.process(t, observed, realised, dt, &mut row);
+        self.core.push(t, observed, realised);
+        let processed = self.core.process(t, dt, &mut row);
         let verdict = match processed {
             Ok(out) => {
                 self.command = out.map_or_else(Twist::zero, |o| o.command);

@@ -151,7 +151,7 @@ impl CameraModel {
 /// Detections undistorted with the believed intrinsics and distortion:
 /// p = A undistort(A⁻¹ p_d). The identity when the believed distortion is zero.
 pub(crate) struct Undistorted<'a> {
-    pub inner: &'a mut dyn FeatureSource,
+    pub inner: &'a mut (dyn FeatureSource + Send),
     pub believed: Intrinsics,
     pub lens: Distortion,
 }
@@ -246,6 +246,27 @@ pub(crate) struct ServoSetup<'a> {
     pub trajectory_half_window: usize,
     pub reference_captures: usize,
     pub desired_captures: usize,
+}
+
+impl<'a> ServoSetup<'a> {
+    /// The set-up of a run of `frames` frames of `frame_dt` with `camera`'s captures.
+    pub fn new(
+        servo: &'a ServoConfig,
+        desired: &'a DesiredMotion,
+        (frames, frame_dt): (usize, f64),
+        trajectory_half_window: usize,
+        camera: &CameraModel,
+    ) -> Self {
+        Self {
+            servo,
+            desired,
+            frames,
+            frame_dt,
+            trajectory_half_window,
+            reference_captures: camera.reference_captures,
+            desired_captures: camera.desired_captures,
+        }
+    }
 }
 
 /// Capture the reference image at `reference_pose`, check the initial view, render the

@@ -182,8 +182,9 @@ pub fn outside_view_of(
     let intrinsics = outside_intrinsics(camera);
     let (eye, centre) = match &s.output.outside_view {
         Some(v) => (Point3::from(v.eye), Point3::from(v.look_at)),
-        None => framed_view(points, &intrinsics).ok_or_else(|| {
-            RunError::Setup("outside view: no finite point of the scene to frame".into())
+        None => framed_view(points, &intrinsics).ok_or(RunError::Incomplete {
+            section: "output.outside_view",
+            why: "unset, and the scene has no finite point to frame",
         })?,
     };
     Ok(OutsideView {
