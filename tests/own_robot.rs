@@ -10,7 +10,8 @@ use homography_servo::robot::{
 };
 use homography_servo::scenario::{CameraMountConfig, JointOverrideConfig, Scenario};
 use homography_servo::sim::runner::{
-    check_scenario, load_arm, run_scenario, FeatureMode, RunOptions,
+    arm_loop_config, check_scenario, intrinsics_of, load_arm, outside_view_of, run_scenario,
+    scene_points, target_of, ArmSnapshot, FeatureMode, RunOptions,
 };
 use std::path::PathBuf;
 
@@ -488,6 +489,135 @@ fn robot_home_steers_the_start_posture_of_a_scenario() {
     let want = format!("shoulder_pan_joint = {:.4} ", q_default[0]);
     assert!(line.contains(&want), "{line} (wanted {want})");
     assert!((other[0] - q_default[0]).abs() > 1e-3 || (other[1] - q_default[1]).abs() > 1e-3);
+}
+
+#[test]
+fn telemetry_columns_and_joint_plot_name_the_urdf_joints() {
+    let mut s = regulation();
+    s.apply_overrides(&["sim.duration_s=0.5"]).unwrap();
+    let out = std::env::temp_dir().join(format!("hs-own-names-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let opts = RunOptions {
+        out_dir: Some(out.clone()),
+        features: FeatureMode::Projected,
+        ..RunOptions::default()
+    };
+    run_scenario(&s, &s.default_base_dir(), &opts).unwrap();
+    let text = std::fs::read_to_string(out.join("telemetry.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let arm6 = [
+        "shoulder_pan_joint",
+        "shoulder_lift_joint",
+        "elbow_joint",
+        "wrist_1_joint",
+        "wrist_2_joint",
+        "wrist_3_joint",
+    ];
+    let at = header.iter().position(|c| *c == "lambda_z").unwrap() + 1;
+    let want: Vec<String> = arm6
+        .iter()
+        .map(|n| format!("q_{n}"))
+        .chain(arm6.iter().map(|n| format!("qd_{n}")))
+        .collect();
+    assert_eq!(&header[at..at + 12], &want[..], "{header:?}");
+    assert_eq!(header[at + 12], "position_limited");
+    let back = homography_servo::report::read_telemetry_csv(out.join("telemetry.csv")).unwrap();
+    assert_eq!(back.joint_names, Some(arm6.map(String::from).to_vec()));
+    assert_eq!(back.dof, 6);
+    assert!(!back.rows.is_empty() && back.rows.iter().all(|r| r.q.len() == 6));
+    assert!(out.join("joints.png").is_file());
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// The default outside view of a shipped scenario's start: every link's origin and the
+/// target centre project inside the image, and the scene is not lost in a corner of it.
+#[test]
+fn default_outside_view_frames_every_link_and_the_target() {
+    for file in ["regulation.toml", "arm7.toml"] {
+        let s = Scenario::from_file(repo().join("scenarios").join(file)).unwrap();
+        let dir = s.default_base_dir();
+        let mut arm = load_arm(&s, &dir).unwrap();
+        arm_loop_config(&s, &dir, &mut arm).unwrap();
+        let target = target_of(&s, &dir);
+        let camera = arm.state().camera_pose;
+        let snapshot = ArmSnapshot::of(&arm);
+        let points = scene_points(&target, &[&snapshot], &[camera]);
+        let view = outside_view_of(&s, &intrinsics_of(&s), &points).unwrap();
+        let intr = view.intrinsics;
+        let links = arm.link_poses();
+        assert!(links.len() > arm.dof(), "{file}: {} links", links.len());
+        let mut px = Vec::new();
+        for (name, p) in links
+            .iter()
+            .map(|(n, p)| (n.as_str(), p.translation.vector))
+            .chain([("target centre", target.pose.translation.vector)])
+        {
+            let uv = intr
+                .project_world(&view.pose, &p.into())
+                .unwrap_or_else(|| panic!("{file}: {name} is behind the outside camera"));
+            assert!(
+                intr.contains(&uv, 0.0),
+                "{file}: {name} at {uv:?} is out of the picture"
+            );
+            px.push(uv);
+        }
+        let extent = |f: fn(&homography_servo::na::Point2<f64>) -> f64| {
+            let v: Vec<f64> = px.iter().map(f).collect();
+            v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min)
+        };
+        let fill = (extent(|p| p.x) / intr.width as f64).max(extent(|p| p.y) / intr.height as f64);
+        assert!(
+            fill > 0.3,
+            "{file}: the scene spans only {fill:.2} of the picture"
+        );
+    }
+}
+
+/// `output.outside_view` replaces the framing; a view with no direction is refused with
+/// the key named.
+#[test]
+fn outside_view_setting_is_used_and_checked() {
+    let mut s = regulation();
+    s.apply_overrides(&[
+        "output.outside_view={ eye = [1.0, -2.0, 1.5], look_at = [0.5, 0.0, 0.4] }",
+    ])
+    .unwrap();
+    let view = outside_view_of(&s, &intrinsics_of(&s), &[]).unwrap();
+    assert!((view.pose.translation.vector - Vector3::new(1.0, -2.0, 1.5)).norm() < 1e-12);
+    let axis = view.pose.rotation * Vector3::z();
+    let want = (Vector3::new(0.5, 0.0, 0.4) - Vector3::new(1.0, -2.0, 1.5)).normalize();
+    assert!((axis - want).norm() < 1e-9, "{axis:?}");
+    for bad in [
+        "output.outside_view.look_at=[1.0, -2.0, 1.5]",
+        "output.outside_view.look_at=[1.0, -2.0, 0.0]",
+    ] {
+        let mut b = s.clone();
+        b.apply_overrides(&[bad]).unwrap();
+        let e = b.validate(&b.default_base_dir()).unwrap_err().to_string();
+        assert!(e.contains("output.outside_view"), "{bad}: {e}");
+    }
+}
+
+#[test]
+fn describe_names_the_mount_instead_of_the_camera_link() {
+    let mut s = regulation();
+    let d = s.describe();
+    assert!(d.contains("camera link `camera_optical_frame`"), "{d}");
+    s.robot.as_mut().unwrap().camera_mount = Some(CameraMountConfig {
+        parent: "ee_link".into(),
+        xyz: [0.02, 0.0, 0.0],
+        rpy: [
+            -std::f64::consts::FRAC_PI_2,
+            0.0,
+            -std::f64::consts::FRAC_PI_2,
+        ],
+    });
+    let d = s.describe();
+    assert!(
+        d.contains("camera mounted on link `ee_link` at xyz [0.020, 0.000, 0.000] rpy [-1.571, 0.000, -1.571]"),
+        "{d}"
+    );
+    assert!(!d.contains("camera link"), "{d}");
 }
 
 /// An error and its causes, outermost first, as the CLI prints them.

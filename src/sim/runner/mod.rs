@@ -9,6 +9,7 @@
 
 mod build;
 mod output;
+mod outside;
 mod reach;
 
 use std::path::{Path, PathBuf};
@@ -16,10 +17,8 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::Instant;
 
-use crate::camera::Intrinsics;
-use crate::na::{Isometry3, Point3, Vector3};
 use crate::outcome::StageTimes;
-use crate::render::{look_at, MeshDraw, RenderError, Renderer};
+use crate::render::RenderError;
 use crate::report::{save_png_atomic, ReportError, Summary, TelemetryRow};
 use crate::robot::RobotError;
 use crate::scenario::{Scenario, ScenarioError, SimMode};
@@ -29,6 +28,9 @@ use crate::target::Target;
 pub use build::{arm_loop_config, free_flying_config, intrinsics_of, load_arm, target_of};
 use build::{desired_of, initial_camera_pose, reference_pose};
 use output::{Outputs, RunWatch};
+pub use outside::{
+    framed_view, outside_intrinsics, outside_view_of, scene_points, ArmSnapshot, OutsideView,
+};
 pub use reach::describe_joints;
 
 use super::arm::{run_arm, FeatureSource, ProjectedFeatures};
@@ -212,8 +214,11 @@ pub fn render_scenario(
     let cam = rf.renderer.render_camera(&intr, &pose0)?;
     let p_cam = out_dir.join("camera_0000.png");
     save_png_atomic(&cam.into(), &p_cam)?;
-    let visuals = arm.as_ref().map(|a| a.visuals()).unwrap_or_default();
-    let outside = outside_view(&mut rf.renderer, &intr, &target, &visuals, &pose0)?;
+    let snapshot = arm.as_ref().map(ArmSnapshot::of);
+    let points = scene_points(&target, &snapshot.iter().collect::<Vec<_>>(), &[pose0]);
+    let view = outside_view_of(s, &intr, &points)?;
+    let visuals = snapshot.map(|a| a.visuals).unwrap_or_default();
+    let outside = outside::render_outside_view(&mut rf.renderer, &view, &visuals, &pose0)?;
     let p_out = out_dir.join("outside_0000.png");
     save_png_atomic(&outside.into(), &p_out)?;
     Ok(vec![p_cam, p_out])
@@ -242,21 +247,22 @@ pub fn run_scenario_with_progress(
     target.validate().map_err(RunError::Target)?;
     let mut outputs = Outputs::prepare(s, opts)?;
     let mut watch = RunWatch::new(s, opts, progress);
-    let (outcome, mut renderer, adapter, limits) = match s.sim.mode {
+    let (outcome, mut renderer, adapter, joints) = match s.sim.mode {
         SimMode::Arm => run_on_arm(s, base_dir, opts, &target, &mut outputs, &mut watch)?,
         SimMode::FreeFlying => {
             let cfg = free_flying_config(s, base_dir)?;
-            outputs.start_telemetry(0, cfg.points_world.len())?;
+            outputs.start_telemetry(&[], cfg.points_world.len())?;
             watch.telemetry = outputs.telemetry.take();
             let outcome = run_free_flying_observed(&cfg, &mut watch)?;
-            (outcome, None, None, Vec::new())
+            (outcome, None, None, ArmJoints::default())
         }
     };
     outputs.telemetry = watch.telemetry.take();
     let finish = output::Finish {
         wall,
         first_frame: watch.first_frame,
-        joint_limits: limits,
+        joint_limits: joints.limits,
+        joint_names: joints.names,
         dumps: std::mem::take(&mut watch.dumps),
         renderer: renderer.as_mut(),
         target: &target,
@@ -283,13 +289,22 @@ fn check_options(s: &Scenario, opts: &RunOptions) -> Result<(), RunError> {
     why.map_or(Ok(()), |w| Err(RunError::Options(w)))
 }
 
+/// The controlled joints of a run's arm, for the results (none on the free-flying bed).
+#[derive(Debug, Clone, Default)]
+struct ArmJoints {
+    /// Position limits (lower, upper), in the order of `q`.
+    limits: Vec<(f64, f64)>,
+    /// URDF names, in the order of `q`.
+    names: Vec<String>,
+}
+
 /// What [`run_on_arm`] hands back: the outcome, the renderer (for frame dumps), the
-/// adapter in words, and the joint limits.
+/// adapter in words, and the joints.
 type ArmResult = (
     RunOutcome,
     Option<RenderedFeatures>,
     Option<String>,
-    Vec<(f64, f64)>,
+    ArmJoints,
 );
 
 /// Load the arm, build its loop and run it with the scenario's feature source.
@@ -303,12 +318,15 @@ fn run_on_arm(
 ) -> Result<ArmResult, RunError> {
     let mut arm = load_arm(s, base_dir)?;
     let cfg = arm_loop_config(s, base_dir, &mut arm)?;
-    let limits = arm
-        .joint_limits()
-        .iter()
-        .map(|l| (l.lower, l.upper))
-        .collect();
-    outputs.start_telemetry(arm.dof(), cfg.points_world.len())?;
+    let joints = ArmJoints {
+        limits: arm
+            .joint_limits()
+            .iter()
+            .map(|l| (l.lower, l.upper))
+            .collect(),
+        names: arm.joint_names().to_vec(),
+    };
+    outputs.start_telemetry(&joints.names, cfg.points_world.len())?;
     watch.telemetry = outputs.telemetry.take();
     let intr = intrinsics_of(s);
     match opts.features {
@@ -321,7 +339,7 @@ fn run_on_arm(
             )
             .with_distortion(s.camera.distortion);
             let outcome = run_arm(&mut arm, &mut src, &cfg, watch)?;
-            Ok((outcome, None, None, limits))
+            Ok((outcome, None, None, joints))
         }
         FeatureMode::Rendered => {
             let degradation = Degradation::new(s.camera.blur_px, s.camera.image_noise, s.sim.seed);
@@ -333,32 +351,7 @@ fn run_on_arm(
             };
             let adapter = src.inner.adapter_info();
             let outcome = run_arm(&mut arm, &mut src, &cfg, watch)?;
-            Ok((outcome, Some(src.inner), Some(adapter), limits))
+            Ok((outcome, Some(src.inner), Some(adapter), joints))
         }
     }
-}
-
-/// An outside view of arm, camera (a marker box) and target from a fixed viewpoint beside
-/// the scene.
-fn outside_view(
-    renderer: &mut Renderer,
-    intr: &Intrinsics,
-    target: &Target,
-    visuals: &[crate::robot::VisualInstance],
-    camera_pose: &Isometry3<f64>,
-) -> Result<image::RgbaImage, RunError> {
-    let centre =
-        Point3::from((target.pose.translation.vector + camera_pose.translation.vector) * 0.5);
-    let eye = centre + Vector3::new(-0.6, -1.6, 0.7);
-    let view = look_at(eye, centre, Vector3::z())?;
-    let marker = std::sync::Arc::new(crate::robot::primitives::box_mesh([0.03, 0.03, 0.06]));
-    let mut draws: Vec<MeshDraw<'_>> = visuals.iter().map(MeshDraw::from).collect();
-    draws.push(MeshDraw {
-        mesh: &marker,
-        world_pose: *camera_pose,
-        scale: [1.0; 3],
-        color: [0.9, 0.3, 0.1, 1.0],
-    });
-    let outside_intr = Intrinsics::centered(intr.fx.min(700.0), intr.width, intr.height);
-    Ok(renderer.render_outside(&outside_intr, &view, &draws)?)
 }
