@@ -6,9 +6,9 @@
 //   so the signed distance to a dot edge varies over the pixel as sd0 + gx*x + gy*y with
 //   x, y uniform in [-1/2, 1/2]; the covered fraction is the CDF of that sum (trapezoid law).
 // - fs_texture: a custom image, mip-mapped, sampled trilinearly.
-// Through a lens (draw.intr2.w = 1, camera views only): vs_main moves each vertex to its
+// Through a lens (the *_lens pipelines, camera views only): vs_lens moves each vertex to its
 // distorted pixel A distort(m), so triangles land approximately where the lens puts them, and
-// fs_dot finds each pixel's exact point on the plane by undistorting the pixel centre's
+// fs_dot_lens finds each pixel's exact point on the plane by undistorting the pixel centre's
 // normalised coordinates (Newton steps) and meeting the plane with that ray, so the dots'
 // coverage is exact; the plane's outline and the texture follow the distorted triangle
 // corners only.
@@ -52,10 +52,6 @@ struct VsOut {
     // Dot index for the per-dot quads (their uv.x).
     @location(2) @interpolate(flat) idx: u32,
 };
-
-fn lens_on() -> bool {
-    return draw.intr2.w > 0.5;
-}
 
 // x_d = x (1 + k1 r^2 + k2 r^4) + 2 p1 x y + p2 (r^2 + 2 x^2), y_d likewise.
 fn distort(m: vec2<f32>) -> vec2<f32> {
@@ -128,17 +124,27 @@ fn clip_through_lens(pos: vec3<f32>, clip: vec4<f32>) -> vec4<f32> {
     return vec4<f32>(ndc * clip.w, clip.z, clip.w);
 }
 
-@vertex
-fn vs_main(@location(0) pos: vec3<f32>, @location(1) uv: vec2<f32>) -> VsOut {
+fn vertex_out(clip: vec4<f32>, pos: vec3<f32>, uv: vec2<f32>) -> VsOut {
     var out: VsOut;
-    out.clip = draw.mvp * vec4<f32>(pos, 1.0);
-    if (lens_on()) {
-        out.clip = clip_through_lens(pos, out.clip);
-    }
+    out.clip = clip;
     out.uv = uv;
     out.plane = pos.xy;
     out.idx = u32(max(uv.x, 0.0) + 0.5);
     return out;
+}
+
+// The pinhole camera (and every outside view).
+@vertex
+fn vs_main(@location(0) pos: vec3<f32>, @location(1) uv: vec2<f32>) -> VsOut {
+    return vertex_out(draw.mvp * vec4<f32>(pos, 1.0), pos, uv);
+}
+
+// The camera in hand through its lens: each vertex at its distorted pixel. A pipeline of its
+// own, so that the pinhole path carries none of the lens code.
+@vertex
+fn vs_lens(@location(0) pos: vec3<f32>, @location(1) uv: vec2<f32>) -> VsOut {
+    let clip = draw.mvp * vec4<f32>(pos, 1.0);
+    return vertex_out(clip_through_lens(pos, clip), pos, uv);
 }
 
 @fragment
@@ -178,15 +184,12 @@ fn box_cdf(s: f32, a: f32, b: f32) -> f32 {
 // One dot's quad (a square around it reaching half-way to the nearest other dot at most, so
 // that no two quads overlap, and clipped to the plane; drawn over the plane): plane colour
 // blended with the dot colour by the covered fraction of the pixel.
-@fragment
-fn fs_dot(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
-    var plane = in.plane;
-    if (lens_on()) {
-        plane = plane_at_pixel(in.clip.xy - vec2<f32>(0.5, 0.5));
-    }
+// The dot colour at a fragment whose point on the target plane is `plane` (the covered
+// fraction of the pixel from the plane's screen-space derivatives).
+fn dot_fragment(plane: vec2<f32>, idx: u32, front: bool) -> vec4<f32> {
     let jx = dpdx(plane);
     let jy = dpdy(plane);
-    let i = min(in.idx, 15u);
+    let i = min(idx, 15u);
     let g = dots.geom[i];
     let d = plane - g.xy;
     let dist = max(length(d), 1e-9);
@@ -197,6 +200,17 @@ fn fs_dot(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f3
     let b = max(min(gx, gy), 1e-3 * a);
     let rgb = mix(dots.plane_color.rgb, dots.color[i].rgb, box_cdf(g.z - dist, a, b));
     return vec4<f32>(select(draw.color.rgb, rgb, front), 1.0);
+}
+
+@fragment
+fn fs_dot(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
+    return dot_fragment(in.plane, in.idx, front);
+}
+
+// Through the lens: the plane point of the pixel centre's undistorted ray.
+@fragment
+fn fs_dot_lens(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
+    return dot_fragment(plane_at_pixel(in.clip.xy - vec2<f32>(0.5, 0.5)), in.idx, front);
 }
 
 // A constant colour over the whole viewport (one triangle from the vertex index): the

@@ -302,7 +302,8 @@ impl Renderer {
         let bc = self.config.target_back_color;
         self.scratch.clear();
         let mut target_draw = draw(pose.to_homogeneous(), [bc[0], bc[1], bc[2], 1.0], light);
-        if !lens.is_zero() {
+        self.lens_drawn = !lens.is_zero();
+        if self.lens_drawn {
             lens_uniforms(&mut target_draw, intr, &(pose.inverse() * t_wc), &lens);
         }
         self.scratch.push(target_draw);
@@ -370,11 +371,15 @@ impl Renderer {
             multiview_mask: None,
         });
         let p = &self.pipelines;
-        let target_pipeline = p.get(if target.analytic {
-            Kind::FlatPlane
-        } else {
-            Kind::FlatTexture
-        });
+        let lens = self.lens_drawn;
+        let target_pipeline = p.get(
+            if target.analytic {
+                Kind::FlatPlane
+            } else {
+                Kind::FlatTexture
+            }
+            .through_lens(lens),
+        );
         let stride = DRAW_STRIDE as u32;
         pass.set_bind_group(1, &target.bind_group, &[]);
         let full = [PixelRect::from_corners(
@@ -395,7 +400,7 @@ impl Renderer {
             pass.set_vertex_buffer(0, target.quad.slice(..));
             pass.draw(0..6, 0..1);
             if let Some((buf, n)) = &target.dot_quads {
-                pass.set_pipeline(p.get(Kind::FlatDots));
+                pass.set_pipeline(p.get(Kind::FlatDots.through_lens(lens)));
                 pass.set_vertex_buffer(0, buf.slice(..));
                 pass.draw(0..*n, 0..1);
             }
@@ -445,17 +450,23 @@ impl Renderer {
         });
         let p = &self.pipelines;
         let stride = DRAW_STRIDE as u32;
-        pass.set_pipeline(p.get(if target.analytic {
-            Kind::TargetPlane
-        } else {
-            Kind::TargetTexture
-        }));
+        let lens = self.lens_drawn;
+        pass.set_pipeline(
+            p.get(
+                if target.analytic {
+                    Kind::TargetPlane
+                } else {
+                    Kind::TargetTexture
+                }
+                .through_lens(lens),
+            ),
+        );
         pass.set_bind_group(0, &self.draw_bind_group, &[SLOT_TARGET * stride]);
         pass.set_bind_group(1, &target.bind_group, &[]);
         pass.set_vertex_buffer(0, target.quad.slice(..));
         pass.draw(0..6, 0..1);
         if let Some((buf, n)) = &target.dot_quads {
-            pass.set_pipeline(p.get(Kind::TargetDots));
+            pass.set_pipeline(p.get(Kind::TargetDots.through_lens(lens)));
             pass.set_vertex_buffer(0, buf.slice(..));
             pass.draw(0..*n, 0..1);
         }

@@ -118,6 +118,8 @@ pub struct Renderer {
     pub(super) uniform_bytes: Vec<u8>,
     /// The lens of the camera in hand's views ([`Renderer::set_distortion`]).
     pub(super) lens: Distortion,
+    /// Whether the frame being drawn goes through the lens (the *_lens pipelines).
+    pub(super) lens_drawn: bool,
 }
 
 fn adapter_rank(info: &wgpu::AdapterInfo) -> (u8, u8) {
@@ -295,6 +297,7 @@ impl Renderer {
             scratch: Vec::new(),
             uniform_bytes: Vec::new(),
             lens: Distortion::default(),
+            lens_drawn: false,
         };
         r.check_errors()?;
         Ok(r)

@@ -26,9 +26,41 @@ pub(super) enum Kind {
     Mesh,
     /// The ground plane, pushed back in depth so that a target lying on it wins.
     Ground,
+    /// [`Kind::TargetTexture`] through the lens.
+    TargetTextureLens,
+    /// [`Kind::TargetPlane`] through the lens.
+    TargetPlaneLens,
+    /// [`Kind::TargetDots`] through the lens.
+    TargetDotsLens,
+    /// [`Kind::FlatTexture`] through the lens.
+    FlatTextureLens,
+    /// [`Kind::FlatPlane`] through the lens.
+    FlatPlaneLens,
+    /// [`Kind::FlatDots`] through the lens.
+    FlatDotsLens,
 }
 
-const KINDS: usize = 9;
+const KINDS: usize = 15;
+
+impl Kind {
+    /// The same target pipeline drawn through the camera's lens when `lens` is set (its own
+    /// shader entry points, so the pinhole pipelines carry no lens code); other kinds and
+    /// `lens = false` are returned unchanged.
+    pub fn through_lens(self, lens: bool) -> Kind {
+        if !lens {
+            return self;
+        }
+        match self {
+            Kind::TargetTexture => Kind::TargetTextureLens,
+            Kind::TargetPlane => Kind::TargetPlaneLens,
+            Kind::TargetDots => Kind::TargetDotsLens,
+            Kind::FlatTexture => Kind::FlatTextureLens,
+            Kind::FlatPlane => Kind::FlatPlaneLens,
+            Kind::FlatDots => Kind::FlatDotsLens,
+            other => other,
+        }
+    }
+}
 
 /// The shaders and layouts, and each pipeline built the first time it is drawn with (on a
 /// CPU rasteriser every pipeline is a compilation, and a camera-only run needs three).
@@ -169,15 +201,32 @@ impl Pipelines {
             step_mode: wgpu::VertexStepMode::Vertex,
             attributes: &mesh_attrs,
         };
-        let target = |label, fs_entry, depth_bias| Spec {
+        let lensed = matches!(
+            kind,
+            Kind::TargetTextureLens
+                | Kind::TargetPlaneLens
+                | Kind::TargetDotsLens
+                | Kind::FlatTextureLens
+                | Kind::FlatPlaneLens
+                | Kind::FlatDotsLens
+        );
+        let target = |label, fs_entry: &'static str, depth_bias| Spec {
             label,
             layout: &self.target_layout,
             module: &self.target_shader,
-            vs_entry: "vs_main",
-            fs_entry,
+            vs_entry: if lensed { "vs_lens" } else { "vs_main" },
+            fs_entry: match (lensed, fs_entry) {
+                (true, "fs_dot") => "fs_dot_lens",
+                _ => fs_entry,
+            },
             vertex: Some(tex_vb.clone()),
             depth_bias,
         };
+        let dots_bias = Some(wgpu::DepthBiasState {
+            constant: -8,
+            slope_scale: -2.0,
+            clamp: 0.0,
+        });
         let mesh = |label, depth_bias| Spec {
             label,
             layout: &self.mesh_layout,
@@ -189,20 +238,16 @@ impl Pipelines {
         };
         let depth = Some(wgpu::DepthBiasState::default());
         let spec = match kind {
-            Kind::TargetTexture => target("target (texture)", "fs_texture", depth),
-            Kind::TargetPlane => target("target plane", "fs_plane", depth),
-            Kind::TargetDots => target(
-                "target dots",
-                "fs_dot",
-                Some(wgpu::DepthBiasState {
-                    constant: -8,
-                    slope_scale: -2.0,
-                    clamp: 0.0,
-                }),
-            ),
-            Kind::FlatTexture => target("flat target (texture)", "fs_texture", None),
-            Kind::FlatPlane => target("flat target plane", "fs_plane", None),
-            Kind::FlatDots => target("flat target dots", "fs_dot", None),
+            Kind::TargetTexture | Kind::TargetTextureLens => {
+                target("target (texture)", "fs_texture", depth)
+            }
+            Kind::TargetPlane | Kind::TargetPlaneLens => target("target plane", "fs_plane", depth),
+            Kind::TargetDots | Kind::TargetDotsLens => target("target dots", "fs_dot", dots_bias),
+            Kind::FlatTexture | Kind::FlatTextureLens => {
+                target("flat target (texture)", "fs_texture", None)
+            }
+            Kind::FlatPlane | Kind::FlatPlaneLens => target("flat target plane", "fs_plane", None),
+            Kind::FlatDots | Kind::FlatDotsLens => target("flat target dots", "fs_dot", None),
             Kind::FlatFill => Spec {
                 label: "region fill",
                 layout: &self.target_layout,
