@@ -26,7 +26,10 @@ fn bench(c: &mut Criterion) {
     for (name, q0) in cases {
         let mut arm = load(&format!("{name}.urdf"));
         arm.set_configuration(&q0).expect("home is within limits");
-        let cmd = mapper.map(&arm, &q0, &twist).qdot;
+        let cmd = mapper
+            .try_map(&arm, &q0, &twist)
+            .expect("home and the twist are valid")
+            .qdot;
         // Small commands around home so the arm stays in range over many iterations.
         let mut k = 0u64;
         c.bench_function(&format!("{name}_physics_step_1khz"), |b| {
@@ -43,7 +46,7 @@ fn bench(c: &mut Criterion) {
         });
         arm.set_configuration(&q0).expect("home is within limits");
         c.bench_function(&format!("{name}_twist_mapping"), |b| {
-            b.iter(|| black_box(mapper.map(&arm, black_box(&q0), black_box(&twist))))
+            b.iter(|| black_box(mapper.try_map(&arm, black_box(&q0), black_box(&twist))))
         });
         c.bench_function(&format!("{name}_state"), |b| {
             b.iter(|| black_box(arm.state()))

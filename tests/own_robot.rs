@@ -319,7 +319,9 @@ fn soft_limits_and_overrides_bound_the_joints_and_are_never_crossed() {
                 let rate = dir * arm.joint_limits()[i].velocity;
                 let v = Vector3::new(j[(0, i)], j[(1, i)], j[(2, i)]) * rate;
                 let w = Vector3::new(j[(3, i)], j[(4, i)], j[(5, i)]) * rate;
-                let cmd = mapper.map(&arm, &s.q, &Twist::new(r * v, r * w));
+                let cmd = mapper
+                    .try_map(&arm, &s.q, &Twist::new(r * v, r * w))
+                    .expect("valid state and twist");
                 arm.step(&cmd.qdot).unwrap();
                 let q = arm.state().q;
                 let l = arm.joint_limits()[i];

@@ -87,21 +87,6 @@ pub struct JointCommand {
     pub twist_changed: bool,
 }
 
-impl JointCommand {
-    fn zero(n: usize) -> Self {
-        Self {
-            qdot: vec![0.0; n],
-            damping: 0.0,
-            velocity_scale: 0.0,
-            saturated: true,
-            position_limited: Vec::new(),
-            achieved_twist: Twist::zero(),
-            twist_error: 1.0,
-            twist_changed: true,
-        }
-    }
-}
-
 /// Maps camera twists to joint velocity commands for an [`Arm`].
 #[derive(Debug, Clone, Default)]
 pub struct TwistMapper {
@@ -122,14 +107,7 @@ impl TwistMapper {
 
     /// Map `twist_in_camera` (v_c, ω_c in the camera frame) at configuration `q`.
     ///
-    /// Invalid input (wrong length, non-finite values) gives a zero command marked
-    /// saturated; use [`TwistMapper::try_map`] to get the error instead.
-    pub fn map(&self, arm: &Arm, q: &[f64], twist_in_camera: &Twist) -> JointCommand {
-        self.try_map(arm, q, twist_in_camera)
-            .unwrap_or_else(|_| JointCommand::zero(arm.dof()))
-    }
-
-    /// [`TwistMapper::map`], with invalid input reported as an error.
+    /// Invalid input (a `q` of the wrong length, non-finite values) is an error.
     pub fn try_map(
         &self,
         arm: &Arm,
@@ -341,7 +319,7 @@ mod tests {
             Vector3::new(0.02, 0.01, -0.03),
             Vector3::new(0.05, 0.0, 0.1),
         );
-        let c = TwistMapper::default().map(&a, &q, &t);
+        let c = TwistMapper::default().try_map(&a, &q, &t).unwrap();
         assert!(!c.saturated && c.damping == 0.0 && c.velocity_scale == 1.0);
         assert!(c.twist_error < 1e-10 && !c.twist_changed);
         assert!(
@@ -354,7 +332,7 @@ mod tests {
         let a = arm("arm6.urdf");
         let q = [0.3, -1.2, 1.4, -1.6, -1.57, 0.2];
         let t = Twist::new(Vector3::new(2.0, 1.0, -3.0), Vector3::new(5.0, 0.0, 10.0));
-        let c = TwistMapper::default().map(&a, &q, &t);
+        let c = TwistMapper::default().try_map(&a, &q, &t).unwrap();
         assert!(c.saturated && c.velocity_scale < 1.0);
         // Achieved twist is the command scaled by velocity_scale.
         let s = c.velocity_scale;
@@ -378,10 +356,10 @@ mod tests {
         // Wrist singularity: wrist_2 = 0 aligns wrist_1 and wrist_3 axes.
         let q = [0.3, -1.2, 1.4, -1.6, 0.0, 0.2];
         let t = Twist::new(Vector3::new(0.0, 0.0, 0.0), Vector3::new(0.1, 0.1, 0.1));
-        let c = TwistMapper::default().map(&a, &q, &t);
+        let c = TwistMapper::default().try_map(&a, &q, &t).unwrap();
         assert!(c.damping > 0.0 && c.twist_changed);
         assert!(c.qdot.iter().all(|v| v.is_finite()));
-        let c2 = TwistMapper::default().map(&a, &[0.3, -1.2, 1.4, -1.6, -1.57, 0.2], &t);
+        let c2 = TwistMapper::default().try_map(&a, &[0.3, -1.2, 1.4, -1.6, -1.57, 0.2], &t).unwrap();
         assert_eq!(c2.damping, 0.0);
     }
 
@@ -390,7 +368,7 @@ mod tests {
         let a = arm("arm7.urdf");
         // Joint 1 near its upper limit; zero twist: only the null-space term acts.
         let q = [2.7, -0.4, 0.1, -2.2, 0.1, 1.9, 0.6];
-        let c = TwistMapper::default().map(&a, &q, &Twist::zero());
+        let c = TwistMapper::default().try_map(&a, &q, &Twist::zero()).unwrap();
         assert!(
             c.qdot[0] < 0.0,
             "joint 1 moves back from its limit: {:?}",
@@ -402,18 +380,17 @@ mod tests {
         // A 6-DOF arm has no null space: zero twist gives zero motion.
         let a6 = arm("arm6.urdf");
         let c6 =
-            TwistMapper::default().map(&a6, &[0.3, -1.2, 1.4, -1.6, -1.57, 0.2], &Twist::zero());
+            TwistMapper::default().try_map(&a6, &[0.3, -1.2, 1.4, -1.6, -1.57, 0.2], &Twist::zero()).unwrap();
         assert!(c6.qdot.iter().all(|v| v.abs() < 1e-12));
     }
 
     #[test]
-    fn invalid_input_gives_zero_command_or_error() {
+    fn invalid_input_is_an_error() {
         let a = arm("arm6.urdf");
         let t = Twist::new(Vector3::new(f64::NAN, 0.0, 0.0), Vector3::zeros());
         let m = TwistMapper::default();
         assert!(m.try_map(&a, &[0.0; 6], &t).is_err());
-        let c = m.map(&a, &[0.0; 6], &t);
-        assert!(c.qdot.iter().all(|v| *v == 0.0) && c.saturated);
+        assert!(m.try_map(&a, &[f64::INFINITY; 6], &Twist::zero()).is_err());
         assert!(m.try_map(&a, &[0.0; 5], &Twist::zero()).is_err());
         assert!(TwistMapper::new(MappingConfig {
             command_period: 0.0,

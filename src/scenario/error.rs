@@ -99,23 +99,43 @@ fn list(problems: &[Problem]) -> String {
     problems.iter().map(|p| format!("\n  - {p}")).collect()
 }
 
-/// Turn a toml deserialisation error on `text` into a [`ScenarioError::Parse`].
-pub(crate) fn parse_error(origin: &str, text: &str, err: &toml::de::Error) -> ScenarioError {
-    let (line, column, key) = match err.span() {
-        Some(span) => {
-            let start = span.start.min(text.len());
-            let (l, c) = line_column(text, start);
-            (Some(l), Some(c), key_path_at(text, start))
+/// Deserialise `text` as a `T`, tracking the key path of the entry that fails.
+///
+/// On error: the dotted path (`camera.rate_hz`, `desired.waypoints[1].t`; `None` at the
+/// top level) and the TOML/serde error, which carries the byte span of the offending text.
+pub(crate) fn from_toml<T: serde::de::DeserializeOwned>(
+    text: &str,
+) -> Result<T, (Option<String>, toml::de::Error)> {
+    let de = toml::Deserializer::new(text);
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let key = e.path().to_string();
+        let key = (!key.is_empty() && key != ".").then_some(key);
+        (key, e.into_inner())
+    })
+}
+
+/// Parse `text` as a `T`; failures become a [`ScenarioError::Parse`] naming `origin`, the
+/// line and column of the offending text and its key path.
+pub(crate) fn parse<T: serde::de::DeserializeOwned>(
+    origin: &str,
+    text: &str,
+) -> Result<T, ScenarioError> {
+    from_toml(text).map_err(|(key, err)| {
+        let (line, column) = match err.span() {
+            Some(span) => {
+                let (l, c) = line_column(text, span.start);
+                (Some(l), Some(c))
+            }
+            None => (None, None),
+        };
+        ScenarioError::Parse {
+            origin: origin.to_string(),
+            line,
+            column,
+            key,
+            message: err.message().trim().to_string(),
         }
-        None => (None, None, None),
-    };
-    ScenarioError::Parse {
-        origin: origin.to_string(),
-        line,
-        column,
-        key,
-        message: err.message().trim().to_string(),
-    }
+    })
 }
 
 /// 1-based line and column (in characters) of byte `offset` in `text`.
@@ -131,170 +151,69 @@ fn line_column(text: &str, offset: usize) -> (usize, usize) {
     (line, column)
 }
 
-/// Best-effort dotted key path of the entry at byte `offset`: the enclosing `[table]` header
-/// plus the key written on the offending line (or the key under the offset, for an unknown
-/// key). Handles the layout scenario files use (tables, `key = value`, inline tables on one
-/// line); returns `None` when nothing sensible is found.
-pub(crate) fn key_path_at(text: &str, offset: usize) -> Option<String> {
-    let mut offset = offset.min(text.len());
-    while !text.is_char_boundary(offset) {
-        offset -= 1;
-    }
-    let line_start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
-    let line_end = text[offset..].find('\n').map_or(text.len(), |i| offset + i);
-    let line = &text[line_start..line_end];
-    let col = offset - line_start;
-
-    // Enclosing table: the header on this line, or the nearest header above.
-    let mut section: Option<String> = None;
-    if let Some(h) = header_of(line) {
-        return Some(h);
-    }
-    for l in text[..line_start].lines().rev() {
-        if let Some(h) = header_of(l) {
-            section = Some(h);
-            break;
-        }
-    }
-
-    // Keys on this line up to the offset: `a = { b = 1, c = ...`. Collect the chain of keys
-    // whose inline table (or value) encloses the offset.
-    let mut chain: Vec<String> = Vec::new();
-    let prefix = &line[..col];
-    // The key under the offset (unknown field errors point at the key itself).
-    let rest = &line[col..];
-    let under: String = rest
-        .chars()
-        .take_while(|c| is_key_char(*c) || *c == '.')
-        .collect();
-    let mut depth_keys: Vec<(usize, String)> = Vec::new(); // (brace depth, key)
-    let mut depth = 0usize;
-    let mut in_str: Option<char> = None;
-    let mut token = String::new();
-    let mut last_token = String::new();
-    for c in prefix.chars() {
-        if let Some(q) = in_str {
-            if c == q {
-                in_str = None;
-            }
-            continue;
-        }
-        match c {
-            '"' | '\'' => in_str = Some(c),
-            '#' => break,
-            '{' => {
-                depth += 1;
-                token.clear();
-            }
-            '}' => {
-                depth = depth.saturating_sub(1);
-                depth_keys.retain(|(d, _)| *d <= depth);
-                token.clear();
-            }
-            '=' => {
-                let k = if token.trim().is_empty() {
-                    last_token.clone()
-                } else {
-                    token.trim().to_string()
-                };
-                depth_keys.retain(|(d, _)| *d < depth);
-                depth_keys.push((depth, k));
-                token.clear();
-            }
-            ',' | '[' | ']' => {
-                // Inside an inline table a comma ends a key = value pair.
-                depth_keys.retain(|(d, _)| *d < depth || c != ',');
-                token.clear();
-            }
-            c if is_key_char(c) || c == '.' => token.push(c),
-            _ => {
-                if !token.is_empty() {
-                    last_token = std::mem::take(&mut token);
-                }
-            }
-        }
-    }
-    chain.extend(depth_keys.into_iter().map(|(_, k)| k));
-    let at_key_start = prefix
-        .chars()
-        .last()
-        .is_none_or(|c| !is_key_char(c) && c != '.');
-    if !under.is_empty() && at_key_start {
-        // Only a key when followed by `=` (otherwise it is a bare value such as `true`).
-        let after = rest[under.len()..].trim_start();
-        if after.starts_with('=') {
-            chain.push(under);
-        }
-    }
-    let mut parts: Vec<String> = Vec::new();
-    if let Some(s) = section {
-        parts.push(s);
-    }
-    parts.extend(chain.into_iter().filter(|k| !k.is_empty()));
-    if parts.is_empty() {
-        None
-    } else {
-        Some(parts.join("."))
-    }
-}
-
-fn is_key_char(c: char) -> bool {
-    c.is_ascii_alphanumeric() || c == '_' || c == '-'
-}
-
-/// The dotted name of a `[table]` or `[[array.of.tables]]` header line.
-fn header_of(line: &str) -> Option<String> {
-    let t = line.trim();
-    if !t.starts_with('[') {
-        return None;
-    }
-    let inner = t.trim_start_matches('[');
-    let end = inner.find(']')?;
-    let name: String = inner[..end]
-        .chars()
-        .filter(|c| !c.is_whitespace())
-        .collect();
-    if name.is_empty() {
-        None
-    } else {
-        Some(name)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::collections::BTreeMap;
 
-    #[test]
-    fn key_path_from_offsets() {
-        let text = "a = 1\n[camera]\nrate_hz = \"fast\"\n[initial]\ncamera_pose = { xyz = [1, 2], rpy = \"x\" }\n";
-        let off = text.find("\"fast\"").unwrap();
-        assert_eq!(key_path_at(text, off).as_deref(), Some("camera.rate_hz"));
-        let off = text.find("rate_hz").unwrap();
-        assert_eq!(key_path_at(text, off).as_deref(), Some("camera.rate_hz"));
-        let off = text.find("\"x\"").unwrap();
-        assert_eq!(
-            key_path_at(text, off).as_deref(),
-            Some("initial.camera_pose.rpy")
-        );
-        let off = text.find("[1, 2]").unwrap();
-        assert_eq!(
-            key_path_at(text, off).as_deref(),
-            Some("initial.camera_pose.xyz")
-        );
-        let off = text.find("[initial]").unwrap();
-        assert_eq!(key_path_at(text, off).as_deref(), Some("initial"));
-        assert_eq!(key_path_at(text, 4).as_deref(), Some("a"));
-        assert_eq!(line_column(text, text.find("rate_hz").unwrap()), (3, 1));
+    #[derive(Debug, serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Pose {
+        #[allow(dead_code)]
+        xyz: Vec<f64>,
+        #[allow(dead_code)]
+        rpy: Vec<f64>,
+    }
+
+    #[derive(Debug, serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Camera {
+        #[allow(dead_code)]
+        rate_hz: Option<f64>,
+        #[allow(dead_code)]
+        pose: Option<Pose>,
+        #[allow(dead_code)]
+        waypoints: Option<Vec<BTreeMap<String, f64>>>,
+    }
+
+    #[derive(Debug, serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Doc {
+        #[allow(dead_code)]
+        camera: Camera,
+    }
+
+    fn key_and_place(text: &str) -> (Option<String>, Option<usize>, Option<usize>) {
+        match parse::<Doc>("t.toml", text) {
+            Err(ScenarioError::Parse {
+                key, line, column, ..
+            }) => (key, line, column),
+            other => panic!("expected a parse error, got {other:?}"),
+        }
     }
 
     #[test]
-    fn array_of_tables_header() {
-        let text = "[[desired.waypoints]]\nt = \"soon\"\n";
-        let off = text.find("\"soon\"").unwrap();
-        assert_eq!(
-            key_path_at(text, off).as_deref(),
-            Some("desired.waypoints.t")
-        );
+    fn parse_errors_name_the_key_line_and_column() {
+        let (key, line, column) = key_and_place("[camera]\nrate_hz = \"fast\"\n");
+        assert_eq!(key.as_deref(), Some("camera.rate_hz"));
+        assert_eq!((line, column), (Some(2), Some(11)));
+        let (key, line, _) = key_and_place("[camera]\nrate_hx = 1.0\n");
+        assert_eq!(key.as_deref(), Some("camera.rate_hx"));
+        assert_eq!(line, Some(2));
+        let (key, _, _) = key_and_place("[camera]\npose = { xyz = [1.0], rpy = \"x\" }\n");
+        assert_eq!(key.as_deref(), Some("camera.pose.rpy"));
+        let (key, _, _) =
+            key_and_place("[[camera.waypoints]]\nt = 1.0\n[[camera.waypoints]]\nt = \"soon\"\n");
+        assert_eq!(key.as_deref(), Some("camera.waypoints[1].t"));
+        let (key, line, _) = key_and_place("[camra]\n");
+        assert_eq!(key.as_deref(), Some("camra"));
+        assert_eq!(line, Some(1));
+    }
+
+    #[test]
+    fn columns_count_characters_not_bytes() {
+        let text = "a = \"é\"\nb = 1\n";
+        assert_eq!(line_column(text, text.find('b').unwrap()), (2, 1));
+        assert_eq!(line_column(text, text.rfind('"').unwrap()), (1, 7));
     }
 }

@@ -77,8 +77,7 @@ impl Scenario {
 
     /// Parse scenario text; `origin` names it in error messages (usually the file path).
     pub fn from_str(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
-        let mut scenario: Scenario =
-            toml::from_str(text).map_err(|e| error::parse_error(origin, text, &e))?;
+        let mut scenario: Scenario = error::parse(origin, text)?;
         scenario.origin = origin.to_string();
         Ok(scenario)
     }
@@ -342,10 +341,7 @@ fn step<'a>(
 /// message.
 fn deserialize_tree(tree: &toml::Table) -> Result<Scenario, (Option<String>, String)> {
     let text = toml::to_string(tree).map_err(|e| (None, e.to_string()))?;
-    toml::from_str::<Scenario>(&text).map_err(|e| {
-        let key = e.span().and_then(|s| error::key_path_at(&text, s.start));
-        (key, e.message().trim().to_string())
-    })
+    error::from_toml::<Scenario>(&text).map_err(|(key, e)| (key, e.message().trim().to_string()))
 }
 
 #[cfg(test)]
