@@ -177,7 +177,9 @@ fn realised_twist_error(arm: &mut Arm, twist: Twist) -> f64 {
     let mut worst_late: f64 = 0.0;
     for k in 0..50 {
         let s = arm.state();
-        let cmd = mapper.try_map(arm, &s.q, &twist).expect("valid state and twist");
+        let cmd = mapper
+            .try_map(arm, &s.q, &twist)
+            .expect("valid state and twist");
         assert!(!cmd.saturated, "step {k}: {cmd:?}");
         arm.step(&cmd.qdot).unwrap();
         let s = arm.state();
@@ -224,7 +226,9 @@ fn drive(arm: &mut Arm, mapper: &TwistMapper, twist: &Twist, steps: usize) -> (f
     let (mut worst, mut sat, mut pos): (f64, bool, bool) = (0.0, false, false);
     for _ in 0..steps {
         let s = arm.state();
-        let cmd = mapper.try_map(arm, &s.q, twist).expect("valid state and twist");
+        let cmd = mapper
+            .try_map(arm, &s.q, twist)
+            .expect("valid state and twist");
         assert!(cmd.qdot.iter().all(|v| v.is_finite()));
         assert!(cmd.velocity_scale <= 1.0 && cmd.achieved_twist.is_finite());
         sat |= cmd.saturated;
@@ -300,7 +304,9 @@ fn weak_motors_degrade_but_never_explode() {
         let mut worst: f64 = 0.0;
         for _ in 0..1500 {
             let s = arm.state();
-            let cmd = mapper.try_map(&arm, &s.q, &twist).expect("valid state and twist");
+            let cmd = mapper
+                .try_map(&arm, &s.q, &twist)
+                .expect("valid state and twist");
             arm.step(&cmd.qdot).unwrap();
             let s = arm.state();
             assert!(s.q.iter().chain(&s.qdot).all(|v| v.is_finite()));

@@ -89,35 +89,81 @@ struct VisualTemplate {
 /// link. Movable joints off that path (e.g. gripper fingers) are frozen at their default
 /// position (0 clamped into the limits) and welded to their parent body.
 pub struct Arm {
+    /// The URDF file (`<string>` for [`Arm::from_urdf_str`]).
     path: String,
+    /// The controlled joints.
+    joints: Joints,
+    /// Forward kinematics and the camera Jacobian.
+    kinematics: Kinematics,
+    /// The rapier multibody.
+    physics: Physics,
+    /// Where the camera sits on the physics bodies.
+    camera: CameraBody,
+    /// What is drawn, and where.
+    drawing: Drawing,
+}
+
+/// The controlled joints, in `q` order (root first).
+struct Joints {
+    /// URDF names.
     names: Vec<String>,
+    /// Position, velocity and effort limits (effort scaled by
+    /// [`Arm::scale_effort_limits`]).
     limits: Vec<JointLimits>,
+    /// Revolute or prismatic.
     kinds: Vec<Kind>,
+}
+
+/// The `k` chains, from the same parse as the physics.
+struct Kinematics {
+    /// Root → camera serial chain: camera pose and Jacobian.
     chain: k::SerialChain<f64>,
+    /// The whole tree (held joints included): link poses.
     full_chain: k::Chain<f64>,
-    kin_lock: Mutex<()>,
+    /// `k` nodes share interior mutability: one kinematic pass at a time.
+    lock: Mutex<()>,
+}
+
+/// The rapier world and the multibody's layout.
+struct Physics {
+    /// Bodies, joints and colliders.
     world: PhysicsWorld,
+    /// Per controlled joint: its multibody joint handle.
     handles: Vec<MultibodyJointHandle>,
+    /// Per controlled joint: its multibody link id.
     link_ids: Vec<usize>,
+    /// Per controlled joint: its index in the generalised coordinates.
     dof_ids: Vec<usize>,
+    /// The body of the URDF root link (or of the floating joint's child).
     root_body: RigidBodyHandle,
     /// Pose of the physics root body relative to the URDF root link.
     root_offset: Isometry3<f64>,
+    /// The root body is free (floating base).
     floating: bool,
-    camera_body: RigidBodyHandle,
-    camera_offset: Isometry3<f64>,
+    /// Velocity-motor damping factor ([`PhysicsConfig::motor_factor`]).
+    motor_factor: f64,
+    /// Time step (s).
+    dt: f64,
+}
+
+/// The body carrying the camera optical frame and the frame's pose in it.
+struct CameraBody {
+    body: RigidBodyHandle,
+    offset: Isometry3<f64>,
+}
+
+/// Per link its body and pose in the body; the visual meshes on their bodies.
+struct Drawing {
     link_bodies: Vec<(String, RigidBodyHandle, Isometry3<f64>)>,
     visuals: Vec<VisualTemplate>,
-    motor_factor: f64,
-    dt: f64,
 }
 
 impl std::fmt::Debug for Arm {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Arm")
             .field("path", &self.path)
-            .field("joints", &self.names)
-            .field("limits", &self.limits)
+            .field("joints", &self.joints.names)
+            .field("limits", &self.joints.limits)
             .finish_non_exhaustive()
     }
 }
@@ -319,6 +365,8 @@ impl Arm {
         Self::build(xml, "<string>", base_dir, camera_link, cfg)
     }
 
+    /// Parse, validate, then build the kinematic chain, the multibody and the visuals:
+    /// parse → camera mount → model → k chains → held joints → bodies → joints → visuals.
     fn build(
         xml: &str,
         path: &str,
@@ -326,355 +374,86 @@ impl Arm {
         camera_link: &str,
         cfg: &PhysicsConfig,
     ) -> Result<Arm, RobotError> {
-        check_cfg(cfg)?;
-        let robot = urdf_rs::read_from_string(xml).map_err(|e| RobotError::Parse {
-            path: path.to_string(),
-            message: e.to_string(),
-        })?;
-        let mut robot = robot;
-        let camera_link = match &cfg.camera_mount {
-            Some(m) => mount_camera(&mut robot, path, m)?,
-            None => camera_link,
-        };
-        let model = Model::new(path, robot, camera_link, &cfg.joint_overrides)?;
-        let robot = &model.robot;
-        let nlinks = robot.links.len();
-        let on_path: Vec<bool> = (0..robot.joints.len())
+        let model = parse_model(xml, path, camera_link, cfg)?;
+        let on_path: Vec<bool> = (0..model.robot.joints.len())
             .map(|j| model.path_joints.contains(&j))
             .collect();
-
-        // ---- k chain (from the same parse) ----
-        let full_chain: k::Chain<f64> = k::Chain::from(robot);
-        let cam_name = &robot.links[model.camera].name;
-        let end = full_chain.find_link(cam_name).ok_or_else(|| {
-            model.invalid(
-                format!("link '{cam_name}'"),
-                "not found in the kinematic chain".into(),
-            )
-        })?;
-        let chain = k::SerialChain::from_end(end);
-        if chain.dof() != model.path_joints.len() {
-            return Err(model.invalid(
-                format!("link '{cam_name}'"),
-                format!(
-                    "kinematic chain has {} joints, expected {}",
-                    chain.dof(),
-                    model.path_joints.len()
-                ),
-            ));
-        }
-        let names: Vec<String> = chain.iter_joints().map(|j| j.name.clone()).collect();
-        for (n, &ji) in names.iter().zip(&model.path_joints) {
-            if *n != robot.joints[ji].name {
-                return Err(model.invalid(
-                    format!("joint '{n}'"),
-                    "joint order differs between kinematics and the URDF tree".into(),
-                ));
-            }
-        }
+        let (full_chain, chain, names) = kinematic_chains(&model)?;
         // Hold off-path movable joints (fixed by the configuration, following their mimic
         // leader, or at their default), in k too for link poses.
         let held = held_positions(&model, &on_path, &cfg.fixed_joints)?;
         for (&ji, &q) in &held {
-            if let Some(node) = full_chain.find(&robot.joints[ji].name) {
+            if let Some(node) = full_chain.find(&model.robot.joints[ji].name) {
                 node.set_joint_position_unchecked(q);
             }
         }
-
-        // ---- bodies: links welded by fixed (or frozen) joints ----
+        let tree = BodyTree::new(&model, &on_path, &held);
         let floating = cfg.floating_base || model.floating_joint.is_some();
-        let (phys_root, root_offset) = match model.floating_joint {
-            Some(fj) => (model.child_of(fj), pose_of(&robot.joints[fj].origin)),
-            None => (model.root, Isometry3::identity()),
-        };
-        // Per link: (body index, offset in body frame).
-        let mut link_body: Vec<Option<(usize, Isometry3<f64>)>> = vec![None; nlinks];
-        // Per body: (top link, parent body & joint frame1 & joint index).
-        struct BodyDef {
-            top: usize,
-            joint: Option<(usize, usize, Isometry3<f64>)>, // (parent body, joint, frame1)
-            mass: MassAcc,
-        }
-        let mut bodies = vec![BodyDef {
-            top: phys_root,
-            joint: None,
-            mass: MassAcc::default(),
-        }];
-        link_body[phys_root] = Some((0, Isometry3::identity()));
-        let mut stack = vec![phys_root];
-        while let Some(l) = stack.pop() {
-            let (b, off) = link_body[l].expect("visited link has a body");
-            bodies[b].mass.add(&off, &robot.links[l].inertial);
-            for &ji in &model.child_joints[l] {
-                let j = &robot.joints[ji];
-                let c = model.child_of(ji);
-                if on_path[ji] {
-                    let r = x_to(&axis_of(j));
-                    let frame1 = off * pose_of(&j.origin) * r;
-                    bodies.push(BodyDef {
-                        top: c,
-                        joint: Some((b, ji, frame1)),
-                        mass: MassAcc::default(),
-                    });
-                    link_body[c] = Some((bodies.len() - 1, Isometry3::identity()));
-                } else {
-                    let motion = if let Some(&q) = held.get(&ji) {
-                        joint_motion(j, q)
-                    } else {
-                        Isometry3::identity()
-                    };
-                    link_body[c] = Some((b, off * pose_of(&j.origin) * motion));
-                }
-                stack.push(c);
-            }
-        }
-
-        // ---- rapier world ----
-        let mut world = PhysicsWorld {
-            gravity: vec_to_glam(&Vector3::from(cfg.gravity)),
-            ..Default::default()
-        };
-        world.integration_parameters.dt = cfg.dt;
-        world.integration_parameters.num_solver_iterations = cfg.solver_iterations.max(1);
-        world.integration_parameters.num_internal_pgs_iterations = cfg.pgs_iterations.max(1);
-        let root_pose = cfg.base_pose * root_offset;
-        let mut handles_rb = Vec::with_capacity(bodies.len());
-        let mut poses = Vec::with_capacity(bodies.len());
-        for (bi, b) in bodies.iter().enumerate() {
-            let top = &robot.links[b.top].name;
-            let dynamic = bi > 0 || floating;
-            let pose = match &b.joint {
-                None => root_pose,
-                Some((pb, ji, frame1)) => {
-                    let _ = ji;
-                    let r = x_to(&axis_of(&robot.joints[*ji]));
-                    poses[*pb]
-                        * frame1
-                        * Isometry3::from_parts(na::Translation3::identity(), r.inverse())
-                }
-            };
-            poses.push(pose);
-            let mut builder = if dynamic {
-                RigidBodyBuilder::dynamic()
-            } else {
-                RigidBodyBuilder::fixed()
-            }
-            .pose(iso_to_glam(&pose))
-            .can_sleep(false)
-            .linear_damping(0.0)
-            .angular_damping(0.0);
-            if dynamic {
-                let Some((mass, com, moments, frame)) = b.mass.total() else {
-                    let by = match &b.joint {
-                        Some((_, ji, _)) => {
-                            format!(" (moved by joint '{}')", robot.joints[*ji].name)
-                        }
-                        None => " (floating base)".into(),
-                    };
-                    return Err(model.invalid(
-                        format!("link '{top}'"),
-                        format!("zero mass{by}: <inertial><mass> must be > 0 for a moving link"),
-                    ));
-                };
-                builder = builder.additional_mass_properties(
-                    MassProperties::with_principal_inertia_frame(
-                        vec_to_glam(&com),
-                        mass,
-                        vec_to_glam(&moments),
-                        rotmat_to_glam(&frame),
-                    ),
-                );
-            }
-            handles_rb.push(world.bodies.insert(builder.build()));
-        }
-
-        // Multibody joints.
-        let mut handle_of_joint = HashMap::new();
-        for (bi, b) in bodies.iter().enumerate() {
-            let Some((pb, ji, frame1)) = &b.joint else {
-                continue;
-            };
-            let j = &robot.joints[*ji];
-            let kind = if j.joint_type == urdf_rs::JointType::Prismatic {
-                Kind::Prismatic
-            } else {
-                Kind::Revolute
-            };
-            let mask = match kind {
-                Kind::Revolute => JointAxesMask::LOCKED_REVOLUTE_AXES,
-                Kind::Prismatic => JointAxesMask::LOCKED_PRISMATIC_AXES,
-            };
-            let r = x_to(&axis_of(j));
-            let frame2 = Isometry3::from_parts(na::Translation3::identity(), r);
-            let lim = model.limits[model
-                .path_joints
-                .iter()
-                .position(|x| x == ji)
-                .expect("path joint")];
-            let mut gj = GenericJointBuilder::new(mask)
-                .local_frame1(iso_to_glam(frame1))
-                .local_frame2(iso_to_glam(&frame2))
-                .contacts_enabled(false)
-                .motor_velocity(kind.axis(), 0.0, cfg.motor_factor)
-                .motor_max_force(kind.axis(), lim.effort);
-            if lim.is_bounded() {
-                gj = gj.limits(kind.axis(), [lim.lower, lim.upper]);
-            }
-            let h = world
-                .multibody_joints
-                .insert(handles_rb[*pb], handles_rb[bi], gj.build(), true)
-                .ok_or_else(|| {
-                    model.invalid(
-                        format!("joint '{}'", j.name),
-                        "rapier rejected the joint".into(),
-                    )
-                })?;
-            handle_of_joint.insert(*ji, (h, kind));
-        }
-        // Settle the root type (fixed or free) so that the dof layout is final.
-        if let Some((h, _)) = handle_of_joint.values().next() {
-            let (mb, _) = world
-                .multibody_joints
-                .get_mut(*h)
-                .expect("multibody exists");
-            mb.forward_kinematics(&world.bodies, true);
-        }
-        let mut handles = Vec::new();
-        let mut kinds = Vec::new();
-        let mut link_ids = Vec::new();
-        let mut dof_ids = Vec::new();
-        for &ji in &model.path_joints {
-            let (h, kind) = handle_of_joint[&ji];
-            let (mb, link_id) = world.multibody_joints.get(h).ok_or_else(|| {
-                model.invalid(
-                    format!("joint '{}'", robot.joints[ji].name),
-                    "missing in multibody".into(),
-                )
-            })?;
-            let link = mb.link(link_id).ok_or_else(|| {
-                model.invalid(
-                    format!("joint '{}'", robot.joints[ji].name),
-                    "missing link".into(),
-                )
-            })?;
-            handles.push(h);
-            kinds.push(kind);
-            link_ids.push(link_id);
-            dof_ids.push(link.assembly_id());
-        }
-        {
-            let (mb, _) = world
-                .multibody_joints
-                .get_mut(handles[0])
-                .expect("multibody exists");
-            mb.set_self_contacts_enabled(false);
-            let damping = mb.damping_mut();
-            damping.fill(0.0);
-            if cfg.joint_damping {
-                for (k, &ji) in model.path_joints.iter().enumerate() {
-                    if let Some(d) = &robot.joints[ji].dynamics {
-                        if d.damping.is_finite() && d.damping > 0.0 {
-                            damping[dof_ids[k]] = d.damping;
-                        }
-                    }
-                }
-            }
-        }
-
-        // ---- visuals and colliders ----
-        let mut link_bodies = Vec::new();
-        let mut visuals = Vec::new();
-        let mut mesh_cache = MeshCache::new();
-        let group = InteractionGroups::new(
-            Group::GROUP_1,
-            Group::ALL.difference(Group::GROUP_1),
-            InteractionTestMode::And,
-        );
-        for (li, l) in robot.links.iter().enumerate() {
-            let Some((b, off)) = link_body[li] else {
-                continue;
-            };
-            let body = handles_rb[b];
-            link_bodies.push((l.name.clone(), body, off));
-            let el = |kind: &str, i: usize| format!("link '{}' {kind} #{i}", l.name);
-            let ctx = LinkCtx {
-                model: &model,
-                base_dir,
-                cfg,
-                body,
-                off,
-            };
-            link_visuals(&ctx, l, &mut mesh_cache, &mut visuals)?;
-            if cfg.colliders {
-                for (ci, c) in l.collision.iter().enumerate() {
-                    let local = off * pose_of(&c.origin);
-                    let builder = collider_of(&c.geometry, base_dir, cfg, &mut mesh_cache)
-                        .map_err(|e| with_element(e, &model, el("collision", ci)))?;
-                    if let Some(builder) = builder {
-                        let (shape_pose, cb) = builder;
-                        let col = cb
-                            .position(iso_to_glam(&(local * shape_pose)))
-                            .density(0.0)
-                            .collision_groups(group)
-                            .build();
-                        world
-                            .colliders
-                            .insert_with_parent(col, body, &mut world.bodies);
-                    }
-                }
-            }
-        }
-        let (camera_body, camera_offset) = link_body[model.camera]
-            .map(|(b, off)| (handles_rb[b], off))
+        let mut world = new_world(cfg);
+        let root_pose = cfg.base_pose * tree.root_offset;
+        let bodies = insert_bodies(&mut world, &model, &tree, root_pose, floating)?;
+        let joint_of = insert_joints(&mut world, &model, &tree, &bodies, cfg)?;
+        let (kinds, handles, link_ids, dof_ids) = joint_table(&world, &model, &joint_of)?;
+        configure_multibody(&mut world, handles[0], &model, &dof_ids, cfg);
+        let drawing = attach_links(&mut world, &model, &tree, &bodies, base_dir, cfg)?;
+        let cam_name = &model.robot.links[model.camera].name;
+        let camera = tree.link_body[model.camera]
+            .map(|(b, offset)| CameraBody {
+                body: bodies[b],
+                offset,
+            })
             .ok_or_else(|| model.invalid(format!("link '{cam_name}'"), "has no body".into()))?;
-
         let mut arm = Arm {
             path: path.to_string(),
-            names,
-            limits: model.limits.clone(),
-            kinds,
-            chain,
-            full_chain,
-            kin_lock: Mutex::new(()),
-            world,
-            handles,
-            link_ids,
-            dof_ids,
-            root_body: handles_rb[0],
-            root_offset,
-            floating,
-            camera_body,
-            camera_offset,
-            link_bodies,
-            visuals,
-            motor_factor: cfg.motor_factor,
-            dt: cfg.dt,
+            joints: Joints {
+                names,
+                limits: model.limits.clone(),
+                kinds,
+            },
+            kinematics: Kinematics {
+                chain,
+                full_chain,
+                lock: Mutex::new(()),
+            },
+            physics: Physics {
+                world,
+                handles,
+                link_ids,
+                dof_ids,
+                root_body: bodies[0],
+                root_offset: tree.root_offset,
+                floating,
+                motor_factor: cfg.motor_factor,
+                dt: cfg.dt,
+            },
+            camera,
+            drawing,
         };
-        arm.chain.set_origin(cfg.base_pose);
-        let q0: Vec<f64> = arm.limits.iter().map(|l| l.clamp(0.0)).collect();
+        arm.kinematics.chain.set_origin(cfg.base_pose);
+        let q0: Vec<f64> = arm.joints.limits.iter().map(|l| l.clamp(0.0)).collect();
         arm.set_configuration(&q0)?;
         Ok(arm)
     }
 
     /// Number of controlled joints.
     pub fn dof(&self) -> usize {
-        self.names.len()
+        self.joints.names.len()
     }
 
     /// The movable joints of the camera chain by their URDF names, root first: the order of
     /// `q`, `q̇`, the Jacobian's columns and [`Arm::joint_limits`].
     pub fn joint_names(&self) -> &[String] {
-        &self.names
+        &self.joints.names
     }
 
     /// Limits of the controlled joints.
     pub fn joint_limits(&self) -> &[JointLimits] {
-        &self.limits
+        &self.joints.limits
     }
 
     /// Physics time step (s).
     pub fn dt(&self) -> f64 {
-        self.dt
+        self.physics.dt
     }
 
     /// The URDF file this arm came from (`<string>` for [`Arm::from_urdf_str`]).
@@ -693,7 +472,7 @@ impl Arm {
         if let Some(i) = q.iter().position(|x| !x.is_finite()) {
             return Err(RobotError::BadJointVector(format!(
                 "joint '{}' value {} is not finite",
-                self.names[i], q[i]
+                self.joints.names[i], q[i]
             )));
         }
         Ok(())
@@ -707,18 +486,19 @@ impl Arm {
                 "effort factor {factor} must be > 0"
             )));
         }
-        let n = self.names.len();
+        let n = self.joints.names.len();
         let (mb, _) = self
+            .physics
             .world
             .multibody_joints
-            .get_mut(self.handles[0])
+            .get_mut(self.physics.handles[0])
             .expect("multibody exists");
         for i in 0..n {
-            self.limits[i].effort *= factor;
-            if let Some(link) = mb.link_mut(self.link_ids[i]) {
+            self.joints.limits[i].effort *= factor;
+            if let Some(link) = mb.link_mut(self.physics.link_ids[i]) {
                 link.joint
                     .data
-                    .set_motor_max_force(self.kinds[i].axis(), self.limits[i].effort);
+                    .set_motor_max_force(self.joints.kinds[i].axis(), self.joints.limits[i].effort);
             }
         }
         Ok(())
@@ -728,10 +508,10 @@ impl Arm {
     /// position limits) with zero velocities.
     pub fn set_configuration(&mut self, q: &[f64]) -> Result<(), RobotError> {
         self.check_q(q)?;
-        for (i, (&qi, l)) in q.iter().zip(&self.limits).enumerate() {
+        for (i, (&qi, l)) in q.iter().zip(&self.joints.limits).enumerate() {
             if qi < l.lower || qi > l.upper {
                 return Err(RobotError::OutOfLimits {
-                    joint: self.names[i].clone(),
+                    joint: self.joints.names[i].clone(),
                     value: qi,
                     lower: l.lower,
                     upper: l.upper,
@@ -739,19 +519,23 @@ impl Arm {
             }
         }
         {
-            let _g = self.kin_lock.lock().unwrap_or_else(|e| e.into_inner());
-            self.chain.set_joint_positions_unchecked(q);
+            let _g = self
+                .kinematics
+                .lock
+                .lock()
+                .unwrap_or_else(|e| e.into_inner());
+            self.kinematics.chain.set_joint_positions_unchecked(q);
         }
-        let world = &mut self.world;
+        let world = &mut self.physics.world;
         let (mb, _) = world
             .multibody_joints
-            .get_mut(self.handles[0])
+            .get_mut(self.physics.handles[0])
             .expect("multibody exists");
         let mut disp = vec![0.0; mb.ndofs()];
         for i in 0..q.len() {
-            let link = mb.link(self.link_ids[i]).expect("link exists");
-            let cur = link.joint.coords()[self.kinds[i].coord()];
-            disp[self.dof_ids[i]] = q[i] - cur;
+            let link = mb.link(self.physics.link_ids[i]).expect("link exists");
+            let cur = link.joint.coords()[self.joints.kinds[i].coord()];
+            disp[self.physics.dof_ids[i]] = q[i] - cur;
         }
         mb.apply_displacements(&disp);
         mb.generalized_velocity_mut().fill(0.0);
@@ -767,35 +551,42 @@ impl Arm {
     /// Joint positions and velocities from the physics.
     pub fn joint_state(&self) -> (Vec<f64>, Vec<f64>) {
         let (mb, _) = self
+            .physics
             .world
             .multibody_joints
-            .get(self.handles[0])
+            .get(self.physics.handles[0])
             .expect("multibody exists");
         let vel = mb.generalized_velocity();
         let mut q = Vec::with_capacity(self.dof());
         let mut qd = Vec::with_capacity(self.dof());
         for i in 0..self.dof() {
-            let link = mb.link(self.link_ids[i]).expect("link exists");
-            q.push(link.joint.coords()[self.kinds[i].coord()]);
-            qd.push(vel[self.dof_ids[i]]);
+            let link = mb.link(self.physics.link_ids[i]).expect("link exists");
+            q.push(link.joint.coords()[self.joints.kinds[i].coord()]);
+            qd.push(vel[self.physics.dof_ids[i]]);
         }
         (q, qd)
     }
 
     /// Update the k chain origin from the physics root (floating base only).
     fn sync_base(&self) {
-        if self.floating {
-            let root = iso_from_glam(self.world.bodies[self.root_body].position());
-            self.chain.set_origin(root * self.root_offset.inverse());
+        if self.physics.floating {
+            let root = iso_from_glam(self.physics.world.bodies[self.physics.root_body].position());
+            self.kinematics
+                .chain
+                .set_origin(root * self.physics.root_offset.inverse());
         }
     }
 
     /// World pose of the camera optical frame at configuration `q` (forward kinematics).
     /// Entries of a wrong-length `q` beyond the arm are ignored, missing ones read as 0.
     pub fn camera_pose_fk(&self, q: &[f64]) -> Isometry3<f64> {
-        let _g = self.kin_lock.lock().unwrap_or_else(|e| e.into_inner());
+        let _g = self
+            .kinematics
+            .lock
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
         self.set_k(q);
-        self.chain.end_transform()
+        self.kinematics.chain.end_transform()
     }
 
     fn set_k(&self, q: &[f64]) {
@@ -803,32 +594,44 @@ impl Arm {
         for (d, s) in qq.iter_mut().zip(q) {
             *d = if s.is_finite() { *s } else { 0.0 };
         }
-        self.chain.set_joint_positions_unchecked(&qq);
+        self.kinematics.chain.set_joint_positions_unchecked(&qq);
     }
 
     /// The 6×n Jacobian of the camera frame at `q`: world frame, linear rows first,
     /// reference point the camera origin (so `[v; ω] = J q̇`).
     pub fn camera_jacobian(&self, q: &[f64]) -> DMatrix<f64> {
-        let _g = self.kin_lock.lock().unwrap_or_else(|e| e.into_inner());
+        let _g = self
+            .kinematics
+            .lock
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
         self.set_k(q);
-        k::jacobian(&self.chain)
+        k::jacobian(&self.kinematics.chain)
     }
 
     /// Camera pose and Jacobian at `q` in one kinematic pass.
     pub fn camera_pose_and_jacobian(&self, q: &[f64]) -> (Isometry3<f64>, DMatrix<f64>) {
-        let _g = self.kin_lock.lock().unwrap_or_else(|e| e.into_inner());
+        let _g = self
+            .kinematics
+            .lock
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
         self.set_k(q);
-        (self.chain.end_transform(), k::jacobian(&self.chain))
+        (
+            self.kinematics.chain.end_transform(),
+            k::jacobian(&self.kinematics.chain),
+        )
     }
 
     /// World poses of every link from the physics bodies.
     pub fn link_poses(&self) -> Vec<(String, Isometry3<f64>)> {
-        self.link_bodies
+        self.drawing
+            .link_bodies
             .iter()
             .map(|(n, b, off)| {
                 (
                     n.clone(),
-                    iso_from_glam(self.world.bodies[*b].position()) * off,
+                    iso_from_glam(self.physics.world.bodies[*b].position()) * off,
                 )
             })
             .collect()
@@ -837,17 +640,23 @@ impl Arm {
     /// World poses of every link from `k` forward kinematics at `q` (frozen joints at
     /// their defaults).
     pub fn link_poses_fk(&self, q: &[f64]) -> Vec<(String, Isometry3<f64>)> {
-        let _g = self.kin_lock.lock().unwrap_or_else(|e| e.into_inner());
+        let _g = self
+            .kinematics
+            .lock
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
         self.set_k(q);
-        self.full_chain.set_origin(self.chain.origin());
-        self.full_chain.update_transforms();
+        self.kinematics
+            .full_chain
+            .set_origin(self.kinematics.chain.origin());
+        self.kinematics.full_chain.update_transforms();
         let mut out = Vec::new();
-        for node in self.full_chain.iter() {
+        for node in self.kinematics.full_chain.iter() {
             // Never hold the link and joint guards at once (same mutex).
             let name = node.link().as_ref().map(|l| l.name.clone());
             let Some(name) = name else { continue };
             if let Some(t) = node.world_transform() {
-                if self.link_bodies.iter().any(|(n, _, _)| *n == name) {
+                if self.drawing.link_bodies.iter().any(|(n, _, _)| *n == name) {
                     out.push((name, t));
                 }
             }
@@ -859,21 +668,27 @@ impl Arm {
     /// the velocity limits), bounded by the effort limits.
     pub fn step(&mut self, qdot_command: &[f64]) -> Result<(), RobotError> {
         self.check_q(qdot_command)?;
-        let n = self.names.len();
+        let n = self.joints.names.len();
         let (mb, _) = self
+            .physics
             .world
             .multibody_joints
-            .get_mut(self.handles[0])
+            .get_mut(self.physics.handles[0])
             .expect("multibody exists");
         for (i, &cmd) in qdot_command.iter().enumerate().take(n) {
-            let v = cmd.clamp(-self.limits[i].velocity, self.limits[i].velocity);
-            if let Some(link) = mb.link_mut(self.link_ids[i]) {
-                link.joint
-                    .data
-                    .set_motor_velocity(self.kinds[i].axis(), v, self.motor_factor);
+            let v = cmd.clamp(
+                -self.joints.limits[i].velocity,
+                self.joints.limits[i].velocity,
+            );
+            if let Some(link) = mb.link_mut(self.physics.link_ids[i]) {
+                link.joint.data.set_motor_velocity(
+                    self.joints.kinds[i].axis(),
+                    v,
+                    self.physics.motor_factor,
+                );
             }
         }
-        self.world.step();
+        self.physics.world.step();
         self.sync_base();
         Ok(())
     }
@@ -881,8 +696,8 @@ impl Arm {
     /// The measured state: encoders, camera pose from the physics body, realised twist.
     pub fn state(&self) -> ArmState {
         let (q, qdot) = self.joint_state();
-        let camera_pose =
-            iso_from_glam(self.world.bodies[self.camera_body].position()) * self.camera_offset;
+        let camera_pose = iso_from_glam(self.physics.world.bodies[self.camera.body].position())
+            * self.camera.offset;
         let j = self.camera_jacobian(&q);
         let xd = &j * DVector::from_column_slice(&qdot);
         let r = camera_pose.rotation.inverse();
@@ -900,17 +715,408 @@ impl Arm {
 
     /// Every visual of the arm at its current physics pose.
     pub fn visuals(&self) -> Vec<VisualInstance> {
-        self.visuals
+        self.drawing
+            .visuals
             .iter()
             .map(|v| VisualInstance {
                 link: v.link.clone(),
                 mesh: v.mesh.clone(),
-                world_pose: iso_from_glam(self.world.bodies[v.body].position()) * v.local,
+                world_pose: iso_from_glam(self.physics.world.bodies[v.body].position()) * v.local,
                 scale: v.scale,
                 color: v.color,
             })
             .collect()
     }
+}
+
+/// Check the configuration, parse the URDF, add the camera mount and validate the tree.
+fn parse_model(
+    xml: &str,
+    path: &str,
+    camera_link: &str,
+    cfg: &PhysicsConfig,
+) -> Result<Model, RobotError> {
+    check_cfg(cfg)?;
+    let mut robot = urdf_rs::read_from_string(xml).map_err(|e| RobotError::Parse {
+        path: path.to_string(),
+        message: e.to_string(),
+    })?;
+    let camera_link = match &cfg.camera_mount {
+        Some(m) => mount_camera(&mut robot, path, m)?,
+        None => camera_link,
+    };
+    Model::new(path, robot, camera_link, &cfg.joint_overrides)
+}
+
+/// The `k` chain of the whole tree, the serial chain root → camera, and the names of its
+/// joints, checked to be the model's camera-chain joints in the same order.
+fn kinematic_chains(
+    model: &Model,
+) -> Result<(k::Chain<f64>, k::SerialChain<f64>, Vec<String>), RobotError> {
+    let robot = &model.robot;
+    let full_chain: k::Chain<f64> = k::Chain::from(robot);
+    let cam_name = &robot.links[model.camera].name;
+    let end = full_chain.find_link(cam_name).ok_or_else(|| {
+        model.invalid(
+            format!("link '{cam_name}'"),
+            "not found in the kinematic chain".into(),
+        )
+    })?;
+    let chain = k::SerialChain::from_end(end);
+    if chain.dof() != model.path_joints.len() {
+        return Err(model.invalid(
+            format!("link '{cam_name}'"),
+            format!(
+                "kinematic chain has {} joints, expected {}",
+                chain.dof(),
+                model.path_joints.len()
+            ),
+        ));
+    }
+    let names: Vec<String> = chain.iter_joints().map(|j| j.name.clone()).collect();
+    for (n, &ji) in names.iter().zip(&model.path_joints) {
+        if *n != robot.joints[ji].name {
+            return Err(model.invalid(
+                format!("joint '{n}'"),
+                "joint order differs between kinematics and the URDF tree".into(),
+            ));
+        }
+    }
+    Ok((full_chain, chain, names))
+}
+
+/// One physics body: links welded together by fixed (or held) joints.
+struct BodyDef {
+    /// The link at the top of the group.
+    top: usize,
+    /// The joint moving this body: (parent body, joint index, joint frame in the parent
+    /// body); `None` for the root body.
+    joint: Option<(usize, usize, Isometry3<f64>)>,
+    /// The links' masses, in the body frame.
+    mass: MassAcc,
+}
+
+/// The links grouped into physics bodies.
+struct BodyTree {
+    /// The bodies, root first, each after its parent.
+    bodies: Vec<BodyDef>,
+    /// Per link: its body and its pose in the body frame (`None` off the tree).
+    link_body: Vec<Option<(usize, Isometry3<f64>)>>,
+    /// Pose of the physics root body relative to the URDF root link.
+    root_offset: Isometry3<f64>,
+}
+
+impl BodyTree {
+    /// Walk the tree from the physics root: a camera-chain joint starts a new body, any
+    /// other joint welds its child to the parent's body (at its held position).
+    fn new(model: &Model, on_path: &[bool], held: &HashMap<usize, f64>) -> Self {
+        let robot = &model.robot;
+        let (phys_root, root_offset) = match model.floating_joint {
+            Some(fj) => (model.child_of(fj), pose_of(&robot.joints[fj].origin)),
+            None => (model.root, Isometry3::identity()),
+        };
+        let mut link_body: Vec<Option<(usize, Isometry3<f64>)>> = vec![None; robot.links.len()];
+        let mut bodies = vec![BodyDef {
+            top: phys_root,
+            joint: None,
+            mass: MassAcc::default(),
+        }];
+        link_body[phys_root] = Some((0, Isometry3::identity()));
+        let mut stack = vec![phys_root];
+        while let Some(l) = stack.pop() {
+            let (b, off) = link_body[l].expect("visited link has a body");
+            bodies[b].mass.add(&off, &robot.links[l].inertial);
+            for &ji in &model.child_joints[l] {
+                let j = &robot.joints[ji];
+                let c = model.child_of(ji);
+                if on_path[ji] {
+                    let frame1 = off * pose_of(&j.origin) * x_to(&axis_of(j));
+                    bodies.push(BodyDef {
+                        top: c,
+                        joint: Some((b, ji, frame1)),
+                        mass: MassAcc::default(),
+                    });
+                    link_body[c] = Some((bodies.len() - 1, Isometry3::identity()));
+                } else {
+                    let motion = match held.get(&ji) {
+                        Some(&q) => joint_motion(j, q),
+                        None => Isometry3::identity(),
+                    };
+                    link_body[c] = Some((b, off * pose_of(&j.origin) * motion));
+                }
+                stack.push(c);
+            }
+        }
+        Self {
+            bodies,
+            link_body,
+            root_offset,
+        }
+    }
+}
+
+/// An empty rapier world with the configured gravity, step and solver iterations.
+fn new_world(cfg: &PhysicsConfig) -> PhysicsWorld {
+    let mut world = PhysicsWorld {
+        gravity: vec_to_glam(&Vector3::from(cfg.gravity)),
+        ..Default::default()
+    };
+    world.integration_parameters.dt = cfg.dt;
+    world.integration_parameters.num_solver_iterations = cfg.solver_iterations.max(1);
+    world.integration_parameters.num_internal_pgs_iterations = cfg.pgs_iterations.max(1);
+    world
+}
+
+/// Insert one rigid body per [`BodyDef`] at its pose for zero joint positions (the root
+/// fixed unless the base floats); returns their handles in body order.
+fn insert_bodies(
+    world: &mut PhysicsWorld,
+    model: &Model,
+    tree: &BodyTree,
+    root_pose: Isometry3<f64>,
+    floating: bool,
+) -> Result<Vec<RigidBodyHandle>, RobotError> {
+    let robot = &model.robot;
+    let mut handles = Vec::with_capacity(tree.bodies.len());
+    let mut poses: Vec<Isometry3<f64>> = Vec::with_capacity(tree.bodies.len());
+    for (bi, b) in tree.bodies.iter().enumerate() {
+        let dynamic = bi > 0 || floating;
+        let pose = match &b.joint {
+            None => root_pose,
+            Some((pb, ji, frame1)) => {
+                let r = x_to(&axis_of(&robot.joints[*ji]));
+                poses[*pb]
+                    * frame1
+                    * Isometry3::from_parts(na::Translation3::identity(), r.inverse())
+            }
+        };
+        poses.push(pose);
+        let mut builder = if dynamic {
+            RigidBodyBuilder::dynamic()
+        } else {
+            RigidBodyBuilder::fixed()
+        }
+        .pose(iso_to_glam(&pose))
+        .can_sleep(false)
+        .linear_damping(0.0)
+        .angular_damping(0.0);
+        if dynamic {
+            builder = builder.additional_mass_properties(mass_properties(model, b)?);
+        }
+        handles.push(world.bodies.insert(builder.build()));
+    }
+    Ok(handles)
+}
+
+/// Rapier mass properties of a moving body; a body without mass is an error naming its top
+/// link and what moves it.
+fn mass_properties(model: &Model, b: &BodyDef) -> Result<MassProperties, RobotError> {
+    let robot = &model.robot;
+    let Some((mass, com, moments, frame)) = b.mass.total() else {
+        let by = match &b.joint {
+            Some((_, ji, _)) => format!(" (moved by joint '{}')", robot.joints[*ji].name),
+            None => " (floating base)".into(),
+        };
+        return Err(model.invalid(
+            format!("link '{}'", robot.links[b.top].name),
+            format!("zero mass{by}: <inertial><mass> must be > 0 for a moving link"),
+        ));
+    };
+    Ok(MassProperties::with_principal_inertia_frame(
+        vec_to_glam(&com),
+        mass,
+        vec_to_glam(&moments),
+        rotmat_to_glam(&frame),
+    ))
+}
+
+/// The multibody joint handle and kind of each camera-chain joint, by URDF joint index.
+type JointHandles = HashMap<usize, (MultibodyJointHandle, Kind)>;
+
+/// Insert a velocity-motor multibody joint (bounded by the effort limit, position limits
+/// when finite) for every body moved by a camera-chain joint, then settle the root type.
+fn insert_joints(
+    world: &mut PhysicsWorld,
+    model: &Model,
+    tree: &BodyTree,
+    bodies: &[RigidBodyHandle],
+    cfg: &PhysicsConfig,
+) -> Result<JointHandles, RobotError> {
+    let mut joint_of = HashMap::new();
+    for (bi, b) in tree.bodies.iter().enumerate() {
+        let Some((pb, ji, frame1)) = &b.joint else {
+            continue;
+        };
+        let j = &model.robot.joints[*ji];
+        let kind = if j.joint_type == urdf_rs::JointType::Prismatic {
+            Kind::Prismatic
+        } else {
+            Kind::Revolute
+        };
+        let mask = match kind {
+            Kind::Revolute => JointAxesMask::LOCKED_REVOLUTE_AXES,
+            Kind::Prismatic => JointAxesMask::LOCKED_PRISMATIC_AXES,
+        };
+        let frame2 = Isometry3::from_parts(na::Translation3::identity(), x_to(&axis_of(j)));
+        let lim = model.limits[model
+            .path_joints
+            .iter()
+            .position(|x| x == ji)
+            .expect("path joint")];
+        let mut gj = GenericJointBuilder::new(mask)
+            .local_frame1(iso_to_glam(frame1))
+            .local_frame2(iso_to_glam(&frame2))
+            .contacts_enabled(false)
+            .motor_velocity(kind.axis(), 0.0, cfg.motor_factor)
+            .motor_max_force(kind.axis(), lim.effort);
+        if lim.is_bounded() {
+            gj = gj.limits(kind.axis(), [lim.lower, lim.upper]);
+        }
+        let h = world
+            .multibody_joints
+            .insert(bodies[*pb], bodies[bi], gj.build(), true)
+            .ok_or_else(|| {
+                model.invalid(
+                    format!("joint '{}'", j.name),
+                    "rapier rejected the joint".into(),
+                )
+            })?;
+        joint_of.insert(*ji, (h, kind));
+    }
+    // Settle the root type (fixed or free) so that the dof layout is final.
+    if let Some((h, _)) = joint_of.values().next() {
+        let (mb, _) = world
+            .multibody_joints
+            .get_mut(*h)
+            .expect("multibody exists");
+        mb.forward_kinematics(&world.bodies, true);
+    }
+    Ok(joint_of)
+}
+
+/// Per camera-chain joint, in `q` order: kind, multibody handle, multibody link id and
+/// generalised-coordinate index.
+#[allow(clippy::type_complexity)]
+fn joint_table(
+    world: &PhysicsWorld,
+    model: &Model,
+    joint_of: &JointHandles,
+) -> Result<(Vec<Kind>, Vec<MultibodyJointHandle>, Vec<usize>, Vec<usize>), RobotError> {
+    let (mut kinds, mut handles, mut link_ids, mut dof_ids) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for &ji in &model.path_joints {
+        let (h, kind) = joint_of[&ji];
+        let missing = |what: &str| {
+            model.invalid(
+                format!("joint '{}'", model.robot.joints[ji].name),
+                what.into(),
+            )
+        };
+        let (mb, link_id) = world
+            .multibody_joints
+            .get(h)
+            .ok_or_else(|| missing("missing in multibody"))?;
+        let link = mb.link(link_id).ok_or_else(|| missing("missing link"))?;
+        handles.push(h);
+        kinds.push(kind);
+        link_ids.push(link_id);
+        dof_ids.push(link.assembly_id());
+    }
+    Ok((kinds, handles, link_ids, dof_ids))
+}
+
+/// No self-contacts; joint damping from the URDF `<dynamics damping>` when enabled.
+fn configure_multibody(
+    world: &mut PhysicsWorld,
+    handle: MultibodyJointHandle,
+    model: &Model,
+    dof_ids: &[usize],
+    cfg: &PhysicsConfig,
+) {
+    let (mb, _) = world
+        .multibody_joints
+        .get_mut(handle)
+        .expect("multibody exists");
+    mb.set_self_contacts_enabled(false);
+    let damping = mb.damping_mut();
+    damping.fill(0.0);
+    if !cfg.joint_damping {
+        return;
+    }
+    for (k, &ji) in model.path_joints.iter().enumerate() {
+        if let Some(d) = &model.robot.joints[ji].dynamics {
+            if d.damping.is_finite() && d.damping > 0.0 {
+                damping[dof_ids[k]] = d.damping;
+            }
+        }
+    }
+}
+
+/// Every link's body and offset, its visuals, and (when configured) its colliders.
+fn attach_links(
+    world: &mut PhysicsWorld,
+    model: &Model,
+    tree: &BodyTree,
+    bodies: &[RigidBodyHandle],
+    base_dir: &Path,
+    cfg: &PhysicsConfig,
+) -> Result<Drawing, RobotError> {
+    let mut drawing = Drawing {
+        link_bodies: Vec::new(),
+        visuals: Vec::new(),
+    };
+    let mut mesh_cache = MeshCache::new();
+    for (li, l) in model.robot.links.iter().enumerate() {
+        let Some((b, off)) = tree.link_body[li] else {
+            continue;
+        };
+        let body = bodies[b];
+        drawing.link_bodies.push((l.name.clone(), body, off));
+        let ctx = LinkCtx {
+            model,
+            base_dir,
+            cfg,
+            body,
+            off,
+        };
+        link_visuals(&ctx, l, &mut mesh_cache, &mut drawing.visuals)?;
+        if cfg.colliders {
+            link_colliders(world, &ctx, l, &mut mesh_cache)?;
+        }
+    }
+    Ok(drawing)
+}
+
+/// Colliders for the collision geometry of link `l`, in a group that never collides with
+/// itself (the arm's links pass through each other).
+fn link_colliders(
+    world: &mut PhysicsWorld,
+    ctx: &LinkCtx<'_>,
+    l: &urdf_rs::Link,
+    cache: &mut MeshCache,
+) -> Result<(), RobotError> {
+    let group = InteractionGroups::new(
+        Group::GROUP_1,
+        Group::ALL.difference(Group::GROUP_1),
+        InteractionTestMode::And,
+    );
+    for (ci, c) in l.collision.iter().enumerate() {
+        let local = ctx.off * pose_of(&c.origin);
+        let element = format!("link '{}' collision #{ci}", l.name);
+        let builder = collider_of(&c.geometry, ctx.base_dir, ctx.cfg, cache)
+            .map_err(|e| with_element(e, ctx.model, element))?;
+        if let Some((shape_pose, cb)) = builder {
+            let col = cb
+                .position(iso_to_glam(&(local * shape_pose)))
+                .density(0.0)
+                .collision_groups(group)
+                .build();
+            world
+                .colliders
+                .insert_with_parent(col, ctx.body, &mut world.bodies);
+        }
+    }
+    Ok(())
 }
 
 /// Name of the optical frame link a [`CameraMount`](super::CameraMount) adds.

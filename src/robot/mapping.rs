@@ -359,7 +359,9 @@ mod tests {
         let c = TwistMapper::default().try_map(&a, &q, &t).unwrap();
         assert!(c.damping > 0.0 && c.twist_changed);
         assert!(c.qdot.iter().all(|v| v.is_finite()));
-        let c2 = TwistMapper::default().try_map(&a, &[0.3, -1.2, 1.4, -1.6, -1.57, 0.2], &t).unwrap();
+        let c2 = TwistMapper::default()
+            .try_map(&a, &[0.3, -1.2, 1.4, -1.6, -1.57, 0.2], &t)
+            .unwrap();
         assert_eq!(c2.damping, 0.0);
     }
 
@@ -368,7 +370,9 @@ mod tests {
         let a = arm("arm7.urdf");
         // Joint 1 near its upper limit; zero twist: only the null-space term acts.
         let q = [2.7, -0.4, 0.1, -2.2, 0.1, 1.9, 0.6];
-        let c = TwistMapper::default().try_map(&a, &q, &Twist::zero()).unwrap();
+        let c = TwistMapper::default()
+            .try_map(&a, &q, &Twist::zero())
+            .unwrap();
         assert!(
             c.qdot[0] < 0.0,
             "joint 1 moves back from its limit: {:?}",
@@ -379,8 +383,9 @@ mod tests {
         assert!(xd.norm() < 1e-9, "camera stays still: {xd}");
         // A 6-DOF arm has no null space: zero twist gives zero motion.
         let a6 = arm("arm6.urdf");
-        let c6 =
-            TwistMapper::default().try_map(&a6, &[0.3, -1.2, 1.4, -1.6, -1.57, 0.2], &Twist::zero()).unwrap();
+        let c6 = TwistMapper::default()
+            .try_map(&a6, &[0.3, -1.2, 1.4, -1.6, -1.57, 0.2], &Twist::zero())
+            .unwrap();
         assert!(c6.qdot.iter().all(|v| v.abs() < 1e-12));
     }
 

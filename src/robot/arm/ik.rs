@@ -32,7 +32,7 @@ impl Arm {
     /// when no joint is bounded).
     pub fn limit_margin(&self, q: &[f64]) -> f64 {
         q.iter()
-            .zip(&self.limits)
+            .zip(&self.joints.limits)
             .filter(|(_, l)| l.is_bounded())
             .map(|(x, l)| ((x - l.lower).min(l.upper - x)) / (l.upper - l.lower))
             .fold(f64::INFINITY, f64::min)
@@ -43,7 +43,7 @@ impl Arm {
     fn distance_to(&self, q: &[f64], home: &[f64]) -> f64 {
         q.iter()
             .zip(home)
-            .zip(&self.limits)
+            .zip(&self.joints.limits)
             .map(|((a, b), l)| {
                 let (lo, hi) = span(l);
                 ((a - b) / (hi - lo)).powi(2)
@@ -57,6 +57,7 @@ impl Arm {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(rng_seed);
         let mid: Vec<f64> = self
+            .joints
             .limits
             .iter()
             .map(|l| {
@@ -68,7 +69,8 @@ impl Arm {
         seeds.push(mid);
         for _ in 0..extra {
             seeds.push(
-                self.limits
+                self.joints
+                    .limits
                     .iter()
                     .map(|l| {
                         let (a, b) = span(l);
@@ -156,7 +158,11 @@ impl Arm {
             let Ok(mut q) = self.solve_ik_from(target, seed, false) else {
                 continue;
             };
-            for ((x, l), kind) in q.iter_mut().zip(&self.limits).zip(&self.kinds) {
+            for ((x, l), kind) in q
+                .iter_mut()
+                .zip(&self.joints.limits)
+                .zip(&self.joints.kinds)
+            {
                 if *kind == Kind::Revolute {
                     *x = (-3..=3)
                         .map(|k| *x + k as f64 * TAU)
@@ -166,7 +172,7 @@ impl Arm {
             }
             let (worst, v) = q
                 .iter()
-                .zip(&self.limits)
+                .zip(&self.joints.limits)
                 .map(|(x, l)| violation(*x, l))
                 .enumerate()
                 .max_by(|a, b| a.1.total_cmp(&b.1))?;
@@ -176,9 +182,9 @@ impl Arm {
         }
         let (v, joint, value) = best?;
         (v > 0.0).then(|| {
-            let l = self.limits[joint];
+            let l = self.joints.limits[joint];
             RobotError::BlockedByLimit {
-                joint: self.names[joint].clone(),
+                joint: self.joints.names[joint].clone(),
                 value,
                 lower: l.lower,
                 upper: l.upper,
@@ -196,7 +202,12 @@ impl Arm {
     /// Revolute joints of `q`: the same pose with each angle taken by whole turns as close
     /// to `seed` as the limits allow (when `bounded`), away from the ±2π ends of wide ranges.
     fn wrap_towards(&self, q: &mut [f64], seed: &[f64], bounded: bool) {
-        for (((qi, l), s0), kind) in q.iter_mut().zip(&self.limits).zip(seed).zip(&self.kinds) {
+        for (((qi, l), s0), kind) in q
+            .iter_mut()
+            .zip(&self.joints.limits)
+            .zip(seed)
+            .zip(&self.joints.kinds)
+        {
             if *kind == Kind::Prismatic {
                 continue;
             }
@@ -221,7 +232,7 @@ impl Arm {
         }
         let clamp = |q: &mut [f64]| {
             if bounded {
-                for (qi, l) in q.iter_mut().zip(&self.limits) {
+                for (qi, l) in q.iter_mut().zip(&self.joints.limits) {
                     *qi = l.clamp(*qi);
                 }
             }
