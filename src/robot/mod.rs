@@ -24,6 +24,7 @@ pub(crate) mod convert;
 mod mapping;
 pub mod meshes;
 mod model;
+pub(crate) use model::{camera_chain, is_movable};
 pub mod primitives;
 
 pub use arm::{Arm, ArmState, VisualInstance, KEEP_AWAY, MOUNT_LINK};

@@ -127,258 +127,401 @@ pub(crate) fn inertia_in_link(i: &urdf_rs::Inertial) -> Matrix3<f64> {
     r.matrix() * m * r.matrix().transpose()
 }
 
+/// Why the camera chain of a URDF cannot be walked.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub(crate) enum ChainError {
+    /// The chain's end link is not a link of the URDF.
+    #[error("no link named `{link}` in the URDF (links: {available})")]
+    UnknownLink {
+        /// The requested link.
+        link: String,
+        /// The links the URDF does have.
+        available: String,
+    },
+    /// Walking up from the link never reaches a root.
+    #[error("the URDF's joints form a loop")]
+    Loop,
+}
+
+/// The camera chain: the movable joints (revolute, continuous, prismatic; mimic joints
+/// included) on the path from the root link down to `link`, root first, as indices into
+/// `robot.joints`. Fixed joints on the path weld links and are skipped.
+///
+/// This is the one definition of "the joints the controller moves", used by the arm and by
+/// scenario validation alike.
+pub(crate) fn camera_chain(robot: &urdf_rs::Robot, link: &str) -> Result<Vec<usize>, ChainError> {
+    if !robot.links.iter().any(|l| l.name == link) {
+        return Err(ChainError::UnknownLink {
+            link: link.to_string(),
+            available: link_names(robot),
+        });
+    }
+    let mut chain = Vec::new();
+    let mut current = link;
+    let mut steps = 0;
+    while let Some(ji) = robot.joints.iter().position(|j| j.child.link == current) {
+        let j = &robot.joints[ji];
+        if is_movable(&j.joint_type) {
+            chain.push(ji);
+        }
+        current = &j.parent.link;
+        steps += 1;
+        if steps > robot.joints.len() {
+            return Err(ChainError::Loop);
+        }
+    }
+    chain.reverse();
+    Ok(chain)
+}
+
+/// The link names of `robot`, for messages.
+fn link_names(robot: &urdf_rs::Robot) -> String {
+    robot
+        .links
+        .iter()
+        .map(|l| l.name.as_str())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// An [`RobotError::Invalid`] for `element` of the file `path`.
+fn invalid(path: &str, element: String, message: String) -> RobotError {
+    RobotError::Invalid {
+        path: path.to_string(),
+        element,
+        message,
+    }
+}
+
+/// The link tree of a URDF: the link index and, per link, its parent and child joints.
+struct Tree {
+    link_index: HashMap<String, usize>,
+    parent_joint: Vec<Option<usize>>,
+    child_joints: Vec<Vec<usize>>,
+}
+
+/// Index the links by name (each defined once, at least one).
+fn index_links(path: &str, robot: &urdf_rs::Robot) -> Result<HashMap<String, usize>, RobotError> {
+    let mut link_index = HashMap::new();
+    for (i, l) in robot.links.iter().enumerate() {
+        if link_index.insert(l.name.clone(), i).is_some() {
+            return Err(invalid(
+                path,
+                format!("link '{}'", l.name),
+                "defined twice".into(),
+            ));
+        }
+    }
+    if robot.links.is_empty() {
+        return Err(invalid(path, "robot".into(), "has no links".into()));
+    }
+    Ok(link_index)
+}
+
+/// Connect the links through the joints: every joint defined once, between two defined
+/// links, each link with at most one parent joint; each joint checked by [`check_joint`].
+fn link_tree(path: &str, robot: &urdf_rs::Robot) -> Result<Tree, RobotError> {
+    let link_index = index_links(path, robot)?;
+    let n = robot.links.len();
+    let mut parent_joint: Vec<Option<usize>> = vec![None; n];
+    let mut child_joints = vec![Vec::new(); n];
+    let mut joint_names = HashMap::new();
+    for (ji, j) in robot.joints.iter().enumerate() {
+        let el = format!("joint '{}'", j.name);
+        if joint_names.insert(j.name.clone(), ji).is_some() {
+            return Err(invalid(path, el, "defined twice".into()));
+        }
+        let link = |name: &str, role: &str| {
+            link_index.get(name).copied().ok_or_else(|| {
+                invalid(
+                    path,
+                    el.clone(),
+                    format!("{role} link '{name}' is not defined"),
+                )
+            })
+        };
+        let (p, c) = (
+            link(&j.parent.link, "parent")?,
+            link(&j.child.link, "child")?,
+        );
+        if p == c {
+            return Err(invalid(
+                path,
+                el,
+                format!("link '{}' is its own parent", j.parent.link),
+            ));
+        }
+        if let Some(other) = parent_joint[c] {
+            return Err(invalid(
+                path,
+                format!("link '{}'", j.child.link),
+                format!(
+                    "has two parent joints '{}' and '{}': closed kinematic loops are not supported (a URDF must be a tree)",
+                    robot.joints[other].name, j.name
+                ),
+            ));
+        }
+        parent_joint[c] = Some(ji);
+        child_joints[p].push(ji);
+        check_joint(path, j)?;
+    }
+    for j in &robot.joints {
+        if let Some(m) = &j.mimic {
+            if !joint_names.contains_key(&m.joint) {
+                return Err(invalid(
+                    path,
+                    format!("joint '{}'", j.name),
+                    format!("<mimic joint='{}'> names an unknown joint", m.joint),
+                ));
+            }
+        }
+    }
+    Ok(Tree {
+        link_index,
+        parent_joint,
+        child_joints,
+    })
+}
+
+/// One joint: finite `<origin>`, a supported type, a direction as the axis of a movable one.
+fn check_joint(path: &str, j: &urdf_rs::Joint) -> Result<(), RobotError> {
+    let el = format!("joint '{}'", j.name);
+    let finite = j
+        .origin
+        .xyz
+        .iter()
+        .chain(j.origin.rpy.iter())
+        .all(|x| x.is_finite());
+    if !finite {
+        return Err(invalid(path, el, "non-finite <origin>".into()));
+    }
+    if matches!(j.joint_type, JointType::Planar | JointType::Spherical) {
+        return Err(invalid(
+            path,
+            el,
+            format!("joint type {:?} is not supported", j.joint_type),
+        ));
+    }
+    if is_movable(&j.joint_type) {
+        let a = Vector3::new(j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]);
+        if !a.iter().all(|x| x.is_finite()) || a.norm() <= 1e-9 {
+            return Err(invalid(
+                path,
+                el,
+                format!("<axis xyz> {a:?} is not a direction"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The single root link, from which every link is reachable (otherwise a cycle hides off
+/// the tree).
+fn find_root(path: &str, robot: &urdf_rs::Robot, tree: &Tree) -> Result<usize, RobotError> {
+    let n = robot.links.len();
+    let roots: Vec<usize> = (0..n).filter(|&i| tree.parent_joint[i].is_none()).collect();
+    let root = match roots.as_slice() {
+        [r] => *r,
+        [] => {
+            return Err(invalid(
+                path,
+                "robot".into(),
+                "every link has a parent: the joints form a closed loop".into(),
+            ))
+        }
+        many => {
+            return Err(invalid(
+                path,
+                "robot".into(),
+                format!(
+                    "several root links (links without a parent joint): {}",
+                    many.iter()
+                        .map(|&i| format!("'{}'", robot.links[i].name))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            ))
+        }
+    };
+    let mut seen = vec![false; n];
+    let mut stack = vec![root];
+    while let Some(l) = stack.pop() {
+        seen[l] = true;
+        for &ji in &tree.child_joints[l] {
+            let c = tree.link_index[&robot.joints[ji].child.link];
+            if !seen[c] {
+                stack.push(c);
+            }
+        }
+    }
+    if let Some(l) = (0..n).find(|&l| !seen[l]) {
+        return Err(invalid(
+            path,
+            format!("link '{}'", robot.links[l].name),
+            "not reachable from the root link: its joints form a closed loop".into(),
+        ));
+    }
+    Ok(root)
+}
+
+/// A link's `<inertial>`: finite, non-negative mass, positive semi-definite inertia.
+fn check_inertial(path: &str, l: &urdf_rs::Link) -> Result<(), RobotError> {
+    let el = format!("link '{}'", l.name);
+    let i = &l.inertial;
+    let vals = [
+        i.mass.value,
+        i.inertia.ixx,
+        i.inertia.ixy,
+        i.inertia.ixz,
+        i.inertia.iyy,
+        i.inertia.iyz,
+        i.inertia.izz,
+    ];
+    let origin = i.origin.xyz.iter().chain(i.origin.rpy.iter());
+    if vals.iter().chain(origin).any(|v| !v.is_finite()) {
+        return Err(invalid(path, el, "non-finite value in <inertial>".into()));
+    }
+    if i.mass.value < 0.0 {
+        return Err(invalid(
+            path,
+            el,
+            format!("<inertial><mass value=\"{}\"> is negative", i.mass.value),
+        ));
+    }
+    let eig = inertia_in_link(i).symmetric_eigenvalues();
+    let scale = eig.amax().max(1e-12);
+    if eig.min() < -1e-9 * scale {
+        return Err(invalid(
+            path,
+            el,
+            format!("<inertia> is not positive semi-definite (principal moments {eig:?})"),
+        ));
+    }
+    Ok(())
+}
+
+/// The `floating` joint, supported only as the single joint of a massless root link (a
+/// free base such as `world`).
+fn floating_joint(
+    path: &str,
+    robot: &urdf_rs::Robot,
+    tree: &Tree,
+    root: usize,
+) -> Result<Option<usize>, RobotError> {
+    let mut floating = None;
+    for (ji, j) in robot.joints.iter().enumerate() {
+        if j.joint_type != JointType::Floating {
+            continue;
+        }
+        let p = tree.link_index[&j.parent.link];
+        if p != root
+            || robot.links[root].inertial.mass.value != 0.0
+            || tree.child_joints[root].len() != 1
+        {
+            return Err(invalid(
+                path,
+                format!("joint '{}'", j.name),
+                "a floating joint is only supported as the single joint of a massless root link (a free base)".into(),
+            ));
+        }
+        floating = Some(ji);
+    }
+    Ok(floating)
+}
+
+/// The camera chain of a validated tree ([`camera_chain`]), not empty.
+fn chain_to_camera(
+    path: &str,
+    robot: &urdf_rs::Robot,
+    camera_link: &str,
+) -> Result<Vec<usize>, RobotError> {
+    let path_joints = camera_chain(robot, camera_link).map_err(|e| match e {
+        ChainError::UnknownLink { link, available } => RobotError::MissingCameraLink {
+            path: path.to_string(),
+            link,
+            available,
+        },
+        ChainError::Loop => invalid(path, "robot".into(), e.to_string()),
+    })?;
+    if path_joints.is_empty() {
+        return Err(invalid(
+            path,
+            format!("link '{camera_link}'"),
+            "no movable joint between the root link and the camera link".into(),
+        ));
+    }
+    Ok(path_joints)
+}
+
+/// The limits of the camera-chain joints (none a mimic joint), after checking that every
+/// override names a movable joint.
+fn chain_limits(
+    path: &str,
+    robot: &urdf_rs::Robot,
+    path_joints: &[usize],
+    overrides: &BTreeMap<String, LimitOverride>,
+) -> Result<Vec<JointLimits>, RobotError> {
+    for name in overrides.keys() {
+        let movable = robot
+            .joints
+            .iter()
+            .any(|j| j.name == *name && is_movable(&j.joint_type));
+        if !movable {
+            return Err(invalid(
+                path,
+                format!("joint_overrides.{name}"),
+                "names no movable joint of the URDF".into(),
+            ));
+        }
+    }
+    path_joints
+        .iter()
+        .map(|&ji| {
+            let j = &robot.joints[ji];
+            let el = format!("joint '{}'", j.name);
+            if j.mimic.is_some() {
+                return Err(invalid(
+                    path,
+                    el,
+                    "mimic joints on the camera path are not supported".into(),
+                ));
+            }
+            limits_of(j, overrides.get(&j.name)).map_err(|m| invalid(path, el, m))
+        })
+        .collect()
+}
+
 impl Model {
-    /// Validate `robot` (parsed from `path`) and locate the camera link.
+    /// Validate `robot` (parsed from `path`) and locate the camera link: the link tree,
+    /// the inertials, the floating base, the camera chain and its limits.
     pub fn new(
         path: &str,
         robot: urdf_rs::Robot,
         camera_link: &str,
         overrides: &BTreeMap<String, LimitOverride>,
     ) -> Result<Self, RobotError> {
-        let invalid = |element: String, message: String| RobotError::Invalid {
-            path: path.to_string(),
-            element,
-            message,
-        };
-        let mut link_index = HashMap::new();
-        for (i, l) in robot.links.iter().enumerate() {
-            if link_index.insert(l.name.clone(), i).is_some() {
-                return Err(invalid(
-                    format!("link '{}'", l.name),
-                    "defined twice".into(),
-                ));
-            }
-        }
-        if robot.links.is_empty() {
-            return Err(invalid("robot".into(), "has no links".into()));
-        }
-        let n = robot.links.len();
-        let mut parent_joint: Vec<Option<usize>> = vec![None; n];
-        let mut child_joints = vec![Vec::new(); n];
-        let mut joint_names = HashMap::new();
-        for (ji, j) in robot.joints.iter().enumerate() {
-            let el = format!("joint '{}'", j.name);
-            if joint_names.insert(j.name.clone(), ji).is_some() {
-                return Err(invalid(el, "defined twice".into()));
-            }
-            let p = *link_index.get(&j.parent.link).ok_or_else(|| {
-                invalid(
-                    el.clone(),
-                    format!("parent link '{}' is not defined", j.parent.link),
-                )
-            })?;
-            let c = *link_index.get(&j.child.link).ok_or_else(|| {
-                invalid(
-                    el.clone(),
-                    format!("child link '{}' is not defined", j.child.link),
-                )
-            })?;
-            if p == c {
-                return Err(invalid(
-                    el,
-                    format!("link '{}' is its own parent", j.parent.link),
-                ));
-            }
-            if let Some(other) = parent_joint[c] {
-                return Err(invalid(
-                    format!("link '{}'", j.child.link),
-                    format!(
-                        "has two parent joints '{}' and '{}': closed kinematic loops are not supported (a URDF must be a tree)",
-                        robot.joints[other].name, j.name
-                    ),
-                ));
-            }
-            parent_joint[c] = Some(ji);
-            child_joints[p].push(ji);
-            let finite = j
-                .origin
-                .xyz
-                .iter()
-                .chain(j.origin.rpy.iter())
-                .all(|x| x.is_finite());
-            if !finite {
-                return Err(invalid(el, "non-finite <origin>".into()));
-            }
-            match j.joint_type {
-                JointType::Planar | JointType::Spherical => {
-                    return Err(invalid(
-                        el,
-                        format!("joint type {:?} is not supported", j.joint_type),
-                    ));
-                }
-                _ => {}
-            }
-            if is_movable(&j.joint_type) {
-                let a = Vector3::new(j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]);
-                if !a.iter().all(|x| x.is_finite()) || a.norm() <= 1e-9 {
-                    return Err(invalid(el, format!("<axis xyz> {a:?} is not a direction")));
-                }
-            }
-        }
-        for (ji, j) in robot.joints.iter().enumerate() {
-            if let Some(m) = &j.mimic {
-                if !joint_names.contains_key(&m.joint) {
-                    return Err(invalid(
-                        format!("joint '{}'", j.name),
-                        format!("<mimic joint='{}'> names an unknown joint", m.joint),
-                    ));
-                }
-            }
-            let _ = ji;
-        }
-        let roots: Vec<usize> = (0..n).filter(|&i| parent_joint[i].is_none()).collect();
-        let root = match roots.as_slice() {
-            [r] => *r,
-            [] => {
-                return Err(invalid(
-                    "robot".into(),
-                    "every link has a parent: the joints form a closed loop".into(),
-                ))
-            }
-            many => {
-                return Err(invalid(
-                    "robot".into(),
-                    format!(
-                        "several root links (links without a parent joint): {}",
-                        many.iter()
-                            .map(|&i| format!("'{}'", robot.links[i].name))
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    ),
-                ))
-            }
-        };
-        // Every link reachable from the root (otherwise a cycle hides off the tree).
-        let mut seen = vec![false; n];
-        let mut stack = vec![root];
-        while let Some(l) = stack.pop() {
-            seen[l] = true;
-            for &ji in &child_joints[l] {
-                let c = link_index[&robot.joints[ji].child.link];
-                if !seen[c] {
-                    stack.push(c);
-                }
-            }
-        }
-        if let Some(l) = (0..n).find(|&l| !seen[l]) {
-            return Err(invalid(
-                format!("link '{}'", robot.links[l].name),
-                "not reachable from the root link: its joints form a closed loop".into(),
-            ));
-        }
-        // Masses and inertias.
+        let tree = link_tree(path, &robot)?;
+        let root = find_root(path, &robot, &tree)?;
         for l in &robot.links {
-            let el = format!("link '{}'", l.name);
-            let i = &l.inertial;
-            let vals = [
-                i.mass.value,
-                i.inertia.ixx,
-                i.inertia.ixy,
-                i.inertia.ixz,
-                i.inertia.iyy,
-                i.inertia.iyz,
-                i.inertia.izz,
-            ];
-            if vals.iter().any(|v| !v.is_finite())
-                || i.origin
-                    .xyz
-                    .iter()
-                    .chain(i.origin.rpy.iter())
-                    .any(|v| !v.is_finite())
-            {
-                return Err(invalid(el, "non-finite value in <inertial>".into()));
-            }
-            if i.mass.value < 0.0 {
-                return Err(invalid(
-                    el,
-                    format!("<inertial><mass value=\"{}\"> is negative", i.mass.value),
-                ));
-            }
-            let eig = inertia_in_link(i).symmetric_eigenvalues();
-            let scale = eig.amax().max(1e-12);
-            if eig.min() < -1e-9 * scale {
-                return Err(invalid(
-                    el,
-                    format!("<inertia> is not positive semi-definite (principal moments {eig:?})"),
-                ));
-            }
+            check_inertial(path, l)?;
         }
-        // Floating joints: only as a free base below a massless root (e.g. `world`).
-        let mut floating_joint = None;
-        for (ji, j) in robot.joints.iter().enumerate() {
-            if j.joint_type == JointType::Floating {
-                let p = link_index[&j.parent.link];
-                if p != root
-                    || robot.links[root].inertial.mass.value != 0.0
-                    || child_joints[root].len() != 1
-                {
-                    return Err(invalid(
-                        format!("joint '{}'", j.name),
-                        "a floating joint is only supported as the single joint of a massless root link (a free base)".into(),
-                    ));
-                }
-                floating_joint = Some(ji);
-            }
-        }
-        let camera = *link_index
-            .get(camera_link)
-            .ok_or_else(|| RobotError::MissingCameraLink {
-                path: path.to_string(),
-                link: camera_link.to_string(),
-                available: robot
-                    .links
-                    .iter()
-                    .map(|l| l.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            })?;
-        // Root → camera path.
-        let mut path_joints = Vec::new();
-        let mut l = camera;
-        while let Some(ji) = parent_joint[l] {
-            if is_movable(&robot.joints[ji].joint_type) {
-                path_joints.push(ji);
-            }
-            l = link_index[&robot.joints[ji].parent.link];
-        }
-        path_joints.reverse();
-        if path_joints.is_empty() {
-            return Err(invalid(
-                format!("link '{camera_link}'"),
-                "no movable joint between the root link and the camera link".into(),
-            ));
-        }
-        for name in overrides.keys() {
-            let movable = robot
-                .joints
-                .iter()
-                .any(|j| j.name == *name && is_movable(&j.joint_type));
-            if !movable {
-                return Err(invalid(
-                    format!("joint_overrides.{name}"),
-                    "names no movable joint of the URDF".into(),
-                ));
-            }
-        }
-        let mut limits = Vec::new();
-        for &ji in &path_joints {
-            let j = &robot.joints[ji];
-            if j.mimic.is_some() {
-                return Err(invalid(
-                    format!("joint '{}'", j.name),
-                    "mimic joints on the camera path are not supported".into(),
-                ));
-            }
-            let lim = limits_of(j, overrides.get(&j.name))
-                .map_err(|m| invalid(format!("joint '{}'", j.name), m))?;
-            limits.push(lim);
-        }
+        let floating_joint = floating_joint(path, &robot, &tree, root)?;
+        let camera =
+            *tree
+                .link_index
+                .get(camera_link)
+                .ok_or_else(|| RobotError::MissingCameraLink {
+                    path: path.to_string(),
+                    link: camera_link.to_string(),
+                    available: link_names(&robot),
+                })?;
+        let path_joints = chain_to_camera(path, &robot, camera_link)?;
+        let limits = chain_limits(path, &robot, &path_joints, overrides)?;
         Ok(Self {
             path: path.to_string(),
             robot,
-            link_index,
-
-            child_joints,
+            link_index: tree.link_index,
+            child_joints: tree.child_joints,
             root,
             camera,
             path_joints,

@@ -5,6 +5,7 @@ use super::limits::{self, *};
 use super::sections::*;
 use super::Scenario;
 use crate::na::{Isometry3, Point3};
+use crate::robot::{camera_chain, is_movable};
 use std::path::Path;
 
 /// Collects problems; every check adds at most one problem per key.
@@ -170,15 +171,28 @@ impl Scenario {
             Some(m) => ("robot.camera_mount.parent", m.parent.as_str()),
             None => ("robot.camera_link", robot.camera_link.as_str()),
         };
-        let dof = match movable_joints_to(&model, link) {
-            Ok(n) => Some(n),
+        let chain = match camera_chain(&model, link) {
+            Ok(chain) => chain,
             Err(reason) => {
-                c.add(key, link, reason);
-                None
+                c.add(key, link, reason.to_string());
+                check_robot_joints(c, robot, &model, &[], None);
+                return None;
             }
         };
-        check_robot_joints(c, robot, &model, link, dof);
-        dof
+        for j in chain.iter().map(|&ji| &model.joints[ji]) {
+            if let Some(m) = &j.mimic {
+                c.add(
+                    key,
+                    link,
+                    format!(
+                        "joint `{}` of the camera chain is a <mimic> joint (follows `{}`): not supported",
+                        j.name, m.joint
+                    ),
+                );
+            }
+        }
+        check_robot_joints(c, robot, &model, &chain, Some(chain.len()));
+        Some(chain.len())
     }
 
     fn check_camera(&self, c: &mut Checker) {
@@ -617,15 +631,10 @@ fn check_robot_joints(
     c: &mut Checker,
     robot: &RobotConfig,
     model: &urdf_rs::Robot,
-    chain_end: &str,
+    chain: &[usize],
     dof: Option<usize>,
 ) {
-    use urdf_rs::JointType as T;
-    let movable = |name: &str| {
-        model.joints.iter().find(|j| {
-            j.name == name && matches!(j.joint_type, T::Revolute | T::Continuous | T::Prismatic)
-        })
-    };
+    let movable = |name: &str| movable_joint(model, name);
     if let Some(h) = &robot.home {
         if !h.iter().all(|x| x.is_finite()) {
             c.add("robot.home", h, "every joint position must be finite");
@@ -669,7 +678,7 @@ fn check_robot_joints(
             }
         }
     }
-    check_fixed_joints(c, robot, model, chain_end);
+    check_fixed_joints(c, robot, model, chain);
 }
 
 /// `robot.fixed_joints`: known movable joints off the camera chain, not mimic joints,
@@ -678,15 +687,9 @@ fn check_fixed_joints(
     c: &mut Checker,
     robot: &RobotConfig,
     model: &urdf_rs::Robot,
-    chain_end: &str,
+    chain: &[usize],
 ) {
-    use urdf_rs::JointType as T;
-    let movable = |name: &str| {
-        model.joints.iter().find(|j| {
-            j.name == name && matches!(j.joint_type, T::Revolute | T::Continuous | T::Prismatic)
-        })
-    };
-    let chain = chain_joints(model, chain_end);
+    let movable = |name: &str| movable_joint(model, name);
     for (name, &v) in &robot.fixed_joints {
         let key = format!("robot.fixed_joints.{name}");
         let Some(j) = movable(name) else {
@@ -700,7 +703,7 @@ fn check_fixed_joints(
             );
             continue;
         };
-        if chain.contains(&j.name.as_str()) {
+        if chain.iter().any(|&ji| model.joints[ji].name == j.name) {
             c.add(
                 &key,
                 v,
@@ -720,55 +723,21 @@ fn check_fixed_joints(
 
 /// The movable joints of the URDF, for messages.
 fn movable_names(model: &urdf_rs::Robot) -> String {
-    use urdf_rs::JointType as T;
     model
         .joints
         .iter()
-        .filter(|j| matches!(j.joint_type, T::Revolute | T::Continuous | T::Prismatic))
+        .filter(|j| is_movable(&j.joint_type))
         .map(|j| j.name.as_str())
         .collect::<Vec<_>>()
         .join(", ")
 }
 
-/// Names of the joints on the path from the root link to `link`.
-fn chain_joints<'a>(model: &'a urdf_rs::Robot, link: &str) -> Vec<&'a str> {
-    let mut out = Vec::new();
-    let mut current = link.to_string();
-    while let Some(j) = model.joints.iter().find(|j| j.child.link == current) {
-        if out.len() > model.joints.len() {
-            break;
-        }
-        out.push(j.name.as_str());
-        current = j.parent.link.clone();
-    }
-    out
-}
-
-/// Count the movable (revolute, continuous, prismatic; non-mimic) joints on the path from
-/// the root link to `link`.
-fn movable_joints_to(model: &urdf_rs::Robot, link: &str) -> Result<usize, String> {
-    if !model.links.iter().any(|l| l.name == link) {
-        let names: Vec<&str> = model.links.iter().map(|l| l.name.as_str()).collect();
-        return Err(format!(
-            "no link named `{link}` in the URDF (links: {})",
-            names.join(", ")
-        ));
-    }
-    let mut count = 0;
-    let mut current = link.to_string();
-    let mut steps = 0;
-    while let Some(j) = model.joints.iter().find(|j| j.child.link == current) {
-        use urdf_rs::JointType as T;
-        if matches!(j.joint_type, T::Revolute | T::Continuous | T::Prismatic) && j.mimic.is_none() {
-            count += 1;
-        }
-        current = j.parent.link.clone();
-        steps += 1;
-        if steps > model.joints.len() {
-            return Err("the URDF's joints form a loop".to_string());
-        }
-    }
-    Ok(count)
+/// The movable joint of the URDF named `name`.
+fn movable_joint<'a>(model: &'a urdf_rs::Robot, name: &str) -> Option<&'a urdf_rs::Joint> {
+    model
+        .joints
+        .iter()
+        .find(|j| j.name == name && is_movable(&j.joint_type))
 }
 
 impl Scenario {
