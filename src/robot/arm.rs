@@ -11,8 +11,8 @@ use crate::mesh::TriMesh;
 use crate::na::{self, DMatrix, DVector, Isometry3, Matrix3, UnitQuaternion, Vector3};
 use rapier3d_f64::prelude::{
     ColliderBuilder, GenericJointBuilder, Group, InteractionGroups, InteractionTestMode,
-    JointAxesMask, JointAxis, MassProperties, MultibodyJointHandle, PhysicsWorld, RigidBodyBuilder,
-    RigidBodyHandle,
+    JointAxesMask, JointAxis, MassProperties, Multibody, MultibodyJointHandle, MultibodyJointSet,
+    PhysicsWorld, RigidBodyBuilder, RigidBodyHandle,
 };
 use std::collections::HashMap;
 use std::path::Path;
@@ -341,9 +341,9 @@ impl Arm {
         camera_link: &str,
         cfg: &PhysicsConfig,
     ) -> Result<Arm, RobotError> {
-        let xml = std::fs::read_to_string(urdf_path).map_err(|e| RobotError::Io {
+        let xml = std::fs::read_to_string(urdf_path).map_err(|source| RobotError::Io {
             path: urdf_path.display().to_string(),
-            message: e.to_string(),
+            source,
         })?;
         let base = urdf_path.parent().unwrap_or(Path::new("."));
         Self::build(
@@ -487,12 +487,10 @@ impl Arm {
             )));
         }
         let n = self.joints.names.len();
-        let (mb, _) = self
-            .physics
-            .world
-            .multibody_joints
-            .get_mut(self.physics.handles[0])
-            .expect("multibody exists");
+        let mb = multibody_mut(
+            &mut self.physics.world.multibody_joints,
+            self.physics.handles[0],
+        );
         for i in 0..n {
             self.joints.limits[i].effort *= factor;
             if let Some(link) = mb.link_mut(self.physics.link_ids[i]) {
@@ -527,10 +525,7 @@ impl Arm {
             self.kinematics.chain.set_joint_positions_unchecked(q);
         }
         let world = &mut self.physics.world;
-        let (mb, _) = world
-            .multibody_joints
-            .get_mut(self.physics.handles[0])
-            .expect("multibody exists");
+        let mb = multibody_mut(&mut world.multibody_joints, self.physics.handles[0]);
         let mut disp = vec![0.0; mb.ndofs()];
         for i in 0..q.len() {
             let link = mb.link(self.physics.link_ids[i]).expect("link exists");
@@ -669,12 +664,10 @@ impl Arm {
     pub fn step(&mut self, qdot_command: &[f64]) -> Result<(), RobotError> {
         self.check_q(qdot_command)?;
         let n = self.joints.names.len();
-        let (mb, _) = self
-            .physics
-            .world
-            .multibody_joints
-            .get_mut(self.physics.handles[0])
-            .expect("multibody exists");
+        let mb = multibody_mut(
+            &mut self.physics.world.multibody_joints,
+            self.physics.handles[0],
+        );
         for (i, &cmd) in qdot_command.iter().enumerate().take(n) {
             let v = cmd.clamp(
                 -self.joints.limits[i].velocity,
@@ -729,6 +722,12 @@ impl Arm {
     }
 }
 
+/// The arm's multibody (every controlled joint belongs to the one multibody of `handle`).
+fn multibody_mut(joints: &mut MultibodyJointSet, handle: MultibodyJointHandle) -> &mut Multibody {
+    let (mb, _) = joints.get_mut(handle).expect("the arm's multibody exists");
+    mb
+}
+
 /// Check the configuration, parse the URDF, add the camera mount and validate the tree.
 fn parse_model(
     xml: &str,
@@ -737,9 +736,9 @@ fn parse_model(
     cfg: &PhysicsConfig,
 ) -> Result<Model, RobotError> {
     check_cfg(cfg)?;
-    let mut robot = urdf_rs::read_from_string(xml).map_err(|e| RobotError::Parse {
+    let mut robot = urdf_rs::read_from_string(xml).map_err(|source| RobotError::Parse {
         path: path.to_string(),
-        message: e.to_string(),
+        source,
     })?;
     let camera_link = match &cfg.camera_mount {
         Some(m) => mount_camera(&mut robot, path, m)?,
@@ -985,11 +984,7 @@ fn insert_joints(
     }
     // Settle the root type (fixed or free) so that the dof layout is final.
     if let Some((h, _)) = joint_of.values().next() {
-        let (mb, _) = world
-            .multibody_joints
-            .get_mut(*h)
-            .expect("multibody exists");
-        mb.forward_kinematics(&world.bodies, true);
+        multibody_mut(&mut world.multibody_joints, *h).forward_kinematics(&world.bodies, true);
     }
     Ok(joint_of)
 }
@@ -1033,10 +1028,7 @@ fn configure_multibody(
     dof_ids: &[usize],
     cfg: &PhysicsConfig,
 ) {
-    let (mb, _) = world
-        .multibody_joints
-        .get_mut(handle)
-        .expect("multibody exists");
+    let mb = multibody_mut(&mut world.multibody_joints, handle);
     mb.set_self_contacts_enabled(false);
     let damping = mb.damping_mut();
     damping.fill(0.0);

@@ -3,7 +3,7 @@
 //! uniform scaling to the velocity limits (direction preserved), and a null-space term
 //! keeping a redundant arm's joints away from their limits.
 
-use super::{Arm, RobotError};
+use super::{Arm, JointLimits, RobotError};
 use crate::geometry::Twist;
 use crate::na::{DMatrix, DVector, Vector3};
 
@@ -132,91 +132,9 @@ impl TwistMapper {
         let vw = r * twist_in_camera.v;
         let ww = r * twist_in_camera.w;
         let xd = DVector::from_column_slice(&[vw.x, vw.y, vw.z, ww.x, ww.y, ww.z]);
-
-        // Null-space objective: the joint-limit barrier H = Σ r² / (4 (u − q)(q − l)) (r the
-        // range), whose gradient grows as a joint nears a limit; each component is bounded
-        // by the gain so the term never dominates the task through velocity scaling.
-        let q0: Vec<f64> = (0..n)
-            .map(|i| {
-                let l = &limits[i];
-                if !l.is_bounded() || c.null_space_gain == 0.0 {
-                    return 0.0;
-                }
-                let r = l.upper - l.lower;
-                let (du, dl) = ((l.upper - q[i]).max(1e-6), (q[i] - l.lower).max(1e-6));
-                let grad = r * r * (dl - du) / (4.0 * du * du * dl * dl);
-                (-c.null_space_gain * grad / r.max(1e-12))
-                    .clamp(-c.null_space_gain, c.null_space_gain)
-            })
-            .collect();
-
-        let mut locked = vec![false; n];
-        let mut qdot = DVector::zeros(n);
-        let mut lambda = 0.0;
-        for _ in 0..=n {
-            let mut ja = jac.clone();
-            for (i, &lk) in locked.iter().enumerate() {
-                if lk {
-                    ja.column_mut(i).fill(0.0);
-                }
-            }
-            let (task, lam, proj) = dls(&ja, &xd, c);
-            lambda = lam;
-            qdot = task;
-            if n > 6 && c.null_space_gain > 0.0 {
-                let z =
-                    DVector::from_iterator(n, (0..n).map(|i| if locked[i] { 0.0 } else { q0[i] }));
-                let nz = &z - &proj * &z;
-                for i in 0..n {
-                    if !locked[i] {
-                        qdot[i] += nz[i];
-                    }
-                }
-            }
-            let mut changed = false;
-            for i in 0..n {
-                let l = &limits[i];
-                if locked[i] {
-                    qdot[i] = 0.0;
-                    continue;
-                }
-                let near_low = q[i] - l.lower < c.limit_margin_rad && qdot[i] < 0.0;
-                let near_up = l.upper - q[i] < c.limit_margin_rad && qdot[i] > 0.0;
-                if near_low || near_up {
-                    locked[i] = true;
-                    changed = true;
-                }
-            }
-            if !changed {
-                break;
-            }
-        }
-        for i in 0..n {
-            if locked[i] || !qdot[i].is_finite() {
-                qdot[i] = 0.0;
-            }
-        }
-
-        // Uniform scaling: velocity limits and no limit crossing within one command period.
-        let mut scale: f64 = 1.0;
-        for i in 0..n {
-            let l = &limits[i];
-            let v = qdot[i];
-            if v == 0.0 {
-                continue;
-            }
-            let mut cap = l.velocity * c.velocity_fraction;
-            let dist = if v > 0.0 {
-                l.upper - q[i]
-            } else {
-                q[i] - l.lower
-            };
-            if dist.is_finite() {
-                cap = cap.min(dist.max(0.0) / c.command_period);
-            }
-            scale = scale.min(cap / v.abs());
-        }
-        let scale = scale.clamp(0.0, 1.0);
+        let q0 = null_space_objective(limits, q, c);
+        let (mut qdot, lambda, locked) = solve_with_locks(&jac, &xd, q, &q0, limits, c);
+        let scale = limit_scale(&qdot, q, limits, c);
         qdot *= scale;
 
         let xa = &jac * &qdot;
@@ -243,6 +161,122 @@ impl TwistMapper {
             twist_changed: err.is_nan() || err > 1e-6,
         })
     }
+}
+
+/// Null-space velocities away from the joint limits: the negative gradient of the barrier
+/// H = Σ r² / (4 (u − q)(q − l)) (r the range), which grows as a joint nears a limit; each
+/// component is bounded by the gain so the term never dominates the task through velocity
+/// scaling. Zero for unbounded joints or a zero gain.
+fn null_space_objective(limits: &[JointLimits], q: &[f64], c: &MappingConfig) -> Vec<f64> {
+    (0..q.len())
+        .map(|i| {
+            let l = &limits[i];
+            if !l.is_bounded() || c.null_space_gain == 0.0 {
+                return 0.0;
+            }
+            let r = l.upper - l.lower;
+            let (du, dl) = ((l.upper - q[i]).max(1e-6), (q[i] - l.lower).max(1e-6));
+            let grad = r * r * (dl - du) / (4.0 * du * du * dl * dl);
+            (-c.null_space_gain * grad / r.max(1e-12)).clamp(-c.null_space_gain, c.null_space_gain)
+        })
+        .collect()
+}
+
+/// Damped least squares for `xd` (world-frame twist), plus the projected null-space term
+/// `(I − J⁺J) q0` for a redundant arm, repeated with every joint that would move further
+/// into a limit (within the margin) locked, until no new joint locks. Returns the joint
+/// velocities (0 for locked or non-finite entries), the damping used and the locked joints.
+fn solve_with_locks(
+    jac: &DMatrix<f64>,
+    xd: &DVector<f64>,
+    q: &[f64],
+    q0: &[f64],
+    limits: &[JointLimits],
+    c: &MappingConfig,
+) -> (DVector<f64>, f64, Vec<bool>) {
+    let n = q.len();
+    let mut locked = vec![false; n];
+    let mut qdot = DVector::zeros(n);
+    let mut lambda = 0.0;
+    for _ in 0..=n {
+        let mut ja = jac.clone();
+        for (i, &lk) in locked.iter().enumerate() {
+            if lk {
+                ja.column_mut(i).fill(0.0);
+            }
+        }
+        let (task, lam, proj) = dls(&ja, xd, c);
+        lambda = lam;
+        qdot = task;
+        if n > 6 && c.null_space_gain > 0.0 {
+            let z = DVector::from_iterator(n, (0..n).map(|i| if locked[i] { 0.0 } else { q0[i] }));
+            let nz = &z - &proj * &z;
+            for i in 0..n {
+                if !locked[i] {
+                    qdot[i] += nz[i];
+                }
+            }
+        }
+        if !lock_joints_heading_into_limits(&mut qdot, &mut locked, q, limits, c) {
+            break;
+        }
+    }
+    for i in 0..q.len() {
+        if locked[i] || !qdot[i].is_finite() {
+            qdot[i] = 0.0;
+        }
+    }
+    (qdot, lambda, locked)
+}
+
+/// Zero the locked joints of `qdot` and lock every joint within the margin of a limit that
+/// `qdot` moves towards it; true when a joint was newly locked.
+fn lock_joints_heading_into_limits(
+    qdot: &mut DVector<f64>,
+    locked: &mut [bool],
+    q: &[f64],
+    limits: &[JointLimits],
+    c: &MappingConfig,
+) -> bool {
+    let mut changed = false;
+    for i in 0..q.len() {
+        let l = &limits[i];
+        if locked[i] {
+            qdot[i] = 0.0;
+            continue;
+        }
+        let near_low = q[i] - l.lower < c.limit_margin_rad && qdot[i] < 0.0;
+        let near_up = l.upper - q[i] < c.limit_margin_rad && qdot[i] > 0.0;
+        if near_low || near_up {
+            locked[i] = true;
+            changed = true;
+        }
+    }
+    changed
+}
+
+/// The uniform scale in [0, 1] that keeps every joint within its (fractional) velocity limit
+/// and short of its position limits for one command period.
+fn limit_scale(qdot: &DVector<f64>, q: &[f64], limits: &[JointLimits], c: &MappingConfig) -> f64 {
+    let mut scale: f64 = 1.0;
+    for i in 0..q.len() {
+        let l = &limits[i];
+        let v = qdot[i];
+        if v == 0.0 {
+            continue;
+        }
+        let mut cap = l.velocity * c.velocity_fraction;
+        let dist = if v > 0.0 {
+            l.upper - q[i]
+        } else {
+            q[i] - l.lower
+        };
+        if dist.is_finite() {
+            cap = cap.min(dist.max(0.0) / c.command_period);
+        }
+        scale = scale.min(cap / v.abs());
+    }
+    scale.clamp(0.0, 1.0)
 }
 
 /// Damped least squares through the SVD of `j` (6×n): returns the joint velocities, the

@@ -39,20 +39,22 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum RobotError {
     /// The URDF file could not be read.
-    #[error("cannot read URDF '{path}': {message}")]
+    #[error("cannot read URDF '{path}': {source}")]
     Io {
         /// The file.
         path: String,
         /// The OS error.
-        message: String,
+        #[source]
+        source: std::io::Error,
     },
     /// The URDF is not well-formed XML or does not match the URDF schema.
-    #[error("cannot parse URDF '{path}': {message}")]
+    #[error("cannot parse URDF '{path}': {source}")]
     Parse {
         /// The file (or `<string>`).
         path: String,
-        /// The parser's message.
-        message: String,
+        /// The parser's error.
+        #[source]
+        source: urdf_rs::UrdfError,
     },
     /// The URDF is well-formed but describes an invalid or unsupported robot.
     #[error("invalid URDF '{path}': {element}: {message}")]

@@ -1,4 +1,4 @@
-//! Scenario files: serde configuration and validation (issue 6).
+//! Scenario files: serde configuration and validation.
 //!
 //! A scenario is a TOML file with the sections `[robot]`, `[camera]`, `[target]`,
 //! `[initial]`, `[reference]`, `[desired]`, `[control]`, `[estimator]`, `[sim]`, `[stop]` and

@@ -3,7 +3,7 @@
 //! World frame: z up, the robot base at the origin unless `[robot] base` says otherwise.
 //! Poses are `{ xyz = [m, m, m], rpy = [rad, rad, rad] }` with the URDF convention
 //! R = R_z(yaw) · R_y(pitch) · R_x(roll) (fixed axes x, y, z). Camera poses are poses of the
-//! camera's optical frame (z forward, x right, y down; MATH.md).
+//! camera's optical frame (z forward, x right, y down; see `docs/conventions.md`).
 
 use crate::camera::{Distortion, Intrinsics};
 use crate::control::{DepthSource, IbvsInteraction, LawConfig, LawKind};
@@ -447,7 +447,8 @@ pub struct DesiredConfig {
     /// Explicit desired camera pose (or circle centre) in the world.
     pub camera_pose: Option<PoseConfig>,
     /// Desired camera (or circle centre) this far from the target along its normal, metres.
-    /// When neither this nor `camera_pose` is given: 0.5 m (MATH.md's reference set-up).
+    /// When neither this nor `camera_pose` is given: 0.5 m (the reference set-up of
+    /// `docs/conventions.md`).
     pub standoff_m: Option<f64>,
     /// Circle radius, metres; the circle lies in the centre camera's x–y plane:
     /// offset r (cos 2πft, sin 2πft, 0) in the centre camera's frame.
@@ -532,7 +533,8 @@ impl ControlConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum EstimatorForm {
-    /// Integrate (12) over a window: no derivative (MATH.md, better at camera rates).
+    /// Integrate (12) over a window: no derivative, better at camera rates (see
+    /// `docs/conventions.md`).
     #[default]
     Integral,
     /// Centred Savitzky–Golay derivative of the recorded e_v.
@@ -589,7 +591,7 @@ pub enum InitialDepth {
 }
 
 impl EstimatorConfig {
-    /// ẑ₁*(0): `z_hat0` if given, else `z_hat0_ratio`, else 0.5 z₁* (MATH.md's reference).
+    /// ẑ₁*(0): `z_hat0` if given, else `z_hat0_ratio`, else 0.5 z₁* (the reference set-up of `docs/conventions.md`).
     /// Validation refuses both being given.
     pub fn initial_depth(&self) -> InitialDepth {
         match (self.z_hat0, self.z_hat0_ratio) {

@@ -171,26 +171,10 @@ impl Scenario {
             Some(m) => ("robot.camera_mount.parent", m.parent.as_str()),
             None => ("robot.camera_link", robot.camera_link.as_str()),
         };
-        let chain = match camera_chain(&model, link) {
-            Ok(chain) => chain,
-            Err(reason) => {
-                c.add(key, link, reason.to_string());
-                check_robot_joints(c, robot, &model, &[], None);
-                return None;
-            }
+        let Some(chain) = check_camera_chain(c, &model, key, link) else {
+            check_robot_joints(c, robot, &model, &[], None);
+            return None;
         };
-        for j in chain.iter().map(|&ji| &model.joints[ji]) {
-            if let Some(m) = &j.mimic {
-                c.add(
-                    key,
-                    link,
-                    format!(
-                        "joint `{}` of the camera chain is a <mimic> joint (follows `{}`): not supported",
-                        j.name, m.joint
-                    ),
-                );
-            }
-        }
         check_robot_joints(c, robot, &model, &chain, Some(chain.len()));
         Some(chain.len())
     }
@@ -338,25 +322,10 @@ impl Scenario {
                 "must be ≥ 1 (1 = no smoothing)",
             );
         }
-        let pose_like = |c: &mut Checker| {
-            if let (Some(p), Some(s)) = (&d.camera_pose, d.standoff_m) {
-                c.add(
-                    "desired",
-                    (p, s),
-                    "give at most one of `camera_pose` and `standoff_m`",
-                );
-            }
-            if let Some(p) = &d.camera_pose {
-                c.finite_pose("desired.camera_pose", p);
-            }
-            if let Some(s) = d.standoff_m {
-                c.positive("desired.standoff_m", s);
-            }
-        };
         let not_circle = "only used with kind = \"circle\"";
         match d.kind {
             DesiredKind::Pose => {
-                pose_like(c);
+                check_pose_like(c, d);
                 c.unused("desired.radius_m", &d.radius_m, not_circle);
                 c.unused("desired.frequency_hz", &d.frequency_hz, not_circle);
                 c.unused(
@@ -364,77 +333,14 @@ impl Scenario {
                     &d.yaw_amplitude_rad,
                     not_circle,
                 );
-                if !d.waypoints.is_empty() {
-                    c.add(
-                        "desired.waypoints",
-                        d.waypoints.len(),
-                        "only used with kind = \"waypoints\"",
-                    );
-                }
+                refuse_waypoints(c, d);
             }
             DesiredKind::Circle => {
-                pose_like(c);
-                match d.radius_m {
-                    Some(r) => c.positive("desired.radius_m", r),
-                    None => c.add("desired.radius_m", "missing", "kind = \"circle\" needs it"),
-                }
-                match d.frequency_hz {
-                    Some(f) => c.positive("desired.frequency_hz", f),
-                    None => c.add(
-                        "desired.frequency_hz",
-                        "missing",
-                        "kind = \"circle\" needs it",
-                    ),
-                }
-                if let Some(a) = d.yaw_amplitude_rad {
-                    if !(a.is_finite() && a.abs() < std::f64::consts::PI) {
-                        c.add(
-                            "desired.yaw_amplitude_rad",
-                            a,
-                            "must be finite with |A| < π",
-                        );
-                    }
-                }
-                if !d.waypoints.is_empty() {
-                    c.add(
-                        "desired.waypoints",
-                        d.waypoints.len(),
-                        "only used with kind = \"waypoints\"",
-                    );
-                }
+                check_pose_like(c, d);
+                check_circle(c, d);
+                refuse_waypoints(c, d);
             }
-            DesiredKind::Waypoints => {
-                let why = "not used with kind = \"waypoints\"";
-                c.unused("desired.camera_pose", &d.camera_pose, why);
-                c.unused("desired.standoff_m", &d.standoff_m, why);
-                c.unused("desired.radius_m", &d.radius_m, why);
-                c.unused("desired.frequency_hz", &d.frequency_hz, why);
-                c.unused("desired.yaw_amplitude_rad", &d.yaw_amplitude_rad, why);
-                if d.waypoints.is_empty() {
-                    c.add(
-                        "desired.waypoints",
-                        "[]",
-                        "kind = \"waypoints\" needs at least one",
-                    );
-                }
-                let mut prev = f64::NEG_INFINITY;
-                for (i, w) in d.waypoints.iter().enumerate() {
-                    let key = format!("desired.waypoints[{i}]");
-                    if !(w.t.is_finite() && w.t >= 0.0) {
-                        c.add(format!("{key}.t"), w.t, "must be finite and ≥ 0");
-                    } else if w.t <= prev {
-                        c.add(
-                            format!("{key}.t"),
-                            w.t,
-                            format!("must be later than the previous waypoint ({prev} s)"),
-                        );
-                    }
-                    if w.t.is_finite() {
-                        prev = w.t;
-                    }
-                    c.finite_pose(&key, &PoseConfig::new(w.xyz, w.rpy));
-                }
-            }
+            DesiredKind::Waypoints => check_waypoints(c, d),
         }
     }
 
@@ -730,6 +636,125 @@ fn movable_names(model: &urdf_rs::Robot) -> String {
         .map(|j| j.name.as_str())
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+/// `[desired]` placed like a pose: at most one of `camera_pose` and `standoff_m`, each
+/// valid.
+fn check_pose_like(c: &mut Checker, d: &DesiredConfig) {
+    if let (Some(p), Some(s)) = (&d.camera_pose, d.standoff_m) {
+        c.add(
+            "desired",
+            (p, s),
+            "give at most one of `camera_pose` and `standoff_m`",
+        );
+    }
+    if let Some(p) = &d.camera_pose {
+        c.finite_pose("desired.camera_pose", p);
+    }
+    if let Some(s) = d.standoff_m {
+        c.positive("desired.standoff_m", s);
+    }
+}
+
+/// `kind = "circle"`: a positive radius and frequency, a yaw amplitude below π.
+fn check_circle(c: &mut Checker, d: &DesiredConfig) {
+    match d.radius_m {
+        Some(r) => c.positive("desired.radius_m", r),
+        None => c.add("desired.radius_m", "missing", "kind = \"circle\" needs it"),
+    }
+    match d.frequency_hz {
+        Some(f) => c.positive("desired.frequency_hz", f),
+        None => c.add(
+            "desired.frequency_hz",
+            "missing",
+            "kind = \"circle\" needs it",
+        ),
+    }
+    if let Some(a) = d.yaw_amplitude_rad {
+        if !(a.is_finite() && a.abs() < std::f64::consts::PI) {
+            c.add(
+                "desired.yaw_amplitude_rad",
+                a,
+                "must be finite with |A| < π",
+            );
+        }
+    }
+}
+
+/// Waypoints are refused unless `kind = "waypoints"`.
+fn refuse_waypoints(c: &mut Checker, d: &DesiredConfig) {
+    if !d.waypoints.is_empty() {
+        c.add(
+            "desired.waypoints",
+            d.waypoints.len(),
+            "only used with kind = \"waypoints\"",
+        );
+    }
+}
+
+/// `kind = "waypoints"`: no pose or circle keys, at least one waypoint, times finite,
+/// non-negative and increasing, poses finite.
+fn check_waypoints(c: &mut Checker, d: &DesiredConfig) {
+    let why = "not used with kind = \"waypoints\"";
+    c.unused("desired.camera_pose", &d.camera_pose, why);
+    c.unused("desired.standoff_m", &d.standoff_m, why);
+    c.unused("desired.radius_m", &d.radius_m, why);
+    c.unused("desired.frequency_hz", &d.frequency_hz, why);
+    c.unused("desired.yaw_amplitude_rad", &d.yaw_amplitude_rad, why);
+    if d.waypoints.is_empty() {
+        c.add(
+            "desired.waypoints",
+            "[]",
+            "kind = \"waypoints\" needs at least one",
+        );
+    }
+    let mut prev = f64::NEG_INFINITY;
+    for (i, w) in d.waypoints.iter().enumerate() {
+        let key = format!("desired.waypoints[{i}]");
+        if !(w.t.is_finite() && w.t >= 0.0) {
+            c.add(format!("{key}.t"), w.t, "must be finite and ≥ 0");
+        } else if w.t <= prev {
+            c.add(
+                format!("{key}.t"),
+                w.t,
+                format!("must be later than the previous waypoint ({prev} s)"),
+            );
+        }
+        if w.t.is_finite() {
+            prev = w.t;
+        }
+        c.finite_pose(&key, &PoseConfig::new(w.xyz, w.rpy));
+    }
+}
+
+/// The camera chain ending at `link` (written at `key`), with a problem for an unknown
+/// link, a loop or a mimic joint on the chain (which the arm refuses).
+fn check_camera_chain(
+    c: &mut Checker,
+    model: &urdf_rs::Robot,
+    key: &str,
+    link: &str,
+) -> Option<Vec<usize>> {
+    let chain = match camera_chain(model, link) {
+        Ok(chain) => chain,
+        Err(reason) => {
+            c.add(key, link, reason.to_string());
+            return None;
+        }
+    };
+    for j in chain.iter().map(|&ji| &model.joints[ji]) {
+        if let Some(m) = &j.mimic {
+            c.add(
+                key,
+                link,
+                format!(
+                    "joint `{}` of the camera chain is a <mimic> joint (follows `{}`): not supported",
+                    j.name, m.joint
+                ),
+            );
+        }
+    }
+    Some(chain)
 }
 
 /// The movable joint of the URDF named `name`.
