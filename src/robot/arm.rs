@@ -378,12 +378,12 @@ impl Arm {
         let on_path: Vec<bool> = (0..model.robot.joints.len())
             .map(|j| model.path_joints.contains(&j))
             .collect();
-        let (full_chain, chain, names) = kinematic_chains(&model)?;
+        let (kinematics, names) = kinematic_chains(&model)?;
         // Hold off-path movable joints (fixed by the configuration, following their mimic
         // leader, or at their default), in k too for link poses.
         let held = held_positions(&model, &on_path, &cfg.fixed_joints)?;
         for (&ji, &q) in &held {
-            if let Some(node) = full_chain.find(&model.robot.joints[ji].name) {
+            if let Some(node) = kinematics.full_chain.find(&model.robot.joints[ji].name) {
                 node.set_joint_position_unchecked(q);
             }
         }
@@ -410,11 +410,7 @@ impl Arm {
                 limits: model.limits.clone(),
                 kinds,
             },
-            kinematics: Kinematics {
-                chain,
-                full_chain,
-                lock: Mutex::new(()),
-            },
+            kinematics,
             physics: Physics {
                 world,
                 handles,
@@ -747,11 +743,9 @@ fn parse_model(
     Model::new(path, robot, camera_link, &cfg.joint_overrides)
 }
 
-/// The `k` chain of the whole tree, the serial chain root → camera, and the names of its
-/// joints, checked to be the model's camera-chain joints in the same order.
-fn kinematic_chains(
-    model: &Model,
-) -> Result<(k::Chain<f64>, k::SerialChain<f64>, Vec<String>), RobotError> {
+/// The `k` chain of the whole tree and the serial chain root → camera, with the names of
+/// its joints, checked to be the model's camera-chain joints in the same order.
+fn kinematic_chains(model: &Model) -> Result<(Kinematics, Vec<String>), RobotError> {
     let robot = &model.robot;
     let full_chain: k::Chain<f64> = k::Chain::from(robot);
     let cam_name = &robot.links[model.camera].name;
@@ -781,7 +775,12 @@ fn kinematic_chains(
             ));
         }
     }
-    Ok((full_chain, chain, names))
+    let kinematics = Kinematics {
+        chain,
+        full_chain,
+        lock: Mutex::new(()),
+    };
+    Ok((kinematics, names))
 }
 
 /// One physics body: links welded together by fixed (or held) joints.
@@ -989,14 +988,16 @@ fn insert_joints(
     Ok(joint_of)
 }
 
-/// Per camera-chain joint, in `q` order: kind, multibody handle, multibody link id and
+/// Per camera-chain joint, in `q` order: kind, multibody joint handle, multibody link id and
 /// generalised-coordinate index.
-#[allow(clippy::type_complexity)]
+type JointTable = (Vec<Kind>, Vec<MultibodyJointHandle>, Vec<usize>, Vec<usize>);
+
+/// The [`JointTable`] of the inserted multibody.
 fn joint_table(
     world: &PhysicsWorld,
     model: &Model,
     joint_of: &JointHandles,
-) -> Result<(Vec<Kind>, Vec<MultibodyJointHandle>, Vec<usize>, Vec<usize>), RobotError> {
+) -> Result<JointTable, RobotError> {
     let (mut kinds, mut handles, mut link_ids, mut dof_ids) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for &ji in &model.path_joints {
