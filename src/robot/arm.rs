@@ -512,14 +512,7 @@ impl Arm {
                 });
             }
         }
-        {
-            let _g = self
-                .kinematics
-                .lock
-                .lock()
-                .unwrap_or_else(|e| e.into_inner());
-            self.kinematics.chain.set_joint_positions_unchecked(q);
-        }
+        self.kinematics_at(q, |_| ());
         let world = &mut self.physics.world;
         let mb = multibody_mut(&mut world.multibody_joints, self.physics.handles[0]);
         let mut disp = vec![0.0; mb.ndofs()];
@@ -571,15 +564,23 @@ impl Arm {
     /// World pose of the camera optical frame at configuration `q` (forward kinematics).
     /// Entries of a wrong-length `q` beyond the arm are ignored, missing ones read as 0.
     pub fn camera_pose_fk(&self, q: &[f64]) -> Isometry3<f64> {
+        self.kinematics_at(q, |k| k.chain.end_transform())
+    }
+
+    /// `f` applied to the kinematics with the serial chain at `q` (see [`Arm::set_k`]),
+    /// under the kinematics lock.
+    fn kinematics_at<R>(&self, q: &[f64], f: impl FnOnce(&Kinematics) -> R) -> R {
         let _g = self
             .kinematics
             .lock
             .lock()
             .unwrap_or_else(|e| e.into_inner());
         self.set_k(q);
-        self.kinematics.chain.end_transform()
+        f(&self.kinematics)
     }
 
+    /// Put the serial chain at `q`: entries beyond the arm ignored, missing or non-finite
+    /// ones read as 0.
     fn set_k(&self, q: &[f64]) {
         let mut qq = vec![0.0; self.dof()];
         for (d, s) in qq.iter_mut().zip(q) {
@@ -591,27 +592,12 @@ impl Arm {
     /// The 6×n Jacobian of the camera frame at `q`: world frame, linear rows first,
     /// reference point the camera origin (so `[v; ω] = J q̇`).
     pub fn camera_jacobian(&self, q: &[f64]) -> DMatrix<f64> {
-        let _g = self
-            .kinematics
-            .lock
-            .lock()
-            .unwrap_or_else(|e| e.into_inner());
-        self.set_k(q);
-        k::jacobian(&self.kinematics.chain)
+        self.kinematics_at(q, |k| k::jacobian(&k.chain))
     }
 
     /// Camera pose and Jacobian at `q` in one kinematic pass.
     pub fn camera_pose_and_jacobian(&self, q: &[f64]) -> (Isometry3<f64>, DMatrix<f64>) {
-        let _g = self
-            .kinematics
-            .lock
-            .lock()
-            .unwrap_or_else(|e| e.into_inner());
-        self.set_k(q);
-        (
-            self.kinematics.chain.end_transform(),
-            k::jacobian(&self.kinematics.chain),
-        )
+        self.kinematics_at(q, |k| (k.chain.end_transform(), k::jacobian(&k.chain)))
     }
 
     /// World poses of every link from the physics bodies.
@@ -631,18 +617,19 @@ impl Arm {
     /// World poses of every link from `k` forward kinematics at `q` (frozen joints at
     /// their defaults).
     pub fn link_poses_fk(&self, q: &[f64]) -> Vec<(String, Isometry3<f64>)> {
-        let _g = self
-            .kinematics
-            .lock
-            .lock()
-            .unwrap_or_else(|e| e.into_inner());
-        self.set_k(q);
-        self.kinematics
-            .full_chain
-            .set_origin(self.kinematics.chain.origin());
-        self.kinematics.full_chain.update_transforms();
+        self.kinematics_at(q, |k| self.link_poses_of(&k.full_chain, k.chain.origin()))
+    }
+
+    /// World poses of the links that have a body, from `full_chain` placed at `origin`.
+    fn link_poses_of(
+        &self,
+        full_chain: &k::Chain<f64>,
+        origin: Isometry3<f64>,
+    ) -> Vec<(String, Isometry3<f64>)> {
+        full_chain.set_origin(origin);
+        full_chain.update_transforms();
         let mut out = Vec::new();
-        for node in self.kinematics.full_chain.iter() {
+        for node in full_chain.iter() {
             // Never hold the link and joint guards at once (same mutex).
             let name = node.link().as_ref().map(|l| l.name.clone());
             let Some(name) = name else { continue };
