@@ -3,7 +3,7 @@
 //! uniform scaling to the velocity limits (direction preserved), and a null-space term
 //! keeping a redundant arm's joints away from their limits.
 
-use super::{Arm, RobotError};
+use super::{Arm, JointLimits, RobotError};
 use crate::geometry::Twist;
 use crate::na::{DMatrix, DVector, Vector3};
 
@@ -87,21 +87,6 @@ pub struct JointCommand {
     pub twist_changed: bool,
 }
 
-impl JointCommand {
-    fn zero(n: usize) -> Self {
-        Self {
-            qdot: vec![0.0; n],
-            damping: 0.0,
-            velocity_scale: 0.0,
-            saturated: true,
-            position_limited: Vec::new(),
-            achieved_twist: Twist::zero(),
-            twist_error: 1.0,
-            twist_changed: true,
-        }
-    }
-}
-
 /// Maps camera twists to joint velocity commands for an [`Arm`].
 #[derive(Debug, Clone, Default)]
 pub struct TwistMapper {
@@ -122,14 +107,7 @@ impl TwistMapper {
 
     /// Map `twist_in_camera` (v_c, ω_c in the camera frame) at configuration `q`.
     ///
-    /// Invalid input (wrong length, non-finite values) gives a zero command marked
-    /// saturated; use [`TwistMapper::try_map`] to get the error instead.
-    pub fn map(&self, arm: &Arm, q: &[f64], twist_in_camera: &Twist) -> JointCommand {
-        self.try_map(arm, q, twist_in_camera)
-            .unwrap_or_else(|_| JointCommand::zero(arm.dof()))
-    }
-
-    /// [`TwistMapper::map`], with invalid input reported as an error.
+    /// Invalid input (a `q` of the wrong length, non-finite values) is an error.
     pub fn try_map(
         &self,
         arm: &Arm,
@@ -154,91 +132,9 @@ impl TwistMapper {
         let vw = r * twist_in_camera.v;
         let ww = r * twist_in_camera.w;
         let xd = DVector::from_column_slice(&[vw.x, vw.y, vw.z, ww.x, ww.y, ww.z]);
-
-        // Null-space objective: the joint-limit barrier H = Σ r² / (4 (u − q)(q − l)) (r the
-        // range), whose gradient grows as a joint nears a limit; each component is bounded
-        // by the gain so the term never dominates the task through velocity scaling.
-        let q0: Vec<f64> = (0..n)
-            .map(|i| {
-                let l = &limits[i];
-                if !l.is_bounded() || c.null_space_gain == 0.0 {
-                    return 0.0;
-                }
-                let r = l.upper - l.lower;
-                let (du, dl) = ((l.upper - q[i]).max(1e-6), (q[i] - l.lower).max(1e-6));
-                let grad = r * r * (dl - du) / (4.0 * du * du * dl * dl);
-                (-c.null_space_gain * grad / r.max(1e-12))
-                    .clamp(-c.null_space_gain, c.null_space_gain)
-            })
-            .collect();
-
-        let mut locked = vec![false; n];
-        let mut qdot = DVector::zeros(n);
-        let mut lambda = 0.0;
-        for _ in 0..=n {
-            let mut ja = jac.clone();
-            for (i, &lk) in locked.iter().enumerate() {
-                if lk {
-                    ja.column_mut(i).fill(0.0);
-                }
-            }
-            let (task, lam, proj) = dls(&ja, &xd, c);
-            lambda = lam;
-            qdot = task;
-            if n > 6 && c.null_space_gain > 0.0 {
-                let z =
-                    DVector::from_iterator(n, (0..n).map(|i| if locked[i] { 0.0 } else { q0[i] }));
-                let nz = &z - &proj * &z;
-                for i in 0..n {
-                    if !locked[i] {
-                        qdot[i] += nz[i];
-                    }
-                }
-            }
-            let mut changed = false;
-            for i in 0..n {
-                let l = &limits[i];
-                if locked[i] {
-                    qdot[i] = 0.0;
-                    continue;
-                }
-                let near_low = q[i] - l.lower < c.limit_margin_rad && qdot[i] < 0.0;
-                let near_up = l.upper - q[i] < c.limit_margin_rad && qdot[i] > 0.0;
-                if near_low || near_up {
-                    locked[i] = true;
-                    changed = true;
-                }
-            }
-            if !changed {
-                break;
-            }
-        }
-        for i in 0..n {
-            if locked[i] || !qdot[i].is_finite() {
-                qdot[i] = 0.0;
-            }
-        }
-
-        // Uniform scaling: velocity limits and no limit crossing within one command period.
-        let mut scale: f64 = 1.0;
-        for i in 0..n {
-            let l = &limits[i];
-            let v = qdot[i];
-            if v == 0.0 {
-                continue;
-            }
-            let mut cap = l.velocity * c.velocity_fraction;
-            let dist = if v > 0.0 {
-                l.upper - q[i]
-            } else {
-                q[i] - l.lower
-            };
-            if dist.is_finite() {
-                cap = cap.min(dist.max(0.0) / c.command_period);
-            }
-            scale = scale.min(cap / v.abs());
-        }
-        let scale = scale.clamp(0.0, 1.0);
+        let q0 = null_space_objective(limits, q, c);
+        let (mut qdot, lambda, locked) = solve_with_locks(&jac, &xd, q, &q0, limits, c);
+        let scale = limit_scale(&qdot, q, limits, c);
         qdot *= scale;
 
         let xa = &jac * &qdot;
@@ -265,6 +161,122 @@ impl TwistMapper {
             twist_changed: err.is_nan() || err > 1e-6,
         })
     }
+}
+
+/// Null-space velocities away from the joint limits: the negative gradient of the barrier
+/// H = Σ r² / (4 (u − q)(q − l)) (r the range), which grows as a joint nears a limit; each
+/// component is bounded by the gain so the term never dominates the task through velocity
+/// scaling. Zero for unbounded joints or a zero gain.
+fn null_space_objective(limits: &[JointLimits], q: &[f64], c: &MappingConfig) -> Vec<f64> {
+    (0..q.len())
+        .map(|i| {
+            let l = &limits[i];
+            if !l.is_bounded() || c.null_space_gain == 0.0 {
+                return 0.0;
+            }
+            let r = l.upper - l.lower;
+            let (du, dl) = ((l.upper - q[i]).max(1e-6), (q[i] - l.lower).max(1e-6));
+            let grad = r * r * (dl - du) / (4.0 * du * du * dl * dl);
+            (-c.null_space_gain * grad / r.max(1e-12)).clamp(-c.null_space_gain, c.null_space_gain)
+        })
+        .collect()
+}
+
+/// Damped least squares for `xd` (world-frame twist), plus the projected null-space term
+/// `(I − J⁺J) q0` for a redundant arm, repeated with every joint that would move further
+/// into a limit (within the margin) locked, until no new joint locks. Returns the joint
+/// velocities (0 for locked or non-finite entries), the damping used and the locked joints.
+fn solve_with_locks(
+    jac: &DMatrix<f64>,
+    xd: &DVector<f64>,
+    q: &[f64],
+    q0: &[f64],
+    limits: &[JointLimits],
+    c: &MappingConfig,
+) -> (DVector<f64>, f64, Vec<bool>) {
+    let n = q.len();
+    let mut locked = vec![false; n];
+    let mut qdot = DVector::zeros(n);
+    let mut lambda = 0.0;
+    for _ in 0..=n {
+        let mut ja = jac.clone();
+        for (i, &lk) in locked.iter().enumerate() {
+            if lk {
+                ja.column_mut(i).fill(0.0);
+            }
+        }
+        let (task, lam, proj) = dls(&ja, xd, c);
+        lambda = lam;
+        qdot = task;
+        if n > 6 && c.null_space_gain > 0.0 {
+            let z = DVector::from_iterator(n, (0..n).map(|i| if locked[i] { 0.0 } else { q0[i] }));
+            let nz = &z - &proj * &z;
+            for i in 0..n {
+                if !locked[i] {
+                    qdot[i] += nz[i];
+                }
+            }
+        }
+        if !lock_joints_heading_into_limits(&mut qdot, &mut locked, q, limits, c) {
+            break;
+        }
+    }
+    for i in 0..q.len() {
+        if locked[i] || !qdot[i].is_finite() {
+            qdot[i] = 0.0;
+        }
+    }
+    (qdot, lambda, locked)
+}
+
+/// Zero the locked joints of `qdot` and lock every joint within the margin of a limit that
+/// `qdot` moves towards it; true when a joint was newly locked.
+fn lock_joints_heading_into_limits(
+    qdot: &mut DVector<f64>,
+    locked: &mut [bool],
+    q: &[f64],
+    limits: &[JointLimits],
+    c: &MappingConfig,
+) -> bool {
+    let mut changed = false;
+    for i in 0..q.len() {
+        let l = &limits[i];
+        if locked[i] {
+            qdot[i] = 0.0;
+            continue;
+        }
+        let near_low = q[i] - l.lower < c.limit_margin_rad && qdot[i] < 0.0;
+        let near_up = l.upper - q[i] < c.limit_margin_rad && qdot[i] > 0.0;
+        if near_low || near_up {
+            locked[i] = true;
+            changed = true;
+        }
+    }
+    changed
+}
+
+/// The uniform scale in [0, 1] that keeps every joint within its (fractional) velocity limit
+/// and short of its position limits for one command period.
+fn limit_scale(qdot: &DVector<f64>, q: &[f64], limits: &[JointLimits], c: &MappingConfig) -> f64 {
+    let mut scale: f64 = 1.0;
+    for i in 0..q.len() {
+        let l = &limits[i];
+        let v = qdot[i];
+        if v == 0.0 {
+            continue;
+        }
+        let mut cap = l.velocity * c.velocity_fraction;
+        let dist = if v > 0.0 {
+            l.upper - q[i]
+        } else {
+            q[i] - l.lower
+        };
+        if dist.is_finite() {
+            cap = cap.min(dist.max(0.0) / c.command_period);
+        }
+        scale = scale.min(cap / v.abs());
+    }
+    scale.clamp(0.0, 1.0)
 }
 
 /// Damped least squares through the SVD of `j` (6×n): returns the joint velocities, the
@@ -341,7 +353,7 @@ mod tests {
             Vector3::new(0.02, 0.01, -0.03),
             Vector3::new(0.05, 0.0, 0.1),
         );
-        let c = TwistMapper::default().map(&a, &q, &t);
+        let c = TwistMapper::default().try_map(&a, &q, &t).unwrap();
         assert!(!c.saturated && c.damping == 0.0 && c.velocity_scale == 1.0);
         assert!(c.twist_error < 1e-10 && !c.twist_changed);
         assert!(
@@ -354,7 +366,7 @@ mod tests {
         let a = arm("arm6.urdf");
         let q = [0.3, -1.2, 1.4, -1.6, -1.57, 0.2];
         let t = Twist::new(Vector3::new(2.0, 1.0, -3.0), Vector3::new(5.0, 0.0, 10.0));
-        let c = TwistMapper::default().map(&a, &q, &t);
+        let c = TwistMapper::default().try_map(&a, &q, &t).unwrap();
         assert!(c.saturated && c.velocity_scale < 1.0);
         // Achieved twist is the command scaled by velocity_scale.
         let s = c.velocity_scale;
@@ -378,10 +390,12 @@ mod tests {
         // Wrist singularity: wrist_2 = 0 aligns wrist_1 and wrist_3 axes.
         let q = [0.3, -1.2, 1.4, -1.6, 0.0, 0.2];
         let t = Twist::new(Vector3::new(0.0, 0.0, 0.0), Vector3::new(0.1, 0.1, 0.1));
-        let c = TwistMapper::default().map(&a, &q, &t);
+        let c = TwistMapper::default().try_map(&a, &q, &t).unwrap();
         assert!(c.damping > 0.0 && c.twist_changed);
         assert!(c.qdot.iter().all(|v| v.is_finite()));
-        let c2 = TwistMapper::default().map(&a, &[0.3, -1.2, 1.4, -1.6, -1.57, 0.2], &t);
+        let c2 = TwistMapper::default()
+            .try_map(&a, &[0.3, -1.2, 1.4, -1.6, -1.57, 0.2], &t)
+            .unwrap();
         assert_eq!(c2.damping, 0.0);
     }
 
@@ -390,7 +404,9 @@ mod tests {
         let a = arm("arm7.urdf");
         // Joint 1 near its upper limit; zero twist: only the null-space term acts.
         let q = [2.7, -0.4, 0.1, -2.2, 0.1, 1.9, 0.6];
-        let c = TwistMapper::default().map(&a, &q, &Twist::zero());
+        let c = TwistMapper::default()
+            .try_map(&a, &q, &Twist::zero())
+            .unwrap();
         assert!(
             c.qdot[0] < 0.0,
             "joint 1 moves back from its limit: {:?}",
@@ -401,19 +417,19 @@ mod tests {
         assert!(xd.norm() < 1e-9, "camera stays still: {xd}");
         // A 6-DOF arm has no null space: zero twist gives zero motion.
         let a6 = arm("arm6.urdf");
-        let c6 =
-            TwistMapper::default().map(&a6, &[0.3, -1.2, 1.4, -1.6, -1.57, 0.2], &Twist::zero());
+        let c6 = TwistMapper::default()
+            .try_map(&a6, &[0.3, -1.2, 1.4, -1.6, -1.57, 0.2], &Twist::zero())
+            .unwrap();
         assert!(c6.qdot.iter().all(|v| v.abs() < 1e-12));
     }
 
     #[test]
-    fn invalid_input_gives_zero_command_or_error() {
+    fn invalid_input_is_an_error() {
         let a = arm("arm6.urdf");
         let t = Twist::new(Vector3::new(f64::NAN, 0.0, 0.0), Vector3::zeros());
         let m = TwistMapper::default();
         assert!(m.try_map(&a, &[0.0; 6], &t).is_err());
-        let c = m.map(&a, &[0.0; 6], &t);
-        assert!(c.qdot.iter().all(|v| *v == 0.0) && c.saturated);
+        assert!(m.try_map(&a, &[f64::INFINITY; 6], &Twist::zero()).is_err());
         assert!(m.try_map(&a, &[0.0; 5], &Twist::zero()).is_err());
         assert!(TwistMapper::new(MappingConfig {
             command_period: 0.0,

@@ -5,6 +5,7 @@ use super::limits::{self, *};
 use super::sections::*;
 use super::Scenario;
 use crate::na::{Isometry3, Point3};
+use crate::robot::{camera_chain, is_movable};
 use std::path::Path;
 
 /// Collects problems; every check adds at most one problem per key.
@@ -171,15 +172,12 @@ impl Scenario {
             Some(m) => ("robot.camera_mount.parent", m.parent.as_str()),
             None => ("robot.camera_link", robot.camera_link.as_str()),
         };
-        let dof = match movable_joints_to(&model, link) {
-            Ok(n) => Some(n),
-            Err(reason) => {
-                c.add(key, link, reason);
-                None
-            }
+        let Some(chain) = check_camera_chain(c, &model, key, link) else {
+            check_robot_joints(c, robot, &model, &[], None);
+            return None;
         };
-        check_robot_joints(c, robot, &model, link, dof);
-        dof
+        check_robot_joints(c, robot, &model, &chain, Some(chain.len()));
+        Some(chain.len())
     }
 
     fn check_camera(&self, c: &mut Checker) {
@@ -325,25 +323,10 @@ impl Scenario {
                 "must be ≥ 1 (1 = no smoothing)",
             );
         }
-        let pose_like = |c: &mut Checker| {
-            if let (Some(p), Some(s)) = (&d.camera_pose, d.standoff_m) {
-                c.add(
-                    "desired",
-                    (p, s),
-                    "give at most one of `camera_pose` and `standoff_m`",
-                );
-            }
-            if let Some(p) = &d.camera_pose {
-                c.finite_pose("desired.camera_pose", p);
-            }
-            if let Some(s) = d.standoff_m {
-                c.positive("desired.standoff_m", s);
-            }
-        };
         let not_circle = "only used with kind = \"circle\"";
         match d.kind {
             DesiredKind::Pose => {
-                pose_like(c);
+                check_pose_like(c, d);
                 c.unused("desired.radius_m", &d.radius_m, not_circle);
                 c.unused("desired.frequency_hz", &d.frequency_hz, not_circle);
                 c.unused(
@@ -351,77 +334,14 @@ impl Scenario {
                     &d.yaw_amplitude_rad,
                     not_circle,
                 );
-                if !d.waypoints.is_empty() {
-                    c.add(
-                        "desired.waypoints",
-                        d.waypoints.len(),
-                        "only used with kind = \"waypoints\"",
-                    );
-                }
+                refuse_waypoints(c, d);
             }
             DesiredKind::Circle => {
-                pose_like(c);
-                match d.radius_m {
-                    Some(r) => c.positive("desired.radius_m", r),
-                    None => c.add("desired.radius_m", "missing", "kind = \"circle\" needs it"),
-                }
-                match d.frequency_hz {
-                    Some(f) => c.positive("desired.frequency_hz", f),
-                    None => c.add(
-                        "desired.frequency_hz",
-                        "missing",
-                        "kind = \"circle\" needs it",
-                    ),
-                }
-                if let Some(a) = d.yaw_amplitude_rad {
-                    if !(a.is_finite() && a.abs() < std::f64::consts::PI) {
-                        c.add(
-                            "desired.yaw_amplitude_rad",
-                            a,
-                            "must be finite with |A| < π",
-                        );
-                    }
-                }
-                if !d.waypoints.is_empty() {
-                    c.add(
-                        "desired.waypoints",
-                        d.waypoints.len(),
-                        "only used with kind = \"waypoints\"",
-                    );
-                }
+                check_pose_like(c, d);
+                check_circle(c, d);
+                refuse_waypoints(c, d);
             }
-            DesiredKind::Waypoints => {
-                let why = "not used with kind = \"waypoints\"";
-                c.unused("desired.camera_pose", &d.camera_pose, why);
-                c.unused("desired.standoff_m", &d.standoff_m, why);
-                c.unused("desired.radius_m", &d.radius_m, why);
-                c.unused("desired.frequency_hz", &d.frequency_hz, why);
-                c.unused("desired.yaw_amplitude_rad", &d.yaw_amplitude_rad, why);
-                if d.waypoints.is_empty() {
-                    c.add(
-                        "desired.waypoints",
-                        "[]",
-                        "kind = \"waypoints\" needs at least one",
-                    );
-                }
-                let mut prev = f64::NEG_INFINITY;
-                for (i, w) in d.waypoints.iter().enumerate() {
-                    let key = format!("desired.waypoints[{i}]");
-                    if !(w.t.is_finite() && w.t >= 0.0) {
-                        c.add(format!("{key}.t"), w.t, "must be finite and ≥ 0");
-                    } else if w.t <= prev {
-                        c.add(
-                            format!("{key}.t"),
-                            w.t,
-                            format!("must be later than the previous waypoint ({prev} s)"),
-                        );
-                    }
-                    if w.t.is_finite() {
-                        prev = w.t;
-                    }
-                    c.finite_pose(&key, &PoseConfig::new(w.xyz, w.rpy));
-                }
-            }
+            DesiredKind::Waypoints => check_waypoints(c, d),
         }
     }
 
@@ -643,15 +563,10 @@ fn check_robot_joints(
     c: &mut Checker,
     robot: &RobotConfig,
     model: &urdf_rs::Robot,
-    chain_end: &str,
+    chain: &[usize],
     dof: Option<usize>,
 ) {
-    use urdf_rs::JointType as T;
-    let movable = |name: &str| {
-        model.joints.iter().find(|j| {
-            j.name == name && matches!(j.joint_type, T::Revolute | T::Continuous | T::Prismatic)
-        })
-    };
+    let movable = |name: &str| movable_joint(model, name);
     if let Some(h) = &robot.home {
         if !h.iter().all(|x| x.is_finite()) {
             c.add("robot.home", h, "every joint position must be finite");
@@ -695,7 +610,7 @@ fn check_robot_joints(
             }
         }
     }
-    check_fixed_joints(c, robot, model, chain_end);
+    check_fixed_joints(c, robot, model, chain);
 }
 
 /// `robot.fixed_joints`: known movable joints off the camera chain, not mimic joints,
@@ -704,15 +619,9 @@ fn check_fixed_joints(
     c: &mut Checker,
     robot: &RobotConfig,
     model: &urdf_rs::Robot,
-    chain_end: &str,
+    chain: &[usize],
 ) {
-    use urdf_rs::JointType as T;
-    let movable = |name: &str| {
-        model.joints.iter().find(|j| {
-            j.name == name && matches!(j.joint_type, T::Revolute | T::Continuous | T::Prismatic)
-        })
-    };
-    let chain = chain_joints(model, chain_end);
+    let movable = |name: &str| movable_joint(model, name);
     for (name, &v) in &robot.fixed_joints {
         let key = format!("robot.fixed_joints.{name}");
         let Some(j) = movable(name) else {
@@ -726,7 +635,7 @@ fn check_fixed_joints(
             );
             continue;
         };
-        if chain.contains(&j.name.as_str()) {
+        if chain.iter().any(|&ji| model.joints[ji].name == j.name) {
             c.add(
                 &key,
                 v,
@@ -746,55 +655,140 @@ fn check_fixed_joints(
 
 /// The movable joints of the URDF, for messages.
 fn movable_names(model: &urdf_rs::Robot) -> String {
-    use urdf_rs::JointType as T;
     model
         .joints
         .iter()
-        .filter(|j| matches!(j.joint_type, T::Revolute | T::Continuous | T::Prismatic))
+        .filter(|j| is_movable(&j.joint_type))
         .map(|j| j.name.as_str())
         .collect::<Vec<_>>()
         .join(", ")
 }
 
-/// Names of the joints on the path from the root link to `link`.
-fn chain_joints<'a>(model: &'a urdf_rs::Robot, link: &str) -> Vec<&'a str> {
-    let mut out = Vec::new();
-    let mut current = link.to_string();
-    while let Some(j) = model.joints.iter().find(|j| j.child.link == current) {
-        if out.len() > model.joints.len() {
-            break;
-        }
-        out.push(j.name.as_str());
-        current = j.parent.link.clone();
+/// `[desired]` placed like a pose: at most one of `camera_pose` and `standoff_m`, each
+/// valid.
+fn check_pose_like(c: &mut Checker, d: &DesiredConfig) {
+    if let (Some(p), Some(s)) = (&d.camera_pose, d.standoff_m) {
+        c.add(
+            "desired",
+            (p, s),
+            "give at most one of `camera_pose` and `standoff_m`",
+        );
     }
-    out
+    if let Some(p) = &d.camera_pose {
+        c.finite_pose("desired.camera_pose", p);
+    }
+    if let Some(s) = d.standoff_m {
+        c.positive("desired.standoff_m", s);
+    }
 }
 
-/// Count the movable (revolute, continuous, prismatic; non-mimic) joints on the path from
-/// the root link to `link`.
-fn movable_joints_to(model: &urdf_rs::Robot, link: &str) -> Result<usize, String> {
-    if !model.links.iter().any(|l| l.name == link) {
-        let names: Vec<&str> = model.links.iter().map(|l| l.name.as_str()).collect();
-        return Err(format!(
-            "no link named `{link}` in the URDF (links: {})",
-            names.join(", ")
-        ));
+/// `kind = "circle"`: a positive radius and frequency, a yaw amplitude below π.
+fn check_circle(c: &mut Checker, d: &DesiredConfig) {
+    match d.radius_m {
+        Some(r) => c.positive("desired.radius_m", r),
+        None => c.add("desired.radius_m", "missing", "kind = \"circle\" needs it"),
     }
-    let mut count = 0;
-    let mut current = link.to_string();
-    let mut steps = 0;
-    while let Some(j) = model.joints.iter().find(|j| j.child.link == current) {
-        use urdf_rs::JointType as T;
-        if matches!(j.joint_type, T::Revolute | T::Continuous | T::Prismatic) && j.mimic.is_none() {
-            count += 1;
-        }
-        current = j.parent.link.clone();
-        steps += 1;
-        if steps > model.joints.len() {
-            return Err("the URDF's joints form a loop".to_string());
+    match d.frequency_hz {
+        Some(f) => c.positive("desired.frequency_hz", f),
+        None => c.add(
+            "desired.frequency_hz",
+            "missing",
+            "kind = \"circle\" needs it",
+        ),
+    }
+    if let Some(a) = d.yaw_amplitude_rad {
+        if !(a.is_finite() && a.abs() < std::f64::consts::PI) {
+            c.add(
+                "desired.yaw_amplitude_rad",
+                a,
+                "must be finite with |A| < π",
+            );
         }
     }
-    Ok(count)
+}
+
+/// Waypoints are refused unless `kind = "waypoints"`.
+fn refuse_waypoints(c: &mut Checker, d: &DesiredConfig) {
+    if !d.waypoints.is_empty() {
+        c.add(
+            "desired.waypoints",
+            d.waypoints.len(),
+            "only used with kind = \"waypoints\"",
+        );
+    }
+}
+
+/// `kind = "waypoints"`: no pose or circle keys, at least one waypoint, times finite,
+/// non-negative and increasing, poses finite.
+fn check_waypoints(c: &mut Checker, d: &DesiredConfig) {
+    let why = "not used with kind = \"waypoints\"";
+    c.unused("desired.camera_pose", &d.camera_pose, why);
+    c.unused("desired.standoff_m", &d.standoff_m, why);
+    c.unused("desired.radius_m", &d.radius_m, why);
+    c.unused("desired.frequency_hz", &d.frequency_hz, why);
+    c.unused("desired.yaw_amplitude_rad", &d.yaw_amplitude_rad, why);
+    if d.waypoints.is_empty() {
+        c.add(
+            "desired.waypoints",
+            "[]",
+            "kind = \"waypoints\" needs at least one",
+        );
+    }
+    let mut prev = f64::NEG_INFINITY;
+    for (i, w) in d.waypoints.iter().enumerate() {
+        let key = format!("desired.waypoints[{i}]");
+        if !(w.t.is_finite() && w.t >= 0.0) {
+            c.add(format!("{key}.t"), w.t, "must be finite and ≥ 0");
+        } else if w.t <= prev {
+            c.add(
+                format!("{key}.t"),
+                w.t,
+                format!("must be later than the previous waypoint ({prev} s)"),
+            );
+        }
+        if w.t.is_finite() {
+            prev = w.t;
+        }
+        c.finite_pose(&key, &PoseConfig::new(w.xyz, w.rpy));
+    }
+}
+
+/// The camera chain ending at `link` (written at `key`), with a problem for an unknown
+/// link, a loop or a mimic joint on the chain (which the arm refuses).
+fn check_camera_chain(
+    c: &mut Checker,
+    model: &urdf_rs::Robot,
+    key: &str,
+    link: &str,
+) -> Option<Vec<usize>> {
+    let chain = match camera_chain(model, link) {
+        Ok(chain) => chain,
+        Err(reason) => {
+            c.add(key, link, reason.to_string());
+            return None;
+        }
+    };
+    for j in chain.iter().map(|&ji| &model.joints[ji]) {
+        if let Some(m) = &j.mimic {
+            c.add(
+                key,
+                link,
+                format!(
+                    "joint `{}` of the camera chain is a <mimic> joint (follows `{}`): not supported",
+                    j.name, m.joint
+                ),
+            );
+        }
+    }
+    Some(chain)
+}
+
+/// The movable joint of the URDF named `name`.
+fn movable_joint<'a>(model: &'a urdf_rs::Robot, name: &str) -> Option<&'a urdf_rs::Joint> {
+    model
+        .joints
+        .iter()
+        .find(|j| j.name == name && is_movable(&j.joint_type))
 }
 
 impl Scenario {
