@@ -6,8 +6,8 @@ use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use homography_servo::camera::Intrinsics;
 use homography_servo::features::{FeatureConfig, FeatureDetector};
 use homography_servo::na::{Point3, Vector3};
+use homography_servo::pattern::Target;
 use homography_servo::render::{look_at, PixelRect, RenderConfig, Renderer};
-use homography_servo::target::Target;
 
 fn ensure_xdg() {
     if std::env::var_os("XDG_RUNTIME_DIR").is_none() {

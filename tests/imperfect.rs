@@ -9,12 +9,12 @@ use std::path::Path;
 use homography_servo::camera::{Distortion, Intrinsics};
 use homography_servo::features::{FeatureConfig, FeatureDetector};
 use homography_servo::na::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use homography_servo::pattern::{PatternKind, Target};
 use homography_servo::render::{look_at, PixelRect, RenderConfig, Renderer};
 use homography_servo::report::TelemetryRow;
 use homography_servo::scenario::Scenario;
 use homography_servo::sensor::Degradation;
 use homography_servo::sim::runner::{run_scenario, FeatureMode, RunOptions, RunOutput};
-use homography_servo::target::{PatternKind, Target};
 use rand::{Rng, SeedableRng};
 
 /// The lens of the distortion tests: strong barrel distortion (about 14 px at the image

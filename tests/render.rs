@@ -7,8 +7,8 @@ use homography_servo::mesh::TriMesh;
 use homography_servo::na::{
     Isometry3, Matrix3, Point2, Point3, Translation3, UnitQuaternion, Vector3,
 };
+use homography_servo::pattern::{PatternKind, Target};
 use homography_servo::render::{load_png, look_at, save_png, MeshDraw, RenderConfig, Renderer};
-use homography_servo::target::{PatternKind, Target};
 use image::RgbaImage;
 use rand::{Rng, SeedableRng};
 use std::f64::consts::PI;

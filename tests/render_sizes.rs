@@ -7,11 +7,11 @@
 use homography_servo::camera::Intrinsics;
 use homography_servo::features::{FeatureConfig, FeatureDetector, FeatureError};
 use homography_servo::na::{Isometry3, Matrix3, Point2, Point3, Vector3};
+use homography_servo::pattern::{Target, PLANE_COLOR};
 use homography_servo::render::{
     check_texture, look_at, parse_backends, save_png, ImageSizeLimit, PixelRect, RenderConfig,
     RenderError, Renderer,
 };
-use homography_servo::target::{Target, PLANE_COLOR};
 use image::RgbaImage;
 
 fn renderer(width: u32, height: u32) -> Renderer {

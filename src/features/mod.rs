@@ -38,7 +38,7 @@ pub mod persp;
 pub mod size;
 
 use crate::na::{Matrix3, Point2};
-use crate::target::Target;
+use crate::pattern::Target;
 use blob::{luma_u8, measure, BlobStats, Measured};
 use image::{GrayImage, Luma, RgbaImage};
 use imageproc::region_labelling::{connected_components, Connectivity};

@@ -13,7 +13,7 @@
 //! tilted view relative to the layout's span, so the limit allows twice that radius.
 
 use crate::camera::Intrinsics;
-use crate::target::Target;
+use crate::pattern::Target;
 
 /// Smallest dot radius (pixels) the detector accepts by default.
 pub const MIN_DOT_RADIUS_PX: f64 = 2.0;

@@ -6,7 +6,7 @@ use super::{backends_from_env, ImageSizeLimit, RenderConfig, RenderError};
 use crate::camera::Distortion;
 use crate::mesh::TriMesh;
 use crate::na::Vector3;
-use crate::target::Target;
+use crate::pattern::Target;
 use image::RgbaImage;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
@@ -78,7 +78,7 @@ struct TextureKey {
     size_m: f64,
     dot_radius_m: f64,
     margin_m: f64,
-    pattern: crate::target::PatternKind,
+    pattern: crate::pattern::PatternKind,
     path: Option<std::path::PathBuf>,
 }
 
@@ -638,7 +638,7 @@ fn dots_uniform(target: &Target) -> DotsUniform {
     };
     let mut u = DotsUniform {
         count: [0; 4],
-        plane_color: rgb(crate::target::PLANE_COLOR),
+        plane_color: rgb(crate::pattern::PLANE_COLOR),
         geom: [[0.0; 4]; MAX_DOTS],
         color: [[0.0; 4]; MAX_DOTS],
     };

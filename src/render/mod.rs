@@ -92,7 +92,7 @@ pub enum RenderError {
     NoTarget,
     /// The target description or its texture is unusable.
     #[error(transparent)]
-    Target(#[from] crate::target::TargetError),
+    Target(#[from] crate::pattern::TargetError),
     /// wgpu reported a validation or out-of-memory error.
     #[error("GPU error: {0}")]
     Gpu(String),
@@ -148,7 +148,7 @@ pub struct RenderConfig {
     /// the analytic path is also the faster one on llvmpipe. A target with `texture_path`
     /// always uses its texture.
     ///
-    /// [`Target::texture`]: crate::target::Target::texture
+    /// [`Target::texture`]: crate::pattern::Target::texture
     pub analytic_dots: bool,
     /// Clear colour (linear RGBA) where nothing is drawn.
     pub background: [f32; 4],
@@ -334,7 +334,7 @@ pub fn backends_from_env() -> Result<Option<wgpu::Backends>, RenderError> {
 pub fn check_texture(path: impl AsRef<Path>) -> Result<(u32, u32), RenderError> {
     let path = path.as_ref();
     let err = |msg: String| {
-        RenderError::Target(crate::target::TargetError::Texture {
+        RenderError::Target(crate::pattern::TargetError::Texture {
             path: path.to_path_buf(),
             msg,
         })

@@ -307,25 +307,25 @@ pub fn default_target_pose() -> PoseConfig {
 impl TargetConfig {
     /// The world target this section describes (the renderer's and the detector's model;
     /// a relative texture path is resolved against `base_dir`).
-    pub fn to_target(&self, base_dir: &std::path::Path) -> crate::target::Target {
-        crate::target::Target {
+    pub fn to_target(&self, base_dir: &std::path::Path) -> crate::pattern::Target {
+        crate::pattern::Target {
             pose: self.pose.to_isometry(),
             size_m: self.size_m,
             dot_radius_m: self.dot_radius_m,
             pattern: match self.pattern {
-                TargetPattern::FourDots => crate::target::PatternKind::FourDots,
-                TargetPattern::Grid3x3 => crate::target::PatternKind::Grid3x3,
+                TargetPattern::FourDots => crate::pattern::PatternKind::FourDots,
+                TargetPattern::Grid3x3 => crate::pattern::PatternKind::Grid3x3,
             },
             texture_path: self
                 .texture
                 .as_ref()
                 .map(|p| super::Scenario::resolve_path(base_dir, p)),
-            ..crate::target::Target::default()
+            ..crate::pattern::Target::default()
         }
     }
 
     /// Dot centres in the target frame (z = 0), in feature order (feature 0 is the paper's
-    /// O_1), as [`crate::target::Target::dots`] lays them out.
+    /// O_1), as [`crate::pattern::Target::dots`] lays them out.
     pub fn dot_centres(&self) -> Vec<[f64; 3]> {
         self.to_target(std::path::Path::new("."))
             .dots()

@@ -13,8 +13,8 @@
 use crate::camera::{Distortion, Intrinsics};
 use crate::features::{FeatureConfig, FeatureDetector};
 use crate::na::{Isometry3, Point2};
+use crate::pattern::Target;
 use crate::render::{PixelRect, RenderConfig, RenderError, Renderer};
-use crate::target::Target;
 
 use super::runner::RunError;
 use super::source::{FeatureLoss, FeatureSource};

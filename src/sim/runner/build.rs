@@ -7,11 +7,11 @@ use crate::camera::Intrinsics;
 use crate::control::{EstimatorConfig, Gains, RegressorForm, ServoConfig};
 use crate::homography::{EstimateOptions, NormalTrackerConfig};
 use crate::na::{Isometry3, Vector3};
+use crate::pattern::Target;
 use crate::robot::{Arm, CameraMount, LimitOverride, MappingConfig, PhysicsConfig, RobotError};
 use crate::scenario::{EstimatorForm, InitialDepth, ReferenceKind, Scenario};
 use crate::sim::arm::{ArmLoopConfig, InitialCondition};
 use crate::sim::{CameraModel, DesiredMotion, FreeFlyingConfig};
-use crate::target::Target;
 
 use super::RunError;
 

@@ -18,12 +18,12 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use crate::outcome::StageTimes;
+use crate::pattern::Target;
 use crate::render::RenderError;
 use crate::report::{save_png_atomic, ReportError, Summary, TelemetryRow};
 use crate::robot::RobotError;
 use crate::scenario::{Scenario, ScenarioError, SimMode};
 use crate::sensor::Degradation;
-use crate::target::Target;
 
 pub use build::{arm_loop_config, free_flying_config, intrinsics_of, load_arm, target_of};
 use build::{desired_of, initial_camera_pose, reference_pose};
@@ -87,7 +87,7 @@ pub enum RunError {
     },
     /// The target pattern is invalid.
     #[error("[target]")]
-    Target(#[source] crate::target::TargetError),
+    Target(#[source] crate::pattern::TargetError),
     /// The dot detector cannot be configured.
     #[error("feature detector")]
     Detector(#[source] crate::features::FeatureError),

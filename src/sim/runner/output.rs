@@ -8,13 +8,13 @@ use std::time::Instant;
 
 use crate::na::Isometry3;
 use crate::outcome::{Stage, Stop, StopReason};
+use crate::pattern::Target;
 use crate::report::{
     save_png_atomic, write_standard_plots, OutDir, PlotInputs, PlotOptions, ReportError, Summary,
     SummaryInputs, TelemetryRow, TelemetryWriter,
 };
 use crate::scenario::Scenario;
 use crate::sim::{FrameEvent, RunObserver, RunOutcome};
-use crate::target::Target;
 
 use super::outside::{outside_view_of, render_outside_view, scene_points, ArmSnapshot};
 use super::{intrinsics_of, RenderedFeatures, RunError, RunOptions, RunOutput};

@@ -8,10 +8,10 @@ use std::sync::Arc;
 use crate::camera::Intrinsics;
 use crate::mesh::TriMesh;
 use crate::na::{Isometry3, Point3, Vector3};
+use crate::pattern::Target;
 use crate::render::{look_at, MeshDraw, Renderer};
 use crate::robot::{Arm, VisualInstance};
 use crate::scenario::Scenario;
-use crate::target::Target;
 
 use super::RunError;
 

@@ -1,4 +1,5 @@
-//! The planar target: dot patterns and their texture.
+//! The printed pattern of the planar target: its dots, their layout and colours, and its
+//! texture; [`Target`] is the pattern placed in the world.
 //!
 //! # Geometry
 //! The target frame is given by [`Target::pose`] (target frame in the world). The target is
