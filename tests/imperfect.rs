@@ -355,5 +355,9 @@ fn dropped_frames_delay_but_do_not_stop_convergence() {
     );
     assert!(dropped.summary.converged);
     assert!(dropped.summary.frames_dropped > dropped.rows.len() / 5);
+    // The motion of dropped frames is carried into the next interval the estimator sees,
+    // so the depth is still identified.
+    let depth = dropped.summary.depth_relative_error.unwrap();
+    assert!(depth < 0.01, "depth error {depth} with dropped frames");
     assert!(t1.is_some() && t0.is_some());
 }

@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use crate::camera::Intrinsics;
 use crate::control::{RealisedMotion, ServoError, ServoOutput, VisualServo};
+use crate::geometry::Twist;
 use crate::na::{Isometry3, Point2, Point3, Vector3};
 use crate::outcome::{ConvergenceMonitor, Stage, StageTimes, Stop, StopCriteria, StopReason};
 use crate::report::TelemetryRow;
@@ -89,6 +90,9 @@ pub(crate) struct LoopCore {
     lost_frames: usize,
     initial_translation_mm: Option<f64>,
     monitor: ConvergenceMonitor,
+    /// The realised motion over frames whose images were lost, carried into the next
+    /// processed image's interval.
+    carried: Twist,
     /// The last successful pipeline output (for the final reconstruction).
     pub last_out: Option<ServoOutput>,
     /// Wall time of the stages this core runs.
@@ -108,6 +112,7 @@ impl LoopCore {
             lost_frames: 0,
             initial_translation_mm: None,
             monitor: ConvergenceMonitor::new(criteria),
+            carried: Twist::zero(),
             last_out: None,
             times: StageTimes::default(),
         }
@@ -158,13 +163,22 @@ impl LoopCore {
         if self.queue.len() <= self.latency {
             return Ok(None);
         }
-        let Some((t_img, observed, realised)) = self.queue.pop_front() else {
+        let Some((t_img, observed, mut realised)) = self.queue.pop_front() else {
             return Ok(None);
         };
         let pixels = match observed {
             Ok(px) => px,
-            Err(loss) => return self.lost(t_img, loss).map(|_| None),
+            Err(loss) => {
+                // The motion of a frame without features belongs to the next processed
+                // interval: the estimator integrates between the images it sees.
+                self.carried.v += realised.twist_integral.v;
+                self.carried.w += realised.twist_integral.w;
+                return self.lost(t_img, loss).map(|_| None);
+            }
         };
+        realised.twist_integral.v += self.carried.v;
+        realised.twist_integral.w += self.carried.w;
+        self.carried = Twist::zero();
         self.lost_frames = 0;
         row.features = pixels.iter().map(|p| Some([p.x, p.y])).collect();
         row.features_valid = true;
