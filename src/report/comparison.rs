@@ -1,7 +1,9 @@
 //! The comparison of control laws on one scenario: `comparison.csv`, `comparison.md` (one
 //! row per law) and plots overlaying the laws, one colour per law.
 
-use super::plots::{colour, draw_legend, draw_line, log_span, render, s, span, FAMILY};
+use super::plots::{
+    colour, draw_legend, draw_line, image_plane_chart, log_span, render, s, span, FAMILY,
+};
 use super::telemetry::TelemetryRow;
 use super::{write_atomic, PlotOptions, ReportError};
 use plotters::prelude::*;
@@ -269,24 +271,8 @@ pub fn plot_law_features(
 ) -> Result<(), ReportError> {
     let (w, h) = (image_size.0.max(1) as f64, image_size.1.max(1) as f64);
     render(path, opts, |root, text| {
-        let mut b = ChartBuilder::on(root);
-        b.margin(15);
-        if text {
-            b.caption("feature trajectories (image plane)", (FAMILY, 20))
-                .x_label_area_size(40)
-                .y_label_area_size(60);
-        }
-        let mut chart = b
-            .build_cartesian_2d(-0.5..w - 0.5, h - 0.5..-0.5)
-            .map_err(s)?;
-        let mut mesh = chart.configure_mesh();
-        if text {
-            mesh.x_desc("u [px]").y_desc("v [px]");
-        } else {
-            mesh.x_label_formatter(&|_| String::new())
-                .y_label_formatter(&|_| String::new());
-        }
-        mesh.draw().map_err(s)?;
+        let mut chart =
+            image_plane_chart(root, "feature trajectories (image plane)", (w, h), text)?;
         for (i, tr) in traces.iter().enumerate() {
             let n = tr.rows.iter().map(|r| r.features.len()).max().unwrap_or(0);
             for f in 0..n {

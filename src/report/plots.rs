@@ -172,6 +172,42 @@ fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
+/// A chart of the image plane of a `w` × `h` camera (pixel centres at integers, v growing
+/// downwards as in the image), with its mesh drawn: the feature-path plots share it.
+pub(super) fn image_plane_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    caption: &str,
+    (w, h): (f64, f64),
+    text: bool,
+) -> Result<
+    ChartContext<
+        'a,
+        BitMapBackend<'b>,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    String,
+> {
+    let mut b = ChartBuilder::on(root);
+    b.margin(15);
+    if text {
+        b.caption(caption, (FAMILY, 22))
+            .x_label_area_size(40)
+            .y_label_area_size(60);
+    }
+    let mut chart = b
+        .build_cartesian_2d(-0.5..w - 0.5, h - 0.5..-0.5)
+        .map_err(s)?;
+    let mut mesh = chart.configure_mesh();
+    if text {
+        mesh.x_desc("u [px]").y_desc("v [px]");
+    } else {
+        mesh.x_label_formatter(&|_| String::new())
+            .y_label_formatter(&|_| String::new());
+    }
+    mesh.draw().map_err(s)?;
+    Ok(chart)
+}
+
 /// The legend box, in the style every plot uses.
 pub(super) fn draw_legend<'a, DB, CT>(
     chart: &mut ChartContext<'a, DB, CT>,
@@ -456,25 +492,7 @@ pub fn plot_feature_paths(
     let (w, h) = (image_size.0.max(1) as f64, image_size.1.max(1) as f64);
     let n = rows.iter().map(|r| r.features.len()).max().unwrap_or(0);
     render(path, opts, |root, text| {
-        let mut b = ChartBuilder::on(root);
-        b.margin(15);
-        if text {
-            b.caption("feature paths (image plane)", (FAMILY, 22))
-                .x_label_area_size(40)
-                .y_label_area_size(60);
-        }
-        // v grows downwards, as in the image.
-        let mut chart = b
-            .build_cartesian_2d(-0.5..w - 0.5, h - 0.5..-0.5)
-            .map_err(s)?;
-        let mut mesh = chart.configure_mesh();
-        if text {
-            mesh.x_desc("u [px]").y_desc("v [px]");
-        } else {
-            mesh.x_label_formatter(&|_| String::new())
-                .y_label_formatter(&|_| String::new());
-        }
-        mesh.draw().map_err(s)?;
+        let mut chart = image_plane_chart(root, "feature paths (image plane)", (w, h), text)?;
         for i in 0..n {
             let c = colour(i);
             let pts: Vec<(f64, f64)> = rows
