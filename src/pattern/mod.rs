@@ -77,6 +77,31 @@ pub enum TargetError {
     },
 }
 
+/// Why the target is not wholly in view of a camera ([`Target::check_in_view`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum NotInView {
+    /// The camera is on the unprinted side of the plane.
+    #[error("the camera is behind the target plane (it faces target +z)")]
+    BehindPlane,
+    /// A dot centre is behind the camera.
+    #[error("dot {0} is behind the camera")]
+    BehindCamera(usize),
+    /// A dot centre projects outside the image.
+    #[error("dot {dot} projects to ({u:.1}, {v:.1}), outside the {width}x{height} image")]
+    OutsideImage {
+        /// The dot.
+        dot: usize,
+        /// Its pixel u.
+        u: f64,
+        /// Its pixel v.
+        v: f64,
+        /// Image width.
+        width: u32,
+        /// Image height.
+        height: u32,
+    },
+}
+
 /// The planar target carrying the dots.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Target {
@@ -193,6 +218,38 @@ impl Target {
                 })
                 .collect(),
         }
+    }
+
+    /// Whether a camera with intrinsics `intr` at pose `t_wc` sees every dot centre: on the
+    /// printed side of the plane, in front of the camera, inside the image. The one
+    /// visibility check of the crate (`check`, scenario validation and the runner use it).
+    pub fn check_in_view(
+        &self,
+        intr: &crate::camera::Intrinsics,
+        t_wc: &Isometry3<f64>,
+    ) -> Result<(), NotInView> {
+        let cam_in_target = self
+            .pose
+            .inverse_transform_point(&Point3::from(t_wc.translation.vector));
+        if !(cam_in_target.z > 0.0) {
+            return Err(NotInView::BehindPlane);
+        }
+        for (dot, d) in self.dot_centers_world().iter().enumerate() {
+            match intr.project_world(t_wc, d) {
+                Some(p) if intr.contains(&p, 0.0) => {}
+                Some(p) => {
+                    return Err(NotInView::OutsideImage {
+                        dot,
+                        u: p.x,
+                        v: p.y,
+                        width: intr.width,
+                        height: intr.height,
+                    })
+                }
+                None => return Err(NotInView::BehindCamera(dot)),
+            }
+        }
+        Ok(())
     }
 
     /// Dot centres in the world frame, in id order.
@@ -321,6 +378,39 @@ fn disc_coverage(x: f64, y: f64, texel: f64, d: &Dot) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn in_view_behind_the_plane_behind_the_camera_and_outside_the_image() {
+        use crate::camera::Intrinsics;
+        use crate::na::{Translation3, UnitQuaternion, Vector3};
+        let target = Target::default();
+        let a = Intrinsics::centered(800.0, 640, 480);
+        // 0.5 m along the target's +z, looking back at it (optical z = target −z).
+        let facing = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+        let front = target.pose
+            * crate::na::Isometry3::from_parts(Translation3::new(0.0, 0.0, 0.5), facing);
+        assert_eq!(target.check_in_view(&a, &front), Ok(()));
+        let behind_plane = target.pose
+            * crate::na::Isometry3::from_parts(Translation3::new(0.0, 0.0, -0.5), facing);
+        assert_eq!(
+            target.check_in_view(&a, &behind_plane),
+            Err(NotInView::BehindPlane)
+        );
+        let away = target.pose
+            * crate::na::Isometry3::from_parts(
+                Translation3::new(0.0, 0.0, 0.5),
+                UnitQuaternion::identity(),
+            );
+        assert!(matches!(
+            target.check_in_view(&a, &away),
+            Err(NotInView::BehindCamera(0))
+        ));
+        let narrow = Intrinsics::centered(8000.0, 640, 480);
+        assert!(matches!(
+            target.check_in_view(&narrow, &front),
+            Err(NotInView::OutsideImage { .. })
+        ));
+    }
 
     #[test]
     fn four_dots_layout_and_colours_are_distinct() {

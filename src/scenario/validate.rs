@@ -99,7 +99,7 @@ impl Scenario {
             self.check_windows(&mut c);
         }
         if c.problems.is_empty() {
-            self.check_visibility(&mut c);
+            self.check_visibility(&mut c, base_dir);
         }
         if c.problems.is_empty() {
             Ok(())
@@ -483,45 +483,12 @@ impl Scenario {
 
     /// Every dot must be in front of the camera, on the printed side of the target, and
     /// inside the image, for every camera pose known before the run.
-    fn check_visibility(&self, c: &mut Checker) {
+    fn check_visibility(&self, c: &mut Checker, base_dir: &Path) {
         let a = self.camera.intrinsics();
-        let target = self.target.pose.to_isometry();
-        let dots: Vec<Point3<f64>> = self
-            .target
-            .dot_centres()
-            .iter()
-            .map(|d| target * Point3::new(d[0], d[1], d[2]))
-            .collect();
+        let target = self.target.to_target(base_dir);
         let check = |c: &mut Checker, key: &str, what: String, cam: &Isometry3<f64>| {
-            let cam_in_target =
-                target.inverse_transform_point(&Point3::from(cam.translation.vector));
-            if cam_in_target.z <= 0.0 {
-                c.add(
-                    key,
-                    what,
-                    "the camera is behind the target plane (it faces target +z)",
-                );
-                return;
-            }
-            for (i, d) in dots.iter().enumerate() {
-                match a.project_world(cam, d) {
-                    Some(p) if a.contains(&p, 0.0) => {}
-                    Some(p) => {
-                        c.add(
-                            key,
-                            what,
-                            format!(
-                                "dot {i} projects to ({:.1}, {:.1}), outside the {}x{} image",
-                                p.x, p.y, a.width, a.height
-                            ),
-                        );
-                        return;
-                    }
-                    None => {
-                        c.add(key, what, format!("dot {i} is behind the camera"));
-                        return;
-                    }
-                }
+            if let Err(why) = target.check_in_view(&a, cam) {
+                c.add(key, what, why.to_string());
             }
         };
         let mut poses: Vec<(&str, Isometry3<f64>)> = Vec::new();

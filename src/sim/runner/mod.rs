@@ -33,7 +33,7 @@ pub use outside::{
 };
 pub use reach::describe_joints;
 
-use super::arm::{run_arm, FeatureSource, ProjectedFeatures};
+use super::arm::{run_arm, ProjectedFeatures};
 pub use super::rendered::RenderedFeatures;
 use super::rendered::{NoisyRendered, ProjectedNoise};
 use super::{run_free_flying_observed, RunOutcome, SimError};
@@ -181,11 +181,12 @@ pub fn check_scenario(s: &Scenario, base_dir: &Path) -> Result<Vec<String>, RunE
         ("desired (t = 0)", desired.pose_at(0.0)),
         ("desired (end)", desired.pose_at(dur)),
     ] {
-        let mut proj = ProjectedFeatures::new(intr, points.clone(), 0.0, 0);
-        proj.observe(&pose).map_err(|e| RunError::NotInView {
-            which,
-            reason: e.reason,
-        })?;
+        target
+            .check_in_view(&intr, &pose)
+            .map_err(|e| RunError::NotInView {
+                which,
+                reason: e.to_string(),
+            })?;
     }
     notes.push(format!(
         "target in view of the reference, initial and desired cameras ({} features)",
