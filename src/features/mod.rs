@@ -613,134 +613,16 @@ impl FeatureDetector {
     /// Identity assignment over the candidates (see the module doc); errors for anything
     /// missing or doubtful.
     fn assign(&self, model: &Model, cands: &[Candidate]) -> Result<Vec<Candidate>, FeatureError> {
-        let n = model.n();
-        let mut by_id: Vec<Option<Candidate>> = vec![None; n];
-        let mut shared: Vec<&Candidate> = Vec::new();
-        for c in cands.iter().filter(|c| c.kind == Kind::Dot) {
-            let Some(k) = c.class else { continue };
-            let ids = &model.classes[k].1;
-            if ids.len() == 1 {
-                let id = ids[0];
-                if by_id[id].is_some() {
-                    return Err(FeatureError::Ambiguous {
-                        ids: vec![id],
-                        reason: "two dot-like blobs have this dot's colour".into(),
-                    });
-                }
-                by_id[id] = Some(*c);
-            } else {
-                shared.push(c);
-            }
-        }
-        // Homography from the uniquely identified dots, for shared colours and error reports.
-        let h = {
-            let (src, dst): (Vec<_>, Vec<_>) = by_id
-                .iter()
-                .enumerate()
-                .filter_map(|(id, c)| {
-                    c.map(|c| {
-                        (
-                            model.centers[id],
-                            Point2::new(c.m.centroid[0], c.m.centroid[1]),
-                        )
-                    })
-                })
-                .unzip();
-            persp::fit_homography(&src, &dst)
-        };
+        let (mut by_id, shared) = assign_unique(model, cands)?;
+        let h = unique_homography(model, &by_id);
         if !shared.is_empty() {
-            let Some(h) = h else {
-                let ids: Vec<usize> = shared
-                    .iter()
-                    .filter_map(|c| c.class)
-                    .flat_map(|k| model.classes[k].1.clone())
-                    .collect();
-                return Err(FeatureError::Ambiguous {
-                    ids,
-                    reason: "too few uniquely coloured dots to place the others".into(),
-                });
-            };
-            let pred: Vec<Option<Point2<f64>>> =
-                model.centers.iter().map(|c| persp::apply(&h, c)).collect();
-            let spacing = min_spacing(&pred);
-            for c in shared {
-                let k = c.class.unwrap_or(0);
-                let p = Point2::new(c.m.centroid[0], c.m.centroid[1]);
-                let best = model.classes[k]
-                    .1
-                    .iter()
-                    .filter_map(|&id| pred[id].map(|q| ((q - p).norm(), id)))
-                    .min_by(|a, b| a.0.total_cmp(&b.0));
-                match best {
-                    Some((d, id)) if d < 0.3 * spacing && by_id[id].is_none() => {
-                        by_id[id] = Some(*c)
-                    }
-                    _ => {
-                        return Err(FeatureError::Ambiguous {
-                            ids: model.classes[k].1.clone(),
-                            reason: format!(
-                                "a blob at ({:.1}, {:.1}) matches no free dot of its colour",
-                                p.x, p.y
-                            ),
-                        })
-                    }
-                }
-            }
+            place_shared(model, &shared, h.as_ref(), &mut by_id)?;
         }
-        let missing: Vec<usize> = (0..n).filter(|&id| by_id[id].is_none()).collect();
+        let missing: Vec<usize> = (0..model.n()).filter(|&id| by_id[id].is_none()).collect();
         if missing.is_empty() {
             return Ok(by_id.into_iter().flatten().collect());
         }
-        // Explain the missing dots.
-        for c in cands.iter().filter(|c| c.kind == Kind::Partial) {
-            let Some(k) = c.class else { continue };
-            let ids: Vec<usize> = model.classes[k]
-                .1
-                .iter()
-                .copied()
-                .filter(|id| missing.contains(id))
-                .collect();
-            if ids.is_empty() {
-                continue;
-            }
-            let id = if ids.len() == 1 {
-                ids[0]
-            } else if let Some(h) = h {
-                let p = Point2::new(c.m.centroid[0], c.m.centroid[1]);
-                *ids.iter()
-                    .min_by(|&&a, &&b| {
-                        let da = persp::apply(&h, &model.centers[a]).map(|q| (q - p).norm());
-                        let db = persp::apply(&h, &model.centers[b]).map(|q| (q - p).norm());
-                        da.unwrap_or(f64::INFINITY)
-                            .total_cmp(&db.unwrap_or(f64::INFINITY))
-                    })
-                    .unwrap_or(&ids[0])
-            } else {
-                ids[0]
-            };
-            return Err(FeatureError::PartlyVisible { id });
-        }
-        // A non-round or oversized blob as dark as the dots: dots merged together.
-        if let Some(c) = cands
-            .iter()
-            .filter(|c| c.kind == Kind::Irregular && c.m.core_luma <= model.max_dot_luma + 25.0)
-            .max_by(|a, b| a.m.area.total_cmp(&b.m.area))
-        {
-            return Err(FeatureError::Merged {
-                ids: missing,
-                area_px: c.m.area,
-            });
-        }
-        if cands
-            .iter()
-            .any(|c| c.kind == Kind::Dot && c.class.is_none())
-        {
-            return Err(FeatureError::Ambiguous {
-                ids: missing,
-                reason: "a dot-like blob has a colour matching no dot".into(),
-            });
-        }
-        Err(FeatureError::Lost { ids: missing })
+        Err(explain_missing(model, cands, h.as_ref(), missing))
     }
 
     /// Bias correction and the output record.
@@ -972,6 +854,149 @@ fn min_spacing(pred: &[Option<Point2<f64>>]) -> f64 {
         }
     }
     best
+}
+
+/// Dots whose colour only one dot has, by id, and the dot-like candidates whose colour
+/// several dots share.
+fn assign_unique<'c>(
+    model: &Model,
+    cands: &'c [Candidate],
+) -> Result<(Vec<Option<Candidate>>, Vec<&'c Candidate>), FeatureError> {
+    let mut by_id: Vec<Option<Candidate>> = vec![None; model.n()];
+    let mut shared: Vec<&Candidate> = Vec::new();
+    for c in cands.iter().filter(|c| c.kind == Kind::Dot) {
+        let Some(k) = c.class else { continue };
+        let ids = &model.classes[k].1;
+        if ids.len() == 1 {
+            let id = ids[0];
+            if by_id[id].is_some() {
+                return Err(FeatureError::Ambiguous {
+                    ids: vec![id],
+                    reason: "two dot-like blobs have this dot's colour".into(),
+                });
+            }
+            by_id[id] = Some(*c);
+        } else {
+            shared.push(c);
+        }
+    }
+    Ok((by_id, shared))
+}
+
+/// The homography from the layout to the image fitted to the dots identified so far.
+fn unique_homography(model: &Model, by_id: &[Option<Candidate>]) -> Option<Matrix3<f64>> {
+    let (src, dst): (Vec<_>, Vec<_>) = by_id
+        .iter()
+        .enumerate()
+        .filter_map(|(id, c)| {
+            c.map(|c| {
+                (
+                    model.centers[id],
+                    Point2::new(c.m.centroid[0], c.m.centroid[1]),
+                )
+            })
+        })
+        .unzip();
+    persp::fit_homography(&src, &dst)
+}
+
+/// Give each shared-colour candidate the free dot of its colour that the homography puts
+/// nearest (within 0.3 of the dot spacing).
+fn place_shared(
+    model: &Model,
+    shared: &[&Candidate],
+    h: Option<&Matrix3<f64>>,
+    by_id: &mut [Option<Candidate>],
+) -> Result<(), FeatureError> {
+    let Some(h) = h else {
+        let ids: Vec<usize> = shared
+            .iter()
+            .filter_map(|c| c.class)
+            .flat_map(|k| model.classes[k].1.clone())
+            .collect();
+        return Err(FeatureError::Ambiguous {
+            ids,
+            reason: "too few uniquely coloured dots to place the others".into(),
+        });
+    };
+    let pred: Vec<Option<Point2<f64>>> = model.centers.iter().map(|c| persp::apply(h, c)).collect();
+    let spacing = min_spacing(&pred);
+    for c in shared {
+        let k = c.class.unwrap_or(0);
+        let p = Point2::new(c.m.centroid[0], c.m.centroid[1]);
+        let best = model.classes[k]
+            .1
+            .iter()
+            .filter_map(|&id| pred[id].map(|q| ((q - p).norm(), id)))
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        match best {
+            Some((d, id)) if d < 0.3 * spacing && by_id[id].is_none() => by_id[id] = Some(**c),
+            _ => {
+                return Err(FeatureError::Ambiguous {
+                    ids: model.classes[k].1.clone(),
+                    reason: format!(
+                        "a blob at ({:.1}, {:.1}) matches no free dot of its colour",
+                        p.x, p.y
+                    ),
+                })
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Why the `missing` dots were not found: partly visible, merged, of an unknown colour,
+/// or lost.
+fn explain_missing(
+    model: &Model,
+    cands: &[Candidate],
+    h: Option<&Matrix3<f64>>,
+    missing: Vec<usize>,
+) -> FeatureError {
+    for c in cands.iter().filter(|c| c.kind == Kind::Partial) {
+        let Some(k) = c.class else { continue };
+        let ids: Vec<usize> = model.classes[k]
+            .1
+            .iter()
+            .copied()
+            .filter(|id| missing.contains(id))
+            .collect();
+        if ids.is_empty() {
+            continue;
+        }
+        let p = Point2::new(c.m.centroid[0], c.m.centroid[1]);
+        let distance = |id: usize| {
+            h.and_then(|h| persp::apply(h, &model.centers[id]))
+                .map_or(f64::INFINITY, |q| (q - p).norm())
+        };
+        let id = ids
+            .iter()
+            .copied()
+            .min_by(|&a, &b| distance(a).total_cmp(&distance(b)))
+            .unwrap_or(ids[0]);
+        return FeatureError::PartlyVisible { id };
+    }
+    // A non-round or oversized blob as dark as the dots: dots merged together.
+    if let Some(c) = cands
+        .iter()
+        .filter(|c| c.kind == Kind::Irregular && c.m.core_luma <= model.max_dot_luma + 25.0)
+        .max_by(|a, b| a.m.area.total_cmp(&b.m.area))
+    {
+        return FeatureError::Merged {
+            ids: missing,
+            area_px: c.m.area,
+        };
+    }
+    if cands
+        .iter()
+        .any(|c| c.kind == Kind::Dot && c.class.is_none())
+    {
+        return FeatureError::Ambiguous {
+            ids: missing,
+            reason: "a dot-like blob has a colour matching no dot".into(),
+        };
+    }
+    FeatureError::Lost { ids: missing }
 }
 
 #[cfg(test)]
