@@ -377,54 +377,7 @@ pub fn read_telemetry_csv(path: impl AsRef<Path>) -> Result<Telemetry, ReportErr
             path,
             line_no,
         };
-        let t = c.num()?;
-        let e_v = to3(&c.vec(3)?);
-        let e_omega = to3(&c.vec(3)?);
-        let twist_cmd = to6(&c.vec(6)?);
-        let twist_real = to6(&c.vec(6)?);
-        let zl = c.vec(2)?;
-        let q = c.vec(dof)?;
-        let qd = c.vec(dof)?;
-        let flags = c.vec(4)?;
-        let mut features = Vec::with_capacity(n_features);
-        for _ in 0..n_features {
-            let u = c.opt()?;
-            let v = c.opt()?;
-            features.push(match (u, v) {
-                (Some(u), Some(v)) => Some([u, v]),
-                _ => None,
-            });
-        }
-        let truth = c.vec(3)?;
-        let image_error_px = c.nan()?;
-        let reconstruction_error_mm = (0..n_features)
-            .map(|_| c.nan())
-            .collect::<Result<Vec<_>, _>>()?;
-        let est = (0..3).map(|_| c.nan()).collect::<Result<Vec<_>, _>>()?;
-        let cam = c.vec(3)?;
-        rows.push(TelemetryRow {
-            t,
-            e_v,
-            e_omega,
-            twist_cmd,
-            twist_real,
-            z_hat: zl[0],
-            lambda_z: zl[1],
-            q,
-            qd,
-            position_limited: flags[0] != 0.0,
-            velocity_saturated: flags[1] != 0.0,
-            damped: flags[2] != 0.0,
-            features_valid: flags[3] != 0.0,
-            features,
-            translation_error_mm: truth[0],
-            rotation_error_deg: truth[1],
-            depth_true: truth[2],
-            image_error_px,
-            reconstruction_error_mm,
-            camera_in_reference_estimate: to3(&est),
-            camera_in_reference: to3(&cam),
-        });
+        rows.push(c.row(dof, n_features)?);
     }
     Ok(Telemetry {
         dof,
@@ -478,6 +431,57 @@ struct Cells<'a> {
 }
 
 impl Cells<'_> {
+    /// The whole row, in the column order of [`telemetry_header`].
+    fn row(&mut self, dof: usize, n_features: usize) -> Result<TelemetryRow, ReportError> {
+        let t = self.num()?;
+        let e_v = to3(&self.vec(3)?);
+        let e_omega = to3(&self.vec(3)?);
+        let twist_cmd = to6(&self.vec(6)?);
+        let twist_real = to6(&self.vec(6)?);
+        let zl = self.vec(2)?;
+        let q = self.vec(dof)?;
+        let qd = self.vec(dof)?;
+        let flags = self.vec(4)?;
+        let features = (0..n_features)
+            .map(|_| {
+                Ok(match (self.opt()?, self.opt()?) {
+                    (Some(u), Some(v)) => Some([u, v]),
+                    _ => None,
+                })
+            })
+            .collect::<Result<Vec<_>, ReportError>>()?;
+        let truth = self.vec(3)?;
+        let image_error_px = self.nan()?;
+        let reconstruction_error_mm = (0..n_features)
+            .map(|_| self.nan())
+            .collect::<Result<Vec<_>, _>>()?;
+        let est = (0..3).map(|_| self.nan()).collect::<Result<Vec<_>, _>>()?;
+        let cam = self.vec(3)?;
+        Ok(TelemetryRow {
+            t,
+            e_v,
+            e_omega,
+            twist_cmd,
+            twist_real,
+            z_hat: zl[0],
+            lambda_z: zl[1],
+            q,
+            qd,
+            position_limited: flags[0] != 0.0,
+            velocity_saturated: flags[1] != 0.0,
+            damped: flags[2] != 0.0,
+            features_valid: flags[3] != 0.0,
+            features,
+            translation_error_mm: truth[0],
+            rotation_error_deg: truth[1],
+            depth_true: truth[2],
+            image_error_px,
+            reconstruction_error_mm,
+            camera_in_reference_estimate: to3(&est),
+            camera_in_reference: to3(&cam),
+        })
+    }
+
     /// The next cell: `None` when empty; an error naming the column when not a number.
     fn opt(&mut self) -> Result<Option<f64>, ReportError> {
         let c = self.cells.get(self.k).map_or("", |c| c.trim());
