@@ -112,44 +112,77 @@ pub fn measure(
     in_blob: impl Fn(u32, u32) -> bool,
     ring: u32,
 ) -> Option<Measured> {
-    let (w, h) = img.dimensions();
+    let bg = ring_background(img, b, ring)?;
+    let (mask, gx0, gy0, gw) = dilated_mask(img, b, &in_blob);
+    let (mut sw, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
+    let mut min_l = f64::INFINITY;
+    for (i, _) in mask.iter().enumerate().filter(|(_, m)| **m) {
+        let (ix, iy) = (gx0 + (i % gw) as u32, gy0 + (i / gw) as u32);
+        let l = luma_f(&pixel(img, ix, iy)) as f64;
+        min_l = min_l.min(l);
+        let wgt = bg - l;
+        if wgt > 0.0 {
+            sw += wgt;
+            sx += wgt * ix as f64;
+            sy += wgt * iy as f64;
+        }
+    }
+    let depth = bg - min_l;
+    if !(sw > 0.0 && depth > 1.0) {
+        return None;
+    }
+    let (core_rgb, core_luma) = core_colour(img, b, &in_blob, min_l + 0.25 * depth)?;
+    let full = (bg - core_luma).max(1e-6);
+    Some(Measured {
+        centroid: [sx / sw, sy / sw],
+        area: sw / full,
+        core_rgb,
+        core_luma,
+    })
+}
+
+/// The RGBA pixel at (x, y).
+fn pixel(img: &RgbaImage, x: u32, y: u32) -> [u8; 4] {
+    let i = 4 * (y as usize * img.width() as usize + x as usize);
     let raw = img.as_raw();
-    let px = |x: u32, y: u32| -> [u8; 4] {
-        let i = 4 * (y as usize * w as usize + x as usize);
-        [raw[i], raw[i + 1], raw[i + 2], raw[i + 3]]
-    };
-    // Ring for the background level.
+    [raw[i], raw[i + 1], raw[i + 2], raw[i + 3]]
+}
+
+/// The plane's level around the blob: the upper quartile of the luma on the ring `ring`
+/// pixels outside its box. Neighbouring dots (large dots nearly touching) and the
+/// background past the plane's edge only darken parts of the ring, so the upper quartile,
+/// not the median, is the plane level. `None` when the ring is wholly outside the image.
+fn ring_background(img: &RgbaImage, b: &BlobStats, ring: u32) -> Option<f64> {
+    let (w, h) = img.dimensions();
     let rx0 = b.x0 as i64 - ring as i64;
     let ry0 = b.y0 as i64 - ring as i64;
     let rx1 = b.x1 as i64 + ring as i64;
     let ry1 = b.y1 as i64 + ring as i64;
     let mut ring_vals: Vec<f32> = Vec::with_capacity(4 * (rx1 - rx0 + ry1 - ry0) as usize + 4);
     let inside = |x: i64, y: i64| x >= 0 && y >= 0 && x < w as i64 && y < h as i64;
-    for x in rx0..=rx1 {
-        for y in [ry0, ry1] {
-            if inside(x, y) {
-                ring_vals.push(luma_f(&px(x as u32, y as u32)));
-            }
-        }
-    }
-    for y in ry0 + 1..ry1 {
-        for x in [rx0, rx1] {
-            if inside(x, y) {
-                ring_vals.push(luma_f(&px(x as u32, y as u32)));
-            }
+    let top_bottom = (rx0..=rx1).flat_map(|x| [(x, ry0), (x, ry1)]);
+    let sides = (ry0 + 1..ry1).flat_map(|y| [(rx0, y), (rx1, y)]);
+    for (x, y) in top_bottom.chain(sides) {
+        if inside(x, y) {
+            ring_vals.push(luma_f(&pixel(img, x as u32, y as u32)));
         }
     }
     if ring_vals.is_empty() {
         return None;
     }
-    // The plane is the light level around a dark dot: neighbouring dots (large dots nearly
-    // touching) and the background past the plane's edge only darken parts of the ring, so
-    // its upper quartile, not its median, is the plane level.
     let q = ring_vals.len() * 3 / 4;
     ring_vals.select_nth_unstable_by(q, |a, b| a.total_cmp(b));
-    let bg = ring_vals[q] as f64;
+    Some(ring_vals[q] as f64)
+}
 
-    // Dilated mask (2 px) of the blob within the box grown by 2.
+/// The blob's mask dilated by 2 px (separably: rows then columns) within its box grown by
+/// 2; returns the mask, the grown box's origin and width.
+fn dilated_mask(
+    img: &RgbaImage,
+    b: &BlobStats,
+    in_blob: &impl Fn(u32, u32) -> bool,
+) -> (Vec<bool>, u32, u32, usize) {
+    let (w, h) = img.dimensions();
     let gx0 = b.x0.saturating_sub(2);
     let gy0 = b.y0.saturating_sub(2);
     let gx1 = (b.x1 + 2).min(w - 1);
@@ -164,7 +197,6 @@ pub fn measure(
             }
         }
     }
-    // Separable dilation by 2 (rows then columns).
     let mut tmp = vec![false; gw * gh];
     for y in 0..gh {
         for x in 0..gw {
@@ -180,34 +212,21 @@ pub fn measure(
             mask[y * gw + x] = (lo..=hi).any(|k| tmp[k * gw + x]);
         }
     }
-    let (mut sw, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
-    let mut min_l = f64::INFINITY;
-    for y in 0..gh {
-        for x in 0..gw {
-            if !mask[y * gw + x] {
-                continue;
-            }
-            let (ix, iy) = (gx0 + x as u32, gy0 + y as u32);
-            let l = luma_f(&px(ix, iy)) as f64;
-            min_l = min_l.min(l);
-            let wgt = bg - l;
-            if wgt > 0.0 {
-                sw += wgt;
-                sx += wgt * ix as f64;
-                sy += wgt * iy as f64;
-            }
-        }
-    }
-    let depth = bg - min_l;
-    if !(sw > 0.0 && depth > 1.0) {
-        return None;
-    }
-    // Core: pixels within 25 % of the darkest level.
-    let cut = min_l + 0.25 * depth;
+    (mask, gx0, gy0, gw)
+}
+
+/// Mean colour and luma of the blob's core: its pixels at or below `cut` (within 25 % of
+/// the darkest level). `None` when there are none.
+fn core_colour(
+    img: &RgbaImage,
+    b: &BlobStats,
+    in_blob: &impl Fn(u32, u32) -> bool,
+    cut: f64,
+) -> Option<([f64; 3], f64)> {
     let (mut n, mut rgb, mut cl) = (0.0, [0.0f64; 3], 0.0);
     for y in b.y0..=b.y1 {
         for x in b.x0..=b.x1 {
-            let p = px(x, y);
+            let p = pixel(img, x, y);
             let l = luma_f(&p) as f64;
             if l <= cut && in_blob(x, y) {
                 n += 1.0;
@@ -218,15 +237,5 @@ pub fn measure(
             }
         }
     }
-    if n == 0.0 {
-        return None;
-    }
-    let core_luma = cl / n;
-    let full = (bg - core_luma).max(1e-6);
-    Some(Measured {
-        centroid: [sx / sw, sy / sw],
-        area: sw / full,
-        core_rgb: [rgb[0] / n, rgb[1] / n, rgb[2] / n],
-        core_luma,
-    })
+    (n > 0.0).then(|| ([rgb[0] / n, rgb[1] / n, rgb[2] / n], cl / n))
 }
