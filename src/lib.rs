@@ -18,6 +18,7 @@ pub mod features;
 pub mod geometry;
 pub mod homography;
 pub mod mesh;
+pub mod occlusion;
 pub mod outcome;
 pub mod pattern;
 pub mod render;

@@ -21,8 +21,12 @@ pub enum StopReason {
     DurationElapsed,
     /// An error grew past a divergence limit.
     Diverged,
-    /// Features were lost and the feature-loss policy ended the run.
+    /// Features were lost (out of view, undetectable, dropped) and the feature-loss policy
+    /// ended the run.
     FeaturesLost,
+    /// Links of the arm hid features from the camera and the feature-loss policy ended
+    /// the run.
+    FeaturesOccluded,
     /// A stage of the loop failed; [`Stop::stage`] says which.
     PipelineFailed,
     /// The run was interrupted (SIGINT, SIGTERM, or a caller's interrupt flag).
@@ -33,11 +37,12 @@ pub enum StopReason {
 
 impl StopReason {
     /// Every reason, in a fixed order (for documentation and exhaustive tests).
-    pub const ALL: [StopReason; 7] = [
+    pub const ALL: [StopReason; 8] = [
         StopReason::Converged,
         StopReason::DurationElapsed,
         StopReason::Diverged,
         StopReason::FeaturesLost,
+        StopReason::FeaturesOccluded,
         StopReason::PipelineFailed,
         StopReason::Interrupted,
         StopReason::WriteFailed,
@@ -50,6 +55,7 @@ impl StopReason {
             StopReason::DurationElapsed => "duration-elapsed",
             StopReason::Diverged => "diverged",
             StopReason::FeaturesLost => "features-lost",
+            StopReason::FeaturesOccluded => "features-occluded",
             StopReason::PipelineFailed => "pipeline-failed",
             StopReason::Interrupted => "interrupted",
             StopReason::WriteFailed => "write-failed",

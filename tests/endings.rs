@@ -5,11 +5,11 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use homography_servo::na::{Isometry3, Point2};
+use homography_servo::na::Point2;
 use homography_servo::outcome::{Stage, StopReason};
 use homography_servo::report::read_telemetry_csv;
 use homography_servo::scenario::Scenario;
-use homography_servo::sim::arm::{run_arm, FeatureLoss, FeatureSource};
+use homography_servo::sim::arm::{run_arm, FeatureLoss, FeatureSource, View};
 use homography_servo::sim::runner::{arm_loop_config, load_arm};
 use homography_servo::sim::NoObserver;
 
@@ -335,9 +335,9 @@ struct Degenerate {
 }
 
 impl FeatureSource for Degenerate {
-    fn observe(&mut self, t_wc: &Isometry3<f64>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
+    fn observe(&mut self, view: &View<'_>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
         self.calls += 1;
-        let px = self.inner.observe(t_wc)?;
+        let px = self.inner.observe(view)?;
         if self.calls <= 3 {
             return Ok(px); // reference, initial and desired images
         }

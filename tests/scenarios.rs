@@ -4,10 +4,10 @@
 
 use std::path::{Path, PathBuf};
 
-use homography_servo::na::{Isometry3, Point2};
+use homography_servo::na::Point2;
 use homography_servo::outcome::StopReason;
 use homography_servo::scenario::Scenario;
-use homography_servo::sim::arm::{run_arm, FeatureLoss, FeatureSource, ProjectedFeatures};
+use homography_servo::sim::arm::{run_arm, FeatureLoss, FeatureSource, ProjectedFeatures, View};
 use homography_servo::sim::runner::{
     check_scenario, run_scenario, FeatureMode, RunError, RunOptions, RunOutput,
 };
@@ -217,12 +217,12 @@ struct LosesFeatures {
 }
 
 impl FeatureSource for LosesFeatures {
-    fn observe(&mut self, t_wc: &Isometry3<f64>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
+    fn observe(&mut self, view: &View<'_>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
         self.calls += 1;
         if self.calls > self.after {
-            return Err(FeatureLoss::lost("dot 2 merged with dot 3"));
+            return Err(FeatureLoss::Source("dot 2 merged with dot 3".into()));
         }
-        self.inner.observe(t_wc)
+        self.inner.observe(view)
     }
 }
 

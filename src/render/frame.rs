@@ -8,7 +8,7 @@
 //! On a CPU rasteriser the cost of a frame is nearly proportional to the pixels drawn, so
 //! tracking a few dots this way costs a small part of a whole frame.
 
-use super::gpu::{gpu_mesh, DrawUniform, Renderer, DRAW_STRIDE};
+use super::gpu::{gpu_mesh, DrawUniform, GpuMesh, Renderer, TargetGpu, DRAW_STRIDE};
 use super::pipelines::Kind;
 use super::{projection_matrix, MeshDraw, RenderError};
 use crate::camera::{Distortion, Intrinsics};
@@ -192,25 +192,66 @@ impl Renderer {
         t_wc: &Isometry3<f64>,
         meshes: &[MeshDraw<'_>],
     ) -> Result<RgbaImage, RenderError> {
-        self.prepare(intr, t_wc, meshes, true, Distortion::default())?;
+        let mut image = RgbaImage::new(0, 0);
+        self.render_scene_into(intr, t_wc, meshes, true, Distortion::default(), &mut image)?;
+        Ok(image)
+    }
+
+    /// What the camera in hand sees with `meshes` (the arm's links) in front of it: the
+    /// whole frame of [`Renderer::render_camera_into`], depth-tested against the meshes, so
+    /// a mesh between the camera and the target covers it. The target is seen through the
+    /// lens ([`Renderer::set_distortion`]), the meshes through the pinhole. Without meshes
+    /// this is [`Renderer::render_camera_into`] of the whole frame.
+    pub fn render_camera_among(
+        &mut self,
+        intr: &Intrinsics,
+        t_wc: &Isometry3<f64>,
+        meshes: &[MeshDraw<'_>],
+        image: &mut RgbaImage,
+    ) -> Result<(), RenderError> {
+        if meshes.is_empty() {
+            return self.render_camera_into(intr, t_wc, None, image).map(|_| ());
+        }
+        let with_ground = self.config.ground_in_camera;
+        self.render_scene_into(intr, t_wc, meshes, with_ground, self.lens, image)
+    }
+
+    /// The near clipping distance, metres: nothing nearer the camera is drawn.
+    pub fn near(&self) -> f64 {
+        self.config.near
+    }
+
+    /// The depth-tested scene (target, ground when `with_ground`, `meshes`) drawn whole and
+    /// read back into `image` (resized to the camera's).
+    fn render_scene_into(
+        &mut self,
+        intr: &Intrinsics,
+        t_wc: &Isometry3<f64>,
+        meshes: &[MeshDraw<'_>],
+        with_ground: bool,
+        lens: Distortion,
+        image: &mut RgbaImage,
+    ) -> Result<(), RenderError> {
+        self.prepare(intr, t_wc, meshes, with_ground, lens)?;
         let (w, h) = (intr.width, intr.height);
+        if image.dimensions() != (w, h) {
+            *image = RgbaImage::new(w, h);
+        }
         let mut encoder = self
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("outside frame"),
+                label: Some("scene frame"),
             });
-        self.encode_scene(&mut encoder, meshes, true)?;
+        self.encode_scene(&mut encoder, meshes, with_ground)?;
         let (copies, bytes) = plan_copies(
             &[PixelRect::from_corners(0, 0, w - 1, h - 1)],
             self.targets.readback.size(),
         )
         .ok_or_else(|| RenderError::Readback("read-back buffer too small".into()))?;
-        let mut image = RgbaImage::new(w, h);
-        self.copy_and_read(encoder, &copies, bytes, &mut image)?;
+        self.copy_and_read(encoder, &copies, bytes, image)?;
         // Drop GPU meshes whose last user Arc is gone (only the cache holds them).
         self.meshes.retain(|_, (arc, _)| Arc::strong_count(arc) > 1);
-        self.check_errors()?;
-        Ok(image)
+        self.check_errors()
     }
 
     /// Check the inputs, size the render targets, upload new meshes and write the uniforms
@@ -416,12 +457,38 @@ impl Renderer {
         with_ground: bool,
     ) -> Result<(), RenderError> {
         let target = self.target.as_ref().ok_or(RenderError::NoTarget)?;
+        let mut pass = self.begin_scene_pass(encoder);
+        self.draw_target(&mut pass, target);
+        let mut slot = SLOT_SCENE;
+        if let (Some(g), true) = (&self.ground, with_ground && self.config.ground.is_some()) {
+            pass.set_pipeline(self.pipelines.get(Kind::Ground));
+            Self::draw_indexed(&mut pass, &self.draw_bind_group, slot, g);
+            slot += 1;
+        }
+        if !meshes.is_empty() {
+            pass.set_pipeline(self.pipelines.get(Kind::Mesh));
+        }
+        for m in meshes {
+            let key = Arc::as_ptr(m.mesh) as usize;
+            if let Some((_, g)) = self.meshes.get(&key) {
+                if g.index_count > 0 {
+                    Self::draw_indexed(&mut pass, &self.draw_bind_group, slot, g);
+                }
+            }
+            slot += 1;
+        }
+        Ok(())
+    }
+
+    /// The scene's render pass: colour cleared to the background (through MSAA when on),
+    /// depth cleared to the far plane.
+    fn begin_scene_pass<'e>(&self, encoder: &'e mut wgpu::CommandEncoder) -> wgpu::RenderPass<'e> {
         let t = &self.targets;
         let (view, resolve) = match &t.msaa {
             Some(m) => (m, Some(&t.resolve_view)),
             None => (&t.resolve_view, None),
         };
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("scene"),
             color_attachments: &[Some(wgpu::RenderPassColorAttachment {
                 view,
@@ -447,21 +514,24 @@ impl Renderer {
             timestamp_writes: None,
             occlusion_query_set: None,
             multiview_mask: None,
-        });
+        })
+    }
+
+    /// The target plane (bare or textured) and its analytic dots, depth-tested.
+    fn draw_target(&self, pass: &mut wgpu::RenderPass<'_>, target: &TargetGpu) {
         let p = &self.pipelines;
-        let stride = DRAW_STRIDE as u32;
         let lens = self.lens_drawn;
-        pass.set_pipeline(
-            p.get(
-                if target.analytic {
-                    Kind::TargetPlane
-                } else {
-                    Kind::TargetTexture
-                }
-                .through_lens(lens),
-            ),
+        let plane = if target.analytic {
+            Kind::TargetPlane
+        } else {
+            Kind::TargetTexture
+        };
+        pass.set_pipeline(p.get(plane.through_lens(lens)));
+        pass.set_bind_group(
+            0,
+            &self.draw_bind_group,
+            &[SLOT_TARGET * DRAW_STRIDE as u32],
         );
-        pass.set_bind_group(0, &self.draw_bind_group, &[SLOT_TARGET * stride]);
         pass.set_bind_group(1, &target.bind_group, &[]);
         pass.set_vertex_buffer(0, target.quad.slice(..));
         pass.draw(0..6, 0..1);
@@ -470,31 +540,19 @@ impl Renderer {
             pass.set_vertex_buffer(0, buf.slice(..));
             pass.draw(0..*n, 0..1);
         }
-        let mut slot = SLOT_SCENE;
-        if let (Some(g), true) = (&self.ground, with_ground && self.config.ground.is_some()) {
-            pass.set_pipeline(p.get(Kind::Ground));
-            pass.set_bind_group(0, &self.draw_bind_group, &[slot * stride]);
-            pass.set_vertex_buffer(0, g.vertices.slice(..));
-            pass.set_index_buffer(g.indices.slice(..), wgpu::IndexFormat::Uint32);
-            pass.draw_indexed(0..g.index_count, 0, 0..1);
-            slot += 1;
-        }
-        if !meshes.is_empty() {
-            pass.set_pipeline(p.get(Kind::Mesh));
-        }
-        for m in meshes {
-            let key = Arc::as_ptr(m.mesh) as usize;
-            if let Some((_, g)) = self.meshes.get(&key) {
-                if g.index_count > 0 {
-                    pass.set_bind_group(0, &self.draw_bind_group, &[slot * stride]);
-                    pass.set_vertex_buffer(0, g.vertices.slice(..));
-                    pass.set_index_buffer(g.indices.slice(..), wgpu::IndexFormat::Uint32);
-                    pass.draw_indexed(0..g.index_count, 0, 0..1);
-                }
-            }
-            slot += 1;
-        }
-        Ok(())
+    }
+
+    /// One indexed mesh with the uniforms of draw slot `slot`.
+    fn draw_indexed(
+        pass: &mut wgpu::RenderPass<'_>,
+        bind_group: &wgpu::BindGroup,
+        slot: u32,
+        g: &GpuMesh,
+    ) {
+        pass.set_bind_group(0, bind_group, &[slot * DRAW_STRIDE as u32]);
+        pass.set_vertex_buffer(0, g.vertices.slice(..));
+        pass.set_index_buffer(g.indices.slice(..), wgpu::IndexFormat::Uint32);
+        pass.draw_indexed(0..g.index_count, 0, 0..1);
     }
 
     /// Copy `copies` of the colour target into the read-back buffer, submit, wait, and write

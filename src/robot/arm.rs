@@ -691,9 +691,23 @@ impl Arm {
 
     /// Every visual of the arm at its current physics pose.
     pub fn visuals(&self) -> Vec<VisualInstance> {
+        self.visuals_where(|_| true)
+    }
+
+    /// The visuals that can stand between the camera and what it looks at: all but those
+    /// on the camera's own rigid body (the links welded to the camera link by fixed
+    /// joints: its housing, the flange it is bolted to), which a real camera looks out of.
+    /// Links that a joint moves relative to the camera are all here.
+    pub fn occluders(&self) -> Vec<VisualInstance> {
+        let camera_body = self.camera.body;
+        self.visuals_where(|v| v.body != camera_body)
+    }
+
+    fn visuals_where(&self, keep: impl Fn(&VisualTemplate) -> bool) -> Vec<VisualInstance> {
         self.drawing
             .visuals
             .iter()
+            .filter(|v| keep(v))
             .map(|v| VisualInstance {
                 link: v.link.clone(),
                 mesh: v.mesh.clone(),

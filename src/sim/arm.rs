@@ -9,12 +9,12 @@ use crate::geometry::Twist;
 use crate::na::{Isometry3, Point2, Point3};
 use crate::outcome::{Stage, Stop, StopCriteria, StopReason};
 use crate::report::TelemetryRow;
-use crate::robot::{Arm, JointCommand, MappingConfig, TwistMapper};
+use crate::robot::{Arm, JointCommand, MappingConfig, TwistMapper, VisualInstance};
 
 use super::core::{LoopCore, Timing, Truth};
 use super::outcome::{FrameEvent, RunObserver, RunOutcome};
 use super::source::{prepare_servo, CameraModel, Dropout, ServoSetup, Undistorted};
-pub use super::source::{FeatureLoss, FeatureSource, ProjectedFeatures};
+pub use super::source::{FeatureLoss, FeatureSource, ProjectedFeatures, View};
 use super::{DesiredMotion, SimError};
 
 /// How the run starts.
@@ -113,10 +113,14 @@ pub fn run_arm(
         believed: cfg.servo.intrinsics,
         lens: cfg.camera.believed_distortion,
     };
+    let initial_visuals = arm.occluders();
     let (servo, desired_pixels) = prepare_servo(
         &mut source,
         &reference_pose,
-        &initial_camera_pose,
+        &View {
+            t_wc: initial_camera_pose,
+            visuals: &initial_visuals,
+        },
         &ServoSetup::new(
             &cfg.servo,
             &cfg.desired,
@@ -179,13 +183,16 @@ pub fn run_arm(
 /// A measurement from the camera thread and the seconds it took.
 type Observed = (Result<Vec<Point2<f64>>, FeatureLoss>, f64);
 
+/// A picture for the camera thread to take: the camera pose and the arm's visuals.
+type Request = (Isometry3<f64>, Vec<VisualInstance>);
+
 /// Where a frame's picture is taken.
 enum Camera<'s> {
     /// Measured in the loop, before the frame's control.
     Inline(&'s mut (dyn FeatureSource + Send)),
     /// Measured on the camera thread during the next physics interval.
     Overlapped {
-        requests: std::sync::mpsc::Sender<Isometry3<f64>>,
+        requests: std::sync::mpsc::Sender<Request>,
         results: std::sync::mpsc::Receiver<Observed>,
         /// The capture in flight: its time and realised motion.
         pending: Option<(f64, RealisedMotion)>,
@@ -254,13 +261,16 @@ impl ArmLoop {
         cfg: &ArmLoopConfig,
         observer: &mut dyn RunObserver,
     ) -> Stop {
-        let (requests, jobs) = std::sync::mpsc::channel::<Isometry3<f64>>();
+        let (requests, jobs) = std::sync::mpsc::channel::<Request>();
         let (done, results) = std::sync::mpsc::channel::<Observed>();
         std::thread::scope(|scope| {
             scope.spawn(move || {
-                while let Ok(pose) = jobs.recv() {
+                while let Ok((t_wc, visuals)) = jobs.recv() {
                     let t0 = Instant::now();
-                    let observed = source.observe(&pose);
+                    let observed = source.observe(&View {
+                        t_wc,
+                        visuals: &visuals,
+                    });
                     if done.send((observed, t0.elapsed().as_secs_f64())).is_err() {
                         break;
                     }
@@ -300,7 +310,7 @@ impl ArmLoop {
             twist: state.realised_twist,
             twist_integral: std::mem::replace(&mut self.integral, Twist::zero()),
         };
-        self.capture(camera, t, &camera_pose, realised)?;
+        self.capture(camera, t, (camera_pose, arm.occluders()), realised)?;
         let desired_pose = cfg.desired.pose_at(t);
         let mut row = self.core.row(t, &camera_pose, &desired_pose);
         row.twist_real = state.realised_twist.to_array();
@@ -319,20 +329,24 @@ impl ArmLoop {
         verdict.and(streamed)
     }
 
-    /// Take this frame's picture: measured now (inline), or handed to the camera thread
-    /// after collecting the previous frame's measurement (overlapped). Either way the
-    /// measurements reach the queue in capture order, each with its own realised motion.
+    /// Take this frame's picture of the camera pose and the arm's visuals: measured now
+    /// (inline), or handed to the camera thread after collecting the previous frame's
+    /// measurement (overlapped). Either way the measurements reach the queue in capture
+    /// order, each with its own realised motion.
     fn capture(
         &mut self,
         camera: &mut Camera<'_>,
         t: f64,
-        pose: &Isometry3<f64>,
+        (t_wc, visuals): Request,
         realised: RealisedMotion,
     ) -> Result<(), Stop> {
         match camera {
             Camera::Inline(source) => {
                 let t0 = Instant::now();
-                let observed = source.observe(pose);
+                let observed = source.observe(&View {
+                    t_wc,
+                    visuals: &visuals,
+                });
                 self.core.times.detect += t0.elapsed().as_secs_f64();
                 let observed = self.dropout.apply(t, observed);
                 self.core.push(t, observed, realised);
@@ -349,7 +363,9 @@ impl ArmLoop {
                     let observed = self.dropout.apply(t_prev, observed);
                     self.core.push(t_prev, observed, realised_prev);
                 }
-                requests.send(*pose).map_err(|_| camera_thread_stopped(t))?;
+                requests
+                    .send((t_wc, visuals))
+                    .map_err(|_| camera_thread_stopped(t))?;
                 *pending = Some((t, realised));
             }
         }

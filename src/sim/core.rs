@@ -219,20 +219,26 @@ impl LoopCore {
     }
 
     /// A frame without features: a failed stage ends the run; a loss ends it once more
-    /// frames in a row than the policy allows were lost.
+    /// frames in a row than the policy allows were lost, as features-occluded when the
+    /// arm hid them and features-lost otherwise.
     fn lost(&mut self, t_img: f64, loss: FeatureLoss) -> Result<(), Stop> {
-        if let Some(stage) = loss.failed_stage {
+        if let Some(stage) = loss.failed_stage() {
             return Err(Stop::failed(
                 StopReason::PipelineFailed,
                 stage,
-                format!("{stage} failed at t = {t_img:.3} s: {}", loss.reason),
+                format!("{stage} failed at t = {t_img:.3} s: {loss}"),
             ));
         }
         self.lost_frames += 1;
         if self.lost_frames > self.criteria.lost_frames_allowed() {
+            let (reason, what) = if loss.is_occlusion() {
+                (StopReason::FeaturesOccluded, "occluded")
+            } else {
+                (StopReason::FeaturesLost, "lost")
+            };
             return Err(Stop::new(
-                StopReason::FeaturesLost,
-                format!("features lost at t = {t_img:.3} s: {}", loss.reason),
+                reason,
+                format!("features {what} at t = {t_img:.3} s: {loss}"),
             ));
         }
         Ok(())

@@ -5,7 +5,8 @@ use super::core::{LoopCore, Timing, Truth};
 use super::outcome::{FrameEvent, NoObserver, RunObserver, RunOutcome};
 pub use super::source::CameraModel;
 use super::source::{
-    prepare_servo, Dropout, FeatureSource, ProjectedFeatures, ServoSetup, Undistorted,
+    prepare_servo, Dropout, FeatureLoss, FeatureSource, ProjectedFeatures, ServoSetup, Undistorted,
+    View,
 };
 use crate::camera::Intrinsics;
 use crate::control::{EstimatorConfig, Gains, LawConfig, RealisedMotion, ServoConfig, ServoError};
@@ -29,13 +30,15 @@ pub enum SimError {
         /// What is wrong.
         why: String,
     },
-    /// The target is not (wholly) visible in an image the run needs before it starts.
-    #[error("the target is not in view of the {which} camera: {reason}")]
+    /// The target is not (wholly) visible in an image the run needs before it starts: out
+    /// of view, undetectable, or hidden by the arm.
+    #[error("the {which} camera does not see the whole target: {loss}")]
     NotInView {
         /// "reference", "initial" or "desired".
         which: String,
         /// What the feature source said.
-        reason: String,
+        #[source]
+        loss: FeatureLoss,
     },
     /// The pipeline failed before the run started.
     #[error(transparent)]
@@ -174,7 +177,7 @@ pub fn run_free_flying_observed(
     let (servo, desired_pixels) = prepare_servo(
         &mut source,
         &reference_pose,
-        &cfg.initial_pose,
+        &View::target_only(cfg.initial_pose),
         &ServoSetup::new(
             &cfg.servo,
             &cfg.desired,
@@ -274,7 +277,7 @@ impl FreeFlyingLoop {
             arm: None,
         })?;
         let t0 = std::time::Instant::now();
-        let observed = source.observe(&self.pose);
+        let observed = source.observe(&View::target_only(self.pose));
         self.core.times.detect += t0.elapsed().as_secs_f64();
         let observed = self.dropout.apply(t, observed);
         let realised = RealisedMotion {

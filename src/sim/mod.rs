@@ -12,3 +12,4 @@ mod source;
 
 pub use free_flying::*;
 pub use outcome::{FrameEvent, NoObserver, OnFrame, RunObserver, RunOutcome};
+pub use source::{FeatureLoss, FeatureSource, View};

@@ -9,16 +9,24 @@
 //! that the blur never reads pixels of an older frame.
 //! Through a lens ([`RenderedFeatures::with_distortion`]) the renderer draws the true
 //! distortion and the detector's bias correction follows it.
+//!
+//! When some of the arm's visuals are in the field of view ([`crate::occlusion`]), the
+//! frame is drawn whole with them, depth-tested, so a link in front of the lens covers the
+//! dots behind it; if the detector then fails and the link hides dots, the loss is an
+//! occlusion naming the link and the dots. (The links are drawn through the pinhole: with a
+//! lens, only the target is distorted.)
 
 use crate::camera::{Distortion, Intrinsics};
 use crate::features::{FeatureConfig, FeatureDetector};
 use crate::na::{Isometry3, Point2};
+use crate::occlusion::Occlusion;
 use crate::pattern::Target;
+use crate::render::MeshDraw;
 use crate::render::{PixelRect, RenderConfig, RenderError, Renderer};
+use crate::robot::VisualInstance;
 
 use super::runner::RunError;
-use super::source::{FeatureLoss, FeatureSource};
-use crate::outcome::Stage;
+use super::source::{FeatureLoss, FeatureSource, View};
 use crate::sensor::Degradation;
 
 /// Renders the camera view and detects the dots.
@@ -33,10 +41,8 @@ pub struct RenderedFeatures {
     degradation: Degradation,
     /// Wall time spent rendering so far, seconds.
     render_seconds: f64,
-}
-
-fn render_loss(e: RenderError) -> FeatureLoss {
-    FeatureLoss::failed(Stage::Render, e.to_string())
+    /// The field of view, for the arm's visuals that may hide dots.
+    occlusion: Occlusion,
 }
 
 impl RenderedFeatures {
@@ -52,7 +58,9 @@ impl RenderedFeatures {
         renderer.set_target(&target)?;
         let detector =
             FeatureDetector::new(FeatureConfig::default()).map_err(RunError::Detector)?;
+        let occlusion = Occlusion::new(&intrinsics, &Distortion::default(), config.near);
         Ok(Self {
+            occlusion,
             renderer,
             detector,
             target,
@@ -75,12 +83,24 @@ impl RenderedFeatures {
     pub fn with_distortion(mut self, distortion: Distortion) -> Result<Self, RunError> {
         self.renderer.set_distortion(distortion)?;
         self.detector.set_lens(self.intrinsics, distortion);
+        self.occlusion = Occlusion::new(&self.intrinsics, &distortion, self.renderer.near());
         Ok(self)
     }
 
     /// The adapter in use.
     pub fn adapter_info(&self) -> String {
         self.renderer.adapter_info()
+    }
+
+    /// The picture of `view` as this source draws it (the arm's visuals in view included),
+    /// before the camera's degradation; a fresh image.
+    pub fn camera_image(&mut self, view: &View<'_>) -> Result<image::RgbaImage, RenderError> {
+        let occluders = self.occlusion.in_view(&view.t_wc, view.visuals);
+        let draws: Vec<MeshDraw<'_>> = occluders.iter().map(|v| MeshDraw::from(*v)).collect();
+        let mut image = image::RgbaImage::new(0, 0);
+        self.renderer
+            .render_camera_among(&self.intrinsics, &view.t_wc, &draws, &mut image)?;
+        Ok(image)
     }
 
     /// The renderer (for outside views).
@@ -90,7 +110,12 @@ impl RenderedFeatures {
 }
 
 impl FeatureSource for RenderedFeatures {
-    fn observe(&mut self, t_wc: &Isometry3<f64>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
+    fn observe(&mut self, view: &View<'_>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
+        let t_wc = &view.t_wc;
+        let occluders = self.occlusion.in_view(t_wc, view.visuals);
+        if !occluders.is_empty() {
+            return self.observe_among(t_wc, &occluders);
+        }
         let (w, h) = (self.intrinsics.width, self.intrinsics.height);
         let mut whole = false;
         let windows = if self.degradation.is_none() {
@@ -116,7 +141,7 @@ impl FeatureSource for RenderedFeatures {
         self.detector
             .detect_full(&self.image, &self.target)
             .map(|f| f.pixels)
-            .map_err(|e| FeatureLoss::lost(e.to_string()))
+            .map_err(FeatureLoss::Undetected)
     }
 
     fn render_seconds(&self) -> f64 {
@@ -125,6 +150,43 @@ impl FeatureSource for RenderedFeatures {
 }
 
 impl RenderedFeatures {
+    /// The view with some of the arm's visuals in it: the whole frame drawn with them, the
+    /// tracked windows searched first, then the whole image. A failure where the visuals
+    /// hide dots is an occlusion.
+    fn observe_among(
+        &mut self,
+        t_wc: &Isometry3<f64>,
+        occluders: &[&VisualInstance],
+    ) -> Result<Vec<Point2<f64>>, FeatureLoss> {
+        let draws: Vec<MeshDraw<'_>> = occluders.iter().map(|v| MeshDraw::from(*v)).collect();
+        let t0 = std::time::Instant::now();
+        let drawn =
+            self.renderer
+                .render_camera_among(&self.intrinsics, t_wc, &draws, &mut self.image);
+        self.render_seconds += t0.elapsed().as_secs_f64();
+        drawn.map_err(FeatureLoss::Render)?;
+        self.degradation.apply(&mut self.image);
+        if self.degradation.is_none() {
+            if let Some(f) = self.detector.detect_tracked(&self.image, &self.target) {
+                return Ok(f.pixels);
+            }
+        }
+        self.detector
+            .detect_full(&self.image, &self.target)
+            .map(|f| f.pixels)
+            .map_err(|e| {
+                let hidden = self.occlusion.hidden_dots(t_wc, &self.target, occluders);
+                if hidden.is_empty() {
+                    FeatureLoss::Undetected(e)
+                } else {
+                    FeatureLoss::Occluded {
+                        hidden,
+                        detector: Some(e),
+                    }
+                }
+            })
+    }
+
     /// Draw (the `rects` of) the camera view into the kept image; timed as rendering.
     fn render(
         &mut self,
@@ -135,7 +197,7 @@ impl RenderedFeatures {
         let drawn = self
             .renderer
             .render_camera_into(&self.intrinsics, t_wc, rects, &mut self.image)
-            .map_err(render_loss);
+            .map_err(FeatureLoss::Render);
         self.render_seconds += t0.elapsed().as_secs_f64();
         drawn
     }
@@ -166,9 +228,9 @@ pub(crate) struct NoisyRendered {
 }
 
 impl FeatureSource for NoisyRendered {
-    fn observe(&mut self, t_wc: &Isometry3<f64>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
+    fn observe(&mut self, view: &View<'_>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
         use rand_distr::Distribution;
-        let mut px = self.inner.observe(t_wc)?;
+        let mut px = self.inner.observe(view)?;
         if let Some(n) = &self.noise.noise {
             for p in &mut px {
                 p.x += n.sample(&mut self.noise.rng);

@@ -3,47 +3,122 @@
 
 use crate::camera::{Distortion, Intrinsics};
 use crate::control::{ServoConfig, VisualServo};
+use crate::features::FeatureError;
 use crate::na::{Isometry3, Point2, Point3};
+use crate::occlusion::{HiddenDot, Occlusion};
 use crate::outcome::Stage;
+use crate::render::{RenderConfig, RenderError};
+use crate::robot::VisualInstance;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 use super::{DesiredMotion, SimError};
 
+/// What the camera looks at in one frame: where it is, and the arm's visuals where the
+/// physics put them (empty for the target alone: the free-flying bed, the reference and
+/// desired images).
+#[derive(Debug, Clone, Copy)]
+pub struct View<'a> {
+    /// Pose of the optical frame in the world.
+    pub t_wc: Isometry3<f64>,
+    /// Bodies that may stand between the camera and the target.
+    pub visuals: &'a [VisualInstance],
+}
+
+impl View<'static> {
+    /// The target alone, seen from `t_wc`.
+    pub fn target_only(t_wc: Isometry3<f64>) -> Self {
+        Self { t_wc, visuals: &[] }
+    }
+}
+
 /// Why features could not be measured in one image.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FeatureLoss {
-    /// What happened, in words (names the features).
-    pub reason: String,
-    /// `Some` when a stage failed (the renderer, say) rather than the features being out
-    /// of view or undetectable; the run then ends as pipeline-failed.
-    pub failed_stage: Option<Stage>,
+#[derive(Debug, thiserror::Error)]
+pub enum FeatureLoss {
+    /// A feature does not project into the image.
+    #[error("feature {id} is out of view")]
+    OutOfView {
+        /// The feature's id.
+        id: usize,
+    },
+    /// Links of the arm stand between the camera and some dots.
+    #[error("{}", describe_hidden(hidden))]
+    Occluded {
+        /// The dots hidden, in id order, each with the link in the way.
+        hidden: Vec<HiddenDot>,
+        /// What the detector reported on the image (none for the ideal projection).
+        #[source]
+        detector: Option<FeatureError>,
+    },
+    /// The detector found no usable set of dots.
+    #[error(transparent)]
+    Undetected(FeatureError),
+    /// The camera delivered no image this frame (seeded dropout).
+    #[error("frame at t = {t:.3} s dropped")]
+    Dropped {
+        /// Capture time, seconds.
+        t: f64,
+    },
+    /// A detection lies where the believed lens model cannot be inverted.
+    #[error("feature {id} at ({:.1}, {:.1}) cannot be undistorted", pixel.x, pixel.y)]
+    NotUndistortable {
+        /// The feature's id.
+        id: usize,
+        /// The detected pixel.
+        pixel: Point2<f64>,
+    },
+    /// The renderer failed: a stage failure, not a loss of features.
+    #[error(transparent)]
+    Render(RenderError),
+    /// A feature source of the caller's own lost its features.
+    #[error(transparent)]
+    Source(Box<dyn std::error::Error + Send + Sync>),
 }
 
 impl FeatureLoss {
-    /// The features are not visible or not detectable in this image.
-    pub fn lost(reason: impl Into<String>) -> Self {
-        Self {
-            reason: reason.into(),
-            failed_stage: None,
-        }
+    /// The stage that failed, when this is a failure (the run then ends as
+    /// pipeline-failed) rather than features out of view, hidden or undetectable.
+    pub fn failed_stage(&self) -> Option<Stage> {
+        matches!(self, FeatureLoss::Render(_)).then_some(Stage::Render)
     }
 
-    /// A stage of the feature source failed.
-    pub fn failed(stage: Stage, reason: impl Into<String>) -> Self {
-        Self {
-            reason: reason.into(),
-            failed_stage: Some(stage),
+    /// Whether the features are hidden by the arm (the run ends as features-occluded).
+    pub fn is_occlusion(&self) -> bool {
+        matches!(self, FeatureLoss::Occluded { .. })
+    }
+}
+
+/// "dots 1, 2 hidden behind link `wrist`; dot 3 partly hidden behind link `flange`".
+fn describe_hidden(hidden: &[HiddenDot]) -> String {
+    let mut groups: Vec<(&str, bool, Vec<usize>)> = Vec::new();
+    for h in hidden {
+        match groups.iter_mut().find(|g| g.0 == h.link && g.1 == h.centre) {
+            Some(g) => g.2.push(h.id),
+            None => groups.push((&h.link, h.centre, vec![h.id])),
         }
     }
+    let parts: Vec<String> = groups
+        .iter()
+        .map(|(link, centre, ids)| {
+            let ids: Vec<String> = ids.iter().map(|i| i.to_string()).collect();
+            format!(
+                "{} {} {}hidden behind link `{link}`",
+                if ids.len() == 1 { "dot" } else { "dots" },
+                ids.join(", "),
+                if *centre { "" } else { "partly " },
+            )
+        })
+        .collect();
+    parts.join("; ")
 }
 
 /// Where the loop gets feature pixels from: the renderer plus the dot detector, or an ideal
 /// projection of the known points (the fast mode and the tests' control).
 pub trait FeatureSource {
-    /// Pixels of every feature, in id order, seen by a camera with optical-frame pose `t_wc`.
-    fn observe(&mut self, t_wc: &Isometry3<f64>) -> Result<Vec<Point2<f64>>, FeatureLoss>;
+    /// Pixels of every feature, in id order, in the camera `view`. A source draws or
+    /// tests the view's visuals so that dots they hide are not seen.
+    fn observe(&mut self, view: &View<'_>) -> Result<Vec<Point2<f64>>, FeatureLoss>;
 
     /// Wall time spent rendering so far, seconds (the rest of `observe` is detection).
     fn render_seconds(&self) -> f64 {
@@ -60,6 +135,14 @@ pub struct ProjectedFeatures {
     points_world: Vec<Point3<f64>>,
     noise: Option<Normal<f64>>,
     rng: ChaCha8Rng,
+    /// The field of view, for the visuals that may hide points.
+    occlusion: Occlusion,
+}
+
+/// The near distance of the field of view, metres: the renderer's near clipping distance,
+/// so that both sources see the same bodies.
+fn near_m() -> f64 {
+    RenderConfig::default().near
 }
 
 impl ProjectedFeatures {
@@ -79,18 +162,23 @@ impl ProjectedFeatures {
             points_world,
             noise,
             rng: ChaCha8Rng::seed_from_u64(seed),
+            occlusion: Occlusion::new(&intrinsics, &Distortion::default(), near_m()),
         }
     }
 
     /// The same, seen through a lens with `distortion`.
     pub fn with_distortion(mut self, distortion: Distortion) -> Self {
         self.distortion = distortion;
+        self.occlusion = Occlusion::new(&self.intrinsics, &distortion, near_m());
         self
     }
 }
 
 impl FeatureSource for ProjectedFeatures {
-    fn observe(&mut self, t_wc: &Isometry3<f64>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
+    /// Every point projected (out of view: an error), then the lines of sight the view's
+    /// visuals block (occluded: an error).
+    fn observe(&mut self, view: &View<'_>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
+        let t_wc = &view.t_wc;
         let mut out = Vec::with_capacity(self.points_world.len());
         for (i, p) in self.points_world.iter().enumerate() {
             let p_cam = t_wc.inverse_transform_point(p);
@@ -102,13 +190,23 @@ impl FeatureSource for ProjectedFeatures {
                 })
                 .filter(|px| px.x.is_finite() && px.y.is_finite())
                 .filter(|px| self.intrinsics.contains(px, 0.0))
-                .ok_or_else(|| FeatureLoss::lost(format!("feature {i} is out of view")))?;
+                .ok_or(FeatureLoss::OutOfView { id: i })?;
             out.push(match &self.noise {
                 Some(n) => Point2::new(
                     px.x + n.sample(&mut self.rng),
                     px.y + n.sample(&mut self.rng),
                 ),
                 None => px,
+            });
+        }
+        let in_view = self.occlusion.in_view(t_wc, view.visuals);
+        let hidden = self
+            .occlusion
+            .hidden_points(t_wc, &self.points_world, &in_view);
+        if !hidden.is_empty() {
+            return Err(FeatureLoss::Occluded {
+                hidden,
+                detector: None,
             });
         }
         Ok(out)
@@ -157,20 +255,17 @@ pub(crate) struct Undistorted<'a> {
 }
 
 impl FeatureSource for Undistorted<'_> {
-    fn observe(&mut self, t_wc: &Isometry3<f64>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
-        let px = self.inner.observe(t_wc)?;
+    fn observe(&mut self, view: &View<'_>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
+        let px = self.inner.observe(view)?;
         if self.lens.is_zero() {
             return Ok(px);
         }
         px.iter()
             .enumerate()
             .map(|(i, p)| {
-                self.believed.undistort_pixel(p, &self.lens).ok_or_else(|| {
-                    FeatureLoss::lost(format!(
-                        "feature {i} at ({:.1}, {:.1}) cannot be undistorted",
-                        p.x, p.y
-                    ))
-                })
+                self.believed
+                    .undistort_pixel(p, &self.lens)
+                    .ok_or(FeatureLoss::NotUndistortable { id: i, pixel: *p })
             })
             .collect()
     }
@@ -211,21 +306,21 @@ impl Dropout {
         let draw: f64 = rand::Rng::gen(&mut self.rng);
         if draw < self.probability {
             self.dropped += 1;
-            return Err(FeatureLoss::lost(format!("frame at t = {t:.3} s dropped")));
+            return Err(FeatureLoss::Dropped { t });
         }
         observed
     }
 }
 
-/// The average of `n` captures from `pose` (each with its own noise).
+/// The average of `n` captures of `view` (each with its own noise).
 fn averaged(
     source: &mut dyn FeatureSource,
-    pose: &Isometry3<f64>,
+    view: &View<'_>,
     n: usize,
 ) -> Result<Vec<Point2<f64>>, FeatureLoss> {
-    let mut sum = source.observe(pose)?;
+    let mut sum = source.observe(view)?;
     for _ in 1..n {
-        for (s, p) in sum.iter_mut().zip(source.observe(pose)?) {
+        for (s, p) in sum.iter_mut().zip(source.observe(view)?) {
             s.coords += p.coords;
         }
     }
@@ -269,23 +364,27 @@ impl<'a> ServoSetup<'a> {
     }
 }
 
-/// Capture the reference image at `reference_pose`, check the initial view, render the
+/// Capture the reference image at `reference_pose`, check the `initial` view (with the arm's
+/// visuals where it starts, so a link in front of the lens is found now), render the
 /// desired images (one for regulation, one per frame for tracking) and build the pipeline.
 /// Returns it with the pixels of the first desired image.
 pub(crate) fn prepare_servo(
     source: &mut dyn FeatureSource,
     reference_pose: &Isometry3<f64>,
-    initial_pose: &Isometry3<f64>,
+    initial: &View<'_>,
     setup: &ServoSetup<'_>,
 ) -> Result<(VisualServo, Vec<Point2<f64>>), SimError> {
-    let mut shot = |pose: &Isometry3<f64>, which: &str, n: usize| {
-        averaged(source, pose, n).map_err(|e| SimError::NotInView {
+    let mut shot_of = |view: &View<'_>, which: &str, n: usize| {
+        averaged(source, view, n).map_err(|loss| SimError::NotInView {
             which: which.to_string(),
-            reason: e.reason,
+            loss,
         })
     };
-    let reference_pixels = shot(reference_pose, "reference", setup.reference_captures)?;
-    shot(initial_pose, "initial", 1)?;
+    let reference_view = View::target_only(*reference_pose);
+    let reference_pixels = shot_of(&reference_view, "reference", setup.reference_captures)?;
+    shot_of(initial, "initial", 1)?;
+    let mut shot =
+        |pose: &Isometry3<f64>, which: &str, n: usize| shot_of(&View::target_only(*pose), which, n);
     let n = setup.desired_captures;
     let desired_images = if setup.desired.is_tracking() {
         (0..=setup.frames)

@@ -33,7 +33,7 @@ pub use outside::{
 };
 pub use reach::describe_joints;
 
-use super::arm::{run_arm, ProjectedFeatures};
+use super::arm::{run_arm, ProjectedFeatures, View};
 pub use super::rendered::RenderedFeatures;
 use super::rendered::{NoisyRendered, ProjectedNoise};
 use super::{run_free_flying_observed, RunOutcome, SimError};
@@ -84,6 +84,15 @@ pub enum RunError {
         which: &'static str,
         /// What the projection found.
         reason: String,
+    },
+    /// Links of the arm hide dots from a camera the run needs.
+    #[error("the {which} camera does not see the whole target")]
+    Occluded {
+        /// Which camera ("initial", "desired (t = …)").
+        which: String,
+        /// The dots hidden and the links in the way.
+        #[source]
+        loss: super::FeatureLoss,
     },
     /// The target pattern is invalid.
     #[error("[target]")]
@@ -151,7 +160,8 @@ pub struct RunOutput {
 /// Checks that need the scene built (not just the file): the URDF loads, the initial pose
 /// is reachable, the desired pose (or the desired trajectory, sampled) is reachable within
 /// the joint limits (the notes give the chosen joints and their limit margins; the error
-/// names the joint that blocks an unreachable pose), and the target is in view of the
+/// names the joint that blocks an unreachable pose), no link of the arm hides a dot from
+/// the camera at the start or at a sampled desired pose, and the target is in view of the
 /// reference, initial and desired cameras.
 pub fn check_scenario(s: &Scenario, base_dir: &Path) -> Result<Vec<String>, RunError> {
     s.validate(base_dir)?;
@@ -170,8 +180,18 @@ pub fn check_scenario(s: &Scenario, base_dir: &Path) -> Result<Vec<String>, RunE
     let pose0 = initial_camera_pose(s, arm.as_mut())?;
     let points = target.dot_centers_world();
     let desired = desired_of(s)?;
-    if let Some(arm) = &arm {
-        notes.extend(reach::reach_notes(s, arm, &arm.joint_state().0, &desired)?);
+    if let Some(arm) = arm.as_mut() {
+        let q0 = arm.joint_state().0;
+        let (reach, sampled) = reach::reach_notes(s, arm, &q0, &desired)?;
+        notes.extend(reach);
+        notes.extend(reach::occlusion_notes(
+            arm,
+            (&intr, &s.camera.distortion),
+            &target,
+            (&q0, &pose0),
+            &sampled,
+            &desired,
+        )?);
     }
     let reference = reference_pose(s, &pose0);
     let dur = s.sim.duration_s;
@@ -212,10 +232,14 @@ pub fn render_scenario(
     let pose0 = initial_camera_pose(s, arm.as_mut())?;
     let mut rf = RenderedFeatures::new(target.clone(), intr, s.camera.samples)?
         .with_distortion(s.camera.distortion)?;
-    let cam = rf.renderer.render_camera(&intr, &pose0)?;
+    let snapshot = arm.as_ref().map(ArmSnapshot::of);
+    let occluders = snapshot.as_ref().map_or(&[][..], |a| &a.occluders[..]);
+    let cam = rf.camera_image(&View {
+        t_wc: pose0,
+        visuals: occluders,
+    })?;
     let p_cam = out_dir.join("camera_0000.png");
     save_png_atomic(&cam.into(), &p_cam)?;
-    let snapshot = arm.as_ref().map(ArmSnapshot::of);
     let points = scene_points(&target, &snapshot.iter().collect::<Vec<_>>(), &[pose0]);
     let view = outside_view_of(s, &intr, &points)?;
     let visuals = snapshot.map(|a| a.visuals).unwrap_or_default();

@@ -14,7 +14,7 @@ use crate::report::{
     SummaryInputs, TelemetryRow, TelemetryWriter,
 };
 use crate::scenario::Scenario;
-use crate::sim::{FrameEvent, RunObserver, RunOutcome};
+use crate::sim::{FrameEvent, RunObserver, RunOutcome, View};
 
 use super::outside::{outside_view_of, render_outside_view, scene_points, ArmSnapshot};
 use super::{intrinsics_of, RenderedFeatures, RunError, RunOptions, RunOutput};
@@ -331,9 +331,12 @@ fn write_frames(
     };
     for (k, pose, arm) in dumps {
         let path = dir.file(format!("frames/camera_{k:05}.png"))?;
+        let occluders = arm.as_ref().map_or(&[][..], |a| &a.occluders[..]);
         let img = rf
-            .renderer_mut()
-            .render_camera(&intr, &pose)
+            .camera_image(&View {
+                t_wc: pose,
+                visuals: occluders,
+            })
             .map_err(|e| render_failed(&path, e))?;
         save_png_atomic(&img.into(), &path)?;
         if let (Some(arm), Some(view)) = (arm, &view) {

@@ -42,6 +42,8 @@ pub struct OutsideView {
 pub struct ArmSnapshot {
     /// Every visual at its world pose.
     pub visuals: Vec<VisualInstance>,
+    /// The visuals that can hide the target from the camera ([`Arm::occluders`]).
+    pub occluders: Vec<VisualInstance>,
     /// World positions of every link's origin.
     pub link_origins: Vec<Point3<f64>>,
 }
@@ -51,6 +53,7 @@ impl ArmSnapshot {
     pub fn of(arm: &Arm) -> Self {
         Self {
             visuals: arm.visuals(),
+            occluders: arm.occluders(),
             link_origins: arm
                 .link_poses()
                 .iter()

@@ -57,20 +57,29 @@ fn reach(
         .or_else(|_| arm.solve_ik_preferring(pose, home, IK_EXTRA_SEEDS, 0))
 }
 
+/// The joints of the desired motion at one sampled time.
+pub struct DesiredJoints {
+    /// Time, seconds.
+    pub t: f64,
+    /// The joints reaching the desired camera pose at `t`.
+    pub q: Vec<f64>,
+}
+
 /// Notes on the start `q0` and the desired motion: chosen joints and limit margins; an
 /// error naming the time and the blocking joint when a desired pose is out of reach
-/// within the limits.
+/// within the limits. Returns the notes and the joints at each sampled time.
 pub fn reach_notes(
     s: &Scenario,
     arm: &Arm,
     q0: &[f64],
     desired: &DesiredMotion,
-) -> Result<Vec<String>, RunError> {
+) -> Result<(Vec<String>, Vec<DesiredJoints>), RunError> {
     let home = s.robot.as_ref().and_then(|r| r.home.as_deref());
     let mut notes = vec![format!("start joints: {}", describe_joints(arm, q0))];
     let times = sample_times(desired, s.sim.duration_s);
     let mut q = q0.to_vec();
     let mut worst: Option<(f64, f64, Vec<f64>)> = None;
+    let mut sampled = Vec::with_capacity(times.len());
     for &t in &times {
         q = reach(arm, &desired.pose_at(t), &q, home).map_err(|source| RunError::Unreachable {
             what: format!("desired camera pose at t = {t:.3} s"),
@@ -86,6 +95,7 @@ pub fn reach_notes(
         if worst.as_ref().is_none_or(|w| m < w.0) {
             worst = Some((m, t, q.clone()));
         }
+        sampled.push(DesiredJoints { t, q: q.clone() });
     }
     if let (true, Some((m, t, qw))) = (times.len() > 1, worst) {
         notes.push(format!(
@@ -94,5 +104,62 @@ pub fn reach_notes(
             describe_joints(arm, &qw)
         ));
     }
+    Ok((notes, sampled))
+}
+
+/// Whether the arm's own links hide the target from the camera at the start (`q0`, the
+/// camera at `pose0`) and at each sampled desired pose: an error naming the pose, the
+/// links and the dots whose centres are hidden; a note for dots only partly hidden.
+pub fn occlusion_notes(
+    arm: &mut Arm,
+    camera: (&crate::camera::Intrinsics, &crate::camera::Distortion),
+    target: &crate::pattern::Target,
+    (q0, pose0): (&[f64], &Isometry3<f64>),
+    desired: &[DesiredJoints],
+    motion: &DesiredMotion,
+) -> Result<Vec<String>, RunError> {
+    let near = crate::render::RenderConfig::default().near;
+    let mut occlusion = crate::occlusion::Occlusion::new(camera.0, camera.1, near);
+    let mut notes = Vec::new();
+    let starts = std::iter::once(("initial".to_string(), q0, *pose0));
+    let ends = desired.iter().map(|d| {
+        let which = format!("desired (t = {:.3} s)", d.t);
+        (which, &d.q[..], motion.pose_at(d.t))
+    });
+    for (which, q, pose) in starts.chain(ends) {
+        arm.set_configuration(q)
+            .map_err(|source| RunError::Unreachable {
+                what: format!("the {which} posture"),
+                source,
+            })?;
+        let occluders = arm.occluders();
+        let in_view = occlusion.in_view(&pose, &occluders);
+        let hidden = occlusion.hidden_dots(&pose, target, &in_view);
+        if hidden.iter().any(|h| h.centre) {
+            return Err(RunError::Occluded {
+                which,
+                loss: crate::sim::FeatureLoss::Occluded {
+                    hidden: hidden.into_iter().filter(|h| h.centre).collect(),
+                    detector: None,
+                },
+            });
+        }
+        if !hidden.is_empty() {
+            let loss = crate::sim::FeatureLoss::Occluded {
+                hidden,
+                detector: None,
+            };
+            notes.push(format!("warning: the {which} camera: {loss}"));
+        }
+    }
+    arm.set_configuration(q0)
+        .map_err(|source| RunError::Unreachable {
+            what: "[initial] posture".into(),
+            source,
+        })?;
+    notes.push(format!(
+        "no link of the arm hides the target at the start or the {} sampled desired pose(s)",
+        desired.len()
+    ));
     Ok(notes)
 }
