@@ -462,7 +462,14 @@ mod tests {
             visual("behind", unit.clone(), [0.0, 0.0, -1.0], [1.0; 3]),
             visual("left", unit.clone(), [-0.5, 0.0, 1.0], [1.0; 3]),
             visual("edge", unit.clone(), [0.405, 0.0, 1.0], [1.0; 3]),
-            visual("big-behind", unit.clone(), [0.0, 0.0, -0.5], [40.0; 3]),
+            // Mostly behind, but its front face (z = 0.1) crosses the view: every vertex
+            // is outside some plane, none outside all of them.
+            visual(
+                "reaching-forward",
+                unit.clone(),
+                [0.0, 0.0, -0.3],
+                [40.0; 3],
+            ),
             // Encloses the camera: seen from inside.
             visual("around", unit.clone(), [0.0, 0.0, 0.0], [5.0; 3]),
             // Right behind the lens, touching z = 0: behind the near plane.
@@ -473,7 +480,7 @@ mod tests {
             .iter()
             .map(|v| v.link.as_str())
             .collect();
-        assert_eq!(seen, ["ahead", "edge", "big-behind", "around"]);
+        assert_eq!(seen, ["ahead", "edge", "reaching-forward", "around"]);
     }
 
     #[test]

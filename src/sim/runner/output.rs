@@ -45,7 +45,6 @@ pub(super) struct RunWatch<'a> {
     /// The first write error of the streaming telemetry.
     pub write_error: Option<ReportError>,
     dump_every: usize,
-    dump_outside: bool,
     /// Frames to render after the run.
     pub dumps: Vec<FrameDump>,
     /// When the first frame began: set-up ends there.
@@ -65,7 +64,6 @@ impl<'a> RunWatch<'a> {
             } else {
                 0
             },
-            dump_outside: s.output.write_outside_view,
             dumps: Vec::new(),
             first_frame: None,
         }
@@ -87,11 +85,9 @@ impl RunObserver for RunWatch<'_> {
             ));
         }
         if self.dump_every > 0 && ev.index.is_multiple_of(self.dump_every) {
-            let visuals = match (self.dump_outside, ev.arm) {
-                (true, Some(arm)) => Some(ArmSnapshot::of(arm)),
-                _ => None,
-            };
-            self.dumps.push((ev.index, ev.camera_pose, visuals));
+            // The arm as it was: its links in the camera view, and the outside view.
+            let arm = ev.arm.map(ArmSnapshot::of);
+            self.dumps.push((ev.index, ev.camera_pose, arm));
         }
         Ok(())
     }
@@ -312,10 +308,15 @@ fn write_frames(
     target: &Target,
 ) -> Result<(), ReportError> {
     let intr = intrinsics_of(s);
-    let arms: Vec<&ArmSnapshot> = dumps.iter().filter_map(|d| d.2.as_ref()).collect();
+    let outside = s.output.write_outside_view;
+    let arms: Vec<&ArmSnapshot> = dumps
+        .iter()
+        .filter(|_| outside)
+        .filter_map(|d| d.2.as_ref())
+        .collect();
     let poses: Vec<Isometry3<f64>> = dumps
         .iter()
-        .filter(|d| d.2.is_some())
+        .filter(|d| outside && d.2.is_some())
         .map(|d| d.1)
         .collect();
     let view = if arms.is_empty() {
