@@ -253,7 +253,7 @@ fn meshes_in_the_camera_view_are_depth_tested_against_the_target() {
         scale: [1.0; 3],
         color: green,
     };
-    r.render_camera_among(&intr, &t_wc, &[draw.clone()], &mut among)
+    r.render_camera_among(&intr, &t_wc, std::slice::from_ref(&draw), &mut among)
         .unwrap();
     let (u0, v0) = (intr.u0.round() as u32, intr.v0.round() as u32);
     let p = among.get_pixel(u0, v0);
