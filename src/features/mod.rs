@@ -531,7 +531,6 @@ impl FeatureDetector {
         t: u8,
         (min_area, max_area): (u32, u32),
     ) -> Result<Features, FeatureError> {
-        let cfg = self.config.clone();
         let (w, h) = image.dimensions();
         let bin: Vec<u8> = self
             .grey
@@ -541,16 +540,41 @@ impl FeatureDetector {
         let bin = GrayImage::from_raw(w, h, bin).ok_or(FeatureError::EmptyImage)?;
         let labels = connected_components(&bin, Connectivity::Eight, Luma([0u8]));
         let lab = labels.as_raw();
-        let nlab = lab.iter().copied().max().unwrap_or(0) as usize;
-        let mut stats = vec![BlobStats::new(); nlab + 1];
-        for y in 0..h {
-            let row = &lab[(y * w) as usize..((y + 1) * w) as usize];
-            for (x, &l) in row.iter().enumerate() {
-                if l != 0 {
-                    stats[l as usize].add(x as u32, y);
-                }
-            }
-        }
+        let stats = component_stats(lab, |i| (i as u32 % w, i as u32 / w));
+        let (cands, small) = self.candidates(image, model, &stats, lab, (min_area, max_area));
+        let assigned = self.assign(model, &cands).map_err(|e| match e {
+            FeatureError::Lost { ids } if small > 0 => FeatureError::TooSmall {
+                ids,
+                area_px: small,
+                min_area_px: min_area,
+                min_radius_px: self.config.min_dot_radius_px,
+            },
+            e => e,
+        })?;
+        let f = self.finish(model, &assigned, false, t)?;
+        self.track = Some(Track {
+            model: model.clone(),
+            boxes: boxes_of(&assigned),
+            threshold: t,
+            width: w,
+            height: h,
+        });
+        Ok(f)
+    }
+
+    /// The labelled components worth a look: dots, dots cut by the border, irregular blobs
+    /// (merged dots), each measured and given its colour class; and the area of the largest
+    /// spot too small to be a dot (0 when none), for the error that says so.
+    fn candidates(
+        &self,
+        image: &RgbaImage,
+        model: &Model,
+        stats: &[BlobStats],
+        lab: &[u32],
+        (min_area, max_area): (u32, u32),
+    ) -> (Vec<Candidate>, u32) {
+        let cfg = &self.config;
+        let (w, h) = image.dimensions();
         let merged_max = max_area.saturating_mul(4);
         let mut cands = Vec::new();
         let mut small = 0u32;
@@ -587,27 +611,7 @@ impl FeatureDetector {
                 kind,
             });
         }
-        let assigned = self.assign(model, &cands).map_err(|e| match e {
-            FeatureError::Lost { ids } if small > 0 => FeatureError::TooSmall {
-                ids,
-                area_px: small,
-                min_area_px: min_area,
-                min_radius_px: cfg.min_dot_radius_px,
-            },
-            e => e,
-        })?;
-        let f = self.finish(model, &assigned, false, t)?;
-        self.track = Some(Track {
-            model: model.clone(),
-            boxes: assigned
-                .iter()
-                .map(|c| [c.stats.x0, c.stats.y0, c.stats.x1, c.stats.y1])
-                .collect(),
-            threshold: t,
-            width: w,
-            height: h,
-        });
-        Ok(f)
+        (cands, small)
     }
 
     /// Identity assignment over the candidates (see the module doc); errors for anything
@@ -660,77 +664,12 @@ impl FeatureDetector {
         &mut self,
         image: &RgbaImage,
         model: &Model,
-        (min_area, max_area): (u32, u32),
+        limits: (u32, u32),
     ) -> Option<Features> {
         let tr = self.track.clone()?;
-        let cfg = &self.config;
-        let (w, h) = image.dimensions();
-        let raw = image.as_raw();
-        let m = cfg.roi_margin_px;
         let mut found: Vec<Candidate> = Vec::with_capacity(model.n());
         for (id, b) in tr.boxes.iter().enumerate() {
-            let (x0, y0, x1, y1) = window_inside(b, m, w, h)?;
-            let (ww, wh) = (x1 - x0 + 1, y1 - y0 + 1);
-            let mut bin = Vec::with_capacity((ww * wh) as usize);
-            for y in y0..=y1 {
-                let row = &raw[4 * (y * w + x0) as usize..4 * (y * w + x1 + 1) as usize];
-                bin.extend(row.chunks_exact(4).map(|p| {
-                    if luma_u8(&[p[0], p[1], p[2], p[3]]) < tr.threshold {
-                        255u8
-                    } else {
-                        0
-                    }
-                }));
-            }
-            let bin = GrayImage::from_raw(ww, wh, bin)?;
-            let labels = connected_components(&bin, Connectivity::Eight, Luma([0u8]));
-            let lab = labels.as_raw();
-            let nlab = lab.iter().copied().max().unwrap_or(0) as usize;
-            let mut stats = vec![BlobStats::new(); nlab + 1];
-            for (i, &l) in lab.iter().enumerate() {
-                if l != 0 {
-                    stats[l as usize].add(x0 + i as u32 % ww, y0 + i as u32 / ww);
-                }
-            }
-            let mut big = stats
-                .iter()
-                .enumerate()
-                .skip(1)
-                .filter(|(_, s)| s.area >= min_area);
-            let (l, s) = big.next()?;
-            if big.next().is_some() {
-                return None;
-            }
-            // Not cut by the window, a dot by size and shape.
-            if s.x0 == x0 || s.y0 == y0 || s.x1 == x1 || s.y1 == y1 {
-                return None;
-            }
-            if s.area > max_area || s.roundness() < cfg.min_roundness {
-                return None;
-            }
-            let l = l as u32;
-            let meas = measure(
-                image,
-                s,
-                |x, y| {
-                    x >= x0
-                        && y >= y0
-                        && x <= x1
-                        && y <= y1
-                        && lab[((y - y0) * ww + (x - x0)) as usize] == l
-                },
-                ROI_RING_PX,
-            )?;
-            let class = model.classify(&meas.core_rgb, cfg.max_color_distance)?;
-            if class != model.class_of[id] {
-                return None;
-            }
-            found.push(Candidate {
-                stats: *s,
-                m: meas,
-                class: Some(class),
-                kind: Kind::Dot,
-            });
+            found.push(self.find_in_window(image, model, &tr, (id, b), limits)?);
         }
         // Two windows must not have caught the same blob.
         for i in 0..found.len() {
@@ -743,13 +682,94 @@ impl FeatureDetector {
         }
         let f = self.finish(model, &found, true, tr.threshold).ok()?;
         if let Some(t) = &mut self.track {
-            t.boxes = found
-                .iter()
-                .map(|c| [c.stats.x0, c.stats.y0, c.stats.x1, c.stats.y1])
-                .collect();
+            t.boxes = boxes_of(&found);
         }
         Some(f)
     }
+
+    /// Dot `id` in the window around its previous box `b`: exactly one blob large enough,
+    /// not cut by the window, a dot by size and shape, of the dot's colour; else `None`.
+    fn find_in_window(
+        &self,
+        image: &RgbaImage,
+        model: &Model,
+        tr: &Track,
+        (id, b): (usize, &[u32; 4]),
+        (min_area, max_area): (u32, u32),
+    ) -> Option<Candidate> {
+        let cfg = &self.config;
+        let (w, h) = image.dimensions();
+        let raw = image.as_raw();
+        let (x0, y0, x1, y1) = window_inside(b, cfg.roi_margin_px, w, h)?;
+        let (ww, wh) = (x1 - x0 + 1, y1 - y0 + 1);
+        let mut bin = Vec::with_capacity((ww * wh) as usize);
+        for y in y0..=y1 {
+            let row = &raw[4 * (y * w + x0) as usize..4 * (y * w + x1 + 1) as usize];
+            bin.extend(row.chunks_exact(4).map(|p| {
+                if luma_u8(&[p[0], p[1], p[2], p[3]]) < tr.threshold {
+                    255u8
+                } else {
+                    0
+                }
+            }));
+        }
+        let bin = GrayImage::from_raw(ww, wh, bin)?;
+        let labels = connected_components(&bin, Connectivity::Eight, Luma([0u8]));
+        let lab = labels.as_raw();
+        let stats = component_stats(lab, |i| (x0 + i as u32 % ww, y0 + i as u32 / ww));
+        let mut big = stats
+            .iter()
+            .enumerate()
+            .skip(1)
+            .filter(|(_, s)| s.area >= min_area);
+        let (l, s) = big.next()?;
+        if big.next().is_some() {
+            return None;
+        }
+        let cut = s.x0 == x0 || s.y0 == y0 || s.x1 == x1 || s.y1 == y1;
+        if cut || s.area > max_area || s.roundness() < cfg.min_roundness {
+            return None;
+        }
+        let l = l as u32;
+        let in_blob = |x: u32, y: u32| {
+            x >= x0
+                && y >= y0
+                && x <= x1
+                && y <= y1
+                && lab[((y - y0) * ww + (x - x0)) as usize] == l
+        };
+        let meas = measure(image, s, in_blob, ROI_RING_PX)?;
+        let class = model.classify(&meas.core_rgb, cfg.max_color_distance)?;
+        (class == model.class_of[id]).then_some(Candidate {
+            stats: *s,
+            m: meas,
+            class: Some(class),
+            kind: Kind::Dot,
+        })
+    }
+}
+
+/// Area and bounding box of every label of a label image `lab` (row-major);
+/// `pixel(i)` gives the image coordinates of the i-th label pixel. Index 0 is the
+/// background.
+fn component_stats(lab: &[u32], pixel: impl Fn(usize) -> (u32, u32)) -> Vec<BlobStats> {
+    let nlab = lab.iter().copied().max().unwrap_or(0) as usize;
+    let mut stats = vec![BlobStats::new(); nlab + 1];
+    for (i, &l) in lab.iter().enumerate() {
+        if l != 0 {
+            let (x, y) = pixel(i);
+            stats[l as usize].add(x, y);
+        }
+    }
+    stats
+}
+
+/// The bounding boxes of the found dots, by id: where the next frame looks for them.
+fn boxes_of(found: &[Candidate]) -> Vec<[u32; 4]> {
+    found
+        .iter()
+        .map(|c| [c.stats.x0, c.stats.y0, c.stats.x1, c.stats.y1])
+        .collect()
 }
 
 /// Most fixed-point iterations of the perspective bias correction.

@@ -163,21 +163,7 @@ pub fn run_arm(
     };
     run.core.times.render = source.render_seconds() - rendered_in_setup;
     run.core.times.detect = (run.core.times.detect - run.core.times.render).max(0.0);
-    let (reconstruction_rms_m, reconstruction_max_m) = run.core.reconstruction_errors();
-    Ok(RunOutcome {
-        depth_true: run.core.truth.depth(),
-        rows: run.outcome_rows,
-        stop,
-        excitation_time: run.core.servo.estimator().excitation_time(),
-        reconstruction_rms_m,
-        reconstruction_max_m,
-        max_joint_limit_violation: Some(run.max_violation),
-        frames_dropped: run.dropout.dropped,
-        camera_poses: run.camera_poses,
-        desired_poses: run.desired_poses,
-        desired_features: desired_pixels.iter().map(|p| [p.x, p.y]).collect(),
-        stage_times: run.core.times,
-    })
+    Ok(run.outcome(stop, &desired_pixels))
 }
 
 /// A measurement from the camera thread and the seconds it took.
@@ -223,6 +209,25 @@ struct ArmLoop {
 }
 
 impl ArmLoop {
+    /// The run's outcome once it ended with `stop`.
+    fn outcome(self, stop: Stop, desired_pixels: &[Point2<f64>]) -> RunOutcome {
+        let (reconstruction_rms_m, reconstruction_max_m) = self.core.reconstruction_errors();
+        RunOutcome {
+            depth_true: self.core.truth.depth(),
+            rows: self.outcome_rows,
+            stop,
+            excitation_time: self.core.servo.estimator().excitation_time(),
+            reconstruction_rms_m,
+            reconstruction_max_m,
+            max_joint_limit_violation: Some(self.max_violation),
+            frames_dropped: self.dropout.dropped,
+            camera_poses: self.camera_poses,
+            desired_poses: self.desired_poses,
+            desired_features: desired_pixels.iter().map(|p| [p.x, p.y]).collect(),
+            stage_times: self.core.times,
+        }
+    }
+
     /// Every frame until one ends the run; the arm is brought to rest before returning.
     fn frames(
         &mut self,
