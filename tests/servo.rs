@@ -271,5 +271,7 @@ fn target_out_of_view_is_a_clear_error() {
         UnitQuaternion::from_scaled_axis(Vector3::new(0.0, 1.2, 0.0)),
     );
     let e = run_free_flying(&cfg).unwrap_err();
-    assert!(e.to_string().contains("not in view"), "{e}");
+    let msg = e.to_string();
+    assert!(msg.contains("does not see the whole target"), "{msg}");
+    assert!(msg.contains("feature 0 is out of view"), "{msg}");
 }
