@@ -5,7 +5,8 @@
 //!
 //! The test arm is the shipped `arm6.urdf` with a thin red pole standing on its base
 //! (across the shoulder joint from the camera): a link that the arm's motion moves through
-//! the camera's view.
+//! the camera's view; the same pole on a prismatic joint is a link that `robot.fixed_joints`
+//! moves in front of the lens.
 
 use homography_servo::camera::Intrinsics;
 use homography_servo::mesh::TriMesh;
@@ -57,6 +58,29 @@ fn arm_with_pole(name: &str, x: f64, y: f64) -> PathBuf {
     let path = dir.join("arm6_pole.urdf");
     std::fs::write(&path, urdf.replace("</robot>", &pole)).unwrap();
     path
+}
+
+/// `arm6.urdf` with the pole on a prismatic joint `pole_slide` along the world y axis at
+/// x = 0.5 (range ±0.6 m): a link that `robot.fixed_joints` moves.
+fn arm_with_sliding_pole() -> PathBuf {
+    let fixed = arm_with_pole("slide", 0.5, 0.0);
+    let urdf = std::fs::read_to_string(&fixed).unwrap().replace(
+        r#"<joint name="pole_mount" type="fixed">"#,
+        r#"<joint name="pole_slide" type="prismatic">
+    <axis xyz="0 1 0"/>
+    <limit lower="-0.6" upper="0.6" velocity="1.0" effort="100"/>"#,
+    );
+    // A moving link needs mass in the physics.
+    let urdf = urdf.replace(
+        r#"<link name="pole">"#,
+        r#"<link name="pole">
+    <inertial>
+      <mass value="0.1"/>
+      <inertia ixx="0.005" iyy="0.005" izz="0.00001" ixy="0" ixz="0" iyz="0"/>
+    </inertial>"#,
+    );
+    std::fs::write(&fixed, urdf).unwrap();
+    fixed
 }
 
 /// The shipped regulation scenario on `urdf`.
@@ -300,4 +324,38 @@ fn the_camera_thread_sees_the_links_too() {
     // Rows hold NaN (no features on the last frame): compared as written.
     let text = |rows: &[homography_servo::report::TelemetryRow]| format!("{rows:?}");
     assert!(text(&inline.rows) == text(&overlapped.rows));
+}
+
+#[test]
+fn a_link_moved_by_its_joint_in_front_of_the_lens_is_found_and_ends_the_run() {
+    let urdf = arm_with_sliding_pole();
+    let mut s = regulation_on(&urdf);
+    let base = s.default_base_dir();
+    let slide = |s: &mut Scenario, y: f64| {
+        let fixed = &mut s.robot.as_mut().unwrap().fixed_joints;
+        fixed.insert("pole_slide".into(), y);
+    };
+    // Slid away: clear.
+    slide(&mut s, -0.5);
+    check_scenario(&s, &base).unwrap();
+    // Slid onto the start's line of sight: `check` refuses it.
+    slide(&mut s, 0.066);
+    let e = check_scenario(&s, &base).unwrap_err();
+    assert!(
+        matches!(&e, RunError::Occluded { which, .. } if which == "initial"),
+        "{e}"
+    );
+    // Slid onto the path: the run meets it.
+    slide(&mut s, POLE_ON_THE_PATH.1);
+    let opts = RunOptions {
+        features: FeatureMode::Projected,
+        ..RunOptions::default()
+    };
+    let out = run_scenario(&s, &base, &opts).unwrap();
+    assert_eq!(out.summary.stop_reason, StopReason::FeaturesOccluded);
+    assert!(
+        out.stop_message.contains("behind link `pole`"),
+        "{}",
+        out.stop_message
+    );
 }
