@@ -311,7 +311,7 @@ fn image_size_limits_come_from_the_device_or_wgpu_defaults() {
     let huge = Intrinsics::centered(1000.0, dev.max_side + 1, 48);
     assert!(matches!(
         r.render_camera(&huge, &views()[0]),
-        Err(RenderError::InvalidCamera(_))
+        Err(RenderError::ImageSize { .. })
     ));
 }
 

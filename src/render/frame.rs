@@ -264,11 +264,8 @@ impl Renderer {
         with_ground: bool,
         lens: Distortion,
     ) -> Result<(), RenderError> {
-        intr.validate()
-            .map_err(|e| RenderError::InvalidCamera(e.to_string()))?;
-        self.image_size_limit()
-            .check(intr.width, intr.height)
-            .map_err(|e| RenderError::InvalidCamera(e.to_string()))?;
+        intr.validate()?;
+        self.image_size_limit().check(intr.width, intr.height)?;
         if !pose_finite(t_wc) {
             return Err(RenderError::InvalidPose(format!(
                 "camera pose not finite: {t_wc:?}"

@@ -442,7 +442,7 @@ impl Renderer {
     /// the pinhole camera. A non-finite coefficient is an error naming it.
     pub fn set_distortion(&mut self, lens: Distortion) -> Result<(), RenderError> {
         if !lens.is_finite() {
-            return Err(RenderError::InvalidCamera(format!(
+            return Err(RenderError::InvalidLens(format!(
                 "lens distortion [k1, k2, p1, p2] = {:?} must be finite",
                 <[f64; 4]>::from(lens)
             )));

@@ -79,8 +79,11 @@ pub enum RenderError {
     #[error("invalid render configuration: {0}")]
     InvalidConfig(String),
     /// The intrinsics are unusable.
-    #[error("invalid camera: {0}")]
-    InvalidCamera(String),
+    #[error(transparent)]
+    Camera(#[from] crate::camera::CameraError),
+    /// A lens distortion coefficient is not finite.
+    #[error("invalid lens: {0}")]
+    InvalidLens(String),
     /// A pose is not finite or degenerate.
     #[error("invalid pose: {0}")]
     InvalidPose(String),

@@ -78,12 +78,13 @@ pub enum RunError {
         source: RobotError,
     },
     /// The target is not wholly in view of a camera the run needs.
-    #[error("target out of view of the {which} camera: {reason}")]
+    #[error("target out of view of the {which} camera")]
     NotInView {
         /// Which camera.
         which: &'static str,
         /// What the projection found.
-        reason: String,
+        #[source]
+        reason: crate::pattern::NotInView,
     },
     /// Links of the arm hide dots from a camera the run needs.
     #[error("the {which} camera does not see the whole target")]
@@ -203,10 +204,7 @@ pub fn check_scenario(s: &Scenario, base_dir: &Path) -> Result<Vec<String>, RunE
     ] {
         target
             .check_in_view(&intr, &pose)
-            .map_err(|e| RunError::NotInView {
-                which,
-                reason: e.to_string(),
-            })?;
+            .map_err(|reason| RunError::NotInView { which, reason })?;
     }
     notes.push(format!(
         "target in view of the reference, initial and desired cameras ({} features)",
