@@ -3,6 +3,7 @@
 
 use super::convert::{iso_from_glam, iso_to_glam, rotmat_to_glam, vec_to_glam};
 use super::meshes::{load_mesh_parts, resolve_mesh_path};
+use super::mimic::{first_leader, Coupling};
 use super::model::{axis_of, inertia_in_link, is_movable, joint_motion, pose_of, Model};
 use super::primitives::{box_mesh, capsule_mesh, cylinder_mesh, sphere_mesh};
 use super::{JointLimits, PhysicsConfig, RobotError};
@@ -19,7 +20,9 @@ use std::path::Path;
 use std::sync::{Arc, Mutex};
 
 mod ik;
+mod mimic;
 pub use ik::KEEP_AWAY;
+use mimic::{follower_table, ChainMap, FollowerJoint, FOLLOWER_STIFFNESS};
 
 /// One drawable piece of the arm: a mesh in a link, placed in the world.
 ///
@@ -85,9 +88,13 @@ struct VisualTemplate {
 
 /// A URDF arm: `k` kinematics and a rapier3d multibody, both from one parse.
 ///
-/// Controlled joints are the movable joints on the path from the root link to the camera
-/// link. Movable joints off that path (e.g. gripper fingers) are frozen at their default
-/// position (0 clamped into the limits) and welded to their parent body.
+/// Controlled joints are the independent movable joints on the path from the root link to
+/// the camera link. A `<mimic>` joint whose first leader is a controlled joint (on the
+/// path or off it) is no controlled joint: it has no entry in `q`, the telemetry or the
+/// plots; the kinematics place it at `multiplier · q_leader + offset` and the physics
+/// drives it there. Other movable joints off the path (e.g. gripper fingers) are held at
+/// their configured or default position (0 clamped into the limits), welded to their
+/// parent body.
 pub struct Arm {
     /// The URDF file (`<string>` for [`Arm::from_urdf_str`]).
     path: String,
@@ -120,6 +127,8 @@ struct Kinematics {
     chain: k::SerialChain<f64>,
     /// The whole tree (held joints included): link poses.
     full_chain: k::Chain<f64>,
+    /// The serial chain's joints (and the followers off it) from the controlled joints.
+    map: ChainMap,
     /// `k` nodes share interior mutability: one kinematic pass at a time.
     lock: Mutex<()>,
 }
@@ -134,6 +143,8 @@ struct Physics {
     link_ids: Vec<usize>,
     /// Per controlled joint: its index in the generalised coordinates.
     dof_ids: Vec<usize>,
+    /// The joints driven to follow a controlled joint.
+    followers: Vec<FollowerJoint>,
     /// The body of the URDF root link (or of the floating joint's child).
     root_body: RigidBodyHandle,
     /// Pose of the physics root body relative to the URDF root link.
@@ -375,26 +386,37 @@ impl Arm {
         cfg: &PhysicsConfig,
     ) -> Result<Arm, RobotError> {
         let model = parse_model(xml, path, camera_link, cfg)?;
-        let on_path: Vec<bool> = (0..model.robot.joints.len())
-            .map(|j| model.path_joints.contains(&j))
-            .collect();
+        let driven = model.driven();
         let (kinematics, names) = kinematic_chains(&model)?;
-        // Hold off-path movable joints (fixed by the configuration, following their mimic
-        // leader, or at their default), in k too for link poses.
-        let held = held_positions(&model, &on_path, &cfg.fixed_joints)?;
+        // Hold the joints the physics does not drive (fixed by the configuration,
+        // following a held mimic leader, or at their default), in k too for link poses.
+        let held = held_positions(&model, &driven, &cfg.fixed_joints)?;
         for (&ji, &q) in &held {
             if let Some(node) = kinematics.full_chain.find(&model.robot.joints[ji].name) {
                 node.set_joint_position_unchecked(q);
             }
         }
-        let tree = BodyTree::new(&model, &on_path, &held);
+        let tree = BodyTree::new(&model, &driven, &held);
         let floating = cfg.floating_base || model.floating_joint.is_some();
         let mut world = new_world(cfg);
         let root_pose = cfg.base_pose * tree.root_offset;
         let bodies = insert_bodies(&mut world, &model, &tree, root_pose, floating)?;
         let joint_of = insert_joints(&mut world, &model, &tree, &bodies, cfg)?;
         let (kinds, handles, link_ids, dof_ids) = joint_table(&world, &model, &joint_of)?;
-        configure_multibody(&mut world, handles[0], &model, &dof_ids, cfg);
+        let followers = follower_table(&world, &model, &joint_of)?;
+        let damped = model
+            .independent
+            .iter()
+            .copied()
+            .zip(dof_ids.iter().copied());
+        let damped = damped.chain(
+            model
+                .followers
+                .iter()
+                .zip(&followers)
+                .map(|(f, fj)| (f.joint, fj.dof_id)),
+        );
+        configure_multibody(&mut world, handles[0], &model, damped, cfg);
         let drawing = attach_links(&mut world, &model, &tree, &bodies, base_dir, cfg)?;
         let cam_name = &model.robot.links[model.camera].name;
         let camera = tree.link_body[model.camera]
@@ -416,6 +438,7 @@ impl Arm {
                 handles,
                 link_ids,
                 dof_ids,
+                followers,
                 root_body: bodies[0],
                 root_offset: tree.root_offset,
                 floating,
@@ -474,8 +497,8 @@ impl Arm {
         Ok(())
     }
 
-    /// Scale all effort limits (motor max forces) by `factor` > 0, e.g. to simulate weak
-    /// motors. `joint_limits()` reports the scaled values.
+    /// Scale all effort limits (motor max forces, the followers' too) by `factor` > 0,
+    /// e.g. to simulate weak motors. `joint_limits()` reports the scaled values.
     pub fn scale_effort_limits(&mut self, factor: f64) -> Result<(), RobotError> {
         if !(factor.is_finite() && factor > 0.0) {
             return Err(RobotError::Config(format!(
@@ -495,11 +518,18 @@ impl Arm {
                     .set_motor_max_force(self.joints.kinds[i].axis(), self.joints.limits[i].effort);
             }
         }
+        for f in &mut self.physics.followers {
+            f.effort *= factor;
+            if let Some(link) = mb.link_mut(f.link_id) {
+                link.joint.data.set_motor_max_force(f.kind.axis(), f.effort);
+            }
+        }
         Ok(())
     }
 
     /// Teleport both the kinematic chain and the physics to configuration `q` (within the
-    /// position limits) with zero velocities.
+    /// position limits) with zero velocities; the followers to their leaders' coupled
+    /// positions.
     pub fn set_configuration(&mut self, q: &[f64]) -> Result<(), RobotError> {
         self.check_q(q)?;
         for (i, (&qi, l)) in q.iter().zip(&self.joints.limits).enumerate() {
@@ -513,9 +543,15 @@ impl Arm {
             }
         }
         self.kinematics_at(q, |_| ());
+        let ndofs = multibody_mut(
+            &mut self.physics.world.multibody_joints,
+            self.physics.handles[0],
+        )
+        .ndofs();
+        let mut disp = vec![0.0; ndofs];
+        self.place_followers(q, &mut disp);
         let world = &mut self.physics.world;
         let mb = multibody_mut(&mut world.multibody_joints, self.physics.handles[0]);
-        let mut disp = vec![0.0; mb.ndofs()];
         for i in 0..q.len() {
             let link = mb.link(self.physics.link_ids[i]).expect("link exists");
             let cur = link.joint.coords()[self.joints.kinds[i].coord()];
@@ -579,25 +615,35 @@ impl Arm {
         f(&self.kinematics)
     }
 
-    /// Put the serial chain at `q`: entries beyond the arm ignored, missing or non-finite
-    /// ones read as 0.
+    /// Put the serial chain at `q` (its followers at their coupled positions, those off it
+    /// too): entries beyond the arm ignored, missing or non-finite ones read as 0.
     fn set_k(&self, q: &[f64]) {
         let mut qq = vec![0.0; self.dof()];
         for (d, s) in qq.iter_mut().zip(q) {
             *d = if s.is_finite() { *s } else { 0.0 };
         }
-        self.kinematics.chain.set_joint_positions_unchecked(&qq);
+        let map = &self.kinematics.map;
+        self.kinematics
+            .chain
+            .set_joint_positions_unchecked(&map.expand(&qq));
+        map.place_off_chain(&qq);
     }
 
-    /// The 6×n Jacobian of the camera frame at `q`: world frame, linear rows first,
-    /// reference point the camera origin (so `[v; ω] = J q̇`).
+    /// The 6×n Jacobian of the camera frame at `q` over the controlled joints: world frame,
+    /// linear rows first, reference point the camera origin (so `[v; ω] = J q̇`). With
+    /// `<mimic>` joints on the chain, `J = J_full M` (see [`ChainMap::reduce`]).
     pub fn camera_jacobian(&self, q: &[f64]) -> DMatrix<f64> {
-        self.kinematics_at(q, |k| k::jacobian(&k.chain))
+        self.kinematics_at(q, |k| k.map.reduce(&k::jacobian(&k.chain)))
     }
 
     /// Camera pose and Jacobian at `q` in one kinematic pass.
     pub fn camera_pose_and_jacobian(&self, q: &[f64]) -> (Isometry3<f64>, DMatrix<f64>) {
-        self.kinematics_at(q, |k| (k.chain.end_transform(), k::jacobian(&k.chain)))
+        self.kinematics_at(q, |k| {
+            (
+                k.chain.end_transform(),
+                k.map.reduce(&k::jacobian(&k.chain)),
+            )
+        })
     }
 
     /// World poses of every link from the physics bodies.
@@ -614,8 +660,8 @@ impl Arm {
             .collect()
     }
 
-    /// World poses of every link from `k` forward kinematics at `q` (frozen joints at
-    /// their defaults).
+    /// World poses of every link from `k` forward kinematics at `q` (held joints at their
+    /// held positions, followers at their leaders' coupled positions).
     pub fn link_poses_fk(&self, q: &[f64]) -> Vec<(String, Isometry3<f64>)> {
         self.kinematics_at(q, |k| self.link_poses_of(&k.full_chain, k.chain.origin()))
     }
@@ -643,10 +689,12 @@ impl Arm {
     }
 
     /// One physics step of `dt`: the joint velocity motors track `qdot_command` (clamped to
-    /// the velocity limits), bounded by the effort limits.
+    /// the velocity limits), bounded by the effort limits; the followers' motors track
+    /// their leaders.
     pub fn step(&mut self, qdot_command: &[f64]) -> Result<(), RobotError> {
         self.check_q(qdot_command)?;
         let n = self.joints.names.len();
+        let mut realised = Vec::with_capacity(n);
         let mb = multibody_mut(
             &mut self.physics.world.multibody_joints,
             self.physics.handles[0],
@@ -656,6 +704,7 @@ impl Arm {
                 -self.joints.limits[i].velocity,
                 self.joints.limits[i].velocity,
             );
+            realised.push(v);
             if let Some(link) = mb.link_mut(self.physics.link_ids[i]) {
                 link.joint.data.set_motor_velocity(
                     self.joints.kinds[i].axis(),
@@ -664,6 +713,7 @@ impl Arm {
                 );
             }
         }
+        self.drive_followers(&realised);
         self.physics.world.step();
         self.sync_base();
         Ok(())
@@ -730,8 +780,8 @@ fn parse_model(
     Model::new(path, robot, camera_link, &cfg.joint_overrides)
 }
 
-/// The `k` chain of the whole tree and the serial chain root → camera, with the names of
-/// its joints, checked to be the model's camera-chain joints in the same order.
+/// The `k` chain of the whole tree and the serial chain root → camera (checked to hold the
+/// model's camera-chain joints in the same order), with the names of the controlled joints.
 fn kinematic_chains(model: &Model) -> Result<(Kinematics, Vec<String>), RobotError> {
     let robot = &model.robot;
     let full_chain: k::Chain<f64> = k::Chain::from(robot);
@@ -762,9 +812,16 @@ fn kinematic_chains(model: &Model) -> Result<(Kinematics, Vec<String>), RobotErr
             ));
         }
     }
+    let map = ChainMap::new(model, &full_chain);
+    let names = model
+        .independent
+        .iter()
+        .map(|&ji| robot.joints[ji].name.clone())
+        .collect();
     let kinematics = Kinematics {
         chain,
         full_chain,
+        map,
         lock: Mutex::new(()),
     };
     Ok((kinematics, names))
@@ -792,9 +849,10 @@ struct BodyTree {
 }
 
 impl BodyTree {
-    /// Walk the tree from the physics root: a camera-chain joint starts a new body, any
-    /// other joint welds its child to the parent's body (at its held position).
-    fn new(model: &Model, on_path: &[bool], held: &HashMap<usize, f64>) -> Self {
+    /// Walk the tree from the physics root: a driven joint (camera chain or follower)
+    /// starts a new body, any other joint welds its child to the parent's body (at its
+    /// held position).
+    fn new(model: &Model, driven: &[bool], held: &HashMap<usize, f64>) -> Self {
         let robot = &model.robot;
         let (phys_root, root_offset) = match model.floating_joint {
             Some(fj) => (model.child_of(fj), pose_of(&robot.joints[fj].origin)),
@@ -814,7 +872,7 @@ impl BodyTree {
             for &ji in &model.child_joints[l] {
                 let j = &robot.joints[ji];
                 let c = model.child_of(ji);
-                if on_path[ji] {
+                if driven[ji] {
                     let frame1 = off * pose_of(&j.origin) * x_to(&axis_of(j));
                     bodies.push(BodyDef {
                         top: c,
@@ -918,8 +976,10 @@ fn mass_properties(model: &Model, b: &BodyDef) -> Result<MassProperties, RobotEr
 /// The multibody joint handle and kind of each camera-chain joint, by URDF joint index.
 type JointHandles = HashMap<usize, (MultibodyJointHandle, Kind)>;
 
-/// Insert a velocity-motor multibody joint (bounded by the effort limit, position limits
-/// when finite) for every body moved by a camera-chain joint, then settle the root type.
+/// Insert a multibody joint (motor bounded by the effort limit, position limits when
+/// finite) for every body moved by a driven joint: a velocity motor for a controlled
+/// joint, a position-and-velocity motor for a follower ([`FOLLOWER_STIFFNESS`]); then
+/// settle the root type.
 fn insert_joints(
     world: &mut PhysicsWorld,
     model: &Model,
@@ -943,17 +1003,22 @@ fn insert_joints(
             Kind::Prismatic => JointAxesMask::LOCKED_PRISMATIC_AXES,
         };
         let frame2 = Isometry3::from_parts(na::Translation3::identity(), x_to(&axis_of(j)));
-        let lim = model.limits[model
-            .path_joints
-            .iter()
-            .position(|x| x == ji)
-            .expect("path joint")];
-        let mut gj = GenericJointBuilder::new(mask)
+        let lim = model.driven_limits(*ji).ok_or_else(|| {
+            model.invalid(
+                format!("joint '{}'", j.name),
+                "is not a driven joint".into(),
+            )
+        })?;
+        let builder = GenericJointBuilder::new(mask)
             .local_frame1(iso_to_glam(frame1))
             .local_frame2(iso_to_glam(&frame2))
-            .contacts_enabled(false)
-            .motor_velocity(kind.axis(), 0.0, cfg.motor_factor)
-            .motor_max_force(kind.axis(), lim.effort);
+            .contacts_enabled(false);
+        let builder = if model.independent.contains(ji) {
+            builder.motor_velocity(kind.axis(), 0.0, cfg.motor_factor)
+        } else {
+            builder.set_motor(kind.axis(), 0.0, 0.0, FOLLOWER_STIFFNESS, 0.0)
+        };
+        let mut gj = builder.motor_max_force(kind.axis(), lim.effort);
         if lim.is_bounded() {
             gj = gj.limits(kind.axis(), [lim.lower, lim.upper]);
         }
@@ -975,7 +1040,7 @@ fn insert_joints(
     Ok(joint_of)
 }
 
-/// Per camera-chain joint, in `q` order: kind, multibody joint handle, multibody link id and
+/// Per controlled joint, in `q` order: kind, multibody joint handle, multibody link id and
 /// generalised-coordinate index.
 type JointTable = (Vec<Kind>, Vec<MultibodyJointHandle>, Vec<usize>, Vec<usize>);
 
@@ -987,7 +1052,7 @@ fn joint_table(
 ) -> Result<JointTable, RobotError> {
     let (mut kinds, mut handles, mut link_ids, mut dof_ids) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for &ji in &model.path_joints {
+    for &ji in &model.independent {
         let (h, kind) = joint_of[&ji];
         let missing = |what: &str| {
             model.invalid(
@@ -1008,12 +1073,13 @@ fn joint_table(
     Ok((kinds, handles, link_ids, dof_ids))
 }
 
-/// No self-contacts; joint damping from the URDF `<dynamics damping>` when enabled.
+/// No self-contacts; joint damping from the URDF `<dynamics damping>` when enabled, for
+/// each `(joint, generalised coordinate)` of `driven`.
 fn configure_multibody(
     world: &mut PhysicsWorld,
     handle: MultibodyJointHandle,
     model: &Model,
-    dof_ids: &[usize],
+    driven: impl Iterator<Item = (usize, usize)>,
     cfg: &PhysicsConfig,
 ) {
     let mb = multibody_mut(&mut world.multibody_joints, handle);
@@ -1023,10 +1089,10 @@ fn configure_multibody(
     if !cfg.joint_damping {
         return;
     }
-    for (k, &ji) in model.path_joints.iter().enumerate() {
+    for (ji, dof) in driven {
         if let Some(d) = &model.robot.joints[ji].dynamics {
             if d.damping.is_finite() && d.damping > 0.0 {
-                damping[dof_ids[k]] = d.damping;
+                damping[dof] = d.damping;
             }
         }
     }
@@ -1163,7 +1229,6 @@ fn mount_camera(
 /// the joint's limits.
 fn check_fixed_joints(
     model: &Model,
-    on_path: &[bool],
     fixed: &std::collections::BTreeMap<String, f64>,
 ) -> Result<(), RobotError> {
     let robot = &model.robot;
@@ -1174,7 +1239,7 @@ fn check_fixed_joints(
             return Err(model.invalid(el, "names no movable joint of the URDF".into()));
         };
         let j = &robot.joints[ji];
-        if on_path[ji] {
+        if model.path_joints.contains(&ji) {
             return Err(model.invalid(
                 el,
                 "is a joint of the camera chain (the controller moves it)".into(),
@@ -1200,58 +1265,35 @@ fn check_fixed_joints(
     Ok(())
 }
 
-/// Positions of the movable joints off the camera path, which are held: the configured
-/// value (`fixed`, within the joint's limits), `multiplier · leader + offset` for a
-/// `<mimic>` joint, or the default (0 clamped into the limits).
+/// Positions of the movable joints the physics does not drive (`driven` false), which are
+/// held: the configured value (`fixed`, within the joint's limits), `multiplier · leader +
+/// offset` for a `<mimic>` joint of a held leader, or the default (0 clamped into the
+/// limits).
 fn held_positions(
     model: &Model,
-    on_path: &[bool],
+    driven: &[bool],
     fixed: &std::collections::BTreeMap<String, f64>,
 ) -> Result<HashMap<usize, f64>, RobotError> {
-    check_fixed_joints(model, on_path, fixed)?;
+    check_fixed_joints(model, fixed)?;
     let robot = &model.robot;
-    let index_of = |name: &str| robot.joints.iter().position(|j| j.name == name);
     let mut held = HashMap::new();
     for (ji, j) in robot.joints.iter().enumerate() {
-        if !is_movable(&j.joint_type) || on_path[ji] {
+        if !is_movable(&j.joint_type) || driven[ji] {
             continue;
         }
-        // Follow the mimic chain to its first leader (bounded: the joints are finite).
-        let (mut scale, mut shift, mut cur) = (1.0, 0.0, ji);
-        for _ in 0..=robot.joints.len() {
-            let Some(m) = &robot.joints[cur].mimic else {
-                break;
-            };
-            let lead = index_of(&m.joint).expect("mimic leader validated");
-            let (k, c) = (m.multiplier.unwrap_or(1.0), m.offset.unwrap_or(0.0));
-            shift += scale * c;
-            scale *= k;
-            cur = lead;
-            if on_path[cur] {
-                return Err(model.invalid(
-                    format!("joint '{}'", j.name),
-                    format!(
-                        "<mimic> follows '{}' of the camera chain: not supported",
-                        robot.joints[cur].name
-                    ),
-                ));
-            }
-        }
-        if robot.joints[cur].mimic.is_some() {
-            return Err(model.invalid(
-                format!("joint '{}'", j.name),
-                "<mimic> joints follow each other in a loop".into(),
-            ));
-        }
-        let lead = &robot.joints[cur];
+        let el = || format!("joint '{}'", j.name);
+        let coupling = first_leader(robot, ji)
+            .map_err(|e| model.invalid(el(), e.to_string()))?
+            .unwrap_or_else(|| Coupling::identity(ji));
+        let lead = &robot.joints[coupling.leader];
         let base = match fixed.get(&lead.name) {
             Some(&v) => v,
             None => default_position(lead),
         };
-        let q = scale * base + shift;
+        let q = coupling.position(base);
         if !q.is_finite() {
             return Err(model.invalid(
-                format!("joint '{}'", j.name),
+                el(),
                 "<mimic multiplier/offset> give a non-finite position".into(),
             ));
         }

@@ -23,8 +23,9 @@ mod arm;
 pub(crate) mod convert;
 mod mapping;
 pub mod meshes;
+mod mimic;
 mod model;
-pub(crate) use model::{camera_chain, is_movable};
+pub(crate) use model::{camera_chain, is_movable, CameraChain};
 pub mod primitives;
 
 pub use arm::{Arm, ArmState, VisualInstance, KEEP_AWAY, MOUNT_LINK};

@@ -1,10 +1,23 @@
 //! URDF validation and the link/joint tree shared by the kinematic and physics builders.
 
+use super::mimic::{constrain_leader, first_leader, Coupling};
 use super::{JointLimits, LimitOverride, RobotError};
 use crate::na::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use std::collections::BTreeMap;
 use std::collections::HashMap;
 use urdf_rs::JointType;
+
+/// A movable joint that follows an independent joint of the camera chain.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Follower {
+    /// The joint (index into `robot.joints`).
+    pub joint: usize,
+    /// Its first leader as an entry of [`Model::independent`], with the composed
+    /// multiplier and offset.
+    pub coupling: Coupling,
+    /// Its own limits.
+    pub limits: JointLimits,
+}
 
 /// A validated URDF tree.
 pub(crate) struct Model {
@@ -20,10 +33,17 @@ pub(crate) struct Model {
     pub root: usize,
     /// The camera link.
     pub camera: usize,
-    /// Movable joints on the root → camera path, root first.
+    /// Movable joints on the root → camera path, root first (mimic joints included).
     pub path_joints: Vec<usize>,
-    /// Limits of `path_joints`.
+    /// Per entry of `path_joints`: the entry of `independent` it follows.
+    pub coupling: Vec<Coupling>,
+    /// The independent joints of `path_joints`: the controller's joint space, root first.
+    pub independent: Vec<usize>,
+    /// Limits of `independent`, narrowed by the limits of the joints that follow them.
     pub limits: Vec<JointLimits>,
+    /// Every `<mimic>` joint whose first leader is an independent joint, on the camera
+    /// chain or off it: driven to follow it.
+    pub followers: Vec<Follower>,
     /// A URDF `floating` joint from the (massless) root: its index.
     pub floating_joint: Option<usize>,
 }
@@ -141,28 +161,60 @@ pub(crate) enum ChainError {
     /// Walking up from the link never reaches a root.
     #[error("the URDF's joints form a loop")]
     Loop,
+    /// A `<mimic>` element that cannot be followed.
+    #[error("joint `{joint}`: {message}")]
+    BadMimic {
+        /// The mimic joint.
+        joint: String,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// A `<mimic>` joint of the camera chain whose first leader is not on the chain: the
+    /// controller could not move it.
+    #[error("joint `{joint}` of the camera chain is a <mimic> joint following `{leader}`, which is not a joint of the camera chain: not supported")]
+    LeaderOffChain {
+        /// The mimic joint.
+        joint: String,
+        /// Its first leader.
+        leader: String,
+    },
 }
 
-/// The camera chain: the movable joints (revolute, continuous, prismatic; mimic joints
-/// included) on the path from the root link down to `link`, root first, as indices into
-/// `robot.joints`. Fixed joints on the path weld links and are skipped.
+/// The movable joints between the root link and a link, and how they move.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct CameraChain {
+    /// The movable joints (revolute, continuous, prismatic; mimic joints included) on the
+    /// path from the root link down to the link, root first, as indices into
+    /// `robot.joints`. Fixed joints on the path weld links and are skipped.
+    pub joints: Vec<usize>,
+    /// The independent joints of `joints` (no `<mimic>`), root first: the joints the
+    /// controller moves, the order of its joint vector.
+    pub independent: Vec<usize>,
+    /// Per entry of `joints`: the entry of `independent` it follows, with the composed
+    /// multiplier and offset (1 and 0 for an independent joint).
+    pub coupling: Vec<Coupling>,
+}
+
+/// The camera chain ending at `link`: its movable joints, the independent ones among them
+/// and how every one follows an independent joint (a `<mimic>` joint of the chain follows
+/// its first leader, which must be on the chain too).
 ///
 /// This is the one definition of "the joints the controller moves", used by the arm and by
 /// scenario validation alike.
-pub(crate) fn camera_chain(robot: &urdf_rs::Robot, link: &str) -> Result<Vec<usize>, ChainError> {
+pub(crate) fn camera_chain(robot: &urdf_rs::Robot, link: &str) -> Result<CameraChain, ChainError> {
     if !robot.links.iter().any(|l| l.name == link) {
         return Err(ChainError::UnknownLink {
             link: link.to_string(),
             available: link_names(robot),
         });
     }
-    let mut chain = Vec::new();
+    let mut joints = Vec::new();
     let mut current = link;
     let mut steps = 0;
     while let Some(ji) = robot.joints.iter().position(|j| j.child.link == current) {
         let j = &robot.joints[ji];
         if is_movable(&j.joint_type) {
-            chain.push(ji);
+            joints.push(ji);
         }
         current = &j.parent.link;
         steps += 1;
@@ -170,8 +222,38 @@ pub(crate) fn camera_chain(robot: &urdf_rs::Robot, link: &str) -> Result<Vec<usi
             return Err(ChainError::Loop);
         }
     }
-    chain.reverse();
-    Ok(chain)
+    joints.reverse();
+    let independent: Vec<usize> = joints
+        .iter()
+        .copied()
+        .filter(|&ji| robot.joints[ji].mimic.is_none())
+        .collect();
+    let coupling = joints
+        .iter()
+        .map(|&ji| {
+            let (leader, multiplier, offset) = match first_leader(robot, ji)? {
+                None => (ji, 1.0, 0.0),
+                Some(c) => (c.leader, c.multiplier, c.offset),
+            };
+            let leader = independent
+                .iter()
+                .position(|&x| x == leader)
+                .ok_or_else(|| ChainError::LeaderOffChain {
+                    joint: robot.joints[ji].name.clone(),
+                    leader: robot.joints[leader].name.clone(),
+                })?;
+            Ok(Coupling {
+                leader,
+                multiplier,
+                offset,
+            })
+        })
+        .collect::<Result<Vec<_>, ChainError>>()?;
+    Ok(CameraChain {
+        joints,
+        independent,
+        coupling,
+    })
 }
 
 /// The link names of `robot`, for messages.
@@ -434,33 +516,42 @@ fn chain_to_camera(
     path: &str,
     robot: &urdf_rs::Robot,
     camera_link: &str,
-) -> Result<Vec<usize>, RobotError> {
-    let path_joints = camera_chain(robot, camera_link).map_err(|e| match e {
-        ChainError::UnknownLink { link, available } => RobotError::MissingCameraLink {
-            path: path.to_string(),
-            link,
-            available,
-        },
-        ChainError::Loop => invalid(path, "robot".into(), e.to_string()),
-    })?;
-    if path_joints.is_empty() {
+) -> Result<CameraChain, RobotError> {
+    let chain = camera_chain(robot, camera_link).map_err(|e| chain_error(path, e))?;
+    if chain.joints.is_empty() {
         return Err(invalid(
             path,
             format!("link '{camera_link}'"),
             "no movable joint between the root link and the camera link".into(),
         ));
     }
-    Ok(path_joints)
+    Ok(chain)
 }
 
-/// The limits of the camera-chain joints (none a mimic joint), after checking that every
-/// override names a movable joint.
-fn chain_limits(
+/// A [`ChainError`] as a [`RobotError`] of the file `path`, naming the joint involved.
+fn chain_error(path: &str, e: ChainError) -> RobotError {
+    match e {
+        ChainError::UnknownLink { link, available } => RobotError::MissingCameraLink {
+            path: path.to_string(),
+            link,
+            available,
+        },
+        ChainError::Loop => invalid(path, "robot".into(), e.to_string()),
+        ChainError::BadMimic { joint, message } => {
+            invalid(path, format!("joint '{joint}'"), message)
+        }
+        ChainError::LeaderOffChain { ref joint, .. } => {
+            invalid(path, format!("joint '{joint}'"), e.to_string())
+        }
+    }
+}
+
+/// Every override names a movable joint.
+fn check_overrides(
     path: &str,
     robot: &urdf_rs::Robot,
-    path_joints: &[usize],
     overrides: &BTreeMap<String, LimitOverride>,
-) -> Result<Vec<JointLimits>, RobotError> {
+) -> Result<(), RobotError> {
     for name in overrides.keys() {
         let movable = robot
             .joints
@@ -474,26 +565,85 @@ fn chain_limits(
             ));
         }
     }
-    path_joints
+    Ok(())
+}
+
+/// The limits of movable joint `ji` ([`limits_of`]) as a [`RobotError`] of the file.
+fn joint_limits(
+    path: &str,
+    robot: &urdf_rs::Robot,
+    ji: usize,
+    overrides: &BTreeMap<String, LimitOverride>,
+) -> Result<JointLimits, RobotError> {
+    let j = &robot.joints[ji];
+    limits_of(j, overrides.get(&j.name))
+        .map_err(|m| invalid(path, format!("joint '{}'", j.name), m))
+}
+
+/// The `<mimic>` joints whose first leader is an independent joint of `chain`, with their
+/// own limits. Every mimic joint of the URDF is resolved, so a loop or an unknown leader
+/// anywhere is an error.
+fn followers_of(
+    path: &str,
+    robot: &urdf_rs::Robot,
+    chain: &CameraChain,
+    overrides: &BTreeMap<String, LimitOverride>,
+) -> Result<Vec<Follower>, RobotError> {
+    let mut followers = Vec::new();
+    for ji in 0..robot.joints.len() {
+        if !is_movable(&robot.joints[ji].joint_type) {
+            continue;
+        }
+        let Some(c) = first_leader(robot, ji).map_err(|e| chain_error(path, e))? else {
+            continue;
+        };
+        let Some(leader) = chain.independent.iter().position(|&x| x == c.leader) else {
+            continue;
+        };
+        followers.push(Follower {
+            joint: ji,
+            coupling: Coupling { leader, ..c },
+            limits: joint_limits(path, robot, ji, overrides)?,
+        });
+    }
+    Ok(followers)
+}
+
+/// The limits of the independent camera-chain joints, each narrowed by the limits of the
+/// joints that follow it ([`constrain_leader`]), so that moving a leader within its
+/// limits never drives a follower past its own.
+fn chain_limits(
+    path: &str,
+    robot: &urdf_rs::Robot,
+    chain: &CameraChain,
+    followers: &[Follower],
+    overrides: &BTreeMap<String, LimitOverride>,
+) -> Result<Vec<JointLimits>, RobotError> {
+    let mut limits = chain
+        .independent
         .iter()
-        .map(|&ji| {
-            let j = &robot.joints[ji];
-            let el = format!("joint '{}'", j.name);
-            if j.mimic.is_some() {
-                return Err(invalid(
-                    path,
-                    el,
-                    "mimic joints on the camera path are not supported".into(),
-                ));
-            }
-            limits_of(j, overrides.get(&j.name)).map_err(|m| invalid(path, el, m))
-        })
-        .collect()
+        .map(|&ji| joint_limits(path, robot, ji, overrides))
+        .collect::<Result<Vec<_>, _>>()?;
+    for f in followers {
+        let l = f.coupling.leader;
+        limits[l] = constrain_leader(limits[l], &f.limits, &f.coupling).map_err(|m| {
+            invalid(
+                path,
+                format!("joint '{}'", robot.joints[f.joint].name),
+                format!(
+                    "<mimic> of '{}': {m}",
+                    robot.joints[chain.independent[l]].name
+                ),
+            )
+        })?;
+    }
+    Ok(limits)
 }
 
 impl Model {
     /// Validate `robot` (parsed from `path`) and locate the camera link: the link tree,
-    /// the inertials, the floating base, the camera chain and its limits.
+    /// the inertials, the floating base, the camera chain, the joints following it and
+    /// the limits of its independent joints.
     pub fn new(
         path: &str,
         robot: urdf_rs::Robot,
@@ -515,8 +665,10 @@ impl Model {
                     link: camera_link.to_string(),
                     available: link_names(&robot),
                 })?;
-        let path_joints = chain_to_camera(path, &robot, camera_link)?;
-        let limits = chain_limits(path, &robot, &path_joints, overrides)?;
+        let chain = chain_to_camera(path, &robot, camera_link)?;
+        check_overrides(path, &robot, overrides)?;
+        let followers = followers_of(path, &robot, &chain, overrides)?;
+        let limits = chain_limits(path, &robot, &chain, &followers, overrides)?;
         Ok(Self {
             path: path.to_string(),
             robot,
@@ -524,10 +676,36 @@ impl Model {
             child_joints: tree.child_joints,
             root,
             camera,
-            path_joints,
+            path_joints: chain.joints,
+            coupling: chain.coupling,
+            independent: chain.independent,
             limits,
+            followers,
             floating_joint,
         })
+    }
+
+    /// Per URDF joint: true when the physics moves it on its own multibody joint (a
+    /// camera-chain joint or a [`Follower`]); the other joints are held.
+    pub fn driven(&self) -> Vec<bool> {
+        let mut driven = vec![false; self.robot.joints.len()];
+        for &ji in &self.path_joints {
+            driven[ji] = true;
+        }
+        for f in &self.followers {
+            driven[f.joint] = true;
+        }
+        driven
+    }
+
+    /// The limits of driven joint `ji`'s physics joint: a follower's own limits, an
+    /// independent joint's narrowed ones.
+    pub fn driven_limits(&self, ji: usize) -> Option<JointLimits> {
+        if let Some(f) = self.followers.iter().find(|f| f.joint == ji) {
+            return Some(f.limits);
+        }
+        let i = self.independent.iter().position(|&x| x == ji)?;
+        Some(self.limits[i])
     }
 
     /// The child link index of joint `ji`.

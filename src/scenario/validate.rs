@@ -5,7 +5,7 @@ use super::limits::{self, *};
 use super::sections::*;
 use super::Scenario;
 use crate::na::{Isometry3, Point3};
-use crate::robot::{camera_chain, is_movable};
+use crate::robot::{camera_chain, is_movable, CameraChain};
 use std::path::Path;
 
 /// Collects problems; every check adds at most one problem per key.
@@ -111,7 +111,8 @@ impl Scenario {
         }
     }
 
-    /// Returns the number of movable joints from the root to the camera link, when known.
+    /// Returns the number of independent movable joints (`<mimic>` joints not counted)
+    /// from the root to the camera link, when known.
     fn check_robot(&self, c: &mut Checker, base_dir: &Path) -> Option<usize> {
         // The free-flying bed ignores [robot] entirely.
         let robot = match (&self.robot, self.sim.mode) {
@@ -176,8 +177,9 @@ impl Scenario {
             check_robot_joints(c, robot, &model, &[], None);
             return None;
         };
-        check_robot_joints(c, robot, &model, &chain, Some(chain.len()));
-        Some(chain.len())
+        let dof = chain.independent.len();
+        check_robot_joints(c, robot, &model, &chain.joints, Some(dof));
+        Some(dof)
     }
 
     fn check_camera(&self, c: &mut Checker) {
@@ -277,7 +279,7 @@ impl Scenario {
                         key,
                         q,
                         format!(
-                            "has {} entries but the arm has {n} movable joints up to the camera link",
+                            "has {} entries but the arm has {n} movable joints up to the camera link (<mimic> joints, which follow, not counted)",
                             q.len()
                         ),
                     );
@@ -543,7 +545,7 @@ fn check_robot_joints(
                 "robot.home",
                 h,
                 format!(
-                    "has {} entries but the camera chain has {n} movable joints",
+                    "has {} entries but the camera chain has {n} movable joints (<mimic> joints, which follow, not counted)",
                     h.len()
                 ),
             );
@@ -721,33 +723,21 @@ fn check_waypoints(c: &mut Checker, d: &DesiredConfig) {
 }
 
 /// The camera chain ending at `link` (written at `key`), with a problem for an unknown
-/// link, a loop or a mimic joint on the chain (which the arm refuses).
+/// link, a loop, or a `<mimic>` joint of the chain that cannot follow a joint of the chain
+/// (which the arm refuses alike: both walk [`camera_chain`]).
 fn check_camera_chain(
     c: &mut Checker,
     model: &urdf_rs::Robot,
     key: &str,
     link: &str,
-) -> Option<Vec<usize>> {
-    let chain = match camera_chain(model, link) {
-        Ok(chain) => chain,
+) -> Option<CameraChain> {
+    match camera_chain(model, link) {
+        Ok(chain) => Some(chain),
         Err(reason) => {
             c.add(key, link, reason.to_string());
-            return None;
-        }
-    };
-    for j in chain.iter().map(|&ji| &model.joints[ji]) {
-        if let Some(m) = &j.mimic {
-            c.add(
-                key,
-                link,
-                format!(
-                    "joint `{}` of the camera chain is a <mimic> joint (follows `{}`): not supported",
-                    j.name, m.joint
-                ),
-            );
+            None
         }
     }
-    Some(chain)
 }
 
 /// The movable joint of the URDF named `name`.
