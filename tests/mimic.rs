@@ -176,8 +176,17 @@ fn follower_limits_bound_the_leader() {
         "{l:?}"
     );
     assert!((l.velocity - 2.0).abs() < 1e-12, "{l:?}");
-    // The other joints keep their own.
-    assert_eq!(arm.joint_limits()[3].upper, 6.283185);
+    // Without the coupling the elbow has its own, wider limits; the other joints keep
+    // theirs.
+    let seven = seven_joint_arm();
+    let own = seven.joint_limits()[2];
+    assert!(
+        own.lower < -3.1 && own.upper > 3.1 && own.velocity > 3.0,
+        "{own:?}"
+    );
+    for (i, k) in [(0, 0), (1, 1), (3, 3), (4, 5), (5, 6)] {
+        assert_eq!(arm.joint_limits()[i], seven.joint_limits()[k]);
+    }
 }
 
 #[test]

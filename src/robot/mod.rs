@@ -11,7 +11,9 @@
 //! Collada meshes, URDF `<material>` colours, and the collision geometry drawn in place of
 //! a visual mesh that cannot be loaded; `<safety_controller>` soft limits in place of the
 //! hard range, and [`LimitOverride`]s over both; joints off the camera chain held at a
-//! configured position, `<mimic>` joints following their leader.
+//! configured position, `<mimic>` joints following their leader — on the camera chain
+//! too, where the controller's joint space is the independent joints and the camera
+//! Jacobian is `J_full M` (see [`Arm`]).
 //!
 //! Frames: the world frame is the physics frame (z up with the default gravity); the
 //! camera frame is the URDF link named by `camera_link` (or the mount) in the optical
@@ -176,7 +178,8 @@ pub struct PhysicsConfig {
     /// Per joint (URDF name): limits that replace the URDF's (and its soft limits).
     pub joint_overrides: BTreeMap<String, LimitOverride>,
     /// Per joint off the camera chain (URDF name): the position it is held at (a gripper
-    /// opening). `<mimic>` joints follow their leader's held position.
+    /// opening). `<mimic>` joints of a held leader follow its held position; those of a
+    /// camera-chain joint follow it as it moves.
     pub fixed_joints: BTreeMap<String, f64>,
 }
 

@@ -230,30 +230,31 @@ pub(crate) fn camera_chain(robot: &urdf_rs::Robot, link: &str) -> Result<CameraC
         .collect();
     let coupling = joints
         .iter()
-        .map(|&ji| {
-            let (leader, multiplier, offset) = match first_leader(robot, ji)? {
-                None => (ji, 1.0, 0.0),
-                Some(c) => (c.leader, c.multiplier, c.offset),
-            };
-            let leader = independent
-                .iter()
-                .position(|&x| x == leader)
-                .ok_or_else(|| ChainError::LeaderOffChain {
-                    joint: robot.joints[ji].name.clone(),
-                    leader: robot.joints[leader].name.clone(),
-                })?;
-            Ok(Coupling {
-                leader,
-                multiplier,
-                offset,
-            })
-        })
+        .map(|&ji| chain_coupling(robot, ji, &independent))
         .collect::<Result<Vec<_>, ChainError>>()?;
     Ok(CameraChain {
         joints,
         independent,
         coupling,
     })
+}
+
+/// How camera-chain joint `ji` follows an entry of `independent` (itself, when it is no
+/// `<mimic>` joint).
+fn chain_coupling(
+    robot: &urdf_rs::Robot,
+    ji: usize,
+    independent: &[usize],
+) -> Result<Coupling, ChainError> {
+    let c = first_leader(robot, ji)?.unwrap_or_else(|| Coupling::identity(ji));
+    let leader = independent
+        .iter()
+        .position(|&x| x == c.leader)
+        .ok_or_else(|| ChainError::LeaderOffChain {
+            joint: robot.joints[ji].name.clone(),
+            leader: robot.joints[c.leader].name.clone(),
+        })?;
+    Ok(Coupling { leader, ..c })
 }
 
 /// The link names of `robot`, for messages.
