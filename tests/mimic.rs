@@ -7,7 +7,7 @@
 
 use homography_servo::geometry::{log_so3, Twist};
 use homography_servo::na::{Isometry3, Vector3};
-use homography_servo::robot::{Arm, MappingConfig, PhysicsConfig, TwistMapper};
+use homography_servo::robot::{Arm, LimitOverride, MappingConfig, PhysicsConfig, TwistMapper};
 use homography_servo::scenario::Scenario;
 use homography_servo::sim::runner::{check_scenario, run_scenario, FeatureMode, RunOptions};
 use std::path::PathBuf;
@@ -187,6 +187,45 @@ fn follower_limits_bound_the_leader() {
     for (i, k) in [(0, 0), (1, 1), (3, 3), (4, 5), (5, 6)] {
         assert_eq!(arm.joint_limits()[i], seven.joint_limits()[k]);
     }
+    // An override of the follower's limits narrows the leader through the coupling:
+    // twin ≥ −0.5 ⇔ elbow ≤ (−0.5 − 0.1)/(−0.5) = 1.2.
+    let mut cfg = PhysicsConfig::default();
+    cfg.joint_overrides.insert(
+        "wrist_twin_joint".into(),
+        LimitOverride {
+            lower: Some(-0.5),
+            ..LimitOverride::default()
+        },
+    );
+    let over = Arm::load(&urdf_path(), CAMERA, &cfg).unwrap();
+    let l = over.joint_limits()[2];
+    assert!(
+        (l.upper - 1.2).abs() < 1e-12 && (l.lower + 2.2).abs() < 1e-12,
+        "{l:?}"
+    );
+    // Limits that leave the leader no range are refused, naming the follower.
+    cfg.joint_overrides.insert(
+        "wrist_twin_joint".into(),
+        LimitOverride {
+            lower: Some(1.15),
+            upper: Some(1.19),
+            ..LimitOverride::default()
+        },
+    );
+    cfg.joint_overrides.insert(
+        "elbow_joint".into(),
+        LimitOverride {
+            lower: Some(0.0),
+            ..LimitOverride::default()
+        },
+    );
+    let e = Arm::load(&urdf_path(), CAMERA, &cfg)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("wrist_twin_joint") && e.contains("no range"),
+        "{e}"
+    );
 }
 
 #[test]

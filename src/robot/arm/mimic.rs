@@ -10,7 +10,11 @@
 //! Physics: each follower has its own multibody joint whose motor targets
 //! `multiplier · q_leader + offset` at the leader's commanded velocity times the
 //! multiplier; with the motor's position gain at one over the step, the follower lands on
-//! its leader's coupled position at the end of every step.
+//! its leader's coupled position at the end of every step in which the leader realises its
+//! command. A leader that falls short (its motor at the effort limit) leaves the follower
+//! `|multiplier| · Δq̇ · dt` off, made up at the next step (measured on the test arm: a
+//! ramped command keeps the camera within 1e-6 of the kinematic model; a 1.2 rad/s step
+//! from rest puts it 4e-4 rad off for two steps).
 
 use super::{multibody_mut, Arm, JointHandles, Kind};
 use crate::na::DMatrix;
