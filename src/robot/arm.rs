@@ -633,16 +633,13 @@ impl Arm {
     /// linear rows first, reference point the camera origin (so `[v; ω] = J q̇`). With
     /// `<mimic>` joints on the chain, `J = J_full M` (see [`ChainMap::reduce`]).
     pub fn camera_jacobian(&self, q: &[f64]) -> DMatrix<f64> {
-        self.kinematics_at(q, |k| k.map.reduce(&k::jacobian(&k.chain)))
+        self.kinematics_at(q, |k| k.map.reduce(k::jacobian(&k.chain)))
     }
 
     /// Camera pose and Jacobian at `q` in one kinematic pass.
     pub fn camera_pose_and_jacobian(&self, q: &[f64]) -> (Isometry3<f64>, DMatrix<f64>) {
         self.kinematics_at(q, |k| {
-            (
-                k.chain.end_transform(),
-                k.map.reduce(&k::jacobian(&k.chain)),
-            )
+            (k.chain.end_transform(), k.map.reduce(k::jacobian(&k.chain)))
         })
     }
 
@@ -694,7 +691,6 @@ impl Arm {
     pub fn step(&mut self, qdot_command: &[f64]) -> Result<(), RobotError> {
         self.check_q(qdot_command)?;
         let n = self.joints.names.len();
-        let mut realised = Vec::with_capacity(n);
         let mb = multibody_mut(
             &mut self.physics.world.multibody_joints,
             self.physics.handles[0],
@@ -704,7 +700,6 @@ impl Arm {
                 -self.joints.limits[i].velocity,
                 self.joints.limits[i].velocity,
             );
-            realised.push(v);
             if let Some(link) = mb.link_mut(self.physics.link_ids[i]) {
                 link.joint.data.set_motor_velocity(
                     self.joints.kinds[i].axis(),
@@ -713,7 +708,7 @@ impl Arm {
                 );
             }
         }
-        self.drive_followers(&realised);
+        self.drive_followers(qdot_command);
         self.physics.world.step();
         self.sync_base();
         Ok(())

@@ -90,8 +90,11 @@ impl ChainMap {
 
     /// `J = J_full M`: the 6×n_full Jacobian of the serial chain over the controlled
     /// joints (a controlled joint's column copied, each follower's added times its
-    /// multiplier).
-    pub fn reduce(&self, full: &DMatrix<f64>) -> DMatrix<f64> {
+    /// multiplier); `J_full` itself when no follower is on the chain (`M = I`).
+    pub fn reduce(&self, full: DMatrix<f64>) -> DMatrix<f64> {
+        if self.chain_followers.is_empty() {
+            return full;
+        }
         let mut j = DMatrix::zeros(full.nrows(), self.columns.len());
         for (i, &col) in self.columns.iter().enumerate() {
             j.set_column(i, &full.column(col));
@@ -151,8 +154,8 @@ pub(super) fn follower_table(
 impl Arm {
     /// Set every follower's motor for one step: target `multiplier · q_leader + offset`
     /// at velocity `multiplier · q̇_leader`, where `q̇_leader` is the leader's command
-    /// `qdot` as its motor will realise it (clamped so that it stops at its position
-    /// limits within the step).
+    /// `qdot` as its motor will realise it (clamped to its velocity limit, and so that it
+    /// stops at its position limits within the step).
     pub(super) fn drive_followers(&mut self, qdot: &[f64]) {
         if self.physics.followers.is_empty() {
             return;
@@ -169,7 +172,7 @@ impl Arm {
             };
             let q_l = leader.joint.coords()[self.joints.kinds[l].coord()];
             let lim = &self.joints.limits[l];
-            let mut v_l = qdot[l];
+            let mut v_l = qdot[l].clamp(-lim.velocity, lim.velocity);
             if lim.is_bounded() {
                 v_l = v_l.clamp((lim.lower - q_l) / dt, (lim.upper - q_l) / dt);
             }
