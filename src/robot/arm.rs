@@ -459,13 +459,17 @@ impl Arm {
         self.joints.names.len()
     }
 
-    /// The movable joints of the camera chain by their URDF names, root first: the order of
-    /// `q`, `q̇`, the Jacobian's columns and [`Arm::joint_limits`].
+    /// The independent movable joints of the camera chain by their URDF names, root first:
+    /// the order of `q`, `q̇`, the Jacobian's columns, [`Arm::joint_limits`] and the
+    /// telemetry's `q_<name>` columns. `<mimic>` joints, which follow one of these, are
+    /// not listed: nothing records them, their position is `multiplier · q_leader +
+    /// offset`.
     pub fn joint_names(&self) -> &[String] {
         &self.joints.names
     }
 
-    /// Limits of the controlled joints.
+    /// Limits of the controlled joints (narrowed so that no joint following one is driven
+    /// past its own limits).
     pub fn joint_limits(&self) -> &[JointLimits] {
         &self.joints.limits
     }
