@@ -385,7 +385,12 @@ fn validation_and_check_accept_a_mimic_chain() {
         "{notes}"
     );
     assert!(!notes.contains("wrist_twin_joint"), "{notes}");
-    // `robot.home` lists the independent joints only.
+    // `robot.home` lists the independent joints only; the IK prefers it.
+    let mut homed = s.clone();
+    let home = vec![0.0, -0.1, -1.9, -4.5, 1.4, -2.0];
+    homed.robot.as_mut().unwrap().home = Some(home);
+    let notes = check_scenario(&homed, &dir).unwrap().join("\n");
+    assert!(notes.contains("elbow_joint = -1.95"), "{notes}");
     let mut seven = s.clone();
     seven.robot.as_mut().unwrap().home = Some(vec![0.0; 7]);
     let err = seven.validate(&dir).unwrap_err();
