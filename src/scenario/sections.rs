@@ -104,7 +104,8 @@ pub struct RobotConfig {
     /// (`camera_link` is then unused). Default: none (the optical frame is `camera_link`).
     #[serde(default)]
     pub camera_mount: Option<CameraMountConfig>,
-    /// Preferred joint posture (one angle per movable joint of the camera chain): inverse
+    /// Preferred joint posture (one angle per controlled joint of the camera chain, the
+    /// `<mimic>` joints, which follow their leader, not counted): inverse
     /// kinematics picks, among its solutions, the one closest to it that keeps away from
     /// the limits. Default: none (the solution farthest from the limits).
     #[serde(default)]
@@ -339,8 +340,8 @@ impl TargetConfig {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct InitialConfig {
-    /// Initial joint positions (rad or m), one per movable joint from the root to the camera
-    /// link, in chain order. Arm mode only.
+    /// Initial joint positions (rad or m), one per controlled joint from the root to the
+    /// camera link (`<mimic>` joints follow), in chain order. Arm mode only.
     pub joints: Option<Vec<f64>>,
     /// Initial camera (optical frame) pose in the world; on an arm it is reached by inverse
     /// kinematics before t = 0.
