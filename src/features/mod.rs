@@ -136,6 +136,17 @@ pub enum FeatureError {
         /// Missing dot ids.
         ids: Vec<usize>,
     },
+    /// These dots were not found though the others were, and the image motion of the
+    /// others since the last image that showed every dot puts them well inside the
+    /// picture: something stands in front of them, rather than the target leaving the view.
+    #[error(
+        "dots {ids:?} not found where the other dots put them, well inside the image: \
+         something stands in front of them"
+    )]
+    Hidden {
+        /// Missing dot ids.
+        ids: Vec<usize>,
+    },
     /// This dot touches the image border: its centroid would be wrong.
     #[error("dot {id} is only partly visible (touches the image border)")]
     PartlyVisible {
@@ -301,6 +312,9 @@ pub struct FeatureDetector {
     lens: Option<(crate::camera::Intrinsics, crate::camera::Distortion)>,
     grey: Vec<u8>,
     track: Option<Track>,
+    /// Where each dot was in the last image that showed them all (kept across failures,
+    /// unlike `track`): tells dots hidden inside the picture from dots that left it.
+    last_seen: Option<Track>,
     model_cache: Option<(Target, Model)>,
 }
 
@@ -357,9 +371,52 @@ impl FeatureDetector {
         &self.config
     }
 
-    /// Forget the ROI tracking state (the next frame is searched in full).
+    /// Forget the ROI tracking state (the next frame is searched in full) and where the
+    /// dots were last seen.
     pub fn reset(&mut self) {
         self.track = None;
+        self.last_seen = None;
+    }
+
+    /// Whether the dots of `ids`, carried from where they were last seen by the image
+    /// motion of the dots found now (`by_id`), lie in the `w` × `h` image at least one and
+    /// a half of their box's size from its border. False when no dot is found now or none
+    /// was seen before in an image of this size.
+    fn predicted_inside(
+        &self,
+        by_id: &[Option<Candidate>],
+        ids: &[usize],
+        (w, h): (u32, u32),
+    ) -> bool {
+        let Some(seen) = self
+            .last_seen
+            .as_ref()
+            .filter(|s| (s.width, s.height) == (w, h))
+        else {
+            return false;
+        };
+        let centre =
+            |b: &[u32; 4]| Point2::new(b[0] as f64 + b[2] as f64, b[1] as f64 + b[3] as f64) / 2.0;
+        let pairs: Vec<(Point2<f64>, Point2<f64>)> = by_id
+            .iter()
+            .zip(&seen.boxes)
+            .filter_map(|(c, b)| {
+                c.map(|c| (centre(b), Point2::new(c.m.centroid[0], c.m.centroid[1])))
+            })
+            .collect();
+        let Some(motion) = image_motion(&pairs) else {
+            return false;
+        };
+        ids.iter().all(|&id| {
+            seen.boxes.get(id).is_some_and(|b| {
+                let p = motion.apply(&centre(b));
+                let (mx, my) = (
+                    1.5 * (b[2] - b[0] + 1) as f64,
+                    1.5 * (b[3] - b[1] + 1) as f64,
+                );
+                p.x >= mx && p.y >= my && p.x + mx < w as f64 && p.y + my < h as f64
+            })
+        })
     }
 
     fn model(&mut self, target: &Target) -> Model {
@@ -542,7 +599,7 @@ impl FeatureDetector {
         let lab = labels.as_raw();
         let stats = component_stats(lab, |i| (i as u32 % w, i as u32 / w));
         let (cands, small) = self.candidates(image, model, &stats, lab, (min_area, max_area));
-        let assigned = self.assign(model, &cands).map_err(|e| match e {
+        let assigned = self.assign(model, &cands, (w, h)).map_err(|e| match e {
             FeatureError::Lost { ids } if small > 0 => FeatureError::TooSmall {
                 ids,
                 area_px: small,
@@ -559,6 +616,7 @@ impl FeatureDetector {
             width: w,
             height: h,
         });
+        self.last_seen.clone_from(&self.track);
         Ok(f)
     }
 
@@ -616,7 +674,12 @@ impl FeatureDetector {
 
     /// Identity assignment over the candidates (see the module doc); errors for anything
     /// missing or doubtful.
-    fn assign(&self, model: &Model, cands: &[Candidate]) -> Result<Vec<Candidate>, FeatureError> {
+    fn assign(
+        &self,
+        model: &Model,
+        cands: &[Candidate],
+        dims: (u32, u32),
+    ) -> Result<Vec<Candidate>, FeatureError> {
         let (mut by_id, shared) = assign_unique(model, cands)?;
         let h = unique_homography(model, &by_id);
         if !shared.is_empty() {
@@ -626,7 +689,12 @@ impl FeatureDetector {
         if missing.is_empty() {
             return Ok(by_id.into_iter().flatten().collect());
         }
-        Err(explain_missing(model, cands, h.as_ref(), missing))
+        Err(match explain_missing(model, cands, h.as_ref(), missing) {
+            FeatureError::Lost { ids } if self.predicted_inside(&by_id, &ids, dims) => {
+                FeatureError::Hidden { ids }
+            }
+            e => e,
+        })
     }
 
     /// Bias correction and the output record.
@@ -684,6 +752,7 @@ impl FeatureDetector {
         if let Some(t) = &mut self.track {
             t.boxes = boxes_of(&found);
         }
+        self.last_seen.clone_from(&self.track);
         Some(f)
     }
 
@@ -862,6 +931,68 @@ fn check_layout(model: &Model, px: &[Point2<f64>]) -> Result<(), FeatureError> {
         }
     }
     Ok(())
+}
+
+/// An affine map of the image, p ↦ M p + t.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ImageMotion {
+    m: crate::na::Matrix2<f64>,
+    t: crate::na::Vector2<f64>,
+}
+
+impl ImageMotion {
+    fn apply(&self, p: &Point2<f64>) -> Point2<f64> {
+        Point2::from(self.m * p.coords + self.t)
+    }
+}
+
+/// The image motion that carries the `(before, now)` positions of some dots: a translation
+/// for one dot, a similarity (rotation, scale, translation) for two, the least-squares
+/// affine map for three or more (the similarity of the first two when they are collinear).
+/// `None` without a pair, or when two dots coincide.
+fn image_motion(pairs: &[(Point2<f64>, Point2<f64>)]) -> Option<ImageMotion> {
+    use crate::na::{Matrix2, Vector2};
+    match pairs {
+        [] => None,
+        [(a, a2)] => Some(ImageMotion {
+            m: Matrix2::identity(),
+            t: a2 - a,
+        }),
+        [(a, a2), (b, b2), rest @ ..] => {
+            if !rest.is_empty() {
+                let rows: Vec<f64> = pairs.iter().flat_map(|(p, _)| [p.x, p.y, 1.0]).collect();
+                let a_mat = crate::na::DMatrix::from_row_slice(pairs.len(), 3, &rows);
+                let rhs: Vec<f64> = pairs.iter().flat_map(|(_, q)| [q.x, q.y]).collect();
+                let b_mat = crate::na::DMatrix::from_row_slice(pairs.len(), 2, &rhs);
+                let svd = a_mat.svd(true, true);
+                let smallest = svd
+                    .singular_values
+                    .iter()
+                    .copied()
+                    .fold(f64::INFINITY, f64::min);
+                let largest = svd.singular_values.iter().copied().fold(0.0, f64::max);
+                if smallest > 1e-9 * largest {
+                    let x = svd.solve(&b_mat, 1e-12).ok()?;
+                    return Some(ImageMotion {
+                        m: Matrix2::new(x[(0, 0)], x[(1, 0)], x[(0, 1)], x[(1, 1)]),
+                        t: Vector2::new(x[(2, 0)], x[(2, 1)]),
+                    });
+                }
+            }
+            // z' = s z + t in complex numbers, s = (b' − a') / (b − a).
+            let (d, d2) = (b - a, b2 - a2);
+            let n = d.norm_squared();
+            if !(n > 0.0) {
+                return None;
+            }
+            let (re, im) = ((d2.x * d.x + d2.y * d.y) / n, (d2.y * d.x - d2.x * d.y) / n);
+            let m = Matrix2::new(re, -im, im, re);
+            Some(ImageMotion {
+                m,
+                t: a2.coords - m * a.coords,
+            })
+        }
+    }
 }
 
 fn min_spacing(pred: &[Option<Point2<f64>>]) -> f64 {
@@ -1111,6 +1242,66 @@ mod tests {
             det.detect(&img, &t),
             Err(FeatureError::Lost { ids: vec![3] })
         );
+        // Seen whole first, then dot 3 gone from the middle of the picture: hidden (and
+        // still hidden on the next frame); a fresh detector cannot tell, so "lost".
+        let whole = synthetic(&centres, 8.0, &t);
+        det.detect(&whole, &t).unwrap();
+        for _ in 0..2 {
+            assert_eq!(
+                det.detect(&img, &t),
+                Err(FeatureError::Hidden { ids: vec![3] })
+            );
+        }
+        det.reset();
+        assert_eq!(
+            det.detect(&img, &t),
+            Err(FeatureError::Lost { ids: vec![3] })
+        );
+    }
+
+    #[test]
+    fn image_motion_recovers_translations_similarities_and_affine_maps() {
+        use crate::na::{Matrix2, Vector2};
+        let truth = ImageMotion {
+            m: Matrix2::new(1.1, -0.2, 0.3, 0.9),
+            t: Vector2::new(5.0, -7.0),
+        };
+        let pts = [
+            Point2::new(10.0, 20.0),
+            Point2::new(50.0, 25.0),
+            Point2::new(30.0, 60.0),
+            Point2::new(70.0, 80.0),
+        ];
+        let pairs: Vec<_> = pts.iter().map(|p| (*p, truth.apply(p))).collect();
+        let probe = Point2::new(-40.0, 100.0);
+        let fitted = image_motion(&pairs).unwrap();
+        assert!((fitted.apply(&probe) - truth.apply(&probe)).norm() < 1e-9);
+        // Two dots: rotation by 30 degrees, scale 1.2, translation.
+        let (c, s) = (
+            30f64.to_radians().cos() * 1.2,
+            30f64.to_radians().sin() * 1.2,
+        );
+        let sim = ImageMotion {
+            m: Matrix2::new(c, -s, s, c),
+            t: Vector2::new(-3.0, 4.0),
+        };
+        let two: Vec<_> = pts[..2].iter().map(|p| (*p, sim.apply(p))).collect();
+        assert!((image_motion(&two).unwrap().apply(&probe) - sim.apply(&probe)).norm() < 1e-9);
+        // Three collinear dots fall back to the similarity of the first two.
+        let line = [
+            Point2::new(0.0, 0.0),
+            Point2::new(10.0, 0.0),
+            Point2::new(20.0, 0.0),
+        ];
+        let three: Vec<_> = line.iter().map(|p| (*p, sim.apply(p))).collect();
+        assert!((image_motion(&three).unwrap().apply(&probe) - sim.apply(&probe)).norm() < 1e-9);
+        let one = [(pts[0], pts[0] + Vector2::new(2.0, 3.0))];
+        assert_eq!(
+            image_motion(&one).unwrap().apply(&probe),
+            probe + Vector2::new(2.0, 3.0)
+        );
+        assert!(image_motion(&[]).is_none());
+        assert!(image_motion(&[(pts[0], pts[1]), (pts[0], pts[2])]).is_none());
     }
 
     #[test]
