@@ -2,7 +2,7 @@
 //! leaves, interrupts, the output folder's hygiene, and the bounds `check` enforces before
 //! a run starts. Runs here use `--projected` (no renderer) and short durations.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 use homography_servo::na::{Isometry3, Point2};
@@ -13,29 +13,13 @@ use homography_servo::sim::arm::{run_arm, FeatureLoss, FeatureSource};
 use homography_servo::sim::runner::{arm_loop_config, load_arm};
 use homography_servo::sim::NoObserver;
 
-const EXE: &str = env!("CARGO_BIN_EXE_homography-servo");
-
-fn regulation() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/regulation.toml")
-}
-
-fn fresh_dir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("hs-endings-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn cli(args: &[&str]) -> Output {
-    Command::new(EXE)
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
+mod common;
+use common::{cli, fresh_dir, regulation_path, stderr, EXE};
 
 /// `run` on the default scenario with `--projected` and these overrides into `out`.
 fn run_projected(out: &Path, set: &[&str]) -> Output {
     let mut cmd = Command::new(EXE);
-    cmd.arg("run").arg(regulation()).arg("--projected");
+    cmd.arg("run").arg(regulation_path()).arg("--projected");
     for s in set {
         cmd.args(["--set", s]);
     }
@@ -46,10 +30,6 @@ fn run_projected(out: &Path, set: &[&str]) -> Output {
 fn summary(out: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(out.join("summary.json")).expect("summary.json");
     serde_json::from_str(&text).expect("summary.json is JSON")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 /// The results every ending leaves: summary, telemetry with one row per frame, plots,
@@ -131,29 +111,11 @@ fn divergence_keeps_its_results() {
 #[test]
 fn sigint_stops_the_run_and_writes_what_it_has() {
     let out = fresh_dir("sigint");
-    let child = Command::new(EXE)
-        .arg("run")
-        .arg(regulation())
-        .args(["--projected", "--set", "sim.duration_s=3000", "--out"])
-        .arg(&out)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = common::spawn_long_run(&out);
     // Wait until the run is under way (its telemetry is being streamed), then interrupt.
-    let partial = out.join(".telemetry.partial.csv");
-    for _ in 0..200 {
-        if partial.is_file() {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(25));
-    }
+    common::wait_until_running(&out);
     std::thread::sleep(std::time::Duration::from_millis(1000));
-    let killed = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
+    assert!(common::send_signal(&child, "INT"));
     let o = child.wait_with_output().unwrap();
     assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
     let s = assert_complete_results(&out);
@@ -165,27 +127,11 @@ fn sigint_stops_the_run_and_writes_what_it_has() {
 #[test]
 fn sigterm_is_an_interrupt_too() {
     let out = fresh_dir("sigterm");
-    let mut child = Command::new(EXE)
-        .arg("run")
-        .arg(regulation())
-        .args(["--projected", "--set", "sim.duration_s=3000", "--out"])
-        .arg(&out)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let partial = out.join(".telemetry.partial.csv");
-    for _ in 0..400 {
-        if partial.is_file() {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(25));
-    }
-    let _ = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status();
-    let status = child.wait().unwrap();
-    assert_eq!(status.code(), Some(4));
+    let child = common::spawn_long_run(&out);
+    common::wait_until_running(&out);
+    common::send_signal(&child, "TERM");
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
     assert_eq!(summary(&out)["stop_reason"], "interrupted");
 }
 
@@ -237,7 +183,7 @@ fn exit_statuses_are_distinct() {
     // Usage errors: clap's own, and options that would silently do nothing.
     assert_eq!(cli(&["run"]).status.code(), Some(2));
     assert_eq!(cli(&["frobnicate"]).status.code(), Some(2));
-    let reg = regulation();
+    let reg = regulation_path();
     let reg = reg.to_str().unwrap();
     for (args, why) in [
         (
@@ -288,7 +234,7 @@ fn check_rejects_what_run_cannot_do_and_names_the_key() {
         ),
     ];
     for (set, expect) in cases {
-        let mut args = vec!["check".to_string(), regulation().display().to_string()];
+        let mut args = vec!["check".to_string(), regulation_path().display().to_string()];
         for kv in set {
             args.extend(["--set".to_string(), kv.to_string()]);
         }
@@ -300,7 +246,7 @@ fn check_rejects_what_run_cannot_do_and_names_the_key() {
 
 #[test]
 fn small_inputs_get_clear_messages() {
-    let reg = regulation();
+    let reg = regulation_path();
     let reg = reg.to_str().unwrap();
     // The largest u64 seed is a seed.
     let o = cli(&["check", reg, "--set", "sim.seed=18446744073709551615"]);
@@ -347,7 +293,7 @@ impl FeatureSource for Degenerate {
 
 #[test]
 fn a_failing_stage_is_named_and_the_arm_stops() {
-    let path = regulation();
+    let path = regulation_path();
     let s = Scenario::from_file(&path).unwrap();
     let base = s.default_base_dir();
     let mut arm = load_arm(&s, &base).unwrap();
@@ -379,7 +325,7 @@ fn a_run_without_xdg_runtime_dir_prints_no_error() {
     let out = fresh_dir("xdg");
     let o = Command::new(EXE)
         .args(["render"])
-        .arg(regulation())
+        .arg(regulation_path())
         .arg("--out")
         .arg(&out)
         .env_remove("XDG_RUNTIME_DIR")
@@ -394,27 +340,11 @@ fn a_run_without_xdg_runtime_dir_prints_no_error() {
 #[test]
 fn results_that_cannot_be_written_still_reach_stdout() {
     let out = fresh_dir("unwritable");
-    let child = Command::new(EXE)
-        .arg("run")
-        .arg(regulation())
-        .args(["--projected", "--set", "sim.duration_s=3000", "--out"])
-        .arg(&out)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    let partial = out.join(".telemetry.partial.csv");
-    for _ in 0..400 {
-        if partial.is_file() {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(25));
-    }
+    let child = common::spawn_long_run(&out);
+    common::wait_until_running(&out);
     // The folder disappears under the running simulation: nothing can be put in place.
     std::fs::remove_dir_all(&out).unwrap();
-    let _ = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status();
+    common::send_signal(&child, "INT");
     let o = child.wait_with_output().unwrap();
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let stdout = String::from_utf8_lossy(&o.stdout);

@@ -3,19 +3,18 @@
 //! measures and asserts a floor. Runs use the projected source (no renderer) except where
 //! the renderer is what is tested, and short durations.
 
-use std::f64::consts::PI;
-use std::path::Path;
-
 use homography_servo::camera::{Distortion, Intrinsics};
 use homography_servo::features::{FeatureConfig, FeatureDetector};
-use homography_servo::na::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use homography_servo::na::Isometry3;
 use homography_servo::pattern::{PatternKind, Target};
-use homography_servo::render::{look_at, PixelRect, RenderConfig, Renderer};
+use homography_servo::render::{PixelRect, RenderConfig, Renderer};
 use homography_servo::report::TelemetryRow;
-use homography_servo::scenario::Scenario;
 use homography_servo::sensor::Degradation;
-use homography_servo::sim::runner::{run_scenario, FeatureMode, RunOptions, RunOutput};
+use homography_servo::sim::runner::{FeatureMode, RunOutput};
 use rand::{Rng, SeedableRng};
+
+mod common;
+use common::{max, median};
 
 /// The lens of the distortion tests: strong barrel distortion (about 14 px at the image
 /// corners of a 640 × 480, f = 800 px camera).
@@ -26,82 +25,22 @@ const LENS: Distortion = Distortion {
     p2: 0.0,
 };
 
-fn setup_env() {
-    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
-        let d = std::env::temp_dir().join(format!("hs-xdg-{}", std::process::id()));
-        let _ = std::fs::create_dir_all(&d);
-        {
-            use std::os::unix::fs::PermissionsExt;
-            let _ = std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o700));
-        }
-        std::env::set_var("XDG_RUNTIME_DIR", d);
-    }
-}
-
+/// A default renderer showing `target`.
 fn renderer(target: &Target) -> Renderer {
-    setup_env();
-    let mut r = Renderer::new(&RenderConfig::default()).expect(
-        "a wgpu adapter (install mesa-vulkan-drivers or libegl-mesa0 on a GPU-less machine)",
-    );
+    let mut r = common::renderer(&RenderConfig::default());
     r.set_target(target).unwrap();
     r
 }
 
+/// A world pose for the four-dot target that is not the identity, on the ground.
 fn target_on_ground() -> Target {
-    Target::new(
-        Isometry3::from_parts(
-            Translation3::new(0.4, 0.1, 0.0),
-            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.3),
-        ),
-        PatternKind::FourDots,
-    )
+    common::target_on_ground(PatternKind::FourDots)
 }
 
-/// Every dot (centre ± radius) inside the pinhole image with `margin` px to spare (barrel
-/// distortion only pulls points towards the centre, so the distorted dots are inside too).
-fn all_dots_inside(intr: &Intrinsics, t_wc: &Isometry3<f64>, target: &Target, margin: f64) -> bool {
-    target.dots().iter().all(|d| {
-        (0..16).all(|k| {
-            let a = 2.0 * PI * k as f64 / 16.0;
-            let p = target.pose.transform_point(&Point3::new(
-                d.center_target.x + d.radius * a.cos(),
-                d.center_target.y + d.radius * a.sin(),
-                0.0,
-            ));
-            intr.project_world(t_wc, &p)
-                .is_some_and(|q| intr.contains(&q, margin))
-        })
-    })
-}
-
-/// Random camera looking at the target: distance 0.3–0.7 m, tilt ≤ 40°, any roll, aimed
-/// up to 0.15 m off the target centre so that dots reach the image's distorted edges.
+/// Random camera looking at the target, aimed up to 0.15 m off the target centre so that
+/// dots reach the image's distorted edges.
 fn random_view(rng: &mut impl Rng, intr: &Intrinsics, target: &Target) -> Isometry3<f64> {
-    loop {
-        let d = rng.gen_range(0.3..0.7);
-        let tilt = rng.gen_range(0.0..40f64.to_radians());
-        let az = rng.gen_range(0.0..2.0 * PI);
-        let roll = rng.gen_range(0.0..2.0 * PI);
-        let look = Point3::new(rng.gen_range(-0.15..0.15), rng.gen_range(-0.1..0.1), 0.0);
-        let dir = Vector3::new(tilt.sin() * az.cos(), tilt.sin() * az.sin(), tilt.cos());
-        let up = Vector3::new(roll.cos(), roll.sin(), 0.0);
-        let Ok(p) = look_at(look + d * dir, look, up) else {
-            continue;
-        };
-        let t_wc = target.pose * p;
-        if all_dots_inside(intr, &t_wc, target, 4.0) {
-            return t_wc;
-        }
-    }
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    v[v.len() / 2]
-}
-
-fn max(v: &[f64]) -> f64 {
-    v.iter().copied().fold(0.0, f64::max)
+    common::random_view(rng, intr, target, (0.15, 0.1))
 }
 
 /// Detected centres against where the camera model puts the dot centres (A distort(m)),
@@ -210,25 +149,9 @@ fn blurred_noisy_pictures_keep_centres_within_five_hundredths() {
     assert!(e_med <= 0.05, "median {e_med} px");
 }
 
-fn regulation(set: &[String]) -> Scenario {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/regulation.toml");
-    let mut s = Scenario::from_file(&path).unwrap();
-    s.apply_overrides(set).unwrap();
-    s
-}
-
 fn run(label: &str, set: &[String], features: FeatureMode) -> RunOutput {
-    setup_env();
-    let s = regulation(set);
-    let out = run_scenario(
-        &s,
-        &s.default_base_dir(),
-        &RunOptions {
-            features,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let set: Vec<&str> = set.iter().map(String::as_str).collect();
+    let out = common::run_with(&common::scenario("regulation.toml", &set), features);
     let m = &out.summary;
     eprintln!(
         "{label}: final image error {:.4} px, pose {:.4} mm {:.4}°, depth error {:.2} %, \

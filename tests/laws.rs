@@ -2,7 +2,7 @@
 //! against the properties the literature gives them; and the `compare` study that runs
 //! them side by side. Every test prints what it measures.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use homography_servo::control::LawKind;
 use homography_servo::report::COMPARISON_COLUMNS;
@@ -11,24 +11,12 @@ use homography_servo::sim::runner::{run_scenario, FeatureMode, RunError, RunOpti
 use homography_servo::study::compare::{comparison_row, image_line_deviation_px, LawOutcome};
 use homography_servo::study::{compare, CompareOptions, Comparison};
 
-fn scenario(name: &str, set: &[&str]) -> Scenario {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("scenarios")
-        .join(name);
-    let mut s = Scenario::from_file(&path).unwrap();
-    s.apply_overrides(set).unwrap();
-    s
-}
-
-fn temp_dir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("hs-laws-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
+mod common;
+use common::scenario;
 
 fn compare_all(name: &str, set: &[&str], tag: &str) -> (Comparison, PathBuf) {
     let s = scenario(name, set);
-    let dir = temp_dir(tag);
+    let dir = common::fresh_dir(tag);
     let cmp = compare(
         &s,
         &s.default_base_dir(),
@@ -219,7 +207,7 @@ fn ibvs_retreats_under_a_large_optical_axis_rotation_on_the_arm() {
 #[test]
 fn failed_runs_keep_their_rows() {
     // A 150 mm divergence limit on the arm: IBVS backs away further and is stopped.
-    let dir = temp_dir("fail");
+    let dir = common::fresh_dir("fail");
     let s = scenario(
         "optical-axis-rotation.toml",
         &["stop.max_translation_error_mm=150", "sim.duration_s=4"],
@@ -281,37 +269,39 @@ fn failed_runs_keep_their_rows() {
 /// The command line: `compare` writes the table and prints it; bad law names are errors.
 #[test]
 fn cli_compare_writes_the_table() {
-    let exe = env!("CARGO_BIN_EXE_homography-servo");
-    let scen = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/regulation.toml");
-    let dir = temp_dir("cli");
-    let out = std::process::Command::new(exe)
-        .arg("compare")
-        .arg(&scen)
-        .args(["--laws", "paper,pbvs", "--projected"])
-        .args(["--set", "sim.mode=free-flying", "--set", "sim.duration_s=2"])
-        .arg("--out")
-        .arg(&dir)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let scen = common::regulation_path();
+    let scen = scen.to_str().unwrap();
+    let dir = common::fresh_dir("laws-cli");
+    let out_dir = dir.to_str().unwrap();
+    let out = common::cli(&[
+        "compare",
+        scen,
+        "--laws",
+        "paper,pbvs",
+        "--projected",
+        "--set",
+        "sim.mode=free-flying",
+        "--set",
+        "sim.duration_s=2",
+        "--out",
+        out_dir,
+    ]);
+    let stdout = common::succeeded(&out);
     assert!(
         stdout.contains("| paper |") && stdout.contains("| pbvs |"),
         "{stdout}"
     );
     assert!(dir.join("comparison.csv").is_file() && dir.join("pbvs/telemetry.csv").is_file());
-    let out = std::process::Command::new(exe)
-        .arg("compare")
-        .arg(&scen)
-        .args(["--laws", "paper,vbs", "--projected", "--out"])
-        .arg(&dir)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let out = common::cli(&[
+        "compare",
+        scen,
+        "--laws",
+        "paper,vbs",
+        "--projected",
+        "--out",
+        out_dir,
+    ]);
+    let stderr = common::stderr(&out);
     assert!(!out.status.success());
     assert!(
         stderr.contains("`vbs`") && stderr.contains("ibvs"),

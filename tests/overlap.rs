@@ -1,35 +1,12 @@
 //! The camera on its own thread (`sim.overlap_camera`, with ≥ 1 frame of latency) changes
 //! the wall time, never the results: the telemetry is the same as with the camera inline.
 
-use std::path::Path;
+use homography_servo::sim::runner::FeatureMode;
 
-use homography_servo::scenario::Scenario;
-use homography_servo::sim::runner::{run_scenario, FeatureMode, RunOptions};
-
-fn setup_env() {
-    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
-        let d = std::env::temp_dir().join(format!("hs-xdg-{}", std::process::id()));
-        let _ = std::fs::create_dir_all(&d);
-        use std::os::unix::fs::PermissionsExt;
-        let _ = std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o700));
-        std::env::set_var("XDG_RUNTIME_DIR", d);
-    }
-}
+mod common;
 
 fn telemetry(set: &[&str], features: FeatureMode) -> (String, homography_servo::report::Summary) {
-    setup_env();
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/regulation.toml");
-    let mut s = Scenario::from_file(&path).unwrap();
-    s.apply_overrides(set).unwrap();
-    let out = run_scenario(
-        &s,
-        &s.default_base_dir(),
-        &RunOptions {
-            features,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let out = common::run_with(&common::scenario("regulation.toml", set), features);
     (format!("{:?}", out.rows), out.summary)
 }
 

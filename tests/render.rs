@@ -4,110 +4,19 @@
 use homography_servo::camera::Intrinsics;
 use homography_servo::features::{persp, FeatureConfig, FeatureDetector, FeatureError};
 use homography_servo::mesh::TriMesh;
-use homography_servo::na::{
-    Isometry3, Matrix3, Point2, Point3, Translation3, UnitQuaternion, Vector3,
-};
+use homography_servo::na::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
 use homography_servo::pattern::{PatternKind, Target};
 use homography_servo::render::{load_png, look_at, save_png, MeshDraw, RenderConfig, Renderer};
 use image::RgbaImage;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use std::f64::consts::PI;
 use std::sync::Arc;
 
-fn renderer(width: u32, height: u32) -> Renderer {
-    renderer_with(RenderConfig {
-        width,
-        height,
-        ..RenderConfig::default()
-    })
-}
-
-fn renderer_with(config: RenderConfig) -> Renderer {
-    static XDG: std::sync::Once = std::sync::Once::new();
-    XDG.call_once(|| {
-        if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
-            use std::os::unix::fs::PermissionsExt;
-            let d = std::env::temp_dir().join(format!("hs-xdg-{}", std::process::id()));
-            if std::fs::create_dir_all(&d).is_ok()
-                && std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o700)).is_ok()
-            {
-                std::env::set_var("XDG_RUNTIME_DIR", &d);
-            }
-        }
-    });
-    let r = Renderer::new(&config).expect(
-        "a wgpu adapter (install mesa-vulkan-drivers or libegl-mesa0 on a GPU-less machine)",
-    );
-    eprintln!("adapter: {}", r.adapter_info());
-    r
-}
+mod common;
+use common::{median, plane_homography, target_on_ground};
 
 fn camera() -> Intrinsics {
     Intrinsics::centered(800.0, 640, 480)
-}
-
-/// A world pose for the target that is not the identity, lying on the ground (z = 0).
-fn target_on_ground(pattern: PatternKind) -> Target {
-    Target::new(
-        Isometry3::from_parts(
-            Translation3::new(0.4, 0.1, 0.0),
-            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.3),
-        ),
-        pattern,
-    )
-}
-
-/// Plane-to-image homography of the target seen from `t_wc`.
-fn plane_homography(intr: &Intrinsics, t_wc: &Isometry3<f64>, target: &Target) -> Matrix3<f64> {
-    let t_ct = t_wc.inverse() * target.pose;
-    let r = t_ct.rotation.to_rotation_matrix();
-    let m = Matrix3::from_columns(&[
-        r.matrix().column(0).into_owned(),
-        r.matrix().column(1).into_owned(),
-        t_ct.translation.vector,
-    ]);
-    intr.matrix() * m
-}
-
-/// Every dot (centre ± radius) inside the image with `margin` px to spare.
-fn all_dots_inside(intr: &Intrinsics, t_wc: &Isometry3<f64>, target: &Target, margin: f64) -> bool {
-    target.dots().iter().all(|d| {
-        (0..16).all(|k| {
-            let a = 2.0 * PI * k as f64 / 16.0;
-            let p = target.pose.transform_point(&Point3::new(
-                d.center_target.x + d.radius * a.cos(),
-                d.center_target.y + d.radius * a.sin(),
-                0.0,
-            ));
-            intr.project_world(t_wc, &p)
-                .is_some_and(|q| intr.contains(&q, margin))
-        })
-    })
-}
-
-/// Random camera looking at the target: distance 0.3–0.7 m, tilt ≤ 40°, any roll.
-fn random_view(rng: &mut impl Rng, intr: &Intrinsics, target: &Target) -> Isometry3<f64> {
-    loop {
-        let d = rng.gen_range(0.3..0.7);
-        let tilt = rng.gen_range(0.0..40f64.to_radians());
-        let az = rng.gen_range(0.0..2.0 * PI);
-        let roll = rng.gen_range(0.0..2.0 * PI);
-        let look = Point3::new(rng.gen_range(-0.02..0.02), rng.gen_range(-0.02..0.02), 0.0);
-        let dir = Vector3::new(tilt.sin() * az.cos(), tilt.sin() * az.sin(), tilt.cos());
-        let up = Vector3::new(roll.cos(), roll.sin(), 0.0);
-        let Ok(p) = look_at(look + d * dir, look, up) else {
-            continue;
-        };
-        let t_wc = target.pose * p;
-        if all_dots_inside(intr, &t_wc, target, 4.0) {
-            return t_wc;
-        }
-    }
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    v[v.len() / 2]
 }
 
 /// The rendered dots land where `A m` puts their centres. The raw intensity centroid is the
@@ -121,7 +30,7 @@ fn median(v: &mut [f64]) -> f64 {
 fn centroid_errors(config: RenderConfig, poses: usize, seed: u64) -> [Vec<f64>; 3] {
     let intr = camera();
     let target = target_on_ground(PatternKind::FourDots);
-    let mut r = renderer_with(config);
+    let mut r = common::renderer(&config);
     r.set_target(&target).unwrap();
     let mut det = FeatureDetector::new(FeatureConfig {
         use_roi: false,
@@ -131,7 +40,7 @@ fn centroid_errors(config: RenderConfig, poses: usize, seed: u64) -> [Vec<f64>; 
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let mut out = [Vec::new(), Vec::new(), Vec::new()];
     for _ in 0..poses {
-        let t_wc = random_view(&mut rng, &intr, &target);
+        let t_wc = common::random_view(&mut rng, &intr, &target, (0.02, 0.02));
         let img = r.render_camera(&intr, &t_wc).unwrap();
         let f = det.detect(&img, &target).unwrap();
         let h = plane_homography(&intr, &t_wc, &target);
@@ -205,8 +114,8 @@ fn other_render_paths_are_as_accurate() {
 #[test]
 fn identity_survives_in_plane_rotation() {
     let intr = camera();
-    let mut analytic = renderer(640, 480);
-    let mut textured = renderer_with(RenderConfig {
+    let mut analytic = common::renderer_sized(640, 480);
+    let mut textured = common::renderer(&RenderConfig {
         analytic_dots: false,
         ..RenderConfig::default()
     });
@@ -263,7 +172,7 @@ fn partly_visible_lost_and_merged_are_errors() {
         ),
         PatternKind::FourDots,
     );
-    let mut r = renderer(640, 480);
+    let mut r = common::renderer_sized(640, 480);
     r.set_target(&target).unwrap();
     let mut det = FeatureDetector::default();
     let px = |t_wc: &Isometry3<f64>| -> Vec<Point2<f64>> {
@@ -352,7 +261,7 @@ fn partly_visible_lost_and_merged_are_errors() {
 fn roi_tracking_agrees_with_full_search() {
     let intr = camera();
     let target = target_on_ground(PatternKind::FourDots);
-    let mut r = renderer(640, 480);
+    let mut r = common::renderer_sized(640, 480);
     r.set_target(&target).unwrap();
     let mut roi = FeatureDetector::default();
     let mut full = FeatureDetector::new(FeatureConfig {
@@ -429,7 +338,7 @@ fn unit_box() -> TriMesh {
 fn outside_view_shows_the_mesh_and_png_round_trips() {
     let intr = camera();
     let target = Target::default();
-    let mut r = renderer(640, 480);
+    let mut r = common::renderer_sized(640, 480);
     r.set_target(&target).unwrap();
     let cube = Arc::new(unit_box());
     let centre = Point3::new(0.0, 0.25, 0.1);
@@ -495,7 +404,7 @@ fn outside_view_shows_the_mesh_and_png_round_trips() {
 
 #[test]
 fn render_errors_are_typed() {
-    let mut r = renderer(64, 48);
+    let mut r = common::renderer_sized(64, 48);
     let intr = Intrinsics::centered(60.0, 64, 48);
     let pose = Isometry3::translation(0.0, 0.0, 0.5);
     assert!(matches!(
@@ -541,7 +450,7 @@ fn custom_texture_file_is_used() {
     let mut target = target_on_ground(PatternKind::FourDots);
     save_png(&target.texture(6000.0), &path).unwrap();
     target.texture_path = Some(path.clone());
-    let mut r = renderer(640, 480);
+    let mut r = common::renderer_sized(640, 480);
     r.set_target(&target).unwrap();
     let t_wc = target.pose
         * look_at(
@@ -579,7 +488,7 @@ fn outside_view_of_the_arm_is_not_empty_where_the_arm_is() {
     let visuals = arm.visuals();
     let draws: Vec<MeshDraw<'_>> = visuals.iter().map(MeshDraw::from).collect();
     let intr = camera();
-    let mut r = renderer(intr.width, intr.height);
+    let mut r = common::renderer_sized(intr.width, intr.height);
     r.set_target(&target_on_ground(PatternKind::FourDots))
         .unwrap();
     let view = look_at(

@@ -9,43 +9,12 @@ use homography_servo::features::{FeatureConfig, FeatureDetector, FeatureError};
 use homography_servo::na::{Isometry3, Matrix3, Point2, Point3, Vector3};
 use homography_servo::pattern::{Target, PLANE_COLOR};
 use homography_servo::render::{
-    check_texture, look_at, parse_backends, save_png, ImageSizeLimit, PixelRect, RenderConfig,
-    RenderError, Renderer,
+    check_texture, look_at, parse_backends, save_png, ImageSizeLimit, PixelRect, RenderError,
 };
 use image::RgbaImage;
 
-fn renderer(width: u32, height: u32) -> Renderer {
-    static XDG: std::sync::Once = std::sync::Once::new();
-    XDG.call_once(|| {
-        if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
-            use std::os::unix::fs::PermissionsExt;
-            let d = std::env::temp_dir().join(format!("hs-xdg-sizes-{}", std::process::id()));
-            if std::fs::create_dir_all(&d).is_ok()
-                && std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o700)).is_ok()
-            {
-                std::env::set_var("XDG_RUNTIME_DIR", &d);
-            }
-        }
-    });
-    Renderer::new(&RenderConfig {
-        width,
-        height,
-        ..RenderConfig::default()
-    })
-    .expect("a wgpu adapter (mesa-vulkan-drivers on a GPU-less machine)")
-}
-
-/// Plane (target frame x, y) → pixel homography of the target seen from `t_wc`.
-fn plane_homography(intr: &Intrinsics, t_wc: &Isometry3<f64>, target: &Target) -> Matrix3<f64> {
-    let t_ct = t_wc.inverse() * target.pose;
-    let r = t_ct.rotation.to_rotation_matrix();
-    let m = Matrix3::from_columns(&[
-        r.matrix().column(0).into_owned(),
-        r.matrix().column(1).into_owned(),
-        t_ct.translation.vector,
-    ]);
-    intr.matrix() * m
-}
+mod common;
+use common::plane_homography;
 
 fn apply(h: &Matrix3<f64>, x: f64, y: f64) -> Point2<f64> {
     let q = h * Vector3::new(x, y, 1.0);
@@ -142,7 +111,7 @@ fn views() -> Vec<Isometry3<f64>> {
 #[test]
 fn every_dot_radius_renders_the_exact_discs_and_detects_at_a_m() {
     let intr = Intrinsics::centered(800.0, 640, 480);
-    let mut r = renderer(640, 480);
+    let mut r = common::renderer_sized(640, 480);
     for ratio in [0.05, 0.1, 0.2, 0.3, 0.35, 0.4, 0.45, 0.49] {
         let target = target_with(ratio);
         r.set_target(&target).unwrap();
@@ -186,7 +155,7 @@ fn every_dot_radius_renders_the_exact_discs_and_detects_at_a_m() {
 #[test]
 fn region_renders_are_the_whole_frames_pixels() {
     let intr = Intrinsics::centered(800.0, 640, 480);
-    let mut r = renderer(640, 480);
+    let mut r = common::renderer_sized(640, 480);
     let target = Target::default();
     r.set_target(&target).unwrap();
     let t_wc = views()[1];
@@ -228,7 +197,7 @@ fn region_renders_are_the_whole_frames_pixels() {
 #[test]
 fn a_5120x3840_camera_detects_its_large_dots() {
     let intr = Intrinsics::centered(6400.0, 5120, 3840);
-    let mut r = renderer(640, 480);
+    let mut r = common::renderer_sized(640, 480);
     let target = Target::default();
     r.set_target(&target).unwrap();
     let t_wc = look_at(
@@ -260,7 +229,7 @@ fn dots_below_a_detectable_size_are_a_typed_error() {
     assert!(lo >= 1.0 && hi > 50.0 && hi < 200.0, "{lo} .. {hi}");
     // Sub-pixel dots: the camera 6 m away through f = 200 (radius 0.33 px)...
     let intr = Intrinsics::centered(200.0, 640, 480);
-    let mut r = renderer(640, 480);
+    let mut r = common::renderer_sized(640, 480);
     r.set_target(&target).unwrap();
     for z in [6.0, 2.0] {
         let t_wc = look_at(Point3::new(0.0, 0.0, z), Point3::origin(), Vector3::y()).unwrap();
@@ -303,7 +272,7 @@ fn image_size_limits_come_from_the_device_or_wgpu_defaults() {
     assert!(matches!(e, RenderError::ImageSize { width: 100_000, .. }));
     assert!(e.to_string().contains("100000x480"), "{e}");
     assert!(d.check(0, 480).is_err());
-    let r = renderer(64, 48);
+    let r = common::renderer_sized(64, 48);
     let dev = r.image_size_limit();
     assert!(dev.max_side >= d.max_side && dev.max_buffer_bytes >= d.max_buffer_bytes);
     let mut r = r;
@@ -384,7 +353,7 @@ fn a_texture_that_is_not_a_png_is_caught_before_rendering() {
 fn a_5120x3840_rendered_regulation_detects_every_frame() {
     use homography_servo::scenario::Scenario;
     use homography_servo::sim::runner::{run_scenario, FeatureMode, RunOptions};
-    let _ = renderer(64, 48);
+    let _ = common::renderer_sized(64, 48);
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/regulation.toml");
     let mut s = Scenario::from_file(&path).unwrap();
     s.apply_overrides(&[

@@ -6,7 +6,9 @@ use homography_servo::scenario::{
     TargetPattern,
 };
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicUsize, Ordering};
+
+mod common;
+use common::{empty_dir, repo};
 
 const SHIPPED: [&str; 8] = [
     "regulation.toml",
@@ -19,27 +21,10 @@ const SHIPPED: [&str; 8] = [
     "imperfect-camera.toml",
 ];
 
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// A fresh empty directory under the system temp dir.
-fn temp_dir(tag: &str) -> PathBuf {
-    static N: AtomicUsize = AtomicUsize::new(0);
-    let d = std::env::temp_dir().join(format!(
-        "hs-scenario-{tag}-{}-{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::SeqCst)
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
 /// A copy of the repository layout the scenarios expect: `scenarios/` beside `robots/`
 /// holding tiny arm6/arm7 URDFs. Returns the scenarios directory.
 fn fake_tree() -> PathBuf {
-    let root = temp_dir("tree");
+    let root = empty_dir("tree");
     std::fs::create_dir_all(root.join("robots")).unwrap();
     std::fs::create_dir_all(root.join("scenarios")).unwrap();
     // The real arms: `check` builds the scene (physics, IK), not just the file.
@@ -67,7 +52,7 @@ fn every_shipped_scenario_parses_and_validates() {
         // Validate against the fake tree (robots/*.urdf exist there).
         s.validate(&dir).unwrap_or_else(|e| panic!("{name}: {e}"));
         // Against an empty directory the URDF is missing, and the error says which.
-        let empty = temp_dir("empty");
+        let empty = empty_dir("empty");
         let err = s.validate(&empty).unwrap_err();
         assert!(
             err.problems().iter().any(|p| p.key == "robot.urdf"),
@@ -148,7 +133,7 @@ fn shipped_scenarios_say_what_they_are_about() {
 
 #[test]
 fn unknown_key_names_key_and_file() {
-    let dir = temp_dir("unknown");
+    let dir = empty_dir("unknown");
     let path = dir.join("typo.toml");
     std::fs::write(&path, "[camera]\nfx = 800.0\nrate_hx = 30.0\n").unwrap();
     let err = Scenario::from_file(&path).unwrap_err();
@@ -254,7 +239,7 @@ fn initial_needs_exactly_one_of_joints_and_camera_pose() {
 
 #[test]
 fn validation_names_key_and_value_of_every_problem() {
-    let dir = temp_dir("val");
+    let dir = empty_dir("val");
     let text = free_flying("[camera]\nrate_hz = 30.0\npixel_noise_px = -1.0\nsamples = 3\n");
     let mut s = Scenario::from_str(&text, "v.toml").unwrap();
     s.sim.physics_rate_hz = 1000.0;
@@ -291,7 +276,7 @@ fn validation_names_key_and_value_of_every_problem() {
 
 #[test]
 fn validation_checks_choices_files_and_visibility() {
-    let dir = temp_dir("vis");
+    let dir = empty_dir("vis");
     // Desired both ways at once.
     let s = Scenario::from_str(
         &free_flying("[desired]\nstandoff_m = 0.5\ncamera_pose = { xyz = [0.4, 0.0, 0.4] }\n"),
@@ -376,7 +361,7 @@ fn validation_checks_choices_files_and_visibility() {
     );
 
     // A URDF that is not XML.
-    let bad = temp_dir("badurdf");
+    let bad = empty_dir("badurdf");
     std::fs::write(bad.join("arm.urdf"), "this is not xml").unwrap();
     let s = Scenario::from_str(
         "[robot]\nurdf = \"arm.urdf\"\n[initial]\njoints = []\n",
@@ -496,44 +481,24 @@ fn cli_check_accepts_valid_and_rejects_invalid_scenarios() {
     let src = std::fs::read_to_string(repo().join("scenarios/regulation.toml")).unwrap();
     let path = dir.join("regulation.toml");
     std::fs::write(&path, src).unwrap();
-    let exe = env!("CARGO_BIN_EXE_homography-servo");
-    let out = std::process::Command::new(exe)
-        .args(["check"])
-        .arg(&path)
-        .args(["--set", "camera.pixel_noise_px=0.5"])
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let path = path.to_str().unwrap();
+    let check = |set: &str| common::cli(&["check", path, "--set", set]);
+    let stdout = common::succeeded(&check("camera.pixel_noise_px=0.5"));
     assert!(
         stdout.contains("noise 0.5 px") && stdout.contains("is valid"),
         "{stdout}"
     );
 
-    let out = std::process::Command::new(exe)
-        .args(["check"])
-        .arg(&path)
-        .args(["--set", "camera.rate_hx=60"])
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let out = check("camera.rate_hx=60");
+    let stderr = common::stderr(&out);
     assert!(!out.status.success());
     assert!(
         stderr.contains("camera.rate_hx") && stderr.contains("regulation.toml"),
         "{stderr}"
     );
 
-    let out = std::process::Command::new(exe)
-        .args(["check"])
-        .arg(&path)
-        .args(["--set", "sim.physics_rate_hz=1000"])
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let out = check("sim.physics_rate_hz=1000");
+    let stderr = common::stderr(&out);
     assert!(!out.status.success());
     assert!(stderr.contains("sim.physics_rate_hz"), "{stderr}");
 }

@@ -2,7 +2,7 @@
 //! detection, homography, controller, concurrent learning, arm with dynamics), asserted
 //! from ground truth. Thresholds are floors; each test prints what it reaches.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use homography_servo::na::{Isometry3, Point2};
 use homography_servo::outcome::StopReason;
@@ -13,41 +13,17 @@ use homography_servo::sim::runner::{
 };
 use homography_servo::sim::NoObserver;
 
-fn setup_env() {
-    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
-        let d = std::env::temp_dir().join(format!("hs-xdg-{}", std::process::id()));
-        let _ = std::fs::create_dir_all(&d);
-        #[cfg(unix)]
-        {
-            use std::os::unix::fs::PermissionsExt;
-            let _ = std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o700));
-        }
-        std::env::set_var("XDG_RUNTIME_DIR", d);
-    }
-}
+mod common;
 
+/// A shipped scenario with overrides and the folder its relative paths start from.
 fn scenario(name: &str, set: &[&str]) -> (Scenario, PathBuf) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("scenarios")
-        .join(name);
-    let mut s = Scenario::from_file(&path).unwrap();
-    s.apply_overrides(set).unwrap();
+    let s = common::scenario(name, set);
     let base = s.default_base_dir();
     (s, base)
 }
 
 fn run(name: &str, set: &[&str], features: FeatureMode) -> RunOutput {
-    setup_env();
-    let (s, base) = scenario(name, set);
-    let out = run_scenario(
-        &s,
-        &base,
-        &RunOptions {
-            features,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let out = common::run_with(&common::scenario(name, set), features);
     let m = &out.summary;
     println!(
         "{name}: final {:.4} mm {:.5}°, ẑ error {:.3} %, depth 1 % at {:?} s, reconstruction rms {:?} mm, limit violation {:?}, stop {:?} ({}), realtime ×{:.1}",
@@ -249,15 +225,9 @@ fn lost_features_mid_run_stop_safely() {
     assert!(run.rows.iter().all(|r| r.q.iter().all(|v| v.is_finite())));
 }
 
-fn temp_out(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("hs-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
 #[test]
 fn outputs_frames_and_the_render_command() {
-    setup_env();
+    common::setup_env();
     let (s, base) = scenario(
         "regulation.toml",
         &[
@@ -266,7 +236,7 @@ fn outputs_frames_and_the_render_command() {
             "output.write_outside_view=true",
         ],
     );
-    let dir = temp_out("frames");
+    let dir = common::fresh_dir("frames");
     let out = run_scenario(
         &s,
         &base,
@@ -314,7 +284,7 @@ fn outputs_frames_and_the_render_command() {
         assert!(json.get(k).is_some(), "{k}");
     }
 
-    let rdir = temp_out("render");
+    let rdir = common::fresh_dir("render");
     let files = homography_servo::sim::runner::render_scenario(&s, &base, &rdir).unwrap();
     assert_eq!(files.len(), 2);
     let outside = image::open(&files[1]).unwrap().to_rgba8();
@@ -327,42 +297,19 @@ fn outputs_frames_and_the_render_command() {
 
 #[test]
 fn cli_run_exits_non_zero_when_not_converged() {
-    setup_env();
-    let exe = env!("CARGO_BIN_EXE_homography-servo");
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/regulation.toml");
-    let out = std::process::Command::new(exe)
-        .arg("run")
-        .arg(&path)
-        .args(["--projected", "--set", "sim.duration_s=0.5"])
-        .output()
-        .unwrap();
-    assert_eq!(
-        out.status.code(),
-        Some(3),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    common::setup_env();
+    let path = common::regulation_path();
+    let path = path.to_str().unwrap();
+    let out = common::cli(&["run", path, "--projected", "--set", "sim.duration_s=0.5"]);
+    assert_eq!(out.status.code(), Some(3), "{}", common::stderr(&out));
+    let stdout = common::stdout(&out);
     assert!(stdout.contains("\"converged\": false"), "{stdout}");
-    let ok = std::process::Command::new(exe)
-        .arg("run")
-        .arg(&path)
-        .arg("--projected")
-        .output()
-        .unwrap();
-    assert_eq!(
-        ok.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&ok.stderr)
-    );
-    let bad = std::process::Command::new(exe)
-        .arg("run")
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/missing.toml"))
-        .output()
-        .unwrap();
+    let ok = common::cli(&["run", path, "--projected"]);
+    assert_eq!(ok.status.code(), Some(0), "{}", common::stderr(&ok));
+    let missing = common::scenario_path("missing.toml");
+    let bad = common::cli(&["run", missing.to_str().unwrap()]);
     assert_eq!(bad.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("missing.toml"));
+    assert!(common::stderr(&bad).contains("missing.toml"));
 }
 
 #[test]

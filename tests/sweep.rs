@@ -13,26 +13,15 @@ use homography_servo::study::sweep::{
     PIPELINE_FAILED,
 };
 
-const EXE: &str = env!("CARGO_BIN_EXE_homography-servo");
-
-fn scenario_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/regulation.toml")
-}
-
-/// A fresh temporary folder for one test.
-fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("hs-sweep-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+mod common;
+use common::EXE;
 
 /// Write a sweep file on the default scenario with `body` after the `scenario` line.
 fn sweep_file(dir: &Path, body: &str) -> PathBuf {
     let p = dir.join("sweep.toml");
     let text = format!(
         "scenario = {:?}\n{body}",
-        scenario_path().display().to_string()
+        common::regulation_path().display().to_string()
     );
     std::fs::write(&p, text).unwrap();
     p
@@ -50,8 +39,9 @@ draws = 2
 "initial.camera_pose.xyz.0" = { uniform = [0.33, 0.37] }
 "#;
 
+/// Run the binary, printing the command and what it wrote.
 fn cli(args: &[&str]) -> Output {
-    let out = Command::new(EXE).args(args).output().unwrap();
+    let out = common::cli(args);
     println!(
         "$ homography-servo {}\n{}{}",
         args.join(" "),
@@ -78,19 +68,24 @@ fn sweep_cli(file: &Path, out: &Path, extra: &[&str]) -> Output {
 /// The rows of a run table by id, each as `(column, cell)`.
 type Rows = BTreeMap<u64, Vec<(String, String)>>;
 
+/// A run's cells without its timing columns.
+fn without_timing(r: &RunRecord) -> Vec<(String, String)> {
+    r.cells
+        .iter()
+        .filter(|(k, _)| !is_timing_column(k))
+        .cloned()
+        .collect()
+}
+
 /// A table without its timing columns: header and rows.
 fn table_without_timing(dir: &Path) -> (Vec<String>, Rows) {
     let (header, records) = read_table(&dir.join("runs.csv"), false).unwrap();
-    let strip = |r: &RunRecord| {
-        r.cells
-            .iter()
-            .filter(|(k, _)| !is_timing_column(k))
-            .cloned()
-            .collect()
-    };
     (
         header,
-        records.iter().map(|(id, r)| (*id, strip(r))).collect(),
+        records
+            .iter()
+            .map(|(id, r)| (*id, without_timing(r)))
+            .collect(),
     )
 }
 
@@ -110,7 +105,7 @@ fn outputs(dir: &Path) -> BTreeMap<String, Vec<u8>> {
 
 #[test]
 fn shards_merged_equal_the_unsharded_sweep_whatever_the_jobs() {
-    let dir = temp("shards");
+    let dir = common::empty_dir("sweep-shards");
     let file = sweep_file(&dir, SMALL);
     let one = dir.join("jobs1");
     let two = dir.join("jobs2");
@@ -208,7 +203,7 @@ fn library_sweep(
 
 #[test]
 fn an_interrupted_sweep_resumes_without_redoing_runs() {
-    let dir = temp("resume");
+    let dir = common::empty_dir("sweep-resume");
     let file = sweep_file(&dir, SMALL);
     let out = dir.join("out");
     let (first, ran_first) = library_sweep(&file, &out, Some(5));
@@ -236,7 +231,7 @@ fn an_interrupted_sweep_resumes_without_redoing_runs() {
 
 #[test]
 fn a_killed_sweep_process_resumes_where_it_stopped() {
-    let dir = temp("kill");
+    let dir = common::empty_dir("sweep-kill");
     let file = sweep_file(
         &dir,
         "[set]\n\"sim.duration_s\" = 1.0\n[random]\ndraws = 24\n\"initial.camera_pose.xyz.1\" = { uniform = [0.08, 0.14] }\n",
@@ -280,20 +275,17 @@ fn a_killed_sweep_process_resumes_where_it_stopped() {
         (0..24).collect::<Vec<_>>()
     );
     for (id, r) in &before {
-        let keep = |r: &RunRecord| -> Vec<(String, String)> {
-            r.cells
-                .iter()
-                .filter(|(k, _)| !is_timing_column(k))
-                .cloned()
-                .collect()
-        };
-        assert_eq!(keep(r), keep(&after[id]), "run {id} changed");
+        assert_eq!(
+            without_timing(r),
+            without_timing(&after[id]),
+            "run {id} changed"
+        );
     }
 }
 
 #[test]
 fn a_failing_run_gets_a_row_and_the_sweep_goes_on() {
-    let dir = temp("fail");
+    let dir = common::empty_dir("sweep-fail");
     // x = -1.2 m is out of the arm's reach: inverse kinematics fails at run time.
     let file = sweep_file(
         &dir,
@@ -319,7 +311,7 @@ fn a_failing_run_gets_a_row_and_the_sweep_goes_on() {
 
 #[test]
 fn keep_runs_keeps_each_runs_folder_and_nothing_else_by_default() {
-    let dir = temp("keep");
+    let dir = common::empty_dir("sweep-keep");
     let file = sweep_file(
         &dir,
         "seeds = [1, 2]\n[set]\n\"sim.duration_s\" = 0.4\n\"output.plots\" = false\n",
@@ -347,7 +339,7 @@ fn keep_runs_keeps_each_runs_folder_and_nothing_else_by_default() {
 
 #[test]
 fn bad_sweep_files_give_errors_naming_the_key_before_any_run() {
-    let dir = temp("bad");
+    let dir = common::empty_dir("sweep-bad");
     let cases = [
         ("sweeps = 3\n", "sweeps"),
         (
