@@ -1,8 +1,10 @@
 //! The comparison of control laws on one scenario: `comparison.csv`, `comparison.md` (one
 //! row per law) and plots overlaying the laws, one colour per law.
 
-use super::plots::{
-    colour, draw_legend, draw_line, image_plane_chart, log_span, render, s, span, FAMILY,
+use super::chart::{
+    colour, draw_crosses, draw_legend, draw_line, draw_start, feature_path, framed_chart,
+    image_plane_chart, log_points, log_span, path_view_chart, project_path, render, Frame, Ticks,
+    PATH_VIEWS,
 };
 use super::telemetry::TelemetryRow;
 use super::{write_atomic, PlotOptions, ReportError};
@@ -159,30 +161,17 @@ pub fn plot_law_errors(
     render(path, opts, |root, text| {
         for (area, (name, value)) in root.split_evenly((2, 1)).iter().zip(panels) {
             let y = log_span(traces.iter().flat_map(|t| t.rows.iter().map(value)));
-            let mut b = ChartBuilder::on(area);
-            b.margin(10);
-            if text {
-                b.caption(name, (FAMILY, 18))
-                    .x_label_area_size(30)
-                    .y_label_area_size(70);
-            }
-            let mut chart = b.build_cartesian_2d(0.0..t_end, y.log_scale()).map_err(s)?;
-            let mut mesh = chart.configure_mesh();
-            if text {
-                mesh.x_desc("t [s]")
-                    .y_label_formatter(&|v| format!("{v:.0e}"));
-            } else {
-                mesh.x_label_formatter(&|_| String::new())
-                    .y_label_formatter(&|_| String::new());
-            }
-            mesh.draw().map_err(s)?;
+            let frame = Frame {
+                caption: (name, 18),
+                margin: 10,
+                label_areas: (30, 70),
+                desc: (Some("t [s]"), None),
+                y_ticks: Ticks::Exponent,
+                ..Frame::default()
+            };
+            let mut chart = framed_chart(area, &frame, text, 0.0..t_end, y.log_scale())?;
             for (i, tr) in traces.iter().enumerate() {
-                let pts = tr
-                    .rows
-                    .iter()
-                    .map(|r| (r.t, value(r)))
-                    .filter(|(t, v)| t.is_finite() && v.is_finite() && *v > 0.0)
-                    .collect();
+                let pts = log_points(tr.rows.iter().map(|r| (r.t, value(r))));
                 draw_line(&mut chart, pts, colour(i), 2, text.then_some(tr.law))?;
             }
             if text {
@@ -201,57 +190,23 @@ pub fn plot_law_camera_paths(
     desired: &[[f64; 3]],
     opts: &PlotOptions,
 ) -> Result<(), ReportError> {
-    let finite = |p: &&[f64; 3]| p.iter().all(|v| v.is_finite());
     let all: Vec<[f64; 3]> = traces
         .iter()
         .flat_map(|t| t.camera_positions.iter())
-        .chain(desired.iter())
-        .filter(finite)
+        .chain(desired)
         .copied()
         .collect();
+    let captions = ["camera paths: x-y", "camera paths: x-z"];
     render(path, opts, |root, text| {
-        for (area, (axis, name)) in root.split_evenly((1, 2)).iter().zip([(1, "y"), (2, "z")]) {
-            let xr = span(all.iter().map(|p| p[0]), -0.5..0.5);
-            let yr = span(all.iter().map(|p| p[axis]), -0.5..0.5);
-            let half = 0.5 * (xr.end - xr.start).max(yr.end - yr.start);
-            let (cx, cy) = (0.5 * (xr.start + xr.end), 0.5 * (yr.start + yr.end));
-            let mut b = ChartBuilder::on(area);
-            b.margin(15);
-            if text {
-                let caption = format!("camera paths: x-{name}");
-                b.caption(caption, (FAMILY, 18))
-                    .x_label_area_size(40)
-                    .y_label_area_size(60);
-            }
-            let mut chart = b
-                .build_cartesian_2d(cx - half..cx + half, cy - half..cy + half)
-                .map_err(s)?;
-            let mut mesh = chart.configure_mesh();
-            if text {
-                mesh.x_desc("x [m]").y_desc(format!("{name} [m]"));
-            } else {
-                mesh.x_label_formatter(&|_| String::new())
-                    .y_label_formatter(&|_| String::new());
-            }
-            mesh.draw().map_err(s)?;
+        let panels = root.split_evenly((1, 2));
+        for ((panel, view), caption) in panels.iter().zip(PATH_VIEWS).zip(captions) {
+            let mut chart = path_view_chart(panel, &all, view, (caption, 18), text)?;
             for (i, tr) in traces.iter().enumerate() {
-                let pts: Vec<(f64, f64)> = tr
-                    .camera_positions
-                    .iter()
-                    .filter(finite)
-                    .map(|p| (p[0], p[axis]))
-                    .collect();
-                if let Some(&start) = pts.first() {
-                    chart
-                        .draw_series(std::iter::once(Circle::new(start, 4, colour(i).filled())))
-                        .map_err(s)?;
-                }
+                let pts = project_path(tr.camera_positions, view.0);
+                draw_start(&mut chart, &pts, 4, colour(i))?;
                 draw_line(&mut chart, pts, colour(i), 2, text.then_some(tr.law))?;
             }
-            let marks = desired.iter().filter(finite).map(|p| (p[0], p[axis]));
-            chart
-                .draw_series(marks.map(|p| Cross::new(p, 6, BLACK.stroke_width(1))))
-                .map_err(s)?;
+            draw_crosses(&mut chart, project_path(desired, view.0), 6, 1, None)?;
             if text {
                 draw_legend(&mut chart, 14)?;
             }
@@ -276,13 +231,7 @@ pub fn plot_law_features(
         for (i, tr) in traces.iter().enumerate() {
             let n = tr.rows.iter().map(|r| r.features.len()).max().unwrap_or(0);
             for f in 0..n {
-                let pts: Vec<(f64, f64)> = tr
-                    .rows
-                    .iter()
-                    .filter_map(|r| r.features.get(f).copied().flatten())
-                    .filter(|p| p[0].is_finite() && p[1].is_finite())
-                    .map(|p| (p[0], p[1]))
-                    .collect();
+                let pts = feature_path(tr.rows, f);
                 let label = (text && f == 0).then_some(tr.law);
                 draw_line(&mut chart, pts, colour(i), 2, label)?;
             }
@@ -290,8 +239,8 @@ pub fn plot_law_features(
         let marks = desired
             .iter()
             .filter(|p| p[0].is_finite() && p[1].is_finite())
-            .map(|p| Cross::new((p[0], p[1]), 8, BLACK.stroke_width(2)));
-        chart.draw_series(marks).map_err(s)?;
+            .map(|p| (p[0], p[1]));
+        draw_crosses(&mut chart, marks, 8, 2, None)?;
         if text {
             draw_legend(&mut chart, 14)?;
         }

@@ -15,12 +15,14 @@
 //! - [`plot_errors`], [`plot_depth`], [`plot_feature_paths`], [`plot_joints`],
 //!   [`plot_camera_path`] (or [`write_standard_plots`]) draw PNGs.
 
+pub(crate) mod chart;
 mod comparison;
 mod out_dir;
 mod plots;
 mod summary;
 mod telemetry;
 
+pub use chart::DrawError;
 pub use comparison::{
     comparison_markdown, plot_law_camera_paths, plot_law_errors, plot_law_features,
     write_comparison_csv, write_comparison_markdown, write_comparison_plots, ComparisonPlotInputs,
@@ -81,11 +83,33 @@ pub enum ReportError {
         got: usize,
     },
     /// Drawing a plot failed.
+    #[error("cannot draw plot {}: {source}", path.display())]
+    Draw {
+        /// The file.
+        path: PathBuf,
+        /// The plotting error.
+        #[source]
+        source: DrawError,
+    },
+    /// A plot of this size cannot be drawn.
+    #[error(
+        "cannot draw plot {}: plot size {width}x{height} must be non-zero and fit in memory",
+        path.display()
+    )]
+    PlotSize {
+        /// The file.
+        path: PathBuf,
+        /// Width asked for, pixels.
+        width: u32,
+        /// Height asked for, pixels.
+        height: u32,
+    },
+    /// Rendering a picture of the scene (a frame, the outside view) failed.
     #[error("cannot draw plot {}: {reason}", path.display())]
     Plot {
         /// The file.
         path: PathBuf,
-        /// The plotting error.
+        /// What failed.
         reason: String,
     },
     /// Encoding or saving a PNG failed.

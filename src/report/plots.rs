@@ -5,9 +5,13 @@
 //! Sans) and registers it; without one, plots are drawn without any text rather than
 //! failing.
 
+use super::chart::{
+    colour, draw_crosses, draw_legend, draw_line, draw_start, feature_path, framed_chart,
+    image_plane_chart, log_points, log_span, path_view_chart, project_path, render, span,
+    time_span, Area, DrawError, Frame, Ticks, XyChart, FAMILY, PATH_VIEWS,
+};
 use super::telemetry::TelemetryRow;
 use super::ReportError;
-use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -46,9 +50,6 @@ const FONT_CANDIDATES: [&str; 8] = [
     "C:\\Windows\\Fonts\\arial.ttf",
 ];
 
-/// The font family name plots use.
-pub(super) const FAMILY: &str = "sans-serif";
-
 static FOUND: OnceLock<Option<PathBuf>> = OnceLock::new();
 
 /// Find and register a font once; true when text can be drawn. Looks at
@@ -83,186 +84,32 @@ fn register_system_font() -> Option<PathBuf> {
     found
 }
 
-fn plot_err(path: &Path, e: impl std::fmt::Display) -> ReportError {
-    ReportError::Plot {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    }
-}
-
-/// Draw into an RGB buffer with `draw`, then save it as PNG at `path`.
-pub(super) fn render<F>(path: &Path, opts: &PlotOptions, draw: F) -> Result<(), ReportError>
-where
-    F: FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>, bool) -> Result<(), String>,
-{
-    if opts.width == 0 || opts.height == 0 {
-        return Err(plot_err(path, "plot size must be non-zero"));
-    }
-    let text = opts.labels && font_available();
-    let mut buf = vec![0u8; opts.width as usize * opts.height as usize * 3];
-    {
-        let root =
-            BitMapBackend::with_buffer(&mut buf, (opts.width, opts.height)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
-        draw(&root, text).map_err(|e| plot_err(path, e))?;
-        root.present().map_err(|e| plot_err(path, e))?;
-    }
-    let img = image::RgbImage::from_raw(opts.width, opts.height, buf)
-        .ok_or_else(|| plot_err(path, "buffer size mismatch"))?;
-    super::save_png_atomic(&image::DynamicImage::ImageRgb8(img), path)
-}
-
-pub(super) fn s<E: std::fmt::Debug>(e: E) -> String {
-    format!("{e:?}")
-}
-
-/// A non-degenerate range covering the finite values (with 5 % padding).
-pub(super) fn span(values: impl IntoIterator<Item = f64>, fallback: Range<f64>) -> Range<f64> {
-    let mut lo = f64::INFINITY;
-    let mut hi = f64::NEG_INFINITY;
-    for v in values {
-        if v.is_finite() {
-            lo = lo.min(v);
-            hi = hi.max(v);
-        }
-    }
-    if !lo.is_finite() || !hi.is_finite() {
-        return fallback;
-    }
-    let pad = if hi > lo {
-        0.05 * (hi - lo)
-    } else {
-        0.05 * lo.abs().max(1e-3)
-    };
-    (lo - pad)..(hi + pad)
-}
-
-/// A log range covering the positive finite values, padded to whole decades.
-pub(super) fn log_span(values: impl IntoIterator<Item = f64>) -> Range<f64> {
-    let mut lo = f64::INFINITY;
-    let mut hi = f64::NEG_INFINITY;
-    for v in values {
-        if v.is_finite() && v > 0.0 {
-            lo = lo.min(v);
-            hi = hi.max(v);
-        }
-    }
-    if !lo.is_finite() {
-        return 1e-6..1.0;
-    }
-    let lo = 10f64.powf(lo.log10().floor());
-    let mut hi = 10f64.powf(hi.log10().ceil());
-    if hi <= lo {
-        hi = lo * 10.0;
-    }
-    lo..hi
-}
-
-pub(super) fn time_span(rows: &[TelemetryRow]) -> Range<f64> {
-    let r = span(rows.iter().map(|r| r.t), 0.0..1.0);
-    let start = rows
-        .first()
-        .map_or(0.0, |r| if r.t.is_finite() { r.t } else { 0.0 });
-    start
-        .min(r.start)
-        .max(if start >= 0.0 { 0.0 } else { start })..r.end
-}
-
 fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
-/// A chart of the image plane of a `w` × `h` camera (pixel centres at integers, v growing
-/// downwards as in the image), with its mesh drawn: the feature-path plots share it.
-pub(super) fn image_plane_chart<'a, 'b>(
-    root: &'a DrawingArea<BitMapBackend<'b>, Shift>,
-    caption: &str,
-    (w, h): (f64, f64),
+/// A chart of values against time on a log scale, framed by `frame` with time on x.
+fn log_time_chart<'a, 'b>(
+    area: &'a Area<'b>,
+    frame: Frame<'_>,
     text: bool,
-) -> Result<
-    ChartContext<
-        'a,
-        BitMapBackend<'b>,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
-    String,
-> {
-    let mut b = ChartBuilder::on(root);
-    b.margin(15);
-    if text {
-        b.caption(caption, (FAMILY, 22))
-            .x_label_area_size(40)
-            .y_label_area_size(60);
-    }
-    let mut chart = b
-        .build_cartesian_2d(-0.5..w - 0.5, h - 0.5..-0.5)
-        .map_err(s)?;
-    let mut mesh = chart.configure_mesh();
-    if text {
-        mesh.x_desc("u [px]").y_desc("v [px]");
-    } else {
-        mesh.x_label_formatter(&|_| String::new())
-            .y_label_formatter(&|_| String::new());
-    }
-    mesh.draw().map_err(s)?;
-    Ok(chart)
+    t: Range<f64>,
+    y: Range<f64>,
+) -> Result<LogChart<'a, 'b>, DrawError> {
+    let frame = Frame {
+        desc: (Some("t [s]"), None),
+        y_ticks: Ticks::Exponent,
+        ..frame
+    };
+    framed_chart(area, &frame, text, t, y.log_scale())
 }
 
-/// The legend box, in the style every plot uses.
-pub(super) fn draw_legend<'a, DB, CT>(
-    chart: &mut ChartContext<'a, DB, CT>,
-    font: u32,
-) -> Result<(), String>
-where
-    DB: DrawingBackend + 'a,
-    CT: CoordTranslate,
-{
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FAMILY, font))
-        .draw()
-        .map_err(s)
-}
-
-/// A line series of `colour`, with a legend entry when `label` is given.
-pub(super) fn draw_line<'a, DB, X, Y>(
-    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
-    pts: Vec<(f64, f64)>,
-    colour: RGBColor,
-    width: u32,
-    label: Option<&str>,
-) -> Result<(), String>
-where
-    DB: DrawingBackend + 'a,
-    X: Ranged<ValueType = f64>,
-    Y: Ranged<ValueType = f64>,
-{
-    let drawn = chart
-        .draw_series(LineSeries::new(pts, colour.stroke_width(width)))
-        .map_err(s)?;
-    if let Some(name) = label {
-        drawn.label(name).legend(move |(x, y)| {
-            PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-        });
-    }
-    Ok(())
-}
-
-pub(super) fn colour(i: usize) -> RGBColor {
-    const C: [RGBColor; 8] = [
-        RGBColor(31, 119, 180),
-        RGBColor(214, 39, 40),
-        RGBColor(44, 160, 44),
-        RGBColor(255, 127, 14),
-        RGBColor(148, 103, 189),
-        RGBColor(140, 86, 75),
-        RGBColor(227, 119, 194),
-        RGBColor(23, 190, 207),
-    ];
-    C[i % C.len()]
-}
+/// A chart with a linear x axis and a log y axis.
+type LogChart<'a, 'b> = ChartContext<
+    'a,
+    BitMapBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, LogCoord<f64>>,
+>;
 
 /// Error norms against time on a log scale: ground-truth translation (mm) and rotation (°)
 /// errors, ‖e_v‖ and ‖e_ω‖ (rad). Non-positive values are left out (log scale).
@@ -271,8 +118,7 @@ pub fn plot_errors(
     rows: &[TelemetryRow],
     opts: &PlotOptions,
 ) -> Result<(), ReportError> {
-    let path = path.as_ref();
-    let series: Vec<(&str, Vec<(f64, f64)>)> = vec![
+    let series: [(&str, Vec<(f64, f64)>); 5] = [
         (
             "translation error [mm]",
             rows.iter().map(|r| (r.t, r.translation_error_mm)).collect(),
@@ -293,40 +139,101 @@ pub fn plot_errors(
     ];
     let y = log_span(series.iter().flat_map(|(_, p)| p.iter().map(|q| q.1)));
     let x = time_span(rows);
-    render(path, opts, |root, text| {
-        let mut b = ChartBuilder::on(root);
-        b.margin(15);
-        if text {
-            b.caption("errors", (FAMILY, 22))
-                .x_label_area_size(40)
-                .y_label_area_size(70);
-        }
-        let mut chart = b
-            .build_cartesian_2d(x.clone(), y.clone().log_scale())
-            .map_err(s)?;
-        let mut mesh = chart.configure_mesh();
-        if text {
-            mesh.x_desc("t [s]")
-                .y_label_formatter(&|v| format!("{v:.0e}"));
-        } else {
-            mesh.x_label_formatter(&|_| String::new())
-                .y_label_formatter(&|_| String::new());
-        }
-        mesh.draw().map_err(s)?;
+    render(path.as_ref(), opts, |root, text| {
+        let frame = Frame {
+            caption: ("errors", 22),
+            ..Frame::default()
+        };
+        let mut chart = log_time_chart(root, frame, text, x.clone(), y.clone())?;
         for (i, (name, pts)) in series.iter().enumerate() {
-            let c = colour(i);
-            let pts: Vec<(f64, f64)> = pts
-                .iter()
-                .copied()
-                .filter(|(t, v)| t.is_finite() && v.is_finite() && *v > 0.0)
-                .collect();
-            draw_line(&mut chart, pts, c, 2, text.then_some(*name))?;
+            let pts = log_points(pts.iter().copied());
+            draw_line(&mut chart, pts, colour(i), 2, text.then_some(*name))?;
         }
         if text {
             draw_legend(&mut chart, 16)?;
         }
         Ok(())
     })
+}
+
+/// Every reconstructed feature's error ‖m̄_i*(estimate) − m̄_i*‖ against time (mm), the
+/// positive finite values of each feature in order.
+fn reconstruction_errors(rows: &[TelemetryRow]) -> Vec<Vec<(f64, f64)>> {
+    let n = rows
+        .iter()
+        .map(|r| r.reconstruction_error_mm.len())
+        .max()
+        .unwrap_or(0);
+    (0..n)
+        .map(|i| {
+            log_points(
+                rows.iter()
+                    .filter_map(|r| r.reconstruction_error_mm.get(i).map(|e| (r.t, *e))),
+            )
+        })
+        .collect()
+}
+
+/// The camera path in F* seen from above (x, z): the true one, and the finite points of
+/// the one recovered from the estimate.
+fn reference_paths(rows: &[TelemetryRow]) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+    let xz = |p: &[f64; 3]| (p[0], p[2]);
+    let truth = rows.iter().map(|r| xz(&r.camera_in_reference)).collect();
+    let est = rows
+        .iter()
+        .map(|r| xz(&r.camera_in_reference_estimate))
+        .filter(|(x, z)| x.is_finite() && z.is_finite())
+        .collect();
+    (truth, est)
+}
+
+/// The left panel of the reconstruction plot: one error line per feature, log scale.
+fn draw_reconstruction_errors(
+    area: &Area<'_>,
+    errors: &[Vec<(f64, f64)>],
+    t: Range<f64>,
+    text: bool,
+) -> Result<(), DrawError> {
+    let frame = Frame {
+        caption: ("reconstruction error per feature [mm]", 18),
+        ..Frame::default()
+    };
+    let y = log_span(errors.iter().flatten().map(|p| p.1));
+    let mut chart = log_time_chart(area, frame, text, t, y)?;
+    for (i, pts) in errors.iter().enumerate() {
+        let label = format!("feature {i}");
+        let label = text.then_some(label.as_str());
+        draw_line(&mut chart, pts.clone(), colour(i), 2, label)?;
+    }
+    if text && !errors.is_empty() {
+        draw_legend(&mut chart, 14)?;
+    }
+    Ok(())
+}
+
+/// The right panel of the reconstruction plot: the true camera path in F* (wide, grey)
+/// and the one recovered from the estimate.
+fn draw_reference_paths(
+    area: &Area<'_>,
+    (truth, est): &(Vec<(f64, f64)>, Vec<(f64, f64)>),
+    text: bool,
+) -> Result<(), DrawError> {
+    let frame = Frame {
+        caption: ("camera path in F* (top view)", 18),
+        desc: (Some("x [m]"), Some("z [m]")),
+        ..Frame::default()
+    };
+    let x = span(truth.iter().chain(est).map(|p| p.0), -0.1..0.1);
+    let z = span(truth.iter().chain(est).map(|p| p.1), -0.1..0.1);
+    let mut chart = framed_chart(area, &frame, text, x, z)?;
+    let grey = RGBColor(120, 120, 120);
+    draw_line(&mut chart, truth.clone(), grey, 4, text.then_some("true"))?;
+    let label = text.then_some("from the estimate");
+    draw_line(&mut chart, est.clone(), colour(1), 2, label)?;
+    if text {
+        draw_legend(&mut chart, 14)?;
+    }
+    Ok(())
 }
 
 /// Scene reconstruction, the paper's point. Left: every reconstructed feature's error
@@ -338,93 +245,13 @@ pub fn plot_reconstruction(
     rows: &[TelemetryRow],
     opts: &PlotOptions,
 ) -> Result<(), ReportError> {
-    let path = path.as_ref();
-    let n = rows
-        .iter()
-        .map(|r| r.reconstruction_error_mm.len())
-        .max()
-        .unwrap_or(0);
-    let errors: Vec<Vec<(f64, f64)>> = (0..n)
-        .map(|i| {
-            rows.iter()
-                .filter_map(|r| r.reconstruction_error_mm.get(i).map(|e| (r.t, *e)))
-                .filter(|(t, e)| t.is_finite() && e.is_finite() && *e > 0.0)
-                .collect()
-        })
-        .collect();
-    let xz = |p: &[f64; 3]| (p[0], p[2]);
-    let truth: Vec<(f64, f64)> = rows.iter().map(|r| xz(&r.camera_in_reference)).collect();
-    let est: Vec<(f64, f64)> = rows
-        .iter()
-        .map(|r| xz(&r.camera_in_reference_estimate))
-        .filter(|(x, z)| x.is_finite() && z.is_finite())
-        .collect();
-    let y_err = log_span(errors.iter().flatten().map(|p| p.1));
+    let errors = reconstruction_errors(rows);
+    let paths = reference_paths(rows);
     let t = time_span(rows);
-    let px = span(truth.iter().chain(&est).map(|p| p.0), -0.1..0.1);
-    let pz = span(truth.iter().chain(&est).map(|p| p.1), -0.1..0.1);
-    render(path, opts, |root, text| {
+    render(path.as_ref(), opts, |root, text| {
         let (left, right) = root.split_horizontally(opts.width / 2);
-        let mut b = ChartBuilder::on(&left);
-        b.margin(15);
-        if text {
-            b.caption("reconstruction error per feature [mm]", (FAMILY, 18))
-                .x_label_area_size(40)
-                .y_label_area_size(70);
-        }
-        let mut chart = b
-            .build_cartesian_2d(t.clone(), y_err.clone().log_scale())
-            .map_err(s)?;
-        let mut mesh = chart.configure_mesh();
-        if text {
-            mesh.x_desc("t [s]")
-                .y_label_formatter(&|v| format!("{v:.0e}"));
-        }
-        mesh.draw().map_err(s)?;
-        for (i, pts) in errors.iter().enumerate() {
-            let label = format!("feature {i}");
-            draw_line(
-                &mut chart,
-                pts.clone(),
-                colour(i),
-                2,
-                text.then_some(label.as_str()),
-            )?;
-        }
-        if text && n > 0 {
-            draw_legend(&mut chart, 14)?;
-        }
-        let mut b = ChartBuilder::on(&right);
-        b.margin(15);
-        if text {
-            b.caption("camera path in F* (top view)", (FAMILY, 18))
-                .x_label_area_size(40)
-                .y_label_area_size(70);
-        }
-        let mut chart = b.build_cartesian_2d(px.clone(), pz.clone()).map_err(s)?;
-        let mut mesh = chart.configure_mesh();
-        if text {
-            mesh.x_desc("x [m]").y_desc("z [m]");
-        }
-        mesh.draw().map_err(s)?;
-        draw_line(
-            &mut chart,
-            truth.clone(),
-            RGBColor(120, 120, 120),
-            4,
-            text.then_some("true"),
-        )?;
-        draw_line(
-            &mut chart,
-            est.clone(),
-            colour(1),
-            2,
-            text.then_some("from the estimate"),
-        )?;
-        if text {
-            draw_legend(&mut chart, 14)?;
-        }
-        Ok(())
+        draw_reconstruction_errors(&left, &errors, t.clone(), text)?;
+        draw_reference_paths(&right, &paths, text)
     })
 }
 
@@ -434,7 +261,6 @@ pub fn plot_depth(
     rows: &[TelemetryRow],
     opts: &PlotOptions,
 ) -> Result<(), ReportError> {
-    let path = path.as_ref();
     let est: Vec<(f64, f64)> = rows.iter().map(|r| (r.t, r.z_hat)).collect();
     let truth: Vec<(f64, f64)> = rows.iter().map(|r| (r.t, r.depth_true)).collect();
     let y = span(
@@ -442,35 +268,24 @@ pub fn plot_depth(
         0.0..1.0,
     );
     let x = time_span(rows);
-    render(path, opts, |root, text| {
-        let mut b = ChartBuilder::on(root);
-        b.margin(15);
-        if text {
-            b.caption("depth z1*: estimate and truth", (FAMILY, 22))
-                .x_label_area_size(40)
-                .y_label_area_size(70);
-        }
-        let mut chart = b.build_cartesian_2d(x.clone(), y.clone()).map_err(s)?;
-        let mut mesh = chart.configure_mesh();
-        if text {
-            mesh.x_desc("t [s]").y_desc("depth [m]");
-        } else {
-            mesh.x_label_formatter(&|_| String::new())
-                .y_label_formatter(&|_| String::new());
-        }
-        mesh.draw().map_err(s)?;
+    render(path.as_ref(), opts, |root, text| {
+        let frame = Frame {
+            caption: ("depth z1*: estimate and truth", 22),
+            desc: (Some("t [s]"), Some("depth [m]")),
+            ..Frame::default()
+        };
+        let mut chart = framed_chart(root, &frame, text, x.clone(), y.clone())?;
         // Truth first, thin, so the estimate stays visible once it has converged onto it.
         for (i, (name, pts, width)) in [("truth", &truth, 1), ("estimate", &est, 2)]
             .into_iter()
             .enumerate()
         {
-            let c = colour(1 - i);
             let pts: Vec<(f64, f64)> = pts
                 .iter()
                 .copied()
                 .filter(|(t, v)| t.is_finite() && v.is_finite())
                 .collect();
-            draw_line(&mut chart, pts, c, width, text.then_some(name))?;
+            draw_line(&mut chart, pts, colour(1 - i), width, text.then_some(name))?;
         }
         if text {
             draw_legend(&mut chart, 16)?;
@@ -488,53 +303,63 @@ pub fn plot_feature_paths(
     image_size: (u32, u32),
     opts: &PlotOptions,
 ) -> Result<(), ReportError> {
-    let path = path.as_ref();
     let (w, h) = (image_size.0.max(1) as f64, image_size.1.max(1) as f64);
     let n = rows.iter().map(|r| r.features.len()).max().unwrap_or(0);
-    render(path, opts, |root, text| {
+    render(path.as_ref(), opts, |root, text| {
         let mut chart = image_plane_chart(root, "feature paths (image plane)", (w, h), text)?;
         for i in 0..n {
-            let c = colour(i);
-            let pts: Vec<(f64, f64)> = rows
-                .iter()
-                .filter_map(|r| r.features.get(i).copied().flatten())
-                .filter(|p| p[0].is_finite() && p[1].is_finite())
-                .map(|p| (p[0], p[1]))
-                .collect();
-            if let Some(&start) = pts.first() {
-                chart
-                    .draw_series(std::iter::once(Circle::new(start, 4, c.filled())))
-                    .map_err(s)?;
-            }
-            let drawn = chart
-                .draw_series(LineSeries::new(pts, c.stroke_width(2)))
-                .map_err(s)?;
-            if text {
-                drawn.label(format!("feature {i}")).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                });
-            }
+            let pts = feature_path(rows, i);
+            draw_start(&mut chart, &pts, 4, colour(i))?;
+            let label = format!("feature {i}");
+            draw_line(
+                &mut chart,
+                pts,
+                colour(i),
+                2,
+                text.then_some(label.as_str()),
+            )?;
         }
-        let marks: Vec<(f64, f64)> = desired
+        let marks = desired
             .iter()
             .filter(|p| p[0].is_finite() && p[1].is_finite())
-            .map(|p| (p[0], p[1]))
-            .collect();
-        let drawn = chart
-            .draw_series(
-                marks
-                    .into_iter()
-                    .map(|p| Cross::new(p, 8, BLACK.stroke_width(2))),
-            )
-            .map_err(s)?;
+            .map(|p| (p[0], p[1]));
+        draw_crosses(&mut chart, marks, 8, 2, text.then_some("desired"))?;
         if text {
-            drawn
-                .label("desired")
-                .legend(|(x, y)| Cross::new((x + 10, y), 6, BLACK.stroke_width(2)));
             draw_legend(&mut chart, 16)?;
         }
         Ok(())
     })
+}
+
+/// One joint's panel of the joint plot: `q` against time over `x`, with the finite limits
+/// as dashed red lines, captioned `name`.
+fn draw_joint_panel(
+    panel: &Area<'_>,
+    (name, q, lim): (&str, Vec<(f64, f64)>, Option<(f64, f64)>),
+    x: Range<f64>,
+    text: bool,
+) -> Result<(), DrawError> {
+    let finite_limits = || {
+        lim.map(|(lo, hi)| vec![lo, hi])
+            .unwrap_or_default()
+            .into_iter()
+            .filter(|v| v.is_finite())
+    };
+    let y = span(q.iter().map(|p| p.1).chain(finite_limits()), -1.0..1.0);
+    let frame = Frame {
+        caption: (name, 13),
+        margin: 5,
+        label_areas: (20, 60),
+        tick_counts: Some((5, 3)),
+        ..Frame::default()
+    };
+    let mut chart = framed_chart(panel, &frame, text, x.clone(), y)?;
+    draw_line(&mut chart, q, colour(0), 2, None)?;
+    for v in finite_limits() {
+        let limit = vec![(x.start, v), (x.end, v)];
+        chart.draw_series(DashedLineSeries::new(limit, 6, 4, RED.stroke_width(1)))?;
+    }
+    Ok(())
 }
 
 /// Joint positions against time, one panel per joint titled with the joint's name (the
@@ -548,7 +373,6 @@ pub fn plot_joints(
     names: &[String],
     opts: &PlotOptions,
 ) -> Result<(), ReportError> {
-    let path = path.as_ref();
     let dof = rows
         .iter()
         .map(|r| r.q.len())
@@ -556,56 +380,21 @@ pub fn plot_joints(
         .unwrap_or(0)
         .max(limits.len());
     let x = time_span(rows);
-    render(path, opts, |root, text| {
+    render(path.as_ref(), opts, |root, text| {
         if dof == 0 {
             return Ok(());
         }
-        let panels = root.split_evenly((dof, 1));
-        for (j, panel) in panels.iter().enumerate() {
+        for (j, panel) in root.split_evenly((dof, 1)).iter().enumerate() {
             let q: Vec<(f64, f64)> = rows
                 .iter()
                 .filter_map(|r| r.q.get(j).map(|q| (r.t, *q)))
                 .filter(|(t, q)| t.is_finite() && q.is_finite())
                 .collect();
-            let lim = limits.get(j).copied();
-            let lim_vals = lim
-                .map(|(lo, hi)| vec![lo, hi])
-                .unwrap_or_default()
-                .into_iter()
-                .filter(|v| v.is_finite());
-            let y = span(q.iter().map(|p| p.1).chain(lim_vals), -1.0..1.0);
-            let mut b = ChartBuilder::on(panel);
-            b.margin(5);
-            if text {
-                let name = names
-                    .get(j)
-                    .map_or_else(|| format!("q{j}"), |n| format!("{n} (q{j})"));
-                b.caption(name, (FAMILY, 13))
-                    .x_label_area_size(20)
-                    .y_label_area_size(60);
-            }
-            let mut chart = b.build_cartesian_2d(x.clone(), y).map_err(s)?;
-            let mut mesh = chart.configure_mesh();
-            if text {
-                mesh.x_labels(5).y_labels(3);
-            } else {
-                mesh.x_label_formatter(&|_| String::new())
-                    .y_label_formatter(&|_| String::new());
-            }
-            mesh.draw().map_err(s)?;
-            draw_line(&mut chart, q, colour(0), 2, None)?;
-            if let Some((lo, hi)) = lim {
-                for v in [lo, hi].into_iter().filter(|v| v.is_finite()) {
-                    chart
-                        .draw_series(DashedLineSeries::new(
-                            vec![(x.start, v), (x.end, v)],
-                            6,
-                            4,
-                            RED.stroke_width(1),
-                        ))
-                        .map_err(s)?;
-                }
-            }
+            let name = names
+                .get(j)
+                .map_or_else(|| format!("q{j}"), |n| format!("{n} (q{j})"));
+            let joint = (name.as_str(), q, limits.get(j).copied());
+            draw_joint_panel(panel, joint, x.clone(), text)?;
         }
         Ok(())
     })
@@ -620,96 +409,42 @@ pub fn plot_camera_path(
     desired: &[[f64; 3]],
     opts: &PlotOptions,
 ) -> Result<(), ReportError> {
-    let path = path.as_ref();
-    let all = || {
-        positions
-            .iter()
-            .chain(desired.iter())
-            .filter(|p| p.iter().all(|v| v.is_finite()))
-    };
-    render(path, opts, |root, text| {
+    let all: Vec<[f64; 3]> = positions.iter().chain(desired).copied().collect();
+    let captions = ["camera path: top (x-y)", "camera path: side (x-z)"];
+    render(path.as_ref(), opts, |root, text| {
         let panels = root.split_evenly((1, 2));
-        for (k, (panel, (axis, name))) in panels
-            .iter()
-            .zip([(1usize, "y"), (2usize, "z")])
-            .enumerate()
-        {
-            // Equal scales on both axes: a square range of the larger extent.
-            let xr = span(all().map(|p| p[0]), -0.5..0.5);
-            let yr = span(all().map(|p| p[axis]), -0.5..0.5);
-            let half = 0.5 * (xr.end - xr.start).max(yr.end - yr.start);
-            let (cx, cy) = (0.5 * (xr.start + xr.end), 0.5 * (yr.start + yr.end));
-            let mut b = ChartBuilder::on(panel);
-            b.margin(15);
-            if text {
-                b.caption(
-                    if k == 0 {
-                        "camera path: top (x-y)"
-                    } else {
-                        "camera path: side (x-z)"
-                    },
-                    (FAMILY, 20),
-                )
-                .x_label_area_size(40)
-                .y_label_area_size(60);
-            }
-            let mut chart = b
-                .build_cartesian_2d(cx - half..cx + half, cy - half..cy + half)
-                .map_err(s)?;
-            let mut mesh = chart.configure_mesh();
-            if text {
-                mesh.x_desc("x [m]").y_desc(format!("{name} [m]"));
-            } else {
-                mesh.x_label_formatter(&|_| String::new())
-                    .y_label_formatter(&|_| String::new());
-            }
-            mesh.draw().map_err(s)?;
-            let proj = |ps: &[[f64; 3]]| -> Vec<(f64, f64)> {
-                ps.iter()
-                    .filter(|p| p.iter().all(|v| v.is_finite()))
-                    .map(|p| (p[0], p[axis]))
-                    .collect()
-            };
-            let cam = proj(positions);
-            let des = proj(desired);
-            if let Some(&start) = cam.first() {
-                chart
-                    .draw_series(std::iter::once(Circle::new(start, 5, colour(0).filled())))
-                    .map_err(s)?;
-            }
-            let drawn = chart
-                .draw_series(LineSeries::new(cam, colour(0).stroke_width(2)))
-                .map_err(s)?;
-            if text {
-                drawn.label("camera").legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], colour(0).stroke_width(2))
-                });
-            }
-            if des.len() == 1 {
-                let drawn = chart
-                    .draw_series(des.iter().map(|p| Cross::new(*p, 8, BLACK.stroke_width(2))))
-                    .map_err(s)?;
-                if text {
-                    drawn
-                        .label("desired")
-                        .legend(|(x, y)| Cross::new((x + 10, y), 6, BLACK.stroke_width(2)));
-                }
-            } else {
-                let drawn = chart
-                    .draw_series(LineSeries::new(des, BLACK.stroke_width(1)))
-                    .map_err(s)?;
-                if text {
-                    drawn.label("desired").legend(|(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1))
-                    });
-                }
-            }
+        for ((panel, view), caption) in panels.iter().zip(PATH_VIEWS).zip(captions) {
+            let mut chart = path_view_chart(panel, &all, view, (caption, 20), text)?;
+            let cam = project_path(positions, view.0);
+            draw_start(&mut chart, &cam, 5, colour(0))?;
+            draw_line(&mut chart, cam, colour(0), 2, text.then_some("camera"))?;
+            draw_desired_path(&mut chart, project_path(desired, view.0), text)?;
             if text {
                 draw_legend(&mut chart, 14)?;
             }
         }
         Ok(())
     })
+}
+
+/// The desired camera positions of a path view: a cross for a single one (regulation), a
+/// thin black line for a path (tracking).
+fn draw_desired_path<'a, 'b: 'a>(
+    chart: &mut XyChart<'a, 'b>,
+    des: Vec<(f64, f64)>,
+    text: bool,
+) -> Result<(), DrawError> {
+    let label = text.then_some("desired");
+    if des.len() == 1 {
+        return draw_crosses(chart, des, 8, 2, label);
+    }
+    let drawn = chart.draw_series(LineSeries::new(des, BLACK.stroke_width(1)))?;
+    if let Some(name) = label {
+        drawn
+            .label(name)
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+    }
+    Ok(())
 }
 
 /// What the standard plot set needs besides the telemetry rows.

@@ -34,6 +34,7 @@ pub use table::{
     PIPELINE_FAILED, STOP_REASON,
 };
 
+use crate::report::ReportError;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::sim::runner::{run_scenario, FeatureMode, RunError, RunOptions};
 use serde::{Deserialize, Serialize};
@@ -104,14 +105,9 @@ pub enum SweepError {
     /// A summary could not be turned into a row.
     #[error("cannot tabulate a run summary: {0}")]
     Summary(String),
-    /// A plot could not be drawn.
-    #[error("cannot draw {}: {reason}", path.display())]
-    Plot {
-        /// The file.
-        path: PathBuf,
-        /// The plotting error.
-        reason: String,
-    },
+    /// A plot could not be drawn or saved (the error names the file).
+    #[error(transparent)]
+    Plot(ReportError),
     /// `--shard K/N` is malformed.
     #[error("--shard {given}: {reason}")]
     Shard {

@@ -5,7 +5,8 @@ use super::aggregate::{by_grid_point, metric_values, quantile, Metric};
 use super::spec::SweepSpec;
 use super::table::RunRecord;
 use super::SweepError;
-use crate::report::font_available;
+use crate::report::chart::{framed_chart, render, span, DrawError, Frame, XyChart, FAMILY};
+use crate::report::{PlotOptions, ReportError};
 use plotters::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -98,10 +99,7 @@ pub fn write_plots(
             }
             let name = format!("plot_{}_vs_{}.png", m.column, a.key.replace('.', "_"));
             let path = dir.join(name);
-            draw(&path, &a.key, m, &ls).map_err(|reason| SweepError::Plot {
-                path: path.clone(),
-                reason,
-            })?;
+            draw(&path, &a.key, m, &ls).map_err(SweepError::Plot)?;
             files.push(path);
         }
     }
@@ -121,98 +119,91 @@ fn use_log(ls: &[Line]) -> bool {
     lo > 0.0 && hi / lo > 20.0
 }
 
-fn range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
-    let (lo, hi) = values
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-            (lo.min(v), hi.max(v))
-        });
-    if !lo.is_finite() {
-        return 0.0..1.0;
-    }
-    let pad = if hi > lo {
-        0.05 * (hi - lo)
-    } else {
-        0.05 * lo.abs().max(1e-3)
-    };
-    (lo - pad)..(hi + pad)
+/// The caption and axis descriptions of a sweep plot.
+struct Labels {
+    caption: String,
+    x: String,
+    y: String,
 }
 
-fn draw(path: &Path, axis: &str, metric: &Metric, ls: &[Line]) -> Result<(), String> {
+fn draw(path: &Path, axis: &str, metric: &Metric, ls: &[Line]) -> Result<(), ReportError> {
     let log = use_log(ls);
     let y = |v: f64| if log { v.log10() } else { v };
-    let xr = range(ls.iter().flat_map(|l| l.points.iter().map(|p| p[0])));
-    let yr = range(
+    let xr = span(
+        ls.iter().flat_map(|l| l.points.iter().map(|p| p[0])),
+        0.0..1.0,
+    );
+    let yr = span(
         ls.iter()
             .flat_map(|l| l.points.iter().flat_map(|p| [y(p[1]), y(p[2]), y(p[3])])),
+        0.0..1.0,
     );
     // A band edge at +∞ (more than 5 % of runs never reached a time) runs off the top.
     let top = yr.end;
     let y = move |v: f64| if v.is_finite() { y(v) } else { top };
-    let text = font_available();
-    let mut buf = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let mut b = ChartBuilder::on(&root);
-        b.margin(15);
-        if text {
-            b.caption(format!("{} vs {axis}", metric.label), ("sans-serif", 22))
-                .x_label_area_size(45)
-                .y_label_area_size(70);
-        }
-        let mut chart = b.build_cartesian_2d(xr, yr).map_err(|e| e.to_string())?;
-        let mut mesh = chart.configure_mesh();
-        if text {
-            let ylabel = if log {
-                format!("log10 {}", metric.label)
-            } else {
-                metric.label.to_string()
-            };
-            mesh.x_desc(axis).y_desc(ylabel);
+    let labels = Labels {
+        caption: format!("{} vs {axis}", metric.label),
+        x: axis.to_string(),
+        y: if log {
+            format!("log10 {}", metric.label)
         } else {
-            mesh.disable_x_axis().disable_y_axis();
-        }
-        mesh.draw().map_err(|e| e.to_string())?;
+            metric.label.to_string()
+        },
+    };
+    let opts = PlotOptions {
+        width: SIZE.0,
+        height: SIZE.1,
+        labels: true,
+    };
+    render(path, &opts, |root, text| {
+        let frame = Frame {
+            caption: (&labels.caption, 22),
+            label_areas: (45, 70),
+            desc: (Some(&labels.x), Some(&labels.y)),
+            ..Frame::default()
+        };
+        let mut chart = framed_chart(root, &frame, text, xr, yr)?;
         for (i, l) in ls.iter().enumerate() {
-            let colour = Palette99::pick(i).to_rgba();
-            let mut band: Vec<(f64, f64)> = l.points.iter().map(|p| (p[0], y(p[3]))).collect();
-            band.extend(l.points.iter().rev().map(|p| (p[0], y(p[1]))));
-            chart
-                .draw_series(std::iter::once(Polygon::new(
-                    band,
-                    colour.mix(0.2).filled(),
-                )))
-                .map_err(|e| e.to_string())?;
-            let median: Vec<(f64, f64)> = l.points.iter().map(|p| (p[0], y(p[2]))).collect();
-            let series = chart
-                .draw_series(LineSeries::new(median.clone(), colour.stroke_width(2)))
-                .map_err(|e| e.to_string())?;
-            if text && !l.label.is_empty() {
-                series.label(l.label.clone()).legend(move |(x, yy)| {
-                    PathElement::new(vec![(x, yy), (x + 20, yy)], colour.stroke_width(2))
-                });
-            }
-            chart
-                .draw_series(
-                    median
-                        .into_iter()
-                        .map(|p| Circle::new(p, 3, colour.filled())),
-                )
-                .map_err(|e| e.to_string())?;
+            draw_band_and_median(&mut chart, l, Palette99::pick(i).to_rgba(), &y, text)?;
         }
         if text && ls.iter().any(|l| !l.label.is_empty()) {
             chart
                 .configure_series_labels()
                 .background_style(WHITE.mix(0.8))
                 .border_style(BLACK)
-                .label_font(("sans-serif", 14))
-                .draw()
-                .map_err(|e| e.to_string())?;
+                .label_font((FAMILY, 14))
+                .draw()?;
         }
-        root.present().map_err(|e| e.to_string())?;
+        Ok(())
+    })
+}
+
+/// One line of a sweep plot: the 5–95 % band shaded, the median as a line with dots,
+/// labelled when there is text; `y` maps a value to the axis.
+fn draw_band_and_median(
+    chart: &mut XyChart<'_, '_>,
+    l: &Line,
+    colour: RGBAColor,
+    y: &impl Fn(f64) -> f64,
+    text: bool,
+) -> Result<(), DrawError> {
+    let mut band: Vec<(f64, f64)> = l.points.iter().map(|p| (p[0], y(p[3]))).collect();
+    band.extend(l.points.iter().rev().map(|p| (p[0], y(p[1]))));
+    chart.draw_series(std::iter::once(Polygon::new(
+        band,
+        colour.mix(0.2).filled(),
+    )))?;
+    let median: Vec<(f64, f64)> = l.points.iter().map(|p| (p[0], y(p[2]))).collect();
+    let series = chart.draw_series(LineSeries::new(median.clone(), colour.stroke_width(2)))?;
+    if text && !l.label.is_empty() {
+        series.label(l.label.clone()).legend(move |(x, yy)| {
+            PathElement::new(vec![(x, yy), (x + 20, yy)], colour.stroke_width(2))
+        });
     }
-    let img = image::RgbImage::from_raw(SIZE.0, SIZE.1, buf).ok_or("buffer size mismatch")?;
-    img.save_with_format(path, image::ImageFormat::Png)
-        .map_err(|e| e.to_string())
+    chart.draw_series(
+        median
+            .into_iter()
+            .map(|p| Circle::new(p, 3, colour.filled())),
+    )?;
+    Ok(())
 }
