@@ -70,7 +70,8 @@ pub enum SweepError {
     Parse {
         /// The sweep file.
         path: PathBuf,
-        /// The TOML/serde message (line, column and key).
+        /// The TOML/serde message (line, column and key), without its trailing newline:
+        /// the message is the whole of it, so it is not kept as a source as well.
         message: String,
     },
     /// A key of the sweep file has an unusable value.
@@ -102,9 +103,36 @@ pub enum SweepError {
         /// What is wrong.
         reason: String,
     },
+    /// A table could not be read or written as CSV.
+    #[error("{}: {source}", path.display())]
+    CsvFile {
+        /// The file.
+        path: PathBuf,
+        /// The CSV error.
+        #[source]
+        source: csv::Error,
+    },
+    /// A folder's sweep manifest is not one.
+    #[error("{}: not a sweep manifest: {source}", path.display())]
+    Manifest {
+        /// The manifest file.
+        path: PathBuf,
+        /// The JSON error.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// The sweep manifest could not be serialised.
+    #[error("cannot serialise {}: {source}", path.display())]
+    ManifestJson {
+        /// The manifest file.
+        path: PathBuf,
+        /// The JSON error.
+        #[source]
+        source: serde_json::Error,
+    },
     /// A summary could not be turned into a row.
     #[error("cannot tabulate a run summary: {0}")]
-    Summary(String),
+    Summary(#[source] serde_json::Error),
     /// A plot could not be drawn or saved (the error names the file).
     #[error(transparent)]
     Plot(ReportError),
@@ -346,18 +374,16 @@ impl Manifest {
         };
         serde_json::from_str(&text)
             .map(Some)
-            .map_err(|e| SweepError::Csv {
-                path,
-                reason: format!("not a sweep manifest: {e}"),
-            })
+            .map_err(|source| SweepError::Manifest { path, source })
     }
 
     fn write(&self, dir: &Path) -> Result<(), SweepError> {
         let path = dir.join(MANIFEST);
-        let text = serde_json::to_string_pretty(self).map_err(|e| SweepError::Csv {
-            path: path.clone(),
-            reason: e.to_string(),
-        })?;
+        let text =
+            serde_json::to_string_pretty(self).map_err(|source| SweepError::ManifestJson {
+                path: path.clone(),
+                source,
+            })?;
         std::fs::write(&path, text + "\n").map_err(|source| SweepError::Write { path, source })
     }
 }

@@ -203,9 +203,9 @@ pub fn write_aggregates(
     groups: &[GroupStats],
 ) -> Result<String, SweepError> {
     let path = dir.join("aggregate.csv");
-    let csv_err = |e: csv::Error| SweepError::Csv {
+    let csv_err = |source: csv::Error| SweepError::CsvFile {
         path: path.clone(),
-        reason: e.to_string(),
+        source,
     };
     let mut w = csv::Writer::from_path(&path).map_err(csv_err)?;
     let mut header: Vec<String> = spec.grid.iter().map(|a| a.key.clone()).collect();

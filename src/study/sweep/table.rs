@@ -39,9 +39,9 @@ impl RunRecord {
         params: &[(String, String)],
         summary: &Summary,
     ) -> Result<RunRecord, SweepError> {
-        let to_err = |e: serde_json::Error| SweepError::Summary(e.to_string());
-        let text = serde_json::to_string(summary).map_err(to_err)?;
-        let map: OrderedMap<serde_json::Value> = serde_json::from_str(&text).map_err(to_err)?;
+        let text = serde_json::to_string(summary).map_err(SweepError::Summary)?;
+        let map: OrderedMap<serde_json::Value> =
+            serde_json::from_str(&text).map_err(SweepError::Summary)?;
         let mut cells = params.to_vec();
         for (k, v) in &map.0 {
             flatten_json(k, v, &mut cells);
@@ -121,10 +121,10 @@ pub fn canonical_header<'a>(
     header
 }
 
-fn csv_err(path: &Path, e: csv::Error) -> SweepError {
-    SweepError::Csv {
+fn csv_err(path: &Path, source: csv::Error) -> SweepError {
+    SweepError::CsvFile {
         path: path.to_path_buf(),
-        reason: e.to_string(),
+        source,
     }
 }
 
