@@ -70,7 +70,7 @@ fn latency_warm_up_frames_are_rows_without_features() {
     assert!(!t.rows[0].features_valid);
     assert!(t.rows[0].features.iter().all(|f| f.is_none()));
     assert!(t.rows[1].features_valid && t.rows[1].features.iter().all(|f| f.is_some()));
-    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stdout = common::stdout(&o);
     assert!(
         stdout.contains("\"stop_reason\": \"duration-elapsed\""),
         "{stdout}"
@@ -158,7 +158,7 @@ fn a_second_run_leaves_only_its_own_files() {
             "telemetry.csv"
         ]
     );
-    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stdout = common::stdout(&o);
     assert!(
         stdout.contains("1 files in") && stdout.contains("left in place"),
         "{stdout}"
@@ -347,7 +347,7 @@ fn results_that_cannot_be_written_still_reach_stdout() {
     common::send_signal(&child, "INT");
     let o = child.wait_with_output().unwrap();
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
-    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stdout = common::stdout(&o);
     assert!(
         stdout.contains("\"stop_reason\": \"write-failed\""),
         "{stdout}"

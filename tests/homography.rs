@@ -2,7 +2,7 @@
 //! peers' trap geometries, degenerate inputs, and a seeded noise study.
 
 use homography_servo::camera::Intrinsics;
-use homography_servo::geometry::{exp_so3, log_so3};
+use homography_servo::geometry::{exp_so3, rotation_angle_between};
 use homography_servo::homography::{
     decompose, estimate_projective, measure, positive_depth, EstimateOptions, EuclideanHomography,
     HomographyError, NormalTracker, NormalTrackerConfig, RansacOptions,
@@ -108,7 +108,7 @@ fn random_scene(rng: &mut ChaCha8Rng, grid: usize, max_rot: f64, max_t: f64) -> 
 }
 
 fn rot_err_deg(a: &Rotation3<f64>, b: &Rotation3<f64>) -> f64 {
-    log_so3(&(a.inverse() * b)).norm().to_degrees()
+    rotation_angle_between(a, b).to_degrees()
 }
 
 fn truth_solution_index(

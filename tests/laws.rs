@@ -301,8 +301,7 @@ fn cli_compare_writes_the_table() {
         "--out",
         out_dir,
     ]);
-    let stderr = common::stderr(&out);
-    assert!(!out.status.success());
+    let stderr = common::failed(&out);
     assert!(
         stderr.contains("`vbs`") && stderr.contains("ibvs"),
         "{stderr}"

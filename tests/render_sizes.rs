@@ -305,15 +305,14 @@ fn a_wgpu_backend_that_does_not_exist_is_named() {
     assert!(!e.contains("apt-get"), "not a driver problem: {e}");
     assert!(parse_backends("vulkan,").is_err());
     // Through the command line: the run stops at once with that message.
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_homography-servo"))
+    let out = std::process::Command::new(common::EXE)
         .args(["render", "scenarios/regulation.toml", "--out"])
         .arg(std::env::temp_dir().join(format!("hs-backend-{}", std::process::id())))
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .env("WGPU_BACKEND", "nonexistent")
         .output()
         .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success());
+    let stderr = common::failed(&out);
     assert!(
         stderr.contains("WGPU_BACKEND") && stderr.contains("nonexistent"),
         "{stderr}"

@@ -489,16 +489,12 @@ fn cli_check_accepts_valid_and_rejects_invalid_scenarios() {
         "{stdout}"
     );
 
-    let out = check("camera.rate_hx=60");
-    let stderr = common::stderr(&out);
-    assert!(!out.status.success());
+    let stderr = common::failed(&check("camera.rate_hx=60"));
     assert!(
         stderr.contains("camera.rate_hx") && stderr.contains("regulation.toml"),
         "{stderr}"
     );
 
-    let out = check("sim.physics_rate_hz=1000");
-    let stderr = common::stderr(&out);
-    assert!(!out.status.success());
+    let stderr = common::failed(&check("sim.physics_rate_hz=1000"));
     assert!(stderr.contains("sim.physics_rate_hz"), "{stderr}");
 }

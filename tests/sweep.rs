@@ -45,8 +45,8 @@ fn cli(args: &[&str]) -> Output {
     println!(
         "$ homography-servo {}\n{}{}",
         args.join(" "),
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
+        common::stdout(&out),
+        common::stderr(&out)
     );
     out
 }
@@ -262,7 +262,7 @@ fn a_killed_sweep_process_resumes_where_it_stopped() {
         before.len()
     );
     let o = sweep_cli(&file, &out, &["--jobs", "2"]);
-    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stdout = common::stdout(&o);
     let expect = format!("ran {} runs (0 failed)", 24 - before.len());
     assert!(stdout.contains(&expect), "{stdout}");
     assert!(
@@ -378,7 +378,7 @@ fn bad_sweep_files_give_errors_naming_the_key_before_any_run() {
             out.to_str().unwrap(),
             "--projected",
         ]);
-        let stderr = String::from_utf8_lossy(&o.stderr);
+        let stderr = common::stderr(&o);
         assert_eq!(o.status.code(), Some(1), "{body}");
         assert!(stderr.contains(key), "{body}: {stderr}");
         assert!(stderr.contains("sweep.toml"), "{body}: {stderr}");
@@ -397,7 +397,7 @@ fn bad_sweep_files_give_errors_naming_the_key_before_any_run() {
         "--projected",
     ]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("holds another sweep"));
+    assert!(common::stderr(&o).contains("holds another sweep"));
     let o = cli(&["sweep", b.to_str().unwrap(), "--out", "x", "--shard", "3/2"]);
-    assert!(String::from_utf8_lossy(&o.stderr).contains("3/2"));
+    assert!(common::stderr(&o).contains("3/2"));
 }

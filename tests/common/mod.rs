@@ -140,6 +140,12 @@ pub fn succeeded(o: &Output) -> String {
     out
 }
 
+/// Assert that a command failed (showing its stdout when not); its stderr.
+pub fn failed(o: &Output) -> String {
+    assert!(!o.status.success(), "succeeded: {}", stdout(o));
+    stderr(o)
+}
+
 /// Start a `--projected` run of the default scenario long enough to be interrupted
 /// (3000 s simulated) into `out`, its output captured.
 pub fn spawn_long_run(out: &Path) -> Child {
