@@ -1,8 +1,7 @@
 //! The drawing every plot shares: an RGB buffer saved as PNG ([`render`]), a chart framed
-//! the same way everywhere ([`Frame`], [`framed_chart`]), its series ([`draw_line`],
-//! [`draw_start`], [`draw_crosses`]), its legend ([`draw_legend`]), the axis ranges
-//! ([`span`], [`log_span`], [`time_span`], [`square_span`]) and the camera-path views
-//! ([`path_view_chart`]).
+//! the same way everywhere ([`Frame`], [`framed_chart`]), its series ([`Series`]) and
+//! legend ([`draw_legend`]), the axis ranges ([`span`], [`log_span`], [`time_span`],
+//! [`square_span`]) and the camera-path views ([`path_view_chart`]).
 //!
 //! Captions, label areas and axis descriptions are drawn only when there is text (labels
 //! asked for and a font found): without text a chart has no label areas, so nothing of
@@ -168,69 +167,89 @@ where
         .draw()
 }
 
-/// A line series of `colour`, with a legend entry (a short line of width 2) when `label`
-/// is given.
-pub(crate) fn draw_line<'a, DB, X, Y>(
-    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
-    pts: Vec<(f64, f64)>,
-    colour: RGBColor,
-    width: u32,
-    label: Option<&str>,
-) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>>
-where
-    DB: DrawingBackend + 'a,
-    X: Ranged<ValueType = f64>,
-    Y: Ranged<ValueType = f64>,
-{
-    let drawn = chart.draw_series(LineSeries::new(pts, colour.stroke_width(width)))?;
-    if let Some(name) = label {
-        drawn.label(name).legend(move |(x, y)| {
-            PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-        });
-    }
-    Ok(())
+/// The series every plot draws, on any chart of `(f64, f64)` points.
+pub(crate) trait Series {
+    /// The drawing error.
+    type Error;
+
+    /// A line series of `colour`, with a legend entry (a short line of width 2) when
+    /// `label` is given.
+    fn draw_line(
+        &mut self,
+        pts: Vec<(f64, f64)>,
+        colour: RGBColor,
+        width: u32,
+        label: Option<&str>,
+    ) -> Result<(), Self::Error>;
+
+    /// A filled dot of `radius` px at the first point of a path, marking where it starts.
+    fn draw_start(
+        &mut self,
+        pts: &[(f64, f64)],
+        radius: u32,
+        colour: RGBColor,
+    ) -> Result<(), Self::Error>;
+
+    /// Black crosses at `pts` (desired positions), `size_width` = (size, stroke width) in
+    /// px, with a legend entry when `label` is given.
+    fn draw_crosses(
+        &mut self,
+        pts: impl IntoIterator<Item = (f64, f64)>,
+        size_width: (u32, u32),
+        label: Option<&str>,
+    ) -> Result<(), Self::Error>;
 }
 
-/// A filled dot of `radius` px at the first point of a path, marking where it starts.
-pub(crate) fn draw_start<'a, DB, X, Y>(
-    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
-    pts: &[(f64, f64)],
-    radius: u32,
-    colour: RGBColor,
-) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>>
+impl<'a, DB, CT> Series for ChartContext<'a, DB, CT>
 where
     DB: DrawingBackend + 'a,
-    X: Ranged<ValueType = f64>,
-    Y: Ranged<ValueType = f64>,
+    CT: CoordTranslate<From = (f64, f64)>,
 {
-    if let Some(&start) = pts.first() {
-        chart.draw_series(std::iter::once(Circle::new(start, radius, colour.filled())))?;
-    }
-    Ok(())
-}
+    type Error = DrawingAreaErrorKind<DB::ErrorType>;
 
-/// Black crosses of `size` px at `pts` (desired positions), with a legend entry when
-/// `label` is given.
-pub(crate) fn draw_crosses<'a, DB, X, Y>(
-    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
-    pts: impl IntoIterator<Item = (f64, f64)>,
-    size: u32,
-    width: u32,
-    label: Option<&str>,
-) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>>
-where
-    DB: DrawingBackend + 'a,
-    X: Ranged<ValueType = f64>,
-    Y: Ranged<ValueType = f64>,
-{
-    let style = BLACK.stroke_width(width);
-    let drawn = chart.draw_series(pts.into_iter().map(|p| Cross::new(p, size, style)))?;
-    if let Some(name) = label {
-        drawn
-            .label(name)
-            .legend(move |(x, y)| Cross::new((x + 10, y), 6, style));
+    fn draw_line(
+        &mut self,
+        pts: Vec<(f64, f64)>,
+        colour: RGBColor,
+        width: u32,
+        label: Option<&str>,
+    ) -> Result<(), Self::Error> {
+        let drawn = self.draw_series(LineSeries::new(pts, colour.stroke_width(width)))?;
+        if let Some(name) = label {
+            drawn.label(name).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+            });
+        }
+        Ok(())
     }
-    Ok(())
+
+    fn draw_start(
+        &mut self,
+        pts: &[(f64, f64)],
+        radius: u32,
+        colour: RGBColor,
+    ) -> Result<(), Self::Error> {
+        if let Some(&start) = pts.first() {
+            self.draw_series(std::iter::once(Circle::new(start, radius, colour.filled())))?;
+        }
+        Ok(())
+    }
+
+    fn draw_crosses(
+        &mut self,
+        pts: impl IntoIterator<Item = (f64, f64)>,
+        (size, width): (u32, u32),
+        label: Option<&str>,
+    ) -> Result<(), Self::Error> {
+        let style = BLACK.stroke_width(width);
+        let drawn = self.draw_series(pts.into_iter().map(|p| Cross::new(p, size, style)))?;
+        if let Some(name) = label {
+            drawn
+                .label(name)
+                .legend(move |(x, y)| Cross::new((x + 10, y), 6, style));
+        }
+        Ok(())
+    }
 }
 
 /// The colour of series `i` (a ten-colour qualitative palette's first eight, cycled).

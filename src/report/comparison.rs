@@ -2,9 +2,8 @@
 //! row per law) and plots overlaying the laws, one colour per law.
 
 use super::chart::{
-    colour, draw_crosses, draw_legend, draw_line, draw_start, feature_path, framed_chart,
-    image_plane_chart, log_points, log_span, path_view_chart, project_path, render, Frame, Ticks,
-    PATH_VIEWS,
+    colour, draw_legend, feature_path, framed_chart, image_plane_chart, log_points, log_span,
+    path_view_chart, project_path, render, Frame, Series, Ticks, PATH_VIEWS,
 };
 use super::telemetry::TelemetryRow;
 use super::{write_atomic, PlotOptions, ReportError};
@@ -172,7 +171,7 @@ pub fn plot_law_errors(
             let mut chart = framed_chart(area, &frame, text, 0.0..t_end, y.log_scale())?;
             for (i, tr) in traces.iter().enumerate() {
                 let pts = log_points(tr.rows.iter().map(|r| (r.t, value(r))));
-                draw_line(&mut chart, pts, colour(i), 2, text.then_some(tr.law))?;
+                chart.draw_line(pts, colour(i), 2, text.then_some(tr.law))?;
             }
             if text {
                 draw_legend(&mut chart, 14)?;
@@ -203,10 +202,10 @@ pub fn plot_law_camera_paths(
             let mut chart = path_view_chart(panel, &all, view, (caption, 18), text)?;
             for (i, tr) in traces.iter().enumerate() {
                 let pts = project_path(tr.camera_positions, view.0);
-                draw_start(&mut chart, &pts, 4, colour(i))?;
-                draw_line(&mut chart, pts, colour(i), 2, text.then_some(tr.law))?;
+                chart.draw_start(&pts, 4, colour(i))?;
+                chart.draw_line(pts, colour(i), 2, text.then_some(tr.law))?;
             }
-            draw_crosses(&mut chart, project_path(desired, view.0), 6, 1, None)?;
+            chart.draw_crosses(project_path(desired, view.0), (6, 1), None)?;
             if text {
                 draw_legend(&mut chart, 14)?;
             }
@@ -233,14 +232,14 @@ pub fn plot_law_features(
             for f in 0..n {
                 let pts = feature_path(tr.rows, f);
                 let label = (text && f == 0).then_some(tr.law);
-                draw_line(&mut chart, pts, colour(i), 2, label)?;
+                chart.draw_line(pts, colour(i), 2, label)?;
             }
         }
         let marks = desired
             .iter()
             .filter(|p| p[0].is_finite() && p[1].is_finite())
             .map(|p| (p[0], p[1]));
-        draw_crosses(&mut chart, marks, 8, 2, None)?;
+        chart.draw_crosses(marks, (8, 2), None)?;
         if text {
             draw_legend(&mut chart, 14)?;
         }

@@ -6,9 +6,9 @@
 //! failing.
 
 use super::chart::{
-    colour, draw_crosses, draw_legend, draw_line, draw_start, feature_path, framed_chart,
-    image_plane_chart, log_points, log_span, path_view_chart, project_path, render, span,
-    time_span, Area, DrawError, Frame, Ticks, XyChart, FAMILY, PATH_VIEWS,
+    colour, draw_legend, feature_path, framed_chart, image_plane_chart, log_points, log_span,
+    path_view_chart, project_path, render, span, time_span, Area, DrawError, Frame, Series, Ticks,
+    XyChart, FAMILY, PATH_VIEWS,
 };
 use super::telemetry::TelemetryRow;
 use super::ReportError;
@@ -147,7 +147,7 @@ pub fn plot_errors(
         let mut chart = log_time_chart(root, frame, text, x.clone(), y.clone())?;
         for (i, (name, pts)) in series.iter().enumerate() {
             let pts = log_points(pts.iter().copied());
-            draw_line(&mut chart, pts, colour(i), 2, text.then_some(*name))?;
+            chart.draw_line(pts, colour(i), 2, text.then_some(*name))?;
         }
         if text {
             draw_legend(&mut chart, 16)?;
@@ -203,7 +203,7 @@ fn draw_reconstruction_errors(
     for (i, pts) in errors.iter().enumerate() {
         let label = format!("feature {i}");
         let label = text.then_some(label.as_str());
-        draw_line(&mut chart, pts.clone(), colour(i), 2, label)?;
+        chart.draw_line(pts.clone(), colour(i), 2, label)?;
     }
     if text && !errors.is_empty() {
         draw_legend(&mut chart, 14)?;
@@ -227,9 +227,9 @@ fn draw_reference_paths(
     let z = span(truth.iter().chain(est).map(|p| p.1), -0.1..0.1);
     let mut chart = framed_chart(area, &frame, text, x, z)?;
     let grey = RGBColor(120, 120, 120);
-    draw_line(&mut chart, truth.clone(), grey, 4, text.then_some("true"))?;
+    chart.draw_line(truth.clone(), grey, 4, text.then_some("true"))?;
     let label = text.then_some("from the estimate");
-    draw_line(&mut chart, est.clone(), colour(1), 2, label)?;
+    chart.draw_line(est.clone(), colour(1), 2, label)?;
     if text {
         draw_legend(&mut chart, 14)?;
     }
@@ -285,7 +285,7 @@ pub fn plot_depth(
                 .copied()
                 .filter(|(t, v)| t.is_finite() && v.is_finite())
                 .collect();
-            draw_line(&mut chart, pts, colour(1 - i), width, text.then_some(name))?;
+            chart.draw_line(pts, colour(1 - i), width, text.then_some(name))?;
         }
         if text {
             draw_legend(&mut chart, 16)?;
@@ -309,21 +309,15 @@ pub fn plot_feature_paths(
         let mut chart = image_plane_chart(root, "feature paths (image plane)", (w, h), text)?;
         for i in 0..n {
             let pts = feature_path(rows, i);
-            draw_start(&mut chart, &pts, 4, colour(i))?;
+            chart.draw_start(&pts, 4, colour(i))?;
             let label = format!("feature {i}");
-            draw_line(
-                &mut chart,
-                pts,
-                colour(i),
-                2,
-                text.then_some(label.as_str()),
-            )?;
+            chart.draw_line(pts, colour(i), 2, text.then_some(label.as_str()))?;
         }
         let marks = desired
             .iter()
             .filter(|p| p[0].is_finite() && p[1].is_finite())
             .map(|p| (p[0], p[1]));
-        draw_crosses(&mut chart, marks, 8, 2, text.then_some("desired"))?;
+        chart.draw_crosses(marks, (8, 2), text.then_some("desired"))?;
         if text {
             draw_legend(&mut chart, 16)?;
         }
@@ -354,7 +348,7 @@ fn draw_joint_panel(
         ..Frame::default()
     };
     let mut chart = framed_chart(panel, &frame, text, x.clone(), y)?;
-    draw_line(&mut chart, q, colour(0), 2, None)?;
+    chart.draw_line(q, colour(0), 2, None)?;
     for v in finite_limits() {
         let limit = vec![(x.start, v), (x.end, v)];
         chart.draw_series(DashedLineSeries::new(limit, 6, 4, RED.stroke_width(1)))?;
@@ -416,8 +410,8 @@ pub fn plot_camera_path(
         for ((panel, view), caption) in panels.iter().zip(PATH_VIEWS).zip(captions) {
             let mut chart = path_view_chart(panel, &all, view, (caption, 20), text)?;
             let cam = project_path(positions, view.0);
-            draw_start(&mut chart, &cam, 5, colour(0))?;
-            draw_line(&mut chart, cam, colour(0), 2, text.then_some("camera"))?;
+            chart.draw_start(&cam, 5, colour(0))?;
+            chart.draw_line(cam, colour(0), 2, text.then_some("camera"))?;
             draw_desired_path(&mut chart, project_path(desired, view.0), text)?;
             if text {
                 draw_legend(&mut chart, 14)?;
@@ -436,7 +430,7 @@ fn draw_desired_path<'a, 'b: 'a>(
 ) -> Result<(), DrawError> {
     let label = text.then_some("desired");
     if des.len() == 1 {
-        return draw_crosses(chart, des, 8, 2, label);
+        return chart.draw_crosses(des, (8, 2), label);
     }
     let drawn = chart.draw_series(LineSeries::new(des, BLACK.stroke_width(1)))?;
     if let Some(name) = label {
