@@ -27,9 +27,11 @@ pub type DrawError = DrawingAreaErrorKind<<BitMapBackend<'static> as DrawingBack
 /// The drawing area of a plot (or of one of its panels).
 pub(crate) type Area<'b> = DrawingArea<BitMapBackend<'b>, Shift>;
 
+/// A chart on the bitmap of a plot with x and y coordinates `X`, `Y`.
+pub(crate) type Chart<'a, 'b, X, Y> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<X, Y>>;
+
 /// A chart with linear f64 axes.
-pub(crate) type XyChart<'a, 'b> =
-    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+pub(crate) type XyChart<'a, 'b> = Chart<'a, 'b, RangedCoordf64, RangedCoordf64>;
 
 /// Draw into an RGB buffer of `opts`' size with `draw` (told whether text can be drawn),
 /// then save it as PNG at `path` (atomically).
@@ -112,10 +114,7 @@ pub(crate) fn framed_chart<'a, 'b, X, Y>(
     text: bool,
     x: X,
     y: Y,
-) -> Result<
-    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<X::CoordDescType, Y::CoordDescType>>,
-    DrawError,
->
+) -> Result<Chart<'a, 'b, X::CoordDescType, Y::CoordDescType>, DrawError>
 where
     X: AsRangedCoord<Value = f64>,
     Y: AsRangedCoord<Value = f64>,

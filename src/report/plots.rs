@@ -7,8 +7,8 @@
 
 use super::chart::{
     colour, draw_legend, feature_path, framed_chart, image_plane_chart, log_points, log_span,
-    path_view_chart, project_path, render, span, time_span, Area, DrawError, Frame, Series, Ticks,
-    XyChart, FAMILY, PATH_VIEWS,
+    path_view_chart, project_path, render, span, time_span, Area, Chart, DrawError, Frame, Series,
+    Ticks, XyChart, FAMILY, PATH_VIEWS,
 };
 use super::telemetry::TelemetryRow;
 use super::ReportError;
@@ -105,11 +105,7 @@ fn log_time_chart<'a, 'b>(
 }
 
 /// A chart with a linear x axis and a log y axis.
-type LogChart<'a, 'b> = ChartContext<
-    'a,
-    BitMapBackend<'b>,
-    Cartesian2d<plotters::coord::types::RangedCoordf64, LogCoord<f64>>,
->;
+type LogChart<'a, 'b> = Chart<'a, 'b, plotters::coord::types::RangedCoordf64, LogCoord<f64>>;
 
 /// Error norms against time on a log scale: ground-truth translation (mm) and rotation (°)
 /// errors, ‖e_v‖ and ‖e_ω‖ (rad). Non-positive values are left out (log scale).
@@ -174,17 +170,25 @@ fn reconstruction_errors(rows: &[TelemetryRow]) -> Vec<Vec<(f64, f64)>> {
         .collect()
 }
 
-/// The camera path in F* seen from above (x, z): the true one, and the finite points of
-/// the one recovered from the estimate.
-fn reference_paths(rows: &[TelemetryRow]) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
-    let xz = |p: &[f64; 3]| (p[0], p[2]);
-    let truth = rows.iter().map(|r| xz(&r.camera_in_reference)).collect();
-    let est = rows
-        .iter()
-        .map(|r| xz(&r.camera_in_reference_estimate))
-        .filter(|(x, z)| x.is_finite() && z.is_finite())
-        .collect();
-    (truth, est)
+/// The camera path in F* seen from above (x, z).
+struct ReferencePaths {
+    /// The true path.
+    truth: Vec<(f64, f64)>,
+    /// The finite points of the path recovered from the estimate.
+    estimate: Vec<(f64, f64)>,
+}
+
+impl ReferencePaths {
+    fn of(rows: &[TelemetryRow]) -> Self {
+        let xz = |p: &[f64; 3]| (p[0], p[2]);
+        let truth = rows.iter().map(|r| xz(&r.camera_in_reference)).collect();
+        let estimate = rows
+            .iter()
+            .map(|r| xz(&r.camera_in_reference_estimate))
+            .filter(|(x, z)| x.is_finite() && z.is_finite())
+            .collect();
+        ReferencePaths { truth, estimate }
+    }
 }
 
 /// The left panel of the reconstruction plot: one error line per feature, log scale.
@@ -215,9 +219,10 @@ fn draw_reconstruction_errors(
 /// and the one recovered from the estimate.
 fn draw_reference_paths(
     area: &Area<'_>,
-    (truth, est): &(Vec<(f64, f64)>, Vec<(f64, f64)>),
+    paths: &ReferencePaths,
     text: bool,
 ) -> Result<(), DrawError> {
+    let (truth, est) = (&paths.truth, &paths.estimate);
     let frame = Frame {
         caption: ("camera path in F* (top view)", 18),
         desc: (Some("x [m]"), Some("z [m]")),
@@ -246,7 +251,7 @@ pub fn plot_reconstruction(
     opts: &PlotOptions,
 ) -> Result<(), ReportError> {
     let errors = reconstruction_errors(rows);
-    let paths = reference_paths(rows);
+    let paths = ReferencePaths::of(rows);
     let t = time_span(rows);
     render(path.as_ref(), opts, |root, text| {
         let (left, right) = root.split_horizontally(opts.width / 2);
@@ -325,11 +330,21 @@ pub fn plot_feature_paths(
     })
 }
 
+/// One joint of the joint plot.
+struct JointTrace<'n> {
+    /// The panel's caption.
+    name: &'n str,
+    /// Its finite positions against time.
+    q: Vec<(f64, f64)>,
+    /// Its position limits, if known.
+    lim: Option<(f64, f64)>,
+}
+
 /// One joint's panel of the joint plot: `q` against time over `x`, with the finite limits
-/// as dashed red lines, captioned `name`.
+/// as dashed red lines, captioned with the joint's name.
 fn draw_joint_panel(
     panel: &Area<'_>,
-    (name, q, lim): (&str, Vec<(f64, f64)>, Option<(f64, f64)>),
+    JointTrace { name, q, lim }: JointTrace<'_>,
     x: Range<f64>,
     text: bool,
 ) -> Result<(), DrawError> {
@@ -387,7 +402,11 @@ pub fn plot_joints(
             let name = names
                 .get(j)
                 .map_or_else(|| format!("q{j}"), |n| format!("{n} (q{j})"));
-            let joint = (name.as_str(), q, limits.get(j).copied());
+            let joint = JointTrace {
+                name: &name,
+                q,
+                lim: limits.get(j).copied(),
+            };
             draw_joint_panel(panel, joint, x.clone(), text)?;
         }
         Ok(())
