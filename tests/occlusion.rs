@@ -12,7 +12,7 @@ use homography_servo::camera::Intrinsics;
 use homography_servo::mesh::TriMesh;
 use homography_servo::na::{Isometry3, Point3};
 use homography_servo::outcome::StopReason;
-use homography_servo::render::{MeshDraw, Renderer};
+use homography_servo::render::MeshDraw;
 use homography_servo::scenario::Scenario;
 use homography_servo::sim::runner::{
     check_scenario, intrinsics_of, run_scenario, target_of, FeatureMode, RunError, RunOptions,
@@ -20,26 +20,13 @@ use homography_servo::sim::runner::{
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn setup_env() {
-    let dir = std::env::temp_dir().join(format!("hs-xdg-occlusion-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)).unwrap();
-    }
-    std::env::set_var("XDG_RUNTIME_DIR", &dir);
-}
+mod common;
+use common::{empty_dir, fresh_dir, repo, setup_env};
 
 /// `arm6.urdf` with a vertical pole (8 mm square, 0.8 m tall) fixed to the base at
 /// `(x, y)`, written to a fresh folder; returns the URDF's path.
 fn arm_with_pole(name: &str, x: f64, y: f64) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("hs-occlusion-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = empty_dir(&format!("occlusion-{name}"));
     let urdf = std::fs::read_to_string(repo().join("robots/arm6.urdf")).unwrap();
     let pole = format!(
         r#"  <link name="pole">
@@ -136,8 +123,7 @@ fn the_rendered_camera_sees_the_link_and_the_detector_run_ends_as_occluded() {
     let mut s = regulation_on(&urdf);
     s.output.frames_every = 1;
     let base = s.default_base_dir();
-    let dir = std::env::temp_dir().join(format!("hs-occlusion-{}-frames", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = fresh_dir("occlusion-frames");
     let opts = RunOptions {
         out_dir: Some(dir.clone()),
         frames: true,
@@ -206,7 +192,7 @@ fn meshes_in_the_camera_view_are_depth_tested_against_the_target() {
     let base = s.default_base_dir();
     let target = target_of(&s, &base);
     let intr: Intrinsics = intrinsics_of(&s);
-    let mut r = Renderer::new(&Default::default()).unwrap();
+    let mut r = common::renderer(&Default::default());
     r.set_target(&target).unwrap();
     // Looking at the target centre from 0.5 m in front of it.
     let centre = target.pose.translation.vector;
