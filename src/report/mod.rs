@@ -104,13 +104,14 @@ pub enum ReportError {
         /// Height asked for, pixels.
         height: u32,
     },
-    /// Rendering a picture of the scene (a frame, the outside view) failed.
-    #[error("cannot draw plot {}: {reason}", path.display())]
-    Plot {
+    /// Rendering a picture of the scene (a camera frame, the outside view) failed.
+    #[error("cannot render {}: {source}", path.display())]
+    Render {
         /// The file.
         path: PathBuf,
-        /// What failed.
-        reason: String,
+        /// What failed: the renderer, or placing the outside view.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
     /// Encoding or saving a PNG failed.
     #[error("cannot save image {}: {source}", path.display())]

@@ -324,10 +324,8 @@ fn write_frames(
     } else {
         let points = scene_points(target, &arms, &poses);
         Some(
-            outside_view_of(s, &intr, &points).map_err(|e| ReportError::Plot {
-                path: dir.root().join("frames"),
-                reason: format!("the outside view cannot be placed: {e}"),
-            })?,
+            outside_view_of(s, &intr, &points)
+                .map_err(|e| render_failed(&dir.root().join("frames"), e))?,
         )
     };
     for (k, pose, arm) in dumps {
@@ -350,9 +348,12 @@ fn write_frames(
     Ok(())
 }
 
-fn render_failed(path: &std::path::Path, e: impl std::fmt::Display) -> ReportError {
-    ReportError::Plot {
+fn render_failed(
+    path: &std::path::Path,
+    source: impl std::error::Error + Send + Sync + 'static,
+) -> ReportError {
+    ReportError::Render {
         path: path.to_path_buf(),
-        reason: format!("rendering the frame failed: {e}"),
+        source: Box::new(source),
     }
 }
