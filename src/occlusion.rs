@@ -351,51 +351,9 @@ mod tests {
 
     /// An axis-aligned box of half sides `h`, centred on the origin of its frame.
     fn cube(h: [f32; 3]) -> Arc<TriMesh> {
-        let mut m = TriMesh::default();
-        let c = |sx: f32, sy: f32, sz: f32| [sx * h[0], sy * h[1], sz * h[2]];
-        let faces = [
-            [
-                c(-1., -1., -1.),
-                c(1., -1., -1.),
-                c(1., 1., -1.),
-                c(-1., 1., -1.),
-            ],
-            [
-                c(-1., -1., 1.),
-                c(1., -1., 1.),
-                c(1., 1., 1.),
-                c(-1., 1., 1.),
-            ],
-            [
-                c(-1., -1., -1.),
-                c(1., -1., -1.),
-                c(1., -1., 1.),
-                c(-1., -1., 1.),
-            ],
-            [
-                c(-1., 1., -1.),
-                c(1., 1., -1.),
-                c(1., 1., 1.),
-                c(-1., 1., 1.),
-            ],
-            [
-                c(-1., -1., -1.),
-                c(-1., 1., -1.),
-                c(-1., 1., 1.),
-                c(-1., -1., 1.),
-            ],
-            [
-                c(1., -1., -1.),
-                c(1., 1., -1.),
-                c(1., 1., 1.),
-                c(1., -1., 1.),
-            ],
-        ];
-        for f in faces {
-            m.push_flat_triangle(f[0], f[1], f[2]);
-            m.push_flat_triangle(f[0], f[2], f[3]);
-        }
-        Arc::new(m)
+        Arc::new(crate::robot::primitives::box_mesh(
+            h.map(|v| 2.0 * v as f64),
+        ))
     }
 
     fn visual(link: &str, mesh: Arc<TriMesh>, at: [f64; 3], scale: [f64; 3]) -> VisualInstance {

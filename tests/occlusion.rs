@@ -9,10 +9,10 @@
 //! moves in front of the lens.
 
 use homography_servo::camera::Intrinsics;
-use homography_servo::mesh::TriMesh;
 use homography_servo::na::{Isometry3, Point3};
 use homography_servo::outcome::StopReason;
 use homography_servo::render::MeshDraw;
+use homography_servo::robot::primitives::box_mesh;
 use homography_servo::scenario::Scenario;
 use homography_servo::sim::runner::{
     check_scenario, intrinsics_of, run_scenario, target_of, FeatureMode, RunError, RunOptions,
@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 mod common;
-use common::{empty_dir, fresh_dir, repo, setup_env};
+use common::{empty_dir, fresh_dir, repo, run_with, setup_env};
 
 /// `arm6.urdf` with a vertical pole (8 mm square, 0.8 m tall) fixed to the base at
 /// `(x, y)`, written to a fresh folder; returns the URDF's path.
@@ -94,11 +94,7 @@ fn a_link_crossing_the_line_of_sight_ends_the_projected_run_as_occluded() {
         notes.iter().any(|n| n.contains("no link of the arm hides")),
         "{notes:?}"
     );
-    let opts = RunOptions {
-        features: FeatureMode::Projected,
-        ..RunOptions::default()
-    };
-    let out = run_scenario(&s, &base, &opts).unwrap();
+    let out = run_with(&s, FeatureMode::Projected);
     assert_eq!(out.summary.stop_reason, StopReason::FeaturesOccluded);
     assert!(
         out.stop_message.contains("hidden behind link `pole`"),
@@ -111,7 +107,7 @@ fn a_link_crossing_the_line_of_sight_ends_the_projected_run_as_occluded() {
     assert!(valid > 5, "{valid} frames with features");
     let mut clear = regulation_on(&arm_with_pole("away-projected", 0.5, -0.5));
     clear.sim.duration_s = 10.0;
-    let out = run_scenario(&clear, &base, &opts).unwrap();
+    let out = run_with(&clear, FeatureMode::Projected);
     assert_eq!(out.summary.stop_reason, StopReason::DurationElapsed);
     assert!(out.summary.converged, "{}", out.stop_message);
 }
@@ -211,50 +207,7 @@ fn meshes_in_the_camera_view_are_depth_tested_against_the_target() {
         .unwrap();
     assert_eq!(plain, among);
     // A 1 cm cube 8 cm ahead, on the line of sight to the image centre.
-    let mut cube = TriMesh::default();
-    let c = |x: f32, y: f32, z: f32| [x * 0.005, y * 0.005, z * 0.005];
-    for f in [
-        [
-            c(-1., -1., -1.),
-            c(1., -1., -1.),
-            c(1., 1., -1.),
-            c(-1., 1., -1.),
-        ],
-        [
-            c(-1., -1., 1.),
-            c(1., -1., 1.),
-            c(1., 1., 1.),
-            c(-1., 1., 1.),
-        ],
-        [
-            c(-1., -1., -1.),
-            c(1., -1., -1.),
-            c(1., -1., 1.),
-            c(-1., -1., 1.),
-        ],
-        [
-            c(-1., 1., -1.),
-            c(1., 1., -1.),
-            c(1., 1., 1.),
-            c(-1., 1., 1.),
-        ],
-        [
-            c(-1., -1., -1.),
-            c(-1., 1., -1.),
-            c(-1., 1., 1.),
-            c(-1., -1., 1.),
-        ],
-        [
-            c(1., -1., -1.),
-            c(1., 1., -1.),
-            c(1., 1., 1.),
-            c(1., -1., 1.),
-        ],
-    ] {
-        cube.push_flat_triangle(f[0], f[1], f[2]);
-        cube.push_flat_triangle(f[0], f[2], f[3]);
-    }
-    let cube = Arc::new(cube);
+    let cube = Arc::new(box_mesh([0.01; 3]));
     let at = t_wc * Isometry3::translation(0.0, 0.0, 0.08);
     let green = [0.1, 0.8, 0.1, 1.0];
     let draw = MeshDraw {
@@ -296,15 +249,10 @@ fn the_camera_thread_sees_the_links_too() {
     let urdf = arm_with_pole("path-overlap", POLE_ON_THE_PATH.0, POLE_ON_THE_PATH.1);
     let mut s = regulation_on(&urdf);
     s.camera.latency_frames = 1;
-    let base = s.default_base_dir();
-    let opts = RunOptions {
-        features: FeatureMode::Projected,
-        ..RunOptions::default()
-    };
     s.sim.overlap_camera = false;
-    let inline = run_scenario(&s, &base, &opts).unwrap();
+    let inline = run_with(&s, FeatureMode::Projected);
     s.sim.overlap_camera = true;
-    let overlapped = run_scenario(&s, &base, &opts).unwrap();
+    let overlapped = run_with(&s, FeatureMode::Projected);
     assert_eq!(inline.summary.stop_reason, StopReason::FeaturesOccluded);
     assert_eq!(inline.stop_message, overlapped.stop_message);
     // Rows hold NaN (no features on the last frame): compared as written.
@@ -333,11 +281,7 @@ fn a_link_moved_by_its_joint_in_front_of_the_lens_is_found_and_ends_the_run() {
     );
     // Slid onto the path: the run meets it.
     slide(&mut s, POLE_ON_THE_PATH.1);
-    let opts = RunOptions {
-        features: FeatureMode::Projected,
-        ..RunOptions::default()
-    };
-    let out = run_scenario(&s, &base, &opts).unwrap();
+    let out = run_with(&s, FeatureMode::Projected);
     assert_eq!(out.summary.stop_reason, StopReason::FeaturesOccluded);
     assert!(
         out.stop_message.contains("behind link `pole`"),
