@@ -10,7 +10,7 @@ use crate::na::{Isometry3, Matrix3, Point2, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// Errors of the camera model.
-#[derive(Debug, thiserror::Error, PartialEq)]
+#[derive(Debug, Clone, thiserror::Error, PartialEq)]
 pub enum CameraError {
     /// The intrinsic matrix is not invertible or has a non-finite or non-positive entry.
     #[error("invalid intrinsics: {0}")]

@@ -63,8 +63,8 @@ pub enum HomographyError {
         detail: String,
     },
     /// The intrinsic matrix is not usable.
-    #[error("invalid intrinsic matrix: {0}")]
-    InvalidIntrinsics(String),
+    #[error(transparent)]
+    InvalidIntrinsics(#[from] crate::camera::CameraError),
     /// The homography is singular or inconsistent with the points.
     #[error("degenerate homography: {0}")]
     Degenerate(String),
@@ -554,9 +554,7 @@ impl EuclideanHomography {
         intrinsics: &Intrinsics,
         reference_pixels: &[Point2<f64>],
     ) -> Result<Self, HomographyError> {
-        intrinsics
-            .validate()
-            .map_err(|e| HomographyError::InvalidIntrinsics(e.to_string()))?;
+        intrinsics.validate()?;
         let a = intrinsics.matrix();
         let a_inv = intrinsics.inverse_matrix();
         let m_star: Vec<_> = reference_pixels
