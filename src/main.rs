@@ -227,11 +227,11 @@ fn main() -> ExitCode {
                 return ExitCode::from(ended.code);
             }
             // The error chain, outermost first; a cause whose text its parent already
-            // shows is not repeated.
+            // shows (trailing newlines aside) is not repeated.
             eprintln!("error: {e}");
             let mut shown = e.to_string();
             for cause in e.chain().skip(1) {
-                let text = cause.to_string();
+                let text = cause.to_string().trim_end().to_string();
                 if !shown.contains(&text) {
                     eprintln!("  caused by: {text}");
                 }

@@ -401,3 +401,28 @@ fn bad_sweep_files_give_errors_naming_the_key_before_any_run() {
     let o = cli(&["sweep", b.to_str().unwrap(), "--out", "x", "--shard", "3/2"]);
     assert!(common::stderr(&o).contains("3/2"));
 }
+
+#[test]
+fn a_sweep_file_with_an_unknown_key_is_named_once() {
+    let dir = common::empty_dir("sweep-bad-key");
+    let file = dir.join("bad.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "scenario = {:?}\nbogus = 3\n",
+            common::regulation_path().display().to_string()
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = common::cli(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = common::failed(&o);
+    assert!(err.contains("bad.toml"), "{err}");
+    assert_eq!(err.matches("unknown field `bogus`").count(), 1, "{err}");
+    assert!(!out.join("runs.csv").exists());
+}

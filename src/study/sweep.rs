@@ -66,13 +66,13 @@ pub enum SweepError {
         source: std::io::Error,
     },
     /// The sweep file is not valid TOML or does not fit the schema (unknown key, wrong type).
-    #[error("{}: {message}", path.display())]
+    #[error("{}: {}", path.display(), source.to_string().trim_end())]
     Parse {
         /// The sweep file.
         path: PathBuf,
-        /// The TOML/serde message (line, column and key), without its trailing newline:
-        /// the message is the whole of it, so it is not kept as a source as well.
-        message: String,
+        /// The TOML/serde error (line, column and key).
+        #[source]
+        source: toml::de::Error,
     },
     /// A key of the sweep file has an unusable value.
     #[error("{}: `{key}`: {reason}", path.display())]

@@ -185,9 +185,9 @@ impl SweepSpec {
 
     /// Parse sweep text; `path` names it and anchors the relative scenario path.
     pub fn from_str(text: &str, path: &Path) -> Result<SweepSpec, SweepError> {
-        let raw: RawSweep = toml::from_str(text).map_err(|e| SweepError::Parse {
+        let raw: RawSweep = toml::from_str(text).map_err(|source| SweepError::Parse {
             path: path.to_path_buf(),
-            message: e.to_string().trim_end().to_string(),
+            source,
         })?;
         let bad = |key: &str, reason: String| SweepError::Key {
             path: path.to_path_buf(),
