@@ -120,7 +120,8 @@ impl Occlusion {
         }
     }
 
-    /// The visuals (some part of them) inside the field of view of the camera at `t_wc`.
+    /// The visuals (some part of them) inside the field of view of the camera at `t_wc`,
+    /// those on the camera's own body left out.
     pub fn in_view<'v>(
         &mut self,
         t_wc: &Isometry3<f64>,
@@ -128,7 +129,7 @@ impl Occlusion {
     ) -> Vec<&'v VisualInstance> {
         let t_cw = t_wc.inverse();
         let mut out = Vec::new();
-        for v in visuals {
+        for v in visuals.iter().filter(|v| !v.camera_body) {
             let sphere = self.sphere(&v.mesh);
             let t_cm = t_cw * v.world_pose;
             let scale = Vector3::from(v.scale);
@@ -363,6 +364,7 @@ mod tests {
             world_pose: Isometry3::translation(at[0], at[1], at[2]),
             scale,
             color: [0.5, 0.5, 0.5, 1.0],
+            camera_body: false,
         }
     }
 
@@ -431,7 +433,12 @@ mod tests {
             // Encloses the camera: seen from inside.
             visual("around", unit.clone(), [0.0, 0.0, 0.0], [5.0; 3]),
             // Right behind the lens, touching z = 0: behind the near plane.
-            visual("flange", unit, [0.0, 0.0, -0.011], [1.0; 3]),
+            visual("flange", unit.clone(), [0.0, 0.0, -0.011], [1.0; 3]),
+            // The camera's own housing around the lens: looked out of.
+            VisualInstance {
+                camera_body: true,
+                ..visual("housing", unit, [0.0, 0.0, 0.0], [3.0; 3])
+            },
         ];
         let seen: Vec<&str> = occ
             .in_view(&t_wc, &visuals)

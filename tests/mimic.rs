@@ -12,6 +12,9 @@ use homography_servo::scenario::Scenario;
 use homography_servo::sim::runner::{check_scenario, run_scenario, FeatureMode, RunOptions};
 use std::path::PathBuf;
 
+mod common;
+use common::repo;
+
 const CAMERA: &str = "camera_optical_frame";
 /// The independent joints, root first.
 const JOINTS: [&str; 6] = [
@@ -28,10 +31,6 @@ const TWIN_C: f64 = 0.1;
 /// `finger_joint = 0.01 · wrist_twin_joint + 0.02`.
 fn finger_of(twin: f64) -> f64 {
     0.01 * twin + 0.02
-}
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
 fn urdf_path() -> PathBuf {
@@ -283,17 +282,8 @@ fn physics_camera_pose_agrees_with_the_kinematic_model() {
         let (dt, dr) = pose_error(&pose, &k);
         assert!(dt < 1e-5 && dr < 1e-5, "{name}: {dt} m, {dr} rad");
     }
-    let finger = arm
-        .link_poses()
-        .into_iter()
-        .find(|(n, _)| n == "finger_link")
-        .unwrap()
-        .1;
-    let v = arm
-        .visuals()
-        .into_iter()
-        .find(|v| v.link == "finger_link")
-        .unwrap();
+    let finger = common::pose_of(&arm.link_poses(), "finger_link");
+    let v = common::visual_of(&arm.visuals(), "finger_link");
     assert!((v.world_pose.translation.vector - finger.translation.vector).norm() < 1e-12);
     // The realised twist is the Jacobian over the independent joints times their rates.
     let xd = arm.camera_jacobian(&s.q) * homography_servo::na::DVector::from_column_slice(&s.qdot);

@@ -15,9 +15,8 @@ use homography_servo::sim::runner::{
 };
 use std::path::PathBuf;
 
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+mod common;
+use common::repo;
 
 fn own_urdf() -> PathBuf {
     repo().join("tests/data/own_arm/own_arm.urdf")
@@ -91,12 +90,7 @@ fn mount_on_the_flange_reproduces_the_shipped_scenario() {
     )
     .unwrap();
     let q = vec![0.1, -1.2, 1.4, -1.6, -1.57, 0.2];
-    let ee = arm
-        .link_poses_fk(&q)
-        .into_iter()
-        .find(|(n, _)| n == "ee_link")
-        .unwrap()
-        .1;
+    let ee = common::pose_of(&arm.link_poses_fk(&q), "ee_link");
     let cam = arm.camera_pose_fk(&q);
     let expect = ee * Isometry3::translation(0.0, 0.1, 0.0);
     assert!((cam.translation.vector - expect.translation.vector).norm() < 1e-12);
@@ -370,9 +364,7 @@ fn mimic_fingers_follow_the_held_leader_in_physics_and_visuals() {
     let mut arm = own_arm(&cfg).unwrap();
     let local = |arm: &Arm, link: &str| {
         let poses = arm.link_poses();
-        let f = poses.iter().find(|(n, _)| n == "flange").unwrap().1;
-        let l = poses.iter().find(|(n, _)| n == link).unwrap().1;
-        f.inverse() * l
+        common::pose_of(&poses, "flange").inverse() * common::pose_of(&poses, link)
     };
     let check = |arm: &Arm| {
         let left = local(arm, "finger_left").translation.vector;
@@ -386,17 +378,8 @@ fn mimic_fingers_follow_the_held_leader_in_physics_and_visuals() {
             "{right:?}"
         );
         // The visual of finger_right sits at its link pose (origin 0.01 along x).
-        let link = arm
-            .link_poses()
-            .into_iter()
-            .find(|(n, _)| n == "finger_right")
-            .unwrap()
-            .1;
-        let v = arm
-            .visuals()
-            .into_iter()
-            .find(|v| v.link == "finger_right")
-            .unwrap();
+        let link = common::pose_of(&arm.link_poses(), "finger_right");
+        let v = common::visual_of(&arm.visuals(), "finger_right");
         let expect = link * Isometry3::translation(0.01, 0.0, 0.0);
         assert!((v.world_pose.translation.vector - expect.translation.vector).norm() < 1e-9);
     };
@@ -411,8 +394,8 @@ fn mimic_fingers_follow_the_held_leader_in_physics_and_visuals() {
     // The kinematic link poses agree.
     let q = arm.state().q;
     let fk = arm.link_poses_fk(&q);
-    let f = fk.iter().find(|(n, _)| n == "flange").unwrap().1;
-    let r = fk.iter().find(|(n, _)| n == "finger_right").unwrap().1;
+    let f = common::pose_of(&fk, "flange");
+    let r = common::pose_of(&fk, "finger_right");
     assert!(((f.inverse() * r).translation.vector - Vector3::new(0.03, -0.03, 0.0)).norm() < 1e-9);
 
     // Misuse is refused, naming the key.

@@ -304,6 +304,14 @@ struct Track {
     height: u32,
 }
 
+/// The dots' boxes, by id, in the last image (of this size) that showed them all.
+#[derive(Debug, Clone, Default)]
+struct LastSeen {
+    boxes: Vec<[u32; 4]>,
+    width: u32,
+    height: u32,
+}
+
 /// Detects the target's dots; keeps buffers and the ROI tracking state between frames.
 #[derive(Debug, Clone, Default)]
 pub struct FeatureDetector {
@@ -314,7 +322,7 @@ pub struct FeatureDetector {
     track: Option<Track>,
     /// Where each dot was in the last image that showed them all (kept across failures,
     /// unlike `track`): tells dots hidden inside the picture from dots that left it.
-    last_seen: Option<Track>,
+    last_seen: Option<LastSeen>,
     model_cache: Option<(Target, Model)>,
 }
 
@@ -376,6 +384,15 @@ impl FeatureDetector {
     pub fn reset(&mut self) {
         self.track = None;
         self.last_seen = None;
+    }
+
+    /// Keep the tracked boxes as where the dots were last seen (buffers reused).
+    fn remember_seen(&mut self) {
+        if let Some(t) = &self.track {
+            let seen = self.last_seen.get_or_insert_with(LastSeen::default);
+            seen.boxes.clone_from(&t.boxes);
+            (seen.width, seen.height) = (t.width, t.height);
+        }
     }
 
     /// Whether the dots of `ids`, carried from where they were last seen by the image
@@ -616,7 +633,7 @@ impl FeatureDetector {
             width: w,
             height: h,
         });
-        self.last_seen.clone_from(&self.track);
+        self.remember_seen();
         Ok(f)
     }
 
@@ -752,7 +769,7 @@ impl FeatureDetector {
         if let Some(t) = &mut self.track {
             t.boxes = boxes_of(&found);
         }
-        self.last_seen.clone_from(&self.track);
+        self.remember_seen();
         Some(f)
     }
 

@@ -143,14 +143,17 @@ impl Renderer {
         image: &mut RgbaImage,
     ) -> Result<bool, RenderError> {
         let with_ground = self.config.ground_in_camera;
-        self.prepare(intr, t_wc, &[], with_ground, self.lens)?;
+        if with_ground || self.config.samples != 1 {
+            // Needs the depth buffer or MSAA: the depth-tested scene, whole.
+            self.render_scene_into(intr, t_wc, &[], with_ground, self.lens, image)?;
+            return Ok(false);
+        }
+        self.prepare(intr, t_wc, &[], false, self.lens)?;
         let (w, h) = (intr.width, intr.height);
         if image.dimensions() != (w, h) {
             *image = RgbaImage::new(w, h);
         }
-        let flat = !with_ground && self.config.samples == 1;
         let clipped: Vec<PixelRect> = regions
-            .filter(|_| flat)
             .map(|r| r.iter().filter_map(|r| r.clip(w, h)).collect())
             .unwrap_or_default();
         let area: u64 = clipped.iter().map(PixelRect::area).sum();
@@ -169,11 +172,7 @@ impl Renderer {
                 (plan.0, plan.1)
             }
             None => {
-                if flat {
-                    self.encode_flat(&mut encoder, None)?;
-                } else {
-                    self.encode_scene(&mut encoder, &[], with_ground)?;
-                }
+                self.encode_flat(&mut encoder, None)?;
                 plan_copies(&[PixelRect::from_corners(0, 0, w - 1, h - 1)], capacity)
                     .ok_or_else(|| RenderError::Readback("read-back buffer too small".into()))?
             }

@@ -39,6 +39,11 @@ pub struct VisualInstance {
     pub scale: [f64; 3],
     /// RGBA colour from the URDF material (grey when none).
     pub color: [f32; 4],
+    /// On the camera's own rigid body (the links welded to the camera link by fixed
+    /// joints: its housing, the flange it is bolted to). A real camera looks out of its
+    /// housing, so these never hide the target ([`crate::occlusion`] passes over them);
+    /// every link a joint moves relative to the camera can.
+    pub camera_body: bool,
 }
 
 /// The measured state of the simulated arm.
@@ -738,31 +743,19 @@ impl Arm {
         }
     }
 
-    /// Every visual of the arm at its current physics pose.
+    /// Every visual of the arm at its current physics pose, those on the camera's own
+    /// rigid body marked ([`VisualInstance::camera_body`]).
     pub fn visuals(&self) -> Vec<VisualInstance> {
-        self.visuals_where(|_| true)
-    }
-
-    /// The visuals that can stand between the camera and what it looks at: all but those
-    /// on the camera's own rigid body (the links welded to the camera link by fixed
-    /// joints: its housing, the flange it is bolted to), which a real camera looks out of.
-    /// Links that a joint moves relative to the camera are all here.
-    pub fn occluders(&self) -> Vec<VisualInstance> {
-        let camera_body = self.camera.body;
-        self.visuals_where(|v| v.body != camera_body)
-    }
-
-    fn visuals_where(&self, keep: impl Fn(&VisualTemplate) -> bool) -> Vec<VisualInstance> {
         self.drawing
             .visuals
             .iter()
-            .filter(|v| keep(v))
             .map(|v| VisualInstance {
                 link: v.link.clone(),
                 mesh: v.mesh.clone(),
                 world_pose: iso_from_glam(self.physics.world.bodies[v.body].position()) * v.local,
                 scale: v.scale,
                 color: v.color,
+                camera_body: v.body == self.camera.body,
             })
             .collect()
     }

@@ -113,7 +113,7 @@ pub fn run_arm(
         believed: cfg.servo.intrinsics,
         lens: cfg.camera.believed_distortion,
     };
-    let initial_visuals = arm.occluders();
+    let initial_visuals = arm.visuals();
     let (servo, desired_pixels) = prepare_servo(
         &mut source,
         &reference_pose,
@@ -315,7 +315,7 @@ impl ArmLoop {
             twist: state.realised_twist,
             twist_integral: std::mem::replace(&mut self.integral, Twist::zero()),
         };
-        self.capture(camera, t, (camera_pose, arm.occluders()), realised)?;
+        self.capture(camera, t, (camera_pose, arm.visuals()), realised)?;
         let desired_pose = cfg.desired.pose_at(t);
         let mut row = self.core.row(t, &camera_pose, &desired_pose);
         row.twist_real = state.realised_twist.to_array();

@@ -141,7 +141,7 @@ pub struct ProjectedFeatures {
 
 /// The near distance of the field of view, metres: the renderer's near clipping distance,
 /// so that both sources see the same bodies.
-fn near_m() -> f64 {
+pub(crate) fn near_m() -> f64 {
     RenderConfig::default().near
 }
 

@@ -265,3 +265,24 @@ pub fn median(v: &mut [f64]) -> f64 {
 pub fn max(v: &[f64]) -> f64 {
     v.iter().copied().fold(0.0, f64::max)
 }
+
+/// The pose of `link` in a list of named link poses (`Arm::link_poses`, `link_poses_fk`).
+pub fn pose_of(poses: &[(String, Isometry3<f64>)], link: &str) -> Isometry3<f64> {
+    poses
+        .iter()
+        .find(|(n, _)| n == link)
+        .unwrap_or_else(|| panic!("no link `{link}`"))
+        .1
+}
+
+/// The first visual of `link` among the arm's visuals.
+pub fn visual_of(
+    visuals: &[homography_servo::robot::VisualInstance],
+    link: &str,
+) -> homography_servo::robot::VisualInstance {
+    visuals
+        .iter()
+        .find(|v| v.link == link)
+        .unwrap_or_else(|| panic!("no visual of `{link}`"))
+        .clone()
+}

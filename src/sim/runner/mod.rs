@@ -231,10 +231,10 @@ pub fn render_scenario(
     let mut rf = RenderedFeatures::new(target.clone(), intr, s.camera.samples)?
         .with_distortion(s.camera.distortion)?;
     let snapshot = arm.as_ref().map(ArmSnapshot::of);
-    let occluders = snapshot.as_ref().map_or(&[][..], |a| &a.occluders[..]);
+    let visuals = snapshot.as_ref().map_or(&[][..], |a| &a.visuals[..]);
     let cam = rf.camera_image(&View {
         t_wc: pose0,
-        visuals: occluders,
+        visuals,
     })?;
     let p_cam = out_dir.join("camera_0000.png");
     save_png_atomic(&cam.into(), &p_cam)?;

@@ -330,11 +330,11 @@ fn write_frames(
     };
     for (k, pose, arm) in dumps {
         let path = dir.file(format!("frames/camera_{k:05}.png"))?;
-        let occluders = arm.as_ref().map_or(&[][..], |a| &a.occluders[..]);
+        let visuals = arm.as_ref().map_or(&[][..], |a| &a.visuals[..]);
         let img = rf
             .camera_image(&View {
                 t_wc: pose,
-                visuals: occluders,
+                visuals,
             })
             .map_err(|e| render_failed(&path, e))?;
         save_png_atomic(&img.into(), &path)?;

@@ -40,10 +40,9 @@ pub struct OutsideView {
 /// The arm as an outside view draws and frames it.
 #[derive(Debug, Clone)]
 pub struct ArmSnapshot {
-    /// Every visual at its world pose.
+    /// Every visual at its world pose (drawn in the outside view; in the camera view those
+    /// off the camera's own body).
     pub visuals: Vec<VisualInstance>,
-    /// The visuals that can hide the target from the camera ([`Arm::occluders`]).
-    pub occluders: Vec<VisualInstance>,
     /// World positions of every link's origin.
     pub link_origins: Vec<Point3<f64>>,
 }
@@ -53,7 +52,6 @@ impl ArmSnapshot {
     pub fn of(arm: &Arm) -> Self {
         Self {
             visuals: arm.visuals(),
-            occluders: arm.occluders(),
             link_origins: arm
                 .link_poses()
                 .iter()

@@ -118,7 +118,7 @@ pub fn occlusion_notes(
     desired: &[DesiredJoints],
     motion: &DesiredMotion,
 ) -> Result<Vec<String>, RunError> {
-    let near = crate::render::RenderConfig::default().near;
+    let near = crate::sim::source::near_m();
     let mut occlusion = crate::occlusion::Occlusion::new(camera.0, camera.1, near);
     let mut notes = Vec::new();
     let starts = std::iter::once(("initial".to_string(), q0, *pose0));
@@ -132,8 +132,8 @@ pub fn occlusion_notes(
                 what: format!("the {which} posture"),
                 source,
             })?;
-        let occluders = arm.occluders();
-        let in_view = occlusion.in_view(&pose, &occluders);
+        let visuals = arm.visuals();
+        let in_view = occlusion.in_view(&pose, &visuals);
         let hidden = occlusion.hidden_dots(&pose, target, &in_view);
         if hidden.iter().any(|h| h.centre) {
             return Err(RunError::Occluded {
