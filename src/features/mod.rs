@@ -1,4 +1,6 @@
-//! Dot detection, sub-pixel centroids, identity and ROI tracking.
+//! Dot detection, sub-pixel centroids, identity and ROI tracking; the interface of the
+//! natural-feature front ends ([`front_end`]) and the grey-image operations they share
+//! ([`raster`]).
 //!
 //! Pipeline of [`FeatureDetector::detect`] on a full image:
 //! 1. grey (luma) image and its histogram; threshold by Otsu (or a fixed level): dark pixels
@@ -34,7 +36,9 @@
 //! are public ([`FeatureDetector::tracked_windows`]) so that a renderer can draw only them.
 
 mod blob;
+pub mod front_end;
 pub mod persp;
+pub mod raster;
 pub mod size;
 
 use crate::na::{Matrix3, Point2};
