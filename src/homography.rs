@@ -947,6 +947,35 @@ pub fn measure(
     })
 }
 
+/// Normalise, decompose and select (with `tracker`) a projective homography that was
+/// estimated elsewhere (a direct tracker's G, or RANSAC over tracked corners). `points` are
+/// reference pixels of the plane (the virtual feature points): they fix the sign of H, give
+/// the depth ratios `α_i` of the result in their order, and must all lie in front of the
+/// reference camera for a decomposition to be feasible.
+pub fn measure_projective(
+    projective: ProjectiveHomography,
+    points: &[Point2<f64>],
+    intrinsics: &Intrinsics,
+    tracker: &mut NormalTracker,
+) -> Result<HomographyMeasurement, HomographyError> {
+    let euclidean = EuclideanHomography::from_projective(&projective.g, intrinsics, points)?;
+    let m_star: Vec<_> = points
+        .iter()
+        .map(|p| intrinsics.normalized_of_pixel(p))
+        .collect();
+    let all = decompose(&euclidean)?;
+    let feasible = positive_depth(&all, &m_star);
+    let idx = tracker
+        .select(&feasible, euclidean.translation_strength())
+        .ok_or(HomographyError::NoPositiveDepthSolution)?;
+    Ok(HomographyMeasurement {
+        projective,
+        euclidean,
+        solution: feasible[idx],
+        feasible,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

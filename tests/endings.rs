@@ -9,6 +9,7 @@ use homography_servo::na::Point2;
 use homography_servo::outcome::{Stage, StopReason};
 use homography_servo::report::read_telemetry_csv;
 use homography_servo::scenario::Scenario;
+use homography_servo::control::Observation;
 use homography_servo::sim::arm::{run_arm, FeatureLoss, FeatureSource, View};
 use homography_servo::sim::runner::{arm_loop_config, load_arm};
 use homography_servo::sim::NoObserver;
@@ -281,13 +282,15 @@ struct Degenerate {
 }
 
 impl FeatureSource for Degenerate {
-    fn observe(&mut self, view: &View<'_>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
+    fn observe(&mut self, view: &View<'_>) -> Result<Observation, FeatureLoss> {
         self.calls += 1;
-        let px = self.inner.observe(view)?;
+        let Observation::Dots(px) = self.inner.observe(view)? else {
+            return Err(FeatureLoss::Source("dots expected".into()));
+        };
         if self.calls <= 3 {
-            return Ok(px); // reference, initial and desired images
+            return Ok(Observation::Dots(px)); // reference, initial and desired images
         }
-        Ok(vec![px[0]; px.len()])
+        Ok(Observation::Dots(vec![px[0]; px.len()]))
     }
 }
 

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use homography_servo::na::Point2;
 use homography_servo::outcome::StopReason;
 use homography_servo::scenario::Scenario;
+use homography_servo::control::Observation;
 use homography_servo::sim::arm::{run_arm, FeatureLoss, FeatureSource, ProjectedFeatures, View};
 use homography_servo::sim::runner::{
     check_scenario, run_scenario, FeatureMode, RunError, RunOptions, RunOutput,
@@ -193,7 +194,7 @@ struct LosesFeatures {
 }
 
 impl FeatureSource for LosesFeatures {
-    fn observe(&mut self, view: &View<'_>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
+    fn observe(&mut self, view: &View<'_>) -> Result<Observation, FeatureLoss> {
         self.calls += 1;
         if self.calls > self.after {
             return Err(FeatureLoss::Source("dot 2 merged with dot 3".into()));

@@ -26,8 +26,11 @@ pub use law::{
     control_law, rotation_command, ControlOutput, DepthSource, Gains, IbvsInteraction, LawConfig,
     LawInputs, LawKind, ViewPose,
 };
-pub use pipeline::{RealisedMotion, ServoConfig, ServoError, ServoOutput, VisualServo};
-pub use reconstruction::{reconstruct, Reconstruction};
+pub use pipeline::{
+    Observation, PictureConfig, RealisedMotion, ServoConfig, ServoError, ServoOutput,
+    TrackedPoints, VisualServo,
+};
+pub use reconstruction::{reconstruct, reconstruct_on_plane, Reconstruction};
 pub use signals::{p_e, DesiredSignals, ErrorSignals};
 pub use trajectory::DesiredTrajectory;
 

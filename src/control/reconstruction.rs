@@ -55,6 +55,28 @@ pub fn reconstruct(
     })
 }
 
+/// Points of the plane n*ᵀ m̄* = d̂* seen at normalised reference coordinates m_i*:
+/// m̄_i* = (d̂* / (n*ᵀ m_i*)) m_i* (the tracked points of a picture, in F*, metres).
+pub fn reconstruct_on_plane(
+    d_star: f64,
+    normal: &Vector3<f64>,
+    m_star: &[Vector3<f64>],
+) -> Result<Vec<Vector3<f64>>, ControlError> {
+    if !d_star.is_finite() {
+        return Err(ControlError::NonFinite("d*"));
+    }
+    m_star
+        .iter()
+        .map(|m| {
+            let den = normal.dot(m);
+            let p = m * (d_star / den);
+            (den > 1e-12 && p.iter().all(|v| v.is_finite()))
+                .then_some(p)
+                .ok_or(ControlError::NonFinite("tracked point depth"))
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -102,3 +102,86 @@ pub trait FrontEnd: Send {
         prediction: Option<&Matrix3<f64>>,
     ) -> Result<Measurement, TrackError>;
 }
+
+/// Area of the convex hull of `points` (px² for pixels): how much of the image a set of
+/// correspondences spans, so that a homography is not trusted to points bunched in one
+/// corner. Andrew's monotone chain, then the shoelace formula; 0 for fewer than three
+/// points, collinear points or any non-finite coordinate.
+pub fn hull_area(points: &[Point2<f64>]) -> f64 {
+    if points.len() < 3 || points.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
+        return 0.0;
+    }
+    let mut pts: Vec<Point2<f64>> = points.to_vec();
+    pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    let cross = |o: &Point2<f64>, a: &Point2<f64>, b: &Point2<f64>| {
+        (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x)
+    };
+    let mut hull: Vec<Point2<f64>> = Vec::with_capacity(2 * pts.len());
+    for pass in 0..2 {
+        let start = hull.len();
+        let ordered: Box<dyn Iterator<Item = &Point2<f64>>> = if pass == 0 {
+            Box::new(pts.iter())
+        } else {
+            Box::new(pts.iter().rev())
+        };
+        for p in ordered {
+            while hull.len() >= start + 2
+                && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], p) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(*p);
+        }
+        hull.pop();
+    }
+    let n = hull.len();
+    let twice: f64 = (0..n)
+        .map(|i| {
+            let (a, b) = (hull[i], hull[(i + 1) % n]);
+            a.x * b.y - b.x * a.y
+        })
+        .sum();
+    (0.5 * twice).abs()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hull_area_of_a_square_with_inner_points() {
+        let mut pts = vec![
+            Point2::new(10.0, 10.0),
+            Point2::new(110.0, 10.0),
+            Point2::new(110.0, 60.0),
+            Point2::new(10.0, 60.0),
+        ];
+        // Inner and edge points do not change the hull.
+        pts.extend([
+            Point2::new(50.0, 30.0),
+            Point2::new(60.0, 10.0),
+            Point2::new(20.0, 55.0),
+        ]);
+        assert!((hull_area(&pts) - 5000.0).abs() < 1e-9);
+        // A triangle, in any order.
+        let tri = [
+            Point2::new(0.0, 0.0),
+            Point2::new(0.0, 4.0),
+            Point2::new(3.0, 0.0),
+        ];
+        assert!((hull_area(&tri) - 6.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn hull_area_of_degenerate_sets_is_zero() {
+        let line: Vec<_> = (0..5).map(|i| Point2::new(i as f64, 2.0 * i as f64)).collect();
+        assert_eq!(hull_area(&line), 0.0);
+        assert_eq!(hull_area(&line[..2]), 0.0);
+        let bad = [
+            Point2::new(0.0, 0.0),
+            Point2::new(f64::NAN, 1.0),
+            Point2::new(1.0, 0.0),
+        ];
+        assert_eq!(hull_area(&bad), 0.0);
+    }
+}

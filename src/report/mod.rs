@@ -19,6 +19,7 @@ pub(crate) mod chart;
 mod comparison;
 mod out_dir;
 mod plots;
+mod scene;
 mod summary;
 mod telemetry;
 
@@ -34,9 +35,11 @@ pub use plots::{
     font_available, plot_camera_path, plot_depth, plot_errors, plot_feature_paths, plot_joints,
     plot_reconstruction, registered_font, write_standard_plots, PlotInputs, PlotOptions,
 };
-pub use summary::{time_below, Summary, SummaryInputs};
+pub use scene::{scene_ply, write_scene_ply, ScenePlyPoint, TRUTH_RGB};
+pub use summary::{time_below, PictureCounts, Summary, SummaryInputs};
 pub use telemetry::{
-    read_telemetry_csv, telemetry_header, Telemetry, TelemetryRow, TelemetryWriter,
+    read_telemetry_csv, telemetry_header, Telemetry, TelemetryRow, TelemetryWriter, TrackingStats,
+    TRACKING_COLUMNS,
 };
 
 use std::path::{Path, PathBuf};

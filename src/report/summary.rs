@@ -35,6 +35,19 @@ pub struct SummaryInputs {
     pub stage_times: StageTimes,
     /// Frames the camera dropped.
     pub frames_dropped: usize,
+    /// A picture run's counts (`None` for dots: the summary then has none of their keys).
+    pub picture: Option<PictureCounts>,
+}
+
+/// The tracked-point counts of a picture run.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PictureCounts {
+    /// Points reconstructed at the last processed frame (the RMS and max are over them).
+    pub reconstruction_points: usize,
+    /// Fewest inliers of any processed frame.
+    pub tracked_points_min: Option<usize>,
+    /// Inliers of the last processed frame.
+    pub tracked_points_final: Option<usize>,
 }
 
 /// The headline numbers of a run, written as `summary.json`. Absent values (never reached,
@@ -103,6 +116,16 @@ pub struct Summary {
     pub realtime_factor: Option<f64>,
     /// Where the wall time went, seconds per stage.
     pub stage_times_s: StageTimes,
+    /// Picture runs: points reconstructed at the end (the reconstruction RMS and max are
+    /// over them). Absent for dots.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reconstruction_points: Option<usize>,
+    /// Picture runs: fewest inliers of any processed frame. Absent for dots.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tracked_points_min: Option<usize>,
+    /// Picture runs: inliers of the last processed frame. Absent for dots.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tracked_points_final: Option<usize>,
 }
 
 /// The time after which `values` stays strictly below `threshold`: the time of the first
@@ -235,6 +258,9 @@ impl Summary {
             wall_time_s: wall,
             realtime_factor: (wall > 0.0).then(|| simulated / wall).and_then(finite),
             stage_times_s: inputs.stage_times,
+            reconstruction_points: inputs.picture.map(|p| p.reconstruction_points),
+            tracked_points_min: inputs.picture.and_then(|p| p.tracked_points_min),
+            tracked_points_final: inputs.picture.and_then(|p| p.tracked_points_final),
         }
     }
 
@@ -267,6 +293,7 @@ mod tests {
             wall_time_s: 2.0,
             stage_times: StageTimes::default(),
             frames_dropped: 0,
+            picture: None,
         }
     }
 

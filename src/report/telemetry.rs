@@ -55,7 +55,38 @@ pub struct TelemetryRow {
     pub camera_in_reference_estimate: [f64; 3],
     /// Ground truth: the camera position in F*, metres.
     pub camera_in_reference: [f64; 3],
+    /// A picture front end's statistics of this frame (`None` for dots, and on frames
+    /// that were not measured).
+    pub tracking: Option<TrackingStats>,
 }
+
+/// One frame of a picture's tracking, as the trailing telemetry columns of picture runs
+/// ([`TRACKING_COLUMNS`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TrackingStats {
+    /// Points the front end tracked.
+    pub points: usize,
+    /// Of them, the inliers of G.
+    pub inliers: usize,
+    /// Area of the current image spanned by the inliers (convex hull), px².
+    pub area_px: f64,
+    /// A direct tracker's iterations (0 for the points front end).
+    pub iterations: usize,
+    /// A direct tracker's final photometric RMS, grey levels (NaN otherwise).
+    pub photometric_rms: f64,
+    /// A direct tracker's fraction of pixels weighted as outliers (NaN otherwise).
+    pub outlier_fraction: f64,
+}
+
+/// The columns picture runs append to the telemetry (dot runs do not have them).
+pub const TRACKING_COLUMNS: [&str; 6] = [
+    "points_tracked",
+    "inliers",
+    "area_px",
+    "iterations",
+    "photometric_rms",
+    "outlier_fraction",
+];
 
 impl TelemetryRow {
     /// The ground-truth errors the stop criteria look at.
@@ -165,6 +196,7 @@ pub struct TelemetryWriter {
     finished: bool,
     dof: usize,
     n_features: usize,
+    tracking: bool,
     rows: usize,
 }
 
@@ -175,6 +207,17 @@ impl TelemetryWriter {
         path: impl AsRef<Path>,
         joint_names: &[String],
         n_features: usize,
+    ) -> Result<Self, ReportError> {
+        Self::create_with_tracking(path, joint_names, n_features, false)
+    }
+
+    /// The same, with the [`TRACKING_COLUMNS`] of a picture run after the others when
+    /// `tracking` is set.
+    pub fn create_with_tracking(
+        path: impl AsRef<Path>,
+        joint_names: &[String],
+        n_features: usize,
+        tracking: bool,
     ) -> Result<Self, ReportError> {
         let dof = joint_names.len();
         let path = path.as_ref().to_path_buf();
@@ -187,9 +230,14 @@ impl TelemetryWriter {
             finished: false,
             dof,
             n_features,
+            tracking,
             rows: 0,
         };
-        let header = telemetry_header(joint_names, n_features).join(",");
+        let mut header = telemetry_header(joint_names, n_features);
+        if tracking {
+            header.extend(TRACKING_COLUMNS.iter().map(|c| c.to_string()));
+        }
+        let header = header.join(",");
         writeln!(w.out, "{header}")
             .and_then(|_| w.out.flush())
             .map_err(|e| ReportError::io(&w.path, e))?;
@@ -266,6 +314,9 @@ impl TelemetryWriter {
         cells.extend(row.reconstruction_error_mm.iter().map(|v| num(*v)));
         cells.extend(row.camera_in_reference_estimate.iter().map(|v| num(*v)));
         cells.extend(row.camera_in_reference.iter().map(|v| num(*v)));
+        if self.tracking {
+            cells.extend(tracking_cells(row.tracking.as_ref()));
+        }
         writeln!(self.out, "{}", cells.join(","))
             .and_then(|_| self.out.flush())
             .map_err(|e| ReportError::io(&self.path, e))?;
@@ -295,6 +346,21 @@ impl Drop for TelemetryWriter {
 
 fn telemetry_width(dof: usize, n_features: usize) -> usize {
     1 + 3 + 3 + 6 + 6 + 2 + 2 * dof + 4 + 2 * n_features + 3 + 1 + n_features + 6
+}
+
+/// The [`TRACKING_COLUMNS`] cells of a frame (all empty when it was not measured).
+fn tracking_cells(t: Option<&TrackingStats>) -> Vec<String> {
+    match t {
+        Some(t) => vec![
+            t.points.to_string(),
+            t.inliers.to_string(),
+            num(t.area_px),
+            t.iterations.to_string(),
+            num(t.photometric_rms),
+            num(t.outlier_fraction),
+        ],
+        None => vec![String::new(); TRACKING_COLUMNS.len()],
+    }
 }
 
 /// Shortest round-trip decimal; empty for non-finite values.
@@ -331,8 +397,12 @@ pub fn read_telemetry_csv(path: impl AsRef<Path>) -> Result<Telemetry, ReportErr
         Some(l) => l.map_err(|e| ReportError::read(path, e))?,
         None => return Err(ReportError::parse(path, 1, "empty file, no header")),
     };
-    let cols: Vec<&str> = header.trim_end().split(',').collect();
-    let (expected, joint_names) = expected_header(&cols).ok_or_else(|| {
+    let mut cols: Vec<&str> = header.trim_end().split(',').collect();
+    let tracking = cols.ends_with(&TRACKING_COLUMNS);
+    if tracking {
+        cols.truncate(cols.len() - TRACKING_COLUMNS.len());
+    }
+    let (mut expected, joint_names) = expected_header(&cols).ok_or_else(|| {
         ReportError::parse(
             path,
             1,
@@ -346,7 +416,11 @@ pub fn read_telemetry_csv(path: impl AsRef<Path>) -> Result<Telemetry, ReportErr
         .iter()
         .filter(|c| c.starts_with('u') && c[1..].parse::<usize>().is_ok())
         .count();
-    if cols != expected {
+    let matches = cols == expected;
+    if tracking {
+        expected.extend(TRACKING_COLUMNS.iter().map(|c| c.to_string()));
+    }
+    if !matches {
         return Err(ReportError::parse(
             path,
             1,
@@ -377,7 +451,11 @@ pub fn read_telemetry_csv(path: impl AsRef<Path>) -> Result<Telemetry, ReportErr
             path,
             line_no,
         };
-        rows.push(c.row(dof, n_features)?);
+        let mut row = c.row(dof, n_features)?;
+        if tracking {
+            row.tracking = c.tracking()?;
+        }
+        rows.push(row);
     }
     Ok(Telemetry {
         dof,
@@ -479,7 +557,26 @@ impl Cells<'_> {
             reconstruction_error_mm,
             camera_in_reference_estimate: to3(&est),
             camera_in_reference: to3(&cam),
+            tracking: None,
         })
+    }
+
+    /// The [`TRACKING_COLUMNS`]: `None` when the frame's cells are empty.
+    fn tracking(&mut self) -> Result<Option<TrackingStats>, ReportError> {
+        let v = (0..TRACKING_COLUMNS.len())
+            .map(|_| self.opt())
+            .collect::<Result<Vec<_>, _>>()?;
+        let Some(points) = v[0] else {
+            return Ok(None);
+        };
+        Ok(Some(TrackingStats {
+            points: points as usize,
+            inliers: v[1].unwrap_or(0.0) as usize,
+            area_px: v[2].unwrap_or(f64::NAN),
+            iterations: v[3].unwrap_or(0.0) as usize,
+            photometric_rms: v[4].unwrap_or(f64::NAN),
+            outlier_fraction: v[5].unwrap_or(f64::NAN),
+        }))
     }
 
     /// The next cell: `None` when empty; an error naming the column when not a number.

@@ -10,12 +10,14 @@
 //! an override is checked exactly like the file.
 
 mod error;
+mod features;
 pub mod limits;
 mod motion;
 mod sections;
 mod validate;
 
 pub use error::{Problem, ScenarioError};
+pub use features::{FeaturesConfig, FrontEndKind};
 pub use motion::{standoff_pose, DesiredMotion};
 pub use sections::{
     default_target_pose, CalibrationConfig, CameraConfig, CameraMountConfig, ControlConfig,
@@ -41,6 +43,8 @@ pub struct Scenario {
     pub camera: CameraConfig,
     /// `[target]`: the planar pattern.
     pub target: TargetConfig,
+    /// `[features]`: the front end and what a picture's images need.
+    pub features: FeaturesConfig,
     /// `[initial]`: the starting camera pose or joint positions.
     pub initial: InitialConfig,
     /// `[reference]`: the reference camera F*.
@@ -65,6 +69,11 @@ pub struct Scenario {
 }
 
 impl Scenario {
+    /// Whether the target is a picture (measured by a picture front end) rather than dots.
+    pub fn target_is_picture(&self) -> bool {
+        false
+    }
+
     /// Read and parse a scenario file. Errors name the file, the line/column and key.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Scenario, ScenarioError> {
         let path = path.as_ref();

@@ -86,6 +86,7 @@ impl Scenario {
         let dof = self.check_robot(&mut c, base_dir);
         self.check_camera(&mut c);
         self.check_target(&mut c, base_dir);
+        self.check_features(&mut c);
         self.check_initial(&mut c, dof);
         self.check_reference(&mut c);
         self.check_desired(&mut c);
@@ -108,6 +109,40 @@ impl Scenario {
                 origin: self.origin.clone(),
                 problems: c.problems,
             })
+        }
+    }
+
+    /// `[features]`: a front end the pattern can use, and sane picture settings.
+    fn check_features(&self, c: &mut Checker) {
+        let f = &self.features;
+        if let Err(why) = f.front_end_for(self.target_is_picture()) {
+            let name = f.front_end.map_or("(default)", |k| k.name());
+            c.add("features.front_end", name, why);
+        }
+        if f.min_points < 4 {
+            c.add(
+                "features.min_points",
+                f.min_points,
+                "a homography needs at least 4 points",
+            );
+        }
+        if !(f.min_area_fraction.is_finite() && (0.0..1.0).contains(&f.min_area_fraction)) {
+            c.add(
+                "features.min_area_fraction",
+                f.min_area_fraction,
+                "must be in [0, 1)",
+            );
+        }
+        c.positive("features.ransac_threshold_px", f.ransac_threshold_px);
+        if f.grid.iter().any(|&n| n < 2) || f.grid[0] * f.grid[1] < f.min_points {
+            c.add(
+                "features.grid",
+                f.grid,
+                format!(
+                    "needs at least 2 points per side and at least features.min_points = {} in all",
+                    f.min_points
+                ),
+            );
         }
     }
 

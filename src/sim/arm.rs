@@ -4,7 +4,7 @@
 
 use std::time::Instant;
 
-use crate::control::{RealisedMotion, ServoConfig, ServoOutput};
+use crate::control::{Observation, RealisedMotion, ServoConfig, ServoOutput};
 use crate::geometry::Twist;
 use crate::na::{Isometry3, Point2, Point3};
 use crate::outcome::{Stage, Stop, StopCriteria, StopReason};
@@ -13,7 +13,9 @@ use crate::robot::{Arm, JointCommand, MappingConfig, TwistMapper, VisualInstance
 
 use super::core::{LoopCore, Timing, Truth};
 use super::outcome::{FrameEvent, RunObserver, RunOutcome};
-use super::source::{prepare_servo, CameraModel, Dropout, ServoSetup, Undistorted};
+use super::source::{
+    prepare_servo, CameraModel, Dropout, PictureSetup, ServoSetup, Undistorted,
+};
 pub use super::source::{FeatureLoss, FeatureSource, ProjectedFeatures, View};
 use super::{DesiredMotion, SimError};
 
@@ -67,6 +69,9 @@ pub struct ArmLoopConfig {
     /// With ≥ 1 frame of latency, render and detect each frame on a second thread while
     /// the physics of the next interval runs (same telemetry, less wall time).
     pub overlap_camera: bool,
+    /// A picture target's virtual points and settings (then `points_world` holds the
+    /// virtual points); `None` for dots.
+    pub picture: Option<PictureSetup>,
 }
 
 fn violation(arm: &Arm, q: &[f64]) -> f64 {
@@ -127,7 +132,8 @@ pub fn run_arm(
             (timing.frames, timing.frame_dt),
             cfg.trajectory_half_window,
             &cfg.camera,
-        ),
+        )
+        .with_picture(cfg.picture.as_ref()),
     )?;
     let truth = Truth::new(
         cfg.camera.intrinsics,
@@ -167,7 +173,7 @@ pub fn run_arm(
 }
 
 /// A measurement from the camera thread and the seconds it took.
-type Observed = (Result<Vec<Point2<f64>>, FeatureLoss>, f64);
+type Observed = (Result<Observation, FeatureLoss>, f64);
 
 /// A picture for the camera thread to take: the camera pose and the arm's visuals.
 type Request = (Isometry3<f64>, Vec<VisualInstance>);
@@ -225,6 +231,7 @@ impl ArmLoop {
             desired_poses: self.desired_poses,
             desired_features: desired_pixels.iter().map(|p| [p.x, p.y]).collect(),
             stage_times: self.core.times,
+            picture: self.core.picture_outcome(),
         }
     }
 

@@ -5,23 +5,24 @@ use std::collections::VecDeque;
 use std::time::Instant;
 
 use crate::camera::Intrinsics;
-use crate::control::{RealisedMotion, ServoError, ServoOutput, VisualServo};
+use crate::control::{Observation, RealisedMotion, ServoError, ServoOutput, VisualServo};
 use crate::geometry::Twist;
 use crate::na::{Isometry3, Point2, Point3, Vector3};
 use crate::outcome::{ConvergenceMonitor, Stage, StageTimes, Stop, StopCriteria, StopReason};
-use crate::report::TelemetryRow;
+use crate::report::{TelemetryRow, TrackingStats};
 
+use super::outcome::{PictureOutcome, ScenePoint};
 use super::source::FeatureLoss;
 
 /// An image on its way to the controller: capture time, what was measured, and the
 /// realised motion up to the capture.
-type InFlight = (f64, Result<Vec<Point2<f64>>, FeatureLoss>, RealisedMotion);
+type InFlight = (f64, Result<Observation, FeatureLoss>, RealisedMotion);
 
 /// The stage a pipeline error comes from.
 fn stage_of(e: &ServoError) -> Stage {
     match e {
-        ServoError::Homography(_) => Stage::Homography,
-        ServoError::Control(_) => Stage::Control,
+        ServoError::Homography(_) | ServoError::Tracking(_) => Stage::Homography,
+        ServoError::Control(_) | ServoError::WrongObservation { .. } => Stage::Control,
     }
 }
 
@@ -55,6 +56,18 @@ impl Truth {
             reference_pose,
             points_reference,
         }
+    }
+
+    /// The true point of the target plane seen at pixel `p` of the reference image (the
+    /// ray through A⁻¹ p cut by the plane of the first three points), in F*; `None` when
+    /// the ray misses the plane in front of F*.
+    pub fn plane_point(&self, p: &Point2<f64>) -> Option<Vector3<f64>> {
+        let [a, b, c] = [0, 1, 2].map(|i| self.points_reference.get(i).copied());
+        let (a, b, c) = (a?, b?, c?);
+        let normal = (b - a).cross(&(c - a)).try_normalize(1e-12)?;
+        let m = self.intrinsics.normalized_of_pixel(p);
+        let s = normal.dot(&a) / normal.dot(&m);
+        (s.is_finite() && s > 0.0).then(|| m * s)
     }
 
     /// z₁*: the depth of feature 1 in F*.
@@ -97,6 +110,8 @@ pub(crate) struct LoopCore {
     pub last_out: Option<ServoOutput>,
     /// Wall time of the stages this core runs.
     pub times: StageTimes,
+    /// Fewest inliers of a processed picture frame.
+    tracked_min: Option<usize>,
 }
 
 impl LoopCore {
@@ -115,6 +130,7 @@ impl LoopCore {
             carried: Twist::zero(),
             last_out: None,
             times: StageTimes::default(),
+            tracked_min: None,
         }
     }
 
@@ -144,7 +160,7 @@ impl LoopCore {
     pub fn push(
         &mut self,
         t_img: f64,
-        observed: Result<Vec<Point2<f64>>, FeatureLoss>,
+        observed: Result<Observation, FeatureLoss>,
         realised: RealisedMotion,
     ) {
         self.queue.push_back((t_img, observed, realised));
@@ -163,35 +179,65 @@ impl LoopCore {
         if self.queue.len() <= self.latency {
             return Ok(None);
         }
-        let Some((t_img, observed, mut realised)) = self.queue.pop_front() else {
+        let Some((t_img, observed, realised)) = self.queue.pop_front() else {
             return Ok(None);
         };
-        let pixels = match observed {
-            Ok(px) => px,
+        let observation = match observed {
+            Ok(observation) => observation,
             Err(loss) => {
                 // The motion of a frame without features belongs to the next processed
                 // interval: the estimator integrates between the images it sees.
-                self.carried.v += realised.twist_integral.v;
-                self.carried.w += realised.twist_integral.w;
+                self.carry(&realised);
                 return self.lost(t_img, loss).map(|_| None);
             }
         };
-        realised.twist_integral.v += self.carried.v;
-        realised.twist_integral.w += self.carried.w;
+        if let Observation::Dots(pixels) = &observation {
+            row.features = pixels.iter().map(|p| Some([p.x, p.y])).collect();
+            row.features_valid = true;
+        }
+        let t0 = Instant::now();
+        let mut with_carried = realised;
+        with_carried.twist_integral.v += self.carried.v;
+        with_carried.twist_integral.w += self.carried.w;
+        let step = self
+            .servo
+            .step_observed(t_img, &observation, &with_carried, frame_dt);
+        self.times.control += t0.elapsed().as_secs_f64();
+        let out = match step {
+            Err(ServoError::Tracking(source)) => {
+                self.carry(&realised);
+                let loss = FeatureLoss::Tracking {
+                    front_end: "the homography's inliers",
+                    source,
+                };
+                return self.lost(t_img, loss).map(|_| None);
+            }
+            step => step.map_err(|e| {
+                Stop::failed(
+                    StopReason::PipelineFailed,
+                    stage_of(&e),
+                    format!("{} failed at t = {t:.3} s: {e}", stage_of(&e)),
+                )
+            })?,
+        };
         self.carried = Twist::zero();
         self.lost_frames = 0;
-        row.features = pixels.iter().map(|p| Some([p.x, p.y])).collect();
-        row.features_valid = true;
-        let t0 = Instant::now();
-        let step = self.servo.step(t_img, &pixels, &realised, frame_dt);
-        self.times.control += t0.elapsed().as_secs_f64();
-        let out = step.map_err(|e| {
-            Stop::failed(
-                StopReason::PipelineFailed,
-                stage_of(&e),
-                format!("{} failed at t = {t:.3} s: {e}", stage_of(&e)),
-            )
-        })?;
+        if self.servo.is_picture() {
+            row.features = out.features.iter().map(|p| Some([p.x, p.y])).collect();
+            row.features_valid = true;
+        }
+        if let Some(tracked) = &out.tracked {
+            let q = tracked.quality;
+            row.tracking = Some(TrackingStats {
+                points: q.points,
+                inliers: q.inliers,
+                area_px: q.area_px,
+                iterations: q.iterations,
+                photometric_rms: q.photometric_rms.unwrap_or(f64::NAN),
+                outlier_fraction: q.outlier_fraction.unwrap_or(f64::NAN),
+            });
+            self.tracked_min = Some(self.tracked_min.map_or(q.inliers, |m| m.min(q.inliers)));
+        }
         row.e_v = out.errors.e_v.into();
         row.e_omega = out.errors.e_omega.into();
         row.twist_cmd = out.command.to_array();
@@ -200,6 +246,12 @@ impl LoopCore {
         self.record_reconstruction(&out, row);
         self.last_out = Some(out.clone());
         Ok(Some(out))
+    }
+
+    /// Add a frame's realised motion to what the next processed interval carries.
+    fn carry(&mut self, realised: &RealisedMotion) {
+        self.carried.v += realised.twist_integral.v;
+        self.carried.w += realised.twist_integral.w;
     }
 
     /// Reconstruction errors per feature and the camera position recovered in F*:
@@ -263,6 +315,18 @@ impl LoopCore {
     /// RMS and largest reconstruction error of the last processed frame against the true
     /// feature coordinates in F*.
     pub fn reconstruction_errors(&self) -> (Option<f64>, Option<f64>) {
+        if let Some(picture) = self.picture_outcome() {
+            let errs: Vec<f64> = picture
+                .scene
+                .iter()
+                .map(|p| (p.reconstructed - p.truth).norm())
+                .collect();
+            if errs.is_empty() {
+                return (None, None);
+            }
+            let rms = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt();
+            return (Some(rms), errs.iter().copied().reduce(f64::max));
+        }
         let truth_reference = &self.truth.points_reference;
         match &self.last_out {
             Some(out) if out.reconstruction.points_reference.len() == truth_reference.len() => {
@@ -279,6 +343,36 @@ impl LoopCore {
             }
             _ => (None, None),
         }
+    }
+}
+
+impl LoopCore {
+    /// A picture run's tracking counts and the scene of its last processed frame (`None`
+    /// for dots): each inlier reconstructed, with the true plane point at its reference
+    /// pixel.
+    pub fn picture_outcome(&self) -> Option<PictureOutcome> {
+        if !self.servo.is_picture() {
+            return None;
+        }
+        let tracked = self.last_out.as_ref().and_then(|o| o.tracked.as_ref());
+        let scene = tracked.map_or_else(Vec::new, |t| {
+            t.reference
+                .iter()
+                .zip(&t.points_reference)
+                .filter_map(|(px, rec)| {
+                    Some(ScenePoint {
+                        reconstructed: *rec,
+                        truth: self.truth.plane_point(px)?,
+                    })
+                })
+                .collect()
+        });
+        Some(PictureOutcome {
+            tracked_points_min: self.tracked_min,
+            tracked_points_final: tracked.map(|t| t.quality.inliers),
+            reference_pose: self.truth.reference_pose,
+            scene,
+        })
     }
 }
 

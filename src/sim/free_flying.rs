@@ -5,9 +5,10 @@ use super::core::{LoopCore, Timing, Truth};
 use super::outcome::{FrameEvent, NoObserver, RunObserver, RunOutcome};
 pub use super::source::CameraModel;
 use super::source::{
-    prepare_servo, Dropout, FeatureLoss, FeatureSource, ProjectedFeatures, ServoSetup, Undistorted,
-    View,
+    prepare_servo, Dropout, FeatureLoss, FeatureSource, PictureSetup, ProjectedFeatures,
+    ServoSetup, Undistorted, View,
 };
+use super::ProjectedPicture;
 use crate::camera::Intrinsics;
 use crate::control::{EstimatorConfig, Gains, LawConfig, RealisedMotion, ServoConfig, ServoError};
 use crate::geometry::{log_so3, se3_exp_body, Twist};
@@ -84,6 +85,9 @@ pub struct FreeFlyingConfig {
     /// The true camera and its imperfections; `servo.intrinsics` is what the controller
     /// believes.
     pub camera: CameraModel,
+    /// A picture target (then `points_world` holds its virtual points and the source
+    /// projects `picture.grid_world`); `None` for dots.
+    pub picture: Option<PictureSetup>,
 }
 
 impl FreeFlyingConfig {
@@ -134,6 +138,7 @@ impl FreeFlyingConfig {
             trajectory_half_window: 4,
             stop: StopCriteria::default(),
             camera: CameraModel::ideal(intrinsics),
+            picture: None,
         }
     }
 }
@@ -161,15 +166,28 @@ pub fn run_free_flying_observed(
     }
     let dt_nominal = 1.0 / cfg.camera_rate_hz;
     let timing = Timing::new(cfg.camera_rate_hz, cfg.duration_s, dt_nominal)?;
-    let mut projected = ProjectedFeatures::new(
-        cfg.camera.intrinsics,
-        cfg.points_world.clone(),
-        cfg.pixel_noise_px,
-        cfg.seed,
-    )
-    .with_distortion(cfg.camera.distortion);
+    let mut projected: Box<dyn FeatureSource + Send> = match &cfg.picture {
+        None => Box::new(
+            ProjectedFeatures::new(
+                cfg.camera.intrinsics,
+                cfg.points_world.clone(),
+                cfg.pixel_noise_px,
+                cfg.seed,
+            )
+            .with_distortion(cfg.camera.distortion),
+        ),
+        Some(picture) => Box::new(
+            ProjectedPicture::new(
+                cfg.camera.intrinsics,
+                picture.grid_world.clone(),
+                cfg.pixel_noise_px,
+                cfg.seed,
+            )
+            .with_distortion(cfg.camera.distortion),
+        ),
+    };
     let mut source = Undistorted {
-        inner: &mut projected,
+        inner: projected.as_mut(),
         believed: cfg.servo.intrinsics,
         lens: cfg.camera.believed_distortion,
     };
@@ -184,7 +202,8 @@ pub fn run_free_flying_observed(
             (timing.frames, timing.frame_dt),
             cfg.trajectory_half_window,
             &cfg.camera,
-        ),
+        )
+        .with_picture(cfg.picture.as_ref()),
     )?;
     let truth = Truth::new(
         cfg.camera.intrinsics,
@@ -217,6 +236,7 @@ pub fn run_free_flying_observed(
         desired_poses: run.desired_poses,
         desired_features: desired_pixels.iter().map(|p| [p.x, p.y]).collect(),
         stage_times: run.core.times,
+        picture: run.core.picture_outcome(),
     })
 }
 

@@ -6,10 +6,16 @@ pub mod arm;
 mod core;
 mod free_flying;
 mod outcome;
+mod picture;
 mod rendered;
+mod rendered_picture;
 pub mod runner;
 mod source;
 
 pub use free_flying::*;
-pub use outcome::{FrameEvent, NoObserver, OnFrame, RunObserver, RunOutcome};
-pub use source::{FeatureLoss, FeatureSource, View};
+pub use outcome::{
+    FrameEvent, NoObserver, OnFrame, PictureOutcome, RunObserver, RunOutcome, ScenePoint,
+};
+pub use picture::ProjectedPicture;
+pub use rendered_picture::{FrontEndFactory, RenderedPicture};
+pub use source::{teaching_path, FeatureLoss, FeatureSource, PictureSetup, View};

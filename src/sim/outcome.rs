@@ -1,6 +1,6 @@
 //! What a run of either bed returns, and how a caller watches it frame by frame.
 
-use crate::na::Isometry3;
+use crate::na::{Isometry3, Vector3};
 use crate::outcome::{StageTimes, Stop, StopReason};
 use crate::report::TelemetryRow;
 use crate::robot::Arm;
@@ -34,6 +34,32 @@ pub struct RunOutcome {
     pub desired_features: Vec<[f64; 2]>,
     /// Wall time per stage of the loop (set-up and output are the runner's).
     pub stage_times: StageTimes,
+    /// A picture target's tracking and scene (`None` for dots).
+    pub picture: Option<PictureOutcome>,
+}
+
+/// What a picture run adds: how many points were tracked, and the scene reconstructed at
+/// the last processed frame.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct PictureOutcome {
+    /// Fewest inliers of any processed frame.
+    pub tracked_points_min: Option<usize>,
+    /// Inliers of the last processed frame.
+    pub tracked_points_final: Option<usize>,
+    /// The reference camera F* (world ← F*), to place the scene.
+    pub reference_pose: Isometry3<f64>,
+    /// Every inlier of the last processed frame: its reconstruction and the truth (the
+    /// ray through its reference pixel cut by the true plane), in F*, metres.
+    pub scene: Vec<ScenePoint>,
+}
+
+/// One tracked point of the scene, in F*.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScenePoint {
+    /// m̄_i* reconstructed from ẑ₁* and n*.
+    pub reconstructed: Vector3<f64>,
+    /// The true point of the plane.
+    pub truth: Vector3<f64>,
 }
 
 impl RunOutcome {

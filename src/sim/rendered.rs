@@ -17,6 +17,7 @@
 //! lens, only the target is distorted.)
 
 use crate::camera::{Distortion, Intrinsics};
+use crate::control::Observation;
 use crate::features::{FeatureConfig, FeatureDetector};
 use crate::na::{Isometry3, Point2};
 use crate::occlusion::Occlusion;
@@ -110,7 +111,19 @@ impl RenderedFeatures {
 }
 
 impl FeatureSource for RenderedFeatures {
-    fn observe(&mut self, view: &View<'_>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
+    fn observe(&mut self, view: &View<'_>) -> Result<Observation, FeatureLoss> {
+        self.observe_dots(view).map(Observation::Dots)
+    }
+
+    fn render_seconds(&self) -> f64 {
+        self.render_seconds
+    }
+}
+
+impl RenderedFeatures {
+    /// The dots' pixels in `view`: the tracked windows drawn and searched first, then the
+    /// whole frame.
+    fn observe_dots(&mut self, view: &View<'_>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
         let t_wc = &view.t_wc;
         let occluders = self.occlusion.in_view(t_wc, view.visuals);
         if !occluders.is_empty() {
@@ -144,12 +157,6 @@ impl FeatureSource for RenderedFeatures {
             .map_err(FeatureLoss::Undetected)
     }
 
-    fn render_seconds(&self) -> f64 {
-        self.render_seconds
-    }
-}
-
-impl RenderedFeatures {
     /// The view with some of the arm's visuals in it: the whole frame drawn with them, the
     /// tracked windows searched first, then the whole image. A failure where the visuals
     /// hide dots is an occlusion.
@@ -228,16 +235,16 @@ pub(crate) struct NoisyRendered {
 }
 
 impl FeatureSource for NoisyRendered {
-    fn observe(&mut self, view: &View<'_>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
+    fn observe(&mut self, view: &View<'_>) -> Result<Observation, FeatureLoss> {
         use rand_distr::Distribution;
-        let mut px = self.inner.observe(view)?;
+        let mut px = self.inner.observe_dots(view)?;
         if let Some(n) = &self.noise.noise {
             for p in &mut px {
                 p.x += n.sample(&mut self.noise.rng);
                 p.y += n.sample(&mut self.noise.rng);
             }
         }
-        Ok(px)
+        Ok(Observation::Dots(px))
     }
 
     fn render_seconds(&self) -> f64 {

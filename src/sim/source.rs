@@ -2,7 +2,8 @@
 //! the desired images (teach by showing) and the [`VisualServo`] pipeline.
 
 use crate::camera::{Distortion, Intrinsics};
-use crate::control::{ServoConfig, VisualServo};
+use crate::control::{Observation, PictureConfig, ServoConfig, VisualServo};
+use crate::features::front_end::TrackError;
 use crate::features::FeatureError;
 use crate::na::{Isometry3, Point2, Point3};
 use crate::occlusion::{HiddenDot, Occlusion};
@@ -71,6 +72,16 @@ pub enum FeatureLoss {
     /// The renderer failed: a stage failure, not a loss of features.
     #[error(transparent)]
     Render(RenderError),
+    /// A picture's front end lost track: too few points or too little area remain, or a
+    /// direct tracker diverged.
+    #[error("{front_end}: {source}")]
+    Tracking {
+        /// The front end's name.
+        front_end: &'static str,
+        /// What it reported.
+        #[source]
+        source: TrackError,
+    },
     /// A feature source of the caller's own lost its features.
     #[error(transparent)]
     Source(Box<dyn std::error::Error + Send + Sync>),
@@ -113,12 +124,33 @@ fn describe_hidden(hidden: &[HiddenDot]) -> String {
     parts.join("; ")
 }
 
-/// Where the loop gets feature pixels from: the renderer plus the dot detector, or an ideal
-/// projection of the known points (the fast mode and the tests' control).
+/// Where the loop gets its measurements from: the renderer plus the dot detector or a
+/// picture's front end, or an ideal projection of the known points (the fast mode and the
+/// tests' control).
 pub trait FeatureSource {
-    /// Pixels of every feature, in id order, in the camera `view`. A source draws or
-    /// tests the view's visuals so that dots they hide are not seen.
-    fn observe(&mut self, view: &View<'_>) -> Result<Vec<Point2<f64>>, FeatureLoss>;
+    /// What the camera `view` shows: every dot's pixel in id order, or a picture's
+    /// correspondences with the reference image. A source draws or tests the view's
+    /// visuals so that what they hide is not seen.
+    fn observe(&mut self, view: &View<'_>) -> Result<Observation, FeatureLoss>;
+
+    /// The view at the end of `path` measured as if the camera had been carried along it
+    /// (teaching by showing: a desired image far from the reference, beyond a tracker's
+    /// basin, is reached through intermediate images). A tracking source follows the path
+    /// with a teaching tracker of its own, started at the reference and continued by later
+    /// calls, so the run's tracker is untouched; other sources measure the last view
+    /// directly (the default).
+    fn observe_taught(&mut self, path: &[Isometry3<f64>]) -> Result<Observation, FeatureLoss> {
+        match path.last() {
+            Some(pose) => self.observe(&View::target_only(*pose)),
+            None => Err(FeatureLoss::OutOfView { id: 0 }),
+        }
+    }
+
+    /// Carry the run's tracker along `path` (from the reference to where the run starts);
+    /// nothing for sources that do not track (the default).
+    fn carry(&mut self, _path: &[Isometry3<f64>]) -> Result<(), FeatureLoss> {
+        Ok(())
+    }
 
     /// Wall time spent rendering so far, seconds (the rest of `observe` is detection).
     fn render_seconds(&self) -> f64 {
@@ -177,7 +209,7 @@ impl ProjectedFeatures {
 impl FeatureSource for ProjectedFeatures {
     /// Every point projected (out of view: an error), then the lines of sight the view's
     /// visuals block (occluded: an error).
-    fn observe(&mut self, view: &View<'_>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
+    fn observe(&mut self, view: &View<'_>) -> Result<Observation, FeatureLoss> {
         let t_wc = &view.t_wc;
         let mut out = Vec::with_capacity(self.points_world.len());
         for (i, p) in self.points_world.iter().enumerate() {
@@ -209,7 +241,7 @@ impl FeatureSource for ProjectedFeatures {
                 detector: None,
             });
         }
-        Ok(out)
+        Ok(Observation::Dots(out))
     }
 }
 
@@ -254,13 +286,11 @@ pub(crate) struct Undistorted<'a> {
     pub lens: Distortion,
 }
 
-impl FeatureSource for Undistorted<'_> {
-    fn observe(&mut self, view: &View<'_>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
-        let px = self.inner.observe(view)?;
-        if self.lens.is_zero() {
-            return Ok(px);
-        }
-        px.iter()
+impl Undistorted<'_> {
+    /// `pixels` undistorted, or the first that cannot be.
+    fn undistort(&self, pixels: &[Point2<f64>]) -> Result<Vec<Point2<f64>>, FeatureLoss> {
+        pixels
+            .iter()
             .enumerate()
             .map(|(i, p)| {
                 self.believed
@@ -268,6 +298,41 @@ impl FeatureSource for Undistorted<'_> {
                     .ok_or(FeatureLoss::NotUndistortable { id: i, pixel: *p })
             })
             .collect()
+    }
+
+    /// The observation with its pixels undistorted: the dots', or both sides of a
+    /// picture's correspondences (a front end tracks the distorted images; its G, if any,
+    /// relates distorted pixels, so the pipeline re-estimates it from the undistorted
+    /// correspondences).
+    fn undistorted(&self, observation: Observation) -> Result<Observation, FeatureLoss> {
+        if self.lens.is_zero() {
+            return Ok(observation);
+        }
+        Ok(match observation {
+            Observation::Dots(px) => Observation::Dots(self.undistort(&px)?),
+            Observation::Picture(mut m) => {
+                m.reference = self.undistort(&m.reference)?;
+                m.current = self.undistort(&m.current)?;
+                m.homography = None;
+                Observation::Picture(m)
+            }
+        })
+    }
+}
+
+impl FeatureSource for Undistorted<'_> {
+    fn observe(&mut self, view: &View<'_>) -> Result<Observation, FeatureLoss> {
+        let observed = self.inner.observe(view)?;
+        self.undistorted(observed)
+    }
+
+    fn observe_taught(&mut self, path: &[Isometry3<f64>]) -> Result<Observation, FeatureLoss> {
+        let observed = self.inner.observe_taught(path)?;
+        self.undistorted(observed)
+    }
+
+    fn carry(&mut self, path: &[Isometry3<f64>]) -> Result<(), FeatureLoss> {
+        self.inner.carry(path)
     }
 
     fn render_seconds(&self) -> f64 {
@@ -295,11 +360,11 @@ impl Dropout {
     }
 
     /// The observation, or a dropped frame.
-    pub fn apply(
+    pub fn apply<T>(
         &mut self,
         t: f64,
-        observed: Result<Vec<Point2<f64>>, FeatureLoss>,
-    ) -> Result<Vec<Point2<f64>>, FeatureLoss> {
+        observed: Result<T, FeatureLoss>,
+    ) -> Result<T, FeatureLoss> {
         if self.probability <= 0.0 {
             return observed;
         }
@@ -312,23 +377,101 @@ impl Dropout {
     }
 }
 
-/// The average of `n` captures of `view` (each with its own noise).
+/// The average of `n` captures: the dots' pixels averaged; a picture's current pixels
+/// averaged when every capture tracked the same reference points (the projected grid),
+/// else the last capture (a tracker already filters its images).
 fn averaged(
-    source: &mut dyn FeatureSource,
-    view: &View<'_>,
+    mut capture: impl FnMut() -> Result<Observation, FeatureLoss>,
     n: usize,
-) -> Result<Vec<Point2<f64>>, FeatureLoss> {
-    let mut sum = source.observe(view)?;
+) -> Result<Observation, FeatureLoss> {
+    let mut sum = capture()?;
+    let mut count = 1usize;
     for _ in 1..n {
-        for (s, p) in sum.iter_mut().zip(source.observe(view)?) {
-            s.coords += p.coords;
+        match (&mut sum, capture()?) {
+            (Observation::Dots(sum), Observation::Dots(px)) => {
+                for (s, p) in sum.iter_mut().zip(px) {
+                    s.coords += p.coords;
+                }
+                count += 1;
+            }
+            (Observation::Picture(sum), Observation::Picture(m))
+                if m.reference == sum.reference && m.homography.is_none() =>
+            {
+                for (s, p) in sum.current.iter_mut().zip(m.current) {
+                    s.coords += p.coords;
+                }
+                count += 1;
+            }
+            (last, other) => {
+                *last = other;
+                count = 1;
+            }
         }
     }
-    let k = n.max(1) as f64;
-    Ok(sum
-        .into_iter()
-        .map(|p| Point2::from(p.coords / k))
-        .collect())
+    let k = count as f64;
+    Ok(match sum {
+        Observation::Dots(px) => {
+            Observation::Dots(px.into_iter().map(|p| Point2::from(p.coords / k)).collect())
+        }
+        Observation::Picture(mut m) => {
+            for p in &mut m.current {
+                p.coords /= k;
+            }
+            Observation::Picture(m)
+        }
+    })
+}
+
+/// The largest step of a teaching path: 5 mm and 1° between consecutive images, well
+/// inside the basin of every front end at the reference set-up's 0.5 m (a few pixels of
+/// image motion).
+pub const TEACH_STEP_M: f64 = 0.005;
+/// The largest rotation of a teaching path step, radians (1°).
+pub const TEACH_STEP_RAD: f64 = std::f64::consts::PI / 180.0;
+
+/// Poses from `from` to `to` (excluded, included), no step longer than [`TEACH_STEP_M`]
+/// nor turning more than [`TEACH_STEP_RAD`]: translation interpolated linearly, rotation
+/// along the geodesic (slerp).
+pub fn teaching_path(from: &Isometry3<f64>, to: &Isometry3<f64>) -> Vec<Isometry3<f64>> {
+    let delta = from.inverse() * to;
+    let dist = delta.translation.vector.norm();
+    let angle = delta.rotation.angle();
+    let steps = (dist / TEACH_STEP_M)
+        .max(angle / TEACH_STEP_RAD)
+        .ceil()
+        .clamp(1.0, 10_000.0) as usize;
+    // The last pose is `to` itself, not its interpolation (equal up to rounding).
+    (1..steps)
+        .map(|k| from.lerp_slerp(to, k as f64 / steps as f64))
+        .chain(std::iter::once(*to))
+        .collect()
+}
+
+/// What a picture target adds to the set-up: its virtual feature points in the world
+/// (the centre first, then the corners of its region) and the pipeline's picture settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PictureSetup {
+    /// The virtual points O_v on the plane, world coordinates.
+    pub virtual_world: Vec<Point3<f64>>,
+    /// Plane points a projected source reports (a grid over the picture), world.
+    pub grid_world: Vec<Point3<f64>>,
+    /// Inlier count and spread, RANSAC.
+    pub config: PictureConfig,
+}
+
+/// A picture's start must show enough of it: too few or bunched inliers refuse the run,
+/// naming the count and the area.
+fn check_start(servo: &VisualServo, start: &Observation) -> Result<(), SimError> {
+    match servo.inspect(start) {
+        Err(crate::control::ServoError::Tracking(source)) => Err(SimError::NotInView {
+            which: "initial".into(),
+            loss: FeatureLoss::Tracking {
+                front_end: "the homography's inliers",
+                source,
+            },
+        }),
+        other => other.map(|_| ()).map_err(SimError::from),
+    }
 }
 
 /// What both loops need to build their pipeline.
@@ -341,6 +484,10 @@ pub(crate) struct ServoSetup<'a> {
     pub trajectory_half_window: usize,
     pub reference_captures: usize,
     pub desired_captures: usize,
+    /// The picture target's virtual points and settings (`None` for dots).
+    pub picture: Option<&'a PictureSetup>,
+    /// The true intrinsics, for the virtual points' pixels in F*.
+    pub intrinsics: Intrinsics,
 }
 
 impl<'a> ServoSetup<'a> {
@@ -360,52 +507,103 @@ impl<'a> ServoSetup<'a> {
             trajectory_half_window,
             reference_captures: camera.reference_captures,
             desired_captures: camera.desired_captures,
+            picture: None,
+            intrinsics: camera.intrinsics,
+        }
+    }
+
+    /// The same set-up for a picture target.
+    pub fn with_picture(mut self, picture: Option<&'a PictureSetup>) -> Self {
+        self.picture = picture;
+        self
+    }
+
+    /// The pipeline for the reference image: the dots' pixels, or for a picture the
+    /// virtual points' pixels in F* (their pinhole projection from the reference pose, as
+    /// a user would select them in the reference image).
+    fn servo(
+        &self,
+        reference: Observation,
+        reference_pose: &Isometry3<f64>,
+    ) -> Result<VisualServo, SimError> {
+        match (self.picture, reference) {
+            (None, Observation::Dots(px)) => Ok(VisualServo::new(*self.servo, px)?),
+            (Some(picture), _) => {
+                let pixels = picture
+                    .virtual_world
+                    .iter()
+                    .enumerate()
+                    .map(|(id, p)| {
+                        self.intrinsics
+                            .project_world(reference_pose, p)
+                            .ok_or(FeatureLoss::OutOfView { id })
+                    })
+                    .collect::<Result<Vec<_>, _>>()
+                    .map_err(|loss| SimError::NotInView {
+                        which: "reference".into(),
+                        loss,
+                    })?;
+                Ok(VisualServo::for_picture(*self.servo, pixels, picture.config)?)
+            }
+            (None, Observation::Picture(_)) => Err(SimError::InvalidConfig {
+                field: "features.front_end",
+                why: "a picture front end needs a picture target".into(),
+            }),
         }
     }
 }
 
 /// Capture the reference image at `reference_pose`, check the `initial` view (with the arm's
-/// visuals where it starts, so a link in front of the lens is found now), render the
-/// desired images (one for regulation, one per frame for tracking) and build the pipeline.
-/// Returns it with the pixels of the first desired image.
+/// visuals where it starts, so a link in front of the lens is found now), measure the
+/// desired images (one for regulation, one per frame for tracking; a tracking source
+/// follows a teaching path from the reference to them) and build the pipeline.
+/// Returns it with the feature pixels of the first desired image.
 pub(crate) fn prepare_servo(
     source: &mut dyn FeatureSource,
     reference_pose: &Isometry3<f64>,
     initial: &View<'_>,
     setup: &ServoSetup<'_>,
 ) -> Result<(VisualServo, Vec<Point2<f64>>), SimError> {
-    let mut shot_of = |view: &View<'_>, which: &str, n: usize| {
-        averaged(source, view, n).map_err(|loss| SimError::NotInView {
-            which: which.to_string(),
-            loss,
-        })
+    let not_in_view = |which: &str| {
+        let which = which.to_string();
+        move |loss| SimError::NotInView { which, loss }
     };
     let reference_view = View::target_only(*reference_pose);
-    let reference_pixels = shot_of(&reference_view, "reference", setup.reference_captures)?;
-    shot_of(initial, "initial", 1)?;
-    let mut shot =
-        |pose: &Isometry3<f64>, which: &str, n: usize| shot_of(&View::target_only(*pose), which, n);
+    let reference = averaged(|| source.observe(&reference_view), setup.reference_captures)
+        .map_err(not_in_view("reference"))?;
+    source
+        .carry(&teaching_path(reference_pose, &initial.t_wc))
+        .map_err(not_in_view("initial"))?;
+    let start = source.observe(initial).map_err(not_in_view("initial"))?;
     let n = setup.desired_captures;
-    let desired_images = if setup.desired.is_tracking() {
+    let poses: Vec<Isometry3<f64>> = if setup.desired.is_tracking() {
         (0..=setup.frames)
-            .map(|k| {
-                shot(
-                    &setup.desired.pose_at(k as f64 * setup.frame_dt),
-                    "desired",
-                    n,
-                )
-            })
-            .collect::<Result<Vec<_>, _>>()?
+            .map(|k| setup.desired.pose_at(k as f64 * setup.frame_dt))
+            .collect()
     } else {
-        vec![shot(&setup.desired.pose_at(0.0), "desired", n)?]
+        vec![setup.desired.pose_at(0.0)]
     };
-    let mut servo = VisualServo::new(*setup.servo, reference_pixels)?;
-    servo.set_desired_images(
+    let mut desired_images = Vec::with_capacity(poses.len());
+    let mut from = *reference_pose;
+    for pose in &poses {
+        let path = teaching_path(&from, pose);
+        let mut first = Some(path.as_slice());
+        let shot = averaged(
+            || source.observe_taught(first.take().unwrap_or(std::slice::from_ref(pose))),
+            n,
+        )
+        .map_err(not_in_view("desired"))?;
+        desired_images.push(shot);
+        from = *pose;
+    }
+    let mut servo = setup.servo(reference, reference_pose)?;
+    check_start(&servo, &start)?;
+    servo.set_desired_observations(
         0.0,
         setup.frame_dt,
         &desired_images,
         setup.trajectory_half_window,
     )?;
-    let first = desired_images.into_iter().next().unwrap_or_default();
+    let first = servo.desired_features();
     Ok((servo, first))
 }

@@ -251,6 +251,7 @@ pub fn arm_loop_config(
             .map_or_else(Isometry3::identity, |p| p.to_isometry()),
         seed: s.sim.seed,
         overlap_camera: s.sim.overlap_camera,
+        picture: None,
     })
 }
 
@@ -274,5 +275,6 @@ pub fn free_flying_config(s: &Scenario, base_dir: &Path) -> Result<FreeFlyingCon
         trajectory_half_window: half_window_of(s),
         stop: s.stop,
         camera: camera_model_of(s),
+        picture: None,
     })
 }

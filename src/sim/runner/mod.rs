@@ -274,7 +274,7 @@ pub fn run_scenario_with_progress(
         SimMode::Arm => run_on_arm(s, base_dir, opts, &target, &mut outputs, &mut watch)?,
         SimMode::FreeFlying => {
             let cfg = free_flying_config(s, base_dir)?;
-            outputs.start_telemetry(&[], cfg.points_world.len())?;
+            outputs.start_telemetry(&[], cfg.points_world.len(), cfg.picture.is_some())?;
             watch.telemetry = outputs.telemetry.take();
             let outcome = run_free_flying_observed(&cfg, &mut watch)?;
             (outcome, None, None, ArmJoints::default())
@@ -349,7 +349,11 @@ fn run_on_arm(
             .collect(),
         names: arm.joint_names().to_vec(),
     };
-    outputs.start_telemetry(&joints.names, cfg.points_world.len())?;
+    outputs.start_telemetry(
+        &joints.names,
+        cfg.points_world.len(),
+        cfg.picture.is_some(),
+    )?;
     watch.telemetry = outputs.telemetry.take();
     let intr = intrinsics_of(s);
     match opts.features {

@@ -10,6 +10,7 @@ use crate::na::Isometry3;
 use crate::outcome::{Stage, Stop, StopReason};
 use crate::pattern::Target;
 use crate::report::{
+    PictureCounts,
     save_png_atomic, write_standard_plots, OutDir, PlotInputs, PlotOptions, ReportError, Summary,
     SummaryInputs, TelemetryRow, TelemetryWriter,
 };
@@ -165,15 +166,22 @@ impl Outputs {
     }
 
     /// Open the streaming telemetry for the joints `joint_names` (URDF names, in the order
-    /// of `q`; none on the free-flying bed) and `n_features` features.
+    /// of `q`; none on the free-flying bed) and `n_features` features, with a picture's
+    /// tracking columns when `tracking`.
     pub fn start_telemetry(
         &mut self,
         joint_names: &[String],
         n_features: usize,
+        tracking: bool,
     ) -> Result<(), RunError> {
         if let Some(dir) = self.dir.as_mut() {
             let path = dir.file("telemetry.csv")?;
-            self.telemetry = Some(TelemetryWriter::create(path, joint_names, n_features)?);
+            self.telemetry = Some(TelemetryWriter::create_with_tracking(
+                path,
+                joint_names,
+                n_features,
+                tracking,
+            )?);
         }
         Ok(())
     }
@@ -291,6 +299,11 @@ impl Outputs {
                 wall_time_s: wall.elapsed().as_secs_f64(),
                 stage_times,
                 frames_dropped: outcome.frames_dropped,
+                picture: outcome.picture.as_ref().map(|p| PictureCounts {
+                    reconstruction_points: p.scene.len(),
+                    tracked_points_min: p.tracked_points_min,
+                    tracked_points_final: p.tracked_points_final,
+                }),
             },
         )
     }

@@ -1,0 +1,168 @@
+//! The rendered picture source: the wgpu camera view of a picture target (with the arm's
+//! visuals in view drawn in front of it), the camera's degradation, grey levels, and the
+//! configured [`FrontEnd`] tracking them against the reference image.
+//!
+//! The first image measured is the reference image F*: the front ends are built on it and
+//! on the picture's outline there (the region a user would select). Two front ends are kept:
+//! the run's, and a teaching one that follows teaching paths to the desired images
+//! ([`FeatureSource::observe_taught`]), so teaching never disturbs the run's tracker.
+
+use crate::camera::{Distortion, Intrinsics};
+use crate::control::Observation;
+use crate::features::front_end::{FrontEnd, TrackError};
+use crate::features::raster::Gray;
+use crate::na::{Isometry3, Point2, Point3};
+use crate::sensor::Degradation;
+
+use super::rendered::RenderedFeatures;
+use super::runner::RunError;
+use super::source::{FeatureLoss, FeatureSource, View};
+
+/// Builds a front end on the reference image and the picture's outline in it (pixels, the
+/// corners in order).
+pub type FrontEndFactory =
+    Box<dyn Fn(&Gray, &[Point2<f64>]) -> Result<Box<dyn FrontEnd>, TrackError> + Send>;
+
+/// Renders the camera view of a picture and tracks it.
+pub struct RenderedPicture {
+    /// The renderer of the camera view (with the arm's visuals in view).
+    pub(crate) inner: RenderedFeatures,
+    intrinsics: Intrinsics,
+    distortion: Distortion,
+    degradation: Degradation,
+    factory: FrontEndFactory,
+    name: &'static str,
+    /// The picture's corners, world.
+    outline_world: Vec<Point3<f64>>,
+    run: Option<Box<dyn FrontEnd>>,
+    teach: Option<Box<dyn FrontEnd>>,
+    render_seconds: f64,
+}
+
+impl RenderedPicture {
+    /// A source drawing with `inner` (its target the picture) through `intrinsics`,
+    /// tracking with front ends named `name` built by `factory`; `outline_world` are the
+    /// picture's corners.
+    pub fn new(
+        inner: RenderedFeatures,
+        intrinsics: Intrinsics,
+        outline_world: Vec<Point3<f64>>,
+        name: &'static str,
+        factory: FrontEndFactory,
+    ) -> Self {
+        Self {
+            inner,
+            intrinsics,
+            distortion: Distortion::default(),
+            degradation: Degradation::none(),
+            factory,
+            name,
+            outline_world,
+            run: None,
+            teach: None,
+            render_seconds: 0.0,
+        }
+    }
+
+    /// The same source with a degraded camera (intensity noise, blur).
+    pub fn with_degradation(mut self, degradation: Degradation) -> Self {
+        self.degradation = degradation;
+        self
+    }
+
+    /// The same source seen through a lens with `distortion` (the true camera's).
+    pub fn with_distortion(mut self, distortion: Distortion) -> Result<Self, RunError> {
+        self.inner = self.inner.with_distortion(distortion)?;
+        self.distortion = distortion;
+        Ok(self)
+    }
+
+    /// The camera's grey image of `view` (the visuals in view drawn, then degraded).
+    fn grey(&mut self, view: &View<'_>) -> Result<Gray, FeatureLoss> {
+        let t0 = std::time::Instant::now();
+        let drawn = self.inner.camera_image(view);
+        self.render_seconds += t0.elapsed().as_secs_f64();
+        let mut image = drawn.map_err(FeatureLoss::Render)?;
+        self.degradation.apply(&mut image);
+        Ok(Gray::from_rgba(&image))
+    }
+
+    /// The picture's outline in the image of a camera at `t_wc`, through the lens.
+    fn outline(&self, t_wc: &Isometry3<f64>) -> Vec<Point2<f64>> {
+        self.outline_world
+            .iter()
+            .filter_map(|p| {
+                let q = t_wc.inverse_transform_point(p);
+                (q.z > 0.0).then(|| {
+                    self.intrinsics
+                        .distorted_pixel_of_normalized(&(q.coords / q.z), &self.distortion)
+                })
+            })
+            .collect()
+    }
+
+    fn lost(&self, source: TrackError) -> FeatureLoss {
+        FeatureLoss::Tracking {
+            front_end: self.name,
+            source,
+        }
+    }
+
+    /// Track `view` with the run's (`teaching` false) or the teaching front end.
+    fn track(&mut self, view: &View<'_>, teaching: bool) -> Result<Observation, FeatureLoss> {
+        let grey = self.grey(view)?;
+        let front_end = if teaching {
+            &mut self.teach
+        } else {
+            &mut self.run
+        };
+        let Some(front_end) = front_end.as_mut() else {
+            return Err(FeatureLoss::Tracking {
+                front_end: self.name,
+                source: TrackError::Reference {
+                    reason: "no reference image was measured first".into(),
+                },
+            });
+        };
+        let measured = front_end.track(&grey, None);
+        measured
+            .map(Observation::Picture)
+            .map_err(|e| self.lost(e))
+    }
+}
+
+impl FeatureSource for RenderedPicture {
+    /// The first call builds the front ends on the reference image; every call then tracks
+    /// the view with the run's front end.
+    fn observe(&mut self, view: &View<'_>) -> Result<Observation, FeatureLoss> {
+        if self.run.is_none() {
+            let grey = self.grey(view)?;
+            let region = self.outline(&view.t_wc);
+            let build = |f: &FrontEndFactory| f(&grey, &region);
+            let run = build(&self.factory).map_err(|e| self.lost(e))?;
+            let teach = build(&self.factory).map_err(|e| self.lost(e))?;
+            self.run = Some(run);
+            self.teach = Some(teach);
+        }
+        self.track(view, false)
+    }
+
+    fn observe_taught(&mut self, path: &[Isometry3<f64>]) -> Result<Observation, FeatureLoss> {
+        let mut last = Err(FeatureLoss::OutOfView { id: 0 });
+        for pose in path {
+            last = Ok(self.track(&View::target_only(*pose), true)?);
+        }
+        last
+    }
+
+    fn carry(&mut self, path: &[Isometry3<f64>]) -> Result<(), FeatureLoss> {
+        for pose in path {
+            self.track(&View::target_only(*pose), false)?;
+        }
+        Ok(())
+    }
+
+    fn render_seconds(&self) -> f64 {
+        self.render_seconds
+    }
+}
