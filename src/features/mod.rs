@@ -36,6 +36,7 @@
 //! are public ([`FeatureDetector::tracked_windows`]) so that a renderer can draw only them.
 
 mod blob;
+pub mod direct;
 pub mod front_end;
 pub mod persp;
 pub mod raster;

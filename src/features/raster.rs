@@ -127,6 +127,40 @@ impl Gray {
         Some(top * (1.0 - fy) + bottom * fy)
     }
 
+    /// The bilinear interpolation at (x, y) of the image and of its central-difference
+    /// gradient ([`Self::gradients`]) together, from one 4 × 4 block of pixels: `(I, ∂I/∂x,
+    /// ∂I/∂y)`, the gradient in grey levels per pixel. Defined where the block lies inside
+    /// the image, 1 ≤ x < width − 2 and 1 ≤ y < height − 2 (`None` elsewhere and for NaN),
+    /// so no edge replication enters it.
+    #[inline]
+    pub fn sample_with_gradient(&self, x: f64, y: f64) -> Option<(f32, f32, f32)> {
+        if !(x >= 1.0 && y >= 1.0) {
+            return None;
+        }
+        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        if x0 + 2 >= self.width || y0 + 2 >= self.height {
+            return None;
+        }
+        let fx = (x - x0 as f64) as f32;
+        let fy = (y - y0 as f64) as f32;
+        let w = self.width;
+        let d = &self.data;
+        let row = |yy: usize| &d[yy * w + x0 - 1..yy * w + x0 + 3];
+        let (r0, r1) = (row(y0), row(y0 + 1));
+        let (above, below) = (row(y0 - 1), row(y0 + 2));
+        let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
+        let top = lerp(r0[1], r0[2], fx);
+        let bottom = lerp(r1[1], r1[2], fx);
+        let value = lerp(top, bottom, fy);
+        let gx_top = lerp(r0[2] - r0[0], r0[3] - r0[1], fx);
+        let gx_bottom = lerp(r1[2] - r1[0], r1[3] - r1[1], fx);
+        let gx = 0.5 * lerp(gx_top, gx_bottom, fy);
+        let gy_left = lerp(r1[1] - above[1], below[1] - r0[1], fy);
+        let gy_right = lerp(r1[2] - above[2], below[2] - r0[2], fy);
+        let gy = 0.5 * lerp(gy_left, gy_right, fx);
+        Some((value, gx, gy))
+    }
+
     /// The image gradient (∂I/∂x, ∂I/∂y) by central differences, (I(x+1) − I(x−1)) / 2,
     /// with edges replicated: grey levels per pixel.
     pub fn gradients(&self) -> (Gray, Gray) {
@@ -255,6 +289,24 @@ mod tests {
                 assert!((gx.at(x, y) - 2.0).abs() < 1e-5);
                 assert!((gy.at(x, y) - 3.0).abs() < 1e-5);
             }
+        }
+    }
+
+    /// The joint sample agrees with sampling the image and its gradient images apart.
+    #[test]
+    fn sample_with_gradient_is_the_bilinear_of_image_and_gradients() {
+        let g = Gray::from_fn(12, 9, |x, y| {
+            (50.0 + 30.0 * (0.7 * x as f64).sin() + 20.0 * (0.45 * y as f64 + 0.3).cos()) as f32
+        });
+        let (gx, gy) = g.gradients();
+        for &(x, y) in &[(1.0, 1.0), (3.3, 2.7), (8.99, 6.5), (5.5, 6.999)] {
+            let (v, dx, dy) = g.sample_with_gradient(x, y).unwrap();
+            assert!((v - g.sample(x, y).unwrap()).abs() < 1e-4);
+            assert!((dx - gx.sample(x, y).unwrap()).abs() < 1e-4, "{x} {y}");
+            assert!((dy - gy.sample(x, y).unwrap()).abs() < 1e-4, "{x} {y}");
+        }
+        for &(x, y) in &[(0.99, 3.0), (10.0, 3.0), (3.0, 7.0), (f64::NAN, 2.0)] {
+            assert!(g.sample_with_gradient(x, y).is_none(), "{x} {y}");
         }
     }
 

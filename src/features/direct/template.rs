@@ -1,0 +1,283 @@
+//! What the direct trackers precompute from the reference image alone: per pyramid level,
+//! the selected template pixels (high gradient, spread over the region), their grey levels
+//! and gradients, their normalised coordinates and ∇T · ∂w/∂x.
+
+use super::sl3::{gradient_times_jacobian, Normalisation, DOF};
+use super::DirectConfig;
+use crate::features::front_end::TrackError;
+use crate::features::raster::{level_of_pixel, pixel_of_level, Gray};
+use crate::na::Point2;
+
+/// Fewest template pixels a level may have (10 unknowns: 8 warp parameters, gain, bias).
+pub const MIN_LEVEL_PIXELS: usize = 64;
+
+/// Cells per side of the grid that spreads the selected pixels over the region.
+const CELLS: usize = 16;
+
+/// The template on one pyramid level, one entry per selected pixel.
+#[derive(Debug, Clone)]
+pub struct LevelTemplate {
+    /// Pyramid level (0: full resolution).
+    pub level: usize,
+    /// Level pixel coordinates of the template pixels.
+    pub px: Vec<f32>,
+    /// See `px`.
+    pub py: Vec<f32>,
+    /// Normalised coordinates (u, v) = K p* (level-0 pixel p*).
+    pub u: Vec<f32>,
+    /// See `u`.
+    pub v: Vec<f32>,
+    /// Template grey levels T(p*).
+    pub t: Vec<f32>,
+    /// ∇T · ∂w/∂x in level pixels (the inverse-compositional Jacobian; half of ESM's).
+    pub gtj: Vec<[f32; DOF]>,
+    /// Level pixels per unit of normalised coordinate, s / 2^level.
+    pub scale: f32,
+    /// Standard deviation of T over the selected pixels (the template's contrast).
+    pub t_std: f64,
+}
+
+impl LevelTemplate {
+    /// Number of template pixels.
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+}
+
+/// The region polygon: its vertices in level-0 reference pixels.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Region {
+    /// Vertices, in order (either orientation).
+    pub vertices: Vec<Point2<f64>>,
+}
+
+impl Region {
+    /// Whether `p` is inside (even–odd rule) and at least `margin` from every edge.
+    pub fn contains(&self, p: &Point2<f64>, margin: f64) -> bool {
+        let vs = &self.vertices;
+        let mut inside = false;
+        for i in 0..vs.len() {
+            let (a, b) = (vs[i], vs[(i + 1) % vs.len()]);
+            if (a.y > p.y) != (b.y > p.y) {
+                let x = a.x + (p.y - a.y) / (b.y - a.y) * (b.x - a.x);
+                if p.x < x {
+                    inside = !inside;
+                }
+            }
+            if segment_distance(p, &a, &b) < margin {
+                return false;
+            }
+        }
+        inside
+    }
+
+    /// The bounding box (min, max).
+    pub fn bounds(&self) -> (Point2<f64>, Point2<f64>) {
+        let mut lo = Point2::new(f64::INFINITY, f64::INFINITY);
+        let mut hi = Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for v in &self.vertices {
+            lo = Point2::new(lo.x.min(v.x), lo.y.min(v.y));
+            hi = Point2::new(hi.x.max(v.x), hi.y.max(v.y));
+        }
+        (lo, hi)
+    }
+
+    /// The polygon's area (shoelace), px².
+    pub fn area(&self) -> f64 {
+        polygon_area(&self.vertices).abs()
+    }
+}
+
+/// Signed area of a polygon (shoelace), positive counter-clockwise in x-right, y-up axes.
+pub fn polygon_area(vs: &[Point2<f64>]) -> f64 {
+    let mut a = 0.0;
+    for i in 0..vs.len() {
+        let (p, q) = (vs[i], vs[(i + 1) % vs.len()]);
+        a += p.x * q.y - q.x * p.y;
+    }
+    0.5 * a
+}
+
+fn segment_distance(p: &Point2<f64>, a: &Point2<f64>, b: &Point2<f64>) -> f64 {
+    let ab = b - a;
+    let len2 = ab.norm_squared();
+    let t = if len2 > 0.0 {
+        ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (a + ab * t)).norm()
+}
+
+/// The templates of every usable level, finest first, from the reference pyramid. Coarse
+/// levels with fewer than [`MIN_LEVEL_PIXELS`] candidates are left out; level 0 must have
+/// them.
+pub fn build_levels(
+    reference: &Gray,
+    region: &Region,
+    norm: &Normalisation,
+    config: &DirectConfig,
+) -> Result<Vec<LevelTemplate>, TrackError> {
+    let pyramid = reference.pyramid(config.levels);
+    let mut out = Vec::new();
+    for (level, img) in pyramid.iter().enumerate() {
+        let candidates = candidates(img, level, region, config);
+        if candidates.len() < MIN_LEVEL_PIXELS {
+            if level == 0 {
+                return Err(TrackError::Reference {
+                    reason: format!(
+                        "{} pixels inside the region have a gradient of at least {} grey \
+                         levels per pixel, need {MIN_LEVEL_PIXELS}",
+                        candidates.len(),
+                        config.min_gradient
+                    ),
+                });
+            }
+            break;
+        }
+        let chosen = spread(candidates, img, level, region, config.max_pixels);
+        out.push(level_template(img, level, &chosen, norm));
+    }
+    Ok(out)
+}
+
+/// A template pixel candidate: level pixel and squared gradient magnitude.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    x: usize,
+    y: usize,
+    score: f32,
+    gx: f32,
+    gy: f32,
+}
+
+/// Pixels of a level inside the region (by `margin_px` level pixels, and one pixel inside
+/// the image for the central differences) whose gradient reaches `min_gradient`.
+fn candidates(img: &Gray, level: usize, region: &Region, config: &DirectConfig) -> Vec<Candidate> {
+    let (gx, gy) = img.gradients();
+    let scale = (1u64 << level) as f64;
+    let margin = config.margin_px * scale;
+    let min2 = (config.min_gradient * config.min_gradient) as f32;
+    let (lo, hi) = region.bounds();
+    let (w, h) = (img.width(), img.height());
+    let x_range = level_range(lo.x, hi.x, level, w);
+    let y_range = level_range(lo.y, hi.y, level, h);
+    let mut out = Vec::new();
+    for y in y_range.0..y_range.1 {
+        for x in x_range.0..x_range.1 {
+            let (dx, dy) = (gx.at(x, y), gy.at(x, y));
+            let score = dx * dx + dy * dy;
+            if score < min2 || !score.is_finite() {
+                continue;
+            }
+            let p0 = Point2::new(
+                pixel_of_level(x as f64, level),
+                pixel_of_level(y as f64, level),
+            );
+            if region.contains(&p0, margin) {
+                out.push(Candidate {
+                    x,
+                    y,
+                    score,
+                    gx: dx,
+                    gy: dy,
+                });
+            }
+        }
+    }
+    out
+}
+
+/// The level pixel range [a, b) covering level-0 coordinates [lo, hi], within 1 of the
+/// image's edges.
+fn level_range(lo: f64, hi: f64, level: usize, n: usize) -> (usize, usize) {
+    let a = level_of_pixel(lo, level).floor().max(1.0) as usize;
+    let b = (level_of_pixel(hi, level).ceil() + 1.0)
+        .min(n as f64 - 1.0)
+        .max(0.0) as usize;
+    (a.min(b), b)
+}
+
+/// At most `max` candidates, highest gradient first, no grid cell taking more than twice
+/// its share, so that the template covers the whole region (the perspective parameters
+/// need its extent).
+fn spread(
+    mut cands: Vec<Candidate>,
+    img: &Gray,
+    level: usize,
+    region: &Region,
+    max: usize,
+) -> Vec<Candidate> {
+    if cands.len() <= max {
+        return cands;
+    }
+    let (lo, hi) = region.bounds();
+    let (x0, x1) = level_range(lo.x, hi.x, level, img.width());
+    let (y0, y1) = level_range(lo.y, hi.y, level, img.height());
+    let cell_w = ((x1 - x0) as f64 / CELLS as f64).max(1.0);
+    let cell_h = ((y1 - y0) as f64 / CELLS as f64).max(1.0);
+    let cell_of = |c: &Candidate| {
+        let i = (((c.x - x0) as f64 / cell_w) as usize).min(CELLS - 1);
+        let j = (((c.y - y0) as f64 / cell_h) as usize).min(CELLS - 1);
+        j * CELLS + i
+    };
+    let mut occupied = vec![false; CELLS * CELLS];
+    cands.iter().for_each(|c| occupied[cell_of(c)] = true);
+    let cells = occupied.iter().filter(|o| **o).count().max(1);
+    let cap = (2 * max).div_ceil(cells);
+    cands.sort_by(|a, b| b.score.total_cmp(&a.score));
+    let mut count = vec![0usize; CELLS * CELLS];
+    let mut out = Vec::with_capacity(max);
+    for c in cands {
+        let k = cell_of(&c);
+        if count[k] < cap {
+            count[k] += 1;
+            out.push(c);
+            if out.len() == max {
+                break;
+            }
+        }
+    }
+    out
+}
+
+fn level_template(
+    img: &Gray,
+    level: usize,
+    chosen: &[Candidate],
+    norm: &Normalisation,
+) -> LevelTemplate {
+    let scale = (norm.half_size / (1u64 << level) as f64) as f32;
+    let n = chosen.len();
+    let mut t = LevelTemplate {
+        level,
+        px: Vec::with_capacity(n),
+        py: Vec::with_capacity(n),
+        u: Vec::with_capacity(n),
+        v: Vec::with_capacity(n),
+        t: Vec::with_capacity(n),
+        gtj: Vec::with_capacity(n),
+        scale,
+        t_std: 0.0,
+    };
+    for c in chosen {
+        let p0 = Point2::new(
+            pixel_of_level(c.x as f64, level),
+            pixel_of_level(c.y as f64, level),
+        );
+        let (u, v) = norm.normalise(&p0);
+        let (u, v) = (u as f32, v as f32);
+        t.px.push(c.x as f32);
+        t.py.push(c.y as f32);
+        t.u.push(u);
+        t.v.push(v);
+        t.t.push(img.at(c.x, c.y));
+        let mut j = gradient_times_jacobian(c.gx, c.gy, u, v);
+        j.iter_mut().for_each(|e| *e *= scale);
+        t.gtj.push(j);
+    }
+    let mean = t.t.iter().map(|&v| v as f64).sum::<f64>() / n.max(1) as f64;
+    let var = t.t.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / n.max(1) as f64;
+    t.t_std = var.sqrt();
+    t
+}
