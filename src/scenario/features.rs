@@ -3,6 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::features::direct::DirectConfig;
+
 /// A front end: what turns each camera image into a measurement.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -51,6 +53,9 @@ pub struct FeaturesConfig {
     /// Points per side of the plane grid the projected picture source reports
     /// (`--projected`), [across, down]. Default [16, 12].
     pub grid: [usize; 2],
+    /// `[features.direct]`: the settings of "esm" and "inverse-compositional"
+    /// ([`DirectConfig`]; its defaults need no tuning).
+    pub direct: DirectConfig,
 }
 
 impl Default for FeaturesConfig {
@@ -61,6 +66,7 @@ impl Default for FeaturesConfig {
             min_area_fraction: 0.02,
             ransac_threshold_px: 1.5,
             grid: [16, 12],
+            direct: DirectConfig::default(),
         }
     }
 }

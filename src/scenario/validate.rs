@@ -134,6 +134,11 @@ impl Scenario {
             );
         }
         c.positive("features.ransac_threshold_px", f.ransac_threshold_px);
+        if let Err(crate::features::direct::DirectError::Config { key, value, rule }) =
+            f.direct.validate()
+        {
+            c.add(format!("features.direct.{key}"), value, rule);
+        }
         if f.grid.iter().any(|&n| n < 2) || f.grid[0] * f.grid[1] < f.min_points {
             c.add(
                 "features.grid",

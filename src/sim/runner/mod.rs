@@ -8,6 +8,7 @@
 //! not start (bad scenario, options, robot, renderer, output folder).
 
 mod build;
+mod front_ends;
 mod output;
 mod outside;
 mod reach;
