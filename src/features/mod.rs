@@ -38,6 +38,7 @@
 mod blob;
 pub mod front_end;
 pub mod persp;
+pub mod points;
 pub mod raster;
 pub mod size;
 

@@ -1,0 +1,187 @@
+//! Plane geometry the point tracker needs: a homography applied to a pixel and its local
+//! Jacobian, the reference region (a polygon) and the convex hull of the inliers.
+//!
+//! Pure math on pixels (pixel (0, 0) the centre of the top-left pixel).
+
+use crate::na::{Matrix2, Matrix3, Point2, Vector3};
+
+/// π(G p̃): the pixel `p` mapped through `g`, or `None` when it maps to (or behind) the
+/// line at infinity (|w| ≤ 1e-12 or non-finite).
+pub fn transfer(g: &Matrix3<f64>, p: &Point2<f64>) -> Option<Point2<f64>> {
+    let x = g * Vector3::new(p.x, p.y, 1.0);
+    let q = Point2::new(x.x / x.z, x.y / x.z);
+    (x.z.abs() > 1e-12 && q.x.is_finite() && q.y.is_finite()).then_some(q)
+}
+
+/// The local Jacobian ∂π(G p̃)/∂p at `p`: with x = G p̃ and (u, v) = (x₁, x₂)/x₃,
+/// ∂u/∂p_j = (G₀ⱼ − u G₂ⱼ)/x₃ and ∂v/∂p_j = (G₁ⱼ − v G₂ⱼ)/x₃ (j = 0, 1).
+/// The affine model p + J d of G near p is what the patch tracker warps the reference
+/// window with.
+pub fn local_jacobian(g: &Matrix3<f64>, p: &Point2<f64>) -> Option<Matrix2<f64>> {
+    let x = g * Vector3::new(p.x, p.y, 1.0);
+    if x.z.abs() <= 1e-12 {
+        return None;
+    }
+    let (u, v) = (x.x / x.z, x.y / x.z);
+    let j = Matrix2::new(
+        (g[(0, 0)] - u * g[(2, 0)]) / x.z,
+        (g[(0, 1)] - u * g[(2, 1)]) / x.z,
+        (g[(1, 0)] - v * g[(2, 0)]) / x.z,
+        (g[(1, 1)] - v * g[(2, 1)]) / x.z,
+    );
+    j.iter().all(|e| e.is_finite()).then_some(j)
+}
+
+/// A simple polygon of pixels (the picture's outline in the reference image).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Region {
+    vertices: Vec<Point2<f64>>,
+}
+
+impl Region {
+    /// The polygon through `vertices` in order (either orientation); `None` with fewer
+    /// than three vertices, a non-finite one, or no area.
+    pub fn new(vertices: &[Point2<f64>]) -> Option<Self> {
+        let ok = vertices.len() >= 3 && vertices.iter().all(|p| p.x.is_finite() && p.y.is_finite());
+        let region = Self {
+            vertices: vertices.to_vec(),
+        };
+        (ok && region.area() > 0.0).then_some(region)
+    }
+
+    /// The area by the shoelace formula, ½ |Σ (x_i y_{i+1} − x_{i+1} y_i)|.
+    pub fn area(&self) -> f64 {
+        polygon_area(&self.vertices)
+    }
+
+    /// Whether `p` lies inside (even–odd rule) at least `margin` pixels from every edge.
+    pub fn contains(&self, p: &Point2<f64>, margin: f64) -> bool {
+        let n = self.vertices.len();
+        let mut inside = false;
+        for i in 0..n {
+            let (a, b) = (self.vertices[i], self.vertices[(i + 1) % n]);
+            if (a.y > p.y) != (b.y > p.y) {
+                let x = a.x + (p.y - a.y) / (b.y - a.y) * (b.x - a.x);
+                if p.x < x {
+                    inside = !inside;
+                }
+            }
+            if segment_distance(p, &a, &b) < margin {
+                return false;
+            }
+        }
+        inside
+    }
+}
+
+/// Distance from `p` to the segment [a, b].
+fn segment_distance(p: &Point2<f64>, a: &Point2<f64>, b: &Point2<f64>) -> f64 {
+    let ab = b - a;
+    let len2 = ab.norm_squared();
+    let t = if len2 > 0.0 {
+        ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (a + ab * t)).norm()
+}
+
+/// Shoelace area of a polygon (absolute value).
+fn polygon_area(v: &[Point2<f64>]) -> f64 {
+    let n = v.len();
+    let twice: f64 = (0..n)
+        .map(|i| {
+            let (a, b) = (v[i], v[(i + 1) % n]);
+            a.x * b.y - b.x * a.y
+        })
+        .sum();
+    0.5 * twice.abs()
+}
+
+/// The area of the convex hull of `points` (Andrew's monotone chain), px²; 0 for fewer than
+/// three points or collinear ones.
+pub fn hull_area(points: &[Point2<f64>]) -> f64 {
+    let mut p: Vec<Point2<f64>> = points.to_vec();
+    if p.len() < 3 {
+        return 0.0;
+    }
+    p.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    let cross = |o: &Point2<f64>, a: &Point2<f64>, b: &Point2<f64>| {
+        (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x)
+    };
+    let mut hull: Vec<Point2<f64>> = Vec::with_capacity(2 * p.len());
+    for pass in 0..2 {
+        let start = hull.len();
+        for q in &p {
+            while hull.len() >= start + 2
+                && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], q) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(*q);
+        }
+        hull.pop();
+        if pass == 0 {
+            p.reverse();
+        }
+    }
+    polygon_area(&hull)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let g = Matrix3::new(1.1, 0.05, 12.0, -0.03, 0.95, -7.0, 2e-4, -1e-4, 1.0);
+        let p = Point2::new(200.0, 150.0);
+        let j = local_jacobian(&g, &p).unwrap();
+        let h = 1e-4;
+        for c in 0..2 {
+            let mut a = p;
+            let mut b = p;
+            a[c] += h;
+            b[c] -= h;
+            let d = (transfer(&g, &a).unwrap() - transfer(&g, &b).unwrap()) / (2.0 * h);
+            assert!((d.x - j[(0, c)]).abs() < 1e-7 && (d.y - j[(1, c)]).abs() < 1e-7);
+        }
+        let at_infinity = Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0);
+        assert!(transfer(&at_infinity, &p).is_none());
+        assert!(local_jacobian(&at_infinity, &p).is_none());
+    }
+
+    #[test]
+    fn region_contains_with_margin() {
+        let sq = [
+            Point2::new(0.0, 0.0),
+            Point2::new(10.0, 0.0),
+            Point2::new(10.0, 10.0),
+            Point2::new(0.0, 10.0),
+        ];
+        let r = Region::new(&sq).unwrap();
+        assert!((r.area() - 100.0).abs() < 1e-12);
+        assert!(r.contains(&Point2::new(5.0, 5.0), 4.9));
+        assert!(!r.contains(&Point2::new(5.0, 5.0), 5.1));
+        assert!(!r.contains(&Point2::new(11.0, 5.0), 0.0));
+        assert!(Region::new(&sq[..2]).is_none());
+        assert!(Region::new(&[sq[0], sq[1], Point2::new(20.0, 0.0)]).is_none());
+    }
+
+    #[test]
+    fn hull_area_ignores_interior_points() {
+        let mut pts = vec![
+            Point2::new(0.0, 0.0),
+            Point2::new(4.0, 0.0),
+            Point2::new(4.0, 3.0),
+            Point2::new(0.0, 3.0),
+        ];
+        pts.extend((1..4).map(|i| Point2::new(i as f64, 1.5)));
+        assert!((hull_area(&pts) - 12.0).abs() < 1e-12);
+        assert_eq!(hull_area(&pts[..2]), 0.0);
+        let line: Vec<_> = (0..5)
+            .map(|i| Point2::new(i as f64, 2.0 * i as f64))
+            .collect();
+        assert_eq!(hull_area(&line), 0.0);
+    }
+}
