@@ -39,6 +39,7 @@ mod blob;
 pub mod direct;
 pub mod front_end;
 pub mod persp;
+pub mod points;
 pub mod raster;
 pub mod size;
 
