@@ -40,11 +40,11 @@ fn picture(min_points: usize) -> PictureSetup {
         grid_world,
         config: PictureConfig {
             ransac: RansacOptions {
-                threshold_px: 1.5,
+                threshold_px: 1.0,
                 ..Default::default()
             },
             min_points,
-            min_area_px: 0.02 * 640.0 * 480.0,
+            min_area_px: 0.05 * 640.0 * 480.0,
         },
     }
 }
@@ -160,5 +160,5 @@ fn a_start_that_sees_too_little_is_refused_with_the_count_and_area() {
     let err = run_free_flying(&cfg).unwrap_err().to_string();
     assert!(err.contains("initial"), "{err}");
     assert!(err.contains("points tracked"), "{err}");
-    assert!(err.contains("need at least 12 spanning 6144 px²"), "{err}");
+    assert!(err.contains("need at least 12 spanning 15360 px²"), "{err}");
 }

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::features::direct::DirectConfig;
+use crate::features::points::PointsConfig;
 
 /// A front end: what turns each camera image into a measurement.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -45,10 +46,10 @@ pub struct FeaturesConfig {
     /// Fewest inliers an image of a picture may have (at least 4). Default 12.
     pub min_points: usize,
     /// Least fraction of the image the inliers' convex hull must span, in [0, 1).
-    /// Default 0.02 (6 144 px² of a 640×480 image).
+    /// Default 0.05 (15 360 px² of a 640×480 image).
     pub min_area_fraction: f64,
-    /// RANSAC inlier threshold on the transfer error when G is estimated from
-    /// correspondences, pixels. Default 1.5.
+    /// RANSAC inlier threshold on the transfer error when the pipeline estimates G from
+    /// correspondences (the projected source; through a lens), pixels. Default 1.0.
     pub ransac_threshold_px: f64,
     /// Points per side of the plane grid the projected picture source reports
     /// (`--projected`), [across, down]. Default [16, 12].
@@ -56,6 +57,10 @@ pub struct FeaturesConfig {
     /// `[features.direct]`: the settings of "esm" and "inverse-compositional"
     /// ([`DirectConfig`]; its defaults need no tuning).
     pub direct: DirectConfig,
+    /// `[features.points]`: the settings of "points" ([`PointsConfig`]); its `min_points`
+    /// and `min_area_fraction` are taken from this section's, so that every front end
+    /// needs the same.
+    pub points: PointsConfig,
 }
 
 impl Default for FeaturesConfig {
@@ -63,15 +68,25 @@ impl Default for FeaturesConfig {
         Self {
             front_end: None,
             min_points: 12,
-            min_area_fraction: 0.02,
-            ransac_threshold_px: 1.5,
+            min_area_fraction: 0.05,
+            ransac_threshold_px: 1.0,
             grid: [16, 12],
             direct: DirectConfig::default(),
+            points: PointsConfig::default(),
         }
     }
 }
 
 impl FeaturesConfig {
+    /// The point tracker's settings, with this section's minimum count and area.
+    pub fn points_config(&self) -> PointsConfig {
+        PointsConfig {
+            min_points: self.min_points,
+            min_area_fraction: self.min_area_fraction,
+            ..self.points.clone()
+        }
+    }
+
     /// The front end used on a target that is (`picture`) or is not a picture: the
     /// configured one, or the pattern's default. A front end that cannot run on the
     /// pattern is an error naming both.

@@ -139,6 +139,9 @@ impl Scenario {
         {
             c.add(format!("features.direct.{key}"), value, rule);
         }
+        if let Err(e) = f.points_config().validate() {
+            c.add(format!("features.points.{}", e.key), e.value, e.reason);
+        }
         if f.grid.iter().any(|&n| n < 2) || f.grid[0] * f.grid[1] < f.min_points {
             c.add(
                 "features.grid",

@@ -3,6 +3,7 @@
 
 use crate::features::direct::{DirectError, DirectTracker, Method};
 use crate::features::front_end::{FrontEnd, TrackError};
+use crate::features::points::{PointTracker, PointsError};
 use crate::scenario::{FeaturesConfig, FrontEndKind};
 use crate::sim::FrontEndFactory;
 
@@ -10,6 +11,16 @@ use crate::sim::FrontEndFactory;
 fn direct_error(e: DirectError) -> TrackError {
     match e {
         DirectError::Reference(t) => t,
+        other => TrackError::Reference {
+            reason: other.to_string(),
+        },
+    }
+}
+
+/// The point tracker's construction error as the front end's [`TrackError`].
+fn points_error(e: PointsError) -> TrackError {
+    match e {
+        PointsError::Track(t) => t,
         other => TrackError::Reference {
             reason: other.to_string(),
         },
@@ -30,6 +41,13 @@ pub(super) fn factory_of(kind: FrontEndKind, features: &FeaturesConfig) -> Optio
         FrontEndKind::Dots => None,
         FrontEndKind::Esm => Some(direct(Method::Esm)),
         FrontEndKind::InverseCompositional => Some(direct(Method::InverseCompositional)),
-        FrontEndKind::Points => None,
+        FrontEndKind::Points => {
+            let config = features.points_config();
+            Some(Box::new(move |grey, region| {
+                PointTracker::new(grey, region, config.clone())
+                    .map(|t| Box::new(t) as Box<dyn FrontEnd>)
+                    .map_err(points_error)
+            }))
+        }
     }
 }
