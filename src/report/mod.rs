@@ -228,6 +228,7 @@ pub(crate) mod test_support {
                     reconstruction_error_mm: (0..4).map(|i| 2.0 * d + i as f64).collect(),
                     camera_in_reference_estimate: [0.01 * d, 0.0, -0.02],
                     camera_in_reference: [0.01 * d, 0.0, -0.02 + 1e-4],
+                    tracking: None,
                 }
             })
             .collect()
