@@ -5,11 +5,11 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
+use homography_servo::control::Observation;
 use homography_servo::na::Point2;
 use homography_servo::outcome::{Stage, StopReason};
 use homography_servo::report::read_telemetry_csv;
 use homography_servo::scenario::Scenario;
-use homography_servo::control::Observation;
 use homography_servo::sim::arm::{run_arm, FeatureLoss, FeatureSource, View};
 use homography_servo::sim::runner::{arm_loop_config, load_arm};
 use homography_servo::sim::NoObserver;

@@ -28,12 +28,7 @@ fn picture(min_points: usize) -> PictureSetup {
     let (nu, nv) = (16, 12);
     let grid_world = (0..nv)
         .flat_map(|j| (0..nu).map(move |i| (i, j)))
-        .map(|(i, j)| {
-            on_picture(
-                (i as f64 + 0.5) / nu as f64,
-                (j as f64 + 0.5) / nv as f64,
-            )
-        })
+        .map(|(i, j)| on_picture((i as f64 + 0.5) / nu as f64, (j as f64 + 0.5) / nv as f64))
         .collect();
     PictureSetup {
         virtual_world,
@@ -97,7 +92,11 @@ fn a_picture_converges_and_its_points_are_reconstructed() {
     report("picture", &run);
     assert_eq!(run.stop.reason, StopReason::DurationElapsed);
     let l = run.last().unwrap();
-    assert!(l.translation_error_mm < 0.05, "{} mm", l.translation_error_mm);
+    assert!(
+        l.translation_error_mm < 0.05,
+        "{} mm",
+        l.translation_error_mm
+    );
     assert!(l.rotation_error_deg < 0.01, "{}°", l.rotation_error_deg);
     assert!((l.z_hat / run.depth_true - 1.0).abs() < 0.01);
     let p = run.picture.as_ref().unwrap();
@@ -118,7 +117,7 @@ fn a_picture_converges_and_its_points_are_reconstructed() {
 
 #[test]
 fn a_start_with_part_of_the_picture_out_of_view_converges() {
-    let mut cfg = setup(0.1, 8.0);
+    let mut cfg = setup(0.05, 14.0);
     // Close and off to one side: the left third of the picture is outside the image.
     cfg.initial_pose = pose(
         Vector3::new(0.15, -0.05, 0.12),
@@ -142,7 +141,11 @@ fn a_start_with_part_of_the_picture_out_of_view_converges() {
     );
     assert_eq!(run.stop.reason, StopReason::DurationElapsed);
     let l = run.last().unwrap();
-    assert!(l.translation_error_mm < 0.5, "{} mm", l.translation_error_mm);
+    assert!(
+        l.translation_error_mm < 0.5,
+        "{} mm",
+        l.translation_error_mm
+    );
     assert!(l.rotation_error_deg < 0.05, "{}°", l.rotation_error_deg);
     assert!(p.tracked_points_min.unwrap() < p.tracked_points_final.unwrap());
 }

@@ -4,10 +4,10 @@
 
 use std::path::PathBuf;
 
+use homography_servo::control::Observation;
 use homography_servo::na::Point2;
 use homography_servo::outcome::StopReason;
 use homography_servo::scenario::Scenario;
-use homography_servo::control::Observation;
 use homography_servo::sim::arm::{run_arm, FeatureLoss, FeatureSource, ProjectedFeatures, View};
 use homography_servo::sim::runner::{
     check_scenario, run_scenario, FeatureMode, RunError, RunOptions, RunOutput,

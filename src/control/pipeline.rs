@@ -18,12 +18,11 @@ use super::signals::{p_e, DesiredSignals, ErrorSignals};
 use super::trajectory::DesiredTrajectory;
 use super::ControlError;
 use crate::camera::Intrinsics;
-use crate::geometry::{log_so3, Twist};
 use crate::features::front_end::{hull_area, Measurement, Quality, TrackError};
+use crate::geometry::{log_so3, Twist};
 use crate::homography::{
     estimate_projective, measure, measure_projective, EstimateOptions, HomographyError,
-    HomographyMeasurement, NormalTracker, NormalTrackerConfig, ProjectiveHomography,
-    RansacOptions,
+    HomographyMeasurement, NormalTracker, NormalTrackerConfig, ProjectiveHomography, RansacOptions,
 };
 use crate::na::{Matrix3, Point2, Rotation3, Vector3};
 
@@ -309,12 +308,10 @@ impl VisualServo {
                 expected: "dots",
                 given: "a picture measurement",
             }),
-            (FeatureKind::Virtual(_), Observation::Dots(_)) => {
-                Err(ServoError::WrongObservation {
-                    expected: "a picture",
-                    given: "dot pixels",
-                })
-            }
+            (FeatureKind::Virtual(_), Observation::Dots(_)) => Err(ServoError::WrongObservation {
+                expected: "a picture",
+                given: "dot pixels",
+            }),
         }
     }
 
@@ -332,7 +329,9 @@ impl VisualServo {
             .iter()
             .map(|p| transfer(&projective.g, p))
             .collect::<Option<Vec<_>>>()
-            .ok_or_else(|| HomographyError::Degenerate("a virtual point maps to infinity".into()))?;
+            .ok_or_else(|| {
+                HomographyError::Degenerate("a virtual point maps to infinity".into())
+            })?;
         let measurement = measure_projective(
             projective,
             &self.reference_pixels,
@@ -497,7 +496,11 @@ impl VisualServo {
             }
             (FeatureKind::Dots, Observation::Dots(_)) => Ok(None),
             _ => Err(ServoError::WrongObservation {
-                expected: if self.is_picture() { "a picture" } else { "dots" },
+                expected: if self.is_picture() {
+                    "a picture"
+                } else {
+                    "dots"
+                },
                 given: "the other kind of observation",
             }),
         }
@@ -747,7 +750,9 @@ fn given_projective(
     let mut sum = 0.0;
     for (r, c) in m.reference.iter().zip(&m.current) {
         let q = transfer(g, r).ok_or_else(|| {
-            HomographyError::Degenerate("the front end's homography maps a point to infinity".into())
+            HomographyError::Degenerate(
+                "the front end's homography maps a point to infinity".into(),
+            )
         })?;
         sum += (q - c).norm_squared();
     }
@@ -786,7 +791,12 @@ mod tests {
         let on_plane = |x: f64, y: f64| Point3::new(x, y, 0.5);
         let grid = (0..15)
             .flat_map(|i| (0..11).map(move |j| (i, j)))
-            .map(|(i, j)| on_plane(-0.1 + 0.2 * i as f64 / 14.0, -0.075 + 0.15 * j as f64 / 10.0))
+            .map(|(i, j)| {
+                on_plane(
+                    -0.1 + 0.2 * i as f64 / 14.0,
+                    -0.075 + 0.15 * j as f64 / 10.0,
+                )
+            })
             .collect();
         Scene {
             a: Intrinsics::centered(800.0, 640, 480),
@@ -861,15 +871,28 @@ mod tests {
         assert!(m.reference.len() < s.grid.len() && m.reference.len() > 30);
         let mut servo = servo(&s);
         let out = servo
-            .step_observed(0.0, &Observation::Picture(m), &RealisedMotion::default(), 0.01)
+            .step_observed(
+                0.0,
+                &Observation::Picture(m),
+                &RealisedMotion::default(),
+                0.01,
+            )
             .unwrap();
         let p1 = s.a.project_world(&s.current, &s.centre).unwrap();
         let z_star = s.reference.inverse_transform_point(&s.centre).z;
         let z = s.current.inverse_transform_point(&s.centre).z;
-        assert!((out.features[0] - p1).norm() < 1e-8, "{:?} vs {p1:?}", out.features[0]);
+        assert!(
+            (out.features[0] - p1).norm() < 1e-8,
+            "{:?} vs {p1:?}",
+            out.features[0]
+        );
         assert!((out.errors.alpha1 - z_star / z).abs() < 1e-10);
         // Every virtual point (the corners too, out of the image or not) is the truth.
-        for (px, p) in out.features.iter().zip(std::iter::once(&s.centre).chain(&s.corners)) {
+        for (px, p) in out
+            .features
+            .iter()
+            .zip(std::iter::once(&s.centre).chain(&s.corners))
+        {
             let truth = s.a.project(&s.current.inverse_transform_point(p)).unwrap();
             assert!((px - truth).norm() < 1e-7);
         }
@@ -908,7 +931,12 @@ mod tests {
         m.quality.inliers = m.reference.len();
         let mut servo = servo(&s);
         let out = servo
-            .step_observed(0.0, &Observation::Picture(m), &RealisedMotion::default(), 0.01)
+            .step_observed(
+                0.0,
+                &Observation::Picture(m),
+                &RealisedMotion::default(),
+                0.01,
+            )
             .unwrap();
         let p1 = s.a.project_world(&s.current, &s.centre).unwrap();
         assert!((out.features[0] - p1).norm() < 1e-8);
@@ -924,10 +952,18 @@ mod tests {
         few.reference.truncate(8);
         few.current.truncate(8);
         let err = servo
-            .step_observed(0.0, &Observation::Picture(few), &RealisedMotion::default(), 0.01)
+            .step_observed(
+                0.0,
+                &Observation::Picture(few),
+                &RealisedMotion::default(),
+                0.01,
+            )
             .unwrap_err();
         assert!(
-            matches!(err, ServoError::Tracking(TrackError::TooFewPoints { points: 8, .. })),
+            matches!(
+                err,
+                ServoError::Tracking(TrackError::TooFewPoints { points: 8, .. })
+            ),
             "{err}"
         );
         // Enough points but all within a few pixels of one another.
@@ -945,7 +981,12 @@ mod tests {
             *pc = Point2::new(c.x + d.x, c.y + d.y);
         }
         let err = servo
-            .step_observed(0.0, &Observation::Picture(bunched), &RealisedMotion::default(), 0.01)
+            .step_observed(
+                0.0,
+                &Observation::Picture(bunched),
+                &RealisedMotion::default(),
+                0.01,
+            )
             .unwrap_err();
         let msg = err.to_string();
         assert!(msg.contains("need at least 12 spanning 2000 px²"), "{msg}");

@@ -174,7 +174,9 @@ mod tests {
 
     #[test]
     fn hull_area_of_degenerate_sets_is_zero() {
-        let line: Vec<_> = (0..5).map(|i| Point2::new(i as f64, 2.0 * i as f64)).collect();
+        let line: Vec<_> = (0..5)
+            .map(|i| Point2::new(i as f64, 2.0 * i as f64))
+            .collect();
         assert_eq!(hull_area(&line), 0.0);
         assert_eq!(hull_area(&line[..2]), 0.0);
         let bad = [

@@ -124,7 +124,10 @@ mod tests {
             ..f.clone()
         };
         assert_eq!(esm.front_end_for(true), Ok(FrontEndKind::Esm));
-        assert!(esm.front_end_for(false).unwrap_err().contains("esm front end"));
+        assert!(esm
+            .front_end_for(false)
+            .unwrap_err()
+            .contains("esm front end"));
         let dots = FeaturesConfig {
             front_end: Some(FrontEndKind::Dots),
             ..f

@@ -13,9 +13,7 @@ use crate::robot::{Arm, JointCommand, MappingConfig, TwistMapper, VisualInstance
 
 use super::core::{LoopCore, Timing, Truth};
 use super::outcome::{FrameEvent, RunObserver, RunOutcome};
-use super::source::{
-    prepare_servo, CameraModel, Dropout, PictureSetup, ServoSetup, Undistorted,
-};
+use super::source::{prepare_servo, CameraModel, Dropout, PictureSetup, ServoSetup, Undistorted};
 pub use super::source::{FeatureLoss, FeatureSource, ProjectedFeatures, View};
 use super::{DesiredMotion, SimError};
 

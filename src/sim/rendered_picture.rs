@@ -125,9 +125,7 @@ impl RenderedPicture {
             });
         };
         let measured = front_end.track(&grey, None);
-        measured
-            .map(Observation::Picture)
-            .map_err(|e| self.lost(e))
+        measured.map(Observation::Picture).map_err(|e| self.lost(e))
     }
 }
 

@@ -360,11 +360,7 @@ impl Dropout {
     }
 
     /// The observation, or a dropped frame.
-    pub fn apply<T>(
-        &mut self,
-        t: f64,
-        observed: Result<T, FeatureLoss>,
-    ) -> Result<T, FeatureLoss> {
+    pub fn apply<T>(&mut self, t: f64, observed: Result<T, FeatureLoss>) -> Result<T, FeatureLoss> {
         if self.probability <= 0.0 {
             return observed;
         }
@@ -543,7 +539,11 @@ impl<'a> ServoSetup<'a> {
                         which: "reference".into(),
                         loss,
                     })?;
-                Ok(VisualServo::for_picture(*self.servo, pixels, picture.config)?)
+                Ok(VisualServo::for_picture(
+                    *self.servo,
+                    pixels,
+                    picture.config,
+                )?)
             }
             (None, Observation::Picture(_)) => Err(SimError::InvalidConfig {
                 field: "features.front_end",

@@ -350,13 +350,13 @@ fn run_on_arm(
             .collect(),
         names: arm.joint_names().to_vec(),
     };
-    outputs.start_telemetry(
-        &joints.names,
-        cfg.points_world.len(),
-        cfg.picture.is_some(),
-    )?;
+    outputs.start_telemetry(&joints.names, cfg.points_world.len(), cfg.picture.is_some())?;
     watch.telemetry = outputs.telemetry.take();
     let intr = intrinsics_of(s);
+    if let Some(picture) = cfg.picture.clone() {
+        return run_picture_on_arm(s, opts, target, &mut arm, &cfg, &picture, watch)
+            .map(|(outcome, rf, adapter)| (outcome, rf, adapter, joints));
+    }
     match opts.features {
         FeatureMode::Projected => {
             let mut src = ProjectedFeatures::new(
@@ -382,4 +382,49 @@ fn run_on_arm(
             Ok((outcome, Some(src.inner), Some(adapter), joints))
         }
     }
+}
+
+/// A picture target on the arm: the projected grid, or the render tracked by the
+/// configured front end.
+fn run_picture_on_arm(
+    s: &Scenario,
+    opts: &RunOptions,
+    target: &Target,
+    arm: &mut crate::robot::Arm,
+    cfg: &crate::sim::arm::ArmLoopConfig,
+    picture: &crate::sim::PictureSetup,
+    watch: &mut RunWatch<'_>,
+) -> Result<(RunOutcome, Option<RenderedFeatures>, Option<String>), RunError> {
+    let intr = intrinsics_of(s);
+    if opts.features == FeatureMode::Projected {
+        let mut src = crate::sim::ProjectedPicture::new(
+            intr,
+            picture.grid_world.clone(),
+            s.camera.pixel_noise_px,
+            s.sim.seed,
+        )
+        .with_distortion(s.camera.distortion);
+        return Ok((run_arm(arm, &mut src, cfg, watch)?, None, None));
+    }
+    let kind = s.features.front_end_for(true).map_err(RunError::Options)?;
+    let factory = front_ends::factory_of(kind, &s.features).ok_or_else(|| {
+        RunError::Options(format!(
+            "the {} front end does not track pictures",
+            kind.name()
+        ))
+    })?;
+    let degradation = Degradation::new(s.camera.blur_px, s.camera.image_noise, s.sim.seed);
+    let inner = RenderedFeatures::new(target.clone(), intr, s.camera.samples)?;
+    let mut src = crate::sim::RenderedPicture::new(
+        inner,
+        intr,
+        picture.virtual_world[1..].to_vec(),
+        kind.name(),
+        factory,
+    )
+    .with_distortion(s.camera.distortion)?
+    .with_degradation(degradation);
+    let adapter = src.inner.adapter_info();
+    let outcome = run_arm(arm, &mut src, cfg, watch)?;
+    Ok((outcome, Some(src.inner), Some(adapter)))
 }

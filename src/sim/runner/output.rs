@@ -10,9 +10,8 @@ use crate::na::Isometry3;
 use crate::outcome::{Stage, Stop, StopReason};
 use crate::pattern::Target;
 use crate::report::{
-    PictureCounts,
-    save_png_atomic, write_standard_plots, OutDir, PlotInputs, PlotOptions, ReportError, Summary,
-    SummaryInputs, TelemetryRow, TelemetryWriter,
+    save_png_atomic, write_standard_plots, OutDir, PictureCounts, PlotInputs, PlotOptions,
+    ReportError, Summary, SummaryInputs, TelemetryRow, TelemetryWriter,
 };
 use crate::scenario::Scenario;
 use crate::sim::{FrameEvent, RunObserver, RunOutcome, View};
