@@ -468,6 +468,7 @@ fn example_documents_every_field() {
             let l = l.trim_start_matches(|c: char| c == '#' || c.is_whitespace());
             l.starts_with(&format!("{k} ="))
                 || l.starts_with(&format!("[{k}]"))
+                || (l.starts_with('[') && l.ends_with(&format!(".{k}]")))
                 || l.starts_with(&format!("[[desired.{k}]]"))
                 || l.contains(&format!(" {k} = "))
         });
