@@ -224,8 +224,8 @@ fn homography_does_not_drift_over_an_approach() {
     let worst = errors.iter().cloned().fold(0.0, f64::max);
     let med = median(&mut errors.clone());
     eprintln!("transfer error over {n} frames: median {med:.4} px, worst {worst:.4} px, first 20 {first:.4}, last 20 {last:.4}");
-    assert!(med <= 0.1, "median {med} px");
-    assert!(worst <= 0.3, "worst {worst} px");
+    assert!(med <= 0.03, "median {med} px");
+    assert!(worst <= 0.1, "worst {worst} px");
     assert!(
         last <= first + 0.02,
         "drift: first 20 frames {first} px, last 20 {last} px"
@@ -270,7 +270,7 @@ fn part_of_the_picture_leaving_the_image_is_still_tracked() {
         "the set-up should push the right side of the picture out"
     );
     assert!(m.quality.inliers >= 60, "{:?}", m.quality);
-    assert!(err <= 0.2, "transfer error {err} px");
+    assert!(err <= 0.05, "transfer error {err} px");
 }
 
 /// A textured bar (an arm link) across the picture: its points are rejected and the rest
@@ -312,7 +312,7 @@ fn a_band_covering_the_picture_is_rejected() {
     );
     assert_eq!(in_band, 0);
     assert!(m.quality.inliers >= 60, "{:?}", m.quality);
-    assert!(err <= 0.2, "transfer error {err} px");
+    assert!(err <= 0.05, "transfer error {err} px");
 }
 
 /// A reference with a few corners only is refused with the count found and needed.

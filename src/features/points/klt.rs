@@ -28,11 +28,12 @@ pub const COARSE_STOP: f64 = 0.05;
 /// One pyramid level of a patch.
 #[derive(Debug, Clone)]
 struct Level {
-    /// Template values, row-major over d.
-    t: Vec<f32>,
-    /// The first two rows of H⁻¹ [∂T/∂x, ∂T/∂y, 1]ᵀ per template pixel: what maps the
-    /// residual to Δ (the offset b, third row, is not needed).
-    sd: Vec<[f32; 2]>,
+    /// Per template pixel (row-major over d): the value T, then the first two rows of
+    /// H⁻¹ [∂T/∂x, ∂T/∂y, 1]ᵀ, which map the residual to Δ (the offset b, third row, is not
+    /// needed).
+    t_sd: Vec<[f32; 3]>,
+    /// Standard deviation of the template values, grey levels.
+    spread: f64,
 }
 
 /// A window sampled around a centre on every level of a pyramid (see the module doc).
@@ -77,6 +78,12 @@ impl Patch {
     /// The centre on level 0.
     pub fn center(&self) -> Point2<f64> {
         self.center
+    }
+
+    /// The standard deviation of the level-0 window, grey levels: the scale a residual
+    /// is judged against.
+    pub fn spread(&self) -> f64 {
+        self.levels[0].as_ref().map_or(0.0, |l| l.spread)
     }
 
     /// Track into `pyramid` from `start` (level 0) under the affine window `j`, coarse to
@@ -138,15 +145,26 @@ impl Level {
     /// for the gradients) leaves the image or the window's structure tensor is too weak.
     fn sample(img: &Gray, c: Point2<f64>, r: usize) -> Option<Self> {
         let ext = r as f64 + 1.0;
-        if !(img.contains(c.x - ext, c.y - ext) && img.contains(c.x + ext, c.y + ext)) {
+        let side = 2 * r + 3;
+        // The grid is c + integer offsets: one pair of bilinear weights serves every sample.
+        let (gx, gy) = (c.x - ext, c.y - ext);
+        if !(gx >= 0.0 && gy >= 0.0) {
             return None;
         }
-        let side = 2 * r + 3;
+        let (x0, y0) = (gx.floor() as usize, gy.floor() as usize);
+        if x0 + side >= img.width() || y0 + side >= img.height() {
+            return None;
+        }
+        let (fx, fy) = ((gx - x0 as f64) as f32, (gy - y0 as f64) as f32);
+        let (data, width) = (img.data(), img.width());
         let mut grid = Vec::with_capacity(side * side);
         for i in 0..side {
+            let row = (y0 + i) * width + x0;
             for k in 0..side {
-                let (dx, dy) = (k as f64 - ext, i as f64 - ext);
-                grid.push(img.sample(c.x + dx, c.y + dy)?);
+                let a = row + k;
+                let top = data[a] + fx * (data[a + 1] - data[a]);
+                let bottom = data[a + width] + fx * (data[a + width + 1] - data[a + width]);
+                grid.push(top + fy * (bottom - top));
             }
         }
         let n = 2 * r + 1;
@@ -171,14 +189,20 @@ impl Level {
             return None;
         }
         let h_inv = h.try_inverse()?;
-        let sd = grads
+        let t_sd = grads
             .iter()
-            .map(|g| {
+            .zip(&t)
+            .map(|(g, &value)| {
                 let v = h_inv * Vector3::new(g[0] as f64, g[1] as f64, 1.0);
-                [v.x as f32, v.y as f32]
+                [value, v.x as f32, v.y as f32]
             })
             .collect();
-        Some(Self { t, sd })
+        let mean = t.iter().map(|&v| v as f64).sum::<f64>() / count;
+        let var = t.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / count;
+        Some(Self {
+            t_sd,
+            spread: var.sqrt(),
+        })
     }
 
     /// One Gauss–Newton step at the window position `c` (level pixels): the template-frame
@@ -223,10 +247,10 @@ impl Level {
                 let i0 = y0 * width + x0;
                 let top = data[i0] + fx * (data[i0 + 1] - data[i0]);
                 let bottom = data[i0 + width] + fx * (data[i0 + width + 1] - data[i0 + width]);
-                let e = top + fy * (bottom - top) - self.t[k];
-                let sd = &self.sd[k];
-                s0 += sd[0] * e;
-                s1 += sd[1] * e;
+                let [t, sd0, sd1] = self.t_sd[k];
+                let e = top + fy * (bottom - top) - t;
+                s0 += sd0 * e;
+                s1 += sd1 * e;
                 se += e;
                 see += e * e;
                 x += jxx;

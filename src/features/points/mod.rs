@@ -12,9 +12,15 @@
 //!    prediction's local affine map, inverse compositional with a brightness offset. The
 //!    result is measured against the reference every frame, so errors do not accumulate
 //!    (frame-to-frame KLT drifts by 1–2 px over 100 frames of a 25° approach).
+//!    The coarse levels are used only when the motion needs them: after an image whose
+//!    prediction was off by less than a quarter window (median), full resolution alone;
+//!    by less than three quarters, two levels; else (and with a caller's prediction, and
+//!    again whenever fewer levels give no homography) all `levels`.
 //! 3. **Forward–backward check.** The current window around the result is tracked back
 //!    into the reference from Ĝ⁻¹ of the result; a point whose return lands more than
-//!    `fb_threshold_px` (current-image pixels, through J) from p* is dropped this frame.
+//!    `fb_threshold_px` (current-image pixels, through J) from p* is dropped this frame,
+//!    and so is one whose photometric residual (RMS about its mean) exceeds
+//!    `max_residual_ratio` times its reference window's standard deviation.
 //! 4. **Homography** over the tracked points with seeded RANSAC (`ransac_threshold_px`)
 //!    and LM on the inliers. The inliers must number `min_points` and their convex hull
 //!    must span `min_area_fraction` of the image, else [`TrackError::TooFewPoints`].
@@ -46,7 +52,15 @@ pub const MIN_CORNER_SCORE: f32 = 4.0;
 const KEPT_PER_POINT: usize = 3;
 
 /// A Lucas–Kanade level stops when an update moves the point by less than this, px.
-const STOP_PX: f64 = 0.002;
+const STOP_PX: f64 = 0.01;
+
+/// The backward track of the forward–backward check stops at this, px, after at most
+/// [`BACK_ITERATIONS`] updates per level: it only has to tell a return within
+/// `fb_threshold_px` from a failure.
+const BACK_STOP_PX: f64 = 0.05;
+
+/// Most updates per level of the backward track.
+const BACK_ITERATIONS: usize = 4;
 
 /// Settings of the point tracker (`[features.points]`); the defaults suit 640×480 images
 /// of a textured picture and need no tuning.
@@ -68,6 +82,10 @@ pub struct PointsConfig {
     pub iterations: usize,
     /// Largest forward–backward error of a kept point, pixels (default 0.5).
     pub fb_threshold_px: f64,
+    /// Largest RMS of a point's photometric residual (about its mean) as a fraction of its
+    /// reference window's standard deviation (default 0.8): a window showing something else
+    /// (an occluder) leaves a residual about as large as its own contrast, or larger.
+    pub max_residual_ratio: f64,
     /// RANSAC inlier threshold on the transfer error, pixels (default 1.0).
     pub ransac_threshold_px: f64,
     /// Fewest inliers to report a homography (default 12).
@@ -91,6 +109,7 @@ impl Default for PointsConfig {
             levels: 3,
             iterations: 10,
             fb_threshold_px: 0.5,
+            max_residual_ratio: 0.8,
             ransac_threshold_px: 1.0,
             min_points: 12,
             min_area_fraction: 0.05,
@@ -154,6 +173,7 @@ impl PointsConfig {
         let checks = [
             ("min_distance_px", self.min_distance_px),
             ("fb_threshold_px", self.fb_threshold_px),
+            ("max_residual_ratio", self.max_residual_ratio),
             ("ransac_threshold_px", self.ransac_threshold_px),
         ];
         for (key, v) in checks {
@@ -203,6 +223,8 @@ struct Tracked {
     found: Vec<(usize, Point2<f64>)>,
     /// Indices of the tracks that should have been found and were not.
     failed: Vec<usize>,
+    /// Median distance from the predicted to the tracked pixel, px (0 with none found).
+    correction_px: f64,
 }
 
 /// The point tracker (see the module doc).
@@ -216,6 +238,8 @@ pub struct PointTracker {
     tracks: Vec<Track>,
     /// The last two estimates, newest first.
     history: Vec<Matrix3<f64>>,
+    /// The last image's median correction of the prediction, px (`None` after a failure).
+    last_correction_px: Option<f64>,
     frame: u64,
 }
 
@@ -238,6 +262,7 @@ impl PointTracker {
             threshold: MIN_CORNER_SCORE,
             tracks: Vec::new(),
             history: Vec::new(),
+            last_correction_px: None,
             frame: 0,
         };
         tracker.seed_corners()?;
@@ -330,7 +355,9 @@ impl PointTracker {
         let mut out = Tracked {
             found: Vec::new(),
             failed: Vec::new(),
+            correction_px: 0.0,
         };
+        let mut corrections = Vec::new();
         let margin = self.radius() as f64 + 1.0;
         let img = &pyramid[0];
         for (i, t) in self.tracks.iter().enumerate() {
@@ -344,10 +371,18 @@ impl PointTracker {
                 continue;
             }
             match self.track_one(&t.patch, pyramid, start, &j) {
-                Some(p) => out.found.push((i, p)),
+                Some(p) => {
+                    corrections.push((p - start).norm());
+                    out.found.push((i, p));
+                }
                 None => out.failed.push(i),
             }
         }
+        corrections.sort_by(f64::total_cmp);
+        out.correction_px = corrections
+            .get(corrections.len() / 2)
+            .copied()
+            .unwrap_or(0.0);
         out
     }
 
@@ -361,15 +396,25 @@ impl PointTracker {
         j: &Matrix2<f64>,
     ) -> Option<Point2<f64>> {
         let c = &self.config;
-        let forward = patch
-            .track(pyramid, start, j, c.iterations, STOP_PX)?
-            .position;
+        let tracked = patch.track(pyramid, start, j, c.iterations, STOP_PX)?;
+        // Something else in the window (an arm link): the residual is as large as the
+        // window's own contrast.
+        if !(tracked.residual <= c.max_residual_ratio * patch.spread()) {
+            return None;
+        }
+        let forward = tracked.position;
         let j_inv = j.try_inverse()?;
         let p_star = patch.center();
         let back_start = p_star + j_inv * (forward - start);
         let back_patch = Patch::new(pyramid, forward, self.radius())?;
         let back = back_patch
-            .track(&self.reference, back_start, &j_inv, c.iterations, STOP_PX)?
+            .track(
+                &self.reference,
+                back_start,
+                &j_inv,
+                c.iterations.min(BACK_ITERATIONS),
+                BACK_STOP_PX,
+            )?
             .position;
         ((j * (back - p_star)).norm() <= c.fb_threshold_px).then_some(forward)
     }
@@ -576,16 +621,25 @@ impl FrontEnd for PointTracker {
         }
         self.frame += 1;
         let g_pred = prediction.copied().unwrap_or_else(|| self.predict());
-        let pyramid = image.pyramid(self.config.levels);
-        let tracked = self.track_points(&pyramid, &g_pred);
-        let (g, inliers) = match self.fit(&tracked.found) {
+        let full = self.config.levels;
+        let levels = match prediction {
+            Some(_) => full,
+            None => self.levels_for(self.last_correction_px),
+        };
+        let (mut tracked, mut fit) = self.track_with(image, &g_pred, levels);
+        if fit.is_err() && levels < full {
+            (tracked, fit) = self.track_with(image, &g_pred, full);
+        }
+        let (g, inliers) = match fit {
             Ok(fit) => fit,
             Err(e) => {
                 // The velocity is stale after a gap: predict from the last estimate alone.
                 self.history.truncate(1);
+                self.last_correction_px = None;
                 return Err(e);
             }
         };
+        self.last_correction_px = Some(tracked.correction_px);
         let measurement = self.measurement(&tracked, &inliers, g);
         self.keep_record(&tracked, &inliers);
         self.history.insert(0, g);
@@ -598,6 +652,38 @@ impl FrontEnd for PointTracker {
 }
 
 impl PointTracker {
+    /// The pyramid levels an image needs when the last image's prediction was off by
+    /// `correction` px: full resolution alone within a quarter of the window (Lucas–Kanade's
+    /// basin on one level), two levels within three quarters, else every level.
+    fn levels_for(&self, correction: Option<f64>) -> usize {
+        let quarter = self.config.window_px as f64 / 4.0;
+        match correction {
+            Some(c) if c < quarter => 1,
+            Some(c) if c < 3.0 * quarter => 2.min(self.config.levels),
+            _ => self.config.levels,
+        }
+    }
+
+    /// Track the points into `image` on `levels` pyramid levels and fit G.
+    #[allow(clippy::type_complexity)]
+    fn track_with(
+        &self,
+        image: &Gray,
+        g_pred: &Matrix3<f64>,
+        levels: usize,
+    ) -> (Tracked, Result<(Matrix3<f64>, Vec<bool>), TrackError>) {
+        let owned;
+        let pyramid: &[Gray] = if levels <= 1 {
+            std::slice::from_ref(image)
+        } else {
+            owned = image.pyramid(levels);
+            &owned
+        };
+        let tracked = self.track_points(pyramid, g_pred);
+        let fit = self.fit(&tracked.found);
+        (tracked, fit)
+    }
+
     /// The inlier correspondences, G and the quality of one image.
     fn measurement(&self, tracked: &Tracked, inliers: &[bool], g: Matrix3<f64>) -> Measurement {
         let (mut reference, mut current) = (Vec::new(), Vec::new());
