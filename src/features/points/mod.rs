@@ -74,9 +74,10 @@ pub struct PointsConfig {
     /// A corner's Shi–Tomasi score must reach this fraction of the reference image's best
     /// (default 0.02), and at least [`MIN_CORNER_SCORE`].
     pub quality_level: f64,
-    /// Side of the Lucas–Kanade window, pixels, odd (default 15).
+    /// Side of the Lucas–Kanade window, pixels, odd (default 11; 15 lowers the error under
+    /// noise by about a sixth at about twice the cost).
     pub window_px: usize,
-    /// Pyramid levels, 1 = full resolution only (default 3: a basin of about ±30 px).
+    /// Pyramid levels, 1 = full resolution only (default 3: a basin of about ±20 px).
     pub levels: usize,
     /// Most Lucas–Kanade updates per level (default 10).
     pub iterations: usize,
@@ -105,7 +106,7 @@ impl Default for PointsConfig {
             max_points: 200,
             min_distance_px: 12.0,
             quality_level: 0.02,
-            window_px: 15,
+            window_px: 11,
             levels: 3,
             iterations: 10,
             fb_threshold_px: 0.5,
