@@ -333,16 +333,15 @@ impl DirectTracker {
             } else {
                 self.config.coarse_tolerance_px
             };
-            last = solve::track_level(
-                self.method,
+            let level = solve::Level {
+                method: self.method,
                 tpl,
-                img,
-                est,
-                &self.norm,
-                &self.config,
-                tol,
-                &mut self.scratch,
-            );
+                image: img,
+                norm: &self.norm,
+                config: &self.config,
+                tolerance_px: tol,
+            };
+            last = solve::track_level(&level, est, &mut self.scratch);
             iterations += last.iterations;
             self.check_level(tpl, &last, est)?;
         }

@@ -75,17 +75,34 @@ fn level_matrix(level: usize) -> (Matrix3<f64>, Matrix3<f64>) {
     (s, s_inv)
 }
 
-/// Run the iterations of one level on `image` (that level of the current pyramid).
-pub fn track_level(
-    method: Method,
-    tpl: &LevelTemplate,
-    image: &Gray,
-    est: &mut Estimate,
-    norm: &Normalisation,
-    config: &DirectConfig,
-    tolerance_px: f64,
-    scratch: &mut Scratch,
-) -> LevelStats {
+/// One level's problem: the method, the level's template and current image, the
+/// normalisation and the settings.
+#[derive(Debug, Clone, Copy)]
+pub struct Level<'a> {
+    /// ESM or inverse compositional.
+    pub method: Method,
+    /// The template on this level.
+    pub tpl: &'a LevelTemplate,
+    /// This level of the current image's pyramid.
+    pub image: &'a Gray,
+    /// The increments' normalisation.
+    pub norm: &'a Normalisation,
+    /// The settings.
+    pub config: &'a DirectConfig,
+    /// Stop when an increment moves the corners by less than this, level pixels.
+    pub tolerance_px: f64,
+}
+
+/// Run the iterations of one level, refining `est`.
+pub fn track_level(lv: &Level, est: &mut Estimate, scratch: &mut Scratch) -> LevelStats {
+    let Level {
+        method,
+        tpl,
+        image,
+        norm,
+        config,
+        tolerance_px,
+    } = *lv;
     let (s, s_inv) = level_matrix(tpl.level);
     let mut stats = LevelStats::default();
     let corners = template_corners(norm);
