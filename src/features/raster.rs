@@ -164,15 +164,22 @@ impl Gray {
     /// The image gradient (∂I/∂x, ∂I/∂y) by central differences, (I(x+1) − I(x−1)) / 2,
     /// with edges replicated: grey levels per pixel.
     pub fn gradients(&self) -> (Gray, Gray) {
-        let (w, h) = (self.width as isize, self.height as isize);
-        let gx = Gray::from_fn(self.width, self.height, |x, y| {
-            let (x, y) = (x as isize, y as isize);
-            0.5 * (self.clamped((x + 1).min(w - 1), y) - self.clamped((x - 1).max(0), y))
-        });
-        let gy = Gray::from_fn(self.width, self.height, |x, y| {
-            let (x, y) = (x as isize, y as isize);
-            0.5 * (self.clamped(x, (y + 1).min(h - 1)) - self.clamped(x, (y - 1).max(0)))
-        });
+        let (w, h) = (self.width, self.height);
+        let mut gx = Gray::filled(w, h, 0.0);
+        let mut gy = Gray::filled(w, h, 0.0);
+        for y in 0..h {
+            let row = &self.data[y * w..(y + 1) * w];
+            let above = &self.data[y.saturating_sub(1) * w..][..w];
+            let below = &self.data[(y + 1).min(h - 1) * w..][..w];
+            let out_x = &mut gx.data[y * w..(y + 1) * w];
+            for (x, o) in out_x.iter_mut().enumerate() {
+                *o = 0.5 * (row[(x + 1).min(w - 1)] - row[x.saturating_sub(1)]);
+            }
+            let out_y = &mut gy.data[y * w..(y + 1) * w];
+            for ((o, b), a) in out_y.iter_mut().zip(below).zip(above) {
+                *o = 0.5 * (b - a);
+            }
+        }
         (gx, gy)
     }
 
@@ -209,20 +216,39 @@ impl Gray {
     /// binomial smoothing in each direction (pixel (i, j) centred on level-0 (2i + ½, 2j + ½)),
     /// ⌈w/2⌉ × ⌈h/2⌉ pixels, edges replicated.
     pub fn half(&self) -> Gray {
-        const K: [f32; 4] = [0.125, 0.375, 0.375, 0.125];
-        let (w2, h2) = (self.width.div_ceil(2), self.height.div_ceil(2));
-        let rows = Gray::from_fn(w2, self.height, |i, y| {
-            let x = 2 * i as isize;
-            (0..4)
-                .map(|k| K[k] * self.clamped(x - 1 + k as isize, y as isize))
-                .sum()
-        });
-        Gray::from_fn(w2, h2, |x, j| {
-            let y = 2 * j as isize;
-            (0..4)
-                .map(|k| K[k] * rows.clamped(x as isize, y - 1 + k as isize))
-                .sum()
-        })
+        let (w, h) = (self.width, self.height);
+        let (w2, h2) = (w.div_ceil(2), h.div_ceil(2));
+        if w == 0 || h == 0 {
+            return Gray::filled(w2, h2, 0.0);
+        }
+        // Rows: the padded row p[k] = row[clamp(k − 1)], out[i] = Σ_t K_t p[2i + t].
+        let mut rows = vec![0.0f32; w2 * h];
+        let mut padded = vec![0.0f32; 2 * w2 + 2];
+        for y in 0..h {
+            let row = &self.data[y * w..(y + 1) * w];
+            for (k, p) in padded.iter_mut().enumerate() {
+                *p = row[k.saturating_sub(1).min(w - 1)];
+            }
+            for (i, o) in rows[y * w2..(y + 1) * w2].iter_mut().enumerate() {
+                *o = binomial4(&padded[2 * i..2 * i + 4]);
+            }
+        }
+        // Columns, a whole row of taps at a time: rows 2j − 1 … 2j + 2, clamped.
+        let mut data = vec![0.0f32; w2 * h2];
+        for j in 0..h2 {
+            let taps: [&[f32]; 4] = std::array::from_fn(|t| {
+                let yy = (2 * j + t).saturating_sub(1).min(h - 1);
+                &rows[yy * w2..(yy + 1) * w2]
+            });
+            for (x, o) in data[j * w2..(j + 1) * w2].iter_mut().enumerate() {
+                *o = binomial4(&[taps[0][x], taps[1][x], taps[2][x], taps[3][x]]);
+            }
+        }
+        Gray {
+            width: w2,
+            height: h2,
+            data,
+        }
     }
 
     /// The pyramid of `levels` images, level 0 this image, each next one [`Self::half`]
@@ -246,6 +272,12 @@ impl Gray {
             image::Luma([self.at(x as usize, y as usize).round().clamp(0.0, 255.0) as u8])
         })
     }
+}
+
+/// [1 3 3 1]/8 · p, summed in tap order.
+#[inline]
+fn binomial4(p: &[f32]) -> f32 {
+    0.125 * p[0] + 0.375 * p[1] + 0.375 * p[2] + 0.125 * p[3]
 }
 
 /// A level-0 pixel coordinate on pyramid level `level`: (p + ½) / 2^level − ½.
@@ -329,8 +361,7 @@ mod tests {
         let pyr = g.pyramid(4);
         assert_eq!(pyr.len(), 4);
         assert_eq!((pyr[1].width(), pyr[1].height()), (64, 48));
-        for level in 1..4 {
-            let img = &pyr[level];
+        for (level, img) in pyr.iter().enumerate().skip(1) {
             for &(u, v) in &[(40.0, 30.0), (70.3, 50.7), (90.0, 60.0)] {
                 let (lu, lv) = (level_of_pixel(u, level), level_of_pixel(v, level));
                 let got = img.sample(lu, lv).unwrap() as f64;
@@ -343,6 +374,33 @@ mod tests {
             }
         }
         assert!((pixel_of_level(level_of_pixel(17.3, 3), 3) - 17.3).abs() < 1e-12);
+    }
+
+    /// The row-slice implementation of `half` is the binomial [1 3 3 1]/8 of its doc,
+    /// edges replicated, on odd and even sizes alike.
+    #[test]
+    fn half_is_the_clamped_binomial_of_its_definition() {
+        let g = Gray::from_fn(13, 8, |x, y| ((x * 7 + y * 13) % 23) as f32 * 3.5);
+        let h = g.half();
+        assert_eq!((h.width(), h.height()), (7, 4));
+        let k = [0.125f32, 0.375, 0.375, 0.125];
+        for j in 0..4isize {
+            for i in 0..7isize {
+                let mut want = 0.0f32;
+                for (b, kb) in k.iter().enumerate() {
+                    let row: f32 = k
+                        .iter()
+                        .enumerate()
+                        .map(|(a, ka)| {
+                            ka * g.clamped(2 * i - 1 + a as isize, 2 * j - 1 + b as isize)
+                        })
+                        .sum();
+                    want += kb * row;
+                }
+                let got = h.at(i as usize, j as usize);
+                assert!((got - want).abs() < 1e-4, "({i}, {j}): {got} vs {want}");
+            }
+        }
     }
 
     #[test]
