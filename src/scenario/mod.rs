@@ -70,6 +70,8 @@ pub struct Scenario {
 
 impl Scenario {
     /// Whether the target is a picture (measured by a picture front end) rather than dots.
+    /// Every `target.pattern` of the schema is a dot layout, so none is yet: a scenario file
+    /// that names a picture front end is refused by [`Self::validate`].
     pub fn target_is_picture(&self) -> bool {
         false
     }
