@@ -6,7 +6,6 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 use homography_servo::control::Observation;
-use homography_servo::na::Point2;
 use homography_servo::outcome::{Stage, StopReason};
 use homography_servo::report::read_telemetry_csv;
 use homography_servo::scenario::Scenario;

@@ -5,7 +5,6 @@
 use std::path::PathBuf;
 
 use homography_servo::control::Observation;
-use homography_servo::na::Point2;
 use homography_servo::outcome::StopReason;
 use homography_servo::scenario::Scenario;
 use homography_servo::sim::arm::{run_arm, FeatureLoss, FeatureSource, ProjectedFeatures, View};

@@ -93,8 +93,16 @@ pub struct TrackedPoints {
 struct Frame {
     pixels: Vec<Point2<f64>>,
     measurement: HomographyMeasurement,
-    tracked: Option<(Vec<Point2<f64>>, Vec<Point2<f64>>, Quality)>,
+    tracked: Option<Inliers>,
 }
+
+/// A picture's inliers: their reference pixels, their current pixels, and the tracking
+/// quality of the image.
+type Inliers = (Vec<Point2<f64>>, Vec<Point2<f64>>, Quality);
+
+/// One desired image: (p_ed, Θ_d) as six numbers, its view, and the law's feature pixels
+/// in it.
+type DesiredSample = ([f64; 6], GoalView, Vec<Point2<f64>>);
 
 /// What a desired image says relative to F*: R_d, x_fd/d*, the depth ratios α_id and the
 /// normalised coordinates of its features (what IBVS and PBVS regulate towards).
@@ -409,10 +417,7 @@ impl VisualServo {
     }
 
     /// (p_ed, Θ_d) of one desired image and its view, via its homography to the reference.
-    fn desired_sample(
-        &mut self,
-        observation: &Observation,
-    ) -> Result<([f64; 6], GoalView, Vec<Point2<f64>>), ServoError> {
+    fn desired_sample(&mut self, observation: &Observation) -> Result<DesiredSample, ServoError> {
         let Frame {
             pixels,
             measurement: m,
@@ -680,16 +685,7 @@ impl VisualServo {
         };
         let out = self.config.law.command(&inputs, &self.config.gains)?;
         if self.config.law.uses_estimate() {
-            self.estimator.observe(&EstimatorSample {
-                t,
-                errors,
-                p_ed: desired_now.p_ed,
-                p_ed_dot: desired_now.p_ed_dot,
-                twist: realised.twist,
-                twist_integral: realised.twist_integral,
-            })?;
-            // The gradient term uses φ of the ω_c applied over the coming interval.
-            self.estimator.advance(&errors.e_v, &out.phi, dt_next)?;
+            self.learn_depth(t, &errors, &desired_now, realised, &out.phi, dt_next)?;
         }
         Ok(ServoOutput {
             command: out.twist,
@@ -703,6 +699,30 @@ impl VisualServo {
             tracked,
             features: pixels,
         })
+    }
+
+    /// Eq. 15 on this frame: the history stack takes the frame's sample (error signals,
+    /// desired signals and the realised motion), then ẑ₁* is integrated over the coming
+    /// interval `dt_next`; the gradient term uses φ of the ω_c applied over it.
+    fn learn_depth(
+        &mut self,
+        t: f64,
+        errors: &ErrorSignals,
+        desired_now: &DesiredSignals,
+        realised: &RealisedMotion,
+        phi: &Vector3<f64>,
+        dt_next: f64,
+    ) -> Result<(), ServoError> {
+        self.estimator.observe(&EstimatorSample {
+            t,
+            errors: *errors,
+            p_ed: desired_now.p_ed,
+            p_ed_dot: desired_now.p_ed_dot,
+            twist: realised.twist,
+            twist_integral: realised.twist_integral,
+        })?;
+        self.estimator.advance(&errors.e_v, phi, dt_next)?;
+        Ok(())
     }
 
     /// A picture's inliers reconstructed on the plane n*ᵀ m̄* = d̂*.

@@ -152,21 +152,10 @@ pub fn run_free_flying(cfg: &FreeFlyingConfig) -> Result<RunOutcome, SimError> {
     run_free_flying_observed(cfg, &mut NoObserver)
 }
 
-/// [`run_free_flying`] with an observer (progress, streaming telemetry, interrupts).
-pub fn run_free_flying_observed(
-    cfg: &FreeFlyingConfig,
-    observer: &mut dyn RunObserver,
-) -> Result<RunOutcome, SimError> {
-    let started = std::time::Instant::now();
-    if !(cfg.pixel_noise_px.is_finite() && cfg.pixel_noise_px >= 0.0) {
-        return Err(SimError::InvalidConfig {
-            field: "pixel_noise_px",
-            why: format!("{} must be ≥ 0", cfg.pixel_noise_px),
-        });
-    }
-    let dt_nominal = 1.0 / cfg.camera_rate_hz;
-    let timing = Timing::new(cfg.camera_rate_hz, cfg.duration_s, dt_nominal)?;
-    let mut projected: Box<dyn FeatureSource + Send> = match &cfg.picture {
+/// The ideal feature source of a free-flying run: the dots, or the picture's grid,
+/// projected with A (through the lens) and seeded pixel noise.
+fn projected_source(cfg: &FreeFlyingConfig) -> Box<dyn FeatureSource + Send> {
+    match &cfg.picture {
         None => Box::new(
             ProjectedFeatures::new(
                 cfg.camera.intrinsics,
@@ -185,7 +174,24 @@ pub fn run_free_flying_observed(
             )
             .with_distortion(cfg.camera.distortion),
         ),
-    };
+    }
+}
+
+/// [`run_free_flying`] with an observer (progress, streaming telemetry, interrupts).
+pub fn run_free_flying_observed(
+    cfg: &FreeFlyingConfig,
+    observer: &mut dyn RunObserver,
+) -> Result<RunOutcome, SimError> {
+    let started = std::time::Instant::now();
+    if !(cfg.pixel_noise_px.is_finite() && cfg.pixel_noise_px >= 0.0) {
+        return Err(SimError::InvalidConfig {
+            field: "pixel_noise_px",
+            why: format!("{} must be ≥ 0", cfg.pixel_noise_px),
+        });
+    }
+    let dt_nominal = 1.0 / cfg.camera_rate_hz;
+    let timing = Timing::new(cfg.camera_rate_hz, cfg.duration_s, dt_nominal)?;
+    let mut projected = projected_source(cfg);
     let mut source = Undistorted {
         inner: projected.as_mut(),
         believed: cfg.servo.intrinsics,
