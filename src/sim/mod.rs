@@ -3,6 +3,7 @@
 //! [`RunOutcome`] and decide their endings with [`crate::outcome`].
 
 pub mod arm;
+mod configuration;
 mod core;
 mod free_flying;
 mod outcome;
@@ -10,6 +11,7 @@ mod rendered;
 pub mod runner;
 mod source;
 
+pub use configuration::{adjoint, Configuration, EyeToHand};
 pub use free_flying::*;
 pub use outcome::{FrameEvent, NoObserver, OnFrame, RunObserver, RunOutcome};
 pub use source::{FeatureLoss, FeatureSource, View};
