@@ -54,7 +54,11 @@ fn the_mapped_joint_motion_moves_the_camera_relative_to_the_target_with_the_laws
     );
     let tool = arm.state().camera_pose;
     let cmd = mapper
-        .try_map(&arm, &q0, &Configuration::EyeToHand(e).tool_twist(&tool, &law))
+        .try_map(
+            &arm,
+            &q0,
+            &Configuration::EyeToHand(e).tool_twist(&tool, &law),
+        )
         .unwrap();
     assert!(!cmd.twist_changed, "the mapping met the twist exactly");
     // Differentiate V = P T_wt(q)⁻¹ T_wc along q̇ (central differences, kinematics only).
@@ -72,7 +76,12 @@ fn the_mapped_joint_motion_moves_the_camera_relative_to_the_target_with_the_laws
         seen.v,
         law.v
     );
-    assert!((seen.w - law.w).norm() < 1e-6, "ω: {:?} vs {:?}", seen.w, law.w);
+    assert!(
+        (seen.w - law.w).norm() < 1e-6,
+        "ω: {:?} vs {:?}",
+        seen.w,
+        law.w
+    );
     // The relative twist of the realised tool twist is the law's again (the estimator's
     // input), and the target itself moves the other way round.
     let back = e.relative_twist(&tool, &cmd.achieved_twist);
@@ -103,8 +112,8 @@ fn kinematic_loop(sign: f64, seconds: usize) -> Vec<f64> {
         panic!("eye-to-hand");
     };
     let desired = cfg.desired.pose_at(0.0);
-    let mut servo = VisualServo::new(cfg.servo, pixels(&cfg, &e.view(&e.scene_target)).unwrap())
-        .unwrap();
+    let mut servo =
+        VisualServo::new(cfg.servo, pixels(&cfg, &e.view(&e.scene_target)).unwrap()).unwrap();
     let goal = pixels(&cfg, &e.view(&desired)).unwrap();
     let dt = 1.0 / s.camera.rate_hz;
     servo.set_desired_images(0.0, dt, &[goal], 1).unwrap();
@@ -125,7 +134,10 @@ fn kinematic_loop(sign: f64, seconds: usize) -> Vec<f64> {
         let xi = Twist::new(xi.v * sign, xi.w * sign);
         realised = e.relative_twist(&tool, &xi);
         let (r, t) = se3_exp_body(&xi, dt);
-        tool *= Isometry3::from_parts(Translation3::from(t), UnitQuaternion::from_rotation_matrix(&r));
+        tool *= Isometry3::from_parts(
+            Translation3::from(t),
+            UnitQuaternion::from_rotation_matrix(&r),
+        );
         if (k + 1) % s.camera.rate_hz as usize == 0 {
             errors.push((tool.translation.vector - desired.translation.vector).norm() * 1e3);
         }
@@ -172,21 +184,20 @@ fn regulation_on_the_arm_converges_the_target_to_its_desired_pose() {
 
 #[test]
 fn tracking_a_circle_of_target_poses_stays_within_a_fifth_of_a_millimetre() {
-    let s = eye_to_hand(&[
-        "desired.kind=circle",
-        "desired.radius_m=0.05",
-        "desired.frequency_hz=0.1",
-        "desired.yaw_amplitude_rad=0.3",
-        "stop.stop_when_converged=false",
-        "sim.duration_s=12",
-    ]);
+    let s = scenario("eye-to-hand-tracking.toml", &["sim.duration_s=12"]);
     let out = run_with(&s, FeatureMode::Projected);
-    assert_eq!(out.summary.stop_reason, StopReason::DurationElapsed, "{}", out.stop_message);
+    assert_eq!(
+        out.summary.stop_reason,
+        StopReason::DurationElapsed,
+        "{}",
+        out.stop_message
+    );
     let p95 = out.summary.steady_translation_error_mm_p95.unwrap();
     assert!(p95 <= 0.2, "p95 over the last second {p95} mm");
     // The target really went round: the desired positions span the circle's diameter.
     let ys: Vec<f64> = out.desired_positions.iter().map(|p| p[1]).collect();
-    let span = ys.iter().cloned().fold(f64::MIN, f64::max) - ys.iter().cloned().fold(f64::MAX, f64::min);
+    let span =
+        ys.iter().cloned().fold(f64::MIN, f64::max) - ys.iter().cloned().fold(f64::MAX, f64::min);
     assert!(span > 0.09, "{span}");
 }
 
@@ -218,10 +229,22 @@ fn a_link_between_the_fixed_camera_and_the_moving_target_ends_the_run_as_occlude
     let mut s = eye_to_hand(&["sim.duration_s=6"]);
     s.robot.as_mut().unwrap().urdf = arm_with_pole();
     let notes = check_scenario(&s, &s.default_base_dir()).unwrap();
-    assert!(notes.iter().any(|n| n.contains("no link of the arm hides")), "{notes:?}");
+    assert!(
+        notes.iter().any(|n| n.contains("no link of the arm hides")),
+        "{notes:?}"
+    );
     let out = run_with(&s, FeatureMode::Projected);
-    assert_eq!(out.summary.stop_reason, StopReason::FeaturesOccluded, "{}", out.stop_message);
-    assert!(out.stop_message.contains("hidden behind link `pole`"), "{}", out.stop_message);
+    assert_eq!(
+        out.summary.stop_reason,
+        StopReason::FeaturesOccluded,
+        "{}",
+        out.stop_message
+    );
+    assert!(
+        out.stop_message.contains("hidden behind link `pole`"),
+        "{}",
+        out.stop_message
+    );
     // Without the pole the target's own links (flange, wrist behind it) never hide it.
     let out = run_with(&eye_to_hand(&["sim.duration_s=6"]), FeatureMode::Projected);
     assert_ne!(out.summary.stop_reason, StopReason::FeaturesOccluded);
@@ -232,13 +255,22 @@ fn a_link_between_the_fixed_camera_and_the_moving_target_ends_the_run_as_occlude
 fn check_reaches_the_start_and_desired_target_poses_and_sees_the_target() {
     let s = eye_to_hand(&[]);
     let notes = check_scenario(&s, &s.default_base_dir()).unwrap();
-    assert!(notes.iter().any(|n| n.starts_with("desired joints")), "{notes:?}");
-    assert!(notes.iter().any(|n| n.contains("target in view")), "{notes:?}");
+    assert!(
+        notes.iter().any(|n| n.starts_with("desired joints")),
+        "{notes:?}"
+    );
+    assert!(
+        notes.iter().any(|n| n.contains("target in view")),
+        "{notes:?}"
+    );
     // A desired target pose turned away from the camera is out of view.
     let away = eye_to_hand(&[
         "desired.target_pose={ xyz = [0.5, 0.0, 0.4], rpy = [1.5707963267948966, 0.0, -1.5707963267948966] }",
     ]);
-    let e = away.validate(&away.default_base_dir()).unwrap_err().to_string();
+    let e = away
+        .validate(&away.default_base_dir())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("desired") && e.contains("fixed camera"), "{e}");
     // Target poses the arm cannot reach (2 m away) are refused by check.
     let far = eye_to_hand(&[
@@ -258,13 +290,21 @@ fn each_configuration_refuses_the_others_keys() {
     s.camera.pose = None;
     s.calibration.camera_mount_error = Some(Default::default());
     let e = s.validate(&s.default_base_dir()).unwrap_err().to_string();
-    assert!(e.contains("camera.pose") && e.contains("calibration.camera_mount_error"), "{e}");
+    assert!(
+        e.contains("camera.pose") && e.contains("calibration.camera_mount_error"),
+        "{e}"
+    );
     let mut s = scenario("regulation.toml", &[]);
     s.desired.target_pose = Some(Default::default());
     s.calibration.camera_pose_error = Some(Default::default());
     let e = s.validate(&s.default_base_dir()).unwrap_err().to_string();
-    assert!(e.contains("desired.target_pose") && e.contains("camera_pose_error"), "{e}");
-    assert!(scenario("regulation.toml", &["sim.configuration=eye-to-hand"])
-        .validate(&repo().join("scenarios"))
-        .is_err());
+    assert!(
+        e.contains("desired.target_pose") && e.contains("camera_pose_error"),
+        "{e}"
+    );
+    assert!(
+        scenario("regulation.toml", &["sim.configuration=eye-to-hand"])
+            .validate(&repo().join("scenarios"))
+            .is_err()
+    );
 }

@@ -18,11 +18,11 @@ mod validate;
 pub use error::{Problem, ScenarioError};
 pub use motion::{standoff_pose, DesiredMotion};
 pub use sections::{
-    default_target_pose, ArmConfiguration, CalibrationConfig, CameraConfig, CameraMountConfig, ControlConfig,
-    DesiredConfig, DesiredKind, EstimatorConfig, EstimatorForm, FeatureLossPolicy, Gain,
-    InitialConfig, InitialDepth, JointOverrideConfig, OutputConfig, OutsideViewConfig, PoseConfig,
-    ReferenceConfig, ReferenceKind, RobotConfig, SimConfig, SimMode, StopCriteria, TargetConfig,
-    TargetPattern, Waypoint,
+    default_target_pose, ArmConfiguration, CalibrationConfig, CameraConfig, CameraMountConfig,
+    ControlConfig, DesiredConfig, DesiredKind, EstimatorConfig, EstimatorForm, FeatureLossPolicy,
+    Gain, InitialConfig, InitialDepth, JointOverrideConfig, OutputConfig, OutsideViewConfig,
+    PoseConfig, ReferenceConfig, ReferenceKind, RobotConfig, SimConfig, SimMode, StopCriteria,
+    TargetConfig, TargetPattern, Waypoint,
 };
 
 use crate::na::Isometry3;

@@ -1068,7 +1068,11 @@ impl Scenario {
         }
         match &self.camera.pose {
             Some(p) => c.finite_pose("camera.pose", p),
-            None => c.add("camera.pose", "missing", "eye-to-hand needs the fixed camera's pose"),
+            None => c.add(
+                "camera.pose",
+                "missing",
+                "eye-to-hand needs the fixed camera's pose",
+            ),
         }
         match &self.target.mount {
             Some(m) => c.finite_pose("target.mount", &PoseConfig::new(m.xyz, m.rpy)),

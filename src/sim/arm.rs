@@ -325,7 +325,9 @@ impl ArmLoop {
         let visuals = conf.scene_visuals(&tool, arm.visuals());
         self.capture(camera, t, (view, visuals), realised)?;
         let desired_pose = cfg.desired.pose_at(t);
-        let mut row = self.core.row(t, &view, &conf.desired_view_at(&cfg.desired, t));
+        let mut row = self
+            .core
+            .row(t, &view, &conf.desired_view_at(&cfg.desired, t));
         let judged = conf.judged(&tool);
         let (te, re) = super::pose_error(&judged, &desired_pose);
         row.translation_error_mm = te * 1e3;

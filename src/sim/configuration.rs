@@ -82,7 +82,10 @@ impl EyeToHand {
     /// infers from the tool's measured body twist (the inverse of
     /// [`EyeToHand::tool_twist`]).
     pub fn relative_twist(&self, tool: &Isometry3<f64>, tool_twist: &Twist) -> Twist {
-        negated(adjoint(&(self.believed_camera.inverse() * tool), tool_twist))
+        negated(adjoint(
+            &(self.believed_camera.inverse() * tool),
+            tool_twist,
+        ))
     }
 }
 
@@ -251,7 +254,10 @@ mod tests {
     fn the_tool_twist_moves_the_scene_camera_with_the_laws_twist() {
         let e = e2h();
         let tool = pose([0.5, 0.1, 0.6], [1.0, 0.4, -0.7]);
-        let law = Twist::new(Vector3::new(0.03, -0.02, 0.05), Vector3::new(0.2, -0.1, 0.3));
+        let law = Twist::new(
+            Vector3::new(0.03, -0.02, 0.05),
+            Vector3::new(0.2, -0.1, 0.3),
+        );
         let xi_t = e.tool_twist(&tool, &law);
         let eps = 1e-6;
         let before = e.view(&advance(&tool, &xi_t, -eps));

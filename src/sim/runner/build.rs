@@ -206,7 +206,11 @@ pub(super) fn initial_joints(s: &Scenario, arm: &Arm) -> Result<Vec<f64>, RunErr
         source,
     };
     // The arm's tool frame is the target eye-to-hand: its pose is reached the same way.
-    let tool_pose = s.initial.camera_pose.as_ref().or(s.initial.target_pose.as_ref());
+    let tool_pose = s
+        .initial
+        .camera_pose
+        .as_ref()
+        .or(s.initial.target_pose.as_ref());
     match (&s.initial.joints, tool_pose, &s.initial.ik_seed) {
         (Some(q), _, _) => Ok(q.clone()),
         (None, Some(p), Some(seed)) => arm.solve_ik(&p.to_isometry(), seed).map_err(place),

@@ -92,7 +92,8 @@ impl RunObserver for RunWatch<'_> {
         if self.dump_every > 0 && ev.index.is_multiple_of(self.dump_every) {
             // The arm as it was: its links in the camera view, and the outside view.
             let arm = ev.arm.map(ArmSnapshot::of);
-            self.dumps.push((ev.index, ev.camera_pose, arm, ev.target_pose));
+            self.dumps
+                .push((ev.index, ev.camera_pose, arm, ev.target_pose));
         }
         Ok(())
     }

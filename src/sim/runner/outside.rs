@@ -237,7 +237,12 @@ fn frustum_edges(camera_pose: &Isometry3<f64>, camera: &Intrinsics) -> Vec<(Isom
         Point3::from(m * FRUSTUM_DEPTH_M)
     };
     let (w, h) = (camera.width as f64 - 0.5, camera.height as f64 - 0.5);
-    let far = [corner(-0.5, -0.5), corner(w, -0.5), corner(w, h), corner(-0.5, h)];
+    let far = [
+        corner(-0.5, -0.5),
+        corner(w, -0.5),
+        corner(w, h),
+        corner(-0.5, h),
+    ];
     let apex = Point3::origin();
     let mut segments: Vec<(Point3<f64>, Point3<f64>)> = far.iter().map(|c| (apex, *c)).collect();
     segments.extend((0..4).map(|k| (far[k], far[(k + 1) % 4])));
