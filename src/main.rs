@@ -161,35 +161,6 @@ impl std::fmt::Display for Ended {
 
 impl std::error::Error for Ended {}
 
-/// Give Mesa a private runtime folder when the environment has none (it complains on
-/// stderr otherwise, even on runs that succeed).
-fn ensure_runtime_dir() {
-    use std::os::unix::fs::{DirBuilderExt, PermissionsExt};
-    if std::env::var_os("XDG_RUNTIME_DIR").is_some() {
-        return;
-    }
-    let user = std::env::var("USER").unwrap_or_else(|_| "user".into());
-    let dir = std::env::temp_dir().join(format!("homography-servo-runtime-{user}"));
-    let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
-    let private = std::fs::metadata(&dir)
-        .is_ok_and(|m| m.is_dir() && m.permissions().mode() & 0o777 == 0o700);
-    if private {
-        std::env::set_var("XDG_RUNTIME_DIR", &dir);
-    }
-}
-
-/// On a CPU rasteriser (llvmpipe) the camera draws only the tracked windows of a frame, a
-/// few thousand pixels, and handing them to rasteriser threads costs more than it saves:
-/// with `LP_NUM_THREADS` unset, images up to one megapixel are drawn on the calling thread
-/// (measured: the default scenario 18.5× → 20× real time on 2 cores). Set
-/// `LP_NUM_THREADS` to override; GPUs ignore it.
-fn prefer_inline_rasteriser(s: &Scenario) {
-    let pixels = s.camera.width as u64 * s.camera.height as u64;
-    if std::env::var_os("LP_NUM_THREADS").is_none() && pixels <= 1_000_000 {
-        std::env::set_var("LP_NUM_THREADS", "0");
-    }
-}
-
 /// SIGINT and SIGTERM set this flag; the run stops at its next frame and writes results.
 fn feature_mode(projected: bool) -> FeatureMode {
     if projected {
@@ -209,7 +180,7 @@ fn install_interrupt() -> Arc<AtomicBool> {
 }
 
 fn main() -> ExitCode {
-    ensure_runtime_dir();
+    runner::ensure_runtime_dir();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
@@ -404,7 +375,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             set,
         } => {
             let s = load_scenario(&scenario, &set)?;
-            prefer_inline_rasteriser(&s);
+            runner::prefer_inline_rasteriser(&s);
             let opts = RunOptions {
                 out_dir: out.clone(),
                 frames,

@@ -36,7 +36,8 @@ pub use plots::{
 };
 pub use summary::{time_below, Summary, SummaryInputs};
 pub use telemetry::{
-    read_telemetry_csv, telemetry_header, Telemetry, TelemetryRow, TelemetryWriter,
+    read_telemetry_csv, telemetry_columns, telemetry_header, telemetry_values, Telemetry,
+    TelemetryRow, TelemetryWriter,
 };
 
 use std::path::{Path, PathBuf};

@@ -153,6 +153,72 @@ fn header_with_joint_columns(
     h
 }
 
+/// The values of one row in the order of [`telemetry_header`]: flags as 1 or 0, an
+/// undetected feature as NaN. The CSV writes each value as its shortest round-trip
+/// decimal and a non-finite one as an empty cell, so a file read back gives these values.
+pub fn telemetry_values(row: &TelemetryRow) -> Vec<f64> {
+    let n_features = row.features.len();
+    let mut v: Vec<f64> = Vec::with_capacity(telemetry_width(row.q.len(), n_features));
+    v.push(row.t);
+    v.extend(row.e_v);
+    v.extend(row.e_omega);
+    v.extend(row.twist_cmd);
+    v.extend(row.twist_real);
+    v.push(row.z_hat);
+    v.push(row.lambda_z);
+    v.extend(&row.q);
+    v.extend(&row.qd);
+    for b in [
+        row.position_limited,
+        row.velocity_saturated,
+        row.damped,
+        row.features_valid,
+    ] {
+        v.push(if b { 1.0 } else { 0.0 });
+    }
+    for f in &row.features {
+        v.extend(f.unwrap_or([f64::NAN; 2]));
+    }
+    v.push(row.translation_error_mm);
+    v.push(row.rotation_error_deg);
+    v.push(row.depth_true);
+    v.push(row.image_error_px);
+    v.extend(&row.reconstruction_error_mm);
+    v.extend(row.camera_in_reference_estimate);
+    v.extend(row.camera_in_reference);
+    v
+}
+
+/// The telemetry as columns: each name of [`telemetry_header`] with its values over
+/// `rows` ([`telemetry_values`]), in header order. Rows of another shape than the header's
+/// (joints, features) are an error naming what differs.
+pub fn telemetry_columns(
+    rows: &[TelemetryRow],
+    joint_names: &[String],
+    n_features: usize,
+) -> Result<Vec<(String, Vec<f64>)>, ReportError> {
+    let header = telemetry_header(joint_names, n_features);
+    let mut columns: Vec<(String, Vec<f64>)> = header
+        .into_iter()
+        .map(|h| (h, Vec::with_capacity(rows.len())))
+        .collect();
+    for row in rows {
+        let values = telemetry_values(row);
+        if values.len() != columns.len() {
+            return Err(ReportError::Shape {
+                path: PathBuf::from("telemetry"),
+                what: "telemetry values",
+                expected: columns.len(),
+                got: values.len(),
+            });
+        }
+        for (c, v) in columns.iter_mut().zip(values) {
+            c.1.push(v);
+        }
+    }
+    Ok(columns)
+}
+
 /// Streams `telemetry.csv` row by row. Rows go to a hidden partial file next to it
 /// ([`super::partial_path`]), flushed after every row; [`TelemetryWriter::finish`] renames
 /// it into place, so the file under its real name is always whole. A writer dropped
@@ -229,43 +295,7 @@ impl TelemetryWriter {
                 });
             }
         }
-        let mut cells: Vec<String> = Vec::with_capacity(telemetry_width(self.dof, self.n_features));
-        cells.push(num(row.t));
-        cells.extend(row.e_v.iter().map(|v| num(*v)));
-        cells.extend(row.e_omega.iter().map(|v| num(*v)));
-        cells.extend(row.twist_cmd.iter().map(|v| num(*v)));
-        cells.extend(row.twist_real.iter().map(|v| num(*v)));
-        cells.push(num(row.z_hat));
-        cells.push(num(row.lambda_z));
-        cells.extend(row.q.iter().map(|v| num(*v)));
-        cells.extend(row.qd.iter().map(|v| num(*v)));
-        for b in [
-            row.position_limited,
-            row.velocity_saturated,
-            row.damped,
-            row.features_valid,
-        ] {
-            cells.push(if b { "1".into() } else { "0".into() });
-        }
-        for f in &row.features {
-            match f {
-                Some([u, v]) => {
-                    cells.push(num(*u));
-                    cells.push(num(*v));
-                }
-                None => {
-                    cells.push(String::new());
-                    cells.push(String::new());
-                }
-            }
-        }
-        cells.push(num(row.translation_error_mm));
-        cells.push(num(row.rotation_error_deg));
-        cells.push(num(row.depth_true));
-        cells.push(num(row.image_error_px));
-        cells.extend(row.reconstruction_error_mm.iter().map(|v| num(*v)));
-        cells.extend(row.camera_in_reference_estimate.iter().map(|v| num(*v)));
-        cells.extend(row.camera_in_reference.iter().map(|v| num(*v)));
+        let cells: Vec<String> = telemetry_values(row).into_iter().map(num).collect();
         writeln!(self.out, "{}", cells.join(","))
             .and_then(|_| self.out.flush())
             .map_err(|e| ReportError::io(&self.path, e))?;
@@ -564,6 +594,36 @@ mod tests {
         // Shortest round-trip formatting: exact equality, lost features stay lost.
         assert_eq!(back.rows, rows);
         assert!(back.rows.last().unwrap().features[3].is_none());
+    }
+
+    #[test]
+    fn columns_hold_the_values_the_csv_prints() {
+        let dir = temp_dir("columns");
+        let path = dir.join("telemetry.csv");
+        let rows = decaying_rows(3.0);
+        let names = ["shoulder".to_string(), "elbow".to_string()];
+        let mut w = TelemetryWriter::create(&path, &names, 4).unwrap();
+        for r in &rows {
+            w.write_row(r).unwrap();
+        }
+        w.finish().unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let cols = telemetry_columns(&rows, &names, 4).unwrap();
+        let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+        assert_eq!(cols.iter().map(|c| c.0.as_str()).collect::<Vec<_>>(), header);
+        for (i, line) in text.lines().skip(1).enumerate() {
+            for (cell, (name, values)) in line.split(',').zip(&cols) {
+                let v = values[i];
+                if cell.is_empty() {
+                    assert!(!v.is_finite(), "{name}[{i}] = {v} printed empty");
+                } else {
+                    assert_eq!(cell.parse::<f64>().unwrap(), v, "{name}[{i}]");
+                }
+            }
+        }
+        // A lost feature is NaN; a row of another shape is an error.
+        assert!(cols.iter().find(|c| c.0 == "u3").unwrap().1.last().unwrap().is_nan());
+        assert!(telemetry_columns(&rows, &names[..1], 4).is_err());
     }
 
     #[test]

@@ -163,6 +163,57 @@ impl TwistMapper {
     }
 }
 
+impl TwistMapper {
+    /// Bring joint velocities chosen by the caller, `qdot` at `q`, within the limits a
+    /// mapped twist meets: a joint within `limit_margin_rad` of a position limit and heading
+    /// into it is held (q̇_i = 0), then one uniform scale s ≤ 1 keeps every joint within
+    /// `velocity_fraction` of its velocity limit and short of its position limits for one
+    /// command period (the same [`JointCommand`] fields as [`TwistMapper::try_map`], with the
+    /// achieved twist J q̇ in the camera frame).
+    ///
+    /// A `q` or `qdot` of the wrong length, or non-finite values, is an error.
+    pub fn limit_joint_velocities(
+        &self,
+        arm: &Arm,
+        q: &[f64],
+        qdot: &[f64],
+    ) -> Result<JointCommand, RobotError> {
+        let n = arm.dof();
+        for (what, v) in [("configuration", q), ("joint velocities", qdot)] {
+            if v.len() != n || !v.iter().all(|x| x.is_finite()) {
+                return Err(RobotError::BadJointVector(format!(
+                    "{what} {v:?} for {n} joints"
+                )));
+            }
+        }
+        let c = &self.config;
+        let limits = arm.joint_limits();
+        let mut qd = DVector::from_column_slice(qdot);
+        let mut locked = vec![false; n];
+        lock_joints_heading_into_limits(&mut qd, &mut locked, q, limits, c);
+        let scale = limit_scale(&qd, q, limits, c);
+        qd *= scale;
+        let (pose, jac) = arm.camera_pose_and_jacobian(q);
+        let xa = &jac * &qd;
+        let ri = pose.rotation.inverse();
+        let position_limited: Vec<usize> = (0..n).filter(|&i| locked[i]).collect();
+        let saturated = scale < 1.0 - 1e-12 || !position_limited.is_empty();
+        Ok(JointCommand {
+            qdot: qd.iter().copied().collect(),
+            damping: 0.0,
+            velocity_scale: scale,
+            saturated,
+            position_limited,
+            achieved_twist: Twist::new(
+                ri * Vector3::new(xa[0], xa[1], xa[2]),
+                ri * Vector3::new(xa[3], xa[4], xa[5]),
+            ),
+            twist_error: 0.0,
+            twist_changed: saturated,
+        })
+    }
+}
+
 /// Null-space velocities away from the joint limits: the negative gradient of the barrier
 /// H = Σ r² / (4 (u − q)(q − l)) (r the range), which grows as a joint nears a limit; each
 /// component is bounded by the gain so the term never dominates the task through velocity
@@ -436,5 +487,48 @@ mod tests {
             ..Default::default()
         })
         .is_err());
+    }
+    #[test]
+    fn caller_joint_velocities_meet_the_same_limits_as_a_mapped_twist() {
+        let a = arm("arm6.urdf");
+        let m = TwistMapper::default();
+        let q = [0.3, -1.2, 1.4, -1.6, -1.57, 0.2];
+        // Within the limits: unchanged, and the achieved twist is J q̇ (against try_map's
+        // own mapping of that twist back to joints).
+        let small = [0.01, -0.02, 0.03, 0.0, 0.01, -0.01];
+        let c = m.limit_joint_velocities(&a, &q, &small).unwrap();
+        assert_eq!(c.qdot, small.to_vec());
+        assert!(!c.saturated && c.velocity_scale == 1.0);
+        let back = m.try_map(&a, &q, &c.achieved_twist).unwrap();
+        for (x, y) in back.qdot.iter().zip(&small) {
+            assert!((x - y).abs() < 1e-9, "{:?} vs {small:?}", back.qdot);
+        }
+        // Far too fast: scaled uniformly until one joint is at its velocity limit.
+        let fast: Vec<f64> = small.iter().map(|v| v * 1e4).collect();
+        let c = m.limit_joint_velocities(&a, &q, &fast).unwrap();
+        assert!(c.saturated && c.velocity_scale < 1.0);
+        let worst = c
+            .qdot
+            .iter()
+            .zip(a.joint_limits())
+            .map(|(v, l)| v.abs() / (l.velocity * m.config().velocity_fraction))
+            .fold(0.0, f64::max);
+        assert!((worst - 1.0).abs() < 1e-9, "{worst}");
+        for (x, y) in c.qdot.iter().zip(&fast) {
+            assert!((x - y * c.velocity_scale).abs() < 1e-12);
+        }
+        // A joint at its upper limit heading further up is held; heading down it moves.
+        let mut q_top = q;
+        q_top[2] = a.joint_limits()[2].upper - 1e-4;
+        let up = [0.0, 0.0, 0.05, 0.0, 0.0, 0.0];
+        let c = m.limit_joint_velocities(&a, &q_top, &up).unwrap();
+        assert_eq!(c.position_limited, vec![2]);
+        assert_eq!(c.qdot[2], 0.0);
+        let down = [0.0, 0.0, -0.05, 0.0, 0.0, 0.0];
+        let c = m.limit_joint_velocities(&a, &q_top, &down).unwrap();
+        assert!(c.position_limited.is_empty() && c.qdot[2] < 0.0);
+        // Wrong length and non-finite values are errors, not panics.
+        assert!(m.limit_joint_velocities(&a, &q, &[0.1; 5]).is_err());
+        assert!(m.limit_joint_velocities(&a, &q, &[f64::NAN; 6]).is_err());
     }
 }

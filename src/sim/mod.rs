@@ -10,6 +10,7 @@ mod rendered;
 pub mod runner;
 mod source;
 
+pub use arm::{ArmStepper, Command, StepError};
 pub use free_flying::*;
 pub use outcome::{FrameEvent, NoObserver, OnFrame, RunObserver, RunOutcome};
 pub use source::{FeatureLoss, FeatureSource, View};

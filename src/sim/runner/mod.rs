@@ -8,9 +8,11 @@
 //! not start (bad scenario, options, robot, renderer, output folder).
 
 mod build;
+mod environment;
 mod output;
 mod outside;
 mod reach;
+mod stepper;
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -21,21 +23,23 @@ use crate::outcome::StageTimes;
 use crate::pattern::Target;
 use crate::render::RenderError;
 use crate::report::{save_png_atomic, ReportError, Summary, TelemetryRow};
-use crate::robot::RobotError;
+use crate::robot::{Arm, RobotError};
 use crate::scenario::{Scenario, ScenarioError, SimMode};
-use crate::sensor::Degradation;
 
-pub use build::{arm_loop_config, free_flying_config, intrinsics_of, load_arm, target_of};
+pub use environment::{ensure_runtime_dir, prefer_inline_rasteriser};
+pub use build::{
+    arm_loop_config, believed_intrinsics_of, free_flying_config, intrinsics_of, load_arm, target_of,
+};
 use build::{desired_of, initial_camera_pose, reference_pose};
 use output::{Outputs, RunWatch};
 pub use outside::{
     framed_view, outside_intrinsics, outside_view_of, scene_points, ArmSnapshot, OutsideView,
 };
 pub use reach::describe_joints;
+pub use stepper::{Observation, ServoView, Stepper};
 
-use super::arm::{run_arm, ProjectedFeatures, View};
+use super::arm::{ProjectedFeatures, View};
 pub use super::rendered::RenderedFeatures;
-use super::rendered::{NoisyRendered, ProjectedNoise};
 use super::{run_free_flying_observed, RunOutcome, SimError};
 
 /// Errors that keep a run from starting; each names the stage and what went wrong.
@@ -146,6 +150,9 @@ pub struct RunOutput {
     pub adapter: Option<String>,
     /// Files written.
     pub files: Vec<PathBuf>,
+    /// The arm's joint names (URDF), in the order of the joint columns (none on the
+    /// free-flying bed).
+    pub joint_names: Vec<String>,
     /// Files found in `out_dir` that this tool did not write (left in place).
     pub foreign_files: Vec<PathBuf>,
     /// Set when a result file could not be written (the summary says `write-failed`).
@@ -271,7 +278,7 @@ pub fn run_scenario_with_progress(
     let mut outputs = Outputs::prepare(s, opts)?;
     let mut watch = RunWatch::new(s, opts, progress);
     let (outcome, mut renderer, adapter, joints) = match s.sim.mode {
-        SimMode::Arm => run_on_arm(s, base_dir, opts, &target, &mut outputs, &mut watch)?,
+        SimMode::Arm => run_on_arm(s, base_dir, opts, &mut outputs, &mut watch)?,
         SimMode::FreeFlying => {
             let cfg = free_flying_config(s, base_dir)?;
             outputs.start_telemetry(&[], cfg.points_world.len())?;
@@ -321,6 +328,19 @@ struct ArmJoints {
     names: Vec<String>,
 }
 
+impl ArmJoints {
+    fn of(arm: &Arm) -> Self {
+        Self {
+            limits: arm
+                .joint_limits()
+                .iter()
+                .map(|l| (l.lower, l.upper))
+                .collect(),
+            names: arm.joint_names().to_vec(),
+        }
+    }
+}
+
 /// What [`run_on_arm`] hands back: the outcome, the renderer (for frame dumps), the
 /// adapter in words, and the joints.
 type ArmResult = (
@@ -330,51 +350,21 @@ type ArmResult = (
     ArmJoints,
 );
 
-/// Load the arm, build its loop and run it with the scenario's feature source.
+/// Build the scenario's arm run ([`Stepper`], with the scenario's camera overlap) and
+/// drive it to its end with the law, `watch` streaming every frame.
 fn run_on_arm(
     s: &Scenario,
     base_dir: &Path,
     opts: &RunOptions,
-    target: &Target,
     outputs: &mut Outputs,
     watch: &mut RunWatch<'_>,
 ) -> Result<ArmResult, RunError> {
-    let mut arm = load_arm(s, base_dir)?;
-    let cfg = arm_loop_config(s, base_dir, &mut arm)?;
-    let joints = ArmJoints {
-        limits: arm
-            .joint_limits()
-            .iter()
-            .map(|l| (l.lower, l.upper))
-            .collect(),
-        names: arm.joint_names().to_vec(),
-    };
-    outputs.start_telemetry(&joints.names, cfg.points_world.len())?;
+    let mut stepper = Stepper::build(s, base_dir, opts.features, true)?;
+    let joints = stepper.joints().clone();
+    outputs.start_telemetry(&joints.names, stepper.n_features())?;
     watch.telemetry = outputs.telemetry.take();
-    let intr = intrinsics_of(s);
-    match opts.features {
-        FeatureMode::Projected => {
-            let mut src = ProjectedFeatures::new(
-                intr,
-                cfg.points_world.clone(),
-                s.camera.pixel_noise_px,
-                s.sim.seed,
-            )
-            .with_distortion(s.camera.distortion);
-            let outcome = run_arm(&mut arm, &mut src, &cfg, watch)?;
-            Ok((outcome, None, None, joints))
-        }
-        FeatureMode::Rendered => {
-            let degradation = Degradation::new(s.camera.blur_px, s.camera.image_noise, s.sim.seed);
-            let mut src = NoisyRendered {
-                inner: RenderedFeatures::new(target.clone(), intr, s.camera.samples)?
-                    .with_distortion(s.camera.distortion)?
-                    .with_degradation(degradation),
-                noise: ProjectedNoise::new(s.camera.pixel_noise_px, s.sim.seed),
-            };
-            let adapter = src.inner.adapter_info();
-            let outcome = run_arm(&mut arm, &mut src, &cfg, watch)?;
-            Ok((outcome, Some(src.inner), Some(adapter), joints))
-        }
-    }
+    stepper.run_to_end(watch);
+    let outcome = stepper.outcome();
+    let adapter = stepper.adapter();
+    Ok((outcome, stepper.into_renderer(), adapter, joints))
 }

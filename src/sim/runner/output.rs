@@ -198,7 +198,14 @@ impl Outputs {
             .first_frame
             .map_or(times.setup, |f| f.duration_since(fin.wall).as_secs_f64());
         times.output = output_started.elapsed().as_secs_f64();
-        let mut summary = self.summary(s, &outcome, &stop, &fin.joint_limits, fin.wall, times);
+        let mut summary = summarise(
+            s,
+            &outcome,
+            &stop,
+            &fin.joint_limits,
+            fin.wall.elapsed().as_secs_f64(),
+            times,
+        );
         if let Some(dir) = self.dir.as_mut() {
             let written = dir
                 .file("summary.json")
@@ -221,6 +228,7 @@ impl Outputs {
             stage_times: times,
             adapter: fin.adapter,
             files,
+            joint_names: fin.joint_names.clone(),
             foreign_files: self.foreign,
             write_error,
             camera_positions: outcome.camera_positions(),
@@ -267,33 +275,33 @@ impl Outputs {
         }
         Ok(())
     }
+}
 
-    fn summary(
-        &self,
-        s: &Scenario,
-        outcome: &RunOutcome,
-        stop: &Stop,
-        joint_limits: &[(f64, f64)],
-        wall: Instant,
-        stage_times: crate::outcome::StageTimes,
-    ) -> Summary {
-        Summary::from_telemetry(
-            &outcome.rows,
-            &SummaryInputs {
-                scenario: s.origin().to_string(),
-                stop: stop.clone(),
-                criteria: s.stop,
-                excitation_threshold: s.estimator.excitation_threshold,
-                reconstruction_rms_error_mm: outcome.reconstruction_rms_m.map(|v| v * 1e3),
-                reconstruction_max_error_mm: outcome.reconstruction_max_m.map(|v| v * 1e3),
-                joint_limits: joint_limits.to_vec(),
-                max_joint_limit_violation: outcome.max_joint_limit_violation,
-                wall_time_s: wall.elapsed().as_secs_f64(),
-                stage_times,
-                frames_dropped: outcome.frames_dropped,
-            },
-        )
-    }
+/// The summary of `outcome` ending with `stop` (as `summary.json` has it).
+pub(super) fn summarise(
+    s: &Scenario,
+    outcome: &RunOutcome,
+    stop: &Stop,
+    joint_limits: &[(f64, f64)],
+    wall_time_s: f64,
+    stage_times: crate::outcome::StageTimes,
+) -> Summary {
+    Summary::from_telemetry(
+        &outcome.rows,
+        &SummaryInputs {
+            scenario: s.origin().to_string(),
+            stop: stop.clone(),
+            criteria: s.stop,
+            excitation_threshold: s.estimator.excitation_threshold,
+            reconstruction_rms_error_mm: outcome.reconstruction_rms_m.map(|v| v * 1e3),
+            reconstruction_max_error_mm: outcome.reconstruction_max_m.map(|v| v * 1e3),
+            joint_limits: joint_limits.to_vec(),
+            max_joint_limit_violation: outcome.max_joint_limit_violation,
+            wall_time_s,
+            stage_times,
+            frames_dropped: outcome.frames_dropped,
+        },
+    )
 }
 
 /// Render the noted frames (the renderer is deterministic: they are the images the loop
