@@ -20,23 +20,24 @@ pub fn matrix<'py>(py: Python<'py>, values: Vec<f64>, n: usize) -> PyResult<Boun
 
 /// Feature pixels as an N×2 array, NaN where a feature is missing.
 pub fn pixels<'py>(py: Python<'py>, px: &[Option<[f64; 2]>]) -> PyResult<Bound<'py, PyAny>> {
-    let flat = px
-        .iter()
-        .flat_map(|p| p.unwrap_or([f64::NAN; 2]))
-        .collect();
+    let flat = px.iter().flat_map(|p| p.unwrap_or([f64::NAN; 2])).collect();
     matrix(py, flat, 2)
 }
 
 /// A 3×3 matrix as a 3×3 array.
 pub fn matrix3<'py>(py: Python<'py>, m: &Matrix3<f64>) -> PyResult<Bound<'py, PyAny>> {
-    let rows: Vec<f64> = (0..3).flat_map(|r| (0..3).map(move |c| m[(r, c)])).collect();
+    let rows: Vec<f64> = (0..3)
+        .flat_map(|r| (0..3).map(move |c| m[(r, c)]))
+        .collect();
     matrix(py, rows, 3)
 }
 
 /// A pose (world ← frame) as its 4×4 homogeneous matrix.
 pub fn pose<'py>(py: Python<'py>, p: &Isometry3<f64>) -> PyResult<Bound<'py, PyAny>> {
     let h = p.to_homogeneous();
-    let rows: Vec<f64> = (0..4).flat_map(|r| (0..4).map(move |c| h[(r, c)])).collect();
+    let rows: Vec<f64> = (0..4)
+        .flat_map(|r| (0..4).map(move |c| h[(r, c)]))
+        .collect();
     matrix(py, rows, 4)
 }
 
@@ -74,4 +75,3 @@ pub fn rgb<'py>(
         .reshape([height as usize, width as usize, 3])?
         .into_any())
 }
-

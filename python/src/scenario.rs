@@ -31,7 +31,8 @@ impl Scenario {
     #[staticmethod]
     #[pyo3(signature = (text, name = "<toml>"))]
     fn from_toml(text: &str, name: &str) -> PyResult<Self> {
-        let inner = Inner::from_str(text, name).map_err(|e| ScenarioError::new_err(describe(&e)))?;
+        let inner =
+            Inner::from_str(text, name).map_err(|e| ScenarioError::new_err(describe(&e)))?;
         Ok(Self { inner })
     }
 

@@ -171,9 +171,8 @@ impl Sim {
     #[getter]
     fn intrinsics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let a = runner::believed_intrinsics_of(&self.scenario);
-        let m = homography_servo::na::Matrix3::new(
-            a.fx, a.skew, a.u0, 0.0, a.fy, a.v0, 0.0, 0.0, 1.0,
-        );
+        let m =
+            homography_servo::na::Matrix3::new(a.fx, a.skew, a.u0, 0.0, a.fy, a.v0, 0.0, 0.0, 1.0);
         convert::matrix3(py, &m)
     }
 

@@ -610,7 +610,10 @@ mod tests {
         let text = std::fs::read_to_string(&path).unwrap();
         let cols = telemetry_columns(&rows, &names, 4).unwrap();
         let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
-        assert_eq!(cols.iter().map(|c| c.0.as_str()).collect::<Vec<_>>(), header);
+        assert_eq!(
+            cols.iter().map(|c| c.0.as_str()).collect::<Vec<_>>(),
+            header
+        );
         for (i, line) in text.lines().skip(1).enumerate() {
             for (cell, (name, values)) in line.split(',').zip(&cols) {
                 let v = values[i];
@@ -622,7 +625,14 @@ mod tests {
             }
         }
         // A lost feature is NaN; a row of another shape is an error.
-        assert!(cols.iter().find(|c| c.0 == "u3").unwrap().1.last().unwrap().is_nan());
+        assert!(cols
+            .iter()
+            .find(|c| c.0 == "u3")
+            .unwrap()
+            .1
+            .last()
+            .unwrap()
+            .is_nan());
         assert!(telemetry_columns(&rows, &names[..1], 4).is_err());
     }
 

@@ -272,12 +272,10 @@ impl ArmStepper {
                 values: t.to_array().to_vec(),
             }),
             Command::Twist(_) => Ok(()),
-            Command::JointVelocities(q) if q.len() != arm.dof() => {
-                Err(StepError::CommandLength {
-                    expected: arm.dof(),
-                    got: q.len(),
-                })
-            }
+            Command::JointVelocities(q) if q.len() != arm.dof() => Err(StepError::CommandLength {
+                expected: arm.dof(),
+                got: q.len(),
+            }),
             Command::JointVelocities(q) if !q.iter().all(|v| v.is_finite()) => {
                 Err(StepError::NotFinite {
                     what: "joint velocity",
@@ -367,12 +365,7 @@ impl ArmStepper {
     }
 
     /// Every frame with the law until one ends the run.
-    fn frames(
-        &mut self,
-        arm: &mut Arm,
-        camera: &mut Camera<'_>,
-        observer: &mut dyn RunObserver,
-    ) {
+    fn frames(&mut self, arm: &mut Arm, camera: &mut Camera<'_>, observer: &mut dyn RunObserver) {
         while self.stop.is_none() {
             self.advance(arm, camera, &Command::Law, observer);
         }

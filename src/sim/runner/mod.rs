@@ -26,11 +26,11 @@ use crate::report::{save_png_atomic, ReportError, Summary, TelemetryRow};
 use crate::robot::{Arm, RobotError};
 use crate::scenario::{Scenario, ScenarioError, SimMode};
 
-pub use environment::{ensure_runtime_dir, prefer_inline_rasteriser};
 pub use build::{
     arm_loop_config, believed_intrinsics_of, free_flying_config, intrinsics_of, load_arm, target_of,
 };
 use build::{desired_of, initial_camera_pose, reference_pose};
+pub use environment::{ensure_runtime_dir, prefer_inline_rasteriser};
 use output::{Outputs, RunWatch};
 pub use outside::{
     framed_view, outside_intrinsics, outside_view_of, scene_points, ArmSnapshot, OutsideView,

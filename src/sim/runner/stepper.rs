@@ -18,11 +18,11 @@ use crate::sim::arm::{ArmStepper, Command, StepError};
 use crate::sim::{FeatureSource, NoObserver, RunObserver, RunOutcome, View};
 
 use super::output::{summarise, Finish, Outputs};
-use crate::sim::rendered::{NoisyRendered, ProjectedNoise};
 use super::{
-    arm_loop_config, intrinsics_of, load_arm, target_of, ArmJoints, FeatureMode,
-    ProjectedFeatures, RenderedFeatures, RunError, RunOptions, RunOutput,
+    arm_loop_config, intrinsics_of, load_arm, target_of, ArmJoints, FeatureMode, ProjectedFeatures,
+    RenderedFeatures, RunError, RunOptions, RunOutput,
 };
+use crate::sim::rendered::{NoisyRendered, ProjectedNoise};
 
 /// Where a stepped run's feature pixels come from.
 enum Source {
@@ -220,7 +220,11 @@ impl Stepper {
                 .collect(),
             homography,
             joints,
-            camera_pose: self.core.camera_pose().copied().unwrap_or_default(),
+            camera_pose: self
+                .core
+                .camera_pose()
+                .copied()
+                .unwrap_or_else(Isometry3::identity),
             servo,
             visuals: self.arm.visuals(),
         }
@@ -331,9 +335,8 @@ impl Stepper {
 
     /// Set-up time: until the first frame when it was stepped, else the loop's own.
     fn setup_seconds(&self, loop_setup: f64) -> f64 {
-        self.first_frame.map_or(loop_setup, |f| {
-            f.duration_since(self.wall).as_secs_f64()
-        })
+        self.first_frame
+            .map_or(loop_setup, |f| f.duration_since(self.wall).as_secs_f64())
     }
 }
 
