@@ -20,7 +20,6 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use crate::outcome::StageTimes;
-use crate::pattern::Target;
 use crate::render::RenderError;
 use crate::report::{save_png_atomic, ReportError, Summary, TelemetryRow};
 use crate::robot::{Arm, RobotError};
