@@ -117,7 +117,7 @@ pub fn run(
         let output = runner::run_scenario(&s, &s.default_base_dir(), &opts);
         let _ = done.send(output);
     });
-    let (output, signal) = wait_for(py, &result, &interrupt);
+    let (output, signal) = wait_for(py, result, &interrupt);
     let _ = worker.join();
     let output = output.map_err(run_error)?;
     let run = Run::of(py, &output)?;
@@ -135,7 +135,7 @@ pub fn run(
 /// returned with the result of the run it ended.
 fn wait_for<T>(
     py: Python<'_>,
-    result: &mpsc::Receiver<Result<T, runner::RunError>>,
+    mut result: mpsc::Receiver<Result<T, runner::RunError>>,
     interrupt: &AtomicBool,
 ) -> (Result<T, runner::RunError>, Option<PyErr>)
 where
@@ -143,7 +143,10 @@ where
 {
     let mut signal = None;
     loop {
-        match py.detach(|| result.recv_timeout(SIGNAL_POLL)) {
+        // The receiver is not Sync: it goes into the GIL-free closure and comes back.
+        let (received, back) = py.detach(move || (result.recv_timeout(SIGNAL_POLL), result));
+        result = back;
+        match received {
             Ok(r) => return (r, signal),
             Err(RecvTimeoutError::Timeout) => {
                 if signal.is_none() {
