@@ -29,7 +29,7 @@ mod solve;
 pub mod synthetic;
 mod template;
 
-use super::front_end::{FrontEnd, Measurement, Quality, TrackError};
+use super::front_end::{hull_area, FrontEnd, Measurement, Quality, TrackError};
 use super::raster::Gray;
 use crate::na::{Matrix3, Point2};
 use serde::{Deserialize, Serialize};
@@ -554,37 +554,6 @@ fn grid_points(region: &Region, n: usize) -> Vec<Point2<f64>> {
         }
     }
     out
-}
-
-/// Area of the convex hull of `points` (Andrew's monotone chain), px².
-fn hull_area(points: &[Point2<f64>]) -> f64 {
-    if points.len() < 3 {
-        return 0.0;
-    }
-    let mut pts: Vec<Point2<f64>> = points.to_vec();
-    pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
-    let cross = |o: &Point2<f64>, a: &Point2<f64>, b: &Point2<f64>| {
-        (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x)
-    };
-    let mut hull: Vec<Point2<f64>> = Vec::with_capacity(2 * pts.len());
-    for pass in 0..2 {
-        let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &Point2<f64>>> = if pass == 0 {
-            Box::new(pts.iter())
-        } else {
-            Box::new(pts.iter().rev())
-        };
-        for p in iter {
-            while hull.len() >= start + 2
-                && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], p) <= 0.0
-            {
-                hull.pop();
-            }
-            hull.push(*p);
-        }
-        hull.pop();
-    }
-    template::polygon_area(&hull).abs()
 }
 
 #[cfg(test)]

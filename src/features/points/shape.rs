@@ -98,36 +98,6 @@ fn polygon_area(v: &[Point2<f64>]) -> f64 {
     0.5 * twice.abs()
 }
 
-/// The area of the convex hull of `points` (Andrew's monotone chain), px²; 0 for fewer than
-/// three points or collinear ones.
-pub fn hull_area(points: &[Point2<f64>]) -> f64 {
-    let mut p: Vec<Point2<f64>> = points.to_vec();
-    if p.len() < 3 {
-        return 0.0;
-    }
-    p.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
-    let cross = |o: &Point2<f64>, a: &Point2<f64>, b: &Point2<f64>| {
-        (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x)
-    };
-    let mut hull: Vec<Point2<f64>> = Vec::with_capacity(2 * p.len());
-    for pass in 0..2 {
-        let start = hull.len();
-        for q in &p {
-            while hull.len() >= start + 2
-                && cross(&hull[hull.len() - 2], &hull[hull.len() - 1], q) <= 0.0
-            {
-                hull.pop();
-            }
-            hull.push(*q);
-        }
-        hull.pop();
-        if pass == 0 {
-            p.reverse();
-        }
-    }
-    polygon_area(&hull)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -166,22 +136,5 @@ mod tests {
         assert!(!r.contains(&Point2::new(11.0, 5.0), 0.0));
         assert!(Region::new(&sq[..2]).is_none());
         assert!(Region::new(&[sq[0], sq[1], Point2::new(20.0, 0.0)]).is_none());
-    }
-
-    #[test]
-    fn hull_area_ignores_interior_points() {
-        let mut pts = vec![
-            Point2::new(0.0, 0.0),
-            Point2::new(4.0, 0.0),
-            Point2::new(4.0, 3.0),
-            Point2::new(0.0, 3.0),
-        ];
-        pts.extend((1..4).map(|i| Point2::new(i as f64, 1.5)));
-        assert!((hull_area(&pts) - 12.0).abs() < 1e-12);
-        assert_eq!(hull_area(&pts[..2]), 0.0);
-        let line: Vec<_> = (0..5)
-            .map(|i| Point2::new(i as f64, 2.0 * i as f64))
-            .collect();
-        assert_eq!(hull_area(&line), 0.0);
     }
 }
