@@ -6,6 +6,11 @@
 //   so the signed distance to a dot edge varies over the pixel as sd0 + gx*x + gy*y with
 //   x, y uniform in [-1/2, 1/2]; the covered fraction is the CDF of that sum (trapezoid law).
 // - fs_texture: a custom image, mip-mapped, sampled trilinearly.
+// - fs_picture: a picture (sRGB texture: the sampler decodes its values to linear light
+//   before filtering), mip-mapped in linear light, sampled trilinearly; the filtered linear
+//   colour is encoded back to sRGB, so a fronto-parallel view at one texel per pixel writes
+//   the picture's own values. fs_picture_lens samples at the
+//   plane point of each pixel's undistorted ray (exact through the lens, like the dots).
 // Through a lens (the *_lens pipelines, camera views only): vs_lens moves each vertex to its
 // distorted pixel A distort(m), so triangles land approximately where the lens puts them, and
 // fs_dot_lens finds each pixel's exact point on the plane by undistorting the pixel centre's
@@ -38,6 +43,8 @@ struct Dots {
     // (cx, cy, r, 0) in metres, target frame.
     geom: array<vec4<f32>, 16>,
     color: array<vec4<f32>, 16>,
+    // A picture's (half width, half height, 0, 0) in metres, target frame.
+    picture: vec4<f32>,
 };
 
 @group(0) @binding(0) var<uniform> draw: Draw;
@@ -155,6 +162,35 @@ fn fs_texture(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec
         return vec4<f32>(c.rgb, 1.0);
     }
     return vec4<f32>(draw.color.rgb, 1.0);
+}
+
+// Linear light to sRGB (IEC 61966-2-1), per channel, input clamped to [0, 1].
+fn srgb_encode(linear: vec3<f32>) -> vec3<f32> {
+    let c = clamp(linear, vec3<f32>(0.0), vec3<f32>(1.0));
+    let lo = 12.92 * c;
+    let hi = 1.055 * pow(c, vec3<f32>(1.0 / 2.4)) - vec3<f32>(0.055);
+    return select(hi, lo, c <= vec3<f32>(0.0031308));
+}
+
+fn picture_fragment(uv: vec2<f32>, front: bool) -> vec4<f32> {
+    // Sample unconditionally (uniform control flow for the implicit derivatives).
+    let c = textureSample(tex, samp, uv);
+    return vec4<f32>(select(draw.color.rgb, srgb_encode(c.rgb), front), 1.0);
+}
+
+@fragment
+fn fs_picture(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
+    return picture_fragment(in.uv, front);
+}
+
+// Through the lens: the texture coordinates of the plane point of the pixel centre's
+// undistorted ray, u = x / w + 1/2, v = 1/2 - y / h.
+@fragment
+fn fs_picture_lens(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
+    let plane = plane_at_pixel(in.clip.xy - vec2<f32>(0.5, 0.5));
+    let extent = max(dots.picture.xy, vec2<f32>(1e-9));
+    let uv = vec2<f32>(0.5 + 0.5 * plane.x / extent.x, 0.5 - 0.5 * plane.y / extent.y);
+    return picture_fragment(uv, front);
 }
 
 // The bare plane under the analytic dots.

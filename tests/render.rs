@@ -127,7 +127,7 @@ fn identity_survives_in_plane_rotation() {
     for (pattern, step_deg) in [(PatternKind::FourDots, 15), (PatternKind::Grid3x3, 30)] {
         let r = match pattern {
             PatternKind::FourDots => &mut analytic,
-            PatternKind::Grid3x3 => &mut textured,
+            _ => &mut textured,
         };
         let base = target_on_ground(pattern);
         // A fixed camera, 30° off the normal, 0.5 m away.

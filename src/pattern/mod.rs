@@ -17,6 +17,22 @@
 //! black). [`PatternKind::Grid3x3`] has nine dots on a 3×3 grid (for estimators that want
 //! N > 4): the four corners carry the four distinct colours (dark red, dark green, dark blue,
 //! dark olive), the five others are black and get their identity from the corners.
+//!
+//! # Pictures
+//! [`PatternKind::Picture`] prints a [`Picture`] (any PNG or JPEG) on the plane instead of
+//! dots: the plane is the picture, `size_m` wide and `size_m · H/W` high (W × H its pixel
+//! size), centred on the target origin, texture coordinates (u, v) = (0, 0) at its top-left
+//! corner seen from the printed face (target (−w/2, +h/2)), u along target +x, v along
+//! target −y ([`Target::target_of_uv`]). A picture has no dots; what the other rooms need of
+//! it is here: its outline, its centre (the virtual feature point), the point of a texture
+//! coordinate and back, and its colour at a plane point.
+
+mod picture;
+
+pub use picture::{
+    kept_size, linear_to_srgb, resample, sample_linear, srgb_mip_chain, srgb_to_linear, Picture,
+    MAX_PICTURE_PIXELS, MAX_PICTURE_SIDE, MIN_PICTURE_SIDE,
+};
 
 use crate::na::{Isometry3, Point2, Point3, Translation3, UnitQuaternion};
 use image::{Rgba, RgbaImage};
@@ -46,6 +62,8 @@ pub enum PatternKind {
     FourDots,
     /// Nine dots on a 3×3 grid, ids row by row from the (−x, +y) corner, x growing first.
     Grid3x3,
+    /// A picture ([`Target::picture`]) covering the plane, no dots.
+    Picture,
 }
 
 /// One dot of the target.
@@ -75,6 +93,57 @@ pub enum TargetError {
         /// What went wrong.
         msg: String,
     },
+    /// A picture file could not be opened or read.
+    #[error("cannot read the picture {path}")]
+    PictureRead {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A picture file does not decode (corrupt, cut short, unsupported variant).
+    #[error("the picture {path} does not decode")]
+    PictureDecode {
+        /// The file.
+        path: PathBuf,
+        /// The decoder's error.
+        #[source]
+        source: image::ImageError,
+    },
+    /// A picture is too small to track.
+    #[error(
+        "the picture {path} is {width}x{height} pixels: too small, each side must be at \
+         least {min} pixels"
+    )]
+    PictureTooSmall {
+        /// The file.
+        path: PathBuf,
+        /// Its width, pixels.
+        width: u32,
+        /// Its height, pixels.
+        height: u32,
+        /// The smallest side accepted.
+        min: u32,
+    },
+    /// A picture declares more pixels than the decoder is allowed to allocate.
+    #[error(
+        "the picture {path} is {width}x{height} pixels: over the limit of {max_pixels} \
+         pixels (refused before decoding; scale it down first)"
+    )]
+    PictureTooLarge {
+        /// The file.
+        path: PathBuf,
+        /// Its width, pixels.
+        width: u32,
+        /// Its height, pixels.
+        height: u32,
+        /// The most pixels accepted.
+        max_pixels: u64,
+    },
+    /// The pattern is a picture but no picture was loaded.
+    #[error("target.pattern = \"picture\" needs a picture (target.texture); {0}")]
+    NoPicture(String),
 }
 
 /// Why the target is not wholly in view of a camera ([`Target::check_in_view`]).
@@ -86,6 +155,23 @@ pub enum NotInView {
     /// A dot centre is behind the camera.
     #[error("dot {0} is behind the camera")]
     BehindCamera(usize),
+    /// The picture's centre (its virtual feature point) is behind the camera.
+    #[error("the picture's centre is behind the camera")]
+    CentreBehindCamera,
+    /// The picture's centre projects outside the image.
+    #[error(
+        "the picture's centre projects to ({u:.1}, {v:.1}), outside the {width}x{height} image"
+    )]
+    CentreOutsideImage {
+        /// Its pixel u.
+        u: f64,
+        /// Its pixel v.
+        v: f64,
+        /// Image width.
+        width: u32,
+        /// Image height.
+        height: u32,
+    },
     /// A dot centre projects outside the image.
     #[error("dot {dot} projects to ({u:.1}, {v:.1}), outside the {width}x{height} image")]
     OutsideImage {
@@ -117,8 +203,11 @@ pub struct Target {
     /// The dot layout.
     pub pattern: PatternKind,
     /// Optional image printed on the plane instead of the generated one (it covers the whole
-    /// plane, row 0 at +y); [`Target::dots`] still describes where the dots are.
+    /// plane, row 0 at +y); [`Target::dots`] still describes where the dots are. Dot
+    /// patterns only (a picture carries its own file in [`Target::picture`]).
     pub texture_path: Option<PathBuf>,
+    /// The picture of [`PatternKind::Picture`] (`size_m` is its width).
+    pub picture: Option<Picture>,
 }
 
 impl Default for Target {
@@ -132,6 +221,7 @@ impl Default for Target {
             margin_m: 0.05,
             pattern: PatternKind::FourDots,
             texture_path: None,
+            picture: None,
         }
     }
 }
@@ -146,8 +236,24 @@ impl Target {
         }
     }
 
-    /// Check sizes: finite, positive, dots inside the plane and not overlapping.
+    /// A picture target: `picture` printed `width_m` wide (height by its aspect ratio),
+    /// centred on the target frame's origin at `pose`.
+    pub fn with_picture(pose: Isometry3<f64>, picture: Picture, width_m: f64) -> Self {
+        Self {
+            pose,
+            size_m: width_m,
+            pattern: PatternKind::Picture,
+            picture: Some(picture),
+            ..Self::default()
+        }
+    }
+
+    /// Check sizes: finite, positive, dots inside the plane and not overlapping; a picture
+    /// target needs its picture.
     pub fn validate(&self) -> Result<(), TargetError> {
+        if self.pattern == PatternKind::Picture {
+            return self.validate_picture();
+        }
         let vals = [self.size_m, self.dot_radius_m, self.margin_m];
         if vals.iter().any(|v| !v.is_finite()) || self.size_m <= 0.0 || self.dot_radius_m <= 0.0 {
             return Err(TargetError::Invalid(format!(
@@ -169,24 +275,143 @@ impl Target {
         Ok(())
     }
 
-    /// Side of the whole plane (dot layout plus margins), metres.
-    pub fn plane_side_m(&self) -> f64 {
-        self.size_m + 2.0 * self.margin_m
+    fn validate_picture(&self) -> Result<(), TargetError> {
+        if !(self.size_m.is_finite() && self.size_m > 0.0) {
+            return Err(TargetError::Invalid(format!(
+                "size_m ({}), the picture's width, must be finite and positive",
+                self.size_m
+            )));
+        }
+        if self.picture.is_none() {
+            return Err(TargetError::NoPicture(
+                "none was loaded (Picture::load)".into(),
+            ));
+        }
+        let t = self.pose.translation.vector;
+        let q = self.pose.rotation.coords;
+        if !t.iter().chain(q.iter()).all(|v| v.is_finite()) {
+            return Err(TargetError::Invalid("non-finite pose".into()));
+        }
+        Ok(())
     }
 
-    /// Number of dots of the pattern.
+    /// Side of the whole plane (dot layout plus margins), metres; for a picture its longer
+    /// side ([`Target::plane_extent_m`] gives both).
+    pub fn plane_side_m(&self) -> f64 {
+        let (w, h) = self.plane_extent_m();
+        w.max(h)
+    }
+
+    /// Width (along target x) and height (along target y) of the printed plane, metres: the
+    /// dot patterns' square `size_m + 2 margin_m`, or the picture's `size_m` × `size_m · H/W`.
+    pub fn plane_extent_m(&self) -> (f64, f64) {
+        match (&self.pattern, &self.picture) {
+            (PatternKind::Picture, Some(p)) => (self.size_m, self.size_m * p.aspect()),
+            (PatternKind::Picture, None) => (self.size_m, self.size_m),
+            _ => {
+                let side = self.size_m + 2.0 * self.margin_m;
+                (side, side)
+            }
+        }
+    }
+
+    /// The picture printed on the plane ([`PatternKind::Picture`] only).
+    pub fn picture(&self) -> Option<&Picture> {
+        match self.pattern {
+            PatternKind::Picture => self.picture.as_ref(),
+            _ => None,
+        }
+    }
+
+    /// The plane point (target frame, metres) of texture coordinates (u, v):
+    /// x = (u − ½) w, y = (½ − v) h with (w, h) = [`Target::plane_extent_m`]. For every
+    /// pattern, (u, v) spans the whole printed plane.
+    pub fn target_of_uv(&self, uv: &Point2<f64>) -> Point2<f64> {
+        let (w, h) = self.plane_extent_m();
+        Point2::new((uv.x - 0.5) * w, (0.5 - uv.y) * h)
+    }
+
+    /// Texture coordinates of a plane point (target frame x, y): the inverse of
+    /// [`Target::target_of_uv`]; outside [0, 1]² off the printed plane.
+    pub fn uv_of_target(&self, xy: &Point2<f64>) -> Point2<f64> {
+        let (w, h) = self.plane_extent_m();
+        Point2::new(xy.x / w + 0.5, 0.5 - xy.y / h)
+    }
+
+    /// The world point of texture coordinates (u, v).
+    pub fn world_of_uv(&self, uv: &Point2<f64>) -> Point3<f64> {
+        let xy = self.target_of_uv(uv);
+        self.pose.transform_point(&Point3::new(xy.x, xy.y, 0.0))
+    }
+
+    /// Texture coordinates of a world point, taken along the plane normal (the orthogonal
+    /// projection onto the plane), with the point's signed height above the printed face
+    /// (metres, 0 on the plane).
+    pub fn uv_of_world(&self, p: &Point3<f64>) -> (Point2<f64>, f64) {
+        let q = self.pose.inverse_transform_point(p);
+        (self.uv_of_target(&Point2::new(q.x, q.y)), q.z)
+    }
+
+    /// The four corners of the printed plane in the target frame, in texture order:
+    /// uv (0, 0), (1, 0), (1, 1), (0, 1), i.e. top-left, top-right, bottom-right,
+    /// bottom-left seen from the printed face.
+    pub fn outline_target(&self) -> [Point2<f64>; 4] {
+        [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
+            .map(|(u, v)| self.target_of_uv(&Point2::new(u, v)))
+    }
+
+    /// The four corners of the printed plane in the world, in the order of
+    /// [`Target::outline_target`].
+    pub fn outline_world(&self) -> [Point3<f64>; 4] {
+        self.outline_target()
+            .map(|c| self.pose.transform_point(&Point3::new(c.x, c.y, 0.0)))
+    }
+
+    /// The centre of the printed plane in the world (uv (½, ½), the target origin): a
+    /// picture's virtual feature point.
+    pub fn center_world(&self) -> Point3<f64> {
+        Point3::from(self.pose.translation.vector)
+    }
+
+    /// The printed colour (8-bit sRGB as stored) at a plane point (target frame x, y):
+    /// the picture bilinear in linear light, or for the dot patterns the dot's colour inside
+    /// a dot and the plane's elsewhere; `None` off the printed plane.
+    pub fn color_at(&self, xy: &Point2<f64>) -> Option<[u8; 3]> {
+        let uv = self.uv_of_target(xy);
+        if !(0.0..=1.0).contains(&uv.x) || !(0.0..=1.0).contains(&uv.y) {
+            return None;
+        }
+        if let Some(p) = self.picture() {
+            return p.color_at_uv(uv.x, uv.y);
+        }
+        let dot = self
+            .dots()
+            .into_iter()
+            .find(|d| (d.center_target - xy).norm() <= d.radius);
+        Some(dot.map_or(PLANE_COLOR, |d| d.color))
+    }
+
+    /// [`Target::color_at`] of a world point's orthogonal projection onto the plane.
+    pub fn color_at_world(&self, p: &Point3<f64>) -> Option<[u8; 3]> {
+        let q = self.pose.inverse_transform_point(p);
+        self.color_at(&Point2::new(q.x, q.y))
+    }
+
+    /// Number of dots of the pattern (0 for a picture).
     pub fn dot_count(&self) -> usize {
         match self.pattern {
             PatternKind::FourDots => 4,
             PatternKind::Grid3x3 => 9,
+            PatternKind::Picture => 0,
         }
     }
 
-    /// The dots in id order (id 0 is the paper's feature 1).
+    /// The dots in id order (id 0 is the paper's feature 1); none for a picture.
     pub fn dots(&self) -> Vec<Dot> {
         let h = self.size_m / 2.0;
         let r = self.dot_radius_m;
         match self.pattern {
+            PatternKind::Picture => Vec::new(),
             PatternKind::FourDots => {
                 let c = [(-h, -h), (h, -h), (h, h), (-h, h)];
                 let col = [DARK_RED, DARK_GREEN, DARK_BLUE, BLACK];
@@ -220,9 +445,10 @@ impl Target {
         }
     }
 
-    /// Whether a camera with intrinsics `intr` at pose `t_wc` sees every dot centre: on the
-    /// printed side of the plane, in front of the camera, inside the image. The one
-    /// visibility check of the crate (`check`, scenario validation and the runner use it).
+    /// Whether a camera with intrinsics `intr` at pose `t_wc` sees every dot centre (for a
+    /// picture: its centre, the virtual feature point): on the printed side of the plane, in
+    /// front of the camera, inside the image. The one visibility check of the crate
+    /// (`check`, scenario validation and the runner use it).
     pub fn check_in_view(
         &self,
         intr: &crate::camera::Intrinsics,
@@ -233,6 +459,18 @@ impl Target {
             .inverse_transform_point(&Point3::from(t_wc.translation.vector));
         if !(cam_in_target.z > 0.0) {
             return Err(NotInView::BehindPlane);
+        }
+        if self.pattern == PatternKind::Picture {
+            return match intr.project_world(t_wc, &self.center_world()) {
+                Some(p) if intr.contains(&p, 0.0) => Ok(()),
+                Some(p) => Err(NotInView::CentreOutsideImage {
+                    u: p.x,
+                    v: p.y,
+                    width: intr.width,
+                    height: intr.height,
+                }),
+                None => Err(NotInView::CentreBehindCamera),
+            };
         }
         for (dot, d) in self.dot_centers_world().iter().enumerate() {
             match intr.project_world(t_wc, d) {
@@ -318,9 +556,16 @@ impl Target {
         img
     }
 
-    /// The plane image to print: the custom texture when `texture_path` is set, else
-    /// [`Target::texture`].
+    /// The plane image to print: the picture's pixels (sRGB) for a picture, else the custom
+    /// texture when `texture_path` is set, else [`Target::texture`].
     pub fn load_texture(&self, px_per_m: f64) -> Result<RgbaImage, TargetError> {
+        if self.pattern == PatternKind::Picture {
+            return self
+                .picture
+                .as_ref()
+                .map(|p| p.pixels().clone())
+                .ok_or_else(|| TargetError::NoPicture("none was loaded (Picture::load)".into()));
+        }
         match &self.texture_path {
             None => Ok(self.texture(px_per_m)),
             Some(p) => image::open(p)

@@ -410,10 +410,10 @@ impl Renderer {
         let p = &self.pipelines;
         let lens = self.lens_drawn;
         let target_pipeline = p.get(
-            if target.analytic {
-                Kind::FlatPlane
-            } else {
-                Kind::FlatTexture
+            match (target.analytic, target.picture) {
+                (true, _) => Kind::FlatPlane,
+                (false, true) => Kind::FlatPicture,
+                (false, false) => Kind::FlatTexture,
             }
             .through_lens(lens),
         );
@@ -513,14 +513,14 @@ impl Renderer {
         })
     }
 
-    /// The target plane (bare or textured) and its analytic dots, depth-tested.
+    /// The target plane (bare, textured or a picture) and its analytic dots, depth-tested.
     fn draw_target(&self, pass: &mut wgpu::RenderPass<'_>, target: &TargetGpu) {
         let p = &self.pipelines;
         let lens = self.lens_drawn;
-        let plane = if target.analytic {
-            Kind::TargetPlane
-        } else {
-            Kind::TargetTexture
+        let plane = match (target.analytic, target.picture) {
+            (true, _) => Kind::TargetPlane,
+            (false, true) => Kind::TargetPicture,
+            (false, false) => Kind::TargetTexture,
         };
         pass.set_pipeline(p.get(plane.through_lens(lens)));
         pass.set_bind_group(

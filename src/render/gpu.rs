@@ -6,13 +6,16 @@ use super::{backends_from_env, ImageSizeLimit, RenderConfig, RenderError};
 use crate::camera::Distortion;
 use crate::mesh::TriMesh;
 use crate::na::Vector3;
-use crate::pattern::Target;
+use crate::pattern::{PatternKind, Target};
 use image::RgbaImage;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use wgpu::util::DeviceExt;
 
 pub(super) const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+/// A picture's texture: its sRGB values, decoded to linear light by the sampler before
+/// filtering (the picture's fragment shader encodes the result back to sRGB).
+const PICTURE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
 pub(super) const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// Stride of one draw's uniforms in the shared uniform buffer (dynamic offsets).
 pub(super) const DRAW_STRIDE: u64 = 512;
@@ -47,6 +50,9 @@ struct DotsUniform {
     plane_color: [f32; 4],
     geom: [[f32; 4]; MAX_DOTS],
     color: [[f32; 4]; MAX_DOTS],
+    /// A picture's half width and half height on the plane (metres, target frame), for the
+    /// texture coordinates of the lens path.
+    picture: [f32; 4],
 }
 
 /// Most dots the analytic path draws (size of the dot arrays of the uniform).
@@ -80,6 +86,9 @@ struct TextureKey {
     margin_m: f64,
     pattern: crate::pattern::PatternKind,
     path: Option<std::path::PathBuf>,
+    /// The picture's pixels, by address (the cached target holds them, so the address is
+    /// not reused while the entry lives).
+    picture: Option<usize>,
 }
 
 pub(super) struct TargetGpu {
@@ -87,6 +96,8 @@ pub(super) struct TargetGpu {
     key: TextureKey,
     /// Dots drawn analytically (else the texture is sampled).
     pub analytic: bool,
+    /// A picture: sampled in linear light (trilinear), written as sRGB.
+    pub picture: bool,
     /// One quad per dot for the analytic path (6 vertices each, uv.x = dot index).
     pub dot_quads: Option<(wgpu::Buffer, u32)>,
     pub bind_group: wgpu::BindGroup,
@@ -167,7 +178,9 @@ impl Renderer {
                     trace: wgpu::Trace::Off,
                 }));
                 match dev {
-                    Ok((device, queue)) => return Self::with_device(config, device, queue, info),
+                    Ok((device, queue)) => {
+                        return Self::with_device(config, (device, queue), info)
+                    }
                     Err(e) => last_err = Some(format!("{} ({:?}): {e}", info.name, info.backend)),
                 }
             }
@@ -247,8 +260,7 @@ impl Renderer {
 
     fn with_device(
         config: &RenderConfig,
-        device: wgpu::Device,
-        queue: wgpu::Queue,
+        (device, queue): (wgpu::Device, wgpu::Queue),
         info: wgpu::AdapterInfo,
     ) -> Result<Renderer, RenderError> {
         let errors = Arc::new(Mutex::new(Vec::new()));
@@ -466,8 +478,9 @@ impl Renderer {
         ImageSizeLimit::of(&self.device.limits())
     }
 
-    /// Use `target`: upload its texture (mip-mapped, linear values) unless the same texture is
-    /// already on the GPU, and remember its pose.
+    /// Use `target`: upload its texture (mip-mapped, linear values; a picture's sRGB values
+    /// with its mips averaged in linear light) unless the same texture is already on the
+    /// GPU, and remember its pose.
     pub fn set_target(&mut self, target: &Target) -> Result<(), RenderError> {
         target.validate()?;
         let key = TextureKey {
@@ -476,8 +489,12 @@ impl Renderer {
             margin_m: target.margin_m,
             pattern: target.pattern,
             path: target.texture_path.clone(),
+            picture: target
+                .picture()
+                .map(|p| std::sync::Arc::as_ptr(p.pixels_arc()) as usize),
         };
-        let analytic = self.config.analytic_dots && target.texture_path.is_none();
+        let picture = target.pattern == PatternKind::Picture;
+        let analytic = self.config.analytic_dots && target.texture_path.is_none() && !picture;
         if analytic && target.dots().len() > MAX_DOTS {
             return Err(RenderError::InvalidConfig(format!(
                 "the analytic dot shader draws at most {MAX_DOTS} dots"
@@ -489,7 +506,15 @@ impl Renderer {
                 return Ok(());
             }
         }
-        let view = self.upload_texture(target, analytic)?;
+        let view = match target.picture() {
+            Some(p) => self.upload_picture(p)?,
+            None => self.upload_texture(target, analytic)?,
+        };
+        // One trilinear sampler for every texture. Pictures get no anisotropic filtering:
+        // llvmpipe's blurs even a fronto-parallel view at one texel per pixel (measured: a
+        // mean 3 grey levels off the picture's own values, worst 103), where trilinear
+        // writes them exactly; the sRGB texture format makes the filtering linear-light.
+        let sampler = &self.sampler;
         let dots_buf = self
             .device
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -507,7 +532,7 @@ impl Renderer {
                 },
                 wgpu::BindGroupEntry {
                     binding: 1,
-                    resource: wgpu::BindingResource::Sampler(&self.sampler),
+                    resource: wgpu::BindingResource::Sampler(sampler),
                 },
                 wgpu::BindGroupEntry {
                     binding: 2,
@@ -519,7 +544,7 @@ impl Renderer {
             .device
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("target quad"),
-                contents: bytemuck::cast_slice(&plane_quad(target.plane_side_m())),
+                contents: bytemuck::cast_slice(&plane_quad(target.plane_extent_m())),
                 usage: wgpu::BufferUsages::VERTEX,
             });
         let dot_quads = analytic.then(|| {
@@ -537,6 +562,7 @@ impl Renderer {
             target: target.clone(),
             key,
             analytic,
+            picture,
             dot_quads,
             bind_group,
             quad,
@@ -566,6 +592,42 @@ impl Renderer {
             )));
         }
         let levels = mip_chain(img);
+        Ok(self.upload_levels(&levels, COLOR_FORMAT))
+    }
+
+    /// A picture on the GPU: its sRGB pixels (downsampled, with a log line, when a side is
+    /// over the device's limit) and their mip chain averaged in linear light
+    /// ([`crate::pattern::srgb_mip_chain`]), as an sRGB texture.
+    fn upload_picture(
+        &self,
+        picture: &crate::pattern::Picture,
+    ) -> Result<wgpu::TextureView, RenderError> {
+        let max_dim = self.device.limits().max_texture_dimension_2d;
+        let (w, h) = picture.pixels().dimensions();
+        let kept = crate::pattern::kept_size(w, h, max_dim);
+        let levels = if kept == (w, h) {
+            crate::pattern::srgb_mip_chain(picture.pixels())
+        } else {
+            tracing::info!(
+                "picture {}: {w}x{h} px is over this device's texture limit of {max_dim} px; \
+                 downsampled to {}x{}",
+                picture.source().display(),
+                kept.0,
+                kept.1
+            );
+            let small = crate::pattern::resample(picture.pixels(), kept.0, kept.1);
+            crate::pattern::srgb_mip_chain(&small)
+        };
+        Ok(self.upload_levels(&levels, PICTURE_FORMAT))
+    }
+
+    /// A texture of `format` from its mip levels (level 0 first).
+    fn upload_levels(
+        &self,
+        levels: &[RgbaImage],
+        format: wgpu::TextureFormat,
+    ) -> wgpu::TextureView {
+        let (w, h) = levels[0].dimensions();
         let texture = self.device.create_texture(&wgpu::TextureDescriptor {
             label: Some("target texture"),
             size: wgpu::Extent3d {
@@ -576,7 +638,7 @@ impl Renderer {
             mip_level_count: levels.len() as u32,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
-            format: COLOR_FORMAT,
+            format,
             usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
             view_formats: &[],
         });
@@ -601,7 +663,7 @@ impl Renderer {
                 },
             );
         }
-        Ok(texture.create_view(&Default::default()))
+        texture.create_view(&Default::default())
     }
 }
 
@@ -641,6 +703,10 @@ fn dots_uniform(target: &Target) -> DotsUniform {
         plane_color: rgb(crate::pattern::PLANE_COLOR),
         geom: [[0.0; 4]; MAX_DOTS],
         color: [[0.0; 4]; MAX_DOTS],
+        picture: {
+            let (w, h) = target.plane_extent_m();
+            [(w / 2.0) as f32, (h / 2.0) as f32, 0.0, 0.0]
+        },
     };
     let dots = target.dots();
     u.count[0] = dots.len().min(MAX_DOTS) as u32;
@@ -686,17 +752,18 @@ fn dot_quads(target: &Target) -> Vec<TexVertex> {
     v
 }
 
-/// The plane of side `side` in the target frame as two triangles, counter-clockwise seen from
-/// +z (the printed face); uv row 0 at +y as documented in `Target::texture`.
-fn plane_quad(side: f64) -> [TexVertex; 6] {
-    let l = (side / 2.0) as f32;
+/// The plane of `(width, height)` in the target frame as two triangles, counter-clockwise
+/// seen from +z (the printed face); uv row 0 at +y as documented in `Target::texture` and
+/// `Target::target_of_uv`.
+fn plane_quad((width, height): (f64, f64)) -> [TexVertex; 6] {
+    let (l, m) = ((width / 2.0) as f32, (height / 2.0) as f32);
     [
-        ([-l, -l], [0.0, 1.0]),
-        ([l, -l], [1.0, 1.0]),
-        ([l, l], [1.0, 0.0]),
-        ([-l, -l], [0.0, 1.0]),
-        ([l, l], [1.0, 0.0]),
-        ([-l, l], [0.0, 0.0]),
+        ([-l, -m], [0.0, 1.0]),
+        ([l, -m], [1.0, 1.0]),
+        ([l, m], [1.0, 0.0]),
+        ([-l, -m], [0.0, 1.0]),
+        ([l, m], [1.0, 0.0]),
+        ([-l, m], [0.0, 0.0]),
     ]
     .map(|([x, y], uv)| TexVertex {
         pos: [x, y, 0.0],

@@ -1,4 +1,4 @@
-//! The render pipelines: the target (textured or analytic dots), with a depth buffer for
+//! The render pipelines: the target (textured, a picture, or analytic dots), with a depth buffer for
 //! scenes with meshes and without one for the camera in hand's view (the target alone needs
 //! no depth test), a constant fill for redrawn regions, Lambert meshes and the ground. Each
 //! is built the first time it is used.
@@ -38,9 +38,19 @@ pub(super) enum Kind {
     FlatPlaneLens,
     /// [`Kind::FlatDots`] through the lens.
     FlatDotsLens,
+    /// A picture, depth-tested: sampled in linear light (sRGB texture, trilinear),
+    /// written sRGB-encoded.
+    TargetPicture,
+    /// A picture, no depth attachment.
+    FlatPicture,
+    /// [`Kind::TargetPicture`] through the lens: each pixel samples the picture at the plane
+    /// point of its undistorted ray.
+    TargetPictureLens,
+    /// [`Kind::FlatPicture`] through the lens.
+    FlatPictureLens,
 }
 
-const KINDS: usize = 15;
+const KINDS: usize = 19;
 
 impl Kind {
     /// The same target pipeline drawn through the camera's lens when `lens` is set (its own
@@ -57,6 +67,8 @@ impl Kind {
             Kind::FlatTexture => Kind::FlatTextureLens,
             Kind::FlatPlane => Kind::FlatPlaneLens,
             Kind::FlatDots => Kind::FlatDotsLens,
+            Kind::TargetPicture => Kind::TargetPictureLens,
+            Kind::FlatPicture => Kind::FlatPictureLens,
             other => other,
         }
     }
@@ -209,6 +221,8 @@ impl Pipelines {
                 | Kind::FlatTextureLens
                 | Kind::FlatPlaneLens
                 | Kind::FlatDotsLens
+                | Kind::TargetPictureLens
+                | Kind::FlatPictureLens
         );
         let target = |label, fs_entry: &'static str, depth_bias| Spec {
             label,
@@ -217,6 +231,7 @@ impl Pipelines {
             vs_entry: if lensed { "vs_lens" } else { "vs_main" },
             fs_entry: match (lensed, fs_entry) {
                 (true, "fs_dot") => "fs_dot_lens",
+                (true, "fs_picture") => "fs_picture_lens",
                 _ => fs_entry,
             },
             vertex: Some(tex_vb.clone()),
@@ -248,6 +263,12 @@ impl Pipelines {
             }
             Kind::FlatPlane | Kind::FlatPlaneLens => target("flat target plane", "fs_plane", None),
             Kind::FlatDots | Kind::FlatDotsLens => target("flat target dots", "fs_dot", None),
+            Kind::TargetPicture | Kind::TargetPictureLens => {
+                target("target (picture)", "fs_picture", depth)
+            }
+            Kind::FlatPicture | Kind::FlatPictureLens => {
+                target("flat target (picture)", "fs_picture", None)
+            }
             Kind::FlatFill => Spec {
                 label: "region fill",
                 layout: &self.target_layout,

@@ -69,11 +69,10 @@ pub struct Scenario {
 }
 
 impl Scenario {
-    /// Whether the target is a picture (measured by a picture front end) rather than dots.
-    /// Every `target.pattern` of the schema is a dot layout, so none is yet: a scenario file
-    /// that names a picture front end is refused by [`Self::validate`].
+    /// Whether the target is a picture (`target.pattern = "picture"`, measured by a picture
+    /// front end) rather than dots.
     pub fn target_is_picture(&self) -> bool {
-        false
+        self.target.pattern == TargetPattern::Picture
     }
 
     /// Read and parse a scenario file. Errors name the file, the line/column and key.
@@ -218,12 +217,7 @@ impl Scenario {
             "  camera: {}x{} px, fx {} fy {}, {} Hz, latency {} frames, noise {} px\n",
             c.width, c.height, c.fx, c.fy, c.rate_hz, c.latency_frames, c.pixel_noise_px
         ));
-        s.push_str(&format!(
-            "  target: {} dots, {} m square at xyz {:?}\n",
-            self.target.pattern.feature_count(),
-            self.target.size_m,
-            self.target.pose.xyz
-        ));
+        s.push_str(&self.describe_target());
         let start = match (&self.initial.joints, &self.initial.camera_pose) {
             (Some(q), _) => format!("joints {q:?}"),
             (None, Some(p)) => format!("camera at xyz {:?} rpy {:?}", p.xyz, p.rpy),
@@ -270,6 +264,35 @@ impl Scenario {
             self.sim.seed
         ));
         s
+    }
+}
+
+impl Scenario {
+    /// The target line of [`Scenario::describe`]: the dots and their square, or the
+    /// picture's file, its pixel size (from its header) and its size on the plane.
+    fn describe_target(&self) -> String {
+        let t = &self.target;
+        if t.pattern != TargetPattern::Picture {
+            return format!(
+                "  target: {} dots, {} m square at xyz {:?}\n",
+                t.pattern.feature_count(),
+                t.size_m,
+                t.pose.xyz
+            );
+        }
+        let Some(path) = t.texture_path(&self.default_base_dir()) else {
+            return "  target: picture, no target.texture given\n".to_string();
+        };
+        match crate::pattern::Picture::probe(&path) {
+            Ok((w, h)) => format!(
+                "  target: picture {}, {w}x{h} px, {:.3} m x {:.3} m at xyz {:?}\n",
+                path.display(),
+                t.size_m,
+                t.size_m * h as f64 / w as f64,
+                t.pose.xyz
+            ),
+            Err(e) => format!("  target: picture {}: {e}\n", path.display()),
+        }
     }
 }
 

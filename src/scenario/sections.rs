@@ -248,14 +248,18 @@ pub enum TargetPattern {
     FourDots,
     /// Nine dots on a 3×3 grid spanning a `size_m` square.
     Grid3x3,
+    /// The picture `texture` (PNG or JPEG), `size_m` wide, its height by its aspect ratio.
+    Picture,
 }
 
 impl TargetPattern {
-    /// Number of dots (features) of the pattern.
+    /// Number of dots (features) of the pattern (0 for a picture: its points are found in
+    /// the images).
     pub fn feature_count(&self) -> usize {
         match self {
             TargetPattern::FourDots => 4,
             TargetPattern::Grid3x3 => 9,
+            TargetPattern::Picture => 0,
         }
     }
 }
@@ -269,13 +273,15 @@ impl TargetPattern {
 pub struct TargetConfig {
     /// Pose of the target frame in the world.
     pub pose: PoseConfig,
-    /// Side of the square spanned by the dot centres, metres.
+    /// Side of the square spanned by the dot centres, metres; for a picture, its width.
     pub size_m: f64,
     /// Radius of each dot, metres.
     pub dot_radius_m: f64,
-    /// Dot layout: "four-dots" or "grid3x3".
+    /// Dot layout: "four-dots" or "grid3x3"; or "picture" (no dots: `texture` printed on
+    /// the plane).
     pub pattern: TargetPattern,
-    /// Optional PNG drawn on the plane behind the dots, relative to the scenario file.
+    /// Optional PNG drawn on the plane behind the dots, relative to the scenario file; with
+    /// `pattern = "picture"`, the picture itself (PNG or JPEG, required).
     pub texture: Option<PathBuf>,
 }
 
@@ -307,8 +313,39 @@ pub fn default_target_pose() -> PoseConfig {
 
 impl TargetConfig {
     /// The world target this section describes (the renderer's and the detector's model;
-    /// a relative texture path is resolved against `base_dir`).
+    /// a relative texture path is resolved against `base_dir`). A picture is read here
+    /// ([`crate::pattern::Picture::load`]); when it cannot be, the target has no picture and
+    /// [`crate::pattern::Target::validate`] refuses it (scenario validation has already named
+    /// the file and the reason: [`TargetConfig::load_target`] gives them).
     pub fn to_target(&self, base_dir: &std::path::Path) -> crate::pattern::Target {
+        self.load_target(base_dir)
+            .unwrap_or_else(|_| self.target_without_picture(base_dir))
+    }
+
+    /// [`TargetConfig::to_target`], with the picture's load error when it cannot be read.
+    pub fn load_target(
+        &self,
+        base_dir: &std::path::Path,
+    ) -> Result<crate::pattern::Target, crate::pattern::TargetError> {
+        let mut target = self.target_without_picture(base_dir);
+        if self.pattern == TargetPattern::Picture {
+            let path = self.texture_path(base_dir).ok_or_else(|| {
+                crate::pattern::TargetError::NoPicture("target.texture is not set".into())
+            })?;
+            target.picture = Some(crate::pattern::Picture::load(path)?);
+        }
+        Ok(target)
+    }
+
+    /// The texture file, resolved against `base_dir`.
+    pub fn texture_path(&self, base_dir: &std::path::Path) -> Option<PathBuf> {
+        self.texture
+            .as_ref()
+            .map(|p| super::Scenario::resolve_path(base_dir, p))
+    }
+
+    fn target_without_picture(&self, base_dir: &std::path::Path) -> crate::pattern::Target {
+        let picture = self.pattern == TargetPattern::Picture;
         crate::pattern::Target {
             pose: self.pose.to_isometry(),
             size_m: self.size_m,
@@ -316,11 +353,13 @@ impl TargetConfig {
             pattern: match self.pattern {
                 TargetPattern::FourDots => crate::pattern::PatternKind::FourDots,
                 TargetPattern::Grid3x3 => crate::pattern::PatternKind::Grid3x3,
+                TargetPattern::Picture => crate::pattern::PatternKind::Picture,
             },
-            texture_path: self
-                .texture
-                .as_ref()
-                .map(|p| super::Scenario::resolve_path(base_dir, p)),
+            texture_path: if picture {
+                None
+            } else {
+                self.texture_path(base_dir)
+            },
             ..crate::pattern::Target::default()
         }
     }
@@ -328,7 +367,7 @@ impl TargetConfig {
     /// Dot centres in the target frame (z = 0), in feature order (feature 0 is the paper's
     /// O_1), as [`crate::pattern::Target::dots`] lays them out.
     pub fn dot_centres(&self) -> Vec<[f64; 3]> {
-        self.to_target(std::path::Path::new("."))
+        self.target_without_picture(std::path::Path::new("."))
             .dots()
             .iter()
             .map(|d| [d.center_target.x, d.center_target.y, 0.0])

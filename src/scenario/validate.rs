@@ -259,6 +259,7 @@ impl Scenario {
         let spacing = match t.pattern {
             TargetPattern::FourDots => t.size_m,
             TargetPattern::Grid3x3 => t.size_m / 2.0,
+            TargetPattern::Picture => return self.check_picture(c, base_dir),
         };
         if t.size_m > 0.0 && t.dot_radius_m > 0.0 && 2.0 * t.dot_radius_m >= spacing {
             c.add(
@@ -286,6 +287,26 @@ impl Scenario {
                     );
                 }
             }
+        }
+    }
+
+    /// `pattern = "picture"`: `texture` names a PNG or JPEG that decodes, at least
+    /// [`crate::pattern::MIN_PICTURE_SIDE`] pixels a side and at most
+    /// [`crate::pattern::MAX_PICTURE_PIXELS`] pixels.
+    fn check_picture(&self, c: &mut Checker, base_dir: &Path) {
+        let Some(tex) = &self.target.texture else {
+            c.add(
+                "target.texture",
+                "none",
+                "pattern = \"picture\" needs the picture file (PNG or JPEG)",
+            );
+            return;
+        };
+        let Some(full) = c.file("target.texture", base_dir, tex) else {
+            return;
+        };
+        if let Err(e) = crate::pattern::Picture::load(&full) {
+            c.add("target.texture", tex, error_chain(&e));
         }
     }
 
@@ -1065,4 +1086,15 @@ impl Scenario {
             }
         }
     }
+}
+
+/// An error and its sources, joined by ": ".
+fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut msg = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        msg.push_str(&format!(": {c}"));
+        cause = c.source();
+    }
+    msg
 }

@@ -4,14 +4,14 @@
 use std::path::Path;
 
 use crate::camera::Intrinsics;
-use crate::control::{EstimatorConfig, Gains, RegressorForm, ServoConfig};
-use crate::homography::{EstimateOptions, NormalTrackerConfig};
-use crate::na::{Isometry3, Vector3};
+use crate::control::{EstimatorConfig, Gains, PictureConfig, RegressorForm, ServoConfig};
+use crate::homography::{EstimateOptions, NormalTrackerConfig, RansacOptions};
+use crate::na::{Isometry3, Point2, Point3, Vector3};
 use crate::pattern::Target;
 use crate::robot::{Arm, CameraMount, LimitOverride, MappingConfig, PhysicsConfig, RobotError};
 use crate::scenario::{EstimatorForm, InitialDepth, ReferenceKind, Scenario};
 use crate::sim::arm::{ArmLoopConfig, InitialCondition};
-use crate::sim::{CameraModel, DesiredMotion, FreeFlyingConfig};
+use crate::sim::{CameraModel, DesiredMotion, FreeFlyingConfig, PictureSetup};
 
 use super::RunError;
 
@@ -224,7 +224,8 @@ pub fn arm_loop_config(
     arm: &mut Arm,
 ) -> Result<ArmLoopConfig, RunError> {
     let target = target_of(s, base_dir);
-    let points = target.dot_centers_world();
+    let picture = picture_setup_of(s, &target);
+    let points = points_world_of(&target, picture.as_ref());
     let pose0 = initial_camera_pose(s, Some(arm))?;
     let reference = reference_pose(s, &pose0);
     let depth_true = reference.inverse_transform_point(&points[0]).z;
@@ -251,13 +252,15 @@ pub fn arm_loop_config(
             .map_or_else(Isometry3::identity, |p| p.to_isometry()),
         seed: s.sim.seed,
         overlap_camera: s.sim.overlap_camera,
-        picture: None,
+        picture,
     })
 }
 
 /// The free-flying bed's configuration of a scenario.
 pub fn free_flying_config(s: &Scenario, base_dir: &Path) -> Result<FreeFlyingConfig, RunError> {
-    let points = target_of(s, base_dir).dot_centers_world();
+    let target = target_of(s, base_dir);
+    let picture = picture_setup_of(s, &target);
+    let points = points_world_of(&target, picture.as_ref());
     let pose0 = initial_camera_pose(s, None)?;
     let reference = reference_pose(s, &pose0);
     let depth_true = reference.inverse_transform_point(&points[0]).z;
@@ -275,6 +278,44 @@ pub fn free_flying_config(s: &Scenario, base_dir: &Path) -> Result<FreeFlyingCon
         trajectory_half_window: half_window_of(s),
         stop: s.stop,
         camera: camera_model_of(s),
-        picture: None,
+        picture,
+    })
+}
+
+/// The points the law and the truth follow: a picture's virtual points (its centre, then
+/// its corners), else the dot centres.
+fn points_world_of(target: &Target, picture: Option<&PictureSetup>) -> Vec<Point3<f64>> {
+    picture.map_or_else(|| target.dot_centers_world(), |p| p.virtual_world.clone())
+}
+
+/// A picture target's set-up: the virtual points (the picture's centre, the virtual
+/// feature point p₁, then its four corners, the outline the front ends are given), the
+/// `features.grid` of plane points the projected source reports (cell centres over the
+/// picture), and the inlier requirements of `[features]`. `None` for dot patterns.
+pub fn picture_setup_of(s: &Scenario, target: &Target) -> Option<PictureSetup> {
+    target.picture()?;
+    let mut virtual_world = vec![target.center_world()];
+    virtual_world.extend(target.outline_world());
+    let [nu, nv] = s.features.grid;
+    let grid_world = (0..nv)
+        .flat_map(|j| (0..nu).map(move |i| (i, j)))
+        .map(|(i, j)| {
+            let uv = Point2::new((i as f64 + 0.5) / nu as f64, (j as f64 + 0.5) / nv as f64);
+            target.world_of_uv(&uv)
+        })
+        .collect();
+    let image_area = s.camera.width as f64 * s.camera.height as f64;
+    Some(PictureSetup {
+        virtual_world,
+        grid_world,
+        config: PictureConfig {
+            ransac: RansacOptions {
+                threshold_px: s.features.ransac_threshold_px,
+                seed: s.sim.seed,
+                ..RansacOptions::default()
+            },
+            min_points: s.features.min_points,
+            min_area_px: s.features.min_area_fraction * image_area,
+        },
     })
 }

@@ -11,17 +11,19 @@ use crate::outcome::{Stage, Stop, StopReason};
 use crate::pattern::Target;
 use crate::report::{
     save_png_atomic, write_standard_plots, OutDir, PictureCounts, PlotInputs, PlotOptions,
-    ReportError, Summary, SummaryInputs, TelemetryRow, TelemetryWriter,
+    ReportError, Summary, SummaryInputs, TelemetryRow, TelemetryWriter, write_scene_ply,
+    ScenePlyPoint, TRUTH_RGB,
 };
 use crate::scenario::Scenario;
-use crate::sim::{FrameEvent, RunObserver, RunOutcome, View};
+use crate::sim::{FrameEvent, PictureOutcome, RunObserver, RunOutcome, View};
 
 use super::outside::{outside_view_of, render_outside_view, scene_points, ArmSnapshot};
 use super::{intrinsics_of, RenderedFeatures, RunError, RunOptions, RunOutput};
 
 /// Files every run with an output folder may write (besides frame dumps).
-const PLANNED: [&str; 8] = [
+const PLANNED: [&str; 9] = [
     "telemetry.csv",
+    "scene.ply",
     "summary.json",
     "errors.png",
     "reconstruction.png",
@@ -272,6 +274,10 @@ impl Outputs {
                 dir.record(&p);
             }
         }
+        if let Some(picture) = &outcome.picture {
+            let path = dir.file("scene.ply")?;
+            write_scene_ply(&path, &scene_ply_points(picture, fin.target), "the reference camera F*")?;
+        }
         Ok(())
     }
 
@@ -368,4 +374,21 @@ fn render_failed(
         path: path.to_path_buf(),
         source: Box::new(source),
     }
+}
+
+/// A picture run's scene for `scene.ply`: each reconstructed point (in F*) coloured with the
+/// picture's colour at its true plane point, and the truth.
+fn scene_ply_points(picture: &PictureOutcome, target: &Target) -> Vec<ScenePlyPoint> {
+    picture
+        .scene
+        .iter()
+        .map(|p| {
+            let world = picture.reference_pose * crate::na::Point3::from(p.truth);
+            ScenePlyPoint {
+                reconstructed: p.reconstructed.into(),
+                truth: p.truth.into(),
+                rgb: target.color_at_world(&world).unwrap_or(TRUTH_RGB),
+            }
+        })
+        .collect()
 }
