@@ -171,7 +171,10 @@ fn png_header_only(width: u32, height: u32) -> Vec<u8> {
     let mut out = b"\x89PNG\r\n\x1a\n".to_vec();
     for (kind, data) in [
         (&b"IHDR"[..], &ihdr[4..]),
-        (&b"IDAT"[..], &[0x78, 0x9c, 0x03, 0x00, 0x00, 0x00, 0x00, 0x01][..]),
+        (
+            &b"IDAT"[..],
+            &[0x78, 0x9c, 0x03, 0x00, 0x00, 0x00, 0x00, 0x01][..],
+        ),
         (&b"IEND"[..], &[][..]),
     ] {
         let mut chunk = kind.to_vec();

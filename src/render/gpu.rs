@@ -178,9 +178,7 @@ impl Renderer {
                     trace: wgpu::Trace::Off,
                 }));
                 match dev {
-                    Ok((device, queue)) => {
-                        return Self::with_device(config, (device, queue), info)
-                    }
+                    Ok((device, queue)) => return Self::with_device(config, (device, queue), info),
                     Err(e) => last_err = Some(format!("{} ({:?}): {e}", info.name, info.backend)),
                 }
             }

@@ -48,6 +48,8 @@ pub struct PictureCounts {
     pub tracked_points_min: Option<usize>,
     /// Inliers of the last processed frame.
     pub tracked_points_final: Option<usize>,
+    /// Share of the picture's area the initial camera sees, in [0, 1].
+    pub picture_in_view_initial: Option<f64>,
 }
 
 /// The headline numbers of a run, written as `summary.json`. Absent values (never reached,
@@ -126,6 +128,10 @@ pub struct Summary {
     /// Picture runs: inliers of the last processed frame. Absent for dots.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tracked_points_final: Option<usize>,
+    /// Picture runs: the share of the picture's area in the initial camera's image, in
+    /// [0, 1] (a 48 × 48 grid over the picture, pinhole). Absent for dots.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub picture_in_view_initial: Option<f64>,
 }
 
 /// The time after which `values` stays strictly below `threshold`: the time of the first
@@ -261,6 +267,7 @@ impl Summary {
             reconstruction_points: inputs.picture.map(|p| p.reconstruction_points),
             tracked_points_min: inputs.picture.and_then(|p| p.tracked_points_min),
             tracked_points_final: inputs.picture.and_then(|p| p.tracked_points_final),
+            picture_in_view_initial: inputs.picture.and_then(|p| p.picture_in_view_initial),
         }
     }
 

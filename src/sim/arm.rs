@@ -334,6 +334,9 @@ impl ArmLoop {
             Some(stop) => Err(stop),
             None => Ok(()),
         });
+        if let Some(tracked) = self.core.last_out.as_ref().and_then(|o| o.tracked.as_ref()) {
+            observer.on_inliers(index, &tracked.current);
+        }
         let streamed = observer.on_row(&row);
         self.outcome_rows.push(row);
         verdict.and(streamed)

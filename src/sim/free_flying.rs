@@ -327,6 +327,9 @@ impl FreeFlyingLoop {
             }
         };
         row.twist_real = self.command.to_array();
+        if let Some(tracked) = self.core.last_out.as_ref().and_then(|o| o.tracked.as_ref()) {
+            observer.on_inliers(index, &tracked.current);
+        }
         let streamed = observer.on_row(&row);
         self.rows.push(row);
         verdict.and(streamed)

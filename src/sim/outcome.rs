@@ -1,6 +1,6 @@
 //! What a run of either bed returns, and how a caller watches it frame by frame.
 
-use crate::na::{Isometry3, Vector3};
+use crate::na::{Isometry3, Point2, Vector3};
 use crate::outcome::{StageTimes, Stop, StopReason};
 use crate::report::TelemetryRow;
 use crate::robot::Arm;
@@ -114,6 +114,10 @@ pub trait RunObserver {
     fn on_row(&mut self, _row: &TelemetryRow) -> Result<(), Stop> {
         Ok(())
     }
+
+    /// Called, on a picture target, with the current pixels of the inliers G was fitted to
+    /// in the image processed at frame `index` (after `on_frame`, before `on_row`).
+    fn on_inliers(&mut self, _index: usize, _current: &[Point2<f64>]) {}
 }
 
 /// An observer that watches nothing.

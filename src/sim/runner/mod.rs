@@ -11,13 +11,17 @@ mod build;
 mod front_ends;
 mod output;
 mod outside;
+mod picture_view;
 mod reach;
+
+pub use picture_view::{picture_view, PictureView};
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use std::time::Instant;
 
+use crate::na::Isometry3;
 use crate::outcome::StageTimes;
 use crate::pattern::Target;
 use crate::render::RenderError;
@@ -86,6 +90,32 @@ pub enum RunError {
         /// What the projection found.
         #[source]
         reason: crate::pattern::NotInView,
+    },
+    /// A camera the run needs sees too little of a picture target: the part in view
+    /// covers less of the image than `features.min_area_fraction`.
+    #[error(
+        "the {which} camera sees too little of the picture: {}, under features.min_area_fraction = {min_area_fraction}",
+        view.describe()
+    )]
+    PictureTooLittle {
+        /// Which camera.
+        which: &'static str,
+        /// What it sees.
+        view: PictureView,
+        /// The least share of the image the run accepts.
+        min_area_fraction: f64,
+    },
+    /// The front end cannot track the picture at all from the reference image (too little
+    /// texture: the count found and needed are in the source).
+    #[error("picture {}: too plain for the {front_end} front end", path.display())]
+    PictureUntrackable {
+        /// The picture file.
+        path: PathBuf,
+        /// The front end's name.
+        front_end: &'static str,
+        /// What the front end reported on the reference image.
+        #[source]
+        source: SimError,
     },
     /// Links of the arm hide dots from a camera the run needs.
     #[error("the {which} camera does not see the whole target")]
@@ -197,21 +227,52 @@ pub fn check_scenario(s: &Scenario, base_dir: &Path) -> Result<Vec<String>, RunE
     }
     let reference = reference_pose(s, &pose0);
     let dur = s.sim.duration_s;
-    for (which, pose) in [
+    let cameras = [
         ("reference", reference),
         ("initial", pose0),
         ("desired (t = 0)", desired.pose_at(0.0)),
         ("desired (end)", desired.pose_at(dur)),
-    ] {
+    ];
+    for (which, pose) in cameras {
         target
             .check_in_view(&intr, &pose)
             .map_err(|reason| RunError::NotInView { which, reason })?;
     }
-    notes.push(format!(
-        "target in view of the reference, initial and desired cameras ({} features)",
-        points.len()
-    ));
+    if target.picture().is_some() {
+        notes.push(picture_view_note(s, &target, &cameras)?);
+    } else {
+        notes.push(format!(
+            "target in view of the reference, initial and desired cameras ({} features)",
+            points.len()
+        ));
+    }
     Ok(notes)
+}
+
+/// How much of the picture each camera sees (`picture in view: reference 100 % of the
+/// picture, 60 % of the image; …`); a camera whose view covers less of the image than
+/// `features.min_area_fraction` refuses the scenario.
+fn picture_view_note(
+    s: &Scenario,
+    target: &Target,
+    cameras: &[(&'static str, Isometry3<f64>)],
+) -> Result<String, RunError> {
+    let intr = intrinsics_of(s);
+    let mut parts = Vec::new();
+    for (which, pose) in cameras {
+        let Some(view) = picture_view(target, &intr, pose) else {
+            continue;
+        };
+        if view.image_fraction < s.features.min_area_fraction {
+            return Err(RunError::PictureTooLittle {
+                which,
+                view,
+                min_area_fraction: s.features.min_area_fraction,
+            });
+        }
+        parts.push(format!("{which} {}", view.describe()));
+    }
+    Ok(format!("picture in view: {}", parts.join("; ")))
 }
 
 /// Render the scenario's first camera frame and an outside view into `out_dir`.
@@ -288,6 +349,7 @@ pub fn run_scenario_with_progress(
         joint_limits: joints.limits,
         joint_names: joints.names,
         dumps: std::mem::take(&mut watch.dumps),
+        inliers: std::mem::take(&mut watch.inliers),
         renderer: renderer.as_mut(),
         target: &target,
         adapter,
@@ -425,6 +487,30 @@ fn run_picture_on_arm(
     .with_distortion(s.camera.distortion)?
     .with_degradation(degradation);
     let adapter = src.inner.adapter_info();
-    let outcome = run_arm(arm, &mut src, cfg, watch)?;
+    let outcome =
+        run_arm(arm, &mut src, cfg, watch).map_err(|e| name_the_picture(e.into(), target, kind))?;
     Ok((outcome, Some(src.inner), Some(adapter)))
+}
+
+/// A reference image the front end cannot track at all, named by its picture file.
+fn name_the_picture(e: RunError, target: &Target, kind: crate::scenario::FrontEndKind) -> RunError {
+    use crate::features::front_end::TrackError;
+    let untrackable = matches!(
+        &e,
+        RunError::Sim(SimError::NotInView {
+            loss: super::FeatureLoss::Tracking {
+                source: TrackError::Reference { .. },
+                ..
+            },
+            ..
+        })
+    );
+    match (e, target.picture()) {
+        (RunError::Sim(source), Some(picture)) if untrackable => RunError::PictureUntrackable {
+            path: picture.source().to_path_buf(),
+            front_end: kind.name(),
+            source,
+        },
+        (e, _) => e,
+    }
 }

@@ -2,17 +2,18 @@
 //! progress and honours the interrupt flag; and the writing of everything at the end,
 //! whatever ended the run.
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
-use crate::na::Isometry3;
+use crate::na::{Isometry3, Point2};
 use crate::outcome::{Stage, Stop, StopReason};
 use crate::pattern::Target;
 use crate::report::{
-    save_png_atomic, write_standard_plots, OutDir, PictureCounts, PlotInputs, PlotOptions,
-    ReportError, Summary, SummaryInputs, TelemetryRow, TelemetryWriter, write_scene_ply,
-    ScenePlyPoint, TRUTH_RGB,
+    save_png_atomic, write_scene_ply, write_standard_plots, OutDir, PictureCounts, PlotInputs,
+    PlotOptions, ReportError, ScenePlyPoint, Summary, SummaryInputs, TelemetryRow, TelemetryWriter,
+    TRUTH_RGB,
 };
 use crate::scenario::Scenario;
 use crate::sim::{FrameEvent, PictureOutcome, RunObserver, RunOutcome, View};
@@ -49,6 +50,8 @@ pub(super) struct RunWatch<'a> {
     dump_every: usize,
     /// Frames to render after the run.
     pub dumps: Vec<FrameDump>,
+    /// A picture's inliers at the dumped frames, drawn on them.
+    pub inliers: BTreeMap<usize, Vec<Point2<f64>>>,
     /// When the first frame began: set-up ends there.
     pub first_frame: Option<Instant>,
 }
@@ -67,12 +70,19 @@ impl<'a> RunWatch<'a> {
                 0
             },
             dumps: Vec::new(),
+            inliers: BTreeMap::new(),
             first_frame: None,
         }
     }
 }
 
 impl RunObserver for RunWatch<'_> {
+    fn on_inliers(&mut self, index: usize, current: &[Point2<f64>]) {
+        if self.dump_every > 0 && index.is_multiple_of(self.dump_every) {
+            self.inliers.insert(index, current.to_vec());
+        }
+    }
+
     fn on_frame(&mut self, ev: &FrameEvent<'_>) -> Result<(), Stop> {
         self.first_frame.get_or_insert_with(Instant::now);
         (self.progress)(ev.t, self.duration);
@@ -125,6 +135,7 @@ pub(super) struct Finish<'a> {
     pub joint_limits: Vec<(f64, f64)>,
     pub joint_names: Vec<String>,
     pub dumps: Vec<FrameDump>,
+    pub inliers: BTreeMap<usize, Vec<Point2<f64>>>,
     pub renderer: Option<&'a mut RenderedFeatures>,
     pub target: &'a Target,
     pub adapter: Option<String>,
@@ -207,7 +218,7 @@ impl Outputs {
             .first_frame
             .map_or(times.setup, |f| f.duration_since(fin.wall).as_secs_f64());
         times.output = output_started.elapsed().as_secs_f64();
-        let mut summary = self.summary(s, &outcome, &stop, &fin.joint_limits, fin.wall, times);
+        let mut summary = self.summary(s, &outcome, &stop, &fin, times);
         if let Some(dir) = self.dir.as_mut() {
             let written = dir
                 .file("summary.json")
@@ -253,7 +264,8 @@ impl Outputs {
             w.finish()?;
         }
         if let Some(rf) = fin.renderer.as_deref_mut() {
-            write_frames(dir, s, std::mem::take(&mut fin.dumps), rf, fin.target)?;
+            let dumps = std::mem::take(&mut fin.dumps);
+            write_frames(dir, s, (dumps, &fin.inliers), rf, fin.target)?;
         }
         if s.output.plots {
             let intr = intrinsics_of(s);
@@ -276,7 +288,11 @@ impl Outputs {
         }
         if let Some(picture) = &outcome.picture {
             let path = dir.file("scene.ply")?;
-            write_scene_ply(&path, &scene_ply_points(picture, fin.target), "the reference camera F*")?;
+            write_scene_ply(
+                &path,
+                &scene_ply_points(picture, fin.target),
+                "the reference camera F*",
+            )?;
         }
         Ok(())
     }
@@ -286,10 +302,10 @@ impl Outputs {
         s: &Scenario,
         outcome: &RunOutcome,
         stop: &Stop,
-        joint_limits: &[(f64, f64)],
-        wall: Instant,
+        fin: &Finish<'_>,
         stage_times: crate::outcome::StageTimes,
     ) -> Summary {
+        let target = fin.target;
         Summary::from_telemetry(
             &outcome.rows,
             &SummaryInputs {
@@ -299,15 +315,18 @@ impl Outputs {
                 excitation_threshold: s.estimator.excitation_threshold,
                 reconstruction_rms_error_mm: outcome.reconstruction_rms_m.map(|v| v * 1e3),
                 reconstruction_max_error_mm: outcome.reconstruction_max_m.map(|v| v * 1e3),
-                joint_limits: joint_limits.to_vec(),
+                joint_limits: fin.joint_limits.clone(),
                 max_joint_limit_violation: outcome.max_joint_limit_violation,
-                wall_time_s: wall.elapsed().as_secs_f64(),
+                wall_time_s: fin.wall.elapsed().as_secs_f64(),
                 stage_times,
                 frames_dropped: outcome.frames_dropped,
                 picture: outcome.picture.as_ref().map(|p| PictureCounts {
                     reconstruction_points: p.scene.len(),
                     tracked_points_min: p.tracked_points_min,
                     tracked_points_final: p.tracked_points_final,
+                    picture_in_view_initial: outcome.camera_poses.first().and_then(|pose| {
+                        super::picture_view(target, &intrinsics_of(s), pose).map(|v| v.fraction)
+                    }),
                 }),
             },
         )
@@ -321,7 +340,7 @@ impl Outputs {
 fn write_frames(
     dir: &mut OutDir,
     s: &Scenario,
-    dumps: Vec<FrameDump>,
+    (dumps, inliers): (Vec<FrameDump>, &BTreeMap<usize, Vec<Point2<f64>>>),
     rf: &mut RenderedFeatures,
     target: &Target,
 ) -> Result<(), ReportError> {
@@ -355,6 +374,10 @@ fn write_frames(
                 visuals,
             })
             .map_err(|e| render_failed(&path, e))?;
+        let mut img = img;
+        if let Some(points) = inliers.get(&k) {
+            draw_inliers(&mut img, points);
+        }
         save_png_atomic(&img.into(), &path)?;
         if let (Some(arm), Some(view)) = (arm, &view) {
             let path = dir.file(format!("frames/outside_{k:05}.png"))?;
@@ -391,4 +414,22 @@ fn scene_ply_points(picture: &PictureOutcome, target: &Target) -> Vec<ScenePlyPo
             }
         })
         .collect()
+}
+
+/// The colour of a picture's inliers on dumped camera frames (green).
+const INLIER_RGBA: [u8; 4] = [40, 230, 60, 255];
+
+/// Mark each inlier of a dumped frame with a cross 7 px wide.
+fn draw_inliers(img: &mut image::RgbaImage, points: &[Point2<f64>]) {
+    let (w, h) = (img.width() as i64, img.height() as i64);
+    for p in points.iter().filter(|p| p.x.is_finite() && p.y.is_finite()) {
+        let (x, y) = (p.x.round() as i64, p.y.round() as i64);
+        for d in -3..=3i64 {
+            for (px, py) in [(x + d, y), (x, y + d)] {
+                if (0..w).contains(&px) && (0..h).contains(&py) {
+                    img.put_pixel(px as u32, py as u32, image::Rgba(INLIER_RGBA));
+                }
+            }
+        }
+    }
 }
