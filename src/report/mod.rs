@@ -20,6 +20,7 @@ mod comparison;
 mod out_dir;
 mod plots;
 mod scene;
+mod scene_plot;
 mod summary;
 mod telemetry;
 

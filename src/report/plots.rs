@@ -244,18 +244,27 @@ fn draw_reference_paths(
 /// Scene reconstruction, the paper's point. Left: every reconstructed feature's error
 /// ‖m̄_i*(estimate) − m̄_i*‖ over time (mm, log scale). Right: the camera path in F*
 /// recovered from the estimate (−Rᵀ x_f, x_f scaled by the identified depth) against the
-/// true path, seen from above (x right, z forward).
+/// true path, seen from above (x right, z forward). With `scene_errors_mm` (a picture's
+/// points reconstructed at the last frame) a middle panel shows their distribution.
 pub fn plot_reconstruction(
     path: impl AsRef<Path>,
     rows: &[TelemetryRow],
+    scene_errors_mm: &[f64],
     opts: &PlotOptions,
 ) -> Result<(), ReportError> {
     let errors = reconstruction_errors(rows);
     let paths = ReferencePaths::of(rows);
     let t = time_span(rows);
     render(path.as_ref(), opts, |root, text| {
-        let (left, right) = root.split_horizontally(opts.width / 2);
+        if scene_errors_mm.is_empty() {
+            let (left, right) = root.split_horizontally(opts.width / 2);
+            draw_reconstruction_errors(&left, &errors, t.clone(), text)?;
+            return draw_reference_paths(&right, &paths, text);
+        }
+        let (left, rest) = root.split_horizontally(opts.width / 3);
+        let (middle, right) = rest.split_horizontally(opts.width / 3);
         draw_reconstruction_errors(&left, &errors, t.clone(), text)?;
+        super::scene_plot::draw_scene_errors(&middle, scene_errors_mm, text)?;
         draw_reference_paths(&right, &paths, text)
     })
 }
@@ -475,6 +484,9 @@ pub struct PlotInputs {
     pub camera_positions: Vec<[f64; 3]>,
     /// Desired camera positions in the world (one for regulation).
     pub desired_positions: Vec<[f64; 3]>,
+    /// A picture run's reconstruction errors at the last frame, one per point, mm (empty
+    /// for dots).
+    pub scene_errors_mm: Vec<f64>,
 }
 
 /// Write `errors.png`, `depth.png`, `features.png`, `reconstruction.png`,
@@ -498,7 +510,7 @@ pub fn write_standard_plots(
     plot_feature_paths(&p, rows, &inputs.desired_features, inputs.image_size, opts)?;
     written.push(p);
     let p = dir.join("reconstruction.png");
-    plot_reconstruction(&p, rows, opts)?;
+    plot_reconstruction(&p, rows, &inputs.scene_errors_mm, opts)?;
     written.push(p);
     let p = dir.join("camera_path.png");
     plot_camera_path(
@@ -556,6 +568,7 @@ mod tests {
                 })
                 .collect(),
             desired_positions: vec![[0.4, 0.0, 0.4]],
+            scene_errors_mm: Vec::new(),
         };
         let opts = PlotOptions {
             width: 800,

@@ -279,6 +279,12 @@ impl Outputs {
                     joint_names: fin.joint_names.clone(),
                     camera_positions: outcome.camera_positions(),
                     desired_positions: outcome.desired_positions(),
+                    scene_errors_mm: outcome.picture.as_ref().map_or_else(Vec::new, |p| {
+                        p.scene
+                            .iter()
+                            .map(|q| (q.reconstructed - q.truth).norm() * 1e3)
+                            .collect()
+                    }),
                 },
                 &PlotOptions::default(),
             )?;
