@@ -261,8 +261,7 @@ fn a_picture_too_plain_to_track_is_refused_naming_the_file_and_the_count() {
     s.target.texture = Some(path);
     setup_env();
     let e = run_scenario(&s, &s.default_base_dir(), &RunOptions::default())
-        .err()
-        .expect("a plain picture was accepted");
+        .expect_err("a plain picture was accepted");
     let top = e.to_string();
     assert!(
         top.contains("plain.png") && top.contains("too plain for the points front end"),

@@ -115,7 +115,7 @@ pub enum RunError {
         front_end: &'static str,
         /// What the front end reported on the reference image.
         #[source]
-        source: SimError,
+        source: Box<SimError>,
     },
     /// Links of the arm hide dots from a camera the run needs.
     #[error("the {which} camera does not see the whole target")]
@@ -509,7 +509,7 @@ fn name_the_picture(e: RunError, target: &Target, kind: crate::scenario::FrontEn
         (RunError::Sim(source), Some(picture)) if untrackable => RunError::PictureUntrackable {
             path: picture.source().to_path_buf(),
             front_end: kind.name(),
-            source,
+            source: Box::new(source),
         },
         (e, _) => e,
     }
