@@ -508,36 +508,7 @@ impl Renderer {
             Some(p) => self.upload_picture(p)?,
             None => self.upload_texture(target, analytic)?,
         };
-        // One trilinear sampler for every texture. Pictures get no anisotropic filtering:
-        // llvmpipe's blurs even a fronto-parallel view at one texel per pixel (measured: a
-        // mean 3 grey levels off the picture's own values, worst 103), where trilinear
-        // writes them exactly; the sRGB texture format makes the filtering linear-light.
-        let sampler = &self.sampler;
-        let dots_buf = self
-            .device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("target dots"),
-                contents: bytemuck::bytes_of(&dots_uniform(target)),
-                usage: wgpu::BufferUsages::UNIFORM,
-            });
-        let bind_group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("target texture"),
-            layout: &self.texture_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: wgpu::BindingResource::TextureView(&view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::Sampler(sampler),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: dots_buf.as_entire_binding(),
-                },
-            ],
-        });
+        let bind_group = self.target_bind_group(target, &view);
         let quad = self
             .device
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -566,6 +537,39 @@ impl Renderer {
             quad,
         });
         self.check_errors()
+    }
+
+    /// The target's bind group: its texture `view`, the sampler and the dots' uniform.
+    /// One trilinear sampler serves every texture. Pictures get no anisotropic filtering:
+    /// llvmpipe's blurs even a fronto-parallel view at one texel per pixel (measured: a
+    /// mean 3 grey levels off the picture's own values, worst 103), where trilinear writes
+    /// them exactly; the sRGB texture format makes the filtering linear-light.
+    fn target_bind_group(&self, target: &Target, view: &wgpu::TextureView) -> wgpu::BindGroup {
+        let dots_buf = self
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("target dots"),
+                contents: bytemuck::bytes_of(&dots_uniform(target)),
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("target texture"),
+            layout: &self.texture_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::TextureView(view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::Sampler(&self.sampler),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: dots_buf.as_entire_binding(),
+                },
+            ],
+        })
     }
 
     /// The target's texture on the GPU, mip-mapped (a 1 × 1 placeholder for the analytic

@@ -158,6 +158,23 @@ fn make(device: &wgpu::Device, samples: u32, spec: Spec<'_>) -> wgpu::RenderPipe
     })
 }
 
+impl Kind {
+    /// Whether the pipeline draws the target through the lens (the `*Lens` kinds).
+    fn is_lensed(self) -> bool {
+        matches!(
+            self,
+            Kind::TargetTextureLens
+                | Kind::TargetPlaneLens
+                | Kind::TargetDotsLens
+                | Kind::FlatTextureLens
+                | Kind::FlatPlaneLens
+                | Kind::FlatDotsLens
+                | Kind::TargetPictureLens
+                | Kind::FlatPictureLens
+        )
+    }
+}
+
 impl Pipelines {
     /// Compile the shaders and make the layouts for `samples` samples per pixel; no pipeline
     /// is built yet.
@@ -213,17 +230,7 @@ impl Pipelines {
             step_mode: wgpu::VertexStepMode::Vertex,
             attributes: &mesh_attrs,
         };
-        let lensed = matches!(
-            kind,
-            Kind::TargetTextureLens
-                | Kind::TargetPlaneLens
-                | Kind::TargetDotsLens
-                | Kind::FlatTextureLens
-                | Kind::FlatPlaneLens
-                | Kind::FlatDotsLens
-                | Kind::TargetPictureLens
-                | Kind::FlatPictureLens
-        );
+        let lensed = kind.is_lensed();
         let target = |label, fs_entry: &'static str, depth_bias| Spec {
             label,
             layout: &self.target_layout,
