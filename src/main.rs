@@ -1,8 +1,9 @@
 //! The `homography-servo` command line: a thin layer over the library.
 //!
 //! Subcommands:
-//! - `run SCENARIO [--out DIR] [--frames] [--set key=value ...]`: simulate, print the
-//!   summary, write telemetry, summary, plots (and frames). Exit status: 0 converged,
+//! - `run SCENARIO [--out DIR] [--frames] [--animation] [--set key=value ...]`: simulate,
+//!   print the summary, write telemetry, summary, plots, report.html (and frames, the
+//!   animation). Exit status: 0 converged,
 //!   1 error, 2 usage error, 3 ended without converging, 4 interrupted.
 //! - `check SCENARIO [--set key=value ...]`: validate and build the scene without running.
 //! - `render SCENARIO [--out DIR]`: the first camera and outside frames as PNG.
@@ -53,6 +54,9 @@ enum Command {
         /// Also dump camera (and outside) view PNGs every `output.frames_every` frames.
         #[arg(long)]
         frames: bool,
+        /// Also write animation.gif (as `output.animation = true`); needs `--out`.
+        #[arg(long)]
+        animation: bool,
         /// Use ideal projected features instead of rendering (no GPU or Mesa needed).
         #[arg(long)]
         projected: bool,
@@ -400,6 +404,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             scenario,
             out,
             frames,
+            animation,
             projected,
             set,
         } => {
@@ -408,6 +413,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let opts = RunOptions {
                 out_dir: out.clone(),
                 frames,
+                animation,
                 features: feature_mode(projected),
                 interrupt: Some(install_interrupt()),
             };

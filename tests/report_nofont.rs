@@ -3,8 +3,8 @@
 //! built-in font) — the test shows the no-text path draws none.
 
 use homography_servo::report::{
-    plot_camera_path, plot_depth, plot_errors, plot_feature_paths, plot_joints, PlotOptions,
-    TelemetryRow,
+    plot_camera_path, plot_depth, plot_errors, plot_feature_paths, plot_joints, ErrorMarks,
+    JointInfo, PlotOptions, TelemetryRow,
 };
 
 fn rows() -> Vec<TelemetryRow> {
@@ -39,7 +39,12 @@ fn plots_without_a_font_draw_no_text_and_still_succeed() {
         labels: false,
     };
     let rows = rows();
-    plot_errors(dir.join("errors.png"), &rows, &opts).unwrap();
+    let marks = ErrorMarks {
+        translation_tol_mm: Some(1.0),
+        rotation_tol_deg: Some(0.1),
+        converged_at: Some(2.0),
+    };
+    plot_errors(dir.join("errors.png"), &rows, &marks, &opts).unwrap();
     plot_depth(dir.join("depth.png"), &rows, &opts).unwrap();
     plot_feature_paths(
         dir.join("features.png"),
@@ -52,8 +57,11 @@ fn plots_without_a_font_draw_no_text_and_still_succeed() {
     plot_joints(
         dir.join("joints.png"),
         &rows,
-        &[(-1.0, 1.0), (-0.5, 0.5)],
-        &["j1".to_string()],
+        &[
+            JointInfo::revolute("j1", (-1.0, 1.0)),
+            JointInfo::revolute("j2", (-0.5, 0.5)),
+        ],
+        0.05,
         &opts,
     )
     .unwrap();

@@ -243,6 +243,7 @@ fn outputs_frames_and_the_render_command() {
         &RunOptions {
             out_dir: Some(dir.clone()),
             frames: true,
+            animation: false,
             features: FeatureMode::Rendered,
             interrupt: None,
         },

@@ -1,6 +1,6 @@
 //! The drawing every plot shares: an RGB buffer saved as PNG ([`render`]), a chart framed
 //! the same way everywhere ([`Frame`], [`framed_chart`]), its series ([`Series`]) and
-//! legend ([`draw_legend`]), the axis ranges ([`span`], [`log_span`], [`time_span`],
+//! legend beside the chart ([`Legend`]), the axis ranges ([`span`], [`log_span`], [`time_span`],
 //! [`square_span`]) and the camera-path views ([`path_view_chart`]).
 //!
 //! Captions, label areas and axis descriptions are drawn only when there is text (labels
@@ -149,37 +149,22 @@ where
     Ok(chart)
 }
 
-/// The legend box, in the style every plot uses.
-pub(crate) fn draw_legend<'a, DB, CT>(
-    chart: &mut ChartContext<'a, DB, CT>,
-    font: u32,
-) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>>
-where
-    DB: DrawingBackend + 'a,
-    CT: CoordTranslate,
-{
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FAMILY, font))
-        .draw()
-}
-
-/// The series every plot draws, on any chart of `(f64, f64)` points.
+/// The series every plot draws, on any chart of `(f64, f64)` points. Their legend
+/// entries are a [`Legend`] beside the chart, never on it.
 pub(crate) trait Series {
     /// The drawing error.
     type Error;
 
-    /// A line series of `colour`, with a legend entry (a short line of width 2) when
-    /// `label` is given.
+    /// A line series of `colour` and `width` px.
     fn draw_line(
         &mut self,
         pts: Vec<(f64, f64)>,
         colour: RGBColor,
         width: u32,
-        label: Option<&str>,
     ) -> Result<(), Self::Error>;
+
+    /// A dashed line series of `colour` (1 px), for limits and tolerances.
+    fn draw_dashed(&mut self, pts: Vec<(f64, f64)>, colour: RGBColor) -> Result<(), Self::Error>;
 
     /// A filled dot of `radius` px at the first point of a path, marking where it starts.
     fn draw_start(
@@ -190,12 +175,11 @@ pub(crate) trait Series {
     ) -> Result<(), Self::Error>;
 
     /// Black crosses at `pts` (desired positions), `size_width` = (size, stroke width) in
-    /// px, with a legend entry when `label` is given.
+    /// px.
     fn draw_crosses(
         &mut self,
         pts: impl IntoIterator<Item = (f64, f64)>,
         size_width: (u32, u32),
-        label: Option<&str>,
     ) -> Result<(), Self::Error>;
 }
 
@@ -211,14 +195,13 @@ where
         pts: Vec<(f64, f64)>,
         colour: RGBColor,
         width: u32,
-        label: Option<&str>,
     ) -> Result<(), Self::Error> {
-        let drawn = self.draw_series(LineSeries::new(pts, colour.stroke_width(width)))?;
-        if let Some(name) = label {
-            drawn.label(name).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-            });
-        }
+        self.draw_series(LineSeries::new(pts, colour.stroke_width(width)))?;
+        Ok(())
+    }
+
+    fn draw_dashed(&mut self, pts: Vec<(f64, f64)>, colour: RGBColor) -> Result<(), Self::Error> {
+        self.draw_series(DashedLineSeries::new(pts, 6, 4, colour.stroke_width(1)))?;
         Ok(())
     }
 
@@ -238,16 +221,127 @@ where
         &mut self,
         pts: impl IntoIterator<Item = (f64, f64)>,
         (size, width): (u32, u32),
-        label: Option<&str>,
     ) -> Result<(), Self::Error> {
         let style = BLACK.stroke_width(width);
-        let drawn = self.draw_series(pts.into_iter().map(|p| Cross::new(p, size, style)))?;
-        if let Some(name) = label {
-            drawn
-                .label(name)
-                .legend(move |(x, y)| Cross::new((x + 10, y), 6, style));
+        self.draw_series(pts.into_iter().map(|p| Cross::new(p, size, style)))?;
+        Ok(())
+    }
+}
+
+/// What a legend entry shows beside its name.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Swatch {
+    /// A line of this colour and width, px.
+    Line(RGBColor, u32),
+    /// A dashed line of this colour.
+    Dashed(RGBColor),
+    /// A black cross (desired positions).
+    Cross,
+    /// A dot of this colour (where a path starts).
+    Dot(RGBColor),
+    /// A shaded box of this colour (a band, a zone).
+    Band(RGBAColor),
+}
+
+/// The legend of a plot: its entries drawn in a column to the right of the chart, so that
+/// it never covers the data ([`Legend::split`], then [`Legend::draw`]).
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Legend {
+    entries: Vec<(String, Swatch)>,
+    font: u32,
+}
+
+/// Width of a legend entry's swatch and the gaps around it, px.
+const SWATCH_PX: u32 = 44;
+
+impl Legend {
+    /// An empty legend with text of `font` px.
+    pub fn new(font: u32) -> Self {
+        Legend {
+            entries: Vec::new(),
+            font,
+        }
+    }
+
+    /// Add an entry.
+    pub fn add(&mut self, name: impl Into<String>, swatch: Swatch) -> &mut Self {
+        self.entries.push((name.into(), swatch));
+        self
+    }
+
+    /// True without entries.
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+
+    /// The entries' names, in order.
+    #[cfg(test)]
+    pub fn names(&self) -> Vec<&str> {
+        self.entries.iter().map(|e| e.0.as_str()).collect()
+    }
+
+    /// The column's width for `area`: the widest name (as the font measures it) plus the
+    /// swatch, at most 40 % of the area.
+    fn width(&self, area: &Area<'_>) -> u32 {
+        let style = TextStyle::from((FAMILY, self.font).into_font());
+        let widest = self
+            .entries
+            .iter()
+            .map(|(name, _)| {
+                area.estimate_text_size(name, &style)
+                    .map_or(name.chars().count() as u32 * self.font * 3 / 5, |s| s.0)
+            })
+            .max()
+            .unwrap_or(0);
+        (widest + SWATCH_PX + 16).min(area.dim_in_pixel().0 * 2 / 5)
+    }
+
+    /// `area` split into the chart's part and, with text and entries, the legend's column
+    /// on its right.
+    pub fn split<'b>(&self, area: &Area<'b>, text: bool) -> (Area<'b>, Option<Area<'b>>) {
+        if !text || self.entries.is_empty() {
+            return (area.clone(), None);
+        }
+        let w = area.dim_in_pixel().0;
+        let (chart, column) = area.split_horizontally(w.saturating_sub(self.width(area)));
+        (chart, Some(column))
+    }
+
+    /// Draw the entries down `column` (from [`Legend::split`]), from `top` px.
+    pub fn draw(&self, column: Option<&Area<'_>>, top: i32) -> Result<(), DrawError> {
+        let Some(area) = column else {
+            return Ok(());
+        };
+        let step = (self.font as i32 * 3) / 2;
+        for (k, (name, swatch)) in self.entries.iter().enumerate() {
+            let y = top + step * k as i32 + step / 2;
+            draw_swatch(area, *swatch, (4, y))?;
+            let style = (FAMILY, self.font).into_font().color(&BLACK);
+            let pos = (SWATCH_PX as i32, y - self.font as i32 / 2);
+            area.draw(&Text::new(name.clone(), pos, style))?;
         }
         Ok(())
+    }
+}
+
+/// One swatch, its left end at `(x, y)` (the entry's middle line), 32 px long.
+fn draw_swatch(area: &Area<'_>, swatch: Swatch, (x, y): (i32, i32)) -> Result<(), DrawError> {
+    let line = |c: RGBColor, w: u32| PathElement::new(vec![(x, y), (x + 32, y)], c.stroke_width(w));
+    match swatch {
+        Swatch::Line(c, w) => area.draw(&line(c, w.max(2))),
+        Swatch::Dashed(c) => {
+            for k in 0..3 {
+                let x0 = x + 12 * k;
+                area.draw(&PathElement::new(
+                    vec![(x0, y), (x0 + 7, y)],
+                    c.stroke_width(2),
+                ))?;
+            }
+            Ok(())
+        }
+        Swatch::Cross => area.draw(&Cross::new((x + 16, y), 6, BLACK.stroke_width(2))),
+        Swatch::Dot(c) => area.draw(&Circle::new((x + 16, y), 5, c.filled())),
+        Swatch::Band(c) => area.draw(&Rectangle::new([(x, y - 6), (x + 32, y + 6)], c.filled())),
     }
 }
 

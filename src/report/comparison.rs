@@ -2,8 +2,8 @@
 //! row per law) and plots overlaying the laws, one colour per law.
 
 use super::chart::{
-    colour, draw_legend, feature_path, framed_chart, image_plane_chart, log_points, log_span,
-    path_view_chart, project_path, render, Frame, Series, Ticks, PATH_VIEWS,
+    colour, feature_path, framed_chart, image_plane_chart, log_points, log_span, path_view_chart,
+    project_path, render, Frame, Legend, Series, Swatch, Ticks, PATH_VIEWS,
 };
 use super::telemetry::TelemetryRow;
 use super::{write_atomic, PlotOptions, ReportError};
@@ -141,6 +141,18 @@ pub struct LawTrace<'a> {
 /// A number read off a telemetry row.
 type RowValue = fn(&TelemetryRow) -> f64;
 
+/// One entry per law, in its colour, and `extra` after them.
+fn law_legend(traces: &[LawTrace<'_>], extra: &[(&str, Swatch)]) -> Legend {
+    let mut legend = Legend::new(14);
+    for (i, tr) in traces.iter().enumerate() {
+        legend.add(tr.law, Swatch::Line(colour(i), 2));
+    }
+    for (name, swatch) in extra {
+        legend.add(*name, *swatch);
+    }
+    legend
+}
+
 /// Ground-truth translation (mm) and rotation (°) errors of every law against time, log
 /// scale, one panel each.
 pub fn plot_law_errors(
@@ -148,36 +160,35 @@ pub fn plot_law_errors(
     traces: &[LawTrace<'_>],
     opts: &PlotOptions,
 ) -> Result<(), ReportError> {
-    let panels: [(&str, RowValue); 2] = [
-        ("translation error [mm]", |r| r.translation_error_mm),
-        ("rotation error [deg]", |r| r.rotation_error_deg),
+    let panels: [(&str, &str, RowValue); 2] = [
+        ("translation error", "error [mm]", |r| r.translation_error_mm),
+        ("rotation error", "error [deg]", |r| r.rotation_error_deg),
     ];
     let t_end = traces
         .iter()
         .flat_map(|t| t.rows.iter().map(|r| r.t))
         .filter(|t| t.is_finite())
         .fold(1e-3, f64::max);
+    let legend = law_legend(traces, &[]);
     render(path, opts, |root, text| {
-        for (area, (name, value)) in root.split_evenly((2, 1)).iter().zip(panels) {
+        let (plots, column) = legend.split(root, text);
+        for (area, (name, unit, value)) in plots.split_evenly((2, 1)).iter().zip(panels) {
             let y = log_span(traces.iter().flat_map(|t| t.rows.iter().map(value)));
             let frame = Frame {
                 caption: (name, 18),
                 margin: 10,
-                label_areas: (30, 70),
-                desc: (Some("t [s]"), None),
+                label_areas: (40, 70),
+                desc: (Some("t [s]"), Some(unit)),
                 y_ticks: Ticks::Exponent,
                 ..Frame::default()
             };
             let mut chart = framed_chart(area, &frame, text, 0.0..t_end, y.log_scale())?;
             for (i, tr) in traces.iter().enumerate() {
                 let pts = log_points(tr.rows.iter().map(|r| (r.t, value(r))));
-                chart.draw_line(pts, colour(i), 2, text.then_some(tr.law))?;
-            }
-            if text {
-                draw_legend(&mut chart, 14)?;
+                chart.draw_line(pts, colour(i), 2)?;
             }
         }
-        Ok(())
+        legend.draw(column.as_ref(), 40)
     })
 }
 
@@ -196,21 +207,23 @@ pub fn plot_law_camera_paths(
         .copied()
         .collect();
     let captions = ["camera paths: x-y", "camera paths: x-z"];
+    let legend = law_legend(
+        traces,
+        &[("start", Swatch::Dot(BLACK)), ("desired", Swatch::Cross)],
+    );
     render(path, opts, |root, text| {
-        let panels = root.split_evenly((1, 2));
+        let (area, column) = legend.split(root, text);
+        let panels = area.split_evenly((1, 2));
         for ((panel, view), caption) in panels.iter().zip(PATH_VIEWS).zip(captions) {
             let mut chart = path_view_chart(panel, &all, view, (caption, 18), text)?;
             for (i, tr) in traces.iter().enumerate() {
                 let pts = project_path(tr.camera_positions, view.0);
                 chart.draw_start(&pts, 4, colour(i))?;
-                chart.draw_line(pts, colour(i), 2, text.then_some(tr.law))?;
+                chart.draw_line(pts, colour(i), 2)?;
             }
-            chart.draw_crosses(project_path(desired, view.0), (6, 1), None)?;
-            if text {
-                draw_legend(&mut chart, 14)?;
-            }
+            chart.draw_crosses(project_path(desired, view.0), (6, 1))?;
         }
-        Ok(())
+        legend.draw(column.as_ref(), 45)
     })
 }
 
@@ -224,26 +237,23 @@ pub fn plot_law_features(
     opts: &PlotOptions,
 ) -> Result<(), ReportError> {
     let (w, h) = (image_size.0.max(1) as f64, image_size.1.max(1) as f64);
+    let legend = law_legend(traces, &[("desired", Swatch::Cross)]);
     render(path, opts, |root, text| {
+        let (area, column) = legend.split(root, text);
         let mut chart =
-            image_plane_chart(root, "feature trajectories (image plane)", (w, h), text)?;
+            image_plane_chart(&area, "feature trajectories (image plane)", (w, h), text)?;
         for (i, tr) in traces.iter().enumerate() {
             let n = tr.rows.iter().map(|r| r.features.len()).max().unwrap_or(0);
             for f in 0..n {
-                let pts = feature_path(tr.rows, f);
-                let label = (text && f == 0).then_some(tr.law);
-                chart.draw_line(pts, colour(i), 2, label)?;
+                chart.draw_line(feature_path(tr.rows, f), colour(i), 2)?;
             }
         }
         let marks = desired
             .iter()
             .filter(|p| p[0].is_finite() && p[1].is_finite())
             .map(|p| (p[0], p[1]));
-        chart.draw_crosses(marks, (8, 2), None)?;
-        if text {
-            draw_legend(&mut chart, 14)?;
-        }
-        Ok(())
+        chart.draw_crosses(marks, (8, 2))?;
+        legend.draw(column.as_ref(), 45)
     })
 }
 

@@ -15,28 +15,45 @@
 //! - [`plot_errors`], [`plot_depth`], [`plot_feature_paths`], [`plot_joints`],
 //!   [`plot_camera_path`] (or [`write_standard_plots`]) draw PNGs.
 
+mod animation;
 pub(crate) mod chart;
 mod comparison;
+mod html;
+mod joints;
 mod out_dir;
+mod pages;
 mod plots;
 mod scene;
 mod summary;
 mod telemetry;
+mod units;
 
+pub use animation::{
+    animation_path, AnimationFrame, AnimationLayout, AnimationStats, AnimationWriter,
+    MAX_ANIMATION_FRAMES,
+};
 pub use chart::DrawError;
 pub use comparison::{
     comparison_markdown, plot_law_camera_paths, plot_law_errors, plot_law_features,
     write_comparison_csv, write_comparison_markdown, write_comparison_plots, ComparisonPlotInputs,
     ComparisonRow, LawTrace, COMPARISON_COLUMNS,
 };
+pub use html::{base64, Page};
+pub use pages::{
+    comparison_columns, summary_rows, write_comparison_page, write_run_page, write_sweep_page,
+    ComparisonPage, RunPage, REPORT_PAGE,
+};
 pub use out_dir::{partial_path, save_png_atomic, write_atomic, OutDir, PreviousRun, MANIFEST};
 
+pub use joints::{joint_plot_height, plot_joints, JointInfo};
 pub use plots::{
-    font_available, plot_camera_path, plot_depth, plot_errors, plot_feature_paths, plot_joints,
-    plot_reconstruction, registered_font, write_standard_plots, PlotInputs, PlotOptions,
+    font_available, plot_camera_path, plot_depth, plot_errors, plot_feature_paths,
+    plot_reconstruction, registered_font, write_standard_plots, ErrorMarks, PlotInputs,
+    PlotOptions,
 };
 pub use scene::{scene_ply, write_scene_ply, ScenePlyPoint, TRUTH_RGB};
 pub use summary::{time_below, PictureCounts, Summary, SummaryInputs};
+pub use units::unit_of_key;
 pub use telemetry::{
     read_telemetry_csv, telemetry_header, Telemetry, TelemetryRow, TelemetryWriter, TrackingStats,
     TRACKING_COLUMNS,

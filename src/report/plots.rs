@@ -6,12 +6,14 @@
 //! failing.
 
 use super::chart::{
-    colour, draw_legend, feature_path, framed_chart, image_plane_chart, log_points, log_span,
-    path_view_chart, project_path, render, span, time_span, Area, Chart, DrawError, Frame, Series,
+    colour, feature_path, framed_chart, image_plane_chart, log_points, log_span, path_view_chart,
+    project_path, render, span, time_span, Area, Chart, DrawError, Frame, Legend, Series, Swatch,
     Ticks, XyChart, FAMILY, PATH_VIEWS,
 };
+use super::joints::{joint_plot_height, plot_joints, JointInfo};
 use super::telemetry::TelemetryRow;
 use super::ReportError;
+use crate::outcome::{ConvergenceMonitor, StopCriteria, StopReason};
 use plotters::prelude::*;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -88,6 +90,10 @@ fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
+/// Where a legend column's first entry goes, px from its top: level with the chart's top
+/// edge, below the caption.
+const LEGEND_TOP: i32 = 45;
+
 /// A chart of values against time on a log scale, framed by `frame` with time on x.
 fn log_time_chart<'a, 'b>(
     area: &'a Area<'b>,
@@ -97,7 +103,7 @@ fn log_time_chart<'a, 'b>(
     y: Range<f64>,
 ) -> Result<LogChart<'a, 'b>, DrawError> {
     let frame = Frame {
-        desc: (Some("t [s]"), None),
+        desc: (Some("t [s]"), frame.desc.1),
         y_ticks: Ticks::Exponent,
         ..frame
     };
@@ -107,48 +113,116 @@ fn log_time_chart<'a, 'b>(
 /// A chart with a linear x axis and a log y axis.
 type LogChart<'a, 'b> = Chart<'a, 'b, plotters::coord::types::RangedCoordf64, LogCoord<f64>>;
 
+/// What the error plot marks besides the errors: the convergence tolerances and the time
+/// from which the run counts as converged.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ErrorMarks {
+    /// The translation tolerance, mm (`stop.translation_tol_mm`).
+    pub translation_tol_mm: Option<f64>,
+    /// The rotation tolerance, degrees (`stop.rotation_tol_deg`).
+    pub rotation_tol_deg: Option<f64>,
+    /// The time from which every criterion held to the end, when the run converged, s.
+    pub converged_at: Option<f64>,
+}
+
+impl ErrorMarks {
+    /// The marks of a run that ended for `reason`, judged by `criteria` over `rows` the way
+    /// the summary judges it ([`crate::outcome::converged`]).
+    pub fn of(criteria: &StopCriteria, reason: StopReason, rows: &[TelemetryRow]) -> Self {
+        let mut m = ConvergenceMonitor::new(*criteria);
+        for r in rows {
+            m.update(&r.frame_errors());
+        }
+        ErrorMarks {
+            translation_tol_mm: Some(criteria.translation_tol_mm),
+            rotation_tol_deg: Some(criteria.rotation_tol_deg),
+            converged_at: (reason.is_normal_end() && m.has_held())
+                .then(|| m.since())
+                .flatten(),
+        }
+    }
+}
+
+/// The converged mark's colour.
+const CONVERGED: RGBColor = RGBColor(0, 130, 0);
+
+/// The legend of the error plot: the series, then the marks drawn.
+fn error_legend(names: &[&str], marks: &ErrorMarks) -> Legend {
+    let mut legend = Legend::new(14);
+    for (i, name) in names.iter().enumerate() {
+        legend.add(*name, Swatch::Line(colour(i), 2));
+    }
+    if let Some(v) = marks.translation_tol_mm {
+        legend.add(format!("tolerance {v} mm"), Swatch::Dashed(colour(0)));
+    }
+    if let Some(v) = marks.rotation_tol_deg {
+        legend.add(format!("tolerance {v} deg"), Swatch::Dashed(colour(1)));
+    }
+    if let Some(t) = marks.converged_at {
+        legend.add(format!("converged from {t:.2} s"), Swatch::Dashed(CONVERGED));
+    }
+    legend
+}
+
 /// Error norms against time on a log scale: ground-truth translation (mm) and rotation (°)
-/// errors, ‖e_v‖ and ‖e_ω‖ (rad). Non-positive values are left out (log scale).
+/// errors, ‖e_v‖ (dimensionless), ‖e_ω‖ (rad) and the image error (px), with the
+/// tolerances of `marks` dashed in their error's colour and the time converged as a green
+/// vertical line. Non-positive values are left out (log scale).
 pub fn plot_errors(
     path: impl AsRef<Path>,
     rows: &[TelemetryRow],
+    marks: &ErrorMarks,
     opts: &PlotOptions,
 ) -> Result<(), ReportError> {
     let series: [(&str, Vec<(f64, f64)>); 5] = [
         (
-            "translation error [mm]",
+            "translation [mm]",
             rows.iter().map(|r| (r.t, r.translation_error_mm)).collect(),
         ),
         (
-            "rotation error [deg]",
+            "rotation [deg]",
             rows.iter().map(|r| (r.t, r.rotation_error_deg)).collect(),
         ),
-        ("|e_v|", rows.iter().map(|r| (r.t, norm(&r.e_v))).collect()),
+        ("|e_v| [-]", rows.iter().map(|r| (r.t, norm(&r.e_v))).collect()),
         (
             "|e_w| [rad]",
             rows.iter().map(|r| (r.t, norm(&r.e_omega))).collect(),
         ),
         (
-            "image error [px]",
+            "image [px]",
             rows.iter().map(|r| (r.t, r.image_error_px)).collect(),
         ),
     ];
-    let y = log_span(series.iter().flat_map(|(_, p)| p.iter().map(|q| q.1)));
+    let tolerances = [marks.translation_tol_mm, marks.rotation_tol_deg];
+    let y = log_span(
+        series
+            .iter()
+            .flat_map(|(_, p)| p.iter().map(|q| q.1))
+            .chain(tolerances.iter().flatten().copied()),
+    );
     let x = time_span(rows);
+    let names: Vec<&str> = series.iter().map(|s| s.0).collect();
+    let legend = error_legend(&names, marks);
     render(path.as_ref(), opts, |root, text| {
+        let (area, column) = legend.split(root, text);
         let frame = Frame {
             caption: ("errors", 22),
+            desc: (None, Some("error [mm, deg, rad, px: see legend]")),
             ..Frame::default()
         };
-        let mut chart = log_time_chart(root, frame, text, x.clone(), y.clone())?;
-        for (i, (name, pts)) in series.iter().enumerate() {
-            let pts = log_points(pts.iter().copied());
-            chart.draw_line(pts, colour(i), 2, text.then_some(*name))?;
+        let mut chart = log_time_chart(&area, frame, text, x.clone(), y.clone())?;
+        for (i, (_, pts)) in series.iter().enumerate() {
+            chart.draw_line(log_points(pts.iter().copied()), colour(i), 2)?;
         }
-        if text {
-            draw_legend(&mut chart, 16)?;
+        for (i, tol) in tolerances.iter().enumerate() {
+            if let Some(v) = tol.filter(|v| v.is_finite() && *v > 0.0) {
+                chart.draw_dashed(vec![(x.start, v), (x.end, v)], colour(i))?;
+            }
         }
-        Ok(())
+        if let Some(t) = marks.converged_at.filter(|t| t.is_finite()) {
+            chart.draw_dashed(vec![(t, y.start), (t, y.end)], CONVERGED)?;
+        }
+        legend.draw(column.as_ref(), LEGEND_TOP)
     })
 }
 
@@ -191,6 +265,9 @@ impl ReferencePaths {
     }
 }
 
+/// The grey of true paths drawn under their estimates.
+const TRUTH_GREY: RGBColor = RGBColor(120, 120, 120);
+
 /// The left panel of the reconstruction plot: one error line per feature, log scale.
 fn draw_reconstruction_errors(
     area: &Area<'_>,
@@ -199,18 +276,14 @@ fn draw_reconstruction_errors(
     text: bool,
 ) -> Result<(), DrawError> {
     let frame = Frame {
-        caption: ("reconstruction error per feature [mm]", 18),
+        caption: ("reconstruction error per feature", 18),
+        desc: (None, Some("error [mm]")),
         ..Frame::default()
     };
     let y = log_span(errors.iter().flatten().map(|p| p.1));
     let mut chart = log_time_chart(area, frame, text, t, y)?;
     for (i, pts) in errors.iter().enumerate() {
-        let label = format!("feature {i}");
-        let label = text.then_some(label.as_str());
-        chart.draw_line(pts.clone(), colour(i), 2, label)?;
-    }
-    if text && !errors.is_empty() {
-        draw_legend(&mut chart, 14)?;
+        chart.draw_line(pts.clone(), colour(i), 2)?;
     }
     Ok(())
 }
@@ -231,14 +304,8 @@ fn draw_reference_paths(
     let x = span(truth.iter().chain(est).map(|p| p.0), -0.1..0.1);
     let z = span(truth.iter().chain(est).map(|p| p.1), -0.1..0.1);
     let mut chart = framed_chart(area, &frame, text, x, z)?;
-    let grey = RGBColor(120, 120, 120);
-    chart.draw_line(truth.clone(), grey, 4, text.then_some("true"))?;
-    let label = text.then_some("from the estimate");
-    chart.draw_line(est.clone(), colour(1), 2, label)?;
-    if text {
-        draw_legend(&mut chart, 14)?;
-    }
-    Ok(())
+    chart.draw_line(truth.clone(), TRUTH_GREY, 4)?;
+    chart.draw_line(est.clone(), colour(1), 2)
 }
 
 /// Scene reconstruction, the paper's point. Left: every reconstructed feature's error
@@ -253,10 +320,19 @@ pub fn plot_reconstruction(
     let errors = reconstruction_errors(rows);
     let paths = ReferencePaths::of(rows);
     let t = time_span(rows);
+    let mut legend = Legend::new(14);
+    for i in 0..errors.len() {
+        legend.add(format!("feature {i}"), Swatch::Line(colour(i), 2));
+    }
+    legend
+        .add("true path", Swatch::Line(TRUTH_GREY, 4))
+        .add("path from the estimate", Swatch::Line(colour(1), 2));
     render(path.as_ref(), opts, |root, text| {
-        let (left, right) = root.split_horizontally(opts.width / 2);
+        let (area, column) = legend.split(root, text);
+        let (left, right) = area.split_horizontally(area.dim_in_pixel().0 / 2);
         draw_reconstruction_errors(&left, &errors, t.clone(), text)?;
-        draw_reference_paths(&right, &paths, text)
+        draw_reference_paths(&right, &paths, text)?;
+        legend.draw(column.as_ref(), LEGEND_TOP)
     })
 }
 
@@ -273,29 +349,28 @@ pub fn plot_depth(
         0.0..1.0,
     );
     let x = time_span(rows);
+    let mut legend = Legend::new(16);
+    legend
+        .add("truth", Swatch::Line(colour(1), 1))
+        .add("estimate", Swatch::Line(colour(0), 2));
     render(path.as_ref(), opts, |root, text| {
+        let (area, column) = legend.split(root, text);
         let frame = Frame {
             caption: ("depth z1*: estimate and truth", 22),
             desc: (Some("t [s]"), Some("depth [m]")),
             ..Frame::default()
         };
-        let mut chart = framed_chart(root, &frame, text, x.clone(), y.clone())?;
+        let mut chart = framed_chart(&area, &frame, text, x.clone(), y.clone())?;
         // Truth first, thin, so the estimate stays visible once it has converged onto it.
-        for (i, (name, pts, width)) in [("truth", &truth, 1), ("estimate", &est, 2)]
-            .into_iter()
-            .enumerate()
-        {
+        for (i, (pts, width)) in [(&truth, 1), (&est, 2)].into_iter().enumerate() {
             let pts: Vec<(f64, f64)> = pts
                 .iter()
                 .copied()
                 .filter(|(t, v)| t.is_finite() && v.is_finite())
                 .collect();
-            chart.draw_line(pts, colour(1 - i), width, text.then_some(name))?;
+            chart.draw_line(pts, colour(1 - i), width)?;
         }
-        if text {
-            draw_legend(&mut chart, 16)?;
-        }
-        Ok(())
+        legend.draw(column.as_ref(), LEGEND_TOP)
     })
 }
 
@@ -310,106 +385,27 @@ pub fn plot_feature_paths(
 ) -> Result<(), ReportError> {
     let (w, h) = (image_size.0.max(1) as f64, image_size.1.max(1) as f64);
     let n = rows.iter().map(|r| r.features.len()).max().unwrap_or(0);
+    let mut legend = Legend::new(16);
+    for i in 0..n {
+        legend.add(format!("feature {i}"), Swatch::Line(colour(i), 2));
+    }
+    legend
+        .add("start", Swatch::Dot(BLACK))
+        .add("desired", Swatch::Cross);
     render(path.as_ref(), opts, |root, text| {
-        let mut chart = image_plane_chart(root, "feature paths (image plane)", (w, h), text)?;
+        let (area, column) = legend.split(root, text);
+        let mut chart = image_plane_chart(&area, "feature paths (image plane)", (w, h), text)?;
         for i in 0..n {
             let pts = feature_path(rows, i);
             chart.draw_start(&pts, 4, colour(i))?;
-            let label = format!("feature {i}");
-            chart.draw_line(pts, colour(i), 2, text.then_some(label.as_str()))?;
+            chart.draw_line(pts, colour(i), 2)?;
         }
         let marks = desired
             .iter()
             .filter(|p| p[0].is_finite() && p[1].is_finite())
             .map(|p| (p[0], p[1]));
-        chart.draw_crosses(marks, (8, 2), text.then_some("desired"))?;
-        if text {
-            draw_legend(&mut chart, 16)?;
-        }
-        Ok(())
-    })
-}
-
-/// One joint of the joint plot.
-struct JointTrace<'n> {
-    /// The panel's caption.
-    name: &'n str,
-    /// Its finite positions against time.
-    q: Vec<(f64, f64)>,
-    /// Its position limits, if known.
-    lim: Option<(f64, f64)>,
-}
-
-/// One joint's panel of the joint plot: `q` against time over `x`, with the finite limits
-/// as dashed red lines, captioned with the joint's name.
-fn draw_joint_panel(
-    panel: &Area<'_>,
-    JointTrace { name, q, lim }: JointTrace<'_>,
-    x: Range<f64>,
-    text: bool,
-) -> Result<(), DrawError> {
-    let finite_limits = || {
-        lim.map(|(lo, hi)| vec![lo, hi])
-            .unwrap_or_default()
-            .into_iter()
-            .filter(|v| v.is_finite())
-    };
-    let y = span(q.iter().map(|p| p.1).chain(finite_limits()), -1.0..1.0);
-    let frame = Frame {
-        caption: (name, 13),
-        margin: 5,
-        label_areas: (20, 60),
-        tick_counts: Some((5, 3)),
-        ..Frame::default()
-    };
-    let mut chart = framed_chart(panel, &frame, text, x.clone(), y)?;
-    chart.draw_line(q, colour(0), 2, None)?;
-    for v in finite_limits() {
-        let limit = vec![(x.start, v), (x.end, v)];
-        chart.draw_series(DashedLineSeries::new(limit, 6, 4, RED.stroke_width(1)))?;
-    }
-    Ok(())
-}
-
-/// Joint positions against time, one panel per joint titled with the joint's name (the
-/// URDF name and its index in `q`; the index alone where `names` has none), with the position limits drawn as
-/// dashed-red horizontal lines (infinite limits are not drawn). `limits` and `names` may
-/// be empty or shorter than the number of joints.
-pub fn plot_joints(
-    path: impl AsRef<Path>,
-    rows: &[TelemetryRow],
-    limits: &[(f64, f64)],
-    names: &[String],
-    opts: &PlotOptions,
-) -> Result<(), ReportError> {
-    let dof = rows
-        .iter()
-        .map(|r| r.q.len())
-        .max()
-        .unwrap_or(0)
-        .max(limits.len());
-    let x = time_span(rows);
-    render(path.as_ref(), opts, |root, text| {
-        if dof == 0 {
-            return Ok(());
-        }
-        for (j, panel) in root.split_evenly((dof, 1)).iter().enumerate() {
-            let q: Vec<(f64, f64)> = rows
-                .iter()
-                .filter_map(|r| r.q.get(j).map(|q| (r.t, *q)))
-                .filter(|(t, q)| t.is_finite() && q.is_finite())
-                .collect();
-            let name = names
-                .get(j)
-                .map_or_else(|| format!("q{j}"), |n| format!("{n} (q{j})"));
-            let joint = JointTrace {
-                name: &name,
-                q,
-                lim: limits.get(j).copied(),
-            };
-            draw_joint_panel(panel, joint, x.clone(), text)?;
-        }
-        Ok(())
+        chart.draw_crosses(marks, (8, 2))?;
+        legend.draw(column.as_ref(), LEGEND_TOP)
     })
 }
 
@@ -424,19 +420,26 @@ pub fn plot_camera_path(
 ) -> Result<(), ReportError> {
     let all: Vec<[f64; 3]> = positions.iter().chain(desired).copied().collect();
     let captions = ["camera path: top (x-y)", "camera path: side (x-z)"];
+    let mut legend = Legend::new(14);
+    legend
+        .add("camera", Swatch::Line(colour(0), 2))
+        .add("start", Swatch::Dot(colour(0)));
+    if desired.len() == 1 {
+        legend.add("desired", Swatch::Cross);
+    } else if !desired.is_empty() {
+        legend.add("desired", Swatch::Line(BLACK, 1));
+    }
     render(path.as_ref(), opts, |root, text| {
-        let panels = root.split_evenly((1, 2));
+        let (area, column) = legend.split(root, text);
+        let panels = area.split_evenly((1, 2));
         for ((panel, view), caption) in panels.iter().zip(PATH_VIEWS).zip(captions) {
             let mut chart = path_view_chart(panel, &all, view, (caption, 20), text)?;
             let cam = project_path(positions, view.0);
             chart.draw_start(&cam, 5, colour(0))?;
-            chart.draw_line(cam, colour(0), 2, text.then_some("camera"))?;
-            draw_desired_path(&mut chart, project_path(desired, view.0), text)?;
-            if text {
-                draw_legend(&mut chart, 14)?;
-            }
+            chart.draw_line(cam, colour(0), 2)?;
+            draw_desired_path(&mut chart, project_path(desired, view.0))?;
         }
-        Ok(())
+        legend.draw(column.as_ref(), LEGEND_TOP)
     })
 }
 
@@ -445,18 +448,11 @@ pub fn plot_camera_path(
 fn draw_desired_path<'a, 'b: 'a>(
     chart: &mut XyChart<'a, 'b>,
     des: Vec<(f64, f64)>,
-    text: bool,
 ) -> Result<(), DrawError> {
-    let label = text.then_some("desired");
     if des.len() == 1 {
-        return chart.draw_crosses(des, (8, 2), label);
+        return chart.draw_crosses(des, (8, 2));
     }
-    let drawn = chart.draw_series(LineSeries::new(des, BLACK.stroke_width(1)))?;
-    if let Some(name) = label {
-        drawn
-            .label(name)
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
-    }
+    chart.draw_series(LineSeries::new(des, BLACK.stroke_width(1)))?;
     Ok(())
 }
 
@@ -467,19 +463,24 @@ pub struct PlotInputs {
     pub desired_features: Vec<[f64; 2]>,
     /// Image (width, height), pixels.
     pub image_size: (u32, u32),
-    /// Joint position limits; empty without an arm (then no joint plot is written).
-    pub joint_limits: Vec<(f64, f64)>,
-    /// Joint names (URDF), in the order of `q`: the joint plot's legends.
-    pub joint_names: Vec<String>,
+    /// The controlled joints, in the order of `q`; empty without an arm (then no joint
+    /// plot is written unless the rows have joints).
+    pub joints: Vec<JointInfo>,
+    /// How far inside its position limits a joint is held by the twist mapping (its soft
+    /// limits), rad (m for prismatic joints).
+    pub soft_margin: f64,
     /// Camera positions in the world over the run.
     pub camera_positions: Vec<[f64; 3]>,
     /// Desired camera positions in the world (one for regulation).
     pub desired_positions: Vec<[f64; 3]>,
+    /// The tolerances and the time converged, for the error plot.
+    pub error_marks: ErrorMarks,
 }
 
 /// Write `errors.png`, `depth.png`, `features.png`, `reconstruction.png`,
-/// `camera_path.png` and (with joints)
-/// `joints.png` into `dir`; returns the files written.
+/// `camera_path.png` and (with joints) `joints.png` into `dir`; returns the files
+/// written. The joint plot is drawn taller than `opts` asks when the joints need it
+/// ([`joint_plot_height`]).
 pub fn write_standard_plots(
     dir: impl AsRef<Path>,
     rows: &[TelemetryRow],
@@ -489,7 +490,7 @@ pub fn write_standard_plots(
     let dir = dir.as_ref();
     let mut written = Vec::new();
     let p = dir.join("errors.png");
-    plot_errors(&p, rows, opts)?;
+    plot_errors(&p, rows, &inputs.error_marks, opts)?;
     written.push(p);
     let p = dir.join("depth.png");
     plot_depth(&p, rows, opts)?;
@@ -508,10 +509,19 @@ pub fn write_standard_plots(
         opts,
     )?;
     written.push(p);
-    let has_joints = rows.iter().any(|r| !r.q.is_empty()) || !inputs.joint_limits.is_empty();
-    if has_joints {
+    let dof = rows
+        .iter()
+        .map(|r| r.q.len())
+        .max()
+        .unwrap_or(0)
+        .max(inputs.joints.len());
+    if dof > 0 {
         let p = dir.join("joints.png");
-        plot_joints(&p, rows, &inputs.joint_limits, &inputs.joint_names, opts)?;
+        let tall = PlotOptions {
+            height: joint_plot_height(opts.height, dof),
+            ..*opts
+        };
+        plot_joints(&p, rows, &inputs.joints, inputs.soft_margin, &tall)?;
         written.push(p);
     }
     Ok(written)
@@ -547,8 +557,22 @@ mod tests {
                 [400.0, 320.0],
             ],
             image_size: (640, 480),
-            joint_limits: vec![(-1.0, 1.0), (f64::NEG_INFINITY, f64::INFINITY)],
-            joint_names: vec!["shoulder_joint".into(), "elbow_joint".into()],
+            joints: vec![
+                JointInfo {
+                    velocity: 0.5,
+                    ..JointInfo::revolute("shoulder_joint", (-1.0, 1.0))
+                },
+                JointInfo {
+                    prismatic: true,
+                    ..JointInfo::revolute("slide", (f64::NEG_INFINITY, f64::INFINITY))
+                },
+            ],
+            soft_margin: 0.05,
+            error_marks: ErrorMarks {
+                translation_tol_mm: Some(1.0),
+                rotation_tol_deg: Some(0.1),
+                converged_at: Some(5.0),
+            },
             camera_positions: (0..100)
                 .map(|k| {
                     let d = (-(k as f64) / 20.0).exp();
@@ -564,9 +588,11 @@ mod tests {
         };
         let files = write_standard_plots(&dir, &rows, &inputs, &opts).unwrap();
         assert_eq!(files.len(), 6);
-        for f in &files {
+        for f in &files[..5] {
             check_png(f, 800, 600);
         }
+        // Two joints need no more than the height asked for.
+        check_png(&files[5], 800, 600);
         // A tracking path (many desired positions) and labels off.
         let opts = PlotOptions {
             width: 640,
@@ -589,16 +615,17 @@ mod tests {
         let dir = temp_dir("degenerate");
         let opts = PlotOptions::default();
         // No rows at all, constant and non-finite values: no panic, a valid PNG.
-        plot_errors(dir.join("e.png"), &[], &opts).unwrap();
+        let marks = ErrorMarks::default();
+        plot_errors(dir.join("e.png"), &[], &marks, &opts).unwrap();
         let mut rows = decaying_rows(0.5);
         for r in &mut rows {
             r.z_hat = f64::NAN;
             r.translation_error_mm = 0.0;
         }
         plot_depth(dir.join("d.png"), &rows, &opts).unwrap();
-        plot_errors(dir.join("e2.png"), &rows, &opts).unwrap();
+        plot_errors(dir.join("e2.png"), &rows, &marks, &opts).unwrap();
         plot_camera_path(dir.join("c.png"), &[], &[], &opts).unwrap();
-        plot_joints(dir.join("j.png"), &[], &[], &[], &opts).unwrap();
+        plot_joints(dir.join("j.png"), &[], &[], 0.05, &opts).unwrap();
         for f in ["e.png", "d.png", "e2.png", "c.png", "j.png"] {
             let img = image::open(dir.join(f)).unwrap();
             assert_eq!((img.width(), img.height()), (1000, 700));

@@ -479,6 +479,16 @@ impl Arm {
         &self.joints.limits
     }
 
+    /// Per controlled joint (the order of `q`): true for a prismatic joint (metres), false
+    /// for a revolute one (radians).
+    pub fn joint_is_prismatic(&self) -> Vec<bool> {
+        self.joints
+            .kinds
+            .iter()
+            .map(|k| *k == Kind::Prismatic)
+            .collect()
+    }
+
     /// Physics time step (s).
     pub fn dt(&self) -> f64 {
         self.physics.dt

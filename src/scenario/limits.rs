@@ -71,3 +71,7 @@ pub fn dot_radius_px(f: f64, r: f64, cam: &Isometry3<f64>, p: &Point3<f64>) -> f
         f64::INFINITY
     }
 }
+
+/// Smallest size cap of `animation.gif` (`output.animation_max_kib`), KiB: room for a few
+/// frames of any camera.
+pub const MIN_ANIMATION_KIB: u32 = 64;

@@ -672,9 +672,18 @@ pub struct OutputConfig {
     pub write_outside_view: bool,
     /// Write the PNG plots at the end of the run.
     pub plots: bool,
-    /// Viewpoint of the outside views (`render` and `--frames`). Default: none, framed on
-    /// the arm, the camera and the target so that all of them are in the picture.
+    /// Viewpoint of the outside views (`render`, `--frames` and the animation). Default:
+    /// none, framed on the arm, the camera and the target so that all of them are in the
+    /// picture.
     pub outside_view: Option<OutsideViewConfig>,
+    /// Write `animation.gif` (the camera view with its features, the outside view and the
+    /// errors) at the end of the run; `run --animation` turns it on too.
+    pub animation: bool,
+    /// One animation image per this many camera frames, ≥ 1.
+    pub animation_every: u32,
+    /// Largest `animation.gif`, KiB (≥ 64): frames are dropped evenly (each shown longer)
+    /// until the file fits, so it stays small enough for an e-mail or a README.
+    pub animation_max_kib: u32,
 }
 
 impl Default for OutputConfig {
@@ -684,6 +693,9 @@ impl Default for OutputConfig {
             write_outside_view: false,
             plots: true,
             outside_view: None,
+            animation: false,
+            animation_every: 5,
+            animation_max_kib: 4096,
         }
     }
 }

@@ -477,7 +477,22 @@ impl Scenario {
     }
 
     fn check_output(&self, c: &mut Checker) {
-        let Some(v) = &self.output.outside_view else {
+        let o = &self.output;
+        if o.animation_every == 0 {
+            c.add(
+                "output.animation_every",
+                o.animation_every,
+                "must be at least 1 (one animation image per that many camera frames)",
+            );
+        }
+        if o.animation_max_kib < MIN_ANIMATION_KIB {
+            c.add(
+                "output.animation_max_kib",
+                o.animation_max_kib,
+                format!("must be at least {MIN_ANIMATION_KIB} (KiB)"),
+            );
+        }
+        let Some(v) = &o.outside_view else {
             return;
         };
         if !v.eye.iter().chain(&v.look_at).all(|x| x.is_finite()) {

@@ -96,11 +96,23 @@ impl RenderedFeatures {
     /// The picture of `view` as this source draws it (the arm's visuals in view included),
     /// before the camera's degradation; a fresh image.
     pub fn camera_image(&mut self, view: &View<'_>) -> Result<image::RgbaImage, RenderError> {
+        let intr = self.intrinsics;
+        self.camera_image_at(&intr, view)
+    }
+
+    /// [`RenderedFeatures::camera_image`] through `intrinsics` instead of the camera's: the
+    /// same view at another size when they have the camera's field of view (a smaller
+    /// picture of the same scene, for an animation).
+    pub fn camera_image_at(
+        &mut self,
+        intrinsics: &Intrinsics,
+        view: &View<'_>,
+    ) -> Result<image::RgbaImage, RenderError> {
         let occluders = self.occlusion.in_view(&view.t_wc, view.visuals);
         let draws: Vec<MeshDraw<'_>> = occluders.iter().map(|v| MeshDraw::from(*v)).collect();
         let mut image = image::RgbaImage::new(0, 0);
         self.renderer
-            .render_camera_among(&self.intrinsics, &view.t_wc, &draws, &mut image)?;
+            .render_camera_among(intrinsics, &view.t_wc, &draws, &mut image)?;
         Ok(image)
     }
 

@@ -11,8 +11,9 @@ use std::sync::{Arc, Mutex};
 
 use crate::control::{LawConfig, LawKind};
 use crate::report::{
-    write_comparison_csv, write_comparison_markdown, write_comparison_plots, ComparisonPlotInputs,
-    ComparisonRow, LawTrace, PlotOptions, ReportError, TelemetryRow,
+    write_comparison_csv, write_comparison_markdown, write_comparison_page, write_comparison_plots,
+    ComparisonPage, ComparisonPlotInputs, ComparisonRow, LawTrace, PlotOptions, ReportError,
+    TelemetryRow,
 };
 use crate::scenario::Scenario;
 use crate::sim::runner::{run_scenario, FeatureMode, RunError, RunOptions, RunOutput};
@@ -125,9 +126,30 @@ pub fn compare(
     let mut files = vec![dir.join("comparison.csv"), dir.join("comparison.md")];
     write_comparison_csv(&files[0], &rows)?;
     write_comparison_markdown(&files[1], &rows)?;
+    let mut plots = Vec::new();
     if scenario.output.plots {
-        files.extend(write_plots(scenario, dir, &outcomes)?);
+        plots = write_plots(scenario, dir, &outcomes)?;
+        files.extend(plots.iter().cloned());
     }
+    let captions = [
+        "translation and rotation errors of every law (log scale)",
+        "every law's camera path, from above and from the side",
+        "every law's feature trajectories in the image",
+    ];
+    let page = ComparisonPage {
+        description: if scenario.description.is_empty() {
+            scenario.origin().to_string()
+        } else {
+            scenario.description.clone()
+        },
+        plots: captions.iter().map(|c| c.to_string()).zip(plots).collect(),
+        law_dirs: opts
+            .laws
+            .iter()
+            .map(|l| (l.name().to_string(), PathBuf::from(l.name())))
+            .collect(),
+    };
+    files.push(write_comparison_page(dir, &rows, &page)?);
     Ok(Comparison {
         outcomes,
         rows,
@@ -187,6 +209,7 @@ fn run_law(
         &RunOptions {
             out_dir: Some(opts.out_dir.join(law.name())),
             frames: false,
+            animation: false,
             features: opts.features,
             interrupt: opts.interrupt.clone(),
         },

@@ -34,7 +34,7 @@ pub use table::{
     PIPELINE_FAILED, STOP_REASON,
 };
 
-use crate::report::ReportError;
+use crate::report::{write_sweep_page, ReportError};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::sim::runner::{run_scenario, FeatureMode, RunError, RunOptions};
 use serde::{Deserialize, Serialize};
@@ -435,6 +435,7 @@ fn execute(spec: &SweepSpec, base: &Scenario, plan: &RunPlan, opts: &SweepOption
         let run_opts = RunOptions {
             out_dir,
             frames: false,
+            animation: false,
             features: opts.features,
             // Ctrl-C stops the sweep between runs (`opts.stop`), never inside one: an
             // interrupted run would be recorded and not rerun on resume.
@@ -603,7 +604,30 @@ fn write_summaries(
     let groups = aggregate(spec, records, &metrics);
     let md = aggregate::write_aggregates(dir, spec, &metrics, &groups)?;
     let mut files = vec![dir.join("aggregate.csv"), dir.join("aggregate.md")];
-    files.extend(write_plots(dir, spec, records, &metrics)?);
+    let plots = write_plots(dir, spec, records, &metrics)?;
+    let failed: usize = groups.iter().map(|g| g.failed).sum();
+    let notes = [
+        format!(
+            "base scenario {}; {} runs ({failed} failed), {} grid points × {} draws × {} seeds",
+            spec.scenario_path.display(),
+            records.len(),
+            groups.len(),
+            spec.draws,
+            spec.seeds.len().max(1)
+        ),
+        format!(
+            "grid: {}",
+            spec.grid
+                .iter()
+                .map(|a| format!("{} ({} values)", a.key, a.values.len()))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    ];
+    let title = spec.path.display().to_string();
+    let page = write_sweep_page(dir, &title, &notes, &plots).map_err(SweepError::Plot)?;
+    files.extend(plots);
+    files.push(page);
     Ok((md, files))
 }
 

@@ -7,6 +7,7 @@
 //! `out_dir` the telemetry, summary and plots are in the folder. `Err` means the run could
 //! not start (bad scenario, options, robot, renderer, output folder).
 
+mod animation;
 mod build;
 mod front_ends;
 mod output;
@@ -125,6 +126,9 @@ pub struct RunOptions {
     /// Dump camera-view (and outside-view) PNGs every `output.frames_every` frames (needs
     /// `out_dir`, rendered features and `output.frames_every > 0`).
     pub frames: bool,
+    /// Write `animation.gif` (needs `out_dir`) even when the scenario's
+    /// `output.animation` is off. Projected runs are rendered for it after the run.
+    pub animation: bool,
     /// Feature source.
     pub features: FeatureMode,
     /// Set to true (from a signal handler, another thread) to end the run at the next
@@ -285,9 +289,10 @@ pub fn run_scenario_with_progress(
     let finish = output::Finish {
         wall,
         first_frame: watch.first_frame,
-        joint_limits: joints.limits,
-        joint_names: joints.names,
+        joints: joints.info,
+        soft_margin: joints.soft_margin,
         dumps: std::mem::take(&mut watch.dumps),
+        anim: std::mem::take(&mut watch.anim),
         renderer: renderer.as_mut(),
         target: &target,
         adapter,
@@ -298,6 +303,11 @@ pub fn run_scenario_with_progress(
 
 /// Reject option combinations that would silently do nothing.
 fn check_options(s: &Scenario, opts: &RunOptions) -> Result<(), RunError> {
+    if opts.animation && opts.out_dir.is_none() {
+        return Err(RunError::Options(
+            "--animation needs --out: animation.gif is written into the output folder".into(),
+        ));
+    }
     if !opts.frames {
         return Ok(());
     }
@@ -316,10 +326,12 @@ fn check_options(s: &Scenario, opts: &RunOptions) -> Result<(), RunError> {
 /// The controlled joints of a run's arm, for the results (none on the free-flying bed).
 #[derive(Debug, Clone, Default)]
 struct ArmJoints {
-    /// Position limits (lower, upper), in the order of `q`.
-    limits: Vec<(f64, f64)>,
     /// URDF names, in the order of `q`.
     names: Vec<String>,
+    /// Names, limits and kinds, in the order of `q`.
+    info: Vec<crate::report::JointInfo>,
+    /// The twist mapping's margin inside the position limits.
+    soft_margin: f64,
 }
 
 /// What [`run_on_arm`] hands back: the outcome, the renderer (for frame dumps), the
@@ -342,13 +354,24 @@ fn run_on_arm(
 ) -> Result<ArmResult, RunError> {
     let mut arm = load_arm(s, base_dir)?;
     let cfg = arm_loop_config(s, base_dir, &mut arm)?;
+    let prismatic = arm.joint_is_prismatic();
+    let info = arm
+        .joint_names()
+        .iter()
+        .zip(arm.joint_limits())
+        .zip(prismatic)
+        .map(|((name, l), prismatic)| crate::report::JointInfo {
+            name: name.clone(),
+            lower: l.lower,
+            upper: l.upper,
+            velocity: l.velocity,
+            prismatic,
+        })
+        .collect();
     let joints = ArmJoints {
-        limits: arm
-            .joint_limits()
-            .iter()
-            .map(|l| (l.lower, l.upper))
-            .collect(),
         names: arm.joint_names().to_vec(),
+        info,
+        soft_margin: cfg.mapping.limit_margin_rad,
     };
     outputs.start_telemetry(&joints.names, cfg.points_world.len(), cfg.picture.is_some())?;
     watch.telemetry = outputs.telemetry.take();

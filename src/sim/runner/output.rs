@@ -10,19 +10,23 @@ use crate::na::Isometry3;
 use crate::outcome::{Stage, Stop, StopReason};
 use crate::pattern::Target;
 use crate::report::{
-    save_png_atomic, write_standard_plots, OutDir, PictureCounts, PlotInputs, PlotOptions,
-    ReportError, Summary, SummaryInputs, TelemetryRow, TelemetryWriter,
+    save_png_atomic, write_run_page, write_standard_plots, ErrorMarks, JointInfo, OutDir,
+    PictureCounts, PlotInputs, PlotOptions, ReportError, RunPage, Summary, SummaryInputs,
+    TelemetryRow, TelemetryWriter, REPORT_PAGE,
 };
 use crate::scenario::Scenario;
 use crate::sim::{FrameEvent, RunObserver, RunOutcome, View};
 
+use super::animation::{animation_stride, write_animation};
 use super::outside::{outside_view_of, render_outside_view, scene_points, ArmSnapshot};
 use super::{intrinsics_of, RenderedFeatures, RunError, RunOptions, RunOutput};
 
 /// Files every run with an output folder may write (besides frame dumps).
-const PLANNED: [&str; 8] = [
+const PLANNED: [&str; 10] = [
     "telemetry.csv",
     "summary.json",
+    "report.html",
+    "animation.gif",
     "errors.png",
     "reconstruction.png",
     "depth.png",
@@ -47,6 +51,9 @@ pub(super) struct RunWatch<'a> {
     dump_every: usize,
     /// Frames to render after the run.
     pub dumps: Vec<FrameDump>,
+    anim_every: usize,
+    /// Frames to render for the animation after the run.
+    pub anim: Vec<FrameDump>,
     /// When the first frame began: set-up ends there.
     pub first_frame: Option<Instant>,
 }
@@ -65,9 +72,21 @@ impl<'a> RunWatch<'a> {
                 0
             },
             dumps: Vec::new(),
+            anim_every: if animates(s, opts) {
+                animation_stride(s)
+            } else {
+                0
+            },
+            anim: Vec::new(),
             first_frame: None,
         }
     }
+}
+
+/// Whether a run writes `animation.gif`: asked for (`output.animation`, `--animation`)
+/// and with an output folder.
+pub(super) fn animates(s: &Scenario, opts: &RunOptions) -> bool {
+    opts.out_dir.is_some() && (s.output.animation || opts.animation)
 }
 
 impl RunObserver for RunWatch<'_> {
@@ -84,10 +103,17 @@ impl RunObserver for RunWatch<'_> {
                 format!("interrupted at t = {:.3} s", ev.t),
             ));
         }
-        if self.dump_every > 0 && ev.index.is_multiple_of(self.dump_every) {
+        let dump = self.dump_every > 0 && ev.index.is_multiple_of(self.dump_every);
+        let anim = self.anim_every > 0 && ev.index.is_multiple_of(self.anim_every);
+        if dump || anim {
             // The arm as it was: its links in the camera view, and the outside view.
-            let arm = ev.arm.map(ArmSnapshot::of);
-            self.dumps.push((ev.index, ev.camera_pose, arm));
+            let noted = (ev.index, ev.camera_pose, ev.arm.map(ArmSnapshot::of));
+            if dump {
+                self.dumps.push(noted.clone());
+            }
+            if anim {
+                self.anim.push(noted);
+            }
         }
         Ok(())
     }
@@ -120,9 +146,13 @@ pub(super) struct Outputs {
 pub(super) struct Finish<'a> {
     pub wall: Instant,
     pub first_frame: Option<Instant>,
-    pub joint_limits: Vec<(f64, f64)>,
-    pub joint_names: Vec<String>,
+    /// The controlled joints (none on the free-flying bed).
+    pub joints: Vec<JointInfo>,
+    /// The twist mapping's margin inside the position limits (the soft limits).
+    pub soft_margin: f64,
     pub dumps: Vec<FrameDump>,
+    /// Frames noted for the animation (empty: none is written).
+    pub anim: Vec<FrameDump>,
     pub renderer: Option<&'a mut RenderedFeatures>,
     pub target: &'a Target,
     pub adapter: Option<String>,
@@ -185,8 +215,9 @@ impl Outputs {
         Ok(())
     }
 
-    /// Write everything the run produced (telemetry, frames, plots, then the summary,
-    /// which records any write failure) and assemble the [`RunOutput`].
+    /// Write everything the run produced (telemetry, frames, the animation, plots, the
+    /// page, then the summary, which records any write failure) and assemble the
+    /// [`RunOutput`]. Each file is tried whatever happened to the ones before it.
     pub fn finish(mut self, s: &Scenario, outcome: RunOutcome, mut fin: Finish<'_>) -> RunOutput {
         let output_started = Instant::now();
         let mut write_error = fin.write_error.take();
@@ -205,16 +236,18 @@ impl Outputs {
             .first_frame
             .map_or(times.setup, |f| f.duration_since(fin.wall).as_secs_f64());
         times.output = output_started.elapsed().as_secs_f64();
-        let mut summary = self.summary(s, &outcome, &stop, &fin.joint_limits, fin.wall, times);
+        let limits: Vec<(f64, f64)> = fin.joints.iter().map(|j| (j.lower, j.upper)).collect();
+        let mut summary = self.summary(s, &outcome, &stop, &limits, fin.wall, times);
         if let Some(dir) = self.dir.as_mut() {
+            if let Err(e) = write_page(dir, s, &summary) {
+                mark_write_failed(&mut summary, &e);
+                write_error.get_or_insert(e);
+            }
             let written = dir
                 .file("summary.json")
                 .and_then(|p| summary.write_json(&p).map(|_| p));
             if let Err(e) = written {
-                summary.stop_reason = StopReason::WriteFailed;
-                summary.failed_stage = Some(Stage::Output);
-                summary.stop_message = e.to_string();
-                summary.converged = false;
+                mark_write_failed(&mut summary, &e);
                 write_error.get_or_insert(e);
             }
             if let Err(e) = dir.finish() {
@@ -237,7 +270,8 @@ impl Outputs {
         }
     }
 
-    /// Telemetry (renamed into place), frame dumps (taken from `fin`) and plots.
+    /// Telemetry (renamed into place), frame dumps and the animation (their frames taken
+    /// from `fin`) and plots; every step is tried, the first failure returned.
     fn write_files(
         &mut self,
         s: &Scenario,
@@ -247,32 +281,27 @@ impl Outputs {
         let Some(dir) = self.dir.as_mut() else {
             return Ok(());
         };
+        let mut first: Option<ReportError> = None;
+        let mut keep = |r: Result<(), ReportError>| {
+            if let Err(e) = r {
+                first.get_or_insert(e);
+            }
+        };
         if let Some(w) = self.telemetry.take() {
-            w.finish()?;
+            keep(w.finish().map(|_| ()));
         }
         if let Some(rf) = fin.renderer.as_deref_mut() {
-            write_frames(dir, s, std::mem::take(&mut fin.dumps), rf, fin.target)?;
+            let dumps = std::mem::take(&mut fin.dumps);
+            keep(write_frames(dir, s, dumps, rf, fin.target));
+        }
+        let anim = std::mem::take(&mut fin.anim);
+        if !anim.is_empty() {
+            keep(animate(dir, s, &anim, fin, outcome));
         }
         if s.output.plots {
-            let intr = intrinsics_of(s);
-            let written = write_standard_plots(
-                dir.root(),
-                &outcome.rows,
-                &PlotInputs {
-                    desired_features: outcome.desired_features.clone(),
-                    image_size: (intr.width, intr.height),
-                    joint_limits: fin.joint_limits.clone(),
-                    joint_names: fin.joint_names.clone(),
-                    camera_positions: outcome.camera_positions(),
-                    desired_positions: outcome.desired_positions(),
-                },
-                &PlotOptions::default(),
-            )?;
-            for p in written {
-                dir.record(&p);
-            }
+            keep(write_plots(dir, s, outcome, fin));
         }
-        Ok(())
+        first.map_or(Ok(()), Err)
     }
 
     fn summary(
@@ -306,6 +335,93 @@ impl Outputs {
             },
         )
     }
+}
+
+/// Write the animation of the frames `anim` with the run's renderer, or (a run with
+/// projected features has none) one made for it.
+fn animate(
+    dir: &mut OutDir,
+    s: &Scenario,
+    anim: &[FrameDump],
+    fin: &mut Finish<'_>,
+    outcome: &RunOutcome,
+) -> Result<(), ReportError> {
+    let written = match fin.renderer.as_deref_mut() {
+        Some(rf) => write_animation(dir, s, anim, rf, fin.target, outcome),
+        None => {
+            let path = dir.root().join("animation.gif");
+            let mut rf = RenderedFeatures::new(fin.target.clone(), intrinsics_of(s), s.camera.samples)
+                .and_then(|rf| rf.with_distortion(s.camera.distortion))
+                .map_err(|e| render_failed(&path, e))?;
+            write_animation(dir, s, anim, &mut rf, fin.target, outcome)
+        }
+    };
+    written.map(|_| ())
+}
+
+/// The standard plots, recorded in the folder's manifest.
+fn write_plots(
+    dir: &mut OutDir,
+    s: &Scenario,
+    outcome: &RunOutcome,
+    fin: &Finish<'_>,
+) -> Result<(), ReportError> {
+    let intr = intrinsics_of(s);
+    let inputs = PlotInputs {
+        desired_features: outcome.desired_features.clone(),
+        image_size: (intr.width, intr.height),
+        joints: fin.joints.clone(),
+        soft_margin: fin.soft_margin,
+        camera_positions: outcome.camera_positions(),
+        desired_positions: outcome.desired_positions(),
+        error_marks: ErrorMarks::of(&s.stop, outcome.stop.reason, &outcome.rows),
+    };
+    let written = write_standard_plots(dir.root(), &outcome.rows, &inputs, &PlotOptions::default())?;
+    for p in written {
+        dir.record(&p);
+    }
+    Ok(())
+}
+
+/// The plots a run may write and what the page says of each.
+const PLOT_CAPTIONS: [(&str, &str); 6] = [
+    ("errors.png", "errors against time (log scale), the tolerances and the time converged"),
+    ("depth.png", "the depth estimate against the truth"),
+    ("features.png", "the features' paths in the image, their starts and desired positions"),
+    ("joints.png", "each joint's position and velocity, with the limits where they come near"),
+    ("camera_path.png", "the camera's path in the world, from above and from the side"),
+    ("reconstruction.png", "the scene reconstructed from the estimate"),
+];
+
+/// `report.html`: the summary, the animation and the plots that are in the folder.
+fn write_page(dir: &mut OutDir, s: &Scenario, summary: &Summary) -> Result<(), ReportError> {
+    let root = dir.root().to_path_buf();
+    let plots = PLOT_CAPTIONS
+        .iter()
+        .map(|(f, c)| (c.to_string(), root.join(f)))
+        .filter(|(_, p)| p.is_file() && dir.written().contains(p))
+        .collect();
+    let animation = Some(root.join("animation.gif"))
+        .filter(|p| p.is_file() && dir.written().contains(p));
+    let page = RunPage {
+        description: s.description.clone(),
+        scenario_text: toml::to_string(s).unwrap_or_default(),
+        plots,
+        animation,
+        links: vec!["telemetry.csv".into(), "summary.json".into()],
+    };
+    let path = dir.file(REPORT_PAGE)?;
+    write_run_page(&root, summary, &page).map(|_| ()).inspect_err(|_| {
+        let _ = std::fs::remove_file(&path);
+    })
+}
+
+/// Record in `summary` that a result file could not be written.
+fn mark_write_failed(summary: &mut Summary, e: &ReportError) {
+    summary.stop_reason = StopReason::WriteFailed;
+    summary.failed_stage = Some(Stage::Output);
+    summary.stop_message = e.to_string();
+    summary.converged = false;
 }
 
 /// Render the noted frames (the renderer is deterministic: they are the images the loop

@@ -5,7 +5,7 @@ use super::aggregate::{by_grid_point, metric_values, quantile, Metric};
 use super::spec::SweepSpec;
 use super::table::RunRecord;
 use super::SweepError;
-use crate::report::chart::{framed_chart, render, span, DrawError, Frame, XyChart, FAMILY};
+use crate::report::chart::{framed_chart, render, span, DrawError, Frame, Legend, Swatch, XyChart};
 use crate::report::{PlotOptions, ReportError};
 use plotters::prelude::*;
 use std::collections::BTreeMap;
@@ -143,7 +143,10 @@ fn draw(path: &Path, axis: &str, metric: &Metric, ls: &[Line]) -> Result<(), Rep
     let y = move |v: f64| if v.is_finite() { y(v) } else { top };
     let labels = Labels {
         caption: format!("{} vs {axis}", metric.label),
-        x: axis.to_string(),
+        x: match crate::report::unit_of_key(axis) {
+            Some(unit) => format!("{axis} [{unit}]"),
+            None => axis.to_string(),
+        },
         y: if log {
             format!("log10 {}", metric.label)
         } else {
@@ -155,37 +158,37 @@ fn draw(path: &Path, axis: &str, metric: &Metric, ls: &[Line]) -> Result<(), Rep
         height: SIZE.1,
         labels: true,
     };
+    let mut legend = Legend::new(14);
+    for (i, l) in ls.iter().enumerate().filter(|(_, l)| !l.label.is_empty()) {
+        let c = Palette99::pick(i).to_rgba();
+        legend.add(l.label.clone(), Swatch::Line(RGBColor(c.0, c.1, c.2), 2));
+    }
+    if !legend.is_empty() {
+        legend.add("5-95 % of runs", Swatch::Band(RGBAColor(120, 120, 120, 0.3)));
+    }
     render(path, &opts, |root, text| {
+        let (area, column) = legend.split(root, text);
         let frame = Frame {
             caption: (&labels.caption, 22),
             label_areas: (45, 70),
             desc: (Some(&labels.x), Some(&labels.y)),
             ..Frame::default()
         };
-        let mut chart = framed_chart(root, &frame, text, xr, yr)?;
+        let mut chart = framed_chart(&area, &frame, text, xr, yr)?;
         for (i, l) in ls.iter().enumerate() {
-            draw_band_and_median(&mut chart, l, Palette99::pick(i).to_rgba(), &y, text)?;
+            draw_band_and_median(&mut chart, l, Palette99::pick(i).to_rgba(), &y)?;
         }
-        if text && ls.iter().any(|l| !l.label.is_empty()) {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .label_font((FAMILY, 14))
-                .draw()?;
-        }
-        Ok(())
+        legend.draw(column.as_ref(), 45)
     })
 }
 
-/// One line of a sweep plot: the 5–95 % band shaded, the median as a line with dots,
-/// labelled when there is text; `y` maps a value to the axis.
+/// One line of a sweep plot: the 5–95 % band shaded, the median as a line with dots;
+/// `y` maps a value to the axis.
 fn draw_band_and_median(
     chart: &mut XyChart<'_, '_>,
     l: &Line,
     colour: RGBAColor,
     y: &impl Fn(f64) -> f64,
-    text: bool,
 ) -> Result<(), DrawError> {
     let mut band: Vec<(f64, f64)> = l.points.iter().map(|p| (p[0], y(p[3]))).collect();
     band.extend(l.points.iter().rev().map(|p| (p[0], y(p[1]))));
@@ -194,12 +197,7 @@ fn draw_band_and_median(
         colour.mix(0.2).filled(),
     )))?;
     let median: Vec<(f64, f64)> = l.points.iter().map(|p| (p[0], y(p[2]))).collect();
-    let series = chart.draw_series(LineSeries::new(median.clone(), colour.stroke_width(2)))?;
-    if text && !l.label.is_empty() {
-        series.label(l.label.clone()).legend(move |(x, yy)| {
-            PathElement::new(vec![(x, yy), (x + 20, yy)], colour.stroke_width(2))
-        });
-    }
+    chart.draw_series(LineSeries::new(median.clone(), colour.stroke_width(2)))?;
     chart.draw_series(
         median
             .into_iter()
