@@ -249,9 +249,13 @@ fn validation_names_key_and_value_of_every_problem() {
     s.sim.duration_s = 0.0;
     s.control.k_omega = Gain::PerAxis([1.0, -1.0, 1.0]);
     s.camera.width = 0;
+    s.output.animation_every = 0;
+    s.output.animation_max_kib = 10;
     let err = s.validate(&dir).unwrap_err();
     let keys: Vec<&str> = err.problems().iter().map(|p| p.key.as_str()).collect();
     for k in [
+        "output.animation_every",
+        "output.animation_max_kib",
         "camera.pixel_noise_px",
         "camera.samples",
         "camera.width",

@@ -251,6 +251,9 @@ pub(crate) struct Legend {
     font: u32,
 }
 
+/// Most features a legend names one by one.
+pub(crate) const MAX_FEATURE_ENTRIES: usize = 8;
+
 /// Width of a legend entry's swatch and the gaps around it, px.
 const SWATCH_PX: u32 = 44;
 
@@ -266,6 +269,18 @@ impl Legend {
     /// Add an entry.
     pub fn add(&mut self, name: impl Into<String>, swatch: Swatch) -> &mut Self {
         self.entries.push((name.into(), swatch));
+        self
+    }
+
+    /// One entry per feature (`feature i` in [`colour`]`(i)`), or a single one for them
+    /// all when there are more than [`MAX_FEATURE_ENTRIES`] (a picture's tracked points).
+    pub fn features(&mut self, n: usize) -> &mut Self {
+        if n > MAX_FEATURE_ENTRIES {
+            return self.add(format!("features 0-{} (colours cycle)", n - 1), Swatch::Line(colour(0), 2));
+        }
+        for i in 0..n {
+            self.add(format!("feature {i}"), Swatch::Line(colour(i), 2));
+        }
         self
     }
 

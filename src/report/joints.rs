@@ -131,9 +131,7 @@ struct Panel {
 /// Draw one panel over the time range `x`: the series, the near hard limits dashed red,
 /// the near soft limits dashed orange with the zone beyond them shaded.
 fn draw_panel(area: &Area<'_>, p: Panel, x: Range<f64>, text: bool) -> Result<(), DrawError> {
-    let values: Vec<f64> = p.pts.iter().map(|q| q.1).collect();
-    let limits: Vec<f64> = p.hard.iter().chain(&p.soft).copied().collect();
-    let (y, near) = scaled_range(&values, &limits);
+    let (y, near) = p.range();
     let frame = Frame {
         caption: (&p.caption, 13),
         margin: 5,
@@ -160,15 +158,35 @@ fn draw_panel(area: &Area<'_>, p: Panel, x: Range<f64>, text: bool) -> Result<()
     Ok(())
 }
 
-/// The legend of the joint plot.
-fn joint_legend() -> Legend {
+impl Panel {
+    /// The axis range and the limits drawn on it ([`scaled_range`]).
+    fn range(&self) -> (Range<f64>, Vec<f64>) {
+        let values: Vec<f64> = self.pts.iter().map(|q| q.1).collect();
+        let limits: Vec<f64> = self.hard.iter().chain(&self.soft).copied().collect();
+        scaled_range(&values, &limits)
+    }
+}
+
+/// The legend of the joint plot: the series, and the marks some panel draws.
+fn joint_legend(panels: &[[Panel; 2]]) -> Legend {
+    let drawn = panels.iter().flatten().map(|p| (p, p.range().1));
+    let (mut hard, mut soft) = (false, false);
+    for (p, near) in drawn {
+        hard |= near.iter().any(|v| p.hard.contains(v));
+        soft |= near.iter().any(|v| p.soft.contains(v));
+    }
     let mut legend = Legend::new(13);
     legend
         .add("position", Swatch::Line(colour(0), 2))
-        .add("velocity", Swatch::Line(colour(2), 2))
-        .add("limit", Swatch::Dashed(RED))
-        .add("soft limit", Swatch::Dashed(SOFT))
-        .add("held by the mapping", Swatch::Band(ZONE.mix(2.0)));
+        .add("velocity", Swatch::Line(colour(2), 2));
+    if hard {
+        legend.add("limit", Swatch::Dashed(RED));
+    }
+    if soft {
+        legend
+            .add("soft limit", Swatch::Dashed(SOFT))
+            .add("held by the mapping", Swatch::Band(ZONE.mix(2.0)));
+    }
     legend
 }
 
@@ -193,19 +211,24 @@ pub fn plot_joints(
         .unwrap_or(0)
         .max(joints.len());
     let x = time_span(rows);
-    let legend = joint_legend();
+    let panels: Vec<[Panel; 2]> = (0..dof)
+        .map(|j| {
+            let info = joints.get(j).cloned().unwrap_or_else(|| {
+                JointInfo::revolute(format!("q{j}"), (f64::NEG_INFINITY, f64::INFINITY))
+            });
+            [0, 1].map(|which| joint_panel(rows, j, &info, soft_margin, which))
+        })
+        .collect();
+    let legend = joint_legend(&panels);
     render(path.as_ref(), opts, |root, text| {
         if dof == 0 {
             return Ok(());
         }
         let (plots, column) = legend.split(root, text);
-        for (j, row) in plots.split_evenly((dof, 1)).iter().enumerate() {
-            let info = joints.get(j).cloned().unwrap_or_else(|| {
-                JointInfo::revolute(format!("q{j}"), (f64::NEG_INFINITY, f64::INFINITY))
-            });
+        for (row, pair) in plots.split_evenly((dof, 1)).iter().zip(panels) {
             let (left, right) = row.split_horizontally(row.dim_in_pixel().0 / 2);
-            for (area, panel) in [(left, 0), (right, 1)] {
-                draw_panel(&area, joint_panel(rows, j, &info, soft_margin, panel), x.clone(), text)?;
+            for (area, panel) in [left, right].iter().zip(pair) {
+                draw_panel(area, panel, x.clone(), text)?;
             }
         }
         legend.draw(column.as_ref(), 10)
@@ -255,5 +278,112 @@ fn joint_panel(
         hard,
         soft,
         colour: colour_of,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::test_support::temp_dir;
+
+    /// Joint 0 swings ±10° about 0 far from its ±180° limits; joint 1 creeps up to 2° below
+    /// its upper limit of 60°; joint 2 is prismatic, moving 20 mm.
+    fn rows() -> Vec<TelemetryRow> {
+        (0..150)
+            .map(|k| {
+                let t = k as f64 / 30.0;
+                let d = (-t).exp();
+                TelemetryRow {
+                    t,
+                    q: vec![
+                        0.1745 * (2.0 * t).sin(),
+                        (58.0 - 30.0 * d).to_radians(),
+                        0.1 + 0.02 * (1.0 - d),
+                    ],
+                    qd: vec![0.349 * (2.0 * t).cos(), (30.0 * d).to_radians(), 0.02 * d],
+                    ..Default::default()
+                }
+            })
+            .collect()
+    }
+
+    fn joints() -> Vec<JointInfo> {
+        let pi = std::f64::consts::PI;
+        vec![
+            JointInfo {
+                velocity: 0.4,
+                ..JointInfo::revolute("swing", (-pi, pi))
+            },
+            JointInfo {
+                velocity: 3.0,
+                ..JointInfo::revolute("creep", (-1.0, 60f64.to_radians()))
+            },
+            JointInfo {
+                velocity: 0.5,
+                prismatic: true,
+                ..JointInfo::revolute("slide", (0.0, 0.5))
+            },
+        ]
+    }
+
+    #[test]
+    fn panels_are_in_degrees_and_millimetres_scaled_to_the_motion() {
+        let rows = rows();
+        let js = joints();
+        let panel = |j: usize, which: usize| joint_panel(&rows, j, &js[j], 0.05, which);
+        // The swing's ±10° fills its axis; its ±180° limits are far and not drawn.
+        let (y, near) = panel(0, 0).range();
+        assert!(near.is_empty(), "{near:?}");
+        assert!(y.start > -12.0 && y.end < 12.0 && y.start < -9.9 && y.end > 9.9, "{y:?}");
+        // Its velocity, ±20°/s, comes near its ±22.9°/s limit: drawn.
+        let (_, near) = panel(0, 1).range();
+        assert_eq!(near.len(), 2, "{near:?}");
+        // The creeping joint ends 2° below its limit: the limit and the soft limit 2.9°
+        // inside it are drawn, the far lower limit is not.
+        let creep = panel(1, 0);
+        let (y, near) = creep.range();
+        assert!(y.end >= 60.0 && y.start > 20.0, "{y:?}");
+        assert!(near.iter().any(|v| (v - 60.0).abs() < 1e-9), "{near:?}");
+        assert!(near.iter().any(|v| (v - (60.0 - 0.05f64.to_degrees())).abs() < 1e-9), "{near:?}");
+        assert!(creep.caption.contains("[deg]"), "{}", creep.caption);
+        // The slide is in millimetres: 100 → 120 mm.
+        let slide = panel(2, 0);
+        assert!(slide.caption.contains("[mm]") && slide.y_desc == "q [mm]");
+        let (y, _) = slide.range();
+        assert!(y.start > 90.0 && y.start < 101.0 && y.end > 119.0 && y.end < 130.0, "{y:?}");
+        assert_eq!(panel(2, 1).y_desc, "dq/dt [mm/s]");
+        // The legend names the marks drawn.
+        let panels: Vec<[Panel; 2]> = (0..3).map(|j| [panel(j, 0), panel(j, 1)]).collect();
+        let legend = joint_legend(&panels);
+        assert!(legend.names().contains(&"limit") && legend.names().contains(&"soft limit"));
+    }
+
+    #[test]
+    fn the_joint_plot_has_a_row_of_panels_per_joint() {
+        let dir = temp_dir("joints");
+        let p = dir.join("joints.png");
+        let opts = PlotOptions {
+            width: 900,
+            height: joint_plot_height(300, 3),
+            labels: true,
+        };
+        assert_eq!(opts.height, 3 * ROW_PX + 40);
+        plot_joints(&p, &rows(), &joints(), 0.05, &opts).unwrap();
+        let img = image::open(&p).unwrap().to_rgb8();
+        assert_eq!(img.dimensions(), (900, opts.height));
+        // Each joint's row has the position's blue and the velocity's green.
+        let row_h = opts.height / 3;
+        for j in 0..3 {
+            let band = (j * row_h..(j + 1) * row_h).flat_map(|y| (0..900).map(move |x| (x, y)));
+            let (mut blue, mut green) = (0, 0);
+            for (x, y) in band {
+                match img.get_pixel(x, y).0 {
+                    [31, 119, 180] => blue += 1,
+                    [44, 160, 44] => green += 1,
+                    _ => {}
+                }
+            }
+            assert!(blue > 100 && green > 100, "joint {j}: {blue} blue, {green} green px");
+        }
     }
 }

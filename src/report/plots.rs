@@ -305,7 +305,7 @@ fn draw_reference_paths(
     let z = span(truth.iter().chain(est).map(|p| p.1), -0.1..0.1);
     let mut chart = framed_chart(area, &frame, text, x, z)?;
     chart.draw_line(truth.clone(), TRUTH_GREY, 4)?;
-    chart.draw_line(est.clone(), colour(1), 2)
+    chart.draw_line(est.clone(), BLACK, 2)
 }
 
 /// Scene reconstruction, the paper's point. Left: every reconstructed feature's error
@@ -321,12 +321,10 @@ pub fn plot_reconstruction(
     let paths = ReferencePaths::of(rows);
     let t = time_span(rows);
     let mut legend = Legend::new(14);
-    for i in 0..errors.len() {
-        legend.add(format!("feature {i}"), Swatch::Line(colour(i), 2));
-    }
     legend
+        .features(errors.len())
         .add("true path", Swatch::Line(TRUTH_GREY, 4))
-        .add("path from the estimate", Swatch::Line(colour(1), 2));
+        .add("path from the estimate", Swatch::Line(BLACK, 2));
     render(path.as_ref(), opts, |root, text| {
         let (area, column) = legend.split(root, text);
         let (left, right) = area.split_horizontally(area.dim_in_pixel().0 / 2);
@@ -386,10 +384,8 @@ pub fn plot_feature_paths(
     let (w, h) = (image_size.0.max(1) as f64, image_size.1.max(1) as f64);
     let n = rows.iter().map(|r| r.features.len()).max().unwrap_or(0);
     let mut legend = Legend::new(16);
-    for i in 0..n {
-        legend.add(format!("feature {i}"), Swatch::Line(colour(i), 2));
-    }
     legend
+        .features(n)
         .add("start", Swatch::Dot(BLACK))
         .add("desired", Swatch::Cross);
     render(path.as_ref(), opts, |root, text| {
@@ -418,6 +414,9 @@ pub fn plot_camera_path(
     desired: &[[f64; 3]],
     opts: &PlotOptions,
 ) -> Result<(), ReportError> {
+    // A desired position that never moves (regulation) is one point, marked by a cross.
+    let still = desired.first().filter(|d0| desired.iter().all(|d| d == *d0));
+    let desired = still.map_or(desired, std::slice::from_ref);
     let all: Vec<[f64; 3]> = positions.iter().chain(desired).copied().collect();
     let captions = ["camera path: top (x-y)", "camera path: side (x-z)"];
     let mut legend = Legend::new(14);
