@@ -98,7 +98,7 @@ fn outputs(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().into_string().unwrap())
-        .filter(|n| n.starts_with("aggregate.") || n.starts_with("plot_"))
+        .filter(|n| n.starts_with("aggregate.") || n.starts_with("plot_") || n == "report.html")
         .map(|n| (n.clone(), read(&dir.join(&n))))
         .collect()
 }
@@ -160,6 +160,7 @@ fn shards_merged_equal_the_unsharded_sweep_whatever_the_jobs() {
     }
     let files = outputs(&one);
     assert!(files.contains_key("aggregate.md") && files.contains_key("aggregate.csv"));
+    assert!(files.contains_key("report.html"));
     assert!(files
         .keys()
         .any(|k| k == "plot_final_translation_error_mm_vs_camera_pixel_noise_px.png"));

@@ -130,7 +130,9 @@ impl AnimationWriter {
         let mut step = 1;
         while step < n && estimate(step) > max {
             let ratio = estimate(step) as f64 / max as f64;
-            step = (step + 1).max((step as f64 * ratio).floor() as usize).min(n);
+            step = (step + 1)
+                .max((step as f64 * ratio).floor() as usize)
+                .min(n);
         }
         let mut bytes = self.encode(step).map_err(|e| gif_error(path, e))?;
         while bytes.len() > max && step < n {
@@ -154,7 +156,11 @@ impl AnimationWriter {
             let mut enc = gif::Encoder::new(&mut out, w, h, palette())?;
             enc.set_repeat(gif::Repeat::Infinite)?;
             let cs = (self.layout.period_s * step as f64 * 100.0).round();
-            let delay = if cs.is_finite() { cs.clamp(2.0, 6000.0) as u16 } else { 10 };
+            let delay = if cs.is_finite() {
+                cs.clamp(2.0, 6000.0) as u16
+            } else {
+                10
+            };
             for data in self.frames.iter().step_by(step.max(1)) {
                 let frame = gif::Frame {
                     width: w,
@@ -223,7 +229,8 @@ fn quantise(rgb: &[u8]) -> Vec<u8> {
     let lut = lookup();
     rgb.chunks_exact(3)
         .map(|p| {
-            let i = ((p[0] as usize >> 3) << 10) | ((p[1] as usize >> 3) << 5) | (p[2] as usize >> 3);
+            let i =
+                ((p[0] as usize >> 3) << 10) | ((p[1] as usize >> 3) << 5) | (p[2] as usize >> 3);
             lut[i]
         })
         .collect()
@@ -296,10 +303,21 @@ fn draw_overlays(
             .map(|p| to_panel(layout.scale, p))
             .collect();
         cam.draw(&PathElement::new(trail, colour(i).stroke_width(1)))?;
-        if let Some(d) = layout.desired_features.get(i).filter(|d| d.iter().all(|v| v.is_finite())) {
-            cam.draw(&Cross::new(to_panel(layout.scale, *d), 6, colour(i).stroke_width(2)))?;
+        if let Some(d) = layout
+            .desired_features
+            .get(i)
+            .filter(|d| d.iter().all(|v| v.is_finite()))
+        {
+            cam.draw(&Cross::new(
+                to_panel(layout.scale, *d),
+                6,
+                colour(i).stroke_width(2),
+            ))?;
         }
-        if let Some(p) = rows.get(k).and_then(|r| r.features.get(i).copied().flatten()) {
+        if let Some(p) = rows
+            .get(k)
+            .and_then(|r| r.features.get(i).copied().flatten())
+        {
             if p.iter().all(|v| v.is_finite()) {
                 let c = Circle::new(to_panel(layout.scale, p), 5, colour(i).stroke_width(2));
                 cam.draw(&c)?;
@@ -311,7 +329,12 @@ fn draw_overlays(
         let pts: Vec<(i32, i32)> = line
             .iter()
             .filter(|p| p.0.is_finite() && p.1.is_finite())
-            .map(|p| (p.0.round().clamp(-1e6, 1e6) as i32, p.1.round().clamp(-1e6, 1e6) as i32))
+            .map(|p| {
+                (
+                    p.0.round().clamp(-1e6, 1e6) as i32,
+                    p.1.round().clamp(-1e6, 1e6) as i32,
+                )
+            })
             .collect();
         outside.draw(&PathElement::new(pts, orange.stroke_width(1)))?;
     }
@@ -335,7 +358,10 @@ fn draw_strip(
         0.0
     };
     let bar = RGBColor(31, 119, 180);
-    root.draw(&Rectangle::new([(0, y0), (w, y0 + 5)], RGBColor(220, 220, 220).filled()))?;
+    root.draw(&Rectangle::new(
+        [(0, y0), (w, y0 + 5)],
+        RGBColor(220, 220, 220).filled(),
+    ))?;
     let end = (share * w as f64).round() as i32;
     root.draw(&Rectangle::new([(0, y0), (end, y0 + 5)], bar.filled()))?;
     if !font_available() {
@@ -391,7 +417,12 @@ mod tests {
         AnimationLayout {
             panel: (160, 120),
             scale: 0.25,
-            desired_features: vec![[240.0, 160.0], [400.0, 160.0], [240.0, 320.0], [400.0, 320.0]],
+            desired_features: vec![
+                [240.0, 160.0],
+                [400.0, 160.0],
+                [240.0, 320.0],
+                [400.0, 320.0],
+            ],
             period_s: 0.1,
             duration_s: 3.0,
             max_bytes,
@@ -451,10 +482,16 @@ mod tests {
         // The camera panel shows the view; the strip's time bar grows.
         let bar = |f: &image::Frame| {
             (0..320)
-                .filter(|&x| f.buffer().get_pixel(x, 122).0[2] > 150 && f.buffer().get_pixel(x, 122).0[0] < 60)
+                .filter(|&x| {
+                    f.buffer().get_pixel(x, 122).0[2] > 150
+                        && f.buffer().get_pixel(x, 122).0[0] < 60
+                })
                 .count()
         };
-        assert!(bar(&decoded[29]) > bar(&decoded[1]), "time bar does not grow");
+        assert!(
+            bar(&decoded[29]) > bar(&decoded[1]),
+            "time bar does not grow"
+        );
         // The overlays are drawn: the first feature's colour (blue) is on the camera panel
         // of the last frame, at its desired position's cross.
         let (cx, cy) = to_panel(0.25, [240.0, 160.0]);
@@ -492,8 +529,16 @@ mod tests {
 
     #[test]
     fn degenerate_layouts_are_refused_and_empty_rows_still_draw() {
-        assert!(AnimationWriter::new(AnimationLayout { panel: (0, 10), ..layout(1 << 20) }).is_none());
-        assert!(AnimationWriter::new(AnimationLayout { panel: (40_000, 10), ..layout(1 << 20) }).is_none());
+        assert!(AnimationWriter::new(AnimationLayout {
+            panel: (0, 10),
+            ..layout(1 << 20)
+        })
+        .is_none());
+        assert!(AnimationWriter::new(AnimationLayout {
+            panel: (40_000, 10),
+            ..layout(1 << 20)
+        })
+        .is_none());
         let mut w = AnimationWriter::new(layout(1 << 20)).unwrap();
         w.push(&frames(1)[0], &[]);
         assert_eq!(w.len(), 1);

@@ -276,7 +276,10 @@ impl Legend {
     /// all when there are more than [`MAX_FEATURE_ENTRIES`] (a picture's tracked points).
     pub fn features(&mut self, n: usize) -> &mut Self {
         if n > MAX_FEATURE_ENTRIES {
-            return self.add(format!("features 0-{} (colours cycle)", n - 1), Swatch::Line(colour(0), 2));
+            return self.add(
+                format!("features 0-{} (colours cycle)", n - 1),
+                Swatch::Line(colour(0), 2),
+            );
         }
         for i in 0..n {
             self.add(format!("feature {i}"), Swatch::Line(colour(i), 2));

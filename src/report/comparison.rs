@@ -161,7 +161,9 @@ pub fn plot_law_errors(
     opts: &PlotOptions,
 ) -> Result<(), ReportError> {
     let panels: [(&str, &str, RowValue); 2] = [
-        ("translation error", "error [mm]", |r| r.translation_error_mm),
+        ("translation error", "error [mm]", |r| {
+            r.translation_error_mm
+        }),
         ("rotation error", "error [deg]", |r| r.rotation_error_deg),
     ];
     let t_end = traces

@@ -86,7 +86,10 @@ impl Page {
     }
 
     /// Images side by side (each `(caption, file)`), wrapping on narrow windows.
-    pub fn images_side_by_side(&mut self, images: &[(String, &Path)]) -> Result<&mut Self, ReportError> {
+    pub fn images_side_by_side(
+        &mut self,
+        images: &[(String, &Path)],
+    ) -> Result<&mut Self, ReportError> {
         self.body.push_str("<div class=\"side\">\n");
         for (caption, path) in images {
             let figure = figure_html(caption, path)?;
@@ -183,7 +186,11 @@ pub fn base64(bytes: &[u8]) -> String {
     const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
     let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
     for chunk in bytes.chunks(3) {
-        let b = [chunk[0], *chunk.get(1).unwrap_or(&0), *chunk.get(2).unwrap_or(&0)];
+        let b = [
+            chunk[0],
+            *chunk.get(1).unwrap_or(&0),
+            *chunk.get(2).unwrap_or(&0),
+        ];
         let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
         for k in 0..4 {
             if k <= chunk.len() {
@@ -242,7 +249,10 @@ mod tests {
         page.heading("summary")
             .table(
                 &["quantity".into(), "value".into()],
-                &[vec!["error".into(), "1.5".into()], vec!["why".into(), "a<b".into()]],
+                &[
+                    vec!["error".into(), "1.5".into()],
+                    vec!["why".into(), "a<b".into()],
+                ],
             )
             .paragraph("done", Some("good"));
         page.image("a plot", &png).unwrap();

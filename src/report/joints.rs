@@ -248,9 +248,17 @@ fn joint_panel(
     let y_desc;
     let (pts, hard, soft, colour_of) = if which == 0 {
         let (lo, hi) = (info.lower * k, info.upper * k);
-        let m = if soft_margin.is_finite() { soft_margin.max(0.0) * k } else { 0.0 };
+        let m = if soft_margin.is_finite() {
+            soft_margin.max(0.0) * k
+        } else {
+            0.0
+        };
         let bounded = lo.is_finite() && hi.is_finite() && hi - lo > 2.0 * m;
-        let soft = if bounded && m > 0.0 { vec![lo + m, hi - m] } else { Vec::new() };
+        let soft = if bounded && m > 0.0 {
+            vec![lo + m, hi - m]
+        } else {
+            Vec::new()
+        };
         caption = format!(
             "{} (q{j}) [{unit}], limits {} .. {}",
             info.name,
@@ -258,7 +266,12 @@ fn joint_panel(
             limit_text(hi)
         );
         y_desc = format!("q [{unit}]");
-        (joint_series(rows, j, k, |r| &r.q), vec![lo, hi], soft, colour(0))
+        (
+            joint_series(rows, j, k, |r| &r.q),
+            vec![lo, hi],
+            soft,
+            colour(0),
+        )
     } else {
         let v = info.velocity * k;
         let known = v.is_finite() && v > 0.0;
@@ -269,7 +282,12 @@ fn joint_panel(
         };
         y_desc = format!("dq/dt [{unit}/s]");
         let hard = if known { vec![-v, v] } else { Vec::new() };
-        (joint_series(rows, j, k, |r| &r.qd), hard, Vec::new(), colour(2))
+        (
+            joint_series(rows, j, k, |r| &r.qd),
+            hard,
+            Vec::new(),
+            colour(2),
+        )
     };
     Panel {
         caption,
@@ -334,7 +352,10 @@ mod tests {
         // The swing's ±10° fills its axis; its ±180° limits are far and not drawn.
         let (y, near) = panel(0, 0).range();
         assert!(near.is_empty(), "{near:?}");
-        assert!(y.start > -12.0 && y.end < 12.0 && y.start < -9.9 && y.end > 9.9, "{y:?}");
+        assert!(
+            y.start > -12.0 && y.end < 12.0 && y.start < -9.9 && y.end > 9.9,
+            "{y:?}"
+        );
         // Its velocity, ±20°/s, comes near its ±22.9°/s limit: drawn.
         let (_, near) = panel(0, 1).range();
         assert_eq!(near.len(), 2, "{near:?}");
@@ -344,13 +365,20 @@ mod tests {
         let (y, near) = creep.range();
         assert!(y.end >= 60.0 && y.start > 20.0, "{y:?}");
         assert!(near.iter().any(|v| (v - 60.0).abs() < 1e-9), "{near:?}");
-        assert!(near.iter().any(|v| (v - (60.0 - 0.05f64.to_degrees())).abs() < 1e-9), "{near:?}");
+        assert!(
+            near.iter()
+                .any(|v| (v - (60.0 - 0.05f64.to_degrees())).abs() < 1e-9),
+            "{near:?}"
+        );
         assert!(creep.caption.contains("[deg]"), "{}", creep.caption);
         // The slide is in millimetres: 100 → 120 mm.
         let slide = panel(2, 0);
         assert!(slide.caption.contains("[mm]") && slide.y_desc == "q [mm]");
         let (y, _) = slide.range();
-        assert!(y.start > 90.0 && y.start < 101.0 && y.end > 119.0 && y.end < 130.0, "{y:?}");
+        assert!(
+            y.start > 90.0 && y.start < 101.0 && y.end > 119.0 && y.end < 130.0,
+            "{y:?}"
+        );
         assert_eq!(panel(2, 1).y_desc, "dq/dt [mm/s]");
         // The legend names the marks drawn.
         let panels: Vec<[Panel; 2]> = (0..3).map(|j| [panel(j, 0), panel(j, 1)]).collect();
@@ -383,7 +411,10 @@ mod tests {
                     _ => {}
                 }
             }
-            assert!(blue > 100 && green > 100, "joint {j}: {blue} blue, {green} green px");
+            assert!(
+                blue > 100 && green > 100,
+                "joint {j}: {blue} blue, {green} green px"
+            );
         }
     }
 }

@@ -39,11 +39,11 @@ pub use comparison::{
     ComparisonRow, LawTrace, COMPARISON_COLUMNS,
 };
 pub use html::{base64, Page};
+pub use out_dir::{partial_path, save_png_atomic, write_atomic, OutDir, PreviousRun, MANIFEST};
 pub use pages::{
     comparison_columns, summary_rows, write_comparison_page, write_run_page, write_sweep_page,
     ComparisonPage, RunPage, REPORT_PAGE,
 };
-pub use out_dir::{partial_path, save_png_atomic, write_atomic, OutDir, PreviousRun, MANIFEST};
 
 pub use joints::{joint_plot_height, plot_joints, JointInfo};
 pub use plots::{
@@ -53,11 +53,11 @@ pub use plots::{
 };
 pub use scene::{scene_ply, write_scene_ply, ScenePlyPoint, TRUTH_RGB};
 pub use summary::{time_below, PictureCounts, Summary, SummaryInputs};
-pub use units::unit_of_key;
 pub use telemetry::{
     read_telemetry_csv, telemetry_header, Telemetry, TelemetryRow, TelemetryWriter, TrackingStats,
     TRACKING_COLUMNS,
 };
+pub use units::unit_of_key;
 
 use std::path::{Path, PathBuf};
 

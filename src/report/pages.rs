@@ -78,7 +78,11 @@ fn header(cells: &[&str]) -> Vec<String> {
 
 /// Write a run's page into `dir` (`report.html`): the description and how the run ended,
 /// the summary with units, the animation, every plot, and the scenario.
-pub fn write_run_page(dir: &Path, summary: &Summary, run: &RunPage) -> Result<PathBuf, ReportError> {
+pub fn write_run_page(
+    dir: &Path,
+    summary: &Summary,
+    run: &RunPage,
+) -> Result<PathBuf, ReportError> {
     let title = if run.description.is_empty() {
         "homography-servo run".to_string()
     } else {
@@ -92,8 +96,10 @@ pub fn write_run_page(dir: &Path, summary: &Summary, run: &RunPage) -> Result<Pa
         ("did not converge", "bad")
     };
     page.paragraph(&format!("{verdict}: {}", summary.stop_message), Some(class));
-    page.heading("summary")
-        .table(&header(&["quantity", "value", "unit"]), &summary_rows(summary));
+    page.heading("summary").table(
+        &header(&["quantity", "value", "unit"]),
+        &summary_rows(summary),
+    );
     if let Some(a) = &run.animation {
         page.heading("animation");
         page.image("the camera view (features, desired positions, trails), the outside view and the errors", a)?;
@@ -106,7 +112,8 @@ pub fn write_run_page(dir: &Path, summary: &Summary, run: &RunPage) -> Result<Pa
     }
     if !run.links.is_empty() {
         page.heading("files");
-        let links: Vec<(String, String)> = run.links.iter().map(|l| (l.clone(), l.clone())).collect();
+        let links: Vec<(String, String)> =
+            run.links.iter().map(|l| (l.clone(), l.clone())).collect();
         page.links(&links);
     }
     if !run.scenario_text.is_empty() {
@@ -142,7 +149,11 @@ pub fn comparison_columns(rows: &[ComparisonRow]) -> (Vec<String>, Vec<Vec<Strin
         .iter()
         .map(|col| {
             let mut cells = vec![col.to_string(), unit_of_key(col).unwrap_or("").to_string()];
-            cells.extend(values.iter().map(|v| cell(v.get(*col).unwrap_or(&Value::Null))));
+            cells.extend(
+                values
+                    .iter()
+                    .map(|v| cell(v.get(*col).unwrap_or(&Value::Null))),
+            );
             cells
         })
         .collect();
@@ -177,14 +188,22 @@ pub fn write_comparison_page(
         .collect();
     if !animations.is_empty() {
         page.heading("animations");
-        let side: Vec<(String, &Path)> = animations.iter().map(|(l, p)| (l.clone(), p.as_path())).collect();
+        let side: Vec<(String, &Path)> = animations
+            .iter()
+            .map(|(l, p)| (l.clone(), p.as_path()))
+            .collect();
         page.images_side_by_side(&side)?;
     }
     let links: Vec<(String, String)> = cmp
         .law_dirs
         .iter()
         .filter(|(_, d)| dir.join(d).join(REPORT_PAGE).is_file())
-        .map(|(law, d)| (format!("{law}: its run's page"), format!("{}/{REPORT_PAGE}", d.display())))
+        .map(|(law, d)| {
+            (
+                format!("{law}: its run's page"),
+                format!("{}/{REPORT_PAGE}", d.display()),
+            )
+        })
         .collect();
     if !links.is_empty() {
         page.heading("each law's run").links(&links);
@@ -230,7 +249,10 @@ pub fn write_sweep_page(
     if !plots.is_empty() {
         page.heading("plots");
         for p in plots {
-            let name = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let name = p
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
             page.image(&name.replace('_', " "), p)?;
         }
     }

@@ -159,7 +159,10 @@ fn error_legend(names: &[&str], marks: &ErrorMarks) -> Legend {
         legend.add(format!("tolerance {v} deg"), Swatch::Dashed(colour(1)));
     }
     if let Some(t) = marks.converged_at {
-        legend.add(format!("converged from {t:.2} s"), Swatch::Dashed(CONVERGED));
+        legend.add(
+            format!("converged from {t:.2} s"),
+            Swatch::Dashed(CONVERGED),
+        );
     }
     legend
 }
@@ -183,7 +186,10 @@ pub fn plot_errors(
             "rotation [deg]",
             rows.iter().map(|r| (r.t, r.rotation_error_deg)).collect(),
         ),
-        ("|e_v| [-]", rows.iter().map(|r| (r.t, norm(&r.e_v))).collect()),
+        (
+            "|e_v| [-]",
+            rows.iter().map(|r| (r.t, norm(&r.e_v))).collect(),
+        ),
         (
             "|e_w| [rad]",
             rows.iter().map(|r| (r.t, norm(&r.e_omega))).collect(),
@@ -415,7 +421,9 @@ pub fn plot_camera_path(
     opts: &PlotOptions,
 ) -> Result<(), ReportError> {
     // A desired position that never moves (regulation) is one point, marked by a cross.
-    let still = desired.first().filter(|d0| desired.iter().all(|d| d == *d0));
+    let still = desired
+        .first()
+        .filter(|d0| desired.iter().all(|d| d == *d0));
     let desired = still.map_or(desired, std::slice::from_ref);
     let all: Vec<[f64; 3]> = positions.iter().chain(desired).copied().collect();
     let captions = ["camera path: top (x-y)", "camera path: side (x-z)"];

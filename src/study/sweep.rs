@@ -624,7 +624,16 @@ fn write_summaries(
                 .join(", ")
         ),
     ];
-    let title = spec.path.display().to_string();
+    let base = spec
+        .scenario_path
+        .file_name()
+        .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+    let keys: Vec<&str> = spec.grid.iter().map(|a| a.key.as_str()).collect();
+    let title = if keys.is_empty() {
+        format!("{base}, random draws")
+    } else {
+        format!("{base} over {}", keys.join(" × "))
+    };
     let page = write_sweep_page(dir, &title, &notes, &plots).map_err(SweepError::Plot)?;
     files.extend(plots);
     files.push(page);

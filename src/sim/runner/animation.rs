@@ -17,7 +17,9 @@ use crate::scenario::Scenario;
 use crate::sim::{RunOutcome, View};
 
 use super::output::FrameDump;
-use super::outside::{outside_view_of, render_outside_view, scene_points, ArmSnapshot, OutsideView};
+use super::outside::{
+    outside_view_of, render_outside_view, scene_points, ArmSnapshot, OutsideView,
+};
 use super::{intrinsics_of, RenderedFeatures, RunError};
 
 /// Widest view of an animation image, px: two views side by side stay under 700 px, small
@@ -225,7 +227,8 @@ mod tests {
         // The image corners map onto each other: the same rays.
         for (u, v) in [(-0.5, -0.5), (639.5, 479.5), (319.5, 239.5)] {
             let a = intr.normalized_of_pixel(&Point2::new(u, v));
-            let b = half.normalized_of_pixel(&Point2::new(0.5 * (u + 0.5) - 0.5, 0.5 * (v + 0.5) - 0.5));
+            let b = half
+                .normalized_of_pixel(&Point2::new(0.5 * (u + 0.5) - 0.5, 0.5 * (v + 0.5) - 0.5));
             assert!((a - b).norm() < 1e-12, "{a} vs {b}");
         }
     }

@@ -350,9 +350,10 @@ fn animate(
         Some(rf) => write_animation(dir, s, anim, rf, fin.target, outcome),
         None => {
             let path = dir.root().join("animation.gif");
-            let mut rf = RenderedFeatures::new(fin.target.clone(), intrinsics_of(s), s.camera.samples)
-                .and_then(|rf| rf.with_distortion(s.camera.distortion))
-                .map_err(|e| render_failed(&path, e))?;
+            let mut rf =
+                RenderedFeatures::new(fin.target.clone(), intrinsics_of(s), s.camera.samples)
+                    .and_then(|rf| rf.with_distortion(s.camera.distortion))
+                    .map_err(|e| render_failed(&path, e))?;
             write_animation(dir, s, anim, &mut rf, fin.target, outcome)
         }
     };
@@ -376,7 +377,8 @@ fn write_plots(
         desired_positions: outcome.desired_positions(),
         error_marks: ErrorMarks::of(&s.stop, outcome.stop.reason, &outcome.rows),
     };
-    let written = write_standard_plots(dir.root(), &outcome.rows, &inputs, &PlotOptions::default())?;
+    let written =
+        write_standard_plots(dir.root(), &outcome.rows, &inputs, &PlotOptions::default())?;
     for p in written {
         dir.record(&p);
     }
@@ -385,12 +387,27 @@ fn write_plots(
 
 /// The plots a run may write and what the page says of each.
 const PLOT_CAPTIONS: [(&str, &str); 6] = [
-    ("errors.png", "errors against time (log scale), the tolerances and the time converged"),
+    (
+        "errors.png",
+        "errors against time (log scale), the tolerances and the time converged",
+    ),
     ("depth.png", "the depth estimate against the truth"),
-    ("features.png", "the features' paths in the image, their starts and desired positions"),
-    ("joints.png", "each joint's position and velocity, with the limits where they come near"),
-    ("camera_path.png", "the camera's path in the world, from above and from the side"),
-    ("reconstruction.png", "the scene reconstructed from the estimate"),
+    (
+        "features.png",
+        "the features' paths in the image, their starts and desired positions",
+    ),
+    (
+        "joints.png",
+        "each joint's position and velocity, with the limits where they come near",
+    ),
+    (
+        "camera_path.png",
+        "the camera's path in the world, from above and from the side",
+    ),
+    (
+        "reconstruction.png",
+        "the scene reconstructed from the estimate",
+    ),
 ];
 
 /// `report.html`: the summary, the animation and the plots that are in the folder.
@@ -401,8 +418,8 @@ fn write_page(dir: &mut OutDir, s: &Scenario, summary: &Summary) -> Result<(), R
         .map(|(f, c)| (c.to_string(), root.join(f)))
         .filter(|(_, p)| p.is_file() && dir.written().contains(p))
         .collect();
-    let animation = Some(root.join("animation.gif"))
-        .filter(|p| p.is_file() && dir.written().contains(p));
+    let animation =
+        Some(root.join("animation.gif")).filter(|p| p.is_file() && dir.written().contains(p));
     let page = RunPage {
         description: s.description.clone(),
         scenario_text: toml::to_string(s).unwrap_or_default(),
@@ -411,9 +428,11 @@ fn write_page(dir: &mut OutDir, s: &Scenario, summary: &Summary) -> Result<(), R
         links: vec!["telemetry.csv".into(), "summary.json".into()],
     };
     let path = dir.file(REPORT_PAGE)?;
-    write_run_page(&root, summary, &page).map(|_| ()).inspect_err(|_| {
-        let _ = std::fs::remove_file(&path);
-    })
+    write_run_page(&root, summary, &page)
+        .map(|_| ())
+        .inspect_err(|_| {
+            let _ = std::fs::remove_file(&path);
+        })
 }
 
 /// Record in `summary` that a result file could not be written.

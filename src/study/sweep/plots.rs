@@ -164,7 +164,10 @@ fn draw(path: &Path, axis: &str, metric: &Metric, ls: &[Line]) -> Result<(), Rep
         legend.add(l.label.clone(), Swatch::Line(RGBColor(c.0, c.1, c.2), 2));
     }
     if !legend.is_empty() {
-        legend.add("5-95 % of runs", Swatch::Band(RGBAColor(120, 120, 120, 0.3)));
+        legend.add(
+            "5-95 % of runs",
+            Swatch::Band(RGBAColor(120, 120, 120, 0.3)),
+        );
     }
     render(path, &opts, |root, text| {
         let (area, column) = legend.split(root, text);
