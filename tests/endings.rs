@@ -32,8 +32,8 @@ fn summary(out: &Path) -> serde_json::Value {
     serde_json::from_str(&text).expect("summary.json is JSON")
 }
 
-/// The results every ending leaves: summary, telemetry with one row per frame, plots,
-/// and no partial file.
+/// The results every ending leaves: summary, telemetry with one row per frame, plots, the
+/// page, and no partial file.
 fn assert_complete_results(out: &Path) -> serde_json::Value {
     let s = summary(out);
     let telemetry = read_telemetry_csv(out.join("telemetry.csv")).expect("telemetry.csv");
@@ -45,6 +45,13 @@ fn assert_complete_results(out: &Path) -> serde_json::Value {
     for plot in ["errors.png", "depth.png", "features.png", "camera_path.png"] {
         assert!(out.join(plot).is_file(), "{plot} missing");
     }
+    // The page says how the run ended.
+    let page = std::fs::read_to_string(out.join("report.html")).expect("report.html");
+    let reason = s["stop_reason"].as_str().unwrap();
+    assert!(
+        page.contains(&format!("<td>{reason}</td>")),
+        "report.html lacks {reason}"
+    );
     let partial: Vec<_> = std::fs::read_dir(out)
         .unwrap()
         .filter_map(|e| e.ok())
