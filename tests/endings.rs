@@ -161,6 +161,7 @@ fn a_second_run_leaves_only_its_own_files() {
         [
             ".homography-servo-files",
             "my-notes.txt",
+            "report.html",
             "summary.json",
             "telemetry.csv"
         ]

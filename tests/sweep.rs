@@ -324,6 +324,10 @@ fn keep_runs_keeps_each_runs_folder_and_nothing_else_by_default() {
     for id in ["0", "1"] {
         let run = kept.join("runs").join(id);
         assert!(run.join("summary.json").is_file() && run.join("telemetry.csv").is_file());
+        assert!(
+            run.join("report.html").is_file(),
+            "each kept run has its page"
+        );
     }
     let names: Vec<String> = std::fs::read_dir(&plain)
         .unwrap()
@@ -331,9 +335,10 @@ fn keep_runs_keeps_each_runs_folder_and_nothing_else_by_default() {
         .collect();
     assert!(!plain.join("runs").exists(), "{names:?}");
     assert!(
-        names
-            .iter()
-            .all(|n| n == "sweep.json" || n == "runs.csv" || n.starts_with("aggregate.")),
+        names.iter().all(|n| n == "sweep.json"
+            || n == "runs.csv"
+            || n == "report.html"
+            || n.starts_with("aggregate.")),
         "{names:?}"
     );
 }
