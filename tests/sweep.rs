@@ -98,7 +98,7 @@ fn outputs(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().into_string().unwrap())
-        .filter(|n| n.starts_with("aggregate.") || n.starts_with("plot_"))
+        .filter(|n| n.starts_with("aggregate.") || n.starts_with("plot_") || n == "report.html")
         .map(|n| (n.clone(), read(&dir.join(&n))))
         .collect()
 }
@@ -160,6 +160,7 @@ fn shards_merged_equal_the_unsharded_sweep_whatever_the_jobs() {
     }
     let files = outputs(&one);
     assert!(files.contains_key("aggregate.md") && files.contains_key("aggregate.csv"));
+    assert!(files.contains_key("report.html"));
     assert!(files
         .keys()
         .any(|k| k == "plot_final_translation_error_mm_vs_camera_pixel_noise_px.png"));
@@ -323,6 +324,10 @@ fn keep_runs_keeps_each_runs_folder_and_nothing_else_by_default() {
     for id in ["0", "1"] {
         let run = kept.join("runs").join(id);
         assert!(run.join("summary.json").is_file() && run.join("telemetry.csv").is_file());
+        assert!(
+            run.join("report.html").is_file(),
+            "each kept run has its page"
+        );
     }
     let names: Vec<String> = std::fs::read_dir(&plain)
         .unwrap()
@@ -330,9 +335,10 @@ fn keep_runs_keeps_each_runs_folder_and_nothing_else_by_default() {
         .collect();
     assert!(!plain.join("runs").exists(), "{names:?}");
     assert!(
-        names
-            .iter()
-            .all(|n| n == "sweep.json" || n == "runs.csv" || n.starts_with("aggregate.")),
+        names.iter().all(|n| n == "sweep.json"
+            || n == "runs.csv"
+            || n == "report.html"
+            || n.starts_with("aggregate.")),
         "{names:?}"
     );
 }
