@@ -10,8 +10,10 @@ use std::path::PathBuf;
 mod common;
 use common::{empty_dir, repo};
 
-const SHIPPED: [&str; 8] = [
+const SHIPPED: [&str; 10] = [
     "regulation.toml",
+    "eye-to-hand.toml",
+    "eye-to-hand-tracking.toml",
     "tracking.toml",
     "gradient-only.toml",
     "arm7.toml",
@@ -460,6 +462,10 @@ fn example_documents_every_field() {
             "depth_tol",
             "camera_mount_error",
             "outside_view",
+            "pose",
+            "mount",
+            "target_pose",
+            "camera_pose_error",
         ]
         .map(String::from),
     );

@@ -20,11 +20,11 @@ pub use error::{Problem, ScenarioError};
 pub use features::{FeaturesConfig, FrontEndKind};
 pub use motion::{standoff_pose, DesiredMotion};
 pub use sections::{
-    default_target_pose, CalibrationConfig, CameraConfig, CameraMountConfig, ControlConfig,
-    DesiredConfig, DesiredKind, EstimatorConfig, EstimatorForm, FeatureLossPolicy, Gain,
-    InitialConfig, InitialDepth, JointOverrideConfig, OutputConfig, OutsideViewConfig, PoseConfig,
-    ReferenceConfig, ReferenceKind, RobotConfig, SimConfig, SimMode, StopCriteria, TargetConfig,
-    TargetPattern, Waypoint,
+    default_target_pose, ArmConfiguration, CalibrationConfig, CameraConfig, CameraMountConfig,
+    ControlConfig, DesiredConfig, DesiredKind, EstimatorConfig, EstimatorForm, FeatureLossPolicy,
+    Gain, InitialConfig, InitialDepth, JointOverrideConfig, OutputConfig, OutsideViewConfig,
+    PoseConfig, ReferenceConfig, ReferenceKind, RobotConfig, SimConfig, SimMode, StopCriteria,
+    TargetConfig, TargetPattern, Waypoint,
 };
 
 use crate::na::Isometry3;
@@ -183,8 +183,9 @@ impl Scenario {
         }
     }
 
-    /// The desired camera motion in the world; `None` when `[desired]` lacks a field its kind
-    /// needs ([`Scenario::validate`] names it).
+    /// The desired camera motion in the world (eye-to-hand: the desired target motion);
+    /// `None` when `[desired]` lacks a field its kind needs ([`Scenario::validate`] names
+    /// it).
     pub fn desired_motion(&self) -> Option<DesiredMotion> {
         motion::resolve(&self.desired, &self.target)
     }
@@ -212,6 +213,20 @@ impl Scenario {
             (SimMode::Arm, None) => s.push_str("  mode: arm (no [robot] section!)\n"),
             (SimMode::FreeFlying, _) => s.push_str("  mode: free-flying camera\n"),
         }
+        if let (ArmConfiguration::EyeToHand, Some(cam), Some(m)) = (
+            self.sim.configuration,
+            &self.camera.pose,
+            &self.target.mount,
+        ) {
+            s.push_str(&format!(
+                "  eye-to-hand: camera fixed at xyz {} rpy {}, target on link `{}` at xyz {} rpy {}\n",
+                fmt3(&cam.xyz),
+                fmt3(&cam.rpy),
+                m.parent,
+                fmt3(&m.xyz),
+                fmt3(&m.rpy)
+            ));
+        }
         let c = &self.camera;
         s.push_str(&format!(
             "  camera: {}x{} px, fx {} fy {}, {} Hz, latency {} frames, noise {} px\n",
@@ -226,8 +241,12 @@ impl Scenario {
         s.push_str(&format!("  initial: {start}\n"));
         let desired = match self.desired_motion() {
             Some(DesiredMotion::Fixed(p)) => {
+                let what = match self.sim.configuration {
+                    ArmConfiguration::EyeInHand => "camera",
+                    ArmConfiguration::EyeToHand => "target",
+                };
                 format!(
-                    "regulation to camera at {}",
+                    "regulation to {what} at {}",
                     fmt3(p.translation.vector.as_slice())
                 )
             }
@@ -240,6 +259,7 @@ impl Scenario {
                 "circle r = {radius_m} m at {frequency_hz} Hz, yaw ±{yaw_amplitude_rad} rad"
             ),
             Some(DesiredMotion::Waypoints(w)) => format!("{} waypoints", w.len()),
+            Some(DesiredMotion::Seen { .. }) => "the fixed camera's view of the target".into(),
             None => "incomplete".to_string(),
         };
         s.push_str(&format!("  desired: {desired}\n"));

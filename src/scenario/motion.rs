@@ -22,6 +22,18 @@ pub enum DesiredMotion {
     },
     /// Waypoints (time, world pose), times strictly increasing.
     Waypoints(Vec<(f64, Isometry3<f64>)>),
+    /// Eye-to-hand: the fixed `camera`'s view of a target moving along `target`, as the
+    /// pose of a camera seeing a target held at `scene_target` the same way:
+    /// scene_target · T_wt(t)⁻¹ · camera (only the relative pose T_wt⁻¹ T_wc matters to
+    /// the image).
+    Seen {
+        /// The target's motion in the world.
+        target: Box<DesiredMotion>,
+        /// The fixed camera's optical frame in the world.
+        camera: Isometry3<f64>,
+        /// Where the scene holds the target still.
+        scene_target: Isometry3<f64>,
+    },
 }
 
 impl DesiredMotion {
@@ -46,12 +58,20 @@ impl DesiredMotion {
                 centre * local
             }
             DesiredMotion::Waypoints(w) => interpolate(w, t),
+            DesiredMotion::Seen {
+                target,
+                camera,
+                scene_target,
+            } => scene_target * target.pose_at(t).inverse() * camera,
         }
     }
 
     /// True for tracking (a moving desired camera).
     pub fn is_tracking(&self) -> bool {
-        !matches!(self, DesiredMotion::Fixed(_))
+        match self {
+            DesiredMotion::Seen { target, .. } => target.is_tracking(),
+            other => !matches!(other, DesiredMotion::Fixed(_)),
+        }
     }
 }
 
@@ -92,11 +112,13 @@ pub fn standoff_pose(target: &PoseConfig, standoff: f64) -> Isometry3<f64> {
 /// The standoff used when `[desired]` gives neither `camera_pose` nor `standoff_m`.
 pub const DEFAULT_STANDOFF_M: f64 = 0.5;
 
-/// The pose `[desired]` names with `camera_pose` or `standoff_m` (explicit pose first).
+/// The pose `[desired]` names with `target_pose` (eye-to-hand), `camera_pose` or
+/// `standoff_m` (explicit poses first; validation allows one of them).
 pub(crate) fn desired_base_pose(d: &DesiredConfig, target: &TargetConfig) -> Isometry3<f64> {
-    match (d.camera_pose, d.standoff_m) {
-        (Some(p), _) => p.to_isometry(),
-        (None, s) => standoff_pose(&target.pose, s.unwrap_or(DEFAULT_STANDOFF_M)),
+    match (d.target_pose, d.camera_pose, d.standoff_m) {
+        (Some(p), _, _) => p.to_isometry(),
+        (None, Some(p), _) => p.to_isometry(),
+        (None, None, s) => standoff_pose(&target.pose, s.unwrap_or(DEFAULT_STANDOFF_M)),
     }
 }
 

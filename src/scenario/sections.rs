@@ -194,6 +194,10 @@ pub struct CameraConfig {
     /// Probability that a frame delivers no features (a dropped frame); the loop then
     /// follows `stop.on_feature_loss`.
     pub dropout_probability: f64,
+    /// World pose of the fixed camera's optical frame with `sim.configuration =
+    /// "eye-to-hand"` (required there, refused eye-in-hand, where the arm carries it).
+    /// Default: none.
+    pub pose: Option<PoseConfig>,
 }
 
 impl Default for CameraConfig {
@@ -215,6 +219,7 @@ impl Default for CameraConfig {
             image_noise: 0.0,
             blur_px: 0.0,
             dropout_probability: 0.0,
+            pose: None,
         }
     }
 }
@@ -283,6 +288,10 @@ pub struct TargetConfig {
     /// Optional PNG drawn on the plane behind the dots, relative to the scenario file; with
     /// `pattern = "picture"`, the picture itself (PNG or JPEG, required).
     pub texture: Option<PathBuf>,
+    /// With `sim.configuration = "eye-to-hand"`: the target frame rigidly on the link
+    /// `parent` at `xyz`, `rpy` (URDF origin convention), so it moves with the arm; `pose`
+    /// is then unused. Required there, refused eye-in-hand. Default: none.
+    pub mount: Option<CameraMountConfig>,
 }
 
 impl Default for TargetConfig {
@@ -293,6 +302,7 @@ impl Default for TargetConfig {
             dot_radius_m: 0.01,
             pattern: TargetPattern::FourDots,
             texture: None,
+            mount: None,
         }
     }
 }
@@ -385,8 +395,12 @@ pub struct InitialConfig {
     /// Initial camera (optical frame) pose in the world; on an arm it is reached by inverse
     /// kinematics before t = 0.
     pub camera_pose: Option<PoseConfig>,
-    /// Joint positions to start the inverse kinematics from (arm mode, with `camera_pose`).
+    /// Joint positions to start the inverse kinematics from (arm mode, with `camera_pose`
+    /// or `target_pose`).
     pub ik_seed: Option<Vec<f64>>,
+    /// Eye-to-hand: the initial world pose of the target frame (reached by inverse
+    /// kinematics of the arm carrying it); one of `joints` and `target_pose` there.
+    pub target_pose: Option<PoseConfig>,
 }
 
 /// How the reference camera F* is chosen.
@@ -441,8 +455,12 @@ pub struct CalibrationConfig {
     /// Believed distortion `[k1, k2, p1, p2]`, used to undistort the detected points.
     pub distortion: Option<Distortion>,
     /// Where the true camera sits relative to where the twist → joint mapping believes it
-    /// is: true optical frame = believed optical frame × this pose.
+    /// is: true optical frame = believed optical frame × this pose. Eye-in-hand only.
     pub camera_mount_error: Option<PoseConfig>,
+    /// Eye-to-hand only: the hand–eye error. The true camera sits at `camera.pose`; the
+    /// twist mapping believes it at `camera.pose × this⁻¹` (true = believed × this, as
+    /// for `camera_mount_error`).
+    pub camera_pose_error: Option<PoseConfig>,
 }
 
 /// The kind of desired camera motion.
@@ -486,6 +504,11 @@ pub struct DesiredConfig {
     pub kind: DesiredKind,
     /// Explicit desired camera pose (or circle centre) in the world.
     pub camera_pose: Option<PoseConfig>,
+    /// Eye-to-hand: the desired world pose of the target frame (or the circle's centre,
+    /// the circle then lying in that target frame's x–y plane with the yaw about its z);
+    /// required there for kind = "pose" and "circle", which refuse `camera_pose` and
+    /// `standoff_m`; waypoints are then target poses. Default: none.
+    pub target_pose: Option<PoseConfig>,
     /// Desired camera (or circle centre) this far from the target along its normal, metres.
     /// When neither this nor `camera_pose` is given: 0.5 m (the reference set-up of
     /// `docs/conventions.md`).
@@ -513,6 +536,7 @@ impl Default for DesiredConfig {
         Self {
             kind: DesiredKind::Pose,
             camera_pose: None,
+            target_pose: None,
             standoff_m: None,
             radius_m: None,
             frequency_hz: None,
@@ -671,6 +695,20 @@ pub struct SimConfig {
     /// second thread while the physics of the next interval runs. The telemetry is the
     /// same either way; only the wall time changes.
     pub overlap_camera: bool,
+    /// "eye-in-hand" (the arm carries the camera) or "eye-to-hand" (the camera is fixed at
+    /// `camera.pose`, the arm carries the target at `target.mount`); arm mode only.
+    pub configuration: ArmConfiguration,
+}
+
+/// Which of camera and target the arm carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ArmConfiguration {
+    /// The camera on the arm, the target fixed in the world.
+    #[default]
+    EyeInHand,
+    /// The camera fixed in the world, the target on the arm.
+    EyeToHand,
 }
 
 impl Default for SimConfig {
@@ -681,6 +719,7 @@ impl Default for SimConfig {
             seed: 0,
             mode: SimMode::Arm,
             overlap_camera: true,
+            configuration: ArmConfiguration::EyeInHand,
         }
     }
 }

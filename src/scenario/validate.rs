@@ -95,12 +95,16 @@ impl Scenario {
         self.check_sim(&mut c);
         self.check_stop(&mut c);
         self.check_output(&mut c);
+        self.check_configuration(&mut c);
         if c.problems.is_empty() {
             self.check_budget(&mut c, dof);
             self.check_windows(&mut c);
         }
         if c.problems.is_empty() {
-            self.check_visibility(&mut c, base_dir);
+            match self.sim.configuration {
+                ArmConfiguration::EyeInHand => self.check_visibility(&mut c, base_dir),
+                ArmConfiguration::EyeToHand => self.check_fixed_camera_view(&mut c, base_dir),
+            }
         }
         if c.problems.is_empty() {
             Ok(())
@@ -212,9 +216,12 @@ impl Scenario {
                 return None;
             }
         };
-        let (key, link) = match &robot.camera_mount {
-            Some(m) => ("robot.camera_mount.parent", m.parent.as_str()),
-            None => ("robot.camera_link", robot.camera_link.as_str()),
+        let (key, link) = match (&self.target.mount, &robot.camera_mount) {
+            (Some(m), _) if self.sim.configuration == ArmConfiguration::EyeToHand => {
+                ("target.mount.parent", m.parent.as_str())
+            }
+            (_, Some(m)) => ("robot.camera_mount.parent", m.parent.as_str()),
+            _ => ("robot.camera_link", robot.camera_link.as_str()),
         };
         let Some(chain) = check_camera_chain(c, &model, key, link) else {
             check_robot_joints(c, robot, &model, &[], None);
@@ -312,18 +319,17 @@ impl Scenario {
 
     fn check_initial(&self, c: &mut Checker, dof: Option<usize>) {
         let i = &self.initial;
-        match (&i.joints, &i.camera_pose) {
-            (Some(_), Some(_)) => c.add(
-                "initial",
-                "joints and camera_pose",
-                "give exactly one of `joints` and `camera_pose`",
-            ),
-            (None, None) => c.add(
-                "initial",
-                "neither",
-                "give exactly one of `joints` and `camera_pose`",
-            ),
+        // Eye-to-hand the arm's tool frame is the target: `target_pose` stands for
+        // `camera_pose` (the configuration check refuses the wrong one).
+        let tool_pose = i.camera_pose.as_ref().or(i.target_pose.as_ref());
+        let one_of = "give exactly one of `joints` and `camera_pose` (eye-to-hand: `target_pose`)";
+        match (&i.joints, tool_pose) {
+            (Some(_), Some(_)) => c.add("initial", "joints and a pose", one_of),
+            (None, None) => c.add("initial", "neither", one_of),
             _ => {}
+        }
+        if let Some(p) = &i.target_pose {
+            c.finite_pose("initial.target_pose", p);
         }
         if let Some(p) = &i.camera_pose {
             c.finite_pose("initial.camera_pose", p);
@@ -354,8 +360,12 @@ impl Scenario {
             joint_vector("initial.joints", q);
         }
         if let Some(q) = &i.ik_seed {
-            if i.camera_pose.is_none() {
-                c.add("initial.ik_seed", q, "only used with `camera_pose`");
+            if tool_pose.is_none() {
+                c.add(
+                    "initial.ik_seed",
+                    q,
+                    "only used with `camera_pose` or `target_pose`",
+                );
             } else {
                 joint_vector("initial.ik_seed", q);
             }
@@ -756,6 +766,7 @@ fn refuse_waypoints(c: &mut Checker, d: &DesiredConfig) {
 fn check_waypoints(c: &mut Checker, d: &DesiredConfig) {
     let why = "not used with kind = \"waypoints\"";
     c.unused("desired.camera_pose", &d.camera_pose, why);
+    c.unused("desired.target_pose", &d.target_pose, why);
     c.unused("desired.standoff_m", &d.standoff_m, why);
     c.unused("desired.radius_m", &d.radius_m, why);
     c.unused("desired.frequency_hz", &d.frequency_hz, why);
@@ -1097,4 +1108,118 @@ fn error_chain(e: &dyn std::error::Error) -> String {
         cause = c.source();
     }
     msg
+}
+
+impl Scenario {
+    /// The keys of the configuration `sim.configuration` names, and none of the other's:
+    /// eye-to-hand needs the arm, `camera.pose`, `target.mount`, a desired target pose
+    /// (or waypoints), F* at the start; eye-in-hand refuses those keys.
+    fn check_configuration(&self, c: &mut Checker) {
+        match self.sim.configuration {
+            ArmConfiguration::EyeInHand => {
+                let why = "only used with sim.configuration = \"eye-to-hand\"";
+                c.unused("camera.pose", &self.camera.pose, why);
+                c.unused("target.mount", &self.target.mount, why);
+                c.unused("initial.target_pose", &self.initial.target_pose, why);
+                c.unused("desired.target_pose", &self.desired.target_pose, why);
+                c.unused(
+                    "calibration.camera_pose_error",
+                    &self.calibration.camera_pose_error,
+                    why,
+                );
+            }
+            ArmConfiguration::EyeToHand => self.check_eye_to_hand_keys(c),
+        }
+    }
+
+    fn check_eye_to_hand_keys(&self, c: &mut Checker) {
+        let why = "not used with sim.configuration = \"eye-to-hand\" (the camera is fixed at camera.pose, the arm carries the target)";
+        if self.sim.mode != SimMode::Arm {
+            c.add(
+                "sim.configuration",
+                "eye-to-hand",
+                "needs sim.mode = \"arm\" (the arm carries the target)",
+            );
+        }
+        match &self.camera.pose {
+            Some(p) => c.finite_pose("camera.pose", p),
+            None => c.add(
+                "camera.pose",
+                "missing",
+                "eye-to-hand needs the fixed camera's pose",
+            ),
+        }
+        match &self.target.mount {
+            Some(m) => c.finite_pose("target.mount", &PoseConfig::new(m.xyz, m.rpy)),
+            None => c.add(
+                "target.mount",
+                "missing",
+                "eye-to-hand needs the link carrying the target: { parent = \"LINK\", xyz, rpy }",
+            ),
+        }
+        if let Some(r) = &self.robot {
+            c.unused("robot.camera_mount", &r.camera_mount, why);
+        }
+        c.unused("initial.camera_pose", &self.initial.camera_pose, why);
+        c.unused("desired.camera_pose", &self.desired.camera_pose, why);
+        c.unused("desired.standoff_m", &self.desired.standoff_m, why);
+        c.unused(
+            "calibration.camera_mount_error",
+            &self.calibration.camera_mount_error,
+            why,
+        );
+        if let Some(p) = &self.calibration.camera_pose_error {
+            c.finite_pose("calibration.camera_pose_error", p);
+        }
+        if self.reference.kind == ReferenceKind::Pose {
+            c.add(
+                "reference.kind",
+                "pose",
+                "eye-to-hand F* is the camera's view of the target at t = 0 (kind = \"initial\")",
+            );
+        }
+        let needs_pose = matches!(self.desired.kind, DesiredKind::Pose | DesiredKind::Circle);
+        if needs_pose && self.desired.target_pose.is_none() {
+            c.add(
+                "desired.target_pose",
+                "missing",
+                "eye-to-hand kind = \"pose\" and \"circle\" need the desired target pose",
+            );
+        }
+        if let Some(p) = &self.desired.target_pose {
+            c.finite_pose("desired.target_pose", p);
+        }
+    }
+
+    /// Eye-to-hand: the fixed camera sees every dot, in front and inside the image, with
+    /// the target at `initial.target_pose` (when given) and at the desired target poses
+    /// sampled over the run. (The start given by joints is checked by `check`.)
+    fn check_fixed_camera_view(&self, c: &mut Checker, base_dir: &Path) {
+        let Some(camera) = self.camera.pose.map(|p| p.to_isometry()) else {
+            return;
+        };
+        let a = self.camera.intrinsics();
+        let mut target = self.target.to_target(base_dir);
+        let mut check = |c: &mut Checker, key: &str, what: String, pose: Isometry3<f64>| {
+            target.pose = pose;
+            let failed = target.check_in_view(&a, &camera);
+            if let Err(why) = &failed {
+                c.add(key, what, format!("the fixed camera: {why}"));
+            }
+            failed.is_ok()
+        };
+        if let Some(p) = &self.initial.target_pose {
+            check(c, "initial.target_pose", format!("{p:?}"), p.to_isometry());
+        }
+        if let Some(m) = self.desired_motion() {
+            let n = if m.is_tracking() { 200 } else { 1 };
+            for k in 0..n {
+                let t = self.sim.duration_s * k as f64 / n as f64;
+                let what = format!("target pose at t = {t:.2} s");
+                if !check(c, "desired", what, m.pose_at(t)) {
+                    break;
+                }
+            }
+        }
+    }
 }

@@ -1,6 +1,7 @@
-//! The camera-in-hand arm loop: physics at its rate, the camera at its rate, features →
-//! homography → controller → joint mapping, the command held between frames, and the
-//! estimator fed the realised twist from the encoders.
+//! The arm loop: physics at its rate, the camera at its rate, features → homography →
+//! controller → joint mapping, the command held between frames, and the estimator fed the
+//! realised twist from the encoders. The arm carries the camera or the target
+//! ([`Configuration`]); the loop itself is the same.
 
 use std::time::Instant;
 
@@ -15,7 +16,7 @@ use super::core::{LoopCore, Timing, Truth};
 use super::outcome::{FrameEvent, RunObserver, RunOutcome};
 use super::source::{prepare_servo, CameraModel, Dropout, PictureSetup, ServoSetup, Undistorted};
 pub use super::source::{FeatureLoss, FeatureSource, ProjectedFeatures, View};
-use super::{DesiredMotion, SimError};
+use super::{Configuration, DesiredMotion, SimError};
 
 /// How the run starts.
 #[derive(Debug, Clone, PartialEq)]
@@ -45,7 +46,8 @@ pub struct ArmLoopConfig {
     pub initial: InitialCondition,
     /// F*; `None` takes the camera at t = 0.
     pub reference_pose: Option<Isometry3<f64>>,
-    /// Desired camera pose or trajectory (rendered into desired images).
+    /// Desired pose or trajectory of the judged frame (the camera eye-in-hand, the target
+    /// eye-to-hand), rendered into desired images.
     pub desired: DesiredMotion,
     /// The pipeline: intrinsics A, gains, estimator, homography options, prior normal.
     pub servo: ServoConfig,
@@ -59,9 +61,9 @@ pub struct ArmLoopConfig {
     pub points_world: Vec<Point3<f64>>,
     /// The true camera and its imperfections (the controller's belief is in `servo`).
     pub camera: CameraModel,
-    /// The true optical frame relative to the one the arm's kinematics place (the mount
-    /// the twist → joint mapping believes in): true = believed × this.
-    pub camera_mount_error: Isometry3<f64>,
+    /// Which of camera and target the arm carries, with the camera mount or hand–eye
+    /// error the mapping does not know about.
+    pub configuration: Configuration,
     /// Seed of the dropped frames.
     pub seed: u64,
     /// With ≥ 1 frame of latency, render and detect each frame on a second thread while
@@ -109,14 +111,16 @@ pub fn run_arm(
     let timing = Timing::new(cfg.camera_rate_hz, cfg.duration_s, arm.dt())?;
     let mapper = TwistMapper::new(cfg.mapping)?;
     apply_initial_condition(arm, &cfg.initial)?;
-    let initial_camera_pose = arm.state().camera_pose * cfg.camera_mount_error;
+    let tool0 = arm.state().camera_pose;
+    let initial_camera_pose = cfg.configuration.view(&tool0);
     let reference_pose = cfg.reference_pose.unwrap_or(initial_camera_pose);
+    let desired_view = cfg.configuration.desired_view(&cfg.desired);
     let mut source = Undistorted {
         inner: source,
         believed: cfg.servo.intrinsics,
         lens: cfg.camera.believed_distortion,
     };
-    let initial_visuals = arm.visuals();
+    let initial_visuals = cfg.configuration.scene_visuals(&tool0, arm.visuals());
     let (servo, desired_pixels) = prepare_servo(
         &mut source,
         &reference_pose,
@@ -126,7 +130,7 @@ pub fn run_arm(
         },
         &ServoSetup::new(
             &cfg.servo,
-            &cfg.desired,
+            &desired_view,
             (timing.frames, timing.frame_dt),
             cfg.trajectory_half_window,
             &cfg.camera,
@@ -251,7 +255,7 @@ impl ArmLoop {
             if k == self.timing.frames {
                 break;
             }
-            if let Err(stop) = self.physics(arm, t) {
+            if let Err(stop) = self.physics(arm, t, &cfg.configuration) {
                 self.come_to_rest(arm);
                 return stop;
             }
@@ -309,27 +313,43 @@ impl ArmLoop {
         observer: &mut dyn RunObserver,
     ) -> Result<(), Stop> {
         let state = arm.state();
-        let camera_pose = state.camera_pose * cfg.camera_mount_error;
+        let (tool, conf) = (state.camera_pose, &cfg.configuration);
         observer.on_frame(&FrameEvent {
             index,
             t,
-            camera_pose,
+            camera_pose: conf.world_camera(&tool),
             arm: Some(arm),
+            target_pose: conf.carried_target(&tool),
         })?;
+        let realised_twist = conf.law_twist(&tool, &state.realised_twist);
         let realised = RealisedMotion {
-            twist: state.realised_twist,
+            twist: realised_twist,
             twist_integral: std::mem::replace(&mut self.integral, Twist::zero()),
         };
-        self.capture(camera, t, (camera_pose, arm.visuals()), realised)?;
+        let view = conf.view(&tool);
+        let visuals = conf.scene_visuals(&tool, arm.visuals());
+        self.capture(camera, t, (view, visuals), realised)?;
         let desired_pose = cfg.desired.pose_at(t);
-        let mut row = self.core.row(t, &camera_pose, &desired_pose);
-        row.twist_real = state.realised_twist.to_array();
+        let mut row = self
+            .core
+            .row(t, &view, &conf.desired_view_at(&cfg.desired, t));
+        let judged = conf.judged(&tool);
+        let (te, re) = super::pose_error(&judged, &desired_pose);
+        row.translation_error_mm = te * 1e3;
+        row.rotation_error_deg = re.to_degrees();
+        row.twist_real = realised_twist.to_array();
         row.q = state.q.clone();
         row.qd = state.qdot.clone();
-        self.camera_poses.push(camera_pose);
+        self.camera_poses.push(judged);
         self.desired_poses.push(desired_pose);
         let processed = self.core.process(t, self.timing.frame_dt, &mut row);
-        let result = processed.and_then(|out| self.command(arm, mapper, &state.q, out, &mut row));
+        let result = processed.and_then(|out| {
+            let out = out.map(|mut o| {
+                o.command = conf.tool_twist(&tool, &o.command);
+                o
+            });
+            self.command(arm, mapper, &state.q, out, &mut row)
+        });
         let verdict = result.and_then(|_| match self.core.judge(&row) {
             Some(stop) => Err(stop),
             None => Ok(()),
@@ -415,8 +435,9 @@ impl ArmLoop {
         Ok(())
     }
 
-    /// The physics steps of one frame interval with the held command.
-    fn physics(&mut self, arm: &mut Arm, t: f64) -> Result<(), Stop> {
+    /// The physics steps of one frame interval with the held command, integrating the
+    /// realised twist as the law sees it.
+    fn physics(&mut self, arm: &mut Arm, t: f64, conf: &Configuration) -> Result<(), Stop> {
         let t0 = Instant::now();
         let dt = arm.dt();
         let failed = |why: String| {
@@ -433,8 +454,9 @@ impl ArmLoop {
             if !s.realised_twist.is_finite() || s.q.iter().any(|v| !v.is_finite()) {
                 return Err(failed("the state became non-finite".into()));
             }
-            self.integral.v += s.realised_twist.v * dt;
-            self.integral.w += s.realised_twist.w * dt;
+            let twist = conf.law_twist(&s.camera_pose, &s.realised_twist);
+            self.integral.v += twist.v * dt;
+            self.integral.w += twist.w * dt;
             self.max_violation = self.max_violation.max(violation(arm, &s.q));
         }
         self.core.times.physics += t0.elapsed().as_secs_f64();

@@ -301,6 +301,7 @@ impl FreeFlyingLoop {
             t,
             camera_pose: self.pose,
             arm: None,
+            target_pose: None,
         })?;
         let t0 = std::time::Instant::now();
         let observed = source.observe(&View::target_only(self.pose));

@@ -3,6 +3,7 @@
 //! [`RunOutcome`] and decide their endings with [`crate::outcome`].
 
 pub mod arm;
+mod configuration;
 mod core;
 mod free_flying;
 mod outcome;
@@ -12,6 +13,7 @@ mod rendered_picture;
 pub mod runner;
 mod source;
 
+pub use configuration::{adjoint, Configuration, EyeToHand};
 pub use free_flying::*;
 pub use outcome::{
     FrameEvent, NoObserver, OnFrame, PictureOutcome, RunObserver, RunOutcome, ScenePoint,

@@ -26,9 +26,10 @@ pub struct RunOutcome {
     pub max_joint_limit_violation: Option<f64>,
     /// Frames that delivered no features because the camera dropped them.
     pub frames_dropped: usize,
-    /// Ground-truth camera pose per row (world ← optical frame).
+    /// Ground-truth pose per row of the frame the errors judge: the camera's optical frame
+    /// (world ← optical frame), or eye-to-hand the target frame.
     pub camera_poses: Vec<Isometry3<f64>>,
-    /// Desired camera pose per row.
+    /// Desired pose per row of the same frame.
     pub desired_poses: Vec<Isometry3<f64>>,
     /// Pixels of the features in the (first) desired image.
     pub desired_features: Vec<[f64; 2]>,
@@ -100,6 +101,9 @@ pub struct FrameEvent<'a> {
     pub camera_pose: Isometry3<f64>,
     /// The arm, for outside views (`None` on the free-flying bed).
     pub arm: Option<&'a Arm>,
+    /// The target's world pose when the arm carries it (eye-to-hand); `None` when it is
+    /// fixed in the world.
+    pub target_pose: Option<Isometry3<f64>>,
 }
 
 /// Watches a run: frame dumps, progress, streaming telemetry, interrupts. Returning a

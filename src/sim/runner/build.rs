@@ -9,9 +9,13 @@ use crate::homography::{EstimateOptions, NormalTrackerConfig, RansacOptions};
 use crate::na::{Isometry3, Point2, Point3, Vector3};
 use crate::pattern::Target;
 use crate::robot::{Arm, CameraMount, LimitOverride, MappingConfig, PhysicsConfig, RobotError};
-use crate::scenario::{EstimatorForm, InitialDepth, ReferenceKind, Scenario};
+use crate::scenario::{
+    ArmConfiguration, CameraMountConfig, EstimatorForm, InitialDepth, ReferenceKind, Scenario,
+};
 use crate::sim::arm::{ArmLoopConfig, InitialCondition};
-use crate::sim::{CameraModel, DesiredMotion, FreeFlyingConfig, PictureSetup};
+use crate::sim::{
+    CameraModel, Configuration, DesiredMotion, EyeToHand, FreeFlyingConfig, PictureSetup,
+};
 
 use super::RunError;
 
@@ -111,6 +115,45 @@ pub(super) fn desired_of(s: &Scenario) -> Result<DesiredMotion, RunError> {
     })
 }
 
+/// The frame the arm's kinematics end at, when it is a mount: `target.mount` eye-to-hand
+/// (the arm's tool frame is then the target frame), else `robot.camera_mount`.
+fn tool_mount_of(s: &Scenario) -> Option<&CameraMountConfig> {
+    match s.sim.configuration {
+        ArmConfiguration::EyeInHand => s.robot.as_ref()?.camera_mount.as_ref(),
+        ArmConfiguration::EyeToHand => s.target.mount.as_ref(),
+    }
+}
+
+/// Which of camera and target the arm carries, the arm's tool frame being at `tool0` at
+/// t = 0 (eye-to-hand, the scene holds the target there: P = T_wt(0)).
+pub fn configuration_of(s: &Scenario, tool0: &Isometry3<f64>) -> Configuration {
+    let pose = |p: Option<crate::scenario::PoseConfig>| {
+        p.map_or_else(Isometry3::identity, |p| p.to_isometry())
+    };
+    match s.sim.configuration {
+        ArmConfiguration::EyeInHand => Configuration::EyeInHand {
+            mount_error: pose(s.calibration.camera_mount_error),
+        },
+        ArmConfiguration::EyeToHand => {
+            let camera = pose(s.camera.pose);
+            Configuration::EyeToHand(EyeToHand {
+                camera,
+                believed_camera: camera * pose(s.calibration.camera_pose_error).inverse(),
+                scene_target: *tool0,
+            })
+        }
+    }
+}
+
+/// The camera F* and z₁* are taken from at t = 0: the arm's kinematic camera eye-in-hand
+/// (its mount error aside), the fixed camera eye-to-hand.
+pub(super) fn start_camera(conf: &Configuration, tool0: &Isometry3<f64>) -> Isometry3<f64> {
+    match conf {
+        Configuration::EyeInHand { .. } => *tool0,
+        Configuration::EyeToHand(e) => e.camera,
+    }
+}
+
 /// Load the scenario's arm (physics at `sim.physics_rate_hz`).
 pub fn load_arm(s: &Scenario, base_dir: &Path) -> Result<Arm, RunError> {
     let robot = s.robot.as_ref().ok_or(RunError::Incomplete {
@@ -125,7 +168,7 @@ pub fn load_arm(s: &Scenario, base_dir: &Path) -> Result<Arm, RunError> {
             .iter()
             .map(|p| Scenario::resolve_path(base_dir, p))
             .collect(),
-        camera_mount: robot.camera_mount.as_ref().map(|m| CameraMount {
+        camera_mount: tool_mount_of(s).map(|m| CameraMount {
             parent: m.parent.clone(),
             xyz: m.xyz,
             rpy: m.rpy,
@@ -158,14 +201,19 @@ pub fn load_arm(s: &Scenario, base_dir: &Path) -> Result<Arm, RunError> {
 /// preferring `robot.home`).
 pub(super) fn initial_joints(s: &Scenario, arm: &Arm) -> Result<Vec<f64>, RunError> {
     let place = |source: RobotError| RunError::Unreachable {
-        what: "[initial] camera_pose".into(),
+        what: match s.sim.configuration {
+            ArmConfiguration::EyeInHand => "[initial] camera_pose".into(),
+            ArmConfiguration::EyeToHand => "[initial] target_pose".into(),
+        },
         source,
     };
-    match (
-        &s.initial.joints,
-        &s.initial.camera_pose,
-        &s.initial.ik_seed,
-    ) {
+    // The arm's tool frame is the target eye-to-hand: its pose is reached the same way.
+    let tool_pose = s
+        .initial
+        .camera_pose
+        .as_ref()
+        .or(s.initial.target_pose.as_ref());
+    match (&s.initial.joints, tool_pose, &s.initial.ik_seed) {
         (Some(q), _, _) => Ok(q.clone()),
         (None, Some(p), Some(seed)) => arm.solve_ik(&p.to_isometry(), seed).map_err(place),
         (None, Some(p), None) => {
@@ -175,7 +223,7 @@ pub(super) fn initial_joints(s: &Scenario, arm: &Arm) -> Result<Vec<f64>, RunErr
         }
         (None, None, _) => Err(RunError::Incomplete {
             section: "[initial]",
-            why: "needs `joints` or `camera_pose`",
+            why: "needs `joints`, `camera_pose` or (eye-to-hand) `target_pose`",
         }),
     }
 }
@@ -223,11 +271,13 @@ pub fn arm_loop_config(
     base_dir: &Path,
     arm: &mut Arm,
 ) -> Result<ArmLoopConfig, RunError> {
-    let target = target_of(s, base_dir);
+    let pose0 = initial_camera_pose(s, Some(arm))?;
+    let configuration = configuration_of(s, &pose0);
+    // Eye-to-hand the loop's scene holds the target still at its start pose.
+    let target = configuration.scene_target(&target_of(s, base_dir));
     let picture = picture_setup_of(s, &target);
     let points = points_world_of(&target, picture.as_ref());
-    let pose0 = initial_camera_pose(s, Some(arm))?;
-    let reference = reference_pose(s, &pose0);
+    let reference = reference_pose(s, &start_camera(&configuration, &pose0));
     let depth_true = reference.inverse_transform_point(&points[0]).z;
     Ok(ArmLoopConfig {
         camera_rate_hz: s.camera.rate_hz,
@@ -246,10 +296,7 @@ pub fn arm_loop_config(
         stop: s.stop,
         points_world: points,
         camera: camera_model_of(s),
-        camera_mount_error: s
-            .calibration
-            .camera_mount_error
-            .map_or_else(Isometry3::identity, |p| p.to_isometry()),
+        configuration,
         seed: s.sim.seed,
         overlap_camera: s.sim.overlap_camera,
         picture,

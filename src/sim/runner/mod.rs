@@ -31,7 +31,7 @@ use crate::scenario::{Scenario, ScenarioError, SimMode};
 use crate::sensor::Degradation;
 
 pub use build::{arm_loop_config, free_flying_config, intrinsics_of, load_arm, target_of};
-use build::{desired_of, initial_camera_pose, reference_pose};
+use build::{configuration_of, desired_of, initial_camera_pose, reference_pose, start_camera};
 use output::{Outputs, RunWatch};
 pub use outside::{
     framed_view, outside_intrinsics, outside_view_of, scene_points, ArmSnapshot, OutsideView,
@@ -210,6 +210,7 @@ pub fn check_scenario(s: &Scenario, base_dir: &Path) -> Result<Vec<String>, RunE
         SimMode::FreeFlying => None,
     };
     let pose0 = initial_camera_pose(s, arm.as_mut())?;
+    let conf = configuration_of(s, &pose0);
     let points = target.dot_centers_world();
     let desired = desired_of(s)?;
     if let Some(arm) = arm.as_mut() {
@@ -218,28 +219,31 @@ pub fn check_scenario(s: &Scenario, base_dir: &Path) -> Result<Vec<String>, RunE
         notes.extend(reach);
         notes.extend(reach::occlusion_notes(
             arm,
-            (&intr, &s.camera.distortion),
+            ((&intr, &s.camera.distortion), &conf),
             &target,
             (&q0, &pose0),
             &sampled,
             &desired,
         )?);
     }
-    let reference = reference_pose(s, &pose0);
+    let reference = reference_pose(s, &start_camera(&conf, &pose0));
     let dur = s.sim.duration_s;
+    // The cameras of the loop's scene (eye-in-hand the world itself; eye-to-hand the
+    // target held at its start pose and the camera that sees it as the fixed one does).
+    let scene = conf.scene_target(&target);
     let cameras = [
         ("reference", reference),
-        ("initial", pose0),
-        ("desired (t = 0)", desired.pose_at(0.0)),
-        ("desired (end)", desired.pose_at(dur)),
+        ("initial", start_camera(&conf, &pose0)),
+        ("desired (t = 0)", conf.desired_view_at(&desired, 0.0)),
+        ("desired (end)", conf.desired_view_at(&desired, dur)),
     ];
     for (which, pose) in cameras {
-        target
+        scene
             .check_in_view(&intr, &pose)
             .map_err(|reason| RunError::NotInView { which, reason })?;
     }
     if target.picture().is_some() {
-        notes.push(picture_view_note(s, &target, &cameras)?);
+        notes.push(picture_view_note(s, &scene, &cameras)?);
     } else {
         notes.push(format!(
             "target in view of the reference, initial and desired cameras ({} features)",
@@ -289,7 +293,8 @@ pub fn render_scenario(
         SimMode::Arm => Some(load_arm(s, base_dir)?),
         SimMode::FreeFlying => None,
     };
-    let pose0 = initial_camera_pose(s, arm.as_mut())?;
+    let tool0 = initial_camera_pose(s, arm.as_mut())?;
+    let (pose0, target) = configuration_of(s, &tool0).world_at(&tool0, &target);
     let mut rf = RenderedFeatures::new(target.clone(), intr, s.camera.samples)?
         .with_distortion(s.camera.distortion)?;
     let snapshot = arm.as_ref().map(ArmSnapshot::of);
@@ -303,7 +308,7 @@ pub fn render_scenario(
     let points = scene_points(&target, &snapshot.iter().collect::<Vec<_>>(), &[pose0]);
     let view = outside_view_of(s, &intr, &points)?;
     let visuals = snapshot.map(|a| a.visuals).unwrap_or_default();
-    let outside = outside::render_outside_view(&mut rf.renderer, &view, &visuals, &pose0)?;
+    let outside = outside::render_outside_view(&mut rf.renderer, &view, &visuals, (&pose0, &intr))?;
     let p_out = out_dir.join("outside_0000.png");
     save_png_atomic(&outside.into(), &p_out)?;
     Ok(vec![p_cam, p_out])
@@ -415,6 +420,7 @@ fn run_on_arm(
     outputs.start_telemetry(&joints.names, cfg.points_world.len(), cfg.picture.is_some())?;
     watch.telemetry = outputs.telemetry.take();
     let intr = intrinsics_of(s);
+    let target = &cfg.configuration.scene_target(target);
     if let Some(picture) = cfg.picture.clone() {
         return run_picture_on_arm(s, opts, target, &mut arm, &cfg, &picture, watch)
             .map(|(outcome, rf, adapter)| (outcome, rf, adapter, joints));

@@ -35,8 +35,13 @@ const PLANNED: [&str; 9] = [
 ];
 
 /// A frame noted for dumping after the run: index, camera pose, the arm for the outside
-/// view.
-pub(super) type FrameDump = (usize, Isometry3<f64>, Option<ArmSnapshot>);
+/// view, and the target's world pose when the arm carries it.
+pub(super) type FrameDump = (
+    usize,
+    Isometry3<f64>,
+    Option<ArmSnapshot>,
+    Option<Isometry3<f64>>,
+);
 
 /// Watches a running loop for the runner.
 pub(super) struct RunWatch<'a> {
@@ -99,7 +104,8 @@ impl RunObserver for RunWatch<'_> {
         if self.dump_every > 0 && ev.index.is_multiple_of(self.dump_every) {
             // The arm as it was: its links in the camera view, and the outside view.
             let arm = ev.arm.map(ArmSnapshot::of);
-            self.dumps.push((ev.index, ev.camera_pose, arm));
+            self.dumps
+                .push((ev.index, ev.camera_pose, arm, ev.target_pose));
         }
         Ok(())
     }
@@ -359,14 +365,23 @@ fn write_frames(
     let view = if arms.is_empty() {
         None
     } else {
-        let points = scene_points(target, &arms, &poses);
+        let mut points = scene_points(target, &arms, &poses);
+        for p in dumps.iter().filter_map(|d| d.3) {
+            points.extend(scene_points(&moved(target, p), &[], &[]));
+        }
         Some(
             outside_view_of(s, &intr, &points)
                 .map_err(|e| render_failed(&dir.root().join("frames"), e))?,
         )
     };
-    for (k, pose, arm) in dumps {
+    for (k, pose, arm, target_pose) in dumps {
         let path = dir.file(format!("frames/camera_{k:05}.png"))?;
+        if let Some(p) = target_pose {
+            // The target rides on the arm: draw it where it is at this frame.
+            rf.renderer_mut()
+                .set_target(&moved(target, p))
+                .map_err(|e| render_failed(&path, e))?;
+        }
         let visuals = arm.as_ref().map_or(&[][..], |a| &a.visuals[..]);
         let img = rf
             .camera_image(&View {
@@ -381,12 +396,20 @@ fn write_frames(
         save_png_atomic(&img.into(), &path)?;
         if let (Some(arm), Some(view)) = (arm, &view) {
             let path = dir.file(format!("frames/outside_{k:05}.png"))?;
-            let img = render_outside_view(rf.renderer_mut(), view, &arm.visuals, &pose)
+            let img = render_outside_view(rf.renderer_mut(), view, &arm.visuals, (&pose, &intr))
                 .map_err(|e| render_failed(&path, e))?;
             save_png_atomic(&img.into(), &path)?;
         }
     }
     Ok(())
+}
+
+/// `target` at the world pose `pose`.
+fn moved(target: &Target, pose: Isometry3<f64>) -> Target {
+    Target {
+        pose,
+        ..target.clone()
+    }
 }
 
 fn render_failed(

@@ -194,15 +194,17 @@ pub fn outside_view_of(
     })
 }
 
-/// Render the outside view: the target, the ground, the arm's `visuals` and a marker box at
-/// `camera_pose`.
+/// Render the outside view: the target, the ground, the arm's `visuals`, a marker box at
+/// `camera_pose` and the camera's frustum (its field of view for `camera`, to
+/// [`FRUSTUM_DEPTH_M`]).
 pub(super) fn render_outside_view(
     renderer: &mut Renderer,
     view: &OutsideView,
     visuals: &[VisualInstance],
-    camera_pose: &Isometry3<f64>,
+    (camera_pose, camera): (&Isometry3<f64>, &Intrinsics),
 ) -> Result<image::RgbaImage, RunError> {
     let marker = Arc::new(crate::robot::primitives::box_mesh(MARKER_SIZE_M));
+    let edge = Arc::new(crate::robot::primitives::box_mesh([1.0; 3]));
     let mut draws: Vec<MeshDraw<'_>> = visuals.iter().map(MeshDraw::from).collect();
     draws.push(MeshDraw {
         mesh: &marker,
@@ -210,7 +212,49 @@ pub(super) fn render_outside_view(
         scale: [1.0; 3],
         color: [0.9, 0.3, 0.1, 1.0],
     });
+    for (pose, length) in frustum_edges(camera_pose, camera) {
+        draws.push(MeshDraw {
+            mesh: &edge,
+            world_pose: pose,
+            scale: [FRUSTUM_EDGE_M, FRUSTUM_EDGE_M, length],
+            color: [0.9, 0.3, 0.1, 1.0],
+        });
+    }
     Ok(renderer.render_outside(&view.intrinsics, &view.pose, &draws)?)
+}
+
+/// Depth of the drawn frustum's far rectangle in front of the camera, metres.
+const FRUSTUM_DEPTH_M: f64 = 0.15;
+/// Thickness of the frustum's edges, metres.
+const FRUSTUM_EDGE_M: f64 = 0.003;
+
+/// The eight edges of the camera's frustum (apex to the four image corners at
+/// [`FRUSTUM_DEPTH_M`], and the far rectangle): for each, the pose of a box whose z axis
+/// runs along the edge (centred on it) and the edge's length.
+fn frustum_edges(camera_pose: &Isometry3<f64>, camera: &Intrinsics) -> Vec<(Isometry3<f64>, f64)> {
+    let corner = |u: f64, v: f64| {
+        let m = camera.normalized_of_pixel(&crate::na::Point2::new(u, v));
+        Point3::from(m * FRUSTUM_DEPTH_M)
+    };
+    let (w, h) = (camera.width as f64 - 0.5, camera.height as f64 - 0.5);
+    let far = [
+        corner(-0.5, -0.5),
+        corner(w, -0.5),
+        corner(w, h),
+        corner(-0.5, h),
+    ];
+    let apex = Point3::origin();
+    let mut segments: Vec<(Point3<f64>, Point3<f64>)> = far.iter().map(|c| (apex, *c)).collect();
+    segments.extend((0..4).map(|k| (far[k], far[(k + 1) % 4])));
+    segments
+        .into_iter()
+        .filter_map(|(a, b)| {
+            let d = b - a;
+            let rot = crate::na::UnitQuaternion::rotation_between(&Vector3::z(), &d)?;
+            let mid = crate::na::Translation3::from((a.coords + b.coords) * 0.5);
+            Some((camera_pose * Isometry3::from_parts(mid, rot), d.norm()))
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -108,11 +108,16 @@ pub fn reach_notes(
 }
 
 /// Whether the arm's own links hide the target from the camera at the start (`q0`, the
-/// camera at `pose0`) and at each sampled desired pose: an error naming the pose, the
-/// links and the dots whose centres are hidden; a note for dots only partly hidden.
+/// arm's tool frame at `pose0`) and at each sampled desired pose, the camera and the
+/// target placed by `configuration`: an error naming the pose, the links and the dots
+/// whose centres are hidden; a note for dots only partly hidden. The links welded to the
+/// tool frame (the camera's body, or the target's) never hide it.
 pub fn occlusion_notes(
     arm: &mut Arm,
-    camera: (&crate::camera::Intrinsics, &crate::camera::Distortion),
+    (camera, configuration): (
+        (&crate::camera::Intrinsics, &crate::camera::Distortion),
+        &crate::sim::Configuration,
+    ),
     target: &crate::pattern::Target,
     (q0, pose0): (&[f64], &Isometry3<f64>),
     desired: &[DesiredJoints],
@@ -133,8 +138,9 @@ pub fn occlusion_notes(
                 source,
             })?;
         let visuals = arm.visuals();
+        let (pose, target) = configuration.world_at(&pose, target);
         let in_view = occlusion.in_view(&pose, &visuals);
-        let hidden = occlusion.hidden_dots(&pose, target, &in_view);
+        let hidden = occlusion.hidden_dots(&pose, &target, &in_view);
         if hidden.iter().any(|h| h.centre) {
             return Err(RunError::Occluded {
                 which,
