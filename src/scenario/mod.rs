@@ -233,10 +233,15 @@ impl Scenario {
             c.width, c.height, c.fx, c.fy, c.rate_hz, c.latency_frames, c.pixel_noise_px
         ));
         s.push_str(&self.describe_target());
-        let start = match (&self.initial.joints, &self.initial.camera_pose) {
-            (Some(q), _) => format!("joints {q:?}"),
-            (None, Some(p)) => format!("camera at xyz {:?} rpy {:?}", p.xyz, p.rpy),
-            (None, None) => "unspecified".to_string(),
+        let start = match (
+            &self.initial.joints,
+            &self.initial.camera_pose,
+            &self.initial.target_pose,
+        ) {
+            (Some(q), _, _) => format!("joints {q:?}"),
+            (None, Some(p), _) => format!("camera at xyz {:?} rpy {:?}", p.xyz, p.rpy),
+            (None, None, Some(p)) => format!("target at xyz {:?} rpy {:?}", p.xyz, p.rpy),
+            (None, None, None) => "unspecified".to_string(),
         };
         s.push_str(&format!("  initial: {start}\n"));
         let desired = match self.desired_motion() {
@@ -292,12 +297,16 @@ impl Scenario {
     /// picture's file, its pixel size (from its header) and its size on the plane.
     fn describe_target(&self) -> String {
         let t = &self.target;
+        // Eye-to-hand the target rides on its link (the line above says where).
+        let place = match (&t.mount, self.sim.configuration) {
+            (Some(m), ArmConfiguration::EyeToHand) => format!("on link `{}`", m.parent),
+            _ => format!("at xyz {:?}", t.pose.xyz),
+        };
         if t.pattern != TargetPattern::Picture {
             return format!(
-                "  target: {} dots, {} m square at xyz {:?}\n",
+                "  target: {} dots, {} m square {place}\n",
                 t.pattern.feature_count(),
                 t.size_m,
-                t.pose.xyz
             );
         }
         let Some(path) = t.texture_path(&self.default_base_dir()) else {
@@ -305,11 +314,10 @@ impl Scenario {
         };
         match crate::pattern::Picture::probe(&path) {
             Ok((w, h)) => format!(
-                "  target: picture {}, {w}x{h} px, {:.3} m x {:.3} m at xyz {:?}\n",
+                "  target: picture {}, {w}x{h} px, {:.3} m x {:.3} m {place}\n",
                 path.display(),
                 t.size_m,
                 t.size_m * h as f64 / w as f64,
-                t.pose.xyz
             ),
             Err(e) => format!("  target: picture {}: {e}\n", path.display()),
         }

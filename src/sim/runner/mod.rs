@@ -41,7 +41,7 @@ pub use reach::describe_joints;
 use super::arm::{run_arm, ProjectedFeatures, View};
 pub use super::rendered::RenderedFeatures;
 use super::rendered::{NoisyRendered, ProjectedNoise};
-use super::{run_free_flying_observed, RunOutcome, SimError};
+use super::{run_free_flying_observed, Configuration, RunOutcome, SimError};
 
 /// Errors that keep a run from starting; each names the stage and what went wrong.
 #[derive(Debug, thiserror::Error)]
@@ -337,14 +337,14 @@ pub fn run_scenario_with_progress(
     target.validate().map_err(RunError::Target)?;
     let mut outputs = Outputs::prepare(s, opts)?;
     let mut watch = RunWatch::new(s, opts, progress);
-    let (outcome, mut renderer, adapter, joints) = match s.sim.mode {
+    let (outcome, mut renderer, adapter, joints, start) = match s.sim.mode {
         SimMode::Arm => run_on_arm(s, base_dir, opts, &target, &mut outputs, &mut watch)?,
         SimMode::FreeFlying => {
             let cfg = free_flying_config(s, base_dir)?;
             outputs.start_telemetry(&[], cfg.points_world.len(), cfg.picture.is_some())?;
             watch.telemetry = outputs.telemetry.take();
             let outcome = run_free_flying_observed(&cfg, &mut watch)?;
-            (outcome, None, None, ArmJoints::default())
+            (outcome, None, None, ArmJoints::default(), None)
         }
     };
     outputs.telemetry = watch.telemetry.take();
@@ -356,7 +356,8 @@ pub fn run_scenario_with_progress(
         dumps: std::mem::take(&mut watch.dumps),
         inliers: std::mem::take(&mut watch.inliers),
         renderer: renderer.as_mut(),
-        target: &target,
+        target: start.as_ref().map_or(&target, |st| &st.target),
+        initial_camera: start.as_ref().map(|st| st.camera),
         adapter,
         write_error: watch.write_error.take(),
     };
@@ -390,13 +391,22 @@ struct ArmJoints {
 }
 
 /// What [`run_on_arm`] hands back: the outcome, the renderer (for frame dumps), the
-/// adapter in words, and the joints.
+/// adapter in words, the joints, and eye-to-hand the scene's start.
 type ArmResult = (
     RunOutcome,
     Option<RenderedFeatures>,
     Option<String>,
     ArmJoints,
+    Option<SceneStart>,
 );
+
+/// Eye-to-hand, where the run starts: the target on the arm at its start pose and the
+/// fixed camera (the outputs judge the picture's view from them).
+#[derive(Debug, Clone)]
+struct SceneStart {
+    target: Target,
+    camera: Isometry3<f64>,
+}
 
 /// Load the arm, build its loop and run it with the scenario's feature source.
 fn run_on_arm(
@@ -421,9 +431,16 @@ fn run_on_arm(
     watch.telemetry = outputs.telemetry.take();
     let intr = intrinsics_of(s);
     let target = &cfg.configuration.scene_target(target);
+    let start = match &cfg.configuration {
+        Configuration::EyeInHand { .. } => None,
+        Configuration::EyeToHand(e) => Some(SceneStart {
+            target: target.clone(),
+            camera: e.camera,
+        }),
+    };
     if let Some(picture) = cfg.picture.clone() {
         return run_picture_on_arm(s, opts, target, &mut arm, &cfg, &picture, watch)
-            .map(|(outcome, rf, adapter)| (outcome, rf, adapter, joints));
+            .map(|(outcome, rf, adapter)| (outcome, rf, adapter, joints, start));
     }
     match opts.features {
         FeatureMode::Projected => {
@@ -435,7 +452,7 @@ fn run_on_arm(
             )
             .with_distortion(s.camera.distortion);
             let outcome = run_arm(&mut arm, &mut src, &cfg, watch)?;
-            Ok((outcome, None, None, joints))
+            Ok((outcome, None, None, joints, start))
         }
         FeatureMode::Rendered => {
             let degradation = Degradation::new(s.camera.blur_px, s.camera.image_noise, s.sim.seed);
@@ -447,7 +464,7 @@ fn run_on_arm(
             };
             let adapter = src.inner.adapter_info();
             let outcome = run_arm(&mut arm, &mut src, &cfg, watch)?;
-            Ok((outcome, Some(src.inner), Some(adapter), joints))
+            Ok((outcome, Some(src.inner), Some(adapter), joints, start))
         }
     }
 }

@@ -143,7 +143,11 @@ pub(super) struct Finish<'a> {
     pub dumps: Vec<FrameDump>,
     pub inliers: BTreeMap<usize, Vec<Point2<f64>>>,
     pub renderer: Option<&'a mut RenderedFeatures>,
+    /// The target as it stands at t = 0 (eye-to-hand: on the arm at its start pose).
     pub target: &'a Target,
+    /// The camera at t = 0 when the run's first judged pose is not a camera pose
+    /// (eye-to-hand: the fixed camera); `None` takes the first judged pose.
+    pub initial_camera: Option<Isometry3<f64>>,
     pub adapter: Option<String>,
     pub write_error: Option<ReportError>,
 }
@@ -330,9 +334,13 @@ impl Outputs {
                     reconstruction_points: p.scene.len(),
                     tracked_points_min: p.tracked_points_min,
                     tracked_points_final: p.tracked_points_final,
-                    picture_in_view_initial: outcome.camera_poses.first().and_then(|pose| {
-                        super::picture_view(target, &intrinsics_of(s), pose).map(|v| v.fraction)
-                    }),
+                    picture_in_view_initial: fin
+                        .initial_camera
+                        .or_else(|| outcome.camera_poses.first().copied())
+                        .and_then(|pose| {
+                            super::picture_view(target, &intrinsics_of(s), &pose)
+                                .map(|v| v.fraction)
+                        }),
                 }),
             },
         )
