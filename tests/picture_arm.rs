@@ -260,9 +260,9 @@ fn a_picture_too_plain_to_track_is_refused_naming_the_file_and_the_count() {
     let mut s = scenario("picture.toml", &["sim.duration_s=1.0"]);
     s.target.texture = Some(path);
     setup_env();
-    let e = run_scenario(&s, &s.default_base_dir(), &RunOptions::default())
-        .err()
-        .expect("a plain picture was accepted");
+    let Err(e) = run_scenario(&s, &s.default_base_dir(), &RunOptions::default()) else {
+        panic!("a plain picture was accepted");
+    };
     let top = e.to_string();
     assert!(
         top.contains("plain.png") && top.contains("too plain for the points front end"),

@@ -113,9 +113,10 @@ pub enum RunError {
         path: PathBuf,
         /// The front end's name.
         front_end: &'static str,
-        /// What the front end reported on the reference image.
+        /// What the front end reported on the reference image (boxed: it is the largest
+        /// variant otherwise).
         #[source]
-        source: SimError,
+        source: Box<SimError>,
     },
     /// Links of the arm hide dots from a camera the run needs.
     #[error("the {which} camera does not see the whole target")]
@@ -532,7 +533,7 @@ fn name_the_picture(e: RunError, target: &Target, kind: crate::scenario::FrontEn
         (RunError::Sim(source), Some(picture)) if untrackable => RunError::PictureUntrackable {
             path: picture.source().to_path_buf(),
             front_end: kind.name(),
-            source,
+            source: Box::new(source),
         },
         (e, _) => e,
     }
