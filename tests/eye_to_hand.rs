@@ -2,7 +2,8 @@
 //! (`scenarios/eye-to-hand.toml`). The twist mapping against finite differences of the
 //! relative pose along the joint motion it commands, the closed loop (regulation and
 //! tracking, projected), the sign of the law's twist (the opposite sign diverges), the arm
-//! hiding the target (features-occluded), and the configuration's keys.
+//! hiding the target (features-occluded), the rendered scene against the fixed camera's
+//! view of the world, a hand–eye error, and the configuration's keys.
 
 use homography_servo::control::{RealisedMotion, VisualServo};
 use homography_servo::geometry::{log_so3, se3_exp_body, Twist};
@@ -11,9 +12,10 @@ use homography_servo::outcome::StopReason;
 use homography_servo::robot::{MappingConfig, TwistMapper};
 use homography_servo::scenario::Scenario;
 use homography_servo::sim::runner::{
-    arm_loop_config, check_scenario, load_arm, FeatureMode, RunError,
+    arm_loop_config, check_scenario, intrinsics_of, load_arm, target_of, FeatureMode,
+    RenderedFeatures, RunError,
 };
-use homography_servo::sim::{Configuration, EyeToHand};
+use homography_servo::sim::{Configuration, EyeToHand, View};
 use std::path::PathBuf;
 
 mod common;
@@ -307,4 +309,73 @@ fn each_configuration_refuses_the_others_keys() {
             .validate(&repo().join("scenarios"))
             .is_err()
     );
+}
+
+/// Pixels of `a` and `b` whose channels differ by more than `tol` grey levels.
+fn differing_pixels(a: &image::RgbaImage, b: &image::RgbaImage, tol: u8) -> usize {
+    a.pixels()
+        .zip(b.pixels())
+        .filter(|(p, q)| p.0.iter().zip(&q.0).any(|(x, y)| x.abs_diff(*y) > tol))
+        .count()
+}
+
+#[test]
+fn the_loops_scene_renders_what_the_fixed_camera_sees_arm_included() {
+    common::setup_env();
+    let s = eye_to_hand(&[]);
+    let (mut arm, e, q0) = placed(&s);
+    // Away from the start (where scene and world coincide): the target turned and moved.
+    let q: Vec<f64> = q0
+        .iter()
+        .zip([0.06, -0.05, 0.04, 0.1, -0.08, 0.12])
+        .map(|(q, d)| q + d)
+        .collect();
+    arm.set_configuration(&q).unwrap();
+    let tool = arm.state().camera_pose;
+    let target = target_of(&s, &s.default_base_dir());
+    let intr = intrinsics_of(&s);
+    let conf = Configuration::EyeToHand(e);
+    let (camera, on_arm) = conf.world_at(&tool, &target);
+    let mut world = RenderedFeatures::new(on_arm, intr, s.camera.samples).unwrap();
+    let visuals = arm.visuals();
+    let seen = world
+        .camera_image(&View {
+            t_wc: camera,
+            visuals: &visuals,
+        })
+        .unwrap();
+    let mut scene =
+        RenderedFeatures::new(conf.scene_target(&target), intr, s.camera.samples).unwrap();
+    let scene_visuals = conf.scene_visuals(&tool, arm.visuals());
+    let rendered = scene
+        .camera_image(&View {
+            t_wc: conf.view(&tool),
+            visuals: &scene_visuals,
+        })
+        .unwrap();
+    let n = (seen.width() * seen.height()) as usize;
+    let off = differing_pixels(&seen, &rendered, 8);
+    assert!(off * 1000 < n, "{off} of {n} pixels differ");
+    // The arm is in the picture: without its links the image changes.
+    let bare = world.camera_image(&View::target_only(camera)).unwrap();
+    assert!(differing_pixels(&seen, &bare, 8) * 20 > n);
+}
+
+#[test]
+fn a_hand_eye_error_still_converges_the_image_and_the_mapping_uses_the_believed_camera() {
+    let err =
+        "calibration.camera_pose_error={ xyz = [0.01, 0.0, 0.0], rpy = [0.0, 0.0, 0.0349066] }";
+    let s = eye_to_hand(&[err]);
+    let (_, e, _) = placed(&s);
+    let gap = e.camera.inverse() * e.believed_camera;
+    assert!((gap.translation.vector.norm() - 0.01).abs() < 1e-12);
+    assert!((gap.rotation.angle() - 0.0349066).abs() < 1e-9);
+    let m = run_with(&s, FeatureMode::Projected).summary;
+    assert!(m.converged, "{m:?}");
+    // Taught by showing: the image error goes to zero whatever the mapping believes, and
+    // so does the target's pose error; the depth estimate is what the error biases.
+    assert!(m.final_image_error_px.unwrap() < 0.01, "{m:?}");
+    assert!(m.final_translation_error_mm.unwrap() < 0.05, "{m:?}");
+    let depth = m.depth_relative_error.unwrap();
+    assert!(depth > 1e-3 && depth < 0.03, "{m:?}");
 }

@@ -213,61 +213,14 @@ impl Scenario {
             (SimMode::Arm, None) => s.push_str("  mode: arm (no [robot] section!)\n"),
             (SimMode::FreeFlying, _) => s.push_str("  mode: free-flying camera\n"),
         }
-        if let (ArmConfiguration::EyeToHand, Some(cam), Some(m)) = (
-            self.sim.configuration,
-            &self.camera.pose,
-            &self.target.mount,
-        ) {
-            s.push_str(&format!(
-                "  eye-to-hand: camera fixed at xyz {} rpy {}, target on link `{}` at xyz {} rpy {}\n",
-                fmt3(&cam.xyz),
-                fmt3(&cam.rpy),
-                m.parent,
-                fmt3(&m.xyz),
-                fmt3(&m.rpy)
-            ));
-        }
+        s.push_str(&self.describe_configuration());
         let c = &self.camera;
         s.push_str(&format!(
             "  camera: {}x{} px, fx {} fy {}, {} Hz, latency {} frames, noise {} px\n",
             c.width, c.height, c.fx, c.fy, c.rate_hz, c.latency_frames, c.pixel_noise_px
         ));
         s.push_str(&self.describe_target());
-        let start = match (
-            &self.initial.joints,
-            &self.initial.camera_pose,
-            &self.initial.target_pose,
-        ) {
-            (Some(q), _, _) => format!("joints {q:?}"),
-            (None, Some(p), _) => format!("camera at xyz {:?} rpy {:?}", p.xyz, p.rpy),
-            (None, None, Some(p)) => format!("target at xyz {:?} rpy {:?}", p.xyz, p.rpy),
-            (None, None, None) => "unspecified".to_string(),
-        };
-        s.push_str(&format!("  initial: {start}\n"));
-        let desired = match self.desired_motion() {
-            Some(DesiredMotion::Fixed(p)) => {
-                let what = match self.sim.configuration {
-                    ArmConfiguration::EyeInHand => "camera",
-                    ArmConfiguration::EyeToHand => "target",
-                };
-                format!(
-                    "regulation to {what} at {}",
-                    fmt3(p.translation.vector.as_slice())
-                )
-            }
-            Some(DesiredMotion::Circle {
-                radius_m,
-                frequency_hz,
-                yaw_amplitude_rad,
-                ..
-            }) => format!(
-                "circle r = {radius_m} m at {frequency_hz} Hz, yaw ±{yaw_amplitude_rad} rad"
-            ),
-            Some(DesiredMotion::Waypoints(w)) => format!("{} waypoints", w.len()),
-            Some(DesiredMotion::Seen { .. }) => "the fixed camera's view of the target".into(),
-            None => "incomplete".to_string(),
-        };
-        s.push_str(&format!("  desired: {desired}\n"));
+        s.push_str(&self.describe_start_and_goal());
         let e = &self.estimator;
         s.push_str(&format!(
             "  control: law {}, K_ω {:?}, K_v {:?}; estimator γ₁ {} γ₂ {} N {} ({:?}, {} frames), ẑ₁*(0) {:?}\n",
@@ -293,6 +246,64 @@ impl Scenario {
 }
 
 impl Scenario {
+    /// The eye-to-hand line of [`Scenario::describe`] (empty eye-in-hand): where the fixed
+    /// camera is and the link carrying the target.
+    fn describe_configuration(&self) -> String {
+        let (ArmConfiguration::EyeToHand, Some(cam), Some(m)) = (
+            self.sim.configuration,
+            &self.camera.pose,
+            &self.target.mount,
+        ) else {
+            return String::new();
+        };
+        format!(
+            "  eye-to-hand: camera fixed at xyz {} rpy {}, target on link `{}` at xyz {} rpy {}\n",
+            fmt3(&cam.xyz),
+            fmt3(&cam.rpy),
+            m.parent,
+            fmt3(&m.xyz),
+            fmt3(&m.rpy)
+        )
+    }
+
+    /// The `initial:` and `desired:` lines of [`Scenario::describe`].
+    fn describe_start_and_goal(&self) -> String {
+        let start = match (
+            &self.initial.joints,
+            &self.initial.camera_pose,
+            &self.initial.target_pose,
+        ) {
+            (Some(q), _, _) => format!("joints {q:?}"),
+            (None, Some(p), _) => format!("camera at xyz {:?} rpy {:?}", p.xyz, p.rpy),
+            (None, None, Some(p)) => format!("target at xyz {:?} rpy {:?}", p.xyz, p.rpy),
+            (None, None, None) => "unspecified".to_string(),
+        };
+        let desired = match self.desired_motion() {
+            Some(DesiredMotion::Fixed(p)) => {
+                let what = match self.sim.configuration {
+                    ArmConfiguration::EyeInHand => "camera",
+                    ArmConfiguration::EyeToHand => "target",
+                };
+                format!(
+                    "regulation to {what} at {}",
+                    fmt3(p.translation.vector.as_slice())
+                )
+            }
+            Some(DesiredMotion::Circle {
+                radius_m,
+                frequency_hz,
+                yaw_amplitude_rad,
+                ..
+            }) => format!(
+                "circle r = {radius_m} m at {frequency_hz} Hz, yaw ±{yaw_amplitude_rad} rad"
+            ),
+            Some(DesiredMotion::Waypoints(w)) => format!("{} waypoints", w.len()),
+            Some(DesiredMotion::Seen { .. }) => "the fixed camera's view of the target".into(),
+            None => "incomplete".to_string(),
+        };
+        format!("  initial: {start}\n  desired: {desired}\n")
+    }
+
     /// The target line of [`Scenario::describe`]: the dots and their square, or the
     /// picture's file, its pixel size (from its header) and its size on the plane.
     fn describe_target(&self) -> String {
