@@ -185,6 +185,18 @@ fn regulation_on_the_arm_converges_the_target_to_its_desired_pose() {
 }
 
 #[test]
+fn regulation_rendered_on_the_arm_meets_the_goals() {
+    let m = run_with(&eye_to_hand(&[]), FeatureMode::Rendered).summary;
+    assert!(m.converged, "{m:?}");
+    assert!(m.final_translation_error_mm.unwrap() <= 0.05, "{m:?}");
+    assert!(m.final_rotation_error_deg.unwrap() <= 0.01, "{m:?}");
+    assert!(m.time_to_depth_1pct_s.unwrap() <= 3.0, "{m:?}");
+    assert!(m.reconstruction_rms_error_mm.unwrap() <= 0.5, "{m:?}");
+    assert_eq!(m.max_joint_limit_violation_rad, Some(0.0));
+    assert_eq!(m.frames_with_features, m.frames, "{m:?}");
+}
+
+#[test]
 fn tracking_a_circle_of_target_poses_stays_within_a_fifth_of_a_millimetre() {
     let s = scenario("eye-to-hand-tracking.toml", &["sim.duration_s=12"]);
     let out = run_with(&s, FeatureMode::Projected);
@@ -235,18 +247,21 @@ fn a_link_between_the_fixed_camera_and_the_moving_target_ends_the_run_as_occlude
         notes.iter().any(|n| n.contains("no link of the arm hides")),
         "{notes:?}"
     );
-    let out = run_with(&s, FeatureMode::Projected);
-    assert_eq!(
-        out.summary.stop_reason,
-        StopReason::FeaturesOccluded,
-        "{}",
-        out.stop_message
-    );
-    assert!(
-        out.stop_message.contains("hidden behind link `pole`"),
-        "{}",
-        out.stop_message
-    );
+    // Projected and rendered (the pole drawn in the fixed camera's view) alike.
+    for mode in [FeatureMode::Projected, FeatureMode::Rendered] {
+        let out = run_with(&s, mode);
+        assert_eq!(
+            out.summary.stop_reason,
+            StopReason::FeaturesOccluded,
+            "{mode:?}: {}",
+            out.stop_message
+        );
+        assert!(
+            out.stop_message.contains("hidden behind link `pole`"),
+            "{mode:?}: {}",
+            out.stop_message
+        );
+    }
     // Without the pole the target's own links (flange, wrist behind it) never hide it.
     let out = run_with(&eye_to_hand(&["sim.duration_s=6"]), FeatureMode::Projected);
     assert_ne!(out.summary.stop_reason, StopReason::FeaturesOccluded);
