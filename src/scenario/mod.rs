@@ -208,7 +208,10 @@ impl Scenario {
             (SimMode::Arm, Some(r)) => s.push_str(&format!(
                 "  mode: arm, URDF {}, {}\n",
                 r.urdf.display(),
-                describe_camera_frame(r)
+                match self.sim.configuration {
+                    ArmConfiguration::EyeInHand => describe_camera_frame(r),
+                    ArmConfiguration::EyeToHand => "carrying the target".to_string(),
+                }
             )),
             (SimMode::Arm, None) => s.push_str("  mode: arm (no [robot] section!)\n"),
             (SimMode::FreeFlying, _) => s.push_str("  mode: free-flying camera\n"),
