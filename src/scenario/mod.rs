@@ -20,11 +20,11 @@ pub use error::{Problem, ScenarioError};
 pub use features::{FeaturesConfig, FrontEndKind};
 pub use motion::{standoff_pose, DesiredMotion};
 pub use sections::{
-    default_target_pose, CalibrationConfig, CameraConfig, CameraMountConfig, ControlConfig,
-    DesiredConfig, DesiredKind, EstimatorConfig, EstimatorForm, FeatureLossPolicy, Gain,
-    InitialConfig, InitialDepth, JointOverrideConfig, OutputConfig, OutsideViewConfig, PoseConfig,
-    ReferenceConfig, ReferenceKind, RobotConfig, SimConfig, SimMode, StopCriteria, TargetConfig,
-    TargetPattern, Waypoint,
+    default_target_pose, ArmConfiguration, CalibrationConfig, CameraConfig, CameraMountConfig,
+    ControlConfig, DesiredConfig, DesiredKind, EstimatorConfig, EstimatorForm, FeatureLossPolicy,
+    Gain, InitialConfig, InitialDepth, JointOverrideConfig, OutputConfig, OutsideViewConfig,
+    PoseConfig, ReferenceConfig, ReferenceKind, RobotConfig, SimConfig, SimMode, StopCriteria,
+    TargetConfig, TargetPattern, Waypoint,
 };
 
 use crate::na::Isometry3;
@@ -183,8 +183,9 @@ impl Scenario {
         }
     }
 
-    /// The desired camera motion in the world; `None` when `[desired]` lacks a field its kind
-    /// needs ([`Scenario::validate`] names it).
+    /// The desired camera motion in the world (eye-to-hand: the desired target motion);
+    /// `None` when `[desired]` lacks a field its kind needs ([`Scenario::validate`] names
+    /// it).
     pub fn desired_motion(&self) -> Option<DesiredMotion> {
         motion::resolve(&self.desired, &self.target)
     }
@@ -207,42 +208,22 @@ impl Scenario {
             (SimMode::Arm, Some(r)) => s.push_str(&format!(
                 "  mode: arm, URDF {}, {}\n",
                 r.urdf.display(),
-                describe_camera_frame(r)
+                match self.sim.configuration {
+                    ArmConfiguration::EyeInHand => describe_camera_frame(r),
+                    ArmConfiguration::EyeToHand => "carrying the target".to_string(),
+                }
             )),
             (SimMode::Arm, None) => s.push_str("  mode: arm (no [robot] section!)\n"),
             (SimMode::FreeFlying, _) => s.push_str("  mode: free-flying camera\n"),
         }
+        s.push_str(&self.describe_configuration());
         let c = &self.camera;
         s.push_str(&format!(
             "  camera: {}x{} px, fx {} fy {}, {} Hz, latency {} frames, noise {} px\n",
             c.width, c.height, c.fx, c.fy, c.rate_hz, c.latency_frames, c.pixel_noise_px
         ));
         s.push_str(&self.describe_target());
-        let start = match (&self.initial.joints, &self.initial.camera_pose) {
-            (Some(q), _) => format!("joints {q:?}"),
-            (None, Some(p)) => format!("camera at xyz {:?} rpy {:?}", p.xyz, p.rpy),
-            (None, None) => "unspecified".to_string(),
-        };
-        s.push_str(&format!("  initial: {start}\n"));
-        let desired = match self.desired_motion() {
-            Some(DesiredMotion::Fixed(p)) => {
-                format!(
-                    "regulation to camera at {}",
-                    fmt3(p.translation.vector.as_slice())
-                )
-            }
-            Some(DesiredMotion::Circle {
-                radius_m,
-                frequency_hz,
-                yaw_amplitude_rad,
-                ..
-            }) => format!(
-                "circle r = {radius_m} m at {frequency_hz} Hz, yaw ±{yaw_amplitude_rad} rad"
-            ),
-            Some(DesiredMotion::Waypoints(w)) => format!("{} waypoints", w.len()),
-            None => "incomplete".to_string(),
-        };
-        s.push_str(&format!("  desired: {desired}\n"));
+        s.push_str(&self.describe_start_and_goal());
         let e = &self.estimator;
         s.push_str(&format!(
             "  control: law {}, K_ω {:?}, K_v {:?}; estimator γ₁ {} γ₂ {} N {} ({:?}, {} frames), ẑ₁*(0) {:?}\n",
@@ -268,16 +249,78 @@ impl Scenario {
 }
 
 impl Scenario {
+    /// The eye-to-hand line of [`Scenario::describe`] (empty eye-in-hand): where the fixed
+    /// camera is and the link carrying the target.
+    fn describe_configuration(&self) -> String {
+        let (ArmConfiguration::EyeToHand, Some(cam), Some(m)) = (
+            self.sim.configuration,
+            &self.camera.pose,
+            &self.target.mount,
+        ) else {
+            return String::new();
+        };
+        format!(
+            "  eye-to-hand: camera fixed at xyz {} rpy {}, target on link `{}` at xyz {} rpy {}\n",
+            fmt3(&cam.xyz),
+            fmt3(&cam.rpy),
+            m.parent,
+            fmt3(&m.xyz),
+            fmt3(&m.rpy)
+        )
+    }
+
+    /// The `initial:` and `desired:` lines of [`Scenario::describe`].
+    fn describe_start_and_goal(&self) -> String {
+        let start = match (
+            &self.initial.joints,
+            &self.initial.camera_pose,
+            &self.initial.target_pose,
+        ) {
+            (Some(q), _, _) => format!("joints {q:?}"),
+            (None, Some(p), _) => format!("camera at xyz {:?} rpy {:?}", p.xyz, p.rpy),
+            (None, None, Some(p)) => format!("target at xyz {:?} rpy {:?}", p.xyz, p.rpy),
+            (None, None, None) => "unspecified".to_string(),
+        };
+        let desired = match self.desired_motion() {
+            Some(DesiredMotion::Fixed(p)) => {
+                let what = match self.sim.configuration {
+                    ArmConfiguration::EyeInHand => "camera",
+                    ArmConfiguration::EyeToHand => "target",
+                };
+                format!(
+                    "regulation to {what} at {}",
+                    fmt3(p.translation.vector.as_slice())
+                )
+            }
+            Some(DesiredMotion::Circle {
+                radius_m,
+                frequency_hz,
+                yaw_amplitude_rad,
+                ..
+            }) => format!(
+                "circle r = {radius_m} m at {frequency_hz} Hz, yaw ±{yaw_amplitude_rad} rad"
+            ),
+            Some(DesiredMotion::Waypoints(w)) => format!("{} waypoints", w.len()),
+            Some(DesiredMotion::Seen { .. }) => "the fixed camera's view of the target".into(),
+            None => "incomplete".to_string(),
+        };
+        format!("  initial: {start}\n  desired: {desired}\n")
+    }
+
     /// The target line of [`Scenario::describe`]: the dots and their square, or the
     /// picture's file, its pixel size (from its header) and its size on the plane.
     fn describe_target(&self) -> String {
         let t = &self.target;
+        // Eye-to-hand the target rides on its link (the line above says where).
+        let place = match (&t.mount, self.sim.configuration) {
+            (Some(m), ArmConfiguration::EyeToHand) => format!("on link `{}`", m.parent),
+            _ => format!("at xyz {:?}", t.pose.xyz),
+        };
         if t.pattern != TargetPattern::Picture {
             return format!(
-                "  target: {} dots, {} m square at xyz {:?}\n",
+                "  target: {} dots, {} m square {place}\n",
                 t.pattern.feature_count(),
                 t.size_m,
-                t.pose.xyz
             );
         }
         let Some(path) = t.texture_path(&self.default_base_dir()) else {
@@ -285,11 +328,10 @@ impl Scenario {
         };
         match crate::pattern::Picture::probe(&path) {
             Ok((w, h)) => format!(
-                "  target: picture {}, {w}x{h} px, {:.3} m x {:.3} m at xyz {:?}\n",
+                "  target: picture {}, {w}x{h} px, {:.3} m x {:.3} m {place}\n",
                 path.display(),
                 t.size_m,
                 t.size_m * h as f64 / w as f64,
-                t.pose.xyz
             ),
             Err(e) => format!("  target: picture {}: {e}\n", path.display()),
         }

@@ -145,7 +145,13 @@ pub(super) fn write_animation(
         height: panel.1,
     })?;
     let positions = outcome.camera_positions();
-    for (k, pose, arm) in snaps {
+    for (k, pose, arm, target_pose) in snaps {
+        if let Some(p) = target_pose {
+            // The target rides on the arm: draw it where it is at this frame.
+            rf.renderer_mut()
+                .set_target(&super::output::moved(target, *p))
+                .map_err(|e| render_failed(&path, e))?;
+        }
         let noted = (*k, pose, arm.as_ref());
         let mut frame = animation_frame(noted, rf, &cam_intr, &view, (&intr, target))
             .map_err(|e| render_failed(&path, e))?;
@@ -183,7 +189,7 @@ fn animation_frame(
             visuals,
         },
     )?;
-    let outside = render_outside_view(rf.renderer_mut(), view, visuals, pose)?;
+    let outside = render_outside_view(rf.renderer_mut(), view, visuals, (pose, intr))?;
     let depth = frustum_depth(target, pose);
     Ok(AnimationFrame {
         camera,

@@ -32,7 +32,7 @@ use crate::scenario::{Scenario, ScenarioError, SimMode};
 use crate::sensor::Degradation;
 
 pub use build::{arm_loop_config, free_flying_config, intrinsics_of, load_arm, target_of};
-use build::{desired_of, initial_camera_pose, reference_pose};
+use build::{configuration_of, desired_of, initial_camera_pose, reference_pose, start_camera};
 use output::{Outputs, RunWatch};
 pub use outside::{
     framed_view, outside_intrinsics, outside_view_of, scene_points, ArmSnapshot, OutsideView,
@@ -42,7 +42,7 @@ pub use reach::describe_joints;
 use super::arm::{run_arm, ProjectedFeatures, View};
 pub use super::rendered::RenderedFeatures;
 use super::rendered::{NoisyRendered, ProjectedNoise};
-use super::{run_free_flying_observed, RunOutcome, SimError};
+use super::{run_free_flying_observed, Configuration, RunOutcome, SimError};
 
 /// Errors that keep a run from starting; each names the stage and what went wrong.
 #[derive(Debug, thiserror::Error)]
@@ -114,7 +114,8 @@ pub enum RunError {
         path: PathBuf,
         /// The front end's name.
         front_end: &'static str,
-        /// What the front end reported on the reference image.
+        /// What the front end reported on the reference image (boxed: it is the largest
+        /// variant otherwise).
         #[source]
         source: Box<SimError>,
     },
@@ -214,6 +215,7 @@ pub fn check_scenario(s: &Scenario, base_dir: &Path) -> Result<Vec<String>, RunE
         SimMode::FreeFlying => None,
     };
     let pose0 = initial_camera_pose(s, arm.as_mut())?;
+    let conf = configuration_of(s, &pose0);
     let points = target.dot_centers_world();
     let desired = desired_of(s)?;
     if let Some(arm) = arm.as_mut() {
@@ -222,28 +224,31 @@ pub fn check_scenario(s: &Scenario, base_dir: &Path) -> Result<Vec<String>, RunE
         notes.extend(reach);
         notes.extend(reach::occlusion_notes(
             arm,
-            (&intr, &s.camera.distortion),
+            ((&intr, &s.camera.distortion), &conf),
             &target,
             (&q0, &pose0),
             &sampled,
             &desired,
         )?);
     }
-    let reference = reference_pose(s, &pose0);
+    let reference = reference_pose(s, &start_camera(&conf, &pose0));
     let dur = s.sim.duration_s;
+    // The cameras of the loop's scene (eye-in-hand the world itself; eye-to-hand the
+    // target held at its start pose and the camera that sees it as the fixed one does).
+    let scene = conf.scene_target(&target);
     let cameras = [
         ("reference", reference),
-        ("initial", pose0),
-        ("desired (t = 0)", desired.pose_at(0.0)),
-        ("desired (end)", desired.pose_at(dur)),
+        ("initial", start_camera(&conf, &pose0)),
+        ("desired (t = 0)", conf.desired_view_at(&desired, 0.0)),
+        ("desired (end)", conf.desired_view_at(&desired, dur)),
     ];
     for (which, pose) in cameras {
-        target
+        scene
             .check_in_view(&intr, &pose)
             .map_err(|reason| RunError::NotInView { which, reason })?;
     }
     if target.picture().is_some() {
-        notes.push(picture_view_note(s, &target, &cameras)?);
+        notes.push(picture_view_note(s, &scene, &cameras)?);
     } else {
         notes.push(format!(
             "target in view of the reference, initial and desired cameras ({} features)",
@@ -293,7 +298,8 @@ pub fn render_scenario(
         SimMode::Arm => Some(load_arm(s, base_dir)?),
         SimMode::FreeFlying => None,
     };
-    let pose0 = initial_camera_pose(s, arm.as_mut())?;
+    let tool0 = initial_camera_pose(s, arm.as_mut())?;
+    let (pose0, target) = configuration_of(s, &tool0).world_at(&tool0, &target);
     let mut rf = RenderedFeatures::new(target.clone(), intr, s.camera.samples)?
         .with_distortion(s.camera.distortion)?;
     let snapshot = arm.as_ref().map(ArmSnapshot::of);
@@ -307,7 +313,7 @@ pub fn render_scenario(
     let points = scene_points(&target, &snapshot.iter().collect::<Vec<_>>(), &[pose0]);
     let view = outside_view_of(s, &intr, &points)?;
     let visuals = snapshot.map(|a| a.visuals).unwrap_or_default();
-    let outside = outside::render_outside_view(&mut rf.renderer, &view, &visuals, &pose0)?;
+    let outside = outside::render_outside_view(&mut rf.renderer, &view, &visuals, (&pose0, &intr))?;
     let p_out = out_dir.join("outside_0000.png");
     save_png_atomic(&outside.into(), &p_out)?;
     Ok(vec![p_cam, p_out])
@@ -336,14 +342,14 @@ pub fn run_scenario_with_progress(
     target.validate().map_err(RunError::Target)?;
     let mut outputs = Outputs::prepare(s, opts)?;
     let mut watch = RunWatch::new(s, opts, progress);
-    let (outcome, mut renderer, adapter, joints) = match s.sim.mode {
+    let (outcome, mut renderer, adapter, joints, start) = match s.sim.mode {
         SimMode::Arm => run_on_arm(s, base_dir, opts, &target, &mut outputs, &mut watch)?,
         SimMode::FreeFlying => {
             let cfg = free_flying_config(s, base_dir)?;
             outputs.start_telemetry(&[], cfg.points_world.len(), cfg.picture.is_some())?;
             watch.telemetry = outputs.telemetry.take();
             let outcome = run_free_flying_observed(&cfg, &mut watch)?;
-            (outcome, None, None, ArmJoints::default())
+            (outcome, None, None, ArmJoints::default(), None)
         }
     };
     outputs.telemetry = watch.telemetry.take();
@@ -356,7 +362,8 @@ pub fn run_scenario_with_progress(
         inliers: std::mem::take(&mut watch.inliers),
         anim: std::mem::take(&mut watch.anim),
         renderer: renderer.as_mut(),
-        target: &target,
+        target: start.as_ref().map_or(&target, |st| &st.target),
+        initial_camera: start.as_ref().map(|st| st.camera),
         adapter,
         write_error: watch.write_error.take(),
     };
@@ -397,13 +404,22 @@ struct ArmJoints {
 }
 
 /// What [`run_on_arm`] hands back: the outcome, the renderer (for frame dumps), the
-/// adapter in words, and the joints.
+/// adapter in words, the joints, and eye-to-hand the scene's start.
 type ArmResult = (
     RunOutcome,
     Option<RenderedFeatures>,
     Option<String>,
     ArmJoints,
+    Option<SceneStart>,
 );
+
+/// Eye-to-hand, where the run starts: the target on the arm at its start pose and the
+/// fixed camera (the outputs judge the picture's view from them).
+#[derive(Debug, Clone)]
+struct SceneStart {
+    target: Target,
+    camera: Isometry3<f64>,
+}
 
 /// Load the arm, build its loop and run it with the scenario's feature source.
 fn run_on_arm(
@@ -438,9 +454,17 @@ fn run_on_arm(
     outputs.start_telemetry(&joints.names, cfg.points_world.len(), cfg.picture.is_some())?;
     watch.telemetry = outputs.telemetry.take();
     let intr = intrinsics_of(s);
+    let target = &cfg.configuration.scene_target(target);
+    let start = match &cfg.configuration {
+        Configuration::EyeInHand { .. } => None,
+        Configuration::EyeToHand(e) => Some(SceneStart {
+            target: target.clone(),
+            camera: e.camera,
+        }),
+    };
     if let Some(picture) = cfg.picture.clone() {
         return run_picture_on_arm(s, opts, target, &mut arm, &cfg, &picture, watch)
-            .map(|(outcome, rf, adapter)| (outcome, rf, adapter, joints));
+            .map(|(outcome, rf, adapter)| (outcome, rf, adapter, joints, start));
     }
     match opts.features {
         FeatureMode::Projected => {
@@ -452,7 +476,7 @@ fn run_on_arm(
             )
             .with_distortion(s.camera.distortion);
             let outcome = run_arm(&mut arm, &mut src, &cfg, watch)?;
-            Ok((outcome, None, None, joints))
+            Ok((outcome, None, None, joints, start))
         }
         FeatureMode::Rendered => {
             let degradation = Degradation::new(s.camera.blur_px, s.camera.image_noise, s.sim.seed);
@@ -464,7 +488,7 @@ fn run_on_arm(
             };
             let adapter = src.inner.adapter_info();
             let outcome = run_arm(&mut arm, &mut src, &cfg, watch)?;
-            Ok((outcome, Some(src.inner), Some(adapter), joints))
+            Ok((outcome, Some(src.inner), Some(adapter), joints, start))
         }
     }
 }

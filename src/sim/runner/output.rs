@@ -38,8 +38,13 @@ const PLANNED: [&str; 11] = [
 ];
 
 /// A frame noted for dumping after the run: index, camera pose, the arm for the outside
-/// view.
-pub(super) type FrameDump = (usize, Isometry3<f64>, Option<ArmSnapshot>);
+/// view, and the target's world pose when the arm carries it.
+pub(super) type FrameDump = (
+    usize,
+    Isometry3<f64>,
+    Option<ArmSnapshot>,
+    Option<Isometry3<f64>>,
+);
 
 /// Watches a running loop for the runner.
 pub(super) struct RunWatch<'a> {
@@ -118,7 +123,12 @@ impl RunObserver for RunWatch<'_> {
         let anim = self.anim_every > 0 && ev.index.is_multiple_of(self.anim_every);
         if dump || anim {
             // The arm as it was: its links in the camera view, and the outside view.
-            let noted = (ev.index, ev.camera_pose, ev.arm.map(ArmSnapshot::of));
+            let noted = (
+                ev.index,
+                ev.camera_pose,
+                ev.arm.map(ArmSnapshot::of),
+                ev.target_pose,
+            );
             if dump {
                 self.dumps.push(noted.clone());
             }
@@ -166,7 +176,11 @@ pub(super) struct Finish<'a> {
     /// Frames noted for the animation (empty: none is written).
     pub anim: Vec<FrameDump>,
     pub renderer: Option<&'a mut RenderedFeatures>,
+    /// The target as it stands at t = 0 (eye-to-hand: on the arm at its start pose).
     pub target: &'a Target,
+    /// The camera at t = 0 when the run's first judged pose is not a camera pose
+    /// (eye-to-hand: the fixed camera); `None` takes the first judged pose.
+    pub initial_camera: Option<Isometry3<f64>>,
     pub adapter: Option<String>,
     pub write_error: Option<ReportError>,
 }
@@ -351,9 +365,13 @@ impl Outputs {
                     reconstruction_points: p.scene.len(),
                     tracked_points_min: p.tracked_points_min,
                     tracked_points_final: p.tracked_points_final,
-                    picture_in_view_initial: outcome.camera_poses.first().and_then(|pose| {
-                        super::picture_view(target, &intrinsics_of(s), pose).map(|v| v.fraction)
-                    }),
+                    picture_in_view_initial: fin
+                        .initial_camera
+                        .or_else(|| outcome.camera_poses.first().copied())
+                        .and_then(|pose| {
+                            super::picture_view(target, &intrinsics_of(s), &pose)
+                                .map(|v| v.fraction)
+                        }),
                 }),
             },
         )
@@ -498,14 +516,23 @@ fn write_frames(
     let view = if arms.is_empty() {
         None
     } else {
-        let points = scene_points(target, &arms, &poses);
+        let mut points = scene_points(target, &arms, &poses);
+        for p in dumps.iter().filter_map(|d| d.3) {
+            points.extend(scene_points(&moved(target, p), &[], &[]));
+        }
         Some(
             outside_view_of(s, &intr, &points)
                 .map_err(|e| render_failed(&dir.root().join("frames"), e))?,
         )
     };
-    for (k, pose, arm) in dumps {
+    for (k, pose, arm, target_pose) in dumps {
         let path = dir.file(format!("frames/camera_{k:05}.png"))?;
+        if let Some(p) = target_pose {
+            // The target rides on the arm: draw it where it is at this frame.
+            rf.renderer_mut()
+                .set_target(&moved(target, p))
+                .map_err(|e| render_failed(&path, e))?;
+        }
         let visuals = arm.as_ref().map_or(&[][..], |a| &a.visuals[..]);
         let img = rf
             .camera_image(&View {
@@ -520,12 +547,20 @@ fn write_frames(
         save_png_atomic(&img.into(), &path)?;
         if let (Some(arm), Some(view)) = (arm, &view) {
             let path = dir.file(format!("frames/outside_{k:05}.png"))?;
-            let img = render_outside_view(rf.renderer_mut(), view, &arm.visuals, &pose)
+            let img = render_outside_view(rf.renderer_mut(), view, &arm.visuals, (&pose, &intr))
                 .map_err(|e| render_failed(&path, e))?;
             save_png_atomic(&img.into(), &path)?;
         }
     }
     Ok(())
+}
+
+/// `target` at the world pose `pose`.
+pub(super) fn moved(target: &Target, pose: Isometry3<f64>) -> Target {
+    Target {
+        pose,
+        ..target.clone()
+    }
 }
 
 fn render_failed(
