@@ -3,6 +3,10 @@
 //! the previous G with the pyramid (printed before the timings).
 //!
 //! Recovered: the worst corner of the picture within 0.1 px of the truth after one frame.
+//!
+//! Besides criterion's wall-clock times, the thread's own CPU time per frame is printed
+//! (Linux: `/proc/thread-self/schedstat`, nanoseconds on a CPU): on a machine other jobs
+//! load, wall time counts the waits for a core, CPU time does not.
 
 use criterion::{criterion_group, Criterion};
 use homography_servo::features::direct::synthetic::{picture, Scene};
@@ -96,6 +100,46 @@ fn basin_report(s: &Setup) {
     }
 }
 
+/// Nanoseconds this thread has run on a CPU (`None` off Linux).
+fn thread_cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
+}
+
+/// The median over 7 batches of 200 frames of the thread's CPU time per frame, ms.
+fn cpu_time_report(s: &Setup) {
+    let truth = similarity(0.5, 1.005, 1.6, 1.2);
+    let image = s.scene.render(&(truth * s.p_ref), 2);
+    for method in [Method::Esm, Method::InverseCompositional] {
+        let Ok(mut t) =
+            DirectTracker::new(method, &s.reference, &s.corners, DirectConfig::default())
+        else {
+            return;
+        };
+        let mut batches = Vec::new();
+        for _ in 0..7 {
+            let Some(t0) = thread_cpu_ns() else {
+                return;
+            };
+            for _ in 0..200 {
+                t.set_homography(&Matrix3::identity()).expect("identity");
+                black_box(t.track(black_box(&image), None).is_ok());
+            }
+            let t1 = thread_cpu_ns().unwrap_or(t0);
+            batches.push((t1 - t0) as f64 / 200.0 / 1e6);
+        }
+        batches.sort_by(f64::total_cmp);
+        let iterations = t
+            .track(&image, Some(&Matrix3::identity()))
+            .map_or(0, |m| m.quality.iterations);
+        println!(
+            "cpu time {}: {:.3} ms per 640x480 frame (median of 7 × 200 frames; {iterations} iterations)",
+            method.name(),
+            batches[3]
+        );
+    }
+}
+
 fn per_frame(c: &mut Criterion) {
     let s = setup();
     // A typical inter-frame motion: 2 px, 0.5°, 0.5 % from the previous G.
@@ -138,7 +182,9 @@ criterion_group!(benches, per_frame);
 
 fn main() {
     if std::env::args().all(|a| a != "--list") {
-        basin_report(&setup());
+        let s = setup();
+        basin_report(&s);
+        cpu_time_report(&s);
     }
     benches();
     Criterion::default().configure_from_args().final_summary();

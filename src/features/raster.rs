@@ -132,12 +132,13 @@ impl Gray {
     /// ∂I/∂y)`, the gradient in grey levels per pixel. Defined where the block lies inside
     /// the image, 1 ≤ x < width − 2 and 1 ≤ y < height − 2 (`None` elsewhere and for NaN),
     /// so no edge replication enters it.
-    #[inline]
+    #[inline(always)]
     pub fn sample_with_gradient(&self, x: f64, y: f64) -> Option<(f32, f32, f32)> {
         if !(x >= 1.0 && y >= 1.0) {
             return None;
         }
-        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        // Truncation is the floor for x, y ≥ 1 (and cheaper than a call to floor).
+        let (x0, y0) = (x as usize, y as usize);
         if x0 + 2 >= self.width || y0 + 2 >= self.height {
             return None;
         }
@@ -214,34 +215,38 @@ impl Gray {
 
     /// The next pyramid level: each pixel the mean of a 2 × 2 block after a [1 3 3 1]/8
     /// binomial smoothing in each direction (pixel (i, j) centred on level-0 (2i + ½, 2j + ½)),
-    /// ⌈w/2⌉ × ⌈h/2⌉ pixels, edges replicated.
+    /// ⌈w/2⌉ × ⌈h/2⌉ pixels, edges replicated. Columns first, whole rows at a time (rows
+    /// 2j − 1 … 2j + 2, clamped), then each of the ⌈h/2⌉ rows along x.
     pub fn half(&self) -> Gray {
         let (w, h) = (self.width, self.height);
         let (w2, h2) = (w.div_ceil(2), h.div_ceil(2));
         if w == 0 || h == 0 {
             return Gray::filled(w2, h2, 0.0);
         }
-        // Rows: the padded row p[k] = row[clamp(k − 1)], out[i] = Σ_t K_t p[2i + t].
-        let mut rows = vec![0.0f32; w2 * h];
-        let mut padded = vec![0.0f32; 2 * w2 + 2];
-        for y in 0..h {
-            let row = &self.data[y * w..(y + 1) * w];
-            for (k, p) in padded.iter_mut().enumerate() {
-                *p = row[k.saturating_sub(1).min(w - 1)];
-            }
-            for (i, o) in rows[y * w2..(y + 1) * w2].iter_mut().enumerate() {
-                *o = binomial4(&padded[2 * i..2 * i + 4]);
-            }
-        }
-        // Columns, a whole row of taps at a time: rows 2j − 1 … 2j + 2, clamped.
         let mut data = vec![0.0f32; w2 * h2];
+        // The column-smoothed row, padded: p[k] = column(clamp(k − 1)), k = 0 … 2 w2 + 1.
+        let mut padded = vec![0.0f32; 2 * w2 + 2];
         for j in 0..h2 {
             let taps: [&[f32]; 4] = std::array::from_fn(|t| {
                 let yy = (2 * j + t).saturating_sub(1).min(h - 1);
-                &rows[yy * w2..(yy + 1) * w2]
+                &self.data[yy * w..(yy + 1) * w]
             });
-            for (x, o) in data[j * w2..(j + 1) * w2].iter_mut().enumerate() {
-                *o = binomial4(&[taps[0][x], taps[1][x], taps[2][x], taps[3][x]]);
+            let inner = &mut padded[1..w + 1];
+            for ((((o, a), b), c), d) in inner
+                .iter_mut()
+                .zip(taps[0])
+                .zip(taps[1])
+                .zip(taps[2])
+                .zip(taps[3])
+            {
+                *o = binomial4(&[*a, *b, *c, *d]);
+            }
+            padded[0] = padded[1];
+            let last = padded[w];
+            padded[w + 1..].fill(last);
+            for (i, o) in data[j * w2..(j + 1) * w2].iter_mut().enumerate() {
+                let p = &padded[2 * i..2 * i + 4];
+                *o = binomial4(&[p[0], p[1], p[2], p[3]]);
             }
         }
         Gray {
@@ -255,8 +260,16 @@ impl Gray {
     /// of the previous; stops early when a level would be under 8 pixels on a side.
     pub fn pyramid(&self, levels: usize) -> Vec<Gray> {
         let mut out = vec![self.clone()];
-        while out.len() < levels.max(1) {
-            let last = &out[out.len() - 1];
+        out.extend(self.halvings(levels.max(1) - 1));
+        out
+    }
+
+    /// Pyramid levels 1 to `count` of this image (level 1 first), without copying level 0:
+    /// each [`Self::half`] of the previous; stops early as [`Self::pyramid`] does.
+    pub fn halvings(&self, count: usize) -> Vec<Gray> {
+        let mut out: Vec<Gray> = Vec::with_capacity(count);
+        while out.len() < count {
+            let last = out.last().unwrap_or(self);
             if last.width < 16 || last.height < 16 {
                 break;
             }
@@ -276,7 +289,7 @@ impl Gray {
 
 /// [1 3 3 1]/8 · p, summed in tap order.
 #[inline]
-fn binomial4(p: &[f32]) -> f32 {
+fn binomial4(p: &[f32; 4]) -> f32 {
     0.125 * p[0] + 0.375 * p[1] + 0.375 * p[2] + 0.125 * p[3]
 }
 

@@ -19,11 +19,16 @@
 //! What depends on the template alone (pixels chosen for their gradient and spread over
 //! the region, their grey levels, ∇T · ∂w/∂x) is computed once, in [`DirectTracker::new`].
 //!
+//! Through a believed lens ([`DirectTracker::through_lens`]) G relates ideal (undistorted)
+//! pixels and a template pixel x\* warps to D(G · U(x\*)) ([`lens`]); the correspondences
+//! handed out stay in the images' (distorted) pixels.
+//!
 //! A tracking result is refused ([`TrackError::Diverged`]) when too few template pixels
 //! stay inside the image, when the photometric RMS is large against the template's
 //! contrast, when too many pixels are weighted as outliers, when the gain leaves its range,
 //! or when G is not finite, maps the region behind the camera or folds it.
 
+pub mod lens;
 pub mod sl3;
 mod solve;
 pub mod synthetic;
@@ -31,7 +36,9 @@ mod template;
 
 use super::front_end::{hull_area, FrontEnd, Measurement, Quality, TrackError};
 use super::raster::Gray;
+use crate::camera::{Distortion, Intrinsics};
 use crate::na::{Matrix3, Point2};
+use lens::{Lens, Pinhole, PixelMap};
 use serde::{Deserialize, Serialize};
 use sl3::Normalisation;
 use solve::{Estimate, LevelStats, Scratch};
@@ -78,9 +85,12 @@ pub struct DirectConfig {
     /// Pyramid levels, coarsest first in the search, always ending at full resolution
     /// (1: full resolution only). Default 4.
     pub levels: usize,
-    /// Most template pixels per level: those of highest gradient, spread over a 16 × 16
-    /// grid of the region. Default 4000.
+    /// Most template pixels on the full-resolution level: those of highest gradient,
+    /// spread over a 16 × 16 grid of the region. Default 4000.
     pub max_pixels: usize,
+    /// Most template pixels on each coarser level (chosen the same way): they only bring
+    /// the estimate into the next level's basin. Default 1000.
+    pub coarse_max_pixels: usize,
     /// Smallest template gradient, grey levels per pixel, for a pixel to be used. Default 1.
     pub min_gradient: f64,
     /// Template pixels keep this far inside the region's edges, in pixels of their level
@@ -89,9 +99,11 @@ pub struct DirectConfig {
     /// Most iterations per pyramid level. Default 30.
     pub max_iterations: usize,
     /// The full-resolution level stops when an increment moves the template's corners by
-    /// less than this, pixels. Default 0.001.
+    /// less than this, pixels (the error left is a small fraction of the last increment:
+    /// near the solution each step shrinks the error several times). Default 0.01.
     pub tolerance_px: f64,
-    /// Coarser levels stop at this move, in their own pixels. Default 0.05.
+    /// Coarser levels stop at this move, in their own pixels (they only bring the estimate
+    /// into the next level's basin). Default 0.1.
     pub coarse_tolerance_px: f64,
     /// Robust loss. Default "tukey".
     pub robust: Robust,
@@ -123,11 +135,12 @@ impl Default for DirectConfig {
         Self {
             levels: 4,
             max_pixels: 4000,
+            coarse_max_pixels: 1000,
             min_gradient: 1.0,
             margin_px: 2.0,
             max_iterations: 30,
-            tolerance_px: 1e-3,
-            coarse_tolerance_px: 0.05,
+            tolerance_px: 0.01,
+            coarse_tolerance_px: 0.1,
             robust: Robust::Tukey,
             min_scale: 1.0,
             gain_bias: true,
@@ -157,6 +170,10 @@ pub enum DirectError {
     /// The reference image or region cannot be tracked.
     #[error(transparent)]
     Reference(#[from] TrackError),
+    /// The believed lens is unusable (invalid intrinsics, a non-finite distortion, a region
+    /// vertex it cannot undistort).
+    #[error("direct tracker lens: {0}")]
+    Lens(String),
 }
 
 impl DirectConfig {
@@ -168,12 +185,13 @@ impl DirectConfig {
         if !(1..=8).contains(&self.levels) {
             return bad("levels", self.levels.to_string(), "must lie in 1..=8");
         }
-        if self.max_pixels < template::MIN_LEVEL_PIXELS {
-            return bad(
-                "max_pixels",
-                self.max_pixels.to_string(),
-                "must be at least 64",
-            );
+        for (key, v) in [
+            ("max_pixels", self.max_pixels),
+            ("coarse_max_pixels", self.coarse_max_pixels),
+        ] {
+            if v < template::MIN_LEVEL_PIXELS {
+                return bad(key, v.to_string(), "must be at least 64");
+            }
         }
         if !(self.min_gradient.is_finite() && self.min_gradient >= 0.0) {
             return bad("min_gradient", self.min_gradient.to_string(), "must be ≥ 0");
@@ -228,10 +246,14 @@ pub struct DirectTracker {
     config: DirectConfig,
     width: usize,
     height: usize,
+    /// The believed lens (`None`: a pinhole, image pixels are ideal pixels).
+    lens: Option<Lens>,
     norm: Normalisation,
-    region: Region,
+    /// The region's vertices as ideal pixels U(x\*) (the region itself without a lens).
+    region_ideal: Vec<Point2<f64>>,
     levels: Vec<LevelTemplate>,
-    grid: Vec<Point2<f64>>,
+    /// Template points handed out as correspondences: (x\* in the reference image, U(x\*)).
+    grid: Vec<(Point2<f64>, Point2<f64>)>,
     /// The last accepted estimate and the G before it (constant-velocity prediction).
     last: Estimate,
     before: Option<Matrix3<f64>>,
@@ -249,23 +271,81 @@ impl DirectTracker {
         region: &[Point2<f64>],
         config: DirectConfig,
     ) -> Result<Self, DirectError> {
+        Self::build(method, reference, region, config, None)
+    }
+
+    /// [`Self::new`] for images seen through a believed lens (intrinsics A, distortion):
+    /// G then relates ideal pixels and a template pixel x\* warps to D(G · U(x\*))
+    /// ([`lens`]). A zero distortion is the pinhole of [`Self::new`].
+    pub fn through_lens(
+        method: Method,
+        reference: &Gray,
+        region: &[Point2<f64>],
+        config: DirectConfig,
+        intrinsics: Intrinsics,
+        distortion: Distortion,
+    ) -> Result<Self, DirectError> {
+        if let Err(e) = intrinsics.validate() {
+            return Err(DirectError::Lens(e.to_string()));
+        }
+        if !distortion.is_finite() {
+            return Err(DirectError::Lens(format!(
+                "the distortion {:?} is not finite",
+                <[f64; 4]>::from(distortion)
+            )));
+        }
+        let lens = (!distortion.is_zero()).then_some(Lens {
+            intrinsics,
+            distortion,
+        });
+        Self::build(method, reference, region, config, lens)
+    }
+
+    fn build(
+        method: Method,
+        reference: &Gray,
+        region: &[Point2<f64>],
+        config: DirectConfig,
+        lens: Option<Lens>,
+    ) -> Result<Self, DirectError> {
         config.validate()?;
         let (width, height) = (reference.width(), reference.height());
         let region = region_polygon(region, width, height)?;
-        let (lo, hi) = region.bounds();
+        let backward = |p: &Point2<f64>| match &lens {
+            Some(l) => l.backward(p),
+            None => Some(*p),
+        };
+        let region_ideal: Vec<Point2<f64>> = region.vertices.iter().filter_map(backward).collect();
+        if region_ideal.len() < region.vertices.len() {
+            return Err(DirectError::Lens(format!(
+                "a vertex of the region {:?} cannot be undistorted",
+                region.vertices
+            )));
+        }
+        let (lo, hi) = Region {
+            vertices: region_ideal.clone(),
+        }
+        .bounds();
         let norm = Normalisation {
             centre: Point2::new(0.5 * (lo.x + hi.x), 0.5 * (lo.y + hi.y)),
             half_size: 0.5 * (hi.x - lo.x).max(hi.y - lo.y),
         };
-        let levels = template::build_levels(reference, &region, &norm, &config)?;
-        let grid = grid_points(&region, config.grid_points);
+        let levels = match &lens {
+            Some(l) => template::build_levels(reference, &region, &norm, &config, l)?,
+            None => template::build_levels(reference, &region, &norm, &config, &Pinhole)?,
+        };
+        let grid = grid_points(&region, config.grid_points)
+            .into_iter()
+            .filter_map(|p| backward(&p).map(|q| (p, q)))
+            .collect();
         Ok(Self {
             method,
             config,
             width,
             height,
+            lens,
             norm,
-            region,
+            region_ideal,
             levels,
             grid,
             last: Estimate {
@@ -321,12 +401,29 @@ impl DirectTracker {
         image: &Gray,
         est: &mut Estimate,
     ) -> Result<(LevelStats, usize), TrackError> {
-        let pyramid = image.pyramid(self.levels.len());
+        match self.lens {
+            Some(lens) => self.align_through(image, est, &lens),
+            None => self.align_through(image, est, &Pinhole),
+        }
+    }
+
+    /// [`Self::align`] with the pixel map `map` (the lens, or the identity).
+    fn align_through<M: PixelMap>(
+        &mut self,
+        image: &Gray,
+        est: &mut Estimate,
+        map: &M,
+    ) -> Result<(LevelStats, usize), TrackError> {
+        let coarse = image.halvings(self.levels.len() - 1);
         let mut iterations = 0;
         let mut last = LevelStats::default();
         for tpl in self.levels.iter().rev() {
-            let Some(img) = pyramid.get(tpl.level) else {
-                continue;
+            let img = match tpl.level {
+                0 => image,
+                l => match coarse.get(l - 1) {
+                    Some(img) => img,
+                    None => continue,
+                },
             };
             let tol = if tpl.level == 0 {
                 self.config.tolerance_px
@@ -337,6 +434,7 @@ impl DirectTracker {
                 method: self.method,
                 tpl,
                 image: img,
+                map,
                 norm: &self.norm,
                 config: &self.config,
                 tolerance_px: tol,
@@ -404,26 +502,22 @@ impl DirectTracker {
         Ok(())
     }
 
-    /// G must be finite, map the region in front of the camera, keep its orientation and
-    /// change its area by less than 100× either way.
+    /// G must be finite, map the (ideal) region in front of the camera, keep its
+    /// orientation and change its area by less than 100× either way.
     fn check_homography(&self, g: &Matrix3<f64>) -> Result<(), TrackError> {
         let diverged = |reason: String| Err(TrackError::Diverged { reason });
         if !g.iter().all(|v| v.is_finite()) {
             return diverged(format!("the homography is not finite: {g}"));
         }
-        let mapped: Option<Vec<Point2<f64>>> = self
-            .region
-            .vertices
-            .iter()
-            .map(|p| sl3::apply(g, p))
-            .collect();
+        let mapped: Option<Vec<Point2<f64>>> =
+            self.region_ideal.iter().map(|p| sl3::apply(g, p)).collect();
         let Some(mapped) = mapped else {
             return diverged(
                 "the homography maps a corner of the region to or behind the line at infinity"
                     .into(),
             );
         };
-        let before = template::polygon_area(&self.region.vertices);
+        let before = template::polygon_area(&self.region_ideal);
         let ratio = template::polygon_area(&mapped) / before;
         if !(ratio > 0.01 && ratio < 100.0) {
             return diverged(format!(
@@ -433,13 +527,18 @@ impl DirectTracker {
         Ok(())
     }
 
-    /// The measurement of an accepted estimate.
+    /// The measurement of an accepted estimate: the grid's template points x\* and their
+    /// warps w(x\*) inside the image, and G (ideal pixels).
     fn measurement(&self, est: &Estimate, stats: &LevelStats, iterations: usize) -> Measurement {
         let mut reference = Vec::with_capacity(self.grid.len());
         let mut current = Vec::with_capacity(self.grid.len());
         let (w, h) = (self.width as f64 - 1.0, self.height as f64 - 1.0);
-        for p in &self.grid {
-            if let Some(q) = sl3::apply(&est.g, p) {
+        for (p, ideal) in &self.grid {
+            let q = sl3::apply(&est.g, ideal).and_then(|q| match &self.lens {
+                Some(l) => l.forward([q.x, q.y]).map(|(x, _)| Point2::new(x[0], x[1])),
+                None => Some(q),
+            });
+            if let Some(q) = q {
                 if q.x >= 0.0 && q.y >= 0.0 && q.x <= w && q.y <= h {
                     reference.push(*p);
                     current.push(q);

@@ -12,6 +12,7 @@
 //! Weights w = ρ'(r)/r (Tukey or Huber) on the scale σ = max(1.4826 · MAD(r), σ_min);
 //! δ solves (Jᵀ W J) δ = −Jᵀ W r.
 
+use super::lens::PixelMap;
 use super::sl3::{apply, Normalisation, DOF};
 use super::template::LevelTemplate;
 use super::{DirectConfig, Method, Robust};
@@ -49,42 +50,37 @@ pub struct LevelStats {
     pub singular: bool,
 }
 
+/// Columns of J stored per pixel (structure of arrays): the 8 warp parameters and the gain;
+/// the bias column is all ones and is not stored.
+const STORED: usize = DOF + 1;
+
 /// Buffers reused from iteration to iteration and frame to frame.
 #[derive(Debug, Clone, Default)]
 pub struct Scratch {
+    /// Residuals r, one per template pixel inside the image.
     r: Vec<f32>,
-    j: Vec<[f32; N]>,
+    /// The stored columns of J, each aligned with `r`.
+    cols: [Vec<f32>; STORED],
+    /// Robust weights w.
+    w: Vec<f32>,
+    /// The columns times the weights, w J_i.
+    wcols: [Vec<f32>; STORED],
+    /// |r| of the pixels the robust scale is taken from.
     abs: Vec<f32>,
 }
 
-/// Level pixel ↔ level-0 pixel: S_l p = (p + ½)/2^l − ½.
-fn level_matrix(level: usize) -> (Matrix3<f64>, Matrix3<f64>) {
-    let k = (1u64 << level) as f64;
-    let s = Matrix3::new(
-        1.0 / k,
-        0.0,
-        0.5 / k - 0.5,
-        0.0,
-        1.0 / k,
-        0.5 / k - 0.5,
-        0.0,
-        0.0,
-        1.0,
-    );
-    let s_inv = Matrix3::new(k, 0.0, 0.5 * k - 0.5, 0.0, k, 0.5 * k - 0.5, 0.0, 0.0, 1.0);
-    (s, s_inv)
-}
-
-/// One level's problem: the method, the level's template and current image, the
-/// normalisation and the settings.
+/// One level's problem: the method, the level's template and current image, the lens,
+/// the normalisation and the settings.
 #[derive(Debug, Clone, Copy)]
-pub struct Level<'a> {
+pub struct Level<'a, M> {
     /// ESM or inverse compositional.
     pub method: Method,
     /// The template on this level.
     pub tpl: &'a LevelTemplate,
     /// This level of the current image's pyramid.
     pub image: &'a Gray,
+    /// Ideal level-0 pixels → level-0 image pixels (the believed lens, or the identity).
+    pub map: &'a M,
     /// The increments' normalisation.
     pub norm: &'a Normalisation,
     /// The settings.
@@ -94,21 +90,23 @@ pub struct Level<'a> {
 }
 
 /// Run the iterations of one level, refining `est`.
-pub fn track_level(lv: &Level, est: &mut Estimate, scratch: &mut Scratch) -> LevelStats {
+pub fn track_level<M: PixelMap>(
+    lv: &Level<M>,
+    est: &mut Estimate,
+    scratch: &mut Scratch,
+) -> LevelStats {
     let Level {
-        method,
         tpl,
-        image,
         norm,
         config,
         tolerance_px,
+        ..
     } = *lv;
-    let (s, s_inv) = level_matrix(tpl.level);
     let mut stats = LevelStats::default();
     let corners = template_corners(norm);
+    let level_px = ((1u64 << tpl.level) as f64).recip();
     for _ in 0..config.max_iterations {
-        let g_level = s * est.g * s_inv;
-        let inside = linearise(method, tpl, image, &g_level, est, scratch);
+        let inside = linearise(lv, est, scratch);
         stats.iterations += 1;
         stats.inside = inside;
         if inside < super::template::MIN_LEVEL_PIXELS {
@@ -131,7 +129,7 @@ pub fn track_level(lv: &Level, est: &mut Estimate, scratch: &mut Scratch) -> Lev
             est.gain += delta[DOF];
             est.bias += delta[DOF + 1];
         }
-        if displacement(&inc, &corners) * ((1u64 << tpl.level) as f64).recip() < tolerance_px {
+        if displacement(&inc, &corners) * level_px < tolerance_px {
             stats.converged = true;
             break;
         }
@@ -158,59 +156,92 @@ fn displacement(inc: &Matrix3<f64>, corners: &[Point2<f64>; 4]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Residuals and Jacobian rows of the template pixels inside `image`; returns their count.
-fn linearise(
-    method: Method,
-    tpl: &LevelTemplate,
-    image: &Gray,
-    g: &Matrix3<f64>,
+/// Residuals and Jacobian rows of the template pixels whose warp w(x\*) = D(G p\*) falls
+/// inside the level's image; returns their count. The level-l image is sampled at
+/// (D(G p\*) + ½)/2^l − ½, and ESM's current gradient with respect to p\* is
+/// ∇I · ∂D/∂p · ∂(G p\*)/∂p\* (in grey levels per level pixel, as the template's).
+fn linearise<M: PixelMap>(lv: &Level<M>, est: &Estimate, scratch: &mut Scratch) -> usize {
+    match lv.method {
+        Method::Esm => linearise_with::<M, true>(lv, est, scratch),
+        Method::InverseCompositional => linearise_with::<M, false>(lv, est, scratch),
+    }
+}
+
+/// [`linearise`] for ESM (`ESM` true) or inverse compositional.
+fn linearise_with<M: PixelMap, const ESM: bool>(
+    lv: &Level<M>,
     est: &Estimate,
     scratch: &mut Scratch,
 ) -> usize {
-    scratch.r.clear();
-    scratch.j.clear();
-    let gm: [f64; 9] = std::array::from_fn(|k| g[(k / 3, k % 3)]);
+    let Level {
+        tpl, image, map, ..
+    } = *lv;
+    let n = tpl.len();
+    scratch.r.resize(n, 0.0);
+    scratch.cols.iter_mut().for_each(|c| c.resize(n, 0.0));
+    let [c0, c1, c2, c3, c4, c5, c6, c7, c8] = scratch.cols.each_mut().map(Vec::as_mut_slice);
+    let cols = [c0, c1, c2, c3, c4, c5, c6, c7];
+    let (res, gain_col) = (scratch.r.as_mut_slice(), c8);
+    let gm: [f64; 9] = std::array::from_fn(|k| est.g[(k / 3, k % 3)]);
+    let inv = ((1u64 << tpl.level) as f64).recip();
+    let off = 0.5 * inv - 0.5;
     let (alpha, beta) = (est.gain as f32, est.bias as f32);
-    for k in 0..tpl.len() {
+    let half = 0.5 * alpha * tpl.scale;
+    let mut m = 0;
+    for k in 0..n {
         let (x, y) = (tpl.px[k] as f64, tpl.py[k] as f64);
         let qz = gm[6] * x + gm[7] * y + gm[8];
-        if qz <= 0.0 {
+        if !(qz > 0.0) {
             continue;
         }
+        let iqz = qz.recip();
         let (wx, wy) = (
-            (gm[0] * x + gm[1] * y + gm[2]) / qz,
-            (gm[3] * x + gm[4] * y + gm[5]) / qz,
+            (gm[0] * x + gm[1] * y + gm[2]) * iqz,
+            (gm[3] * x + gm[4] * y + gm[5]) * iqz,
         );
-        let Some((iw, ix, iy)) = image.sample_with_gradient(wx, wy) else {
+        let Some((xd, local)) = map.forward([wx, wy]) else {
             continue;
         };
-        let jx = match method {
-            Method::InverseCompositional => tpl.gtj[k],
-            Method::Esm => {
-                // ∇(I∘w) in reference pixels: ∇I · ∂w/∂p*.
-                let gx = ((ix as f64 * (gm[0] - wx * gm[6]) + iy as f64 * (gm[3] - wy * gm[6]))
-                    / qz) as f32;
-                let gy = ((ix as f64 * (gm[1] - wx * gm[7]) + iy as f64 * (gm[4] - wy * gm[7]))
-                    / qz) as f32;
-                let cur = super::sl3::gradient_times_jacobian(gx, gy, tpl.u[k], tpl.v[k]);
-                let half = 0.5 * alpha * tpl.scale;
-                std::array::from_fn(|i| half * cur[i] + 0.5 * tpl.gtj[k][i])
-            }
+        let Some((iw, ix, iy)) = image.sample_with_gradient(xd[0] * inv + off, xd[1] * inv + off)
+        else {
+            continue;
         };
-        let mut row = [0.0f32; N];
-        row[..DOF].copy_from_slice(&jx);
-        row[DOF] = iw;
-        row[DOF + 1] = 1.0;
-        scratch.j.push(row);
-        scratch.r.push(alpha * iw + beta - tpl.t[k]);
+        let gtj = &tpl.gtj[k];
+        if ESM {
+            let [dx, dy] = map.pull(&local, [ix as f64, iy as f64]);
+            // ∇(I∘w) with respect to p\*: the pulled gradient times ∂(G p\*)/∂p\*.
+            let gx = ((dx * (gm[0] - wx * gm[6]) + dy * (gm[3] - wy * gm[6])) * iqz) as f32;
+            let gy = ((dx * (gm[1] - wx * gm[7]) + dy * (gm[4] - wy * gm[7])) * iqz) as f32;
+            let cur = super::sl3::gradient_times_jacobian(gx, gy, tpl.u[k], tpl.v[k]);
+            for i in 0..DOF {
+                cols[i][m] = half * cur[i] + 0.5 * gtj[i];
+            }
+        } else {
+            for i in 0..DOF {
+                cols[i][m] = gtj[i];
+            }
+        }
+        gain_col[m] = iw;
+        res[m] = alpha * iw + beta - tpl.t[k];
+        m += 1;
     }
-    scratch.r.len()
+    scratch.r.truncate(m);
+    scratch.cols.iter_mut().for_each(|c| c.truncate(m));
+    m
 }
 
-/// The robust scale σ = max(1.4826 · median |r|, σ_min).
+/// Residuals the robust scale is taken from, at most: every k-th pixel beyond it (the
+/// median of a thousand residuals is within a few per cent of the whole set's).
+const SCALE_SAMPLES: usize = 1024;
+
+/// The robust scale σ = max(1.4826 · median |r|, σ_min), the median over every k-th
+/// residual, k = ⌈n / 1024⌉.
 fn robust_scale(scratch: &mut Scratch, min_scale: f64) -> f64 {
+    let step = scratch.r.len().div_ceil(SCALE_SAMPLES).max(1);
     scratch.abs.clear();
-    scratch.abs.extend(scratch.r.iter().map(|r| r.abs()));
+    scratch
+        .abs
+        .extend(scratch.r.iter().step_by(step).map(|r| r.abs()));
     let mid = scratch.abs.len() / 2;
     let (_, m, _) = scratch.abs.select_nth_unstable_by(mid, f32::total_cmp);
     (1.4826 * *m as f64).max(min_scale)
@@ -242,40 +273,90 @@ fn weight(robust: Robust, r: f64, sigma: f64) -> (f64, bool) {
     }
 }
 
-/// Jᵀ W J (upper triangle filled, then mirrored), Jᵀ W r, the inlier count and the
-/// weighted RMS.
+/// Products summed in `f32` lanes over a block before the block's sum joins an `f64`
+/// total.
+const BLOCK: usize = 256;
+
+/// Σ aᵢ bᵢ: eight `f32` lanes per block of [`BLOCK`], blocks summed in `f64`.
+#[inline]
+fn dot(a: &[f32], b: &[f32]) -> f64 {
+    let mut total = 0.0f64;
+    for (ab, bb) in a.chunks(BLOCK).zip(b.chunks(BLOCK)) {
+        let mut lanes = [0.0f32; 8];
+        let (ac, bc) = (ab.chunks_exact(8), bb.chunks_exact(8));
+        let tail: f32 = ac
+            .remainder()
+            .iter()
+            .zip(bc.remainder())
+            .map(|(x, y)| x * y)
+            .sum();
+        for (x, y) in ac.zip(bc) {
+            for l in 0..8 {
+                lanes[l] += x[l] * y[l];
+            }
+        }
+        total += lanes.iter().map(|&v| v as f64).sum::<f64>() + tail as f64;
+    }
+    total
+}
+
+/// Σ aᵢ, as [`dot`] sums.
+#[inline]
+fn sum(a: &[f32]) -> f64 {
+    let mut total = 0.0f64;
+    for block in a.chunks(BLOCK) {
+        let mut lanes = [0.0f32; 8];
+        let chunks = block.chunks_exact(8);
+        let tail: f32 = chunks.remainder().iter().sum();
+        for x in chunks {
+            for l in 0..8 {
+                lanes[l] += x[l];
+            }
+        }
+        total += lanes.iter().map(|&v| v as f64).sum::<f64>() + tail as f64;
+    }
+    total
+}
+
+/// Jᵀ W J, Jᵀ W r, the inlier count and the weighted RMS, J = [J_x, I_w, 1].
 fn normal_equations(
     scratch: &mut Scratch,
     config: &DirectConfig,
 ) -> (SMatrix<f64, N, N>, SVector<f64, N>, usize, f64) {
     let sigma = robust_scale(scratch, config.min_scale);
-    let mut h = [[0.0f64; N]; N];
-    let mut b = [0.0f64; N];
-    let (mut inliers, mut wsum, mut wr2) = (0usize, 0.0f64, 0.0f64);
-    for (row, &r) in scratch.j.iter().zip(&scratch.r) {
+    let (mut inliers, mut wsum, mut wr2, mut wr) = (0usize, 0.0f64, 0.0f64, 0.0f64);
+    scratch.w.clear();
+    for &r in &scratch.r {
         let (w, inlier) = weight(config.robust, r as f64, sigma);
         inliers += inlier as usize;
-        if w == 0.0 {
-            continue;
-        }
         wsum += w;
+        wr += w * r as f64;
         wr2 += w * (r as f64) * (r as f64);
-        let wf = w as f32;
-        for i in 0..N {
-            let wi = (wf * row[i]) as f64;
-            b[i] += wi * r as f64;
-            for k in i..N {
-                h[i][k] += wi * row[k] as f64;
-            }
-        }
+        scratch.w.push(w as f32);
     }
-    let hm = SMatrix::<f64, N, N>::from_fn(|i, k| if i <= k { h[i][k] } else { h[k][i] });
+    for (wc, col) in scratch.wcols.iter_mut().zip(&scratch.cols) {
+        wc.clear();
+        wc.extend(scratch.w.iter().zip(col).map(|(w, c)| w * c));
+    }
+    let mut h = SMatrix::<f64, N, N>::zeros();
+    let mut b = SVector::<f64, N>::zeros();
+    for i in 0..STORED {
+        let wc = &scratch.wcols[i];
+        for k in i..STORED {
+            h[(i, k)] = dot(wc, &scratch.cols[k]);
+        }
+        h[(i, N - 1)] = sum(wc);
+        b[i] = dot(wc, &scratch.r);
+    }
+    h[(N - 1, N - 1)] = wsum;
+    b[N - 1] = wr;
+    let h = SMatrix::<f64, N, N>::from_fn(|i, k| if i <= k { h[(i, k)] } else { h[(k, i)] });
     let rms = if wsum > 0.0 {
         (wr2 / wsum).sqrt()
     } else {
         f64::INFINITY
     };
-    (hm, SVector::<f64, N>::from(b), inliers, rms)
+    (h, b, inliers, rms)
 }
 
 /// δ = −H⁻¹ b (Cholesky), over the warp parameters alone when gain and bias are fixed;

@@ -1,7 +1,9 @@
 //! What the direct trackers precompute from the reference image alone: per pyramid level,
-//! the selected template pixels (high gradient, spread over the region), their grey levels
-//! and gradients, their normalised coordinates and ∇T · ∂w/∂x.
+//! the selected template pixels (high gradient, spread over the region), their ideal
+//! level-0 coordinates p\* = U(x\*) (through the believed lens, if any), their grey levels,
+//! their normalised coordinates and ∇T · ∂w/∂x.
 
+use super::lens::PixelMap;
 use super::sl3::{gradient_times_jacobian, Normalisation, DOF};
 use super::DirectConfig;
 use crate::features::front_end::TrackError;
@@ -19,7 +21,8 @@ const CELLS: usize = 16;
 pub struct LevelTemplate {
     /// Pyramid level (0: full resolution).
     pub level: usize,
-    /// Level pixel coordinates of the template pixels.
+    /// Ideal level-0 coordinates p\* = U(x\*) of the template pixels x\* (x\* itself
+    /// without a lens).
     pub px: Vec<f32>,
     /// See `px`.
     pub py: Vec<f32>,
@@ -29,7 +32,8 @@ pub struct LevelTemplate {
     pub v: Vec<f32>,
     /// Template grey levels T(p*).
     pub t: Vec<f32>,
-    /// ∇T · ∂w/∂x in level pixels (the inverse-compositional Jacobian; half of ESM's).
+    /// ∇T · ∂w/∂x, the template's gradient with respect to the ideal point (∇T · ∂D/∂p
+    /// at p\*) times s J(u, v) / 2^level: the inverse-compositional Jacobian, half of ESM's.
     pub gtj: Vec<[f32; DOF]>,
     /// Level pixels per unit of normalised coordinate, s / 2^level.
     pub scale: f32,
@@ -109,39 +113,52 @@ fn segment_distance(p: &Point2<f64>, a: &Point2<f64>, b: &Point2<f64>) -> f64 {
     (p - (a + ab * t)).norm()
 }
 
-/// The templates of every usable level, finest first, from the reference pyramid. Coarse
-/// levels with fewer than [`MIN_LEVEL_PIXELS`] candidates are left out; level 0 must have
-/// them.
-pub fn build_levels(
+/// The templates of every usable level, finest first, from the reference pyramid: at most
+/// `max_pixels` on level 0 and `coarse_max_pixels` on each coarser one. Coarse levels with
+/// fewer than [`MIN_LEVEL_PIXELS`] candidates are left out; level 0 must have them.
+pub fn build_levels<M: PixelMap>(
     reference: &Gray,
     region: &Region,
     norm: &Normalisation,
     config: &DirectConfig,
+    map: &M,
 ) -> Result<Vec<LevelTemplate>, TrackError> {
     let pyramid = reference.pyramid(config.levels);
     let mut out = Vec::new();
     for (level, img) in pyramid.iter().enumerate() {
         let candidates = candidates(img, level, region, config);
-        if candidates.len() < MIN_LEVEL_PIXELS {
-            if level == 0 {
+        let found = candidates.len();
+        let max = if level == 0 {
+            config.max_pixels
+        } else {
+            config.coarse_max_pixels
+        };
+        let tpl = (found >= MIN_LEVEL_PIXELS).then(|| {
+            let mut chosen = spread(candidates, img, level, region, max);
+            // Raster order: the warped samples then walk the current image row by row, which
+            // keeps its pixels in cache (the selection order is by score, all over the image).
+            chosen.sort_by_key(|c| (c.y, c.x));
+            level_template(level, &chosen, norm, map)
+        });
+        match tpl {
+            Some(tpl) if tpl.len() >= MIN_LEVEL_PIXELS => out.push(tpl),
+            _ if level == 0 => {
                 return Err(TrackError::Reference {
                     reason: format!(
-                        "{} pixels inside the region have a gradient of at least {} grey \
-                         levels per pixel, need {MIN_LEVEL_PIXELS}",
-                        candidates.len(),
+                        "{found} pixels inside the region have a gradient of at least {} grey \
+                         levels per pixel (and an undistorted point), need {MIN_LEVEL_PIXELS}",
                         config.min_gradient
                     ),
                 });
             }
-            break;
+            _ => break,
         }
-        let chosen = spread(candidates, img, level, region, config.max_pixels);
-        out.push(level_template(img, level, &chosen, norm));
     }
     Ok(out)
 }
 
-/// A template pixel candidate: level pixel and squared gradient magnitude.
+/// A template pixel candidate: level pixel, squared gradient magnitude, gradient and grey
+/// level.
 #[derive(Debug, Clone, Copy)]
 struct Candidate {
     x: usize,
@@ -149,6 +166,7 @@ struct Candidate {
     score: f32,
     gx: f32,
     gy: f32,
+    t: f32,
 }
 
 /// Pixels of a level inside the region (by `margin_px` level pixels, and one pixel inside
@@ -181,6 +199,7 @@ fn candidates(img: &Gray, level: usize, region: &Region, config: &DirectConfig) 
                     score,
                     gx: dx,
                     gy: dy,
+                    t: img.at(x, y),
                 });
             }
         }
@@ -241,11 +260,14 @@ fn spread(
     out
 }
 
-fn level_template(
-    img: &Gray,
+/// The level's template of the chosen pixels x\*: T, p\* = U(x\*), (u, v) = K p\* and
+/// ∇T · ∂D/∂p · s J(u, v) / 2^level (pixels the lens cannot invert, or whose lens
+/// derivative is not finite, are left out).
+fn level_template<M: PixelMap>(
     level: usize,
     chosen: &[Candidate],
     norm: &Normalisation,
+    map: &M,
 ) -> LevelTemplate {
     let scale = (norm.half_size / (1u64 << level) as f64) as f32;
     let n = chosen.len();
@@ -261,21 +283,29 @@ fn level_template(
         t_std: 0.0,
     };
     for c in chosen {
-        let p0 = Point2::new(
+        let x0 = Point2::new(
             pixel_of_level(c.x as f64, level),
             pixel_of_level(c.y as f64, level),
         );
-        let (u, v) = norm.normalise(&p0);
+        let Some(ideal) = map.backward(&x0) else {
+            continue;
+        };
+        let Some((_, local)) = map.forward([ideal.x, ideal.y]) else {
+            continue;
+        };
+        let [gx, gy] = map.pull(&local, [c.gx as f64, c.gy as f64]);
+        let (u, v) = norm.normalise(&ideal);
         let (u, v) = (u as f32, v as f32);
-        t.px.push(c.x as f32);
-        t.py.push(c.y as f32);
+        t.px.push(ideal.x as f32);
+        t.py.push(ideal.y as f32);
         t.u.push(u);
         t.v.push(v);
-        t.t.push(img.at(c.x, c.y));
-        let mut j = gradient_times_jacobian(c.gx, c.gy, u, v);
+        t.t.push(c.t);
+        let mut j = gradient_times_jacobian(gx as f32, gy as f32, u, v);
         j.iter_mut().for_each(|e| *e *= scale);
         t.gtj.push(j);
     }
+    let n = t.t.len();
     let mean = t.t.iter().map(|&v| v as f64).sum::<f64>() / n.max(1) as f64;
     let var = t.t.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / n.max(1) as f64;
     t.t_std = var.sqrt();

@@ -407,7 +407,7 @@ fn run_picture_on_arm(
         return Ok((run_arm(arm, &mut src, cfg, watch)?, None, None));
     }
     let kind = s.features.front_end_for(true).map_err(RunError::Options)?;
-    let factory = front_ends::factory_of(kind, &s.features).ok_or_else(|| {
+    let factory = front_ends::factory_of(kind, s).ok_or_else(|| {
         RunError::Options(format!(
             "the {} front end does not track pictures",
             kind.name()
