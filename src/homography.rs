@@ -952,6 +952,11 @@ pub fn measure(
 /// reference pixels of the plane (the virtual feature points): they fix the sign of H, give
 /// the depth ratios `α_i` of the result in their order, and must all lie in front of the
 /// reference camera for a decomposition to be feasible.
+///
+/// Near H = I (σ₁ − σ₃ under the tracker's `min_strength`, so that image noise decides the
+/// normals) every decomposition may put a point behind the reference camera; the
+/// homography then counts as a pure rotation, R = the rotation nearest H, t/d = 0 (what the
+/// camera at the reference pose sees, up to noise), instead of failing.
 pub fn measure_projective(
     projective: ProjectiveHomography,
     points: &[Point2<f64>],
@@ -964,9 +969,17 @@ pub fn measure_projective(
         .map(|p| intrinsics.normalized_of_pixel(p))
         .collect();
     let all = decompose(&euclidean)?;
-    let feasible = positive_depth(&all, &m_star);
+    let mut feasible = positive_depth(&all, &m_star);
+    let strength = euclidean.translation_strength();
+    if feasible.is_empty() && strength < tracker.config.min_strength {
+        feasible.push(HomographySolution {
+            rotation: nearest_rotation(&euclidean.h),
+            t_over_d: Vector3::zeros(),
+            normal: None,
+        });
+    }
     let idx = tracker
-        .select(&feasible, euclidean.translation_strength())
+        .select(&feasible, strength)
         .ok_or(HomographyError::NoPositiveDepthSolution)?;
     Ok(HomographyMeasurement {
         projective,
@@ -979,6 +992,41 @@ pub fn measure_projective(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A near-identity G whose noise-sized translation has an in-plane normal: no
+    /// decomposition keeps the picture's corners in front, so it counts as a rotation;
+    /// the same G with a strong translation is refused.
+    #[test]
+    fn a_near_identity_homography_without_a_feasible_normal_is_a_rotation() {
+        let a = Intrinsics::centered(800.0, 640, 480);
+        let points = [
+            Point2::new(319.5, 239.5),
+            Point2::new(80.0, 60.0),
+            Point2::new(560.0, 60.0),
+            Point2::new(560.0, 420.0),
+            Point2::new(80.0, 420.0),
+        ];
+        let rot = Rotation3::from_euler_angles(1e-4, -2e-4, 3e-4);
+        for (eps, feasible) in [(2e-4, true), (0.05, false)] {
+            let h = rot.matrix() + Vector3::new(0.3, -0.2, 0.05) * eps * Vector3::x().transpose();
+            let g = a.matrix() * h * a.inverse_matrix();
+            let projective = ProjectiveHomography {
+                g: g / g.norm(),
+                inliers: vec![true; points.len()],
+                rms_transfer_px: 0.0,
+            };
+            let mut tracker = NormalTracker::new(NormalTrackerConfig::default());
+            let m = measure_projective(projective, &points, &a, &mut tracker);
+            if feasible {
+                let m = m.unwrap();
+                assert!(m.solution.normal.is_none() && m.solution.t_over_d.norm() == 0.0);
+                let angle = (m.solution.rotation.inverse() * rot).angle();
+                assert!(angle < 1e-3, "rotation off by {angle} rad");
+            } else {
+                assert!(matches!(m, Err(HomographyError::NoPositiveDepthSolution)));
+            }
+        }
+    }
 
     #[test]
     fn minimal_solution_is_exact() {

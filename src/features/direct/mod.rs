@@ -85,14 +85,20 @@ pub struct DirectConfig {
     /// Pyramid levels, coarsest first in the search, always ending at full resolution
     /// (1: full resolution only). Default 4.
     pub levels: usize,
-    /// Most template pixels on the full-resolution level: those of highest gradient,
-    /// spread over a 16 × 16 grid of the region. Default 4000.
+    /// Most template pixels on the full-resolution level: those of highest score (see
+    /// `selection_blur_px`), spread over a 16 × 16 grid of the region. Default 6000.
     pub max_pixels: usize,
     /// Most template pixels on each coarser level (chosen the same way): they only bring
     /// the estimate into the next level's basin. Default 1000.
     pub coarse_max_pixels: usize,
-    /// Smallest template gradient, grey levels per pixel, for a pixel to be used. Default 1.
+    /// Smallest template gradient, grey levels per pixel, for a pixel to be used (its
+    /// score against this squared). Default 1.
     pub min_gradient: f64,
+    /// Template pixels are ranked by ∇T · ∇(g_σ * T), their gradient's agreement with the
+    /// gradient of the reference smoothed by a Gaussian of this σ (pixels of each level),
+    /// so that image noise does not pass for texture (the residuals and Jacobians use the
+    /// image itself; 0: rank by |∇T|²). Default 1.
+    pub selection_blur_px: f64,
     /// Template pixels keep this far inside the region's edges, in pixels of their level
     /// (the picture's border against a changing background). Default 2.
     pub margin_px: f64,
@@ -134,9 +140,10 @@ impl Default for DirectConfig {
     fn default() -> Self {
         Self {
             levels: 4,
-            max_pixels: 4000,
+            max_pixels: 6000,
             coarse_max_pixels: 1000,
             min_gradient: 1.0,
+            selection_blur_px: 1.0,
             margin_px: 2.0,
             max_iterations: 30,
             tolerance_px: 0.01,
@@ -195,6 +202,13 @@ impl DirectConfig {
         }
         if !(self.min_gradient.is_finite() && self.min_gradient >= 0.0) {
             return bad("min_gradient", self.min_gradient.to_string(), "must be ≥ 0");
+        }
+        if !(self.selection_blur_px.is_finite() && (0.0..=10.0).contains(&self.selection_blur_px)) {
+            return bad(
+                "selection_blur_px",
+                self.selection_blur_px.to_string(),
+                "must lie in [0, 10]",
+            );
         }
         if !(self.margin_px.is_finite() && self.margin_px >= 0.0) {
             return bad("margin_px", self.margin_px.to_string(), "must be ≥ 0");

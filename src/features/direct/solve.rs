@@ -372,3 +372,169 @@ fn solve(h: &SMatrix<f64, N, N>, b: &SVector<f64, N>, gain_bias: bool) -> Option
     };
     delta.iter().all(|v| v.is_finite()).then_some(delta)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::lens::Lens;
+    use super::super::template::{build_levels, Region};
+    use super::*;
+    use crate::camera::{Distortion, Intrinsics};
+
+    const A: f64 = 1.3;
+    const B: f64 = -0.7;
+
+    /// A grey ramp I(x, y) = A x + B y + 100 in level-0 pixels: bilinear sampling, central
+    /// differences and every pyramid level reproduce it exactly (inside the image).
+    fn ramp(p: [f64; 2]) -> f64 {
+        A * p[0] + B * p[1] + 100.0
+    }
+
+    fn lens() -> Lens {
+        Lens {
+            intrinsics: Intrinsics {
+                fx: 800.0,
+                fy: 790.0,
+                u0: 321.0,
+                v0: 238.0,
+                skew: 0.5,
+                width: 640,
+                height: 480,
+            },
+            distortion: Distortion {
+                k1: -0.2,
+                k2: 0.06,
+                p1: 8e-4,
+                p2: -5e-4,
+            },
+        }
+    }
+
+    fn norm() -> Normalisation {
+        Normalisation {
+            centre: Point2::new(318.0, 242.0),
+            half_size: 210.0,
+        }
+    }
+
+    /// ∂f(G K⁻¹ exp(x·A) K p)/∂xᵢ by central differences.
+    fn numeric(g: &Matrix3<f64>, p: [f64; 2], f: impl Fn([f64; 2]) -> f64) -> [f64; DOF] {
+        std::array::from_fn(|i| {
+            let h = 1e-6;
+            let at = |s: f64| {
+                let mut x = [0.0; DOF];
+                x[i] = s;
+                let q = apply(
+                    &(g * norm().increment(&x).unwrap()),
+                    &Point2::new(p[0], p[1]),
+                );
+                let q = q.unwrap();
+                f([q.x, q.y])
+            };
+            (at(h) - at(-h)) / (2.0 * h)
+        })
+    }
+
+    /// ESM's current-image half of the Jacobian through the lens, on levels 0 and 1:
+    /// ∂(α I(D(G K⁻¹ exp(x·A) K p\*)) + β)/∂x against central differences.
+    #[test]
+    fn the_warp_jacobian_through_the_lens_matches_finite_differences() {
+        let l = lens();
+        let image = Gray::from_fn(640, 480, |x, y| ramp([x as f64, y as f64]) as f32);
+        let pyramid = image.pyramid(2);
+        let g = Matrix3::new(1.04, 0.02, 9.0, -0.03, 0.98, -6.0, 3e-5, -2e-5, 1.0);
+        let points = [
+            [300.0f32, 220.0],
+            [90.0, 60.0],
+            [560.0, 410.0],
+            [120.0, 380.0],
+        ];
+        for (level, img) in pyramid.iter().enumerate() {
+            let scale = (norm().half_size / (1u64 << level) as f64) as f32;
+            let tpl = LevelTemplate {
+                level,
+                px: points.iter().map(|p| p[0]).collect(),
+                py: points.iter().map(|p| p[1]).collect(),
+                u: points.iter().map(|p| (p[0] - 318.0) / 210.0).collect(),
+                v: points.iter().map(|p| (p[1] - 242.0) / 210.0).collect(),
+                t: vec![0.0; points.len()],
+                gtj: vec![[0.0; DOF]; points.len()],
+                scale,
+                t_std: 1.0,
+            };
+            let config = DirectConfig::default();
+            let lv = Level {
+                method: Method::Esm,
+                tpl: &tpl,
+                image: img,
+                map: &l,
+                norm: &norm(),
+                config: &config,
+                tolerance_px: 0.01,
+            };
+            let est = Estimate {
+                g,
+                gain: 1.3,
+                bias: 2.0,
+            };
+            let mut scratch = Scratch::default();
+            assert_eq!(linearise(&lv, &est, &mut scratch), points.len());
+            for (k, p) in points.iter().enumerate() {
+                let p = [p[0] as f64, p[1] as f64];
+                let f = |q: [f64; 2]| 1.3 * ramp(l.forward(q).unwrap().0) + 2.0;
+                let q = apply(&g, &Point2::new(p[0], p[1])).unwrap();
+                let r = scratch.r[k] as f64;
+                assert!((r - f([q.x, q.y])).abs() < 2e-3, "level {level}: r {r}");
+                let fd = numeric(&g, p, f);
+                for i in 0..DOF {
+                    // The template's half is zero here: the row is half the image's.
+                    let got = 2.0 * scratch.cols[i][k] as f64;
+                    assert!(
+                        (got - fd[i]).abs() < 1e-3 * (1.0 + fd[i].abs()),
+                        "level {level}, pixel {k}, parameter {i}: {got} vs {}",
+                        fd[i]
+                    );
+                }
+            }
+        }
+    }
+
+    /// The template's (inverse-compositional) Jacobian through the lens: ∇T · ∂D/∂p at
+    /// p\* = U(x\*) times s J(u, v) against ∂T(D(K⁻¹ exp(x·A) K p\*))/∂x, levels 0 and 1.
+    #[test]
+    fn the_template_jacobian_through_the_lens_matches_finite_differences() {
+        let l = lens();
+        let reference = Gray::from_fn(640, 480, |x, y| ramp([x as f64, y as f64]) as f32);
+        let region = Region {
+            vertices: vec![
+                Point2::new(60.0, 50.0),
+                Point2::new(580.0, 50.0),
+                Point2::new(580.0, 430.0),
+                Point2::new(60.0, 430.0),
+            ],
+        };
+        let config = DirectConfig {
+            levels: 2,
+            ..DirectConfig::default()
+        };
+        let levels = build_levels(&reference, &region, &norm(), &config, &l).unwrap();
+        assert_eq!(levels.len(), 2);
+        for tpl in &levels {
+            for k in (0..tpl.len()).step_by(tpl.len() / 7) {
+                let p = [tpl.px[k] as f64, tpl.py[k] as f64];
+                // T at the template pixel is the ramp at x* = D(p*).
+                let x = l.forward(p).unwrap().0;
+                assert!((tpl.t[k] as f64 - ramp(x)).abs() < 1e-3 * (1u64 << tpl.level) as f64);
+                let fd = numeric(&Matrix3::identity(), p, |q| ramp(l.forward(q).unwrap().0));
+                for i in 0..DOF {
+                    let got = tpl.gtj[k][i] as f64;
+                    assert!(
+                        (got - fd[i]).abs() < 1e-3 * (1.0 + fd[i].abs()),
+                        "level {}, pixel {k}, parameter {i}: {got} vs {}",
+                        tpl.level,
+                        fd[i]
+                    );
+                }
+            }
+        }
+    }
+}

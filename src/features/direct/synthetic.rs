@@ -6,9 +6,12 @@
 //! at X = (x − ½) w, Y = (y − ½) w (w its width in metres). A camera of rotation R
 //! (camera → world) and centre C sees it through P = A [r₁ r₂ −Rᵀ C]·M with rᵢ the columns
 //! of Rᵀ and M the unit → metric map; the homography between two views is G = P₂ P₁⁻¹.
+//! Through a lens ([`Scene::render_through`]) each sample of the distorted image is taken at
+//! its ideal pixel U(x), so G still relates ideal pixels.
 
+use super::lens::{Lens, PixelMap};
 use crate::features::raster::Gray;
-use crate::na::{Matrix3, Rotation3, Unit, Vector3};
+use crate::na::{Matrix3, Point2, Rotation3, Unit, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -129,18 +132,63 @@ impl Scene {
     /// The image seen through `p`, each pixel the mean of `ss × ss` samples of the texture
     /// (bilinear) at the picture points `p⁻¹` gives: area-averaged like a camera pixel.
     pub fn render(&self, p: &Matrix3<f64>, ss: usize) -> Gray {
+        let ss = ss.max(1);
+        self.render_samples(p, ss, |x, y, i, j| {
+            Some([
+                x as f64 - 0.5 + (i as f64 + 0.5) / ss as f64,
+                y as f64 - 0.5 + (j as f64 + 0.5) / ss as f64,
+            ])
+        })
+    }
+
+    /// [`Self::render`] through a lens: each sample of the distorted image taken at its
+    /// ideal pixel U(x) (`samples`, computed once for the lens).
+    pub fn render_through(&self, p: &Matrix3<f64>, samples: &LensSamples) -> Gray {
+        let (w, ss) = (self.width, samples.ss);
+        self.render_samples(p, ss, |x, y, i, j| {
+            samples.ideal[((y * ss + j) * w + x) * ss + i]
+        })
+    }
+
+    /// The ideal pixels of the `ss × ss` samples of every pixel of this camera's image seen
+    /// through `lens` (`None` where it cannot be undistorted).
+    pub fn lens_samples(&self, lens: &Lens, ss: usize) -> LensSamples {
+        let ss = ss.max(1);
+        let mut ideal = Vec::with_capacity(self.width * self.height * ss * ss);
+        for row in 0..self.height * ss {
+            for col in 0..self.width * ss {
+                let x = Point2::new(
+                    (col / ss) as f64 - 0.5 + ((col % ss) as f64 + 0.5) / ss as f64,
+                    (row / ss) as f64 - 0.5 + ((row % ss) as f64 + 0.5) / ss as f64,
+                );
+                ideal.push(lens.backward(&x).map(|q| [q.x, q.y]));
+            }
+        }
+        LensSamples { ss, ideal }
+    }
+
+    /// Each pixel the mean of its `ss × ss` samples, sample (i, j) of pixel (x, y) taken at
+    /// the ideal pixel `at(x, y, i, j)` (the background where that is `None` or off the
+    /// picture).
+    fn render_samples(
+        &self,
+        p: &Matrix3<f64>,
+        ss: usize,
+        at: impl Fn(usize, usize, usize, usize) -> Option<[f64; 2]>,
+    ) -> Gray {
         let inv = p.try_inverse().unwrap_or_else(Matrix3::zeros);
         let n = self.texture.width() as f64;
-        let ss = ss.max(1);
         Gray::from_fn(self.width, self.height, |x, y| {
             let mut acc = 0.0f32;
             for j in 0..ss {
                 for i in 0..ss {
-                    let u = x as f64 - 0.5 + (i as f64 + 0.5) / ss as f64;
-                    let v = y as f64 - 0.5 + (j as f64 + 0.5) / ss as f64;
-                    let q = inv * Vector3::new(u, v, 1.0);
-                    let (tx, ty) = (q.x / q.z * n - 0.5, q.y / q.z * n - 0.5);
-                    acc += self.texture.sample(tx, ty).unwrap_or(self.background);
+                    acc += at(x, y, i, j)
+                        .and_then(|[u, v]| {
+                            let q = inv * Vector3::new(u, v, 1.0);
+                            self.texture
+                                .sample(q.x / q.z * n - 0.5, q.y / q.z * n - 0.5)
+                        })
+                        .unwrap_or(self.background);
                 }
             }
             acc / (ss * ss) as f32
@@ -148,12 +196,20 @@ impl Scene {
     }
 
     /// The picture's corners (unit square) in the image of `p`, in order.
-    pub fn corners(&self, p: &Matrix3<f64>) -> Vec<crate::na::Point2<f64>> {
+    pub fn corners(&self, p: &Matrix3<f64>) -> Vec<Point2<f64>> {
         [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
             .iter()
-            .filter_map(|&(x, y)| super::sl3::apply(p, &crate::na::Point2::new(x, y)))
+            .filter_map(|&(x, y)| super::sl3::apply(p, &Point2::new(x, y)))
             .collect()
     }
+}
+
+/// The ideal pixels of the samples of an image seen through a lens
+/// ([`Scene::lens_samples`]), row-major over samples.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LensSamples {
+    ss: usize,
+    ideal: Vec<Option<[f64; 2]>>,
 }
 
 /// `image` with Gaussian noise of standard deviation `sigma` grey levels added to each

@@ -170,9 +170,19 @@ struct Candidate {
 }
 
 /// Pixels of a level inside the region (by `margin_px` level pixels, and one pixel inside
-/// the image for the central differences) whose gradient reaches `min_gradient`.
+/// the image for the central differences) whose score ∇T · ∇(g_σ * T) (g_σ a Gaussian of
+/// σ = `selection_blur_px` level pixels; |∇T|² when σ = 0) reaches `min_gradient`².
 fn candidates(img: &Gray, level: usize, region: &Region, config: &DirectConfig) -> Vec<Candidate> {
     let (gx, gy) = img.gradients();
+    // The ranking: the raw gradient's agreement with the gradient of the image smoothed by
+    // `selection_blur_px`, ∇T · ∇(g_σ * T), so that pixel noise (whose raw gradient the
+    // smoothing does not share) does not pass for texture, while sharp edges keep the raw
+    // gradient's rank.
+    let smoothed = (config.selection_blur_px > 0.0).then(|| img.blurred(config.selection_blur_px));
+    let (sx, sy) = match &smoothed {
+        Some(s) => s.gradients(),
+        None => (gx.clone(), gy.clone()),
+    };
     let scale = (1u64 << level) as f64;
     let margin = config.margin_px * scale;
     let min2 = (config.min_gradient * config.min_gradient) as f32;
@@ -184,7 +194,8 @@ fn candidates(img: &Gray, level: usize, region: &Region, config: &DirectConfig) 
     for y in y_range.0..y_range.1 {
         for x in x_range.0..x_range.1 {
             let (dx, dy) = (gx.at(x, y), gy.at(x, y));
-            let score = dx * dx + dy * dy;
+            let (ux, uy) = (sx.at(x, y), sy.at(x, y));
+            let score = (dx * ux + dy * uy).max(0.0);
             if score < min2 || !score.is_finite() {
                 continue;
             }

@@ -1,0 +1,72 @@
+//! The ESM front end in the loop: scenarios/picture.toml rendered (llvmpipe) on the 6-DOF
+//! arm, the camera's images tracked by the direct tracker against the reference image.
+//! Per-frame telemetry carries the tracker's statistics, and a tracker that diverges ends
+//! the run as `features-lost` with its reason.
+
+mod common;
+
+use homography_servo::outcome::StopReason;
+use homography_servo::sim::runner::FeatureMode;
+
+/// 10 simulated seconds of the picture regulation with ESM: the final pose error, and every
+/// frame's iterations, photometric RMS and outlier fraction recorded.
+#[test]
+fn esm_regulates_the_picture_scenario_on_the_arm() {
+    let s = common::scenario("picture.toml", &["features.front_end=\"esm\""]);
+    let out = common::run_with(&s, FeatureMode::Rendered);
+    let summary = &out.summary;
+    let (mm, deg) = (
+        summary.final_translation_error_mm.unwrap(),
+        summary.final_rotation_error_deg.unwrap(),
+    );
+    println!(
+        "ESM on the arm: {:?}, final {mm:.4} mm / {deg:.5}°, {} frames",
+        summary.stop_reason,
+        out.rows.len()
+    );
+    assert_eq!(summary.stop_reason, StopReason::DurationElapsed);
+    assert!(mm <= 0.05 && deg <= 0.01, "final {mm} mm / {deg}°");
+    let tracked: Vec<_> = out.rows.iter().filter_map(|r| r.tracking).collect();
+    assert!(
+        tracked.len() + 1 >= out.rows.len(),
+        "{} of {}",
+        tracked.len(),
+        out.rows.len()
+    );
+    for t in &tracked {
+        assert!(t.iterations >= 1, "{t:?}");
+        assert!(
+            t.photometric_rms.is_finite() && t.photometric_rms >= 0.0,
+            "{t:?}"
+        );
+        assert!((0.0..=1.0).contains(&t.outlier_fraction), "{t:?}");
+        assert!(t.inliers > 0 && t.inliers <= t.points, "{t:?}");
+    }
+}
+
+/// Camera frames a third of a second apart with gains of 4/s: the camera moves too far
+/// between two images for the tracker, which refuses the image, and the run ends as
+/// features-lost saying why.
+#[test]
+fn a_diverging_tracker_ends_the_run_as_features_lost_with_its_reason() {
+    let s = common::scenario(
+        "picture.toml",
+        &[
+            "features.front_end=\"esm\"",
+            "camera.rate_hz=3.0",
+            "control.k_v=4.0",
+            "control.k_omega=4.0",
+            "sim.duration_s=6.0",
+            "estimator.window_frames=2",
+        ],
+    );
+    let out = common::run_with(&s, FeatureMode::Rendered);
+    let summary = &out.summary;
+    println!("{:?}: {}", summary.stop_reason, summary.stop_message);
+    assert_eq!(summary.stop_reason, StopReason::FeaturesLost);
+    assert!(
+        summary.stop_message.contains("esm") && summary.stop_message.contains("diverged"),
+        "{}",
+        summary.stop_message
+    );
+}
