@@ -70,3 +70,22 @@ fn a_diverging_tracker_ends_the_run_as_features_lost_with_its_reason() {
         summary.stop_message
     );
 }
+
+/// scenarios/esm-far.toml: a 0.6 m picture overflowing the image at the desired 1 m
+/// (f = 1100 px), the start 0.2 m farther back and turned 17° about each camera axis.
+#[test]
+fn esm_converges_from_far_on_a_picture_larger_than_the_image() {
+    let s = common::scenario("esm-far.toml", &[]);
+    let out = common::run_with(&s, FeatureMode::Rendered);
+    let summary = &out.summary;
+    let (mm, deg) = (
+        summary.final_translation_error_mm.unwrap(),
+        summary.final_rotation_error_deg.unwrap(),
+    );
+    println!(
+        "ESM from far: {:?}, final {mm:.4} mm / {deg:.5}°, 1 mm after {:?} s",
+        summary.stop_reason, summary.time_to_1mm_s
+    );
+    assert_eq!(summary.stop_reason, StopReason::DurationElapsed);
+    assert!(mm <= 0.05 && deg <= 0.01, "final {mm} mm / {deg}°");
+}

@@ -485,13 +485,12 @@ mod tests {
                 let r = scratch.r[k] as f64;
                 assert!((r - f([q.x, q.y])).abs() < 2e-3, "level {level}: r {r}");
                 let fd = numeric(&g, p, f);
-                for i in 0..DOF {
+                for (i, want) in fd.iter().enumerate() {
                     // The template's half is zero here: the row is half the image's.
                     let got = 2.0 * scratch.cols[i][k] as f64;
                     assert!(
-                        (got - fd[i]).abs() < 1e-3 * (1.0 + fd[i].abs()),
-                        "level {level}, pixel {k}, parameter {i}: {got} vs {}",
-                        fd[i]
+                        (got - want).abs() < 1e-3 * (1.0 + want.abs()),
+                        "level {level}, pixel {k}, parameter {i}: {got} vs {want}"
                     );
                 }
             }
@@ -525,13 +524,12 @@ mod tests {
                 let x = l.forward(p).unwrap().0;
                 assert!((tpl.t[k] as f64 - ramp(x)).abs() < 1e-3 * (1u64 << tpl.level) as f64);
                 let fd = numeric(&Matrix3::identity(), p, |q| ramp(l.forward(q).unwrap().0));
-                for i in 0..DOF {
+                for (i, want) in fd.iter().enumerate() {
                     let got = tpl.gtj[k][i] as f64;
                     assert!(
-                        (got - fd[i]).abs() < 1e-3 * (1.0 + fd[i].abs()),
-                        "level {}, pixel {k}, parameter {i}: {got} vs {}",
-                        tpl.level,
-                        fd[i]
+                        (got - want).abs() < 1e-3 * (1.0 + want.abs()),
+                        "level {}, pixel {k}, parameter {i}: {got} vs {want}",
+                        tpl.level
                     );
                 }
             }
