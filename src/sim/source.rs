@@ -301,9 +301,10 @@ impl Undistorted<'_> {
     }
 
     /// The observation with its pixels undistorted: the dots', or both sides of a
-    /// picture's correspondences (a front end tracks the distorted images; its G, if any,
-    /// relates distorted pixels, so the pipeline re-estimates it from the undistorted
-    /// correspondences).
+    /// picture's correspondences (a front end tracks the distorted images and hands out
+    /// distorted pixels; the pipeline re-estimates G from the undistorted correspondences,
+    /// which for a direct tracker warping through the same believed lens gives back its own
+    /// G of ideal pixels).
     fn undistorted(&self, observation: Observation) -> Result<Observation, FeatureLoss> {
         if self.lens.is_zero() {
             return Ok(observation);
