@@ -36,8 +36,9 @@ pub struct Measurement {
     pub reference: Vec<Point2<f64>>,
     /// The matching pixels in the current image, same order and length as `reference`.
     pub current: Vec<Point2<f64>>,
-    /// G (pixels, p ∝ G p*) when the front end estimated it directly; `None` asks the
-    /// pipeline to estimate it from the correspondences.
+    /// G (pixels, p ∝ G p*) when the front end estimated it directly (a direct tracker
+    /// warping through a believed lens: between the undistorted pixels of `reference` and
+    /// `current`); `None` asks the pipeline to estimate it from the correspondences.
     pub homography: Option<Matrix3<f64>>,
     /// Tracking statistics.
     pub quality: Quality,

@@ -200,6 +200,39 @@ fn bad_settings_and_inputs_are_typed_errors() {
         Err(DirectError::Config { key, .. }) => assert_eq!(key, "max_rms_ratio"),
         other => panic!("{other:?}"),
     }
+    for (bad, name) in [
+        (
+            DirectConfig {
+                coarse_max_pixels: 10,
+                ..DirectConfig::default()
+            },
+            "coarse_max_pixels",
+        ),
+        (
+            DirectConfig {
+                selection_blur_px: -1.0,
+                ..DirectConfig::default()
+            },
+            "selection_blur_px",
+        ),
+    ] {
+        match bad.validate() {
+            Err(e @ DirectError::Config { key, .. }) => {
+                assert_eq!(key, name);
+                assert!(e.to_string().contains(name), "{e}");
+            }
+            other => panic!("{name}: {other:?}"),
+        }
+    }
+    let lensless = DirectTracker::through_lens(
+        Method::Esm,
+        &img,
+        &[],
+        DirectConfig::default(),
+        crate::camera::Intrinsics::centered(800.0, 640, 480),
+        crate::camera::Distortion::from([f64::NAN, 0.0, 0.0, 0.0]),
+    );
+    assert!(matches!(lensless, Err(DirectError::Lens(_))));
     let parsed: Result<DirectConfig, _> = toml::from_str("levels = 3\nunknown = 1");
     assert!(parsed.unwrap_err().to_string().contains("unknown"));
     let flat = Gray::filled(640, 480, 100.0);
