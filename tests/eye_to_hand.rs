@@ -19,7 +19,7 @@ use homography_servo::sim::{Configuration, EyeToHand, View};
 use std::path::PathBuf;
 
 mod common;
-use common::{empty_dir, repo, run_with, scenario};
+use common::{repo, run_with, scenario};
 
 fn eye_to_hand(set: &[&str]) -> Scenario {
     scenario("eye-to-hand.toml", set)
@@ -219,23 +219,7 @@ fn tracking_a_circle_of_target_poses_stays_within_a_fifth_of_a_millimetre() {
 /// camera (x = 1) and the target's path: clear of the sight lines at the start and at
 /// the desired pose, crossed by the lower dots' sight lines on the way.
 fn arm_with_pole() -> PathBuf {
-    let dir = empty_dir("eye-to-hand-pole");
-    let urdf = std::fs::read_to_string(repo().join("robots/arm6.urdf")).unwrap();
-    let pole = r#"  <link name="pole">
-    <visual>
-      <geometry><box size="0.008 0.008 0.8"/></geometry>
-      <material name="pole_red"><color rgba="0.8 0.1 0.1 1"/></material>
-    </visual>
-  </link>
-  <joint name="pole_mount" type="fixed">
-    <parent link="base_link"/>
-    <child link="pole"/>
-    <origin xyz="0.75 0.0 0.4" rpy="0 0 0"/>
-  </joint>
-</robot>"#;
-    let path = dir.join("arm6_pole.urdf");
-    std::fs::write(&path, urdf.replace("</robot>", pole)).unwrap();
-    path
+    common::arm_with_pole("eye-to-hand-pole", 0.75, 0.0)
 }
 
 #[test]

@@ -21,30 +21,12 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 mod common;
-use common::{empty_dir, fresh_dir, repo, run_with, setup_env};
+use common::{fresh_dir, repo, run_with, setup_env};
 
-/// `arm6.urdf` with a vertical pole (8 mm square, 0.8 m tall) fixed to the base at
-/// `(x, y)`, written to a fresh folder; returns the URDF's path.
+/// `arm6.urdf` with the pole of [`common::arm_with_pole`] at `(x, y)`, in a folder named
+/// after `name`.
 fn arm_with_pole(name: &str, x: f64, y: f64) -> PathBuf {
-    let dir = empty_dir(&format!("occlusion-{name}"));
-    let urdf = std::fs::read_to_string(repo().join("robots/arm6.urdf")).unwrap();
-    let pole = format!(
-        r#"  <link name="pole">
-    <visual>
-      <geometry><box size="0.008 0.008 0.8"/></geometry>
-      <material name="pole_red"><color rgba="0.8 0.1 0.1 1"/></material>
-    </visual>
-  </link>
-  <joint name="pole_mount" type="fixed">
-    <parent link="base_link"/>
-    <child link="pole"/>
-    <origin xyz="{x} {y} 0.4" rpy="0 0 0"/>
-  </joint>
-</robot>"#
-    );
-    let path = dir.join("arm6_pole.urdf");
-    std::fs::write(&path, urdf.replace("</robot>", &pole)).unwrap();
-    path
+    common::arm_with_pole(&format!("occlusion-{name}"), x, y)
 }
 
 /// `arm6.urdf` with the pole on a prismatic joint `pole_slide` along the world y axis at

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{empty_dir, fresh_dir, repo, scenario, setup_env};
+use common::{empty_dir, fresh_dir, scenario, setup_env};
 use homography_servo::outcome::StopReason;
 use homography_servo::scenario::Scenario;
 use homography_servo::sim::runner::{check_scenario, run_scenario, RunOptions, RunOutput};
@@ -198,23 +198,7 @@ fn a_start_that_sees_too_little_of_the_picture_is_refused_by_check() {
 /// `arm6.urdf` with a thin vertical pole (8 mm square, 0.8 m tall) on its base at
 /// (0.5, 0.04): between the camera and the picture all along the camera's path.
 fn arm_with_pole() -> PathBuf {
-    let dir = empty_dir("picture-pole");
-    let urdf = std::fs::read_to_string(repo().join("robots/arm6.urdf")).unwrap();
-    let pole = r#"  <link name="pole">
-    <visual>
-      <geometry><box size="0.008 0.008 0.8"/></geometry>
-      <material name="pole_red"><color rgba="0.8 0.1 0.1 1"/></material>
-    </visual>
-  </link>
-  <joint name="pole_mount" type="fixed">
-    <parent link="base_link"/>
-    <child link="pole"/>
-    <origin xyz="0.5 0.04 0.4" rpy="0 0 0"/>
-  </joint>
-</robot>"#;
-    let path = dir.join("arm6_pole.urdf");
-    std::fs::write(&path, urdf.replace("</robot>", pole)).unwrap();
-    path
+    common::arm_with_pole("picture-pole", 0.5, 0.04)
 }
 
 #[test]

@@ -286,3 +286,28 @@ pub fn visual_of(
         .unwrap_or_else(|| panic!("no visual of `{link}`"))
         .clone()
 }
+
+/// `arm6.urdf` with a thin red pole (8 mm square, 0.8 m tall, centred 0.4 m up) fixed to
+/// the base at `(x, y)`, written to a fresh folder named after `tag`; returns its path.
+/// Tests use it as a link that stands between a camera and the target.
+pub fn arm_with_pole(tag: &str, x: f64, y: f64) -> PathBuf {
+    let dir = empty_dir(tag);
+    let urdf = std::fs::read_to_string(repo().join("robots/arm6.urdf")).unwrap();
+    let pole = format!(
+        r#"  <link name="pole">
+    <visual>
+      <geometry><box size="0.008 0.008 0.8"/></geometry>
+      <material name="pole_red"><color rgba="0.8 0.1 0.1 1"/></material>
+    </visual>
+  </link>
+  <joint name="pole_mount" type="fixed">
+    <parent link="base_link"/>
+    <child link="pole"/>
+    <origin xyz="{x} {y} 0.4" rpy="0 0 0"/>
+  </joint>
+</robot>"#
+    );
+    let path = dir.join("arm6_pole.urdf");
+    std::fs::write(&path, urdf.replace("</robot>", &pole)).unwrap();
+    path
+}
