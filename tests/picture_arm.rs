@@ -99,8 +99,8 @@ fn the_picture_scenario_meets_its_goals_and_writes_its_scene() {
 
 #[test]
 fn noise_and_blur_leave_the_pose_within_a_third_of_a_millimetre() {
-    // Measured here: 0.22 mm (seed 0), 0.17 mm (seed 1), 0.08 mm (seed 2); noise alone
-    // 0.055 mm, blur alone 0.059 mm. The goal of 0.2 mm is not met on every seed.
+    // Measured here: 0.26 mm / 0.029° (seed 0), 0.20 mm (seed 1), 0.10 mm (seed 2); noise
+    // alone 0.056 mm, blur alone 0.059 mm. The goal of 0.2 mm is not met on every seed.
     let s = scenario(
         "picture.toml",
         &["camera.image_noise=0.02", "camera.blur_px=1.0"],
