@@ -934,17 +934,7 @@ pub fn measure(
         .filter(|(_, &ok)| ok)
         .map(|(p, _)| intrinsics.normalized_of_pixel(p))
         .collect();
-    let all = decompose(&euclidean)?;
-    let feasible = positive_depth(&all, &m_star);
-    let idx = tracker
-        .select(&feasible, euclidean.translation_strength())
-        .ok_or(HomographyError::NoPositiveDepthSolution)?;
-    Ok(HomographyMeasurement {
-        projective,
-        euclidean,
-        solution: feasible[idx],
-        feasible,
-    })
+    select_solution(projective, euclidean, &m_star, tracker, false)
 }
 
 /// Normalise, decompose and select (with `tracker`) a projective homography that was
@@ -968,10 +958,25 @@ pub fn measure_projective(
         .iter()
         .map(|p| intrinsics.normalized_of_pixel(p))
         .collect();
+    select_solution(projective, euclidean, &m_star, tracker, true)
+}
+
+/// Decompose `euclidean`, keep the decompositions that put every reference point `m_star`
+/// (normalised) in front of the camera, and let `tracker` choose one. With
+/// `near_identity_is_rotation`, an H near the identity (translation strength under the
+/// tracker's `min_strength`) with no feasible decomposition counts as the pure rotation
+/// nearest H instead of failing.
+fn select_solution(
+    projective: ProjectiveHomography,
+    euclidean: EuclideanHomography,
+    m_star: &[Vector3<f64>],
+    tracker: &mut NormalTracker,
+    near_identity_is_rotation: bool,
+) -> Result<HomographyMeasurement, HomographyError> {
     let all = decompose(&euclidean)?;
-    let mut feasible = positive_depth(&all, &m_star);
+    let mut feasible = positive_depth(&all, m_star);
     let strength = euclidean.translation_strength();
-    if feasible.is_empty() && strength < tracker.config.min_strength {
+    if near_identity_is_rotation && feasible.is_empty() && strength < tracker.config.min_strength {
         feasible.push(HomographySolution {
             rotation: nearest_rotation(&euclidean.h),
             t_over_d: Vector3::zeros(),

@@ -135,14 +135,85 @@ pub fn hull_area(points: &[Point2<f64>]) -> f64 {
         }
         hull.pop();
     }
-    let n = hull.len();
-    let twice: f64 = (0..n)
-        .map(|i| {
-            let (a, b) = (hull[i], hull[(i + 1) % n]);
-            a.x * b.y - b.x * a.y
-        })
-        .sum();
-    (0.5 * twice).abs()
+    polygon_area(&hull).abs()
+}
+
+/// A simple polygon of pixels: the picture's outline in the reference image, the region
+/// both picture trackers work inside.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Region {
+    /// Vertices, in order (either orientation).
+    pub vertices: Vec<Point2<f64>>,
+}
+
+impl Region {
+    /// The polygon through `vertices` in order (either orientation); `None` with fewer
+    /// than three vertices, a non-finite one, or no area.
+    pub fn new(vertices: &[Point2<f64>]) -> Option<Self> {
+        let ok = vertices.len() >= 3 && vertices.iter().all(|p| p.x.is_finite() && p.y.is_finite());
+        let region = Self {
+            vertices: vertices.to_vec(),
+        };
+        (ok && region.area() > 0.0).then_some(region)
+    }
+
+    /// Whether `p` is inside (even–odd rule) and at least `margin` from every edge.
+    pub fn contains(&self, p: &Point2<f64>, margin: f64) -> bool {
+        let vs = &self.vertices;
+        let mut inside = false;
+        for i in 0..vs.len() {
+            let (a, b) = (vs[i], vs[(i + 1) % vs.len()]);
+            if (a.y > p.y) != (b.y > p.y) {
+                let x = a.x + (p.y - a.y) / (b.y - a.y) * (b.x - a.x);
+                if p.x < x {
+                    inside = !inside;
+                }
+            }
+            if segment_distance(p, &a, &b) < margin {
+                return false;
+            }
+        }
+        inside
+    }
+
+    /// The bounding box (min, max).
+    pub fn bounds(&self) -> (Point2<f64>, Point2<f64>) {
+        let mut lo = Point2::new(f64::INFINITY, f64::INFINITY);
+        let mut hi = Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for v in &self.vertices {
+            lo = Point2::new(lo.x.min(v.x), lo.y.min(v.y));
+            hi = Point2::new(hi.x.max(v.x), hi.y.max(v.y));
+        }
+        (lo, hi)
+    }
+
+    /// The area by the shoelace formula, px².
+    pub fn area(&self) -> f64 {
+        polygon_area(&self.vertices).abs()
+    }
+}
+
+/// Signed area of a polygon (shoelace, ½ Σ (x_i y_{i+1} − x_{i+1} y_i)), positive
+/// counter-clockwise in x-right, y-up axes.
+pub fn polygon_area(vs: &[Point2<f64>]) -> f64 {
+    let mut a = 0.0;
+    for i in 0..vs.len() {
+        let (p, q) = (vs[i], vs[(i + 1) % vs.len()]);
+        a += p.x * q.y - q.x * p.y;
+    }
+    0.5 * a
+}
+
+/// Distance from `p` to the segment [a, b].
+fn segment_distance(p: &Point2<f64>, a: &Point2<f64>, b: &Point2<f64>) -> f64 {
+    let ab = b - a;
+    let len2 = ab.norm_squared();
+    let t = if len2 > 0.0 {
+        ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (a + ab * t)).norm()
 }
 
 #[cfg(test)]

@@ -19,7 +19,7 @@ use crate::features::front_end::{hull_area, Measurement, Quality};
 use crate::na::{Point2, Point3};
 use crate::occlusion::Occlusion;
 
-use super::source::{near_m, FeatureLoss, FeatureSource, View};
+use super::source::{near_m, pixel_noise, FeatureLoss, FeatureSource, View};
 
 /// Grid points of the picture projected into each image.
 #[derive(Debug, Clone)]
@@ -42,9 +42,7 @@ impl ProjectedPicture {
         noise_px: f64,
         seed: u64,
     ) -> Self {
-        let noise = (noise_px.is_finite() && noise_px > 0.0)
-            .then(|| Normal::new(0.0, noise_px).ok())
-            .flatten();
+        let noise = pixel_noise(noise_px);
         Self {
             intrinsics,
             distortion: Distortion::default(),

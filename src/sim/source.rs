@@ -177,6 +177,13 @@ pub(crate) fn near_m() -> f64 {
     RenderConfig::default().near
 }
 
+/// Gaussian pixel noise of σ = `noise_px`; `None` for 0 or a non-finite σ (no noise).
+pub(crate) fn pixel_noise(noise_px: f64) -> Option<Normal<f64>> {
+    (noise_px.is_finite() && noise_px > 0.0)
+        .then(|| Normal::new(0.0, noise_px).ok())
+        .flatten()
+}
+
 impl ProjectedFeatures {
     /// A projection of `points_world` with noise σ = `noise_px` (0 for none).
     pub fn new(
@@ -185,9 +192,7 @@ impl ProjectedFeatures {
         noise_px: f64,
         seed: u64,
     ) -> Self {
-        let noise = (noise_px.is_finite() && noise_px > 0.0)
-            .then(|| Normal::new(0.0, noise_px).ok())
-            .flatten();
+        let noise = pixel_noise(noise_px);
         Self {
             intrinsics,
             distortion: Distortion::default(),

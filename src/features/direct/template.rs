@@ -48,70 +48,7 @@ impl LevelTemplate {
     }
 }
 
-/// The region polygon: its vertices in level-0 reference pixels.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Region {
-    /// Vertices, in order (either orientation).
-    pub vertices: Vec<Point2<f64>>,
-}
-
-impl Region {
-    /// Whether `p` is inside (even–odd rule) and at least `margin` from every edge.
-    pub fn contains(&self, p: &Point2<f64>, margin: f64) -> bool {
-        let vs = &self.vertices;
-        let mut inside = false;
-        for i in 0..vs.len() {
-            let (a, b) = (vs[i], vs[(i + 1) % vs.len()]);
-            if (a.y > p.y) != (b.y > p.y) {
-                let x = a.x + (p.y - a.y) / (b.y - a.y) * (b.x - a.x);
-                if p.x < x {
-                    inside = !inside;
-                }
-            }
-            if segment_distance(p, &a, &b) < margin {
-                return false;
-            }
-        }
-        inside
-    }
-
-    /// The bounding box (min, max).
-    pub fn bounds(&self) -> (Point2<f64>, Point2<f64>) {
-        let mut lo = Point2::new(f64::INFINITY, f64::INFINITY);
-        let mut hi = Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for v in &self.vertices {
-            lo = Point2::new(lo.x.min(v.x), lo.y.min(v.y));
-            hi = Point2::new(hi.x.max(v.x), hi.y.max(v.y));
-        }
-        (lo, hi)
-    }
-
-    /// The polygon's area (shoelace), px².
-    pub fn area(&self) -> f64 {
-        polygon_area(&self.vertices).abs()
-    }
-}
-
-/// Signed area of a polygon (shoelace), positive counter-clockwise in x-right, y-up axes.
-pub fn polygon_area(vs: &[Point2<f64>]) -> f64 {
-    let mut a = 0.0;
-    for i in 0..vs.len() {
-        let (p, q) = (vs[i], vs[(i + 1) % vs.len()]);
-        a += p.x * q.y - q.x * p.y;
-    }
-    0.5 * a
-}
-
-fn segment_distance(p: &Point2<f64>, a: &Point2<f64>, b: &Point2<f64>) -> f64 {
-    let ab = b - a;
-    let len2 = ab.norm_squared();
-    let t = if len2 > 0.0 {
-        ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p - (a + ab * t)).norm()
-}
+pub use crate::features::front_end::{polygon_area, Region};
 
 /// The templates of every usable level, finest first, from the reference pyramid: at most
 /// `max_pixels` on level 0 and `coarse_max_pixels` on each coarser one. Coarse levels with

@@ -37,13 +37,14 @@ mod klt;
 mod shape;
 
 use super::front_end::hull_area;
+use super::front_end::Region;
 use super::front_end::{FrontEnd, Measurement, Quality, TrackError};
 use super::raster::Gray;
 use crate::homography::{estimate_projective, EstimateOptions, RansacOptions};
 use crate::na::{Matrix2, Matrix3, Point2};
 use klt::Patch;
 use serde::{Deserialize, Serialize};
-use shape::{local_jacobian, transfer, Region};
+use shape::{local_jacobian, transfer};
 
 /// Smallest Shi–Tomasi score of a corner, (grey levels / px)², whatever `quality_level`
 /// says: below it a "corner" is sensor noise.

@@ -1,5 +1,5 @@
 //! Plane geometry the point tracker needs: a homography applied to a pixel and its local
-//! Jacobian, the reference region (a polygon) and the convex hull of the inliers.
+//! Jacobian (the reference region is [`crate::features::front_end::Region`]).
 //!
 //! Pure math on pixels (pixel (0, 0) the centre of the top-left pixel).
 
@@ -32,75 +32,10 @@ pub fn local_jacobian(g: &Matrix3<f64>, p: &Point2<f64>) -> Option<Matrix2<f64>>
     j.iter().all(|e| e.is_finite()).then_some(j)
 }
 
-/// A simple polygon of pixels (the picture's outline in the reference image).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Region {
-    vertices: Vec<Point2<f64>>,
-}
-
-impl Region {
-    /// The polygon through `vertices` in order (either orientation); `None` with fewer
-    /// than three vertices, a non-finite one, or no area.
-    pub fn new(vertices: &[Point2<f64>]) -> Option<Self> {
-        let ok = vertices.len() >= 3 && vertices.iter().all(|p| p.x.is_finite() && p.y.is_finite());
-        let region = Self {
-            vertices: vertices.to_vec(),
-        };
-        (ok && region.area() > 0.0).then_some(region)
-    }
-
-    /// The area by the shoelace formula, ½ |Σ (x_i y_{i+1} − x_{i+1} y_i)|.
-    pub fn area(&self) -> f64 {
-        polygon_area(&self.vertices)
-    }
-
-    /// Whether `p` lies inside (even–odd rule) at least `margin` pixels from every edge.
-    pub fn contains(&self, p: &Point2<f64>, margin: f64) -> bool {
-        let n = self.vertices.len();
-        let mut inside = false;
-        for i in 0..n {
-            let (a, b) = (self.vertices[i], self.vertices[(i + 1) % n]);
-            if (a.y > p.y) != (b.y > p.y) {
-                let x = a.x + (p.y - a.y) / (b.y - a.y) * (b.x - a.x);
-                if p.x < x {
-                    inside = !inside;
-                }
-            }
-            if segment_distance(p, &a, &b) < margin {
-                return false;
-            }
-        }
-        inside
-    }
-}
-
-/// Distance from `p` to the segment [a, b].
-fn segment_distance(p: &Point2<f64>, a: &Point2<f64>, b: &Point2<f64>) -> f64 {
-    let ab = b - a;
-    let len2 = ab.norm_squared();
-    let t = if len2 > 0.0 {
-        ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p - (a + ab * t)).norm()
-}
-
-/// Shoelace area of a polygon (absolute value).
-fn polygon_area(v: &[Point2<f64>]) -> f64 {
-    let n = v.len();
-    let twice: f64 = (0..n)
-        .map(|i| {
-            let (a, b) = (v[i], v[(i + 1) % n]);
-            a.x * b.y - b.x * a.y
-        })
-        .sum();
-    0.5 * twice.abs()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::features::front_end::Region;
 
     #[test]
     fn jacobian_matches_finite_differences() {
