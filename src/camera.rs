@@ -240,6 +240,62 @@ impl Intrinsics {
         Some(self.pixel_of_normalized(&Vector3::new(x, y, 1.0)))
     }
 
+    /// Where `lens` folds the image, if anywhere: the first pixel, scanning every 16th
+    /// row and column and both diagonals (a sample every 2 px, the image's border rows and
+    /// columns included), at which the model cannot be inverted, its Jacobian
+    /// ∂(x_d, y_d)/∂(x, y) has a determinant ≤ 0 (the image is folded over itself), or the
+    /// ideal points stop advancing along the scanned line (they turn back). `None` when
+    /// the lens maps the whole image one to one.
+    pub fn lens_fold(&self, lens: &Distortion) -> Option<Point2<f64>> {
+        if lens.is_zero() {
+            return None;
+        }
+        let (w, h) = (self.width as f64 - 0.5, self.height as f64 - 0.5);
+        let mut lines = vec![
+            (Point2::new(-0.5, -0.5), Point2::new(w, h)),
+            (Point2::new(w, -0.5), Point2::new(-0.5, h)),
+        ];
+        let every = |n: u32| {
+            (0..n)
+                .step_by(16)
+                .map(f64::from)
+                .chain([f64::from(n) - 1.0])
+        };
+        lines.extend(every(self.height).map(|v| (Point2::new(-0.5, v), Point2::new(w, v))));
+        lines.extend(every(self.width).map(|u| (Point2::new(u, -0.5), Point2::new(u, h))));
+        lines
+            .into_iter()
+            .find_map(|(a, b)| self.fold_along(lens, &a, &b))
+    }
+
+    /// The first pixel of the segment a → b (sampled every 2 px) where `lens` folds; see
+    /// [`Intrinsics::lens_fold`].
+    fn fold_along(
+        &self,
+        lens: &Distortion,
+        a: &Point2<f64>,
+        b: &Point2<f64>,
+    ) -> Option<Point2<f64>> {
+        let samples = ((b - a).norm() / 2.0).ceil().max(1.0) as usize;
+        let along = self.normalized_of_pixel(b) - self.normalized_of_pixel(a);
+        let mut previous: Option<(f64, f64)> = None;
+        for i in 0..=samples {
+            let p = a + (b - a) * (i as f64 / samples as f64);
+            let md = self.normalized_of_pixel(&p);
+            let Some((x, y)) = lens.undistort(md.x, md.y) else {
+                return Some(p);
+            };
+            let [[j00, j01], [j10, j11]] = lens.jacobian(x, y);
+            let turned =
+                previous.is_some_and(|(px, py)| (x - px) * along.x + (y - py) * along.y <= 0.0);
+            if j00 * j11 - j01 * j10 <= 0.0 || turned {
+                return Some(p);
+            }
+            previous = Some((x, y));
+        }
+        None
+    }
+
     /// Project a point given in the camera frame; `None` when it is not in front (z ≤ 0).
     pub fn project(&self, p_cam: &Point3<f64>) -> Option<Point2<f64>> {
         if p_cam.z.is_nan() || p_cam.z <= 0.0 || !p_cam.coords.iter().all(|v| v.is_finite()) {
@@ -265,6 +321,65 @@ impl Intrinsics {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn vga() -> Intrinsics {
+        Intrinsics {
+            fx: 800.0,
+            fy: 800.0,
+            u0: 319.5,
+            v0: 239.5,
+            skew: 0.0,
+            width: 640,
+            height: 480,
+        }
+    }
+
+    #[test]
+    fn a_strong_barrel_lens_folds_inside_the_image_though_its_corners_invert() {
+        let a = vga();
+        let lens = Distortion {
+            k1: -50.0,
+            ..Distortion::default()
+        };
+        // Newton finds a (flipped) root at every corner: the corners alone pass it.
+        for (u, v) in [(-0.5, -0.5), (639.5, -0.5), (-0.5, 479.5), (639.5, 479.5)] {
+            assert!(a.undistort_pixel(&Point2::new(u, v), &lens).is_some());
+        }
+        let fold = a.lens_fold(&lens).expect("k1 = -50 folds the image");
+        // There the model has no one-to-one inverse: Newton fails, or its root lies past
+        // the fold r = 1/√(3·50) of r (1 + k1 r²) (beyond it both factors of the Jacobian's
+        // determinant (1 + k1 r²)(1 + 3 k1 r²) are negative, so only the ideal points
+        // turning back along the scanned line reveal it).
+        let md = a.normalized_of_pixel(&fold);
+        if let Some((x, y)) = lens.undistort(md.x, md.y) {
+            assert!(
+                (x * x + y * y).sqrt() > 1.0 / 150f64.sqrt(),
+                "fold at {fold:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn ordinary_lenses_and_no_lens_do_not_fold() {
+        let a = vga();
+        assert_eq!(a.lens_fold(&Distortion::default()), None);
+        for lens in [
+            Distortion {
+                k1: -0.25,
+                k2: 0.05,
+                p1: 0.001,
+                p2: -0.001,
+            },
+            Distortion {
+                k1: 0.3,
+                k2: 0.1,
+                p1: 0.0,
+                p2: 0.0,
+            },
+        ] {
+            assert_eq!(a.lens_fold(&lens), None, "{lens:?}");
+        }
+    }
 
     #[test]
     fn inverse_is_inverse() {

@@ -178,6 +178,9 @@ pub struct StopCriteria {
     pub on_feature_loss: FeatureLossPolicy,
     /// Frames features may stay lost before the policy applies ("hold": before the run ends).
     pub feature_loss_grace_frames: u32,
+    /// What a frame the camera dropped (`camera.dropout_probability`) does; features the
+    /// front end cannot find follow `on_feature_loss` instead.
+    pub on_dropped_frame: DroppedFramePolicy,
 }
 
 impl Default for StopCriteria {
@@ -193,6 +196,7 @@ impl Default for StopCriteria {
             max_rotation_error_deg: 120.0,
             on_feature_loss: FeatureLossPolicy::Stop,
             feature_loss_grace_frames: 0,
+            on_dropped_frame: DroppedFramePolicy::KeepCommand,
         }
     }
 }
@@ -207,6 +211,19 @@ pub enum FeatureLossPolicy {
     /// Hold zero velocity and wait for the features to come back, up to
     /// `feature_loss_grace_frames` frames in a row.
     Hold,
+}
+
+/// What the loop does with a frame the camera dropped (no image delivered).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum DroppedFramePolicy {
+    /// Keep commanding the last twist the law computed for that frame (zero before the
+    /// first); the motion over the dropped interval is integrated into the next image's,
+    /// so the estimator loses nothing. A dropped frame never ends the run.
+    #[default]
+    KeepCommand,
+    /// Treat the frame as lost features: `on_feature_loss` and its grace frames apply.
+    FeatureLoss,
 }
 
 /// The ground-truth errors of one frame that the criteria look at.

@@ -46,6 +46,17 @@ pub fn bytes_per_desired_frame(n_features: usize) -> f64 {
     16.0 * n_features as f64 + 12.0 * 8.0
 }
 
+/// Bytes of one image waiting in the latency queue: its measured pixels and the realised
+/// motion up to its capture.
+pub fn bytes_per_queued_image(n_features: usize) -> f64 {
+    16.0 * n_features as f64 + 16.0 * 8.0
+}
+
+/// Most images the set-up may measure before the first frame (reference captures plus
+/// every desired image times its captures): a few minutes at the ~1.5 ms a rendered dot
+/// image takes on a CPU rasteriser.
+pub const MAX_SETUP_IMAGES: f64 = 100_000.0;
+
 /// Bytes per history-stack slot (t, Y_k, U_k).
 pub const BYTES_PER_STACK_SLOT: f64 = 7.0 * 8.0;
 

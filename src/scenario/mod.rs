@@ -21,10 +21,10 @@ pub use features::{FeaturesConfig, FrontEndKind};
 pub use motion::{standoff_pose, DesiredMotion};
 pub use sections::{
     default_target_pose, ArmConfiguration, CalibrationConfig, CameraConfig, CameraMountConfig,
-    ControlConfig, DesiredConfig, DesiredKind, EstimatorConfig, EstimatorForm, FeatureLossPolicy,
-    Gain, InitialConfig, InitialDepth, JointOverrideConfig, OutputConfig, OutsideViewConfig,
-    PoseConfig, ReferenceConfig, ReferenceKind, RobotConfig, SimConfig, SimMode, StopCriteria,
-    TargetConfig, TargetPattern, Waypoint,
+    ControlConfig, DesiredConfig, DesiredKind, DroppedFramePolicy, EstimatorConfig, EstimatorForm,
+    FeatureLossPolicy, Gain, InitialConfig, InitialDepth, JointOverrideConfig, OutputConfig,
+    OutsideViewConfig, PoseConfig, ReferenceConfig, ReferenceKind, RobotConfig, SimConfig, SimMode,
+    StopCriteria, TargetConfig, TargetPattern, Waypoint,
 };
 
 use crate::na::Isometry3;

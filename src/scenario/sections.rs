@@ -191,8 +191,8 @@ pub struct CameraConfig {
     /// Gaussian point-spread of the lens, σ in pixels, applied to every rendered image;
     /// 0 for none.
     pub blur_px: f64,
-    /// Probability that a frame delivers no features (a dropped frame); the loop then
-    /// follows `stop.on_feature_loss`.
+    /// Probability that a frame delivers no image (a dropped frame); the loop then follows
+    /// `stop.on_dropped_frame` (by default it keeps the last command for that frame).
     pub dropout_probability: f64,
     /// World pose of the fixed camera's optical frame with `sim.configuration =
     /// "eye-to-hand"` (required there, refused eye-in-hand, where the arm carries it).
@@ -738,7 +738,7 @@ impl SimConfig {
 
 /// `[stop]`: convergence and abort criteria (ground truth from the simulator); the
 /// library's own type, so every default is defined once, in [`crate::outcome`].
-pub use crate::outcome::{FeatureLossPolicy, StopCriteria};
+pub use crate::outcome::{DroppedFramePolicy, FeatureLossPolicy, StopCriteria};
 
 /// `[output]`: what the run writes besides telemetry and summary.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

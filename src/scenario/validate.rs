@@ -8,6 +8,16 @@ use crate::na::{Isometry3, Point3};
 use crate::robot::{camera_chain, is_movable, CameraChain};
 use std::path::Path;
 
+/// A value as a scenario file writes it (TOML: `0.5`, `[1.0, 2.0]`, `{ xyz = [...] }`),
+/// a text (a path, a description of a derived value) as it is, `none` for an absent one.
+pub(super) fn shown(value: &impl serde::Serialize) -> String {
+    match toml::Value::try_from(value) {
+        Ok(toml::Value::String(text)) => text,
+        Ok(v) => v.to_string(),
+        Err(_) => "none".into(),
+    }
+}
+
 /// Collects problems; every check adds at most one problem per key.
 struct Checker {
     problems: Vec<Problem>,
@@ -17,12 +27,12 @@ impl Checker {
     fn add(
         &mut self,
         key: impl Into<String>,
-        value: impl std::fmt::Debug,
+        value: impl serde::Serialize,
         reason: impl Into<String>,
     ) {
         self.problems.push(Problem {
             key: key.into(),
-            value: format!("{value:?}"),
+            value: shown(&value),
             reason: reason.into(),
         });
     }
@@ -45,7 +55,7 @@ impl Checker {
         }
     }
 
-    fn unused<T: std::fmt::Debug>(&mut self, key: &str, v: &Option<T>, why: &str) {
+    fn unused<T: serde::Serialize>(&mut self, key: &str, v: &Option<T>, why: &str) {
         if let Some(v) = v {
             self.add(key, v, why);
         }
@@ -286,12 +296,13 @@ impl Scenario {
                     .and_then(|r| r.with_guessed_format())
                     .map_err(|e| e.to_string())
                     .and_then(|r| r.into_dimensions().map_err(|e| e.to_string()));
-                if let Err(e) = decoded {
-                    c.add(
+                match decoded {
+                    Err(e) => c.add(
                         "target.texture",
                         tex,
                         format!("{} does not decode as an image: {e}", full.display()),
-                    );
+                    ),
+                    Ok((w, h)) => check_texture_size(c, tex, (w, h)),
                 }
             }
         }
@@ -382,7 +393,7 @@ impl Scenario {
             ),
             (ReferenceKind::Initial, Some(p)) => c.add(
                 "reference.camera_pose",
-                p,
+                shown(p),
                 "only used with kind = \"pose\" (kind is \"initial\")",
             ),
             (ReferenceKind::Pose, Some(p)) => c.finite_pose("reference.camera_pose", p),
@@ -455,9 +466,9 @@ impl Scenario {
         }
         match (e.z_hat0, e.z_hat0_ratio) {
             (Some(z), Some(r)) => c.add(
-                "estimator",
-                (z, r),
-                "give at most one of `z_hat0` and `z_hat0_ratio`",
+                "estimator.z_hat0",
+                z,
+                format!("give at most one of `estimator.z_hat0` and `estimator.z_hat0_ratio` (it is {r})"),
             ),
             (Some(z), None) => c.positive("estimator.z_hat0", z),
             (None, Some(r)) => c.positive("estimator.z_hat0_ratio", r),
@@ -584,16 +595,11 @@ impl Scenario {
         };
         let mut poses: Vec<(&str, Isometry3<f64>)> = Vec::new();
         if let Some(p) = &self.initial.camera_pose {
-            check(c, "initial.camera_pose", format!("{p:?}"), &p.to_isometry());
+            check(c, "initial.camera_pose", shown(p), &p.to_isometry());
             poses.push(("initial.camera_pose", p.to_isometry()));
         }
         if let (ReferenceKind::Pose, Some(p)) = (self.reference.kind, &self.reference.camera_pose) {
-            check(
-                c,
-                "reference.camera_pose",
-                format!("{p:?}"),
-                &p.to_isometry(),
-            );
+            check(c, "reference.camera_pose", shown(p), &p.to_isometry());
             poses.push(("reference.camera_pose", p.to_isometry()));
         }
         if let Some(m) = self.desired_motion() {
@@ -891,6 +897,35 @@ impl Scenario {
             );
         }
         self.check_memory(c, dof.unwrap_or(0));
+        self.check_setup_images(c);
+    }
+
+    /// The images the set-up measures before the first frame (reference captures, and
+    /// every desired image times its captures) must stay within [`MAX_SETUP_IMAGES`]; the
+    /// key named is the capture count that multiplies them.
+    fn check_setup_images(&self, c: &mut Checker) {
+        let frames = (self.sim.duration_s * self.camera.rate_hz).ceil() + 1.0;
+        let tracking = self.desired_motion().is_some_and(|m| m.is_tracking());
+        let desired_images = if tracking { frames } else { 1.0 };
+        let reference = self.reference.capture_frames as f64;
+        let desired = desired_images * self.desired.capture_frames as f64;
+        if reference + desired <= MAX_SETUP_IMAGES {
+            return;
+        }
+        let (key, value) = if desired >= reference {
+            ("desired.capture_frames", self.desired.capture_frames)
+        } else {
+            ("reference.capture_frames", self.reference.capture_frames)
+        };
+        c.add(
+            key,
+            value,
+            format!(
+                "the set-up would measure {:.0} images ({desired_images:.0} desired image(s) × {} captures, plus {reference:.0} reference captures), more than {MAX_SETUP_IMAGES:.0}",
+                reference + desired,
+                self.desired.capture_frames
+            ),
+        );
     }
 
     /// The memory a run plans for must stay within [`MAX_MEMORY_BYTES`].
@@ -923,6 +958,11 @@ impl Scenario {
                 },
                 frames,
             ),
+            (
+                "camera.latency_frames",
+                self.camera.latency_frames as f64 * limits::bytes_per_queued_image(n),
+                self.camera.latency_frames as f64,
+            ),
         ];
         let total: f64 = parts.iter().map(|p| p.1).sum();
         if total > MAX_MEMORY_BYTES {
@@ -944,24 +984,45 @@ impl Scenario {
         }
     }
 
-    /// Windows measured in frames must fit in the run.
+    /// Windows and delays measured in frames must fit in the run: the estimator's window,
+    /// the desired-trajectory smoother's window (tracking runs, which use it), and the
+    /// camera's latency (a latency of the whole run would keep every image from the
+    /// controller).
     fn check_windows(&self, c: &mut Checker) {
         let frames = (self.sim.duration_s * self.camera.rate_hz).round();
-        let e = &self.estimator;
-        if e.window_frames as f64 > frames {
-            c.add(
-                "estimator.window_frames",
-                e.window_frames,
-                format!("longer than the run ({frames} frames)"),
+        let window_fits = |c: &mut Checker, key: &str, w: u32, run_frames: f64| {
+            if w as f64 > run_frames {
+                c.add(
+                    key,
+                    w,
+                    format!(
+                        "the window is longer than the run ({run_frames} frames): lengthen sim.duration_s or shorten {key}"
+                    ),
+                );
+            }
+        };
+        window_fits(
+            c,
+            "estimator.window_frames",
+            self.estimator.window_frames,
+            frames,
+        );
+        if self.desired_motion().is_some_and(|m| m.is_tracking()) {
+            window_fits(
+                c,
+                "desired.smoother_window_frames",
+                self.desired.smoother_window_frames,
+                frames + 1.0,
             );
         }
-        let tracking = self.desired_motion().is_some_and(|m| m.is_tracking());
-        let w = self.desired.smoother_window_frames;
-        if tracking && w as f64 > frames + 1.0 {
+        let latency = self.camera.latency_frames;
+        if latency as f64 >= frames.max(1.0) {
             c.add(
-                "desired.smoother_window_frames",
-                w,
-                format!("longer than the run ({} frames)", frames + 1.0),
+                "camera.latency_frames",
+                latency,
+                format!(
+                    "a latency as long as the run ({frames} frames) or longer: no image would reach the controller; shorten it or lengthen sim.duration_s"
+                ),
             );
         }
     }
@@ -1098,19 +1159,36 @@ impl Scenario {
             );
             return;
         }
-        let (w, h) = (a.width as f64 - 0.5, a.height as f64 - 0.5);
-        for (u, v) in [(-0.5, -0.5), (w, -0.5), (-0.5, h), (w, h)] {
-            if a.undistort_pixel(&crate::na::Point2::new(u, v), d)
-                .is_none()
-            {
-                c.add(
-                    key,
-                    <[f64; 4]>::from(*d),
-                    format!("the model cannot be inverted at the image corner ({u}, {v}): the coefficients fold the image"),
-                );
-                return;
-            }
+        if let Some(p) = a.lens_fold(d) {
+            c.add(
+                key,
+                <[f64; 4]>::from(*d),
+                format!(
+                    "the coefficients fold the image at pixel ({:.1}, {:.1}): the model is not one to one there, so no image point could be undistorted",
+                    p.x, p.y
+                ),
+            );
         }
+    }
+}
+
+/// The dots' texture goes to the renderer as it is: each side at most the renderer's
+/// texture limit, and at most [`crate::pattern::MAX_PICTURE_PIXELS`] pixels.
+fn check_texture_size(c: &mut Checker, tex: &Path, (w, h): (u32, u32)) {
+    let side = max_image_side();
+    let pixels = crate::pattern::MAX_PICTURE_PIXELS;
+    if w.max(h) > side {
+        c.add(
+            "target.texture",
+            tex,
+            format!("the image is {w} × {h} px: the renderer takes textures up to {side} px a side; scale it down"),
+        );
+    } else if w as u64 * h as u64 > pixels {
+        c.add(
+            "target.texture",
+            tex,
+            format!("the image is {w} × {h} px: more than {pixels} pixels; scale it down"),
+        );
     }
 }
 
@@ -1224,7 +1302,7 @@ impl Scenario {
             failed.is_ok()
         };
         if let Some(p) = &self.initial.target_pose {
-            check(c, "initial.target_pose", format!("{p:?}"), p.to_isometry());
+            check(c, "initial.target_pose", shown(p), p.to_isometry());
         }
         if let Some(m) = self.desired_motion() {
             let n = if m.is_tracking() { 200 } else { 1 };

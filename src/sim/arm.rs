@@ -109,6 +109,7 @@ pub fn run_arm(
 ) -> Result<RunOutcome, SimError> {
     let started = Instant::now();
     let timing = Timing::new(cfg.camera_rate_hz, cfg.duration_s, arm.dt())?;
+    timing.check_latency(cfg.latency_frames)?;
     let mapper = TwistMapper::new(cfg.mapping)?;
     apply_initial_condition(arm, &cfg.initial)?;
     let tool0 = arm.state().camera_pose;
@@ -121,7 +122,8 @@ pub fn run_arm(
         lens: cfg.camera.believed_distortion,
     };
     let initial_visuals = cfg.configuration.scene_visuals(&tool0, arm.visuals());
-    let (servo, desired_pixels) = prepare_servo(
+    let interrupt = observer.setup_interrupt();
+    let prepared = prepare_servo(
         &mut source,
         &reference_pose,
         &View {
@@ -135,13 +137,25 @@ pub fn run_arm(
             cfg.trajectory_half_window,
             &cfg.camera,
         )
-        .with_picture(cfg.picture.as_ref()),
-    )?;
+        .with_picture(cfg.picture.as_ref())
+        .with_interrupt(interrupt),
+    );
     let truth = Truth::new(
         cfg.camera.intrinsics,
         cfg.points_world.clone(),
         reference_pose,
     );
+    let (servo, desired_pixels) = match prepared {
+        Err(SimError::Interrupted { during }) => {
+            let setup_s = started.elapsed().as_secs_f64();
+            return Ok(RunOutcome::interrupted_in_setup(
+                &during,
+                truth.depth(),
+                setup_s,
+            ));
+        }
+        other => other?,
+    };
     let overlapped = cfg.overlap_camera && cfg.latency_frames >= 1;
     // Overlapped, each image reaches the queue one frame after its capture.
     let queue_latency = cfg.latency_frames - usize::from(overlapped);

@@ -8,7 +8,9 @@ use crate::camera::Intrinsics;
 use crate::control::{Observation, RealisedMotion, ServoError, ServoOutput, VisualServo};
 use crate::geometry::Twist;
 use crate::na::{Isometry3, Point2, Point3, Vector3};
-use crate::outcome::{ConvergenceMonitor, Stage, StageTimes, Stop, StopCriteria, StopReason};
+use crate::outcome::{
+    ConvergenceMonitor, DroppedFramePolicy, Stage, StageTimes, Stop, StopCriteria, StopReason,
+};
 use crate::report::{TelemetryRow, TrackingStats};
 
 use super::outcome::{PictureOutcome, ScenePoint};
@@ -188,6 +190,9 @@ impl LoopCore {
                 // The motion of a frame without features belongs to the next processed
                 // interval: the estimator integrates between the images it sees.
                 self.carry(&realised);
+                if let Some(kept) = self.kept_for_dropped(&loss, row) {
+                    return Ok(kept);
+                }
                 return self.lost(t_img, loss).map(|_| None);
             }
         };
@@ -246,6 +251,24 @@ impl LoopCore {
         self.record_reconstruction(&out, row);
         self.last_out = Some(out.clone());
         Ok(Some(out))
+    }
+
+    /// For a frame the camera dropped under [`DroppedFramePolicy::KeepCommand`], the last
+    /// output (its command recorded in `row`), or `Some(None)` before the first; `None`
+    /// when the loss is not a dropped frame or the policy treats it as a feature loss.
+    fn kept_for_dropped(
+        &self,
+        loss: &FeatureLoss,
+        row: &mut TelemetryRow,
+    ) -> Option<Option<ServoOutput>> {
+        let keep = self.criteria.on_dropped_frame == DroppedFramePolicy::KeepCommand;
+        if !(keep && matches!(loss, FeatureLoss::Dropped { .. })) {
+            return None;
+        }
+        if let Some(last) = &self.last_out {
+            row.twist_cmd = last.command.to_array();
+        }
+        Some(self.last_out.clone())
     }
 
     /// Add a frame's realised motion to what the next processed interval carries.
@@ -418,5 +441,20 @@ impl Timing {
             steps_per_frame,
             frames: (duration_s / frame_dt).round() as usize,
         })
+    }
+
+    /// A latency of the whole run or longer is refused: no image would ever reach the
+    /// controller (and the queue would be as long as the run).
+    pub fn check_latency(&self, latency_frames: usize) -> Result<(), super::SimError> {
+        if latency_frames >= self.frames.max(1) {
+            return Err(super::SimError::InvalidConfig {
+                field: "latency_frames",
+                why: format!(
+                    "{latency_frames} frames is as long as the run ({} frames) or longer: the controller would never act",
+                    self.frames
+                ),
+            });
+        }
+        Ok(())
     }
 }

@@ -44,6 +44,13 @@ pub enum SimError {
     /// The pipeline failed before the run started.
     #[error(transparent)]
     Servo(#[from] ServoError),
+    /// The caller's interrupt flag was raised during the set-up (the beds turn this into
+    /// an `interrupted` outcome with no frames).
+    #[error("interrupted during the set-up ({during})")]
+    Interrupted {
+        /// What the set-up was doing, in words.
+        during: String,
+    },
 }
 
 pub use crate::scenario::DesiredMotion;
@@ -191,6 +198,7 @@ pub fn run_free_flying_observed(
     }
     let dt_nominal = 1.0 / cfg.camera_rate_hz;
     let timing = Timing::new(cfg.camera_rate_hz, cfg.duration_s, dt_nominal)?;
+    timing.check_latency(cfg.latency_frames)?;
     let mut projected = projected_source(cfg);
     let mut source = Undistorted {
         inner: projected.as_mut(),
@@ -198,7 +206,7 @@ pub fn run_free_flying_observed(
         lens: cfg.camera.believed_distortion,
     };
     let reference_pose = cfg.reference_pose.unwrap_or(cfg.initial_pose);
-    let (servo, desired_pixels) = prepare_servo(
+    let prepared = prepare_servo(
         &mut source,
         &reference_pose,
         &View::target_only(cfg.initial_pose),
@@ -209,13 +217,25 @@ pub fn run_free_flying_observed(
             cfg.trajectory_half_window,
             &cfg.camera,
         )
-        .with_picture(cfg.picture.as_ref()),
-    )?;
+        .with_picture(cfg.picture.as_ref())
+        .with_interrupt(observer.setup_interrupt()),
+    );
     let truth = Truth::new(
         cfg.camera.intrinsics,
         cfg.points_world.clone(),
         reference_pose,
     );
+    let (servo, desired_pixels) = match prepared {
+        Err(SimError::Interrupted { during }) => {
+            let setup_s = started.elapsed().as_secs_f64();
+            return Ok(RunOutcome::interrupted_in_setup(
+                &during,
+                truth.depth(),
+                setup_s,
+            ));
+        }
+        other => other?,
+    };
     let mut run = FreeFlyingLoop {
         core: LoopCore::new(servo, truth, cfg.latency_frames, cfg.stop),
         dropout: Dropout::new(cfg.camera.dropout_probability, cfg.seed),

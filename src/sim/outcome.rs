@@ -1,5 +1,7 @@
 //! What a run of either bed returns, and how a caller watches it frame by frame.
 
+use std::sync::atomic::AtomicBool;
+
 use crate::na::{Isometry3, Point2, Vector3};
 use crate::outcome::{StageTimes, Stop, StopReason};
 use crate::report::TelemetryRow;
@@ -64,6 +66,33 @@ pub struct ScenePoint {
 }
 
 impl RunOutcome {
+    /// A run interrupted before its first frame: no rows, stop reason `interrupted`, the
+    /// set-up's wall time. `depth_true` is z₁* of the reference camera, known before the
+    /// set-up measures anything.
+    pub fn interrupted_in_setup(during: &str, depth_true: f64, setup_s: f64) -> Self {
+        Self {
+            rows: Vec::new(),
+            stop: Stop::new(
+                StopReason::Interrupted,
+                format!("interrupted during the set-up ({during}), before the first frame"),
+            ),
+            depth_true,
+            excitation_time: None,
+            reconstruction_rms_m: None,
+            reconstruction_max_m: None,
+            max_joint_limit_violation: None,
+            frames_dropped: 0,
+            camera_poses: Vec::new(),
+            desired_poses: Vec::new(),
+            desired_features: Vec::new(),
+            stage_times: StageTimes {
+                setup: setup_s,
+                ..StageTimes::default()
+            },
+            picture: None,
+        }
+    }
+
     /// The last row.
     pub fn last(&self) -> Option<&TelemetryRow> {
         self.rows.last()
@@ -122,6 +151,12 @@ pub trait RunObserver {
     /// Called, on a picture target, with the current pixels of the inliers G was fitted to
     /// in the image processed at frame `index` (after `on_frame`, before `on_row`).
     fn on_inliers(&mut self, _index: usize, _current: &[Point2<f64>]) {}
+
+    /// A flag that, once raised, interrupts the run's set-up (the reference and desired
+    /// captures, the teaching paths); frames are stopped through [`RunObserver::on_frame`].
+    fn setup_interrupt(&self) -> Option<&AtomicBool> {
+        None
+    }
 }
 
 /// An observer that watches nothing.

@@ -13,6 +13,7 @@ use crate::robot::VisualInstance;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::{DesiredMotion, SimError};
 
@@ -381,15 +382,25 @@ impl Dropout {
 
 /// The average of `n` captures: the dots' pixels averaged; a picture's current pixels
 /// averaged when every capture tracked the same reference points (the projected grid),
-/// else the last capture (a tracker already filters its images).
+/// else the last capture (a tracker already filters its images). `go_on` is asked before
+/// every capture: its error ends the captures; a capture's loss is the `which` camera's.
 fn averaged(
     mut capture: impl FnMut() -> Result<Observation, FeatureLoss>,
     n: usize,
-) -> Result<Observation, FeatureLoss> {
-    let mut sum = capture()?;
+    mut go_on: impl FnMut(usize) -> Result<(), SimError>,
+    which: &str,
+) -> Result<Observation, SimError> {
+    let not_in_view = |loss| SimError::NotInView {
+        which: which.to_string(),
+        loss,
+    };
+    go_on(0)?;
+    let mut sum = capture().map_err(not_in_view)?;
     let mut count = 1usize;
-    for _ in 1..n {
-        match (&mut sum, capture()?) {
+    for i in 1..n {
+        go_on(i)?;
+        let next = capture().map_err(not_in_view)?;
+        match (&mut sum, next) {
             (Observation::Dots(sum), Observation::Dots(px)) => {
                 for (s, p) in sum.iter_mut().zip(px) {
                     s.coords += p.coords;
@@ -490,6 +501,8 @@ pub(crate) struct ServoSetup<'a> {
     pub picture: Option<&'a PictureSetup>,
     /// The true intrinsics, for the virtual points' pixels in F*.
     pub intrinsics: Intrinsics,
+    /// Raised by the caller to stop the set-up between two images.
+    pub interrupt: Option<&'a AtomicBool>,
 }
 
 impl<'a> ServoSetup<'a> {
@@ -511,6 +524,21 @@ impl<'a> ServoSetup<'a> {
             desired_captures: camera.desired_captures,
             picture: None,
             intrinsics: camera.intrinsics,
+            interrupt: None,
+        }
+    }
+
+    /// The same set-up, stopped between two images once `flag` is raised.
+    pub fn with_interrupt(mut self, flag: Option<&'a AtomicBool>) -> Self {
+        self.interrupt = flag;
+        self
+    }
+
+    /// `Err(Interrupted)` once the caller raised the flag.
+    fn check_interrupt(&self, during: impl FnOnce() -> String) -> Result<(), SimError> {
+        match self.interrupt {
+            Some(f) if f.load(Ordering::SeqCst) => Err(SimError::Interrupted { during: during() }),
+            _ => Ok(()),
         }
     }
 
@@ -575,8 +603,17 @@ pub(crate) fn prepare_servo(
         move |loss| SimError::NotInView { which, loss }
     };
     let reference_view = View::target_only(*reference_pose);
-    let reference = averaged(|| source.observe(&reference_view), setup.reference_captures)
-        .map_err(not_in_view("reference"))?;
+    let reference = averaged(
+        || source.observe(&reference_view),
+        setup.reference_captures,
+        |i| {
+            setup.check_interrupt(|| {
+                format!("reference captures, {i} of {}", setup.reference_captures)
+            })
+        },
+        "reference",
+    )?;
+    setup.check_interrupt(|| "teaching the initial view".into())?;
     source
         .carry(&teaching_path(reference_pose, &initial.t_wc))
         .map_err(not_in_view("initial"))?;
@@ -591,14 +628,17 @@ pub(crate) fn prepare_servo(
     };
     let mut desired_images = Vec::with_capacity(poses.len());
     let mut from = *reference_pose;
-    for pose in &poses {
+    for (k, pose) in poses.iter().enumerate() {
         let path = teaching_path(&from, pose);
         let mut first = Some(path.as_slice());
         let shot = averaged(
             || source.observe_taught(first.take().unwrap_or(std::slice::from_ref(pose))),
             n,
-        )
-        .map_err(not_in_view("desired"))?;
+            |_| {
+                setup.check_interrupt(|| format!("desired images, {k} of {} measured", poses.len()))
+            },
+            "desired",
+        )?;
         desired_images.push(shot);
         from = *pose;
     }

@@ -9,12 +9,14 @@
 
 mod animation;
 mod build;
+mod first_frame;
 mod front_ends;
 mod output;
 mod outside;
 mod picture_view;
 mod reach;
 
+pub use first_frame::{Culprit, FirstFrameFailure};
 pub use picture_view::{picture_view, PictureView};
 
 use std::path::{Path, PathBuf};
@@ -137,6 +139,26 @@ pub enum RunError {
     /// A worker thread stopped without a result.
     #[error("the worker running {0} stopped")]
     Worker(String),
+    /// `check`'s dry run of the first frame failed: the run would fail the same way.
+    #[error("{}", first_frame_message(culprit.as_ref()))]
+    FirstFrame {
+        /// The setting whose removal lets the first frame pass, when one does.
+        culprit: Option<Culprit>,
+        /// What failed.
+        #[source]
+        source: FirstFrameFailure,
+    },
+}
+
+/// The headline of a failing first frame: the setting to blame when one is found.
+fn first_frame_message(culprit: Option<&Culprit>) -> String {
+    match culprit {
+        Some(c) => format!(
+            "the first frame fails with {c}, and passes without it: that setting is too severe for this set-up"
+        ),
+        None => "the first frame fails (removing any single camera imperfection does not help)"
+            .into(),
+    }
 }
 
 /// Where feature pixels come from.
@@ -200,7 +222,20 @@ pub struct RunOutput {
 /// names the joint that blocks an unreachable pose), no link of the arm hides a dot from
 /// the camera at the start or at a sampled desired pose, and the target is in view of the
 /// reference, initial and desired cameras.
+///
+/// Then the first frame is dry-run (rendered): the set-up and the first image through the
+/// front end and the pipeline, the same code a run executes; a failure names the
+/// setting to blame ([`RunError::FirstFrame`]).
 pub fn check_scenario(s: &Scenario, base_dir: &Path) -> Result<Vec<String>, RunError> {
+    let mut notes = preflight(s, base_dir)?;
+    notes.push(first_frame::dry_run(s, base_dir)?);
+    Ok(notes)
+}
+
+/// The checks `check` and `run` both make before anything runs: the scenario's
+/// validation, the target, the robot, reachability of the initial and desired poses, the
+/// arm's links in the camera's view, and the target in view of every camera.
+fn preflight(s: &Scenario, base_dir: &Path) -> Result<Vec<String>, RunError> {
     s.validate(base_dir)?;
     let mut notes = Vec::new();
     let target = target_of(s, base_dir);
@@ -336,10 +371,9 @@ pub fn run_scenario_with_progress(
     progress: &mut dyn FnMut(f64, f64),
 ) -> Result<RunOutput, RunError> {
     let wall = Instant::now();
-    s.validate(base_dir)?;
     check_options(s, opts)?;
+    preflight(s, base_dir)?;
     let target = target_of(s, base_dir);
-    target.validate().map_err(RunError::Target)?;
     let mut outputs = Outputs::prepare(s, opts)?;
     let mut watch = RunWatch::new(s, opts, progress);
     let (outcome, mut renderer, adapter, joints, start) = match s.sim.mode {

@@ -100,6 +100,10 @@ pub(super) fn animates(s: &Scenario, opts: &RunOptions) -> bool {
 }
 
 impl RunObserver for RunWatch<'_> {
+    fn setup_interrupt(&self) -> Option<&std::sync::atomic::AtomicBool> {
+        self.interrupt.as_deref()
+    }
+
     fn on_inliers(&mut self, index: usize, current: &[Point2<f64>]) {
         if self.dump_every > 0 && index.is_multiple_of(self.dump_every) {
             self.inliers.insert(index, current.to_vec());

@@ -1,0 +1,186 @@
+//! `check`'s dry run of the first frame, and the setting to blame when it fails.
+//!
+//! The dry run is the run itself, rendered, stopped as the frame after the first image
+//! that reaches the controller begins: the reference and desired images are rendered and
+//! measured, the front end and the pipeline build their state, and the first image goes
+//! through detection, the homography and the law. Whatever would end a real run there
+//! (an image the detector cannot read, a calibration that makes the homography
+//! degenerate) ends the dry run the same way, because it is the same code.
+//!
+//! When it fails, each camera imperfection the scenario sets (`calibration.*`,
+//! `camera.blur_px`, `camera.image_noise`, `camera.distortion`, `camera.pixel_noise_px`,
+//! `camera.dropout_probability`) is removed in turn and the dry run repeated: the first
+//! setting whose removal lets it pass is named as the cause.
+
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use crate::outcome::StopReason;
+use crate::scenario::Scenario;
+
+use super::{run_scenario_with_progress, FeatureMode, RunError, RunOptions};
+
+/// Why the first frame fails.
+#[derive(Debug, thiserror::Error)]
+pub enum FirstFrameFailure {
+    /// The set-up failed: the reference, initial or desired images, or the pipeline's
+    /// construction.
+    #[error(transparent)]
+    SetUp(Box<RunError>),
+    /// The run started and ended at its first processed image.
+    #[error("{reason} at the first frame: {message}")]
+    Stopped {
+        /// How it ended.
+        reason: StopReason,
+        /// The stop message.
+        message: String,
+    },
+    /// The first image reached the controller without usable features.
+    #[error("the first image's features were not found")]
+    NoFeatures,
+}
+
+/// A scenario setting named as the cause of a failing first frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Culprit {
+    /// The key, as in the scenario file.
+    pub key: &'static str,
+    /// Its value, as the user wrote it (units in the key's documentation).
+    pub value: String,
+}
+
+impl std::fmt::Display for Culprit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} = {}", self.key, self.value)
+    }
+}
+
+/// The dry run of `s`: a note on success, else the failure with the setting to blame.
+pub(super) fn dry_run(s: &Scenario, base_dir: &Path) -> Result<String, RunError> {
+    let Err(failure) = attempt(s, base_dir) else {
+        return Ok(
+            "first frame: the reference and desired images rendered and measured, the first image tracked and the law evaluated"
+                .into(),
+        );
+    };
+    let culprit = suspects(s)
+        .into_iter()
+        .find(|(_, without)| attempt(without, base_dir).is_ok())
+        .map(|(culprit, _)| culprit);
+    Err(RunError::FirstFrame {
+        culprit,
+        source: failure,
+    })
+}
+
+/// One dry run of `s`.
+fn attempt(s: &Scenario, base_dir: &Path) -> Result<(), FirstFrameFailure> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let opts = RunOptions {
+        features: FeatureMode::Rendered,
+        interrupt: Some(stop.clone()),
+        ..RunOptions::default()
+    };
+    // The first image reaches the controller at frame `latency`; the run is stopped as
+    // the frame after it begins, before that frame is measured.
+    let last = s.camera.latency_frames as usize;
+    let mut frame = 0usize;
+    let mut progress = |_: f64, _: f64| {
+        if frame > last {
+            stop.store(true, Ordering::SeqCst);
+        }
+        frame += 1;
+    };
+    let out = run_scenario_with_progress(s, base_dir, &opts, &mut progress)
+        .map_err(|e| FirstFrameFailure::SetUp(Box::new(e)))?;
+    let reason = out.summary.stop_reason;
+    if reason != StopReason::Interrupted && !reason.is_normal_end() {
+        return Err(FirstFrameFailure::Stopped {
+            reason,
+            message: out.stop_message,
+        });
+    }
+    let seen = out.rows.get(last).is_some_and(|r| r.features_valid);
+    if !seen && out.summary.frames_dropped == 0 {
+        return Err(FirstFrameFailure::NoFeatures);
+    }
+    Ok(())
+}
+
+/// Each camera imperfection `s` sets, with `s` without it.
+fn suspects(s: &Scenario) -> Vec<(Culprit, Scenario)> {
+    let mut out = Vec::new();
+    let mut add = |key: &'static str, value: String, clear: &dyn Fn(&mut Scenario)| {
+        let mut without = s.clone();
+        clear(&mut without);
+        out.push((Culprit { key, value }, without));
+    };
+    let cal = &s.calibration;
+    let focal = [("calibration.fx", cal.fx), ("calibration.fy", cal.fy)];
+    let centre = [("calibration.u0", cal.u0), ("calibration.v0", cal.v0)];
+    for (key, v) in focal.into_iter().chain(centre) {
+        if let Some(v) = v {
+            add(key, format!("{v}"), &|w| clear_calibration(w, key));
+        }
+    }
+    if let Some(v) = cal.skew {
+        add("calibration.skew", format!("{v}"), &|w| {
+            w.calibration.skew = None
+        });
+    }
+    if let Some(d) = cal.distortion {
+        add("calibration.distortion", lens(&d), &|w| {
+            w.calibration.distortion = None
+        });
+    }
+    let cam = &s.camera;
+    if cam.blur_px > 0.0 {
+        add("camera.blur_px", format!("{} px", cam.blur_px), &|w| {
+            w.camera.blur_px = 0.0
+        });
+    }
+    if cam.image_noise > 0.0 {
+        add("camera.image_noise", format!("{}", cam.image_noise), &|w| {
+            w.camera.image_noise = 0.0
+        });
+    }
+    if cam.distortion != crate::camera::Distortion::default() {
+        add("camera.distortion", lens(&cam.distortion), &|w| {
+            w.camera.distortion = Default::default();
+            w.calibration.distortion = None;
+        });
+    }
+    if cam.pixel_noise_px > 0.0 {
+        add(
+            "camera.pixel_noise_px",
+            format!("{} px", cam.pixel_noise_px),
+            &|w| w.camera.pixel_noise_px = 0.0,
+        );
+    }
+    if cam.dropout_probability > 0.0 {
+        add(
+            "camera.dropout_probability",
+            format!("{}", cam.dropout_probability),
+            &|w| w.camera.dropout_probability = 0.0,
+        );
+    }
+    out
+}
+
+/// Remove one believed intrinsic (the controller then believes the true value).
+fn clear_calibration(s: &mut Scenario, key: &str) {
+    let cal = &mut s.calibration;
+    match key {
+        "calibration.fx" => cal.fx = None,
+        "calibration.fy" => cal.fy = None,
+        "calibration.u0" => cal.u0 = None,
+        _ => cal.v0 = None,
+    }
+}
+
+/// Lens coefficients as written in a scenario: `[k1, k2, p1, p2]`.
+fn lens(d: &crate::camera::Distortion) -> String {
+    let c: [f64; 4] = (*d).into();
+    format!("[{}, {}, {}, {}]", c[0], c[1], c[2], c[3])
+}
