@@ -27,6 +27,9 @@ use crate::robot::VisualInstance;
 /// Points on each dot's rim tested besides its centre.
 pub const RIM_SAMPLES: usize = 8;
 
+/// Points on each circle of the fine test ([`Occlusion::hidden_dots_fine`]).
+pub const FINE_RIM_SAMPLES: usize = 48;
+
 /// Relative widening of the field-of-view bounds (keeps visuals that touch the border).
 const FOV_MARGIN: f64 = 0.02;
 
@@ -153,12 +156,39 @@ impl Occlusion {
     }
 
     /// The dots of `target` that the `occluders` hide, at least in part, from the camera at
-    /// `t_wc`, in id order; each with the first link found in the way.
+    /// `t_wc`, in id order; each with the first link found in the way. Tested: each dot's
+    /// centre and [`RIM_SAMPLES`] points of its rim.
     pub fn hidden_dots(
         &mut self,
         t_wc: &Isometry3<f64>,
         target: &Target,
         occluders: &[&VisualInstance],
+    ) -> Vec<HiddenDot> {
+        self.hidden_dots_sampled(t_wc, target, occluders, &[(1.0, RIM_SAMPLES)])
+    }
+
+    /// [`Occlusion::hidden_dots`] on a fine grid of each dot's disc: its centre, then
+    /// [`FINE_RIM_SAMPLES`] points on each of the circles at ⅓, ⅔ and all of its radius.
+    /// It finds a thin link that covers a sliver of a dot between the rim samples, as when
+    /// the detector fails on a dot the coarse test sees as clear.
+    pub fn hidden_dots_fine(
+        &mut self,
+        t_wc: &Isometry3<f64>,
+        target: &Target,
+        occluders: &[&VisualInstance],
+    ) -> Vec<HiddenDot> {
+        let rings = [1.0 / 3.0, 2.0 / 3.0, 1.0].map(|f| (f, FINE_RIM_SAMPLES));
+        self.hidden_dots_sampled(t_wc, target, occluders, &rings)
+    }
+
+    /// The dots hidden at their centre or at any point of `rings` (fraction of the radius,
+    /// points on that circle).
+    fn hidden_dots_sampled(
+        &mut self,
+        t_wc: &Isometry3<f64>,
+        target: &Target,
+        occluders: &[&VisualInstance],
+        rings: &[(f64, usize)],
     ) -> Vec<HiddenDot> {
         if occluders.is_empty() {
             return Vec::new();
@@ -166,12 +196,10 @@ impl Occlusion {
         let eye = Point3::from(t_wc.translation.vector);
         let mut out = Vec::new();
         for dot in target.dots() {
-            let centre = target.pose.transform_point(&Point3::new(
-                dot.center_target.x,
-                dot.center_target.y,
-                0.0,
-            ));
-            if let Some(link) = self.blocking(&eye, &centre, occluders) {
+            let on_plane = |q: crate::na::Point2<f64>| {
+                target.pose.transform_point(&Point3::new(q.x, q.y, 0.0))
+            };
+            if let Some(link) = self.blocking(&eye, &on_plane(dot.center_target), occluders) {
                 out.push(HiddenDot {
                     id: dot.id,
                     link,
@@ -179,11 +207,12 @@ impl Occlusion {
                 });
                 continue;
             }
-            let rim = (0..RIM_SAMPLES).find_map(|k| {
-                let a = std::f64::consts::TAU * k as f64 / RIM_SAMPLES as f64;
-                let q = dot.center_target + dot.radius * crate::na::Vector2::new(a.cos(), a.sin());
-                let p = target.pose.transform_point(&Point3::new(q.x, q.y, 0.0));
-                self.blocking(&eye, &p, occluders)
+            let rim = rings.iter().find_map(|&(fraction, samples)| {
+                (0..samples).find_map(|k| {
+                    let a = std::f64::consts::TAU * k as f64 / samples as f64;
+                    let offset = fraction * dot.radius * crate::na::Vector2::new(a.cos(), a.sin());
+                    self.blocking(&eye, &on_plane(dot.center_target + offset), occluders)
+                })
             });
             if let Some(link) = rim {
                 out.push(HiddenDot {
@@ -499,6 +528,22 @@ mod tests {
         let hidden = occ.hidden_dots(&t_wc, &target, &[&grazing]);
         assert_eq!(hidden.len(), 1);
         assert!(!hidden[0].centre && hidden[0].id == 2);
+        // A sliver between two rim samples (a thin box at 22.5° over the line of sight to the
+        // rim, halfway to the camera): the coarse test misses it, the fine one finds it.
+        let dir = target.pose.rotation
+            * Vector3::new(22.5f64.to_radians().cos(), 22.5f64.to_radians().sin(), 0.0);
+        let sliver_at = mid + dir * (0.5 * r);
+        let thin = (0.04 * r) as f32;
+        let sliver = visual(
+            "sliver",
+            cube([thin; 3]),
+            [sliver_at.x, sliver_at.y, sliver_at.z],
+            [1.0; 3],
+        );
+        assert!(occ.hidden_dots(&t_wc, &target, &[&sliver]).is_empty());
+        let fine = occ.hidden_dots_fine(&t_wc, &target, &[&sliver]);
+        assert_eq!(fine.len(), 1);
+        assert!(!fine[0].centre && fine[0].id == 2 && fine[0].link == "sliver");
         // Behind the target: hides nothing.
         let behind = visual("behind", cube([0.05; 3]), [0.0, 0.0, 1.2], [1.0; 3]);
         assert!(occ.hidden_dots(&t_wc, &target, &[&behind]).is_empty());

@@ -777,6 +777,53 @@ fn multibody_mut(joints: &mut MultibodyJointSet, handle: MultibodyJointHandle) -
     mb
 }
 
+/// Read and parse the URDF file at `path` (urdf-rs), errors as [`parse_error`] gives them.
+pub fn read_urdf(path: &std::path::Path) -> Result<urdf_rs::Robot, RobotError> {
+    urdf_rs::read_file(path).map_err(|source| {
+        let shown = path.display().to_string();
+        match std::fs::read_to_string(path) {
+            Ok(xml) => parse_error(&xml, &shown, source),
+            Err(_) => RobotError::Parse {
+                path: shown,
+                source,
+            },
+        }
+    })
+}
+
+/// Why a URDF did not parse: where the XML is malformed when it is (urdf-rs's own message,
+/// e.g. "No elements found", names no line), else urdf-rs's schema error.
+fn parse_error(xml: &str, path: &str, source: urdf_rs::UrdfError) -> RobotError {
+    match roxmltree::Document::parse(xml) {
+        Err(e) => {
+            let (line, column) = match e {
+                // A truncated file: the parser gives no position; it stopped at the end.
+                roxmltree::Error::UnexpectedEndOfStream | roxmltree::Error::UnclosedRootNode => {
+                    end_of(xml)
+                }
+                _ => (e.pos().row, e.pos().col),
+            };
+            RobotError::MalformedXml {
+                path: path.to_string(),
+                line,
+                column,
+                message: e.to_string(),
+            }
+        }
+        Ok(_) => RobotError::Parse {
+            path: path.to_string(),
+            source,
+        },
+    }
+}
+
+/// The 1-based line and column just past the last character of `text`.
+fn end_of(text: &str) -> (u32, u32) {
+    let line = text.matches('\n').count() + 1;
+    let column = text.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line as u32, column as u32)
+}
+
 /// Check the configuration, parse the URDF, add the camera mount and validate the tree.
 fn parse_model(
     xml: &str,
@@ -785,10 +832,8 @@ fn parse_model(
     cfg: &PhysicsConfig,
 ) -> Result<Model, RobotError> {
     check_cfg(cfg)?;
-    let mut robot = urdf_rs::read_from_string(xml).map_err(|source| RobotError::Parse {
-        path: path.to_string(),
-        source,
-    })?;
+    let mut robot =
+        urdf_rs::read_from_string(xml).map_err(|source| parse_error(xml, path, source))?;
     let camera_link = match &cfg.camera_mount {
         Some(m) => mount_camera(&mut robot, path, m)?,
         None => camera_link,

@@ -30,7 +30,7 @@ mod model;
 pub(crate) use model::{camera_chain, is_movable, CameraChain};
 pub mod primitives;
 
-pub use arm::{Arm, ArmState, VisualInstance, KEEP_AWAY, MOUNT_LINK};
+pub use arm::{read_urdf, Arm, ArmState, VisualInstance, KEEP_AWAY, MOUNT_LINK};
 pub use mapping::{JointCommand, MappingConfig, TwistMapper};
 
 use crate::na::Isometry3;
@@ -58,6 +58,19 @@ pub enum RobotError {
         /// The parser's error.
         #[source]
         source: urdf_rs::UrdfError,
+    },
+    /// The URDF is not well-formed XML (truncated, a tag left open): where the XML parser
+    /// stopped, and why.
+    #[error("cannot parse URDF '{path}': not well-formed XML at line {line}, column {column}: {message}")]
+    MalformedXml {
+        /// The file (or `<string>`).
+        path: String,
+        /// 1-based line.
+        line: u32,
+        /// 1-based column.
+        column: u32,
+        /// The XML parser's message.
+        message: String,
     },
     /// The URDF is well-formed but describes an invalid or unsupported robot.
     #[error("invalid URDF '{path}': {element}: {message}")]

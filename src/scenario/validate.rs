@@ -215,14 +215,10 @@ impl Scenario {
             }
         }
         let urdf = c.file("robot.urdf", base_dir, &robot.urdf)?;
-        let model = match urdf_rs::read_file(&urdf) {
+        let model = match crate::robot::read_urdf(&urdf) {
             Ok(m) => m,
             Err(e) => {
-                c.add(
-                    "robot.urdf",
-                    &robot.urdf,
-                    format!("{} is not a readable URDF: {e}", urdf.display()),
-                );
+                c.add("robot.urdf", &robot.urdf, error_chain(&e));
                 return None;
             }
         };

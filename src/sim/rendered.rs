@@ -194,7 +194,14 @@ impl RenderedFeatures {
             .detect_full(&self.image, &self.target)
             .map(|f| f.pixels)
             .map_err(|e| {
-                let hidden = self.occlusion.hidden_dots(t_wc, &self.target, occluders);
+                // The detector failed with links in view: look closer than the coarse
+                // test before calling the loss anything but an occlusion.
+                let mut hidden = self.occlusion.hidden_dots(t_wc, &self.target, occluders);
+                if hidden.is_empty() {
+                    hidden = self
+                        .occlusion
+                        .hidden_dots_fine(t_wc, &self.target, occluders);
+                }
                 if hidden.is_empty() {
                     FeatureLoss::Undetected(e)
                 } else {
