@@ -4,7 +4,8 @@
 //! - `run SCENARIO [--out DIR] [--frames] [--animation] [--set key=value ...]`: simulate,
 //!   print the summary, write telemetry, summary, plots, report.html (and frames, the
 //!   animation). Exit status: 0 converged,
-//!   1 error, 2 usage error, 3 ended without converging, 4 interrupted.
+//!   1 error, 2 usage error, 3 ended without converging, 4 interrupted (`sweep` and
+//!   `compare` too).
 //! - `check SCENARIO [--set key=value ...]`: validate and build the scene without running.
 //! - `render SCENARIO [--out DIR]`: the first camera and outside frames as PNG.
 //! - `sweep SWEEP --out DIR [--jobs N] [--shard K/N] [--projected] [--keep-runs]`: many
@@ -14,6 +15,7 @@
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use homography_servo::control::LawKind;
 use homography_servo::outcome::StopReason;
 use homography_servo::scenario::Scenario;
 use homography_servo::sim::runner::{self, FeatureMode, RunError, RunOptions};
@@ -69,8 +71,8 @@ enum Command {
         /// The scenario TOML file.
         scenario: PathBuf,
         /// Comma-separated laws: paper, classic-2.5d, ibvs, pbvs.
-        #[arg(long, default_value = "paper,classic-2.5d,ibvs,pbvs")]
-        laws: String,
+        #[arg(long, default_value = "paper,classic-2.5d,ibvs,pbvs", value_parser = parse_law_list)]
+        laws: Laws,
         /// Use ideal projected features instead of rendering.
         #[arg(long)]
         projected: bool,
@@ -113,8 +115,8 @@ struct SweepArgs {
     /// Output folder (sweep.json, runs.csv, aggregate.csv/.md, plots).
     #[arg(long)]
     out: PathBuf,
-    /// Worker threads. Default: all cores.
-    #[arg(long)]
+    /// Worker threads (at least 1). Default: all cores.
+    #[arg(long, value_parser = parse_jobs)]
     jobs: Option<usize>,
     /// Run only shard K of N (run ids with id mod N = K - 1).
     #[arg(long, value_name = "K/N")]
@@ -127,12 +129,52 @@ struct SweepArgs {
     keep_runs: bool,
 }
 
+/// `--laws`: the laws of a comparison, checked as the arguments are parsed.
+#[derive(Debug, Clone)]
+struct Laws(Vec<LawKind>);
+
+fn parse_law_list(list: &str) -> Result<Laws, String> {
+    study::parse_laws(list).map(Laws).map_err(|e| e.to_string())
+}
+
+/// `--jobs N`: a whole number of workers, at least 1.
+fn parse_jobs(text: &str) -> Result<usize, String> {
+    match text.trim().parse::<usize>() {
+        Ok(0) => Err("need at least one worker".into()),
+        Ok(n) => Ok(n),
+        Err(_) => Err("not a whole number of workers".into()),
+    }
+}
+
+/// An error in the command's arguments found after clap parsed them (an override that
+/// does not fit the scenario): exit status 2, like clap's own.
+#[derive(Debug)]
+struct Usage(anyhow::Error);
+
+impl std::fmt::Display for Usage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.0)
+    }
+}
+
+impl std::error::Error for Usage {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.0.source()
+    }
+}
+
 /// Load a scenario, apply `--set` overrides and validate it against its own directory.
 fn load_scenario(path: &PathBuf, set: &[String]) -> anyhow::Result<Scenario> {
     let mut scenario = Scenario::from_file(path)?;
-    scenario.apply_overrides(set)?;
+    scenario.apply_overrides(set).map_err(|e| Usage(e.into()))?;
     scenario.validate(&scenario.default_base_dir())?;
     Ok(scenario)
+}
+
+/// Refuse an `--out` that is a file (or lies under one) before any work, naming the file.
+fn check_out(out: &std::path::Path) -> anyhow::Result<()> {
+    homography_servo::report::check_is_folder(out)?;
+    Ok(())
 }
 
 /// Exit statuses of the binary (documented in the README).
@@ -141,12 +183,15 @@ mod exit {
     pub const CONVERGED: u8 = 0;
     /// An error: the run could not start, or its results could not be written.
     pub const ERROR: u8 = 1;
-    /// A usage error (clap's own code): bad arguments or contradicting options.
+    /// A usage error (clap's own code), of every subcommand: bad arguments (`--jobs 0`,
+    /// `--laws foo`, `--shard 0/2`, a `--set` that does not fit the scenario) or
+    /// contradicting options.
     pub const USAGE: u8 = 2;
     /// The run ended without converging (duration elapsed, diverged, features lost,
     /// a pipeline stage failed); its results are written.
     pub const NOT_CONVERGED: u8 = 3;
-    /// The run was interrupted (SIGINT, SIGTERM); its results so far are written.
+    /// The run, sweep or comparison was interrupted (SIGINT, SIGTERM); its results so far
+    /// are written (a sweep resumes from them).
     pub const INTERRUPTED: u8 = 4;
 }
 
@@ -241,9 +286,10 @@ fn main() -> ExitCode {
                 }
                 shown = text;
             }
-            let usage = e
-                .chain()
-                .any(|c| matches!(c.downcast_ref::<RunError>(), Some(RunError::Options(_))));
+            let usage = e.chain().any(|c| {
+                matches!(c.downcast_ref::<RunError>(), Some(RunError::Options(_)))
+                    || c.downcast_ref::<Usage>().is_some()
+            });
             ExitCode::from(if usage { exit::USAGE } else { exit::ERROR })
         }
     }
@@ -260,6 +306,7 @@ fn run_sweep_command(args: SweepArgs) -> anyhow::Result<()> {
         keep_runs,
     } = args;
     let file = &file;
+    check_out(&out)?;
     let spec = SweepSpec::from_file(file)?;
     let features = if projected {
         FeatureMode::Projected
@@ -268,7 +315,6 @@ fn run_sweep_command(args: SweepArgs) -> anyhow::Result<()> {
     };
     let mut opts = SweepOptions::new(&out, features);
     if let Some(j) = jobs {
-        anyhow::ensure!(j >= 1, "--jobs {j}: need at least one worker");
         opts.jobs = j;
     }
     opts.shard = shard.unwrap_or_default();
@@ -323,11 +369,25 @@ fn run_sweep_command(args: SweepArgs) -> anyhow::Result<()> {
         None => println!("incomplete: rerun the same command to finish the remaining runs"),
     }
     println!("results in {}", out.display());
+    if !report.complete && opts.stop.load(Ordering::SeqCst) {
+        let recorded = report.skipped + report.ran;
+        return Err(Ended {
+            code: exit::INTERRUPTED,
+            message: format!(
+                "sweep {} interrupted: {recorded} of {} runs of the shard recorded in {}; rerun the same command to resume",
+                file.display(),
+                report.in_shard,
+                out.display()
+            ),
+        }
+        .into());
+    }
     Ok(())
 }
 
 /// `merge`: combine shard folders; an error when runs are still missing.
 fn run_merge_command(out: PathBuf, dirs: &[PathBuf]) -> anyhow::Result<()> {
+    check_out(&out)?;
     let report = sweep::merge_sweeps(&out, dirs)?;
     println!(
         "merged {} of {} runs into {}",
@@ -376,13 +436,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             set,
             out,
         } => {
+            check_out(&out)?;
             let s = load_scenario(&scenario, &set)?;
+            let interrupt = install_interrupt();
             let opts = CompareOptions {
-                laws: study::parse_laws(&laws)?,
+                laws: laws.0,
                 features: feature_mode(projected),
                 out_dir: out.clone(),
                 workers: 0,
-                interrupt: Some(install_interrupt()),
+                interrupt: Some(interrupt.clone()),
             };
             let cmp = study::compare(&s, &s.default_base_dir(), &opts)
                 .with_context(|| format!("comparing laws on {}", scenario.display()))?;
@@ -391,8 +453,24 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 homography_servo::report::comparison_markdown(&cmp.rows)
             );
             println!("results in {}", out.display());
+            let interrupted = cmp.outcomes.iter().any(|o| {
+                o.run
+                    .as_ref()
+                    .is_ok_and(|r| r.summary.stop_reason == StopReason::Interrupted)
+            });
+            if interrupted || interrupt.load(Ordering::SeqCst) {
+                return Err(Ended {
+                    code: exit::INTERRUPTED,
+                    message: format!(
+                        "comparison interrupted: the runs so far are written in {}",
+                        out.display()
+                    ),
+                }
+                .into());
+            }
         }
         Command::Render { scenario, out, set } => {
+            check_out(&out)?;
             let s = load_scenario(&scenario, &set)?;
             let files = runner::render_scenario(&s, &s.default_base_dir(), &out)
                 .with_context(|| format!("rendering {}", scenario.display()))?;
@@ -408,6 +486,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             projected,
             set,
         } => {
+            if let Some(out) = &out {
+                check_out(out)?;
+            }
             let s = load_scenario(&scenario, &set)?;
             prefer_inline_rasteriser(&s);
             let opts = RunOptions {

@@ -3,8 +3,9 @@
 //!
 //! Every file is written under a hidden partial name and renamed into place when whole
 //! ([`write_atomic`], [`TelemetryWriter`]), so a crash never leaves half a file under a
-//! real name; [`OutDir`] checks the folder is writable before a run and removes what the
-//! previous run into it wrote (and only that).
+//! real name; [`OutDir`] locks a run's folder, checks it is writable and of kind run,
+//! stages the results and swaps them in for what the previous run into it wrote (and only
+//! that) when they are complete.
 //!
 //! - [`TelemetryWriter`] writes `telemetry.csv`, one [`TelemetryRow`] per camera frame;
 //!   [`read_telemetry_csv`] reads it back.
@@ -40,7 +41,10 @@ pub use comparison::{
     ComparisonRow, LawTrace, COMPARISON_COLUMNS,
 };
 pub use html::{base64, Page};
-pub use out_dir::{partial_path, save_png_atomic, write_atomic, OutDir, PreviousRun, MANIFEST};
+pub use out_dir::{
+    check_is_folder, claim, folder_kind, mark_folder, partial_path, save_png_atomic, write_atomic,
+    FolderError, FolderKind, FolderLock, OutDir, PreviousRun, LOCK, MANIFEST, STAGING,
+};
 pub use pages::{
     comparison_columns, summary_rows, write_comparison_page, write_run_page, write_sweep_page,
     ComparisonPage, RunPage, REPORT_PAGE,
@@ -159,6 +163,9 @@ pub enum ReportError {
         /// The JSON error.
         source: serde_json::Error,
     },
+    /// The output folder is a file, in use by another writer, or of another kind.
+    #[error(transparent)]
+    Folder(#[from] FolderError),
 }
 
 impl ReportError {

@@ -11,9 +11,9 @@ use std::sync::{Arc, Mutex};
 
 use crate::control::{LawConfig, LawKind};
 use crate::report::{
-    write_comparison_csv, write_comparison_markdown, write_comparison_page, write_comparison_plots,
-    ComparisonPage, ComparisonPlotInputs, ComparisonRow, LawTrace, PlotOptions, ReportError,
-    TelemetryRow,
+    claim, mark_folder, write_comparison_csv, write_comparison_markdown, write_comparison_page,
+    write_comparison_plots, ComparisonPage, ComparisonPlotInputs, ComparisonRow, FolderKind,
+    LawTrace, PlotOptions, ReportError, TelemetryRow,
 };
 use crate::scenario::Scenario;
 use crate::sim::runner::{run_scenario, FeatureMode, RunError, RunOptions, RunOutput};
@@ -114,10 +114,9 @@ pub fn compare(
         }
     }
     let dir = &opts.out_dir;
-    std::fs::create_dir_all(dir).map_err(|source| CompareError::CreateDir {
-        path: dir.clone(),
-        source,
-    })?;
+    // One writer and one kind, held until the comparison is written (each law's run takes
+    // its own folder inside this one).
+    let _lock = claim(dir, FolderKind::Comparison)?;
     let outcomes = run_laws(scenario, base_dir, opts);
     let rows: Vec<ComparisonRow> = outcomes
         .iter()
@@ -150,6 +149,7 @@ pub fn compare(
             .collect(),
     };
     files.push(write_comparison_page(dir, &rows, &page)?);
+    mark_folder(dir, FolderKind::Comparison, &files)?;
     Ok(Comparison {
         outcomes,
         rows,
@@ -221,7 +221,7 @@ fn stop_reason_name(out: &RunOutput) -> String {
     serde_json::to_value(out.summary.stop_reason)
         .ok()
         .and_then(|v| v.as_str().map(String::from))
-        .unwrap_or_else(|| format!("{:?}", out.summary.stop_reason))
+        .unwrap_or_else(|| "unknown".to_string())
 }
 
 /// The table row of one outcome.

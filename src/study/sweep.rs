@@ -34,7 +34,9 @@ pub use table::{
     PIPELINE_FAILED, STOP_REASON,
 };
 
-use crate::report::{write_sweep_page, ReportError};
+use crate::report::{
+    claim as claim_folder, mark_folder, write_sweep_page, FolderKind, ReportError,
+};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::sim::runner::{run_scenario, FeatureMode, RunError, RunOptions};
 use serde::{Deserialize, Serialize};
@@ -136,6 +138,10 @@ pub enum SweepError {
     /// A plot could not be drawn or saved (the error names the file).
     #[error(transparent)]
     Plot(ReportError),
+    /// The output folder is a file, in use by another process, or holds results of
+    /// another kind.
+    #[error(transparent)]
+    Folder(ReportError),
     /// `--shard K/N` is malformed.
     #[error("--shard {given}: {reason}")]
     Shard {
@@ -395,9 +401,9 @@ fn create_dir(dir: &Path) -> Result<(), SweepError> {
     })
 }
 
-/// Claim `dir` for the sweep of `manifest`: write the manifest, or check the one there.
+/// Claim `dir` (already locked) for the sweep of `manifest`: write the manifest, or check
+/// the one there.
 fn claim(dir: &Path, manifest: &Manifest) -> Result<(), SweepError> {
-    create_dir(dir)?;
     match Manifest::read(dir)? {
         Some(m) => match m.difference(manifest) {
             Some(reason) => Err(SweepError::DifferentSweep {
@@ -408,6 +414,16 @@ fn claim(dir: &Path, manifest: &Manifest) -> Result<(), SweepError> {
         },
         None => manifest.write(dir),
     }
+}
+
+/// Record the kind of `dir` and the files (names in it) in its folder manifest.
+fn mark(dir: &Path, kind: FolderKind, names: &[&str]) -> Result<(), SweepError> {
+    let files: Vec<PathBuf> = names.iter().map(PathBuf::from).collect();
+    mark_files(dir, kind, &files)
+}
+
+fn mark_files(dir: &Path, kind: FolderKind, files: &[PathBuf]) -> Result<(), SweepError> {
+    mark_folder(dir, kind, files).map_err(SweepError::Folder)
 }
 
 /// The error and its sources on one line.
@@ -535,7 +551,11 @@ pub fn run_sweep(
     let total_runs = spec.total_runs()?;
     let base = spec.load_and_check()?;
     let manifest = Manifest::of(spec, opts.features)?;
+    // One writer and one kind: held until the sweep returns (its runs' folders inside it
+    // are written under this lock).
+    let _lock = claim_folder(&opts.out_dir, FolderKind::Sweep).map_err(SweepError::Folder)?;
     claim(&opts.out_dir, &manifest)?;
+    mark(&opts.out_dir, FolderKind::Sweep, &[MANIFEST, RUNS])?;
     if opts.keep_runs {
         create_dir(&opts.out_dir.join("runs"))?;
     }
@@ -580,6 +600,7 @@ pub fn run_sweep(
         aggregate_md = Some(md);
         files.extend(written);
     }
+    mark_files(&opts.out_dir, FolderKind::Sweep, &files)?;
     Ok(SweepReport {
         total_runs,
         in_shard: shard_ids.len() as u64,
@@ -707,8 +728,10 @@ pub fn merge_sweeps(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport, SweepEr
     let records: BTreeMap<u64, RunRecord> =
         records.into_iter().map(|(id, (r, _))| (id, r)).collect();
     let spec = manifest.spec(&first_dir.join(MANIFEST))?;
-    create_dir(out)?;
-    manifest.write(out)?;
+    // One writer and one kind; a folder holding another sweep is refused, not replaced.
+    let _lock = claim_folder(out, FolderKind::Merge).map_err(SweepError::Folder)?;
+    claim(out, &manifest)?;
+    mark(out, FolderKind::Merge, &[MANIFEST, RUNS])?;
     let header = canonical_header(&spec.param_columns(), records.values());
     table::write_table(&out.join(RUNS), &header, &records)?;
     let missing: Vec<u64> = (0..manifest.total_runs)
@@ -721,6 +744,7 @@ pub fn merge_sweeps(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport, SweepEr
         aggregate_md = Some(md);
         files.extend(written);
     }
+    mark_files(out, FolderKind::Merge, &files)?;
     Ok(MergeReport {
         total_runs: manifest.total_runs,
         runs: records.len() as u64,

@@ -160,10 +160,12 @@ pub fn spawn_long_run(out: &Path) -> Child {
         .expect("the binary starts")
 }
 
-/// Wait (up to 10 s) until the run into `out` streams its telemetry, that is until it is
-/// under way.
+/// Wait (up to 10 s) until the run into `out` streams its telemetry (into the folder's
+/// staging folder), that is until it is under way.
 pub fn wait_until_running(out: &Path) {
-    let partial = out.join(".telemetry.partial.csv");
+    let partial = out
+        .join(".homography-servo-staging")
+        .join(".telemetry.partial.csv");
     let t0 = Instant::now();
     while !partial.is_file() && t0.elapsed() < Duration::from_secs(10) {
         std::thread::sleep(Duration::from_millis(25));

@@ -22,21 +22,6 @@ use super::animation::{animation_stride, write_animation};
 use super::outside::{outside_view_of, render_outside_view, scene_points, ArmSnapshot};
 use super::{intrinsics_of, RenderedFeatures, RunError, RunOptions, RunOutput};
 
-/// Files every run with an output folder may write (besides frame dumps).
-const PLANNED: [&str; 11] = [
-    "telemetry.csv",
-    "scene.ply",
-    "summary.json",
-    "report.html",
-    "animation.gif",
-    "errors.png",
-    "reconstruction.png",
-    "depth.png",
-    "features.png",
-    "camera_path.png",
-    "joints.png",
-];
-
 /// A frame noted for dumping after the run: index, camera pose, the arm for the outside
 /// view, and the target's world pose when the arm carries it.
 pub(super) type FrameDump = (
@@ -186,8 +171,9 @@ pub(super) struct Finish<'a> {
 }
 
 impl Outputs {
-    /// Check the output folder is writable and clear the previous run's files, before
-    /// anything is simulated.
+    /// Take the output folder (locked for the run, of kind run) and check it is writable,
+    /// before anything is simulated. The run's files go to its staging folder; the
+    /// previous run's are replaced only in [`Outputs::finish`].
     pub fn prepare(_s: &Scenario, opts: &RunOptions) -> Result<Self, RunError> {
         let Some(root) = &opts.out_dir else {
             return Ok(Self {
@@ -196,11 +182,10 @@ impl Outputs {
                 telemetry: None,
             });
         };
-        let planned: Vec<PathBuf> = PLANNED.iter().map(PathBuf::from).collect();
-        let (dir, previous) = OutDir::prepare(root, &planned)?;
+        let (dir, previous) = OutDir::prepare(root)?;
         if !previous.removed.is_empty() {
             tracing::info!(
-                "{}: removed {} files of the previous run",
+                "{}: {} files of the previous run are replaced when this run's results are complete",
                 root.display(),
                 previous.removed.len()
             );
@@ -242,8 +227,9 @@ impl Outputs {
     }
 
     /// Write everything the run produced (telemetry, frames, the animation, plots, the
-    /// page, then the summary, which records any write failure) and assemble the
-    /// [`RunOutput`]. Each file is tried whatever happened to the ones before it.
+    /// page, then the summary, which records any write failure), swap the results in for
+    /// the previous run's, and assemble the [`RunOutput`] (its files named in the output
+    /// folder). Each file is tried whatever happened to the ones before it.
     pub fn finish(mut self, s: &Scenario, outcome: RunOutcome, mut fin: Finish<'_>) -> RunOutput {
         let output_started = Instant::now();
         let mut write_error = fin.write_error.take();
