@@ -336,6 +336,7 @@ fn keep_runs_keeps_each_runs_folder_and_nothing_else_by_default() {
     assert!(!plain.join("runs").exists(), "{names:?}");
     assert!(
         names.iter().all(|n| n == "sweep.json"
+            || n == ".homography-servo-files"
             || n == "runs.csv"
             || n == "report.html"
             || n.starts_with("aggregate.")),
