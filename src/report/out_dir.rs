@@ -406,7 +406,15 @@ fn recover_staging(dir: &Path) -> Result<(), ReportError> {
             "{}: finishing the swap of a run that was stopped while its complete results were moved in",
             dir.display()
         );
-        swap_in(dir)
+        if let Err(e) = swap_in(dir) {
+            // Never stuck: a swap that cannot be finished is given up, its results lost.
+            tracing::warn!(
+                "{}: the stopped run's results could not be moved in ({e}); they are dropped",
+                dir.display()
+            );
+            let _ = std::fs::remove_dir_all(&staging);
+        }
+        Ok(())
     } else {
         tracing::info!(
             "{}: removing the unfinished results of a run that was stopped; the previous results are kept",
@@ -419,7 +427,8 @@ fn recover_staging(dir: &Path) -> Result<(), ReportError> {
 /// Replace the previous run's files in `dir` by the staged ones: remove the files the
 /// folder's manifest lists that the staged run did not write, rename the staged files into
 /// place, then the staged manifest, and remove the staging folder. Safe to repeat after an
-/// interruption.
+/// interruption. A file that cannot be moved is left out of the manifest (the others are
+/// moved) and the first such failure returned.
 fn swap_in(dir: &Path) -> Result<(), ReportError> {
     let staging = dir.join(STAGING);
     let staged_manifest = staging.join(MANIFEST);
@@ -436,20 +445,60 @@ fn swap_in(dir: &Path) -> Result<(), ReportError> {
             let _ = std::fs::remove_dir(parent);
         }
     }
+    let mut first: Option<ReportError> = None;
+    let mut moved = BTreeSet::new();
     for rel in &new.files {
         let from = staging.join(rel);
         if !from.is_file() {
-            continue; // moved already, by an interrupted swap
+            moved.insert(rel.clone()); // moved already, by an interrupted swap
+            continue;
         }
         let to = dir.join(rel);
-        if let Some(parent) = to.parent() {
-            std::fs::create_dir_all(parent).map_err(|e| ReportError::io(parent, e))?;
+        let result = match to.parent() {
+            Some(parent) => std::fs::create_dir_all(parent).map_err(|e| ReportError::io(parent, e)),
+            None => Ok(()),
         }
-        std::fs::rename(&from, &to).map_err(|e| ReportError::io(&to, e))?;
+        .and_then(|_| std::fs::rename(&from, &to).map_err(|e| ReportError::io(&to, e)));
+        match result {
+            Ok(()) => {
+                moved.insert(rel.clone());
+            }
+            Err(e) => {
+                first.get_or_insert(e);
+            }
+        }
+    }
+    if first.is_some() {
+        Manifest::write(&staged_manifest, FolderKind::Run, &moved)?;
     }
     let manifest = dir.join(MANIFEST);
     std::fs::rename(&staged_manifest, &manifest).map_err(|e| ReportError::io(&manifest, e))?;
-    std::fs::remove_dir_all(&staging).map_err(|e| ReportError::io(&staging, e))
+    std::fs::remove_dir_all(&staging).map_err(|e| ReportError::io(&staging, e))?;
+    first.map_or(Ok(()), Err)
+}
+
+/// Why the staged file `rel` could not be moved to `dest/rel`: something of the tool's
+/// or a foreign one that is not a file stands there (a folder of that name, or a file
+/// where a parent folder should be).
+fn in_the_way(dest: &Path, rel: &Path) -> Option<ReportError> {
+    let to = dest.join(rel);
+    if to.is_dir() {
+        return Some(ReportError::io(
+            &to,
+            std::io::Error::other("a folder of that name is in the way"),
+        ));
+    }
+    let mut p = to.parent();
+    while let Some(parent) = p.filter(|p| *p != dest) {
+        if parent.exists() && !parent.is_dir() {
+            return Some(ReportError::io(
+                &to,
+                std::io::Error::other(format!("{} is a file, not a folder", parent.display())),
+            ));
+        }
+        p = parent.parent();
+    }
+    None
 }
 
 /// What [`OutDir::prepare`] found from an earlier run.
@@ -522,8 +571,13 @@ impl OutDir {
     }
 
     /// The full path of `relative`, creating its parent folder; recorded as written.
+    /// Refused at once when something that is not a file stands in its place in the output
+    /// folder (it could not be moved there).
     pub fn file(&mut self, relative: impl AsRef<Path>) -> Result<PathBuf, ReportError> {
         let relative = relative.as_ref();
+        if let Some(e) = in_the_way(&self.dest, relative) {
+            return Err(e);
+        }
         let full = self.base.join(relative);
         if let Some(parent) = full.parent() {
             std::fs::create_dir_all(parent).map_err(|e| ReportError::io(parent, e))?;
@@ -546,14 +600,30 @@ impl OutDir {
 
     /// The results are complete: write the manifest of exactly the files this run wrote
     /// that exist, then swap them in for the previous run's.
+    /// A file that could not be moved into place (see [`OutDir::file`]) is left out and
+    /// the first such failure returned, after the others are in place.
     pub fn finish(&mut self) -> Result<(), ReportError> {
         let staging = self.dest.join(STAGING);
-        self.written.retain(|rel| staging.join(rel).is_file());
+        let mut first = None;
+        let dest = self.dest.clone();
+        self.written.retain(|rel| {
+            if !staging.join(rel).is_file() {
+                return false;
+            }
+            match in_the_way(&dest, rel) {
+                Some(e) => {
+                    first.get_or_insert(e);
+                    false
+                }
+                None => true,
+            }
+        });
         Manifest::write(&staging.join(MANIFEST), FolderKind::Run, &self.written)?;
         self.finished = true;
-        swap_in(&self.dest)?;
+        let swapped = swap_in(&self.dest);
         self.base = self.dest.clone();
-        Ok(())
+        swapped?;
+        first.map_or(Ok(()), Err)
     }
 }
 
