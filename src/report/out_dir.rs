@@ -112,6 +112,24 @@ pub enum FolderError {
         /// The file in its way: the folder itself or one of its parents.
         file: PathBuf,
     },
+    /// The folder cannot be created.
+    #[error("cannot create the output folder {}: {source}", dir.display())]
+    Create {
+        /// The folder.
+        dir: PathBuf,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Nothing can be written into the folder.
+    #[error("the output folder {} is not writable: {source}", dir.display())]
+    NotWritable {
+        /// The folder.
+        dir: PathBuf,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
     /// Another process is writing into the folder.
     #[error(
         "the folder {} is in use: {holder} is writing into it; wait for it to end or choose another folder",
@@ -222,7 +240,10 @@ impl FolderLock {
                 .create(true)
                 .truncate(false)
                 .open(&path)
-                .map_err(|e| ReportError::io(&path, e))?;
+                .map_err(|source| FolderError::NotWritable {
+                    dir: dir.to_path_buf(),
+                    source,
+                })?;
             match file.try_lock() {
                 Ok(()) => {}
                 Err(std::fs::TryLockError::WouldBlock) => {
@@ -364,7 +385,10 @@ pub fn check_is_folder(dir: &Path) -> Result<(), FolderError> {
 /// check it holds no results of another kind. The lock lasts as long as the value.
 pub fn claim(dir: &Path, kind: FolderKind) -> Result<FolderLock, ReportError> {
     check_is_folder(dir)?;
-    std::fs::create_dir_all(dir).map_err(|e| ReportError::io(dir, e))?;
+    std::fs::create_dir_all(dir).map_err(|source| FolderError::Create {
+        dir: dir.to_path_buf(),
+        source,
+    })?;
     let lock = FolderLock::acquire(dir)?;
     recover_staging(dir)?;
     if let Some(found) = folder_kind(dir)? {
@@ -530,10 +554,14 @@ impl OutDir {
     pub fn prepare(root: &Path) -> Result<(Self, PreviousRun), ReportError> {
         let lock = claim(root, FolderKind::Run)?;
         let staging = root.join(STAGING);
-        std::fs::create_dir_all(&staging).map_err(|e| ReportError::io(&staging, e))?;
+        let not_writable = |source| FolderError::NotWritable {
+            dir: root.to_path_buf(),
+            source,
+        };
+        std::fs::create_dir_all(&staging).map_err(not_writable)?;
         let probe = staging.join(".homography-servo-probe");
-        std::fs::write(&probe, b"probe").map_err(|e| ReportError::io(&probe, e))?;
-        std::fs::remove_file(&probe).map_err(|e| ReportError::io(&probe, e))?;
+        std::fs::write(&probe, b"probe").map_err(not_writable)?;
+        std::fs::remove_file(&probe).map_err(not_writable)?;
         let listed = Manifest::read(&root.join(MANIFEST))?
             .unwrap_or_default()
             .files;
