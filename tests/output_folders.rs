@@ -409,7 +409,7 @@ fn every_usage_error_exits_2() {
 #[test]
 fn an_interrupted_sweep_exits_4_and_resumes() {
     let dir = empty_dir("sweep-int");
-    let file = sweep_file(&dir, "s.toml", 40, 1.0);
+    let file = sweep_file(&dir, "s.toml", 60, 1.0);
     let out = dir.join("out");
     let child = Command::new(EXE)
         .arg("sweep")
@@ -424,6 +424,14 @@ fn an_interrupted_sweep_exits_4_and_resumes() {
     let runs = out.join("runs.csv");
     let lines = || std::fs::read_to_string(&runs).map_or(0, |t| t.lines().count());
     assert!(wait_for(|| lines() >= 3), "no run recorded");
+    // A second sweep into the folder while it runs: refused, naming the first.
+    let o = sweep(&file, &out, &["--jobs", "1"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(&format!("in use: process {}", child.id())),
+        "{}",
+        stderr(&o)
+    );
     assert!(send_signal(&child, "INT"));
     let o = child.wait_with_output().unwrap();
     let err = stderr(&o);
@@ -432,10 +440,10 @@ fn an_interrupted_sweep_exits_4_and_resumes() {
         err.contains(&format!("sweep {} interrupted", file.display())),
         "{err}"
     );
-    assert!(err.contains("of 40 runs of the shard recorded"), "{err}");
+    assert!(err.contains("of 60 runs of the shard recorded"), "{err}");
     assert!(err.contains("rerun the same command to resume"), "{err}");
     let recorded = lines() - 1;
-    assert!((2..40).contains(&recorded), "{recorded} runs recorded");
+    assert!((2..60).contains(&recorded), "{recorded} runs recorded");
     let o = sweep(&file, &out, &["--jobs", "2"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(
@@ -443,7 +451,7 @@ fn an_interrupted_sweep_exits_4_and_resumes() {
         "{}",
         common::stdout(&o)
     );
-    assert_eq!(lines(), 41);
+    assert_eq!(lines(), 61);
 }
 
 #[test]
