@@ -167,17 +167,19 @@ impl Occlusion {
         self.hidden_dots_sampled(t_wc, target, occluders, &[(1.0, RIM_SAMPLES)])
     }
 
-    /// [`Occlusion::hidden_dots`] on a fine grid of each dot's disc: its centre, then
-    /// [`FINE_RIM_SAMPLES`] points on each of the circles at ⅓, ⅔ and all of its radius.
-    /// It finds a thin link that covers a sliver of a dot between the rim samples, as when
-    /// the detector fails on a dot the coarse test sees as clear.
+    /// [`Occlusion::hidden_dots`] on a fine grid of each dot's disc and of the ring of
+    /// background the detector needs around it: its centre, then [`FINE_RIM_SAMPLES`]
+    /// points on each of the circles at ⅓, ⅔, 1, 1¼ and 1½ of its radius. It finds a thin
+    /// link that covers a sliver of a dot between the rim samples, or that touches the dot
+    /// in the image so the detector can no longer separate them, as when the detector
+    /// fails on a dot the coarse test sees as clear.
     pub fn hidden_dots_fine(
         &mut self,
         t_wc: &Isometry3<f64>,
         target: &Target,
         occluders: &[&VisualInstance],
     ) -> Vec<HiddenDot> {
-        let rings = [1.0 / 3.0, 2.0 / 3.0, 1.0].map(|f| (f, FINE_RIM_SAMPLES));
+        let rings = [1.0 / 3.0, 2.0 / 3.0, 1.0, 1.25, 1.5].map(|f| (f, FINE_RIM_SAMPLES));
         self.hidden_dots_sampled(t_wc, target, occluders, &rings)
     }
 

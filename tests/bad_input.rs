@@ -392,3 +392,36 @@ fn the_shipped_scenarios_pass_the_new_bounds() {
         }
     }
 }
+
+#[test]
+fn a_link_beside_a_dot_in_a_rendered_run_is_named_like_in_a_projected_run() {
+    // A pole at y = 0.045 reaches the dots' image before any line of sight to their
+    // centres or rims crosses it: the detector fails two frames before the projection is
+    // occluded. That ended as features-lost with no link named.
+    setup_env();
+    let urdf = common::arm_with_pole("bad-input-pole", 0.5, 0.045);
+    let mut s = scenario("regulation.toml", &["sim.duration_s=2.0"]);
+    s.robot.as_mut().unwrap().urdf = urdf;
+    for features in [FeatureMode::Rendered, FeatureMode::Projected] {
+        let out = run_scenario(
+            &s,
+            &s.default_base_dir(),
+            &RunOptions {
+                features,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(
+            out.summary.stop_reason,
+            StopReason::FeaturesOccluded,
+            "{features:?}: {}",
+            out.stop_message
+        );
+        assert!(
+            out.stop_message.contains("behind link `pole`"),
+            "{features:?}: {}",
+            out.stop_message
+        );
+    }
+}
