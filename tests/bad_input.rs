@@ -205,6 +205,13 @@ fn check_dry_runs_the_first_frame_and_names_the_setting_to_blame() {
         }
         assert!(text.contains(key) && text.contains("first frame"), "{text}");
     }
+    // `run` blames its failing set-up the same way.
+    let s = scenario("regulation.toml", &["camera.blur_px=20"]);
+    let e = run_scenario(&s, &s.default_base_dir(), &RunOptions::default()).unwrap_err();
+    assert!(
+        matches!(&e, RunError::FirstFrame { culprit: Some(c), .. } if c.key == "camera.blur_px"),
+        "{e}"
+    );
     // The scenario without them passes, and says so.
     setup_env();
     let s = scenario("regulation.toml", &[]);

@@ -10,7 +10,8 @@
 //! When it fails, each camera imperfection the scenario sets (`calibration.*`,
 //! `camera.blur_px`, `camera.image_noise`, `camera.distortion`, `camera.pixel_noise_px`,
 //! `camera.dropout_probability`) is removed in turn and the dry run repeated: the first
-//! setting whose removal lets it pass is named as the cause.
+//! setting whose removal lets it pass is named as the cause. A `run` whose set-up fails on
+//! the images is blamed the same way, with its own feature source.
 
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -19,7 +20,7 @@ use std::sync::Arc;
 use crate::outcome::StopReason;
 use crate::scenario::Scenario;
 
-use super::{run_scenario_with_progress, FeatureMode, RunError, RunOptions};
+use super::{run_unblamed, FeatureMode, RunError, RunOptions};
 
 /// Why the first frame fails.
 #[derive(Debug, thiserror::Error)]
@@ -58,27 +59,53 @@ impl std::fmt::Display for Culprit {
 
 /// The dry run of `s`: a note on success, else the failure with the setting to blame.
 pub(super) fn dry_run(s: &Scenario, base_dir: &Path) -> Result<String, RunError> {
-    let Err(failure) = attempt(s, base_dir) else {
+    let Err(failure) = attempt(s, base_dir, FeatureMode::Rendered) else {
         return Ok(
             "first frame: the reference and desired images rendered and measured, the first image tracked and the law evaluated"
                 .into(),
         );
     };
-    let culprit = suspects(s)
-        .into_iter()
-        .find(|(_, without)| attempt(without, base_dir).is_ok())
-        .map(|(culprit, _)| culprit);
     Err(RunError::FirstFrame {
-        culprit,
+        culprit: culprit(s, base_dir, FeatureMode::Rendered),
         source: failure,
     })
 }
 
-/// One dry run of `s`.
-fn attempt(s: &Scenario, base_dir: &Path) -> Result<(), FirstFrameFailure> {
+/// A run's set-up error `e`, with the setting to blame when it failed on the images and
+/// one camera imperfection explains it; other errors as they are.
+pub(super) fn blame_set_up(
+    s: &Scenario,
+    base_dir: &Path,
+    features: FeatureMode,
+    e: RunError,
+) -> RunError {
+    use crate::sim::SimError;
+    let on_images = matches!(
+        &e,
+        RunError::Sim(SimError::NotInView { .. } | SimError::Servo(_))
+    );
+    match culprit(s, base_dir, features).filter(|_| on_images) {
+        Some(culprit) => RunError::FirstFrame {
+            culprit: Some(culprit),
+            source: FirstFrameFailure::SetUp(Box::new(e)),
+        },
+        None => e,
+    }
+}
+
+/// The first camera imperfection of `s` whose removal lets the first frame pass.
+fn culprit(s: &Scenario, base_dir: &Path, features: FeatureMode) -> Option<Culprit> {
+    suspects(s)
+        .into_iter()
+        .find(|(_, without)| attempt(without, base_dir, features).is_ok())
+        .map(|(culprit, _)| culprit)
+}
+
+/// One dry run of `s` with `features`.
+fn attempt(s: &Scenario, base_dir: &Path, features: FeatureMode) -> Result<(), FirstFrameFailure> {
     let stop = Arc::new(AtomicBool::new(false));
     let opts = RunOptions {
-        features: FeatureMode::Rendered,
+        features,
         interrupt: Some(stop.clone()),
         ..RunOptions::default()
     };
@@ -92,7 +119,7 @@ fn attempt(s: &Scenario, base_dir: &Path) -> Result<(), FirstFrameFailure> {
         }
         frame += 1;
     };
-    let out = run_scenario_with_progress(s, base_dir, &opts, &mut progress)
+    let out = run_unblamed(s, base_dir, &opts, &mut progress)
         .map_err(|e| FirstFrameFailure::SetUp(Box::new(e)))?;
     let reason = out.summary.stop_reason;
     if reason != StopReason::Interrupted && !reason.is_normal_end() {

@@ -364,7 +364,23 @@ pub fn run_scenario(
 }
 
 /// [`run_scenario`], calling `progress(t, duration)` once per camera frame.
+///
+/// A set-up that fails on the images (the reference or desired image unreadable, a
+/// degenerate first homography) is retried without each camera imperfection in turn, and
+/// the error names the setting whose removal lets it start ([`RunError::FirstFrame`]), as
+/// `check` does.
 pub fn run_scenario_with_progress(
+    s: &Scenario,
+    base_dir: &Path,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(f64, f64),
+) -> Result<RunOutput, RunError> {
+    run_unblamed(s, base_dir, opts, progress)
+        .map_err(|e| first_frame::blame_set_up(s, base_dir, opts.features, e))
+}
+
+/// [`run_scenario_with_progress`] without the blame of a failing set-up.
+fn run_unblamed(
     s: &Scenario,
     base_dir: &Path,
     opts: &RunOptions,
