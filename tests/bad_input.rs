@@ -21,27 +21,17 @@ use homography_servo::sim::runner::{
 use homography_servo::sim::{NoObserver, SimError};
 
 mod common;
-use common::{empty_dir, fresh_dir, regulation_path, scenario, send_signal, setup_env, EXE};
+use common::{
+    empty_dir, error_chain, fresh_dir, regulation_path, scenario, send_signal, setup_env, EXE,
+};
 
 /// The error of `check` on the default scenario with `set`, in words (its whole chain).
 fn check_error(name: &str, set: &[&str]) -> (RunError, String) {
     setup_env();
     let s = scenario(name, set);
     let e = check_scenario(&s, &s.default_base_dir()).expect_err("check refuses it");
-    let text = chain(&e);
+    let text = error_chain(&e);
     (e, text)
-}
-
-/// An error and its sources, joined by ": ".
-fn chain(e: &dyn std::error::Error) -> String {
-    let mut text = e.to_string();
-    let mut cause = e.source();
-    while let Some(c) = cause {
-        text.push_str(": ");
-        text.push_str(&c.to_string());
-        cause = c.source();
-    }
-    text
 }
 
 #[test]
@@ -234,7 +224,7 @@ fn a_lens_that_folds_inside_the_image_is_refused_by_check_and_render() {
     let s = scenario("regulation.toml", &["camera.distortion=[-50.0, 0, 0, 0]"]);
     let out = fresh_dir("bad-input-fold-render");
     let e = render_scenario(&s, &s.default_base_dir(), &out).unwrap_err();
-    assert!(chain(&e).contains("camera.distortion"), "{e}");
+    assert!(error_chain(&e).contains("camera.distortion"), "{e}");
     assert!(!out.join("camera_0000.png").exists());
     // The shipped imperfect camera's lens is one to one.
     let s = scenario("imperfect-camera.toml", &[]);
@@ -285,7 +275,7 @@ fn run_refuses_the_unreachable_desired_pose_that_check_refuses() {
     )
     .unwrap_err();
     assert!(matches!(e, RunError::Unreachable { .. }), "{e}");
-    assert_eq!(chain(&e), checked);
+    assert_eq!(error_chain(&e), checked);
     assert!(checked.contains("wrist_2_joint"), "{checked}");
 }
 

@@ -94,15 +94,7 @@ fn sweep_file(dir: &Path, name: &str, draws: u32, duration_s: f64) -> PathBuf {
 }
 
 fn sweep(file: &Path, out: &Path, extra: &[&str]) -> Output {
-    let mut args = vec![
-        "sweep",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--projected",
-    ];
-    args.extend_from_slice(extra);
-    cli(&args)
+    common::sweep_projected(file, out, extra)
 }
 
 #[test]

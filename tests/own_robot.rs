@@ -16,7 +16,7 @@ use homography_servo::sim::runner::{
 use std::path::PathBuf;
 
 mod common;
-use common::repo;
+use common::{error_chain, repo};
 
 fn own_urdf() -> PathBuf {
     repo().join("tests/data/own_arm/own_arm.urdf")
@@ -147,7 +147,7 @@ fn check_rejects_a_desired_pose_blocked_by_a_limit_and_names_the_joint() {
             ..JointOverrideConfig::default()
         },
     );
-    let e = chain(&check_scenario(&blocked, &dir).unwrap_err());
+    let e = error_chain(&check_scenario(&blocked, &dir).unwrap_err());
     assert!(
         e.contains("desired camera pose") && e.contains("joint 'elbow_joint'"),
         "{e}"
@@ -603,16 +603,4 @@ fn describe_names_the_mount_instead_of_the_camera_link() {
         "{d}"
     );
     assert!(!d.contains("camera link"), "{d}");
-}
-
-/// An error and its causes, outermost first, as the CLI prints them.
-fn chain(e: &dyn std::error::Error) -> String {
-    let mut text = e.to_string();
-    let mut cause = e.source();
-    while let Some(c) = cause {
-        text.push_str(": ");
-        text.push_str(&c.to_string());
-        cause = c.source();
-    }
-    text
 }

@@ -52,15 +52,7 @@ fn cli(args: &[&str]) -> Output {
 }
 
 fn sweep_cli(file: &Path, out: &Path, extra: &[&str]) -> Output {
-    let mut args = vec![
-        "sweep",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--projected",
-    ];
-    args.extend_from_slice(extra);
-    let o = cli(&args);
+    let o = common::sweep_projected(file, out, extra);
     assert!(o.status.success(), "sweep {extra:?} failed");
     o
 }

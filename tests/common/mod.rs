@@ -115,6 +115,31 @@ pub fn empty_dir(tag: &str) -> PathBuf {
     d
 }
 
+/// An error and its causes, outermost first, joined by ": " as the CLI prints them.
+pub fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        text.push_str(": ");
+        text.push_str(&c.to_string());
+        cause = c.source();
+    }
+    text
+}
+
+/// `sweep FILE --out OUT --projected EXTRA…` with the binary, waited for.
+pub fn sweep_projected(file: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--projected",
+    ];
+    args.extend_from_slice(extra);
+    cli(&args)
+}
+
 /// Run the binary with `args` and wait for it.
 pub fn cli(args: &[&str]) -> Output {
     Command::new(EXE)
