@@ -89,6 +89,48 @@ pub const TRACKING_COLUMNS: [&str; 6] = [
 ];
 
 impl TelemetryRow {
+    /// The row's cells in the order of [`telemetry_header`] (with [`TRACKING_COLUMNS`]
+    /// when `tracking`), as numbers: flags 1 or 0, and NaN for what the file leaves empty
+    /// (missing features, non-finite values). `telemetry.csv` is these numbers printed.
+    pub fn values(&self, tracking: bool) -> Vec<f64> {
+        let n = self.features.len();
+        let mut v = Vec::with_capacity(telemetry_width(self.q.len(), n) + 6);
+        v.push(self.t);
+        v.extend(self.e_v);
+        v.extend(self.e_omega);
+        v.extend(self.twist_cmd);
+        v.extend(self.twist_real);
+        v.extend([self.z_hat, self.lambda_z]);
+        v.extend(&self.q);
+        v.extend(&self.qd);
+        v.extend(
+            [
+                self.position_limited,
+                self.velocity_saturated,
+                self.damped,
+                self.features_valid,
+            ]
+            .map(|b| if b { 1.0 } else { 0.0 }),
+        );
+        for f in &self.features {
+            v.extend(f.unwrap_or([f64::NAN; 2]));
+        }
+        v.extend([
+            self.translation_error_mm,
+            self.rotation_error_deg,
+            self.depth_true,
+            self.image_error_px,
+        ]);
+        v.extend(&self.reconstruction_error_mm);
+        v.extend(self.camera_in_reference_estimate);
+        v.extend(self.camera_in_reference);
+        if tracking {
+            v.extend(tracking_values(self.tracking.as_ref()));
+        }
+        v.iter_mut().filter(|x| !x.is_finite()).for_each(|x| *x = f64::NAN);
+        v
+    }
+
     /// The ground-truth errors the stop criteria look at.
     pub fn frame_errors(&self) -> crate::outcome::FrameErrors {
         crate::outcome::FrameErrors {
@@ -277,46 +319,7 @@ impl TelemetryWriter {
                 });
             }
         }
-        let mut cells: Vec<String> = Vec::with_capacity(telemetry_width(self.dof, self.n_features));
-        cells.push(num(row.t));
-        cells.extend(row.e_v.iter().map(|v| num(*v)));
-        cells.extend(row.e_omega.iter().map(|v| num(*v)));
-        cells.extend(row.twist_cmd.iter().map(|v| num(*v)));
-        cells.extend(row.twist_real.iter().map(|v| num(*v)));
-        cells.push(num(row.z_hat));
-        cells.push(num(row.lambda_z));
-        cells.extend(row.q.iter().map(|v| num(*v)));
-        cells.extend(row.qd.iter().map(|v| num(*v)));
-        for b in [
-            row.position_limited,
-            row.velocity_saturated,
-            row.damped,
-            row.features_valid,
-        ] {
-            cells.push(if b { "1".into() } else { "0".into() });
-        }
-        for f in &row.features {
-            match f {
-                Some([u, v]) => {
-                    cells.push(num(*u));
-                    cells.push(num(*v));
-                }
-                None => {
-                    cells.push(String::new());
-                    cells.push(String::new());
-                }
-            }
-        }
-        cells.push(num(row.translation_error_mm));
-        cells.push(num(row.rotation_error_deg));
-        cells.push(num(row.depth_true));
-        cells.push(num(row.image_error_px));
-        cells.extend(row.reconstruction_error_mm.iter().map(|v| num(*v)));
-        cells.extend(row.camera_in_reference_estimate.iter().map(|v| num(*v)));
-        cells.extend(row.camera_in_reference.iter().map(|v| num(*v)));
-        if self.tracking {
-            cells.extend(tracking_cells(row.tracking.as_ref()));
-        }
+        let cells: Vec<String> = row.values(self.tracking).into_iter().map(num).collect();
         writeln!(self.out, "{}", cells.join(","))
             .and_then(|_| self.out.flush())
             .map_err(|e| ReportError::io(&self.path, e))?;
@@ -348,18 +351,18 @@ fn telemetry_width(dof: usize, n_features: usize) -> usize {
     1 + 3 + 3 + 6 + 6 + 2 + 2 * dof + 4 + 2 * n_features + 3 + 1 + n_features + 6
 }
 
-/// The [`TRACKING_COLUMNS`] cells of a frame (all empty when it was not measured).
-fn tracking_cells(t: Option<&TrackingStats>) -> Vec<String> {
+/// The [`TRACKING_COLUMNS`] values of a frame (all NaN when it was not measured).
+fn tracking_values(t: Option<&TrackingStats>) -> [f64; 6] {
     match t {
-        Some(t) => vec![
-            t.points.to_string(),
-            t.inliers.to_string(),
-            num(t.area_px),
-            t.iterations.to_string(),
-            num(t.photometric_rms),
-            num(t.outlier_fraction),
+        Some(t) => [
+            t.points as f64,
+            t.inliers as f64,
+            t.area_px,
+            t.iterations as f64,
+            t.photometric_rms,
+            t.outlier_fraction,
         ],
-        None => vec![String::new(); TRACKING_COLUMNS.len()],
+        None => [f64::NAN; 6],
     }
 }
 

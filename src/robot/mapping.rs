@@ -5,7 +5,7 @@
 
 use super::{Arm, JointLimits, RobotError};
 use crate::geometry::Twist;
-use crate::na::{DMatrix, DVector, Vector3};
+use crate::na::{DMatrix, DVector, Isometry3, Vector3};
 
 /// Tuning of [`TwistMapper`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -133,33 +133,96 @@ impl TwistMapper {
         let ww = r * twist_in_camera.w;
         let xd = DVector::from_column_slice(&[vw.x, vw.y, vw.z, ww.x, ww.y, ww.z]);
         let q0 = null_space_objective(limits, q, c);
-        let (mut qdot, lambda, locked) = solve_with_locks(&jac, &xd, q, &q0, limits, c);
-        let scale = limit_scale(&qdot, q, limits, c);
-        qdot *= scale;
-
-        let xa = &jac * &qdot;
-        let ri = r.inverse();
-        let achieved = Twist::new(
-            ri * Vector3::new(xa[0], xa[1], xa[2]),
-            ri * Vector3::new(xa[3], xa[4], xa[5]),
-        );
-        let err = (&xa - &xd).norm() / xd.norm().max(1e-12);
-        let position_limited: Vec<usize> = (0..n).filter(|&i| locked[i]).collect();
-        let saturated = scale < 1.0 - 1e-12 || !position_limited.is_empty();
-        let qdot: Vec<f64> = qdot
-            .iter()
-            .map(|x| if x.is_finite() { *x } else { 0.0 })
-            .collect();
-        Ok(JointCommand {
+        let (qdot, lambda, locked) = solve_with_locks(&jac, &xd, q, &q0, limits, c);
+        Ok(limited_command(
             qdot,
-            damping: lambda,
-            velocity_scale: scale,
-            saturated,
-            position_limited,
-            achieved_twist: achieved,
-            twist_error: if err.is_finite() { err } else { 1.0 },
-            twist_changed: err.is_nan() || err > 1e-6,
-        })
+            lambda,
+            &locked,
+            (q, limits, c),
+            (&jac, &pose, &xd),
+        ))
+    }
+
+    /// Joint velocities given directly (a caller's own law) through the same limits as a
+    /// mapped twist: a joint within the margin of a position limit and heading into it is
+    /// held, then one uniform scale keeps every joint within its velocity limit and short
+    /// of its position limits for one command period. `achieved_twist` is the camera
+    /// twist the limited command produces; `twist_error` compares it with the unlimited
+    /// command's twist.
+    ///
+    /// Invalid input (vectors of the wrong length, non-finite values) is an error.
+    pub fn limit_joint_velocities(
+        &self,
+        arm: &Arm,
+        q: &[f64],
+        qdot: &[f64],
+    ) -> Result<JointCommand, RobotError> {
+        let n = arm.dof();
+        for (what, v) in [("configuration", q), ("joint velocities", qdot)] {
+            if v.len() != n || !v.iter().all(|x| x.is_finite()) {
+                return Err(RobotError::BadJointVector(format!(
+                    "{what} {v:?} for {n} joints"
+                )));
+            }
+        }
+        let c = &self.config;
+        let limits = arm.joint_limits();
+        let (pose, jac) = arm.camera_pose_and_jacobian(q);
+        let mut v = DVector::from_column_slice(qdot);
+        let xd = &jac * &v;
+        let mut locked = vec![false; n];
+        lock_joints_heading_into_limits(&mut v, &mut locked, q, limits, c);
+        for (i, &lk) in locked.iter().enumerate() {
+            if lk {
+                v[i] = 0.0;
+            }
+        }
+        Ok(limited_command(
+            v,
+            0.0,
+            &locked,
+            (q, limits, c),
+            (&jac, &pose, &xd),
+        ))
+    }
+}
+
+/// The command for joint velocities `qdot` after the position locks: the uniform scale of
+/// the velocity and limit-crossing bounds applied, and the twist it achieves against the
+/// wanted world twist `xd`.
+fn limited_command(
+    mut qdot: DVector<f64>,
+    lambda: f64,
+    locked: &[bool],
+    (q, limits, c): (&[f64], &[JointLimits], &MappingConfig),
+    (jac, pose, xd): (&DMatrix<f64>, &Isometry3<f64>, &DVector<f64>),
+) -> JointCommand {
+    let n = q.len();
+    let scale = limit_scale(&qdot, q, limits, c);
+    qdot *= scale;
+
+    let xa = jac * &qdot;
+    let ri = pose.rotation.inverse();
+    let achieved = Twist::new(
+        ri * Vector3::new(xa[0], xa[1], xa[2]),
+        ri * Vector3::new(xa[3], xa[4], xa[5]),
+    );
+    let err = (&xa - xd).norm() / xd.norm().max(1e-12);
+    let position_limited: Vec<usize> = (0..n).filter(|&i| locked[i]).collect();
+    let saturated = scale < 1.0 - 1e-12 || !position_limited.is_empty();
+    let qdot: Vec<f64> = qdot
+        .iter()
+        .map(|x| if x.is_finite() { *x } else { 0.0 })
+        .collect();
+    JointCommand {
+        qdot,
+        damping: lambda,
+        velocity_scale: scale,
+        saturated,
+        position_limited,
+        achieved_twist: achieved,
+        twist_error: if err.is_finite() { err } else { 1.0 },
+        twist_changed: err.is_nan() || err > 1e-6,
     }
 }
 

@@ -107,58 +107,10 @@ pub fn run_arm(
     cfg: &ArmLoopConfig,
     observer: &mut dyn RunObserver,
 ) -> Result<RunOutcome, SimError> {
-    let started = Instant::now();
-    let timing = Timing::new(cfg.camera_rate_hz, cfg.duration_s, arm.dt())?;
+    let (mut run, desired_pixels) = ArmLoop::start(arm, source, cfg)?;
     let mapper = TwistMapper::new(cfg.mapping)?;
-    apply_initial_condition(arm, &cfg.initial)?;
-    let tool0 = arm.state().camera_pose;
-    let initial_camera_pose = cfg.configuration.view(&tool0);
-    let reference_pose = cfg.reference_pose.unwrap_or(initial_camera_pose);
-    let desired_view = cfg.configuration.desired_view(&cfg.desired);
-    let mut source = Undistorted {
-        inner: source,
-        believed: cfg.servo.intrinsics,
-        lens: cfg.camera.believed_distortion,
-    };
-    let initial_visuals = cfg.configuration.scene_visuals(&tool0, arm.visuals());
-    let (servo, desired_pixels) = prepare_servo(
-        &mut source,
-        &reference_pose,
-        &View {
-            t_wc: initial_camera_pose,
-            visuals: &initial_visuals,
-        },
-        &ServoSetup::new(
-            &cfg.servo,
-            &desired_view,
-            (timing.frames, timing.frame_dt),
-            cfg.trajectory_half_window,
-            &cfg.camera,
-        )
-        .with_picture(cfg.picture.as_ref()),
-    )?;
-    let truth = Truth::new(
-        cfg.camera.intrinsics,
-        cfg.points_world.clone(),
-        reference_pose,
-    );
-    let overlapped = cfg.overlap_camera && cfg.latency_frames >= 1;
-    // Overlapped, each image reaches the queue one frame after its capture.
-    let queue_latency = cfg.latency_frames - usize::from(overlapped);
-    let mut run = ArmLoop {
-        core: LoopCore::new(servo, truth, queue_latency, cfg.stop),
-        dropout: Dropout::new(cfg.camera.dropout_probability, cfg.seed),
-        outcome_rows: Vec::with_capacity(timing.frames + 1),
-        camera_poses: Vec::with_capacity(timing.frames + 1),
-        desired_poses: Vec::with_capacity(timing.frames + 1),
-        qdot_cmd: vec![0.0; arm.dof()],
-        integral: Twist::zero(),
-        max_violation: violation(arm, &arm.state().q),
-        timing,
-    };
-    run.core.times.setup = started.elapsed().as_secs_f64();
-    let rendered_in_setup = source.render_seconds();
-    let stop = if overlapped {
+    let mut source = run.undistorted(source, cfg);
+    let stop = if run.overlapped {
         run.frames_overlapped(arm, &mut source, &mapper, cfg, observer)
     } else {
         run.frames(
@@ -169,9 +121,22 @@ pub fn run_arm(
             observer,
         )
     };
-    run.core.times.render = source.render_seconds() - rendered_in_setup;
-    run.core.times.detect = (run.core.times.detect - run.core.times.render).max(0.0);
+    run.end_times(source.render_seconds());
     Ok(run.outcome(stop, &desired_pixels))
+}
+
+/// What a caller commands for one frame instead of (or as) the law.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum FrameCommand {
+    /// The law's twist, mapped to the joints (what [`run_arm`] does every frame).
+    #[default]
+    Law,
+    /// A twist `[v; ω]` in the law's frame (eye-in-hand: the camera's, in its optical
+    /// frame), mapped to the joints like the law's.
+    Twist(Twist),
+    /// Joint velocities, through the mapper's limits
+    /// ([`TwistMapper::limit_joint_velocities`]).
+    JointVelocities(Vec<f64>),
 }
 
 /// A measurement from the camera thread and the seconds it took.
@@ -181,7 +146,7 @@ type Observed = (Result<Observation, FeatureLoss>, f64);
 type Request = (Isometry3<f64>, Vec<VisualInstance>);
 
 /// Where a frame's picture is taken.
-enum Camera<'s> {
+pub(super) enum Camera<'s> {
     /// Measured in the loop, before the frame's control.
     Inline(&'s mut (dyn FeatureSource + Send)),
     /// Measured on the camera thread during the next physics interval.
@@ -201,8 +166,16 @@ fn camera_thread_stopped(t: f64) -> Stop {
     )
 }
 
+/// What the joints are asked for in one frame.
+enum Wanted {
+    /// A tool twist for the mapper.
+    Twist(Twist),
+    /// Joint velocities for the mapper's limits.
+    Joints(Vec<f64>),
+}
+
 /// The state of an arm run between frames.
-struct ArmLoop {
+pub(super) struct ArmLoop {
     core: LoopCore,
     dropout: Dropout,
     timing: Timing,
@@ -214,23 +187,148 @@ struct ArmLoop {
     /// ∫ realised twist over the current frame interval.
     integral: Twist,
     max_violation: f64,
+    /// Render and detect on the camera thread ([`ArmLoopConfig::overlap_camera`] with ≥ 1
+    /// frame of latency).
+    pub(super) overlapped: bool,
+    /// Seconds the source had rendered when the set-up ended.
+    rendered_in_setup: f64,
+    /// The pipeline's output of the frame sensed last (`None` when no image was processed).
+    pub(super) servo_now: Option<ServoOutput>,
+}
+
+/// A frame after its image was processed, before its command: the row so far, the
+/// encoders and tool pose it was taken at, and the law's tool twist (or the stop the
+/// pipeline asked for).
+pub(super) struct Sensed {
+    pub(super) index: usize,
+    pub(super) row: TelemetryRow,
+    pub(super) q: Vec<f64>,
+    pub(super) tool: Isometry3<f64>,
+    law: Result<Option<Twist>, Stop>,
 }
 
 impl ArmLoop {
+    /// Place the arm, prepare the pipeline (reference and desired images from `source`)
+    /// and the loop's state before frame 0; also returns the desired pixels.
+    pub(super) fn start(
+        arm: &mut Arm,
+        source: &mut (dyn FeatureSource + Send),
+        cfg: &ArmLoopConfig,
+    ) -> Result<(Self, Vec<Point2<f64>>), SimError> {
+        let started = Instant::now();
+        let timing = Timing::new(cfg.camera_rate_hz, cfg.duration_s, arm.dt())?;
+        TwistMapper::new(cfg.mapping)?;
+        apply_initial_condition(arm, &cfg.initial)?;
+        let tool0 = arm.state().camera_pose;
+        let initial_camera_pose = cfg.configuration.view(&tool0);
+        let reference_pose = cfg.reference_pose.unwrap_or(initial_camera_pose);
+        let desired_view = cfg.configuration.desired_view(&cfg.desired);
+        let initial_visuals = cfg.configuration.scene_visuals(&tool0, arm.visuals());
+        let (servo, desired_pixels) = prepare_servo(
+            &mut Undistorted {
+                inner: source,
+                believed: cfg.servo.intrinsics,
+                lens: cfg.camera.believed_distortion,
+            },
+            &reference_pose,
+            &View {
+                t_wc: initial_camera_pose,
+                visuals: &initial_visuals,
+            },
+            &ServoSetup::new(
+                &cfg.servo,
+                &desired_view,
+                (timing.frames, timing.frame_dt),
+                cfg.trajectory_half_window,
+                &cfg.camera,
+            )
+            .with_picture(cfg.picture.as_ref()),
+        )?;
+        let truth = Truth::new(
+            cfg.camera.intrinsics,
+            cfg.points_world.clone(),
+            reference_pose,
+        );
+        let overlapped = cfg.overlap_camera && cfg.latency_frames >= 1;
+        // Overlapped, each image reaches the queue one frame after its capture.
+        let queue_latency = cfg.latency_frames - usize::from(overlapped);
+        let mut run = ArmLoop {
+            core: LoopCore::new(servo, truth, queue_latency, cfg.stop),
+            dropout: Dropout::new(cfg.camera.dropout_probability, cfg.seed),
+            outcome_rows: Vec::with_capacity(timing.frames + 1),
+            camera_poses: Vec::with_capacity(timing.frames + 1),
+            desired_poses: Vec::with_capacity(timing.frames + 1),
+            qdot_cmd: vec![0.0; arm.dof()],
+            integral: Twist::zero(),
+            max_violation: violation(arm, &arm.state().q),
+            timing,
+            overlapped,
+            rendered_in_setup: source.render_seconds(),
+            servo_now: None,
+        };
+        run.core.times.setup = started.elapsed().as_secs_f64();
+        Ok((run, desired_pixels))
+    }
+
+    /// `source` as the pipeline sees it: undistorted with the believed lens.
+    pub(super) fn undistorted<'s>(
+        &self,
+        source: &'s mut (dyn FeatureSource + Send),
+        cfg: &ArmLoopConfig,
+    ) -> Undistorted<'s> {
+        Undistorted {
+            inner: source,
+            believed: cfg.servo.intrinsics,
+            lens: cfg.camera.believed_distortion,
+        }
+    }
+
+    /// Split the source's render time out of the detect time, at the end of the run.
+    pub(super) fn end_times(&mut self, rendered: f64) {
+        self.core.times = self.stage_times(rendered);
+    }
+
+    /// The stage times with the source's render time (`rendered`, seconds since it was
+    /// built) split out of the detect time, which measured both.
+    pub(super) fn stage_times(&self, rendered: f64) -> crate::outcome::StageTimes {
+        let mut times = self.core.times;
+        times.render = rendered - self.rendered_in_setup;
+        times.detect = (times.detect - times.render).max(0.0);
+        times
+    }
+
+    /// The rows recorded so far.
+    pub(super) fn rows(&self) -> &[TelemetryRow] {
+        &self.outcome_rows
+    }
+
     /// The run's outcome once it ended with `stop`.
-    fn outcome(self, stop: Stop, desired_pixels: &[Point2<f64>]) -> RunOutcome {
+    fn outcome(mut self, stop: Stop, desired_pixels: &[Point2<f64>]) -> RunOutcome {
+        let rows = std::mem::take(&mut self.outcome_rows);
+        let camera_poses = std::mem::take(&mut self.camera_poses);
+        let desired_poses = std::mem::take(&mut self.desired_poses);
+        RunOutcome {
+            rows,
+            camera_poses,
+            desired_poses,
+            ..self.snapshot(stop, desired_pixels)
+        }
+    }
+
+    /// The outcome so far, as if the run ended now with `stop` (the loop goes on).
+    pub(super) fn snapshot(&self, stop: Stop, desired_pixels: &[Point2<f64>]) -> RunOutcome {
         let (reconstruction_rms_m, reconstruction_max_m) = self.core.reconstruction_errors();
         RunOutcome {
             depth_true: self.core.truth.depth(),
-            rows: self.outcome_rows,
+            rows: self.outcome_rows.clone(),
             stop,
             excitation_time: self.core.servo.estimator().excitation_time(),
             reconstruction_rms_m,
             reconstruction_max_m,
             max_joint_limit_violation: Some(self.max_violation),
             frames_dropped: self.dropout.dropped,
-            camera_poses: self.camera_poses,
-            desired_poses: self.desired_poses,
+            camera_poses: self.camera_poses.clone(),
+            desired_poses: self.desired_poses.clone(),
             desired_features: desired_pixels.iter().map(|p| [p.x, p.y]).collect(),
             stage_times: self.core.times,
             picture: self.core.picture_outcome(),
@@ -246,21 +344,53 @@ impl ArmLoop {
         cfg: &ArmLoopConfig,
         observer: &mut dyn RunObserver,
     ) -> Stop {
-        for k in 0..=self.timing.frames {
-            let t = k as f64 * self.timing.frame_dt;
-            if let Err(stop) = self.frame(k, t, arm, camera, mapper, cfg, observer) {
+        let mut sensed = match self.sense(0, arm, camera, cfg, observer) {
+            Ok(sensed) => sensed,
+            Err(stop) => {
                 self.come_to_rest(arm);
                 return stop;
             }
-            if k == self.timing.frames {
-                break;
-            }
-            if let Err(stop) = self.physics(arm, t, &cfg.configuration) {
-                self.come_to_rest(arm);
-                return stop;
+        };
+        let mut step = |sensed| {
+            let command = &FrameCommand::Law;
+            self.step_frame(sensed, command, (arm, camera), mapper, cfg, observer)
+        };
+        loop {
+            match step(sensed) {
+                Ok(Some(next)) => sensed = next,
+                Ok(None) => return Stop::duration_elapsed(),
+                Err(stop) => return stop,
             }
         }
-        Stop::duration_elapsed()
+    }
+
+    /// Finish the sensed frame with `command` (record and judge its row), then run the
+    /// physics of its interval and sense the next frame. `Ok(None)` after the last frame;
+    /// on any ending the arm is brought to rest.
+    pub(super) fn step_frame(
+        &mut self,
+        sensed: Sensed,
+        command: &FrameCommand,
+        (arm, camera): (&mut Arm, &mut Camera<'_>),
+        mapper: &TwistMapper,
+        cfg: &ArmLoopConfig,
+        observer: &mut dyn RunObserver,
+    ) -> Result<Option<Sensed>, Stop> {
+        let k = sensed.index;
+        let t = sensed.row.t;
+        let result = self
+            .act(sensed, command, arm, mapper, cfg, observer)
+            .and_then(|_| {
+                if k == self.timing.frames {
+                    return Ok(None);
+                }
+                self.physics(arm, t, &cfg.configuration)?;
+                self.sense(k + 1, arm, camera, cfg, observer).map(Some)
+            });
+        if result.is_err() {
+            self.come_to_rest(arm);
+        }
+        result
     }
 
     /// [`ArmLoop::frames`] with the camera on its own thread: the image of frame k is
@@ -299,19 +429,18 @@ impl ArmLoop {
         })
     }
 
-    /// One camera frame: observe, process the image that is due, map the twist, record
-    /// the row and judge it.
-    #[allow(clippy::too_many_arguments)]
-    fn frame(
+    /// The first half of frame `index`: tell the observer, take the picture, process the
+    /// image that is due. An `Err` (the observer's stop, a failed capture) ends the run
+    /// before the frame has a row.
+    pub(super) fn sense(
         &mut self,
         index: usize,
-        t: f64,
         arm: &Arm,
         camera: &mut Camera<'_>,
-        mapper: &TwistMapper,
         cfg: &ArmLoopConfig,
         observer: &mut dyn RunObserver,
-    ) -> Result<(), Stop> {
+    ) -> Result<Sensed, Stop> {
+        let t = index as f64 * self.timing.frame_dt;
         let state = arm.state();
         let (tool, conf) = (state.camera_pose, &cfg.configuration);
         observer.on_frame(&FrameEvent {
@@ -339,16 +468,49 @@ impl ArmLoop {
         row.rotation_error_deg = re.to_degrees();
         row.twist_real = realised_twist.to_array();
         row.q = state.q.clone();
-        row.qd = state.qdot.clone();
+        row.qd = state.qdot;
         self.camera_poses.push(judged);
         self.desired_poses.push(desired_pose);
         let processed = self.core.process(t, self.timing.frame_dt, &mut row);
-        let result = processed.and_then(|out| {
-            let out = out.map(|mut o| {
-                o.command = conf.tool_twist(&tool, &o.command);
-                o
-            });
-            self.command(arm, mapper, &state.q, out, &mut row)
+        let law = processed.map(|out| {
+            let law = out.as_ref().map(|o| conf.tool_twist(&tool, &o.command));
+            self.servo_now = out;
+            law
+        });
+        Ok(Sensed {
+            index,
+            row,
+            q: state.q,
+            tool,
+            law,
+        })
+    }
+
+    /// The second half of a frame: the joint command (the law's or the caller's), then
+    /// the row recorded and judged.
+    fn act(
+        &mut self,
+        sensed: Sensed,
+        command: &FrameCommand,
+        arm: &Arm,
+        mapper: &TwistMapper,
+        cfg: &ArmLoopConfig,
+        observer: &mut dyn RunObserver,
+    ) -> Result<(), Stop> {
+        let Sensed {
+            index,
+            mut row,
+            q,
+            tool,
+            law,
+        } = sensed;
+        let result = law.and_then(|law| {
+            let wanted = self.wanted(law, command, &tool, cfg, &mut row);
+            let achieved = self.command(arm, mapper, &q, wanted, &mut row)?;
+            if let (FrameCommand::JointVelocities(_), Some(achieved)) = (command, achieved) {
+                row.twist_cmd = cfg.configuration.law_twist(&tool, &achieved).to_array();
+            }
+            Ok(())
         });
         let verdict = result.and_then(|_| match self.core.judge(&row) {
             Some(stop) => Err(stop),
@@ -360,6 +522,61 @@ impl ArmLoop {
         let streamed = observer.on_row(&row);
         self.outcome_rows.push(row);
         verdict.and(streamed)
+    }
+
+    /// What the joints are asked for this frame: the law's tool twist (`law`, `None` when
+    /// no image was processed), or the caller's twist (in the law's frame, recorded as
+    /// the commanded twist) or joint velocities.
+    fn wanted(
+        &self,
+        law: Option<Twist>,
+        command: &FrameCommand,
+        tool: &Isometry3<f64>,
+        cfg: &ArmLoopConfig,
+        row: &mut TelemetryRow,
+    ) -> Option<Wanted> {
+        match command {
+            FrameCommand::Law => law.map(Wanted::Twist),
+            FrameCommand::Twist(twist) => {
+                row.twist_cmd = twist.to_array();
+                Some(Wanted::Twist(cfg.configuration.tool_twist(tool, twist)))
+            }
+            FrameCommand::JointVelocities(qdot) => Some(Wanted::Joints(qdot.clone())),
+        }
+    }
+
+    /// The joint command for the wanted motion (zero when there is none this frame),
+    /// through the mapper and its limits; returns the tool twist it achieves.
+    fn command(
+        &mut self,
+        arm: &Arm,
+        mapper: &TwistMapper,
+        q: &[f64],
+        wanted: Option<Wanted>,
+        row: &mut TelemetryRow,
+    ) -> Result<Option<Twist>, Stop> {
+        let Some(wanted) = wanted else {
+            self.qdot_cmd.iter_mut().for_each(|v| *v = 0.0);
+            return Ok(None);
+        };
+        let t0 = Instant::now();
+        let mapped = match &wanted {
+            Wanted::Twist(twist) => mapper.try_map(arm, q, twist),
+            Wanted::Joints(qdot) => mapper.limit_joint_velocities(arm, q, qdot),
+        };
+        self.core.times.mapping += t0.elapsed().as_secs_f64();
+        let cmd: JointCommand = mapped.map_err(|e| {
+            Stop::failed(
+                StopReason::PipelineFailed,
+                Stage::Mapping,
+                format!("mapping failed at t = {:.3} s: {e}", row.t),
+            )
+        })?;
+        self.qdot_cmd.clone_from(&cmd.qdot);
+        row.position_limited = !cmd.position_limited.is_empty();
+        row.velocity_saturated = cmd.velocity_scale < 1.0 - 1e-12;
+        row.damped = cmd.damping > 0.0;
+        Ok(Some(cmd.achieved_twist))
     }
 
     /// Take this frame's picture of the camera pose and the arm's visuals: measured now
@@ -402,36 +619,6 @@ impl ArmLoop {
                 *pending = Some((t, realised));
             }
         }
-        Ok(())
-    }
-
-    /// The joint command for the pipeline's twist (zero when there is none this frame).
-    fn command(
-        &mut self,
-        arm: &Arm,
-        mapper: &TwistMapper,
-        q: &[f64],
-        out: Option<ServoOutput>,
-        row: &mut TelemetryRow,
-    ) -> Result<(), Stop> {
-        let Some(out) = out else {
-            self.qdot_cmd.iter_mut().for_each(|v| *v = 0.0);
-            return Ok(());
-        };
-        let t0 = Instant::now();
-        let mapped = mapper.try_map(arm, q, &out.command);
-        self.core.times.mapping += t0.elapsed().as_secs_f64();
-        let cmd: JointCommand = mapped.map_err(|e| {
-            Stop::failed(
-                StopReason::PipelineFailed,
-                Stage::Mapping,
-                format!("mapping failed at t = {:.3} s: {e}", row.t),
-            )
-        })?;
-        self.qdot_cmd.clone_from(&cmd.qdot);
-        row.position_limited = !cmd.position_limited.is_empty();
-        row.velocity_saturated = cmd.velocity_scale < 1.0 - 1e-12;
-        row.damped = cmd.damping > 0.0;
         Ok(())
     }
 

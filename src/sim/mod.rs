@@ -12,6 +12,7 @@ mod rendered;
 mod rendered_picture;
 pub mod runner;
 mod source;
+pub mod stepper;
 
 pub use configuration::{adjoint, Configuration, EyeToHand};
 pub use free_flying::*;
