@@ -127,7 +127,9 @@ impl TelemetryRow {
         if tracking {
             v.extend(tracking_values(self.tracking.as_ref()));
         }
-        v.iter_mut().filter(|x| !x.is_finite()).for_each(|x| *x = f64::NAN);
+        v.iter_mut()
+            .filter(|x| !x.is_finite())
+            .for_each(|x| *x = f64::NAN);
         v
     }
 

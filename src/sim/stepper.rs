@@ -211,7 +211,10 @@ impl ArmStepper {
             joints: q,
             camera_pose: conf.world_camera(&tool),
             servo: if self.sensed.is_some() { servo } else { None },
-            view: (conf.view(&tool), conf.scene_visuals(&tool, self.arm.visuals())),
+            view: (
+                conf.view(&tool),
+                conf.scene_visuals(&tool, self.arm.visuals()),
+            ),
         }
     }
 

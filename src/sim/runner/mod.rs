@@ -14,6 +14,7 @@ mod output;
 mod outside;
 mod picture_view;
 mod reach;
+mod session;
 
 pub use picture_view::{picture_view, PictureView};
 
@@ -38,6 +39,7 @@ pub use outside::{
     framed_view, outside_intrinsics, outside_view_of, scene_points, ArmSnapshot, OutsideView,
 };
 pub use reach::describe_joints;
+pub use session::{prefer_inline_rasteriser, telemetry_columns, Session};
 
 use super::arm::{run_arm, ProjectedFeatures, View};
 pub use super::rendered::RenderedFeatures;

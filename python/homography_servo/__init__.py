@@ -1,0 +1,37 @@
+"""Homography-based visual servoing of a robot arm in simulation.
+
+Whole runs (:func:`run`, as ``homography-servo run``), scenarios (:class:`Scenario`),
+the step-wise loop (:class:`Sim`: one camera frame per :meth:`Sim.step`, driven by the
+scenario's law or by your own twist or joint velocities), and thin wrappers of
+:func:`check`, :func:`sweep` and :func:`compare`. Everything runs in the Rust library the
+command line uses; errors are :class:`ScenarioError` and :class:`RunError` with the
+library's messages.
+"""
+
+from ._native import (
+    Observation,
+    Run,
+    RunError,
+    Scenario,
+    ScenarioError,
+    Servo,
+    Sim,
+    check,
+    compare,
+    run,
+    sweep,
+)
+
+__all__ = [
+    "Observation",
+    "Run",
+    "RunError",
+    "Scenario",
+    "ScenarioError",
+    "Servo",
+    "Sim",
+    "check",
+    "compare",
+    "run",
+    "sweep",
+]

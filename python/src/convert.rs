@@ -1,0 +1,241 @@
+//! Conversions between Python and the library: scenarios, errors, values, telemetry.
+
+use std::path::PathBuf;
+
+use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+
+use homography_servo::report::TelemetryRow;
+use homography_servo::scenario::{Scenario as Inner, ScenarioError as InnerScenarioError};
+use homography_servo::sim::runner::RunError as InnerRunError;
+
+use crate::{RunError, ScenarioError};
+
+/// The error and its causes in one message, outermost first, a cause its parent already
+/// shows left out (as the CLI prints them).
+pub fn chain(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut text = e.to_string();
+    let mut shown = text.clone();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        let t = c.to_string().trim_end().to_string();
+        if !shown.contains(&t) {
+            text.push_str(": ");
+            text.push_str(&t);
+        }
+        shown = t;
+        cause = c.source();
+    }
+    text
+}
+
+/// A scenario error as `ScenarioError`.
+pub fn scenario_err(e: &InnerScenarioError) -> PyErr {
+    ScenarioError::new_err(chain(e))
+}
+
+/// A run error as `ScenarioError` (the scenario's own) or `RunError`.
+pub fn run_err(e: &InnerRunError) -> PyErr {
+    match e {
+        InnerRunError::Scenario(s) => scenario_err(s),
+        other => RunError::new_err(chain(other)),
+    }
+}
+
+/// Any other library error as `RunError`.
+pub fn other_err(e: &(dyn std::error::Error + 'static)) -> PyErr {
+    RunError::new_err(chain(e))
+}
+
+/// A scenario: parsed from a file or text, changed key by key with the CLI's `--set`.
+#[pyclass(module = "homography_servo", from_py_object)]
+#[derive(Clone)]
+pub struct Scenario {
+    pub inner: Inner,
+    /// Where relative paths (the robot, a picture) are found.
+    pub base_dir: PathBuf,
+}
+
+#[pymethods]
+impl Scenario {
+    /// Read and parse a scenario file; relative paths in it are found beside it.
+    /// Raises ScenarioError naming the file, the line and the key.
+    #[staticmethod]
+    fn from_file(path: PathBuf) -> PyResult<Self> {
+        let inner = Inner::from_file(&path).map_err(|e| scenario_err(&e))?;
+        let base_dir = inner.default_base_dir();
+        Ok(Self { inner, base_dir })
+    }
+
+    /// Parse scenario text; relative paths are found in `base_dir` (default: the current
+    /// folder). Raises ScenarioError.
+    #[staticmethod]
+    #[pyo3(signature = (text, base_dir=None))]
+    fn from_toml(text: &str, base_dir: Option<PathBuf>) -> PyResult<Self> {
+        let inner = Inner::from_str(text, "<toml>").map_err(|e| scenario_err(&e))?;
+        Ok(Self {
+            inner,
+            base_dir: base_dir.unwrap_or_else(|| PathBuf::from(".")),
+        })
+    }
+
+    /// Set one dotted key, as `--set key=value` does: `set("camera.pixel_noise_px", 0.5)`.
+    /// Values are bool, int, float, str or lists of them. An unknown key or a value of the
+    /// wrong type raises ScenarioError naming the key; the scenario is then unchanged.
+    fn set(&mut self, key: &str, value: &Bound<'_, PyAny>) -> PyResult<()> {
+        let assignment = format!("{key}={}", toml_literal(value)?);
+        self.inner
+            .apply_overrides(&[assignment])
+            .map_err(|e| scenario_err(&e))
+    }
+
+    /// Validate the whole scenario (bounds, files) as a run does; raises ScenarioError.
+    fn validate(&self) -> PyResult<()> {
+        self.inner
+            .validate(&self.base_dir)
+            .map_err(|e| scenario_err(&e))
+    }
+
+    /// The scenario as TOML text.
+    fn to_toml(&self) -> PyResult<String> {
+        toml_text(&self.inner)
+    }
+
+    /// The folder relative paths are found in.
+    #[getter]
+    fn base_dir(&self) -> PathBuf {
+        self.base_dir.clone()
+    }
+
+    /// Where the scenario came from (its file, or `<toml>`).
+    #[getter]
+    fn origin(&self) -> String {
+        self.inner.origin().to_string()
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Scenario({:?})", self.inner.origin())
+    }
+}
+
+fn toml_text(s: &Inner) -> PyResult<String> {
+    toml::to_string(s).map_err(|e| ScenarioError::new_err(e.to_string()))
+}
+
+/// A Python value as a TOML literal for an override.
+fn toml_literal(value: &Bound<'_, PyAny>) -> PyResult<String> {
+    if value.is_instance_of::<PyBool>() {
+        return Ok(if value.extract::<bool>()? {
+            "true"
+        } else {
+            "false"
+        }
+        .into());
+    }
+    if value.is_instance_of::<PyInt>() {
+        return Ok(value.extract::<i64>()?.to_string());
+    }
+    if value.is_instance_of::<PyFloat>() {
+        let v: f64 = value.extract()?;
+        return Ok(match v {
+            v if v.is_nan() => "nan".into(),
+            v if v.is_infinite() => if v > 0.0 { "inf" } else { "-inf" }.into(),
+            v => format!("{v:?}"),
+        });
+    }
+    if value.is_instance_of::<PyString>() {
+        let s: String = value.extract()?;
+        return Ok(format!(
+            "\"{}\"",
+            s.replace('\\', "\\\\").replace('"', "\\\"")
+        ));
+    }
+    if value.is_instance_of::<PyList>() || value.is_instance_of::<PyTuple>() {
+        let items: PyResult<Vec<String>> = value.try_iter()?.map(|v| toml_literal(&v?)).collect();
+        return Ok(format!("[{}]", items?.join(", ")));
+    }
+    if let Ok(v) = value.extract::<f64>() {
+        return Ok(format!("{v:?}"));
+    }
+    Err(PyValueError::new_err(format!(
+        "cannot set a scenario key to {} (use bool, int, float, str or a list)",
+        value.repr()?
+    )))
+}
+
+/// The scenario of a `scenario` argument (a `Scenario`, or a path to read) with the
+/// overrides of `set` (a dict of key → value, applied in order) and validated, as the CLI's
+/// `load_scenario` does.
+pub fn scenario_arg(
+    scenario: &Bound<'_, PyAny>,
+    set: Option<&Bound<'_, PyDict>>,
+) -> PyResult<Scenario> {
+    let mut s = match scenario.extract::<Scenario>() {
+        Ok(s) => s,
+        Err(_) => {
+            let path: PathBuf = scenario.extract().map_err(|_| {
+                PyValueError::new_err("scenario: expected a Scenario or a path to a scenario file")
+            })?;
+            Scenario::from_file(path)?
+        }
+    };
+    if let Some(set) = set {
+        for (k, v) in set.iter() {
+            let key: String = k.extract()?;
+            s.set(&key, &v)?;
+        }
+    }
+    s.validate()?;
+    Ok(s)
+}
+
+/// A 1-D float64 array of `value` (a list, tuple or array), or a `ValueError` naming `what`.
+pub fn vector(value: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<f64>> {
+    let py = value.py();
+    let arr = py
+        .import("numpy")?
+        .call_method1("asarray", (value, "float64"))
+        .map_err(|e| PyValueError::new_err(format!("{what}: not a vector of numbers ({e})")))?;
+    let arr = arr
+        .cast_into::<PyArrayDyn<f64>>()
+        .map_err(|_| PyValueError::new_err(format!("{what}: not a vector of numbers")))?;
+    if arr.ndim() != 1 {
+        return Err(PyValueError::new_err(format!(
+            "{what}: expected a 1-D vector, got shape {:?}",
+            arr.shape()
+        )));
+    }
+    Ok(arr.to_vec()?)
+}
+
+/// Telemetry rows as a dict of column name → float64 array (NaN where `telemetry.csv` has
+/// an empty cell), in the file's column order.
+pub fn telemetry_dict<'py>(
+    py: Python<'py>,
+    columns: &[String],
+    rows: &[TelemetryRow],
+    tracking: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let mut by_column: Vec<Vec<f64>> = vec![Vec::with_capacity(rows.len()); columns.len()];
+    for row in rows {
+        for (col, v) in by_column.iter_mut().zip(row.values(tracking)) {
+            col.push(v);
+        }
+    }
+    let dict = PyDict::new(py);
+    for (name, values) in columns.iter().zip(by_column) {
+        dict.set_item(name, PyArray1::from_vec(py, values))?;
+    }
+    Ok(dict)
+}
+
+/// A JSON-serialisable value as Python objects (through `json.loads`).
+pub fn to_python<'py>(
+    py: Python<'py>,
+    value: &impl serde::Serialize,
+) -> PyResult<Bound<'py, PyAny>> {
+    let text = serde_json::to_string(value).map_err(|e| RunError::new_err(e.to_string()))?;
+    py.import("json")?.call_method1("loads", (text,))
+}
