@@ -248,6 +248,27 @@ impl Sim {
         }
     }
 
+    /// The controller's intrinsics (fx, fy, u0, v0) in pixels: the camera as the law
+    /// believes it, the one the features' pixels are undistorted to.
+    #[getter]
+    fn intrinsics(&self) -> PyResult<(f64, f64, f64, f64)> {
+        let session = self.session()?;
+        let a = session.stepper().config().servo.intrinsics;
+        Ok((a.fx, a.fy, a.u0, a.v0))
+    }
+
+    /// The joints' names (URDF), in the order of `joints` and `joint_velocities`.
+    #[getter]
+    fn joint_names(&self) -> PyResult<Vec<String>> {
+        Ok(self.session()?.stepper().arm().joint_names().to_vec())
+    }
+
+    /// The camera frame interval, seconds (one `step`).
+    #[getter]
+    fn frame_dt(&self) -> f64 {
+        1.0 / self.scenario.inner.camera.rate_hz
+    }
+
     /// Whether the run has ended.
     #[getter]
     fn done(&self) -> PyResult<bool> {
