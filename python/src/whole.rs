@@ -30,6 +30,8 @@ pub struct Run {
     converged: bool,
     #[pyo3(get)]
     files: Vec<PathBuf>,
+    /// Telemetry rows (camera frames).
+    frames: usize,
 }
 
 #[pymethods]
@@ -50,9 +52,7 @@ impl Run {
     fn __repr__(&self) -> String {
         format!(
             "Run(stop_reason={:?}, converged={}, frames={})",
-            self.stop_reason,
-            self.converged,
-            self.files.len()
+            self.stop_reason, self.converged, self.frames
         )
     }
 }
@@ -72,6 +72,7 @@ impl Run {
             stop_message: output.stop_message.clone(),
             converged: output.summary.converged,
             files: output.files.clone(),
+            frames: output.rows.len(),
         })
     }
 }

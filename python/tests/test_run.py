@@ -113,6 +113,15 @@ def test_ctrl_c_keeps_the_results_and_raises_keyboard_interrupt(tmp_path):
     assert len(read_csv(out / "telemetry.csv")["t"]) == int(words[2])
 
 
+def test_free_flying_and_picture_scenarios_run_whole():
+    free = hs.run(DEFAULT, set={"sim.mode": "free-flying"}, projected=True)
+    assert free.converged and not any(k.startswith("q_") for k in free.telemetry)
+    picture = hs.run(ROOT / "scenarios" / "picture.toml", projected=True)
+    assert list(picture.telemetry)[-6:] == [
+        "points_tracked", "inliers", "area_px", "iterations", "photometric_rms", "outlier_fraction",
+    ]
+
+
 def test_check_returns_the_notes():
     notes = hs.check(DEFAULT)
     assert any("target in view" in n for n in notes)

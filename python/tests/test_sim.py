@@ -141,3 +141,16 @@ def test_own_law_example_converges():
     summary = sim.summary()
     assert summary["converged"], summary
     assert summary["final_translation_error_mm"] < 1.0
+
+
+@pytest.mark.parametrize("scenario", ["regulation.toml", "eye-to-hand.toml"])
+def test_the_laws_own_twist_given_back_gives_the_run(scenario):
+    path = ROOT / "scenarios" / scenario
+    run = hs.run(path, projected=True)
+    sim = hs.Sim(path, projected=True)
+    obs = sim.reset()
+    while not sim.done:
+        obs = sim.step(twist=obs.servo.twist if obs.servo is not None else None)
+    ours = sim.telemetry()
+    for name, column in run.telemetry.items():
+        np.testing.assert_array_equal(ours[name], column, err_msg=name)
