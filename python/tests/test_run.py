@@ -122,6 +122,23 @@ def test_free_flying_and_picture_scenarios_run_whole():
     ]
 
 
+def test_sweep_runs_a_small_grid(tmp_path):
+    spec = tmp_path / "tiny.toml"
+    spec.write_text(
+        f'scenario = "{DEFAULT}"\n'
+        "[set]\n"
+        '"sim.duration_s" = 1.0\n'
+        "[grid]\n"
+        '"camera.pixel_noise_px" = [0.0, 0.5]\n'
+    )
+    report = hs.sweep(spec, tmp_path / "out", jobs=1, projected=True)
+    assert report["ran"] == 2 and report["failed"] == 0 and report["complete"]
+    again = hs.sweep(spec, tmp_path / "out", jobs=1, projected=True)
+    assert again["ran"] == 0 and again["skipped"] == 2
+    with pytest.raises(hs.RunError, match="shard"):
+        hs.sweep(spec, tmp_path / "other", shard="3/2")
+
+
 def test_check_returns_the_notes():
     notes = hs.check(DEFAULT)
     assert any("target in view" in n for n in notes)

@@ -448,6 +448,49 @@ mod tests {
     }
 
     #[test]
+    fn joint_velocities_meet_the_same_limits_as_a_mapped_twist() {
+        let a = arm("arm6.urdf");
+        let q = [0.3, -1.2, 1.4, -1.6, -1.57, 0.2];
+        let m = TwistMapper::default();
+        // Within the limits: passed as they are, the achieved twist is J q̇.
+        let small = [0.01, -0.02, 0.0, 0.03, 0.0, -0.01];
+        let c = m.limit_joint_velocities(&a, &q, &small).unwrap();
+        assert_eq!(c.qdot, small.to_vec());
+        assert!(!c.saturated && c.twist_error < 1e-12);
+        // Far beyond: one uniform scale puts the fastest joint at its limit.
+        let fast = [10.0, 0.0, 0.0, 0.0, 0.0, -20.0];
+        let c = m.limit_joint_velocities(&a, &q, &fast).unwrap();
+        assert!(c.saturated && c.velocity_scale < 1.0);
+        assert!(
+            (c.qdot[5] / c.qdot[0] - -2.0).abs() < 1e-12,
+            "direction kept"
+        );
+        let worst = c
+            .qdot
+            .iter()
+            .zip(a.joint_limits())
+            .map(|(v, l)| v.abs() / l.velocity)
+            .fold(0.0, f64::max);
+        assert!(
+            (worst - 1.0).abs() < 1e-9,
+            "one joint at its limit: {worst}"
+        );
+        // At a position limit, heading into it: held.
+        let mut at_limit = q;
+        at_limit[1] = a.joint_limits()[1].upper - 1e-3;
+        let c = m
+            .limit_joint_velocities(&a, &at_limit, &[0.0, 0.5, 0.0, 0.0, 0.0, 0.0])
+            .unwrap();
+        assert_eq!(c.position_limited, vec![1]);
+        assert_eq!(c.qdot[1], 0.0);
+        // Wrong length, non-finite: errors.
+        assert!(m.limit_joint_velocities(&a, &q, &[0.0; 5]).is_err());
+        assert!(m
+            .limit_joint_velocities(&a, &q, &[f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0])
+            .is_err());
+    }
+
+    #[test]
     fn damping_grows_at_a_singularity() {
         let a = arm("arm6.urdf");
         // Wrist singularity: wrist_2 = 0 aligns wrist_1 and wrist_3 axes.
