@@ -30,7 +30,6 @@ use crate::render::RenderError;
 use crate::report::{save_png_atomic, ReportError, Summary, TelemetryRow};
 use crate::robot::RobotError;
 use crate::scenario::{Scenario, ScenarioError, SimMode};
-use crate::sensor::Degradation;
 
 pub use build::{arm_loop_config, free_flying_config, intrinsics_of, load_arm, target_of};
 use build::{configuration_of, desired_of, initial_camera_pose, reference_pose, start_camera};
@@ -41,10 +40,9 @@ pub use outside::{
 pub use reach::describe_joints;
 pub use session::{prefer_inline_rasteriser, telemetry_columns, Session};
 
-use super::arm::{run_arm, ProjectedFeatures, View};
+use super::arm::{run_arm, View};
 pub use super::rendered::RenderedFeatures;
-use super::rendered::{NoisyRendered, ProjectedNoise};
-use super::{run_free_flying_observed, Configuration, RunOutcome, SimError};
+use super::{run_free_flying_observed, RunOutcome, SimError};
 
 /// Errors that keep a run from starting; each names the stage and what went wrong.
 #[derive(Debug, thiserror::Error)]
@@ -434,111 +432,16 @@ fn run_on_arm(
 ) -> Result<ArmResult, RunError> {
     let mut arm = load_arm(s, base_dir)?;
     let cfg = arm_loop_config(s, base_dir, &mut arm)?;
-    let prismatic = arm.joint_is_prismatic();
-    let info = arm
-        .joint_names()
-        .iter()
-        .zip(arm.joint_limits())
-        .zip(prismatic)
-        .map(|((name, l), prismatic)| crate::report::JointInfo {
-            name: name.clone(),
-            lower: l.lower,
-            upper: l.upper,
-            velocity: l.velocity,
-            prismatic,
-        })
-        .collect();
-    let joints = ArmJoints {
-        names: arm.joint_names().to_vec(),
-        info,
-        soft_margin: cfg.mapping.limit_margin_rad,
-    };
+    let joints = session::arm_joints(&arm, &cfg);
     outputs.start_telemetry(&joints.names, cfg.points_world.len(), cfg.picture.is_some())?;
     watch.telemetry = outputs.telemetry.take();
-    let intr = intrinsics_of(s);
     let target = &cfg.configuration.scene_target(target);
-    let start = match &cfg.configuration {
-        Configuration::EyeInHand { .. } => None,
-        Configuration::EyeToHand(e) => Some(SceneStart {
-            target: target.clone(),
-            camera: e.camera,
-        }),
-    };
-    if let Some(picture) = cfg.picture.clone() {
-        return run_picture_on_arm(s, opts, target, &mut arm, &cfg, &picture, watch)
-            .map(|(outcome, rf, adapter)| (outcome, rf, adapter, joints, start));
-    }
-    match opts.features {
-        FeatureMode::Projected => {
-            let mut src = ProjectedFeatures::new(
-                intr,
-                cfg.points_world.clone(),
-                s.camera.pixel_noise_px,
-                s.sim.seed,
-            )
-            .with_distortion(s.camera.distortion);
-            let outcome = run_arm(&mut arm, &mut src, &cfg, watch)?;
-            Ok((outcome, None, None, joints, start))
-        }
-        FeatureMode::Rendered => {
-            let degradation = Degradation::new(s.camera.blur_px, s.camera.image_noise, s.sim.seed);
-            let mut src = NoisyRendered {
-                inner: RenderedFeatures::new(target.clone(), intr, s.camera.samples)?
-                    .with_distortion(s.camera.distortion)?
-                    .with_degradation(degradation),
-                noise: ProjectedNoise::new(s.camera.pixel_noise_px, s.sim.seed),
-            };
-            let adapter = src.inner.adapter_info();
-            let outcome = run_arm(&mut arm, &mut src, &cfg, watch)?;
-            Ok((outcome, Some(src.inner), Some(adapter), joints, start))
-        }
-    }
-}
-
-/// A picture target on the arm: the projected grid, or the render tracked by the
-/// configured front end.
-fn run_picture_on_arm(
-    s: &Scenario,
-    opts: &RunOptions,
-    target: &Target,
-    arm: &mut crate::robot::Arm,
-    cfg: &crate::sim::arm::ArmLoopConfig,
-    picture: &crate::sim::PictureSetup,
-    watch: &mut RunWatch<'_>,
-) -> Result<(RunOutcome, Option<RenderedFeatures>, Option<String>), RunError> {
-    let intr = intrinsics_of(s);
-    if opts.features == FeatureMode::Projected {
-        let mut src = crate::sim::ProjectedPicture::new(
-            intr,
-            picture.grid_world.clone(),
-            s.camera.pixel_noise_px,
-            s.sim.seed,
-        )
-        .with_distortion(s.camera.distortion);
-        return Ok((run_arm(arm, &mut src, cfg, watch)?, None, None));
-    }
-    let kind = s.features.front_end_for(true).map_err(RunError::Options)?;
-    let factory = front_ends::factory_of(kind, s).ok_or_else(|| {
-        RunError::Options(format!(
-            "the {} front end does not track pictures",
-            kind.name()
-        ))
-    })?;
-    let degradation = Degradation::new(s.camera.blur_px, s.camera.image_noise, s.sim.seed);
-    let inner = RenderedFeatures::new(target.clone(), intr, s.camera.samples)?;
-    let mut src = crate::sim::RenderedPicture::new(
-        inner,
-        intr,
-        picture.virtual_world[1..].to_vec(),
-        kind.name(),
-        factory,
-    )
-    .with_distortion(s.camera.distortion)?
-    .with_degradation(degradation);
-    let adapter = src.inner.adapter_info();
-    let outcome =
-        run_arm(arm, &mut src, cfg, watch).map_err(|e| name_the_picture(e.into(), target, kind))?;
-    Ok((outcome, Some(src.inner), Some(adapter)))
+    let start = session::scene_start(&cfg, target);
+    let mut src = session::ArmSource::of(s, opts.features, target, &cfg)?;
+    let adapter = src.adapter();
+    let outcome = run_arm(&mut arm, &mut src, &cfg, watch)
+        .map_err(|e| session::name_the_untrackable(e, s, opts.features, target))?;
+    Ok((outcome, src.into_renderer(), adapter, joints, start))
 }
 
 /// A reference image the front end cannot track at all, named by its picture file.

@@ -7,6 +7,8 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use crate::control::Observation;
+use crate::na::Isometry3;
 use crate::outcome::Stop;
 use crate::pattern::Target;
 use crate::report::{telemetry_header, TelemetryRow, TRACKING_COLUMNS};
@@ -16,7 +18,7 @@ use crate::sensor::Degradation;
 use crate::sim::arm::{ArmLoopConfig, FrameCommand, ProjectedFeatures, View};
 use crate::sim::rendered::{NoisyRendered, ProjectedNoise};
 use crate::sim::stepper::{ArmStepper, StepError, StepObservation};
-use crate::sim::{Configuration, FeatureSource};
+use crate::sim::{Configuration, FeatureLoss, FeatureSource, SimError};
 
 use super::output::{Finish, Outputs};
 use super::{
@@ -65,14 +67,10 @@ impl Session {
         let joints = arm_joints(&arm, &cfg);
         let scene_target = cfg.configuration.scene_target(&target);
         let start = scene_start(&cfg, &scene_target);
-        let (source, adapter) = arm_source(s, features, &scene_target, &cfg)?;
-        let front_end = (cfg.picture.is_some() && features == FeatureMode::Rendered)
-            .then(|| s.features.front_end_for(true).ok())
-            .flatten();
-        let stepper = ArmStepper::start(arm, source, cfg).map_err(|e| match front_end {
-            Some(kind) => name_the_picture(e.into(), &scene_target, kind),
-            None => e.into(),
-        })?;
+        let source = ArmSource::of(s, features, &scene_target, &cfg)?;
+        let adapter = source.adapter();
+        let stepper = ArmStepper::start(arm, Box::new(source), cfg)
+            .map_err(|e| name_the_untrackable(e, s, features, &scene_target))?;
         Ok(Self {
             scenario: s.clone(),
             features,
@@ -241,63 +239,138 @@ pub(super) fn scene_start(cfg: &ArmLoopConfig, scene_target: &Target) -> Option<
     }
 }
 
-/// The scenario's feature source for the arm loop (projected or rendered, dots or a
-/// picture) over the scene's target, and the renderer's adapter in words.
-fn arm_source(
-    s: &Scenario,
-    features: FeatureMode,
-    target: &Target,
-    cfg: &ArmLoopConfig,
-) -> Result<(Box<dyn FeatureSource + Send>, Option<String>), RunError> {
-    let intr = intrinsics_of(s);
-    let (noise, seed) = (s.camera.pixel_noise_px, s.sim.seed);
-    let degradation = Degradation::new(s.camera.blur_px, s.camera.image_noise, seed);
-    match (&cfg.picture, features) {
-        (None, FeatureMode::Projected) => Ok((
-            Box::new(
+/// The scenario's feature source for the arm loop: projected or rendered, dots or a
+/// picture (the one [`run_scenario`](super::run_scenario) and [`Session`] both use).
+pub(super) enum ArmSource {
+    /// The dots projected with A.
+    Projected(ProjectedFeatures),
+    /// A picture's grid projected with A.
+    ProjectedPicture(crate::sim::ProjectedPicture),
+    /// The dots rendered and detected.
+    Dots(NoisyRendered),
+    /// A picture rendered and tracked by its front end.
+    Picture(crate::sim::RenderedPicture),
+}
+
+impl ArmSource {
+    /// The source of `s` with `features` over the scene's `target`.
+    pub(super) fn of(
+        s: &Scenario,
+        features: FeatureMode,
+        target: &Target,
+        cfg: &ArmLoopConfig,
+    ) -> Result<Self, RunError> {
+        let intr = intrinsics_of(s);
+        let (noise, seed) = (s.camera.pixel_noise_px, s.sim.seed);
+        let degradation = Degradation::new(s.camera.blur_px, s.camera.image_noise, seed);
+        Ok(match (&cfg.picture, features) {
+            (None, FeatureMode::Projected) => Self::Projected(
                 ProjectedFeatures::new(intr, cfg.points_world.clone(), noise, seed)
                     .with_distortion(s.camera.distortion),
             ),
-            None,
-        )),
-        (Some(picture), FeatureMode::Projected) => Ok((
-            Box::new(
+            (Some(picture), FeatureMode::Projected) => Self::ProjectedPicture(
                 crate::sim::ProjectedPicture::new(intr, picture.grid_world.clone(), noise, seed)
                     .with_distortion(s.camera.distortion),
             ),
-            None,
-        )),
-        (None, FeatureMode::Rendered) => {
-            let src = NoisyRendered {
+            (None, FeatureMode::Rendered) => Self::Dots(NoisyRendered {
                 inner: RenderedFeatures::new(target.clone(), intr, s.camera.samples)?
                     .with_distortion(s.camera.distortion)?
                     .with_degradation(degradation),
                 noise: ProjectedNoise::new(noise, seed),
-            };
-            let adapter = src.inner.adapter_info();
-            Ok((Box::new(src), Some(adapter)))
+            }),
+            (Some(picture), FeatureMode::Rendered) => {
+                let kind = s.features.front_end_for(true).map_err(RunError::Options)?;
+                let factory = front_ends::factory_of(kind, s).ok_or_else(|| {
+                    RunError::Options(format!(
+                        "the {} front end does not track pictures",
+                        kind.name()
+                    ))
+                })?;
+                let inner = RenderedFeatures::new(target.clone(), intr, s.camera.samples)?;
+                Self::Picture(
+                    crate::sim::RenderedPicture::new(
+                        inner,
+                        intr,
+                        picture.virtual_world[1..].to_vec(),
+                        kind.name(),
+                        factory,
+                    )
+                    .with_distortion(s.camera.distortion)?
+                    .with_degradation(degradation),
+                )
+            }
+        })
+    }
+
+    /// The renderer's adapter in words (`None` when nothing is rendered).
+    pub(super) fn adapter(&self) -> Option<String> {
+        self.renderer().map(RenderedFeatures::adapter_info)
+    }
+
+    fn renderer(&self) -> Option<&RenderedFeatures> {
+        match self {
+            Self::Projected(_) | Self::ProjectedPicture(_) => None,
+            Self::Dots(d) => Some(&d.inner),
+            Self::Picture(p) => Some(&p.inner),
         }
-        (Some(picture), FeatureMode::Rendered) => {
-            let kind = s.features.front_end_for(true).map_err(RunError::Options)?;
-            let factory = front_ends::factory_of(kind, s).ok_or_else(|| {
-                RunError::Options(format!(
-                    "the {} front end does not track pictures",
-                    kind.name()
-                ))
-            })?;
-            let inner = RenderedFeatures::new(target.clone(), intr, s.camera.samples)?;
-            let src = crate::sim::RenderedPicture::new(
-                inner,
-                intr,
-                picture.virtual_world[1..].to_vec(),
-                kind.name(),
-                factory,
-            )
-            .with_distortion(s.camera.distortion)?
-            .with_degradation(degradation);
-            let adapter = src.inner.adapter_info();
-            Ok((Box::new(src), Some(adapter)))
+    }
+
+    /// The renderer, for the frame dumps after the run.
+    pub(super) fn into_renderer(self) -> Option<RenderedFeatures> {
+        match self {
+            Self::Projected(_) | Self::ProjectedPicture(_) => None,
+            Self::Dots(d) => Some(d.inner),
+            Self::Picture(p) => Some(p.inner),
         }
+    }
+
+    fn source(&mut self) -> &mut (dyn FeatureSource + Send) {
+        match self {
+            Self::Projected(p) => p,
+            Self::ProjectedPicture(p) => p,
+            Self::Dots(d) => d,
+            Self::Picture(p) => p,
+        }
+    }
+}
+
+impl FeatureSource for ArmSource {
+    fn observe(&mut self, view: &View<'_>) -> Result<Observation, FeatureLoss> {
+        self.source().observe(view)
+    }
+
+    fn observe_taught(&mut self, path: &[Isometry3<f64>]) -> Result<Observation, FeatureLoss> {
+        self.source().observe_taught(path)
+    }
+
+    fn carry(&mut self, path: &[Isometry3<f64>]) -> Result<(), FeatureLoss> {
+        self.source().carry(path)
+    }
+
+    fn render_seconds(&self) -> f64 {
+        match self {
+            Self::Projected(p) => p.render_seconds(),
+            Self::ProjectedPicture(p) => p.render_seconds(),
+            Self::Dots(d) => d.render_seconds(),
+            Self::Picture(p) => p.render_seconds(),
+        }
+    }
+}
+
+/// A reference image the front end cannot track at all, named by its picture file (for
+/// a rendered picture; other errors as they are).
+pub(super) fn name_the_untrackable(
+    e: SimError,
+    s: &Scenario,
+    features: FeatureMode,
+    target: &Target,
+) -> RunError {
+    let front_end = (s.target_is_picture() && features == FeatureMode::Rendered)
+        .then(|| s.features.front_end_for(true).ok())
+        .flatten();
+    match front_end {
+        Some(kind) => name_the_picture(e.into(), target, kind),
+        None => e.into(),
     }
 }
 
