@@ -154,3 +154,23 @@ def test_the_laws_own_twist_given_back_gives_the_run(scenario):
     ours = sim.telemetry()
     for name, column in run.telemetry.items():
         np.testing.assert_array_equal(ours[name], column, err_msg=name)
+
+
+@pytest.mark.parametrize(
+    "scenario, overrides",
+    [
+        ("tracking.toml", {}),
+        ("eye-to-hand.toml", {}),
+        # With latency the CLI's run renders on a second thread (overlapped); the Sim
+        # steps the camera inline, with the same telemetry.
+        ("regulation.toml", {"camera.latency_frames": 2, "sim.duration_s": 3.0}),
+    ],
+)
+def test_stepping_with_the_law_matches_run_on_other_scenarios(scenario, overrides):
+    path = ROOT / "scenarios" / scenario
+    run = hs.run(path, set=overrides)
+    sim = hs.Sim(path, set=overrides)
+    step_to_the_end(sim)
+    ours = sim.telemetry()
+    for name, column in run.telemetry.items():
+        np.testing.assert_array_equal(ours[name], column, err_msg=name)

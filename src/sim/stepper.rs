@@ -78,12 +78,14 @@ pub struct ArmStepper {
 
 impl ArmStepper {
     /// Set the loop up (as [`run_arm`](super::arm::run_arm) does) and sense frame 0. A run
-    /// that ends at its first frame is already [`done`](Self::is_done).
+    /// that ends at its first frame is already [`done`](Self::is_done). The camera is
+    /// inline whatever `cfg.overlap_camera` says (the telemetry is the same).
     pub fn start(
         mut arm: Arm,
         mut source: Box<dyn FeatureSource + Send>,
-        cfg: ArmLoopConfig,
+        mut cfg: ArmLoopConfig,
     ) -> Result<Self, SimError> {
+        cfg.overlap_camera = false;
         let (mut run, desired_pixels) = ArmLoop::start(&mut arm, source.as_mut(), &cfg)?;
         let mapper = TwistMapper::new(cfg.mapping)?;
         let sensed = {
