@@ -1,5 +1,6 @@
 """Scenarios: parsing, overrides and their errors, as the CLI's."""
 
+import numpy as np
 import pytest
 
 import homography_servo as hs
@@ -41,7 +42,7 @@ def test_from_toml_runs_like_the_file():
     b = hs.run(DEFAULT, set={"sim.duration_s": 1.0}, projected=True)
     assert list(a.telemetry) == list(b.telemetry)
     for k in a.telemetry:
-        assert (a.telemetry[k] == b.telemetry[k]).sum() + (a.telemetry[k] != a.telemetry[k]).sum() == len(a.telemetry[k])
+        np.testing.assert_array_equal(a.telemetry[k], b.telemetry[k], err_msg=k)
 
 
 def test_validation_errors_are_scenario_errors():

@@ -122,6 +122,16 @@ def test_summary_and_write_at_any_time(tmp_path):
     assert len(lines) == 11
 
 
+def test_write_after_the_end_writes_the_clis_telemetry(tmp_path):
+    run = hs.run(DEFAULT, projected=True, out=tmp_path / "run")
+    sim = hs.Sim(DEFAULT, projected=True)
+    step_to_the_end(sim)
+    sim.write(tmp_path / "sim")
+    ours = (tmp_path / "sim" / "telemetry.csv").read_bytes()
+    assert ours == (tmp_path / "run" / "telemetry.csv").read_bytes()
+    assert run.summary["stop_reason"] == sim.summary()["stop_reason"]
+
+
 def test_stepping_after_the_end_is_a_run_error():
     sim = hs.Sim(DEFAULT, set={"sim.duration_s": 0.5}, projected=True)
     step_to_the_end(sim)
