@@ -5,8 +5,8 @@ use super::core::{LoopCore, Timing, Truth};
 use super::outcome::{FrameEvent, NoObserver, RunObserver, RunOutcome};
 pub use super::source::CameraModel;
 use super::source::{
-    prepare_servo, Dropout, FeatureLoss, FeatureSource, PictureSetup, ProjectedFeatures,
-    ServoSetup, Undistorted, View,
+    interrupted_or, prepare_servo, Dropout, FeatureLoss, FeatureSource, PictureSetup,
+    ProjectedFeatures, ServoSetup, Undistorted, View,
 };
 use super::ProjectedPicture;
 use crate::camera::Intrinsics;
@@ -225,16 +225,9 @@ pub fn run_free_flying_observed(
         cfg.points_world.clone(),
         reference_pose,
     );
-    let (servo, desired_pixels) = match prepared {
-        Err(SimError::Interrupted { during }) => {
-            let setup_s = started.elapsed().as_secs_f64();
-            return Ok(RunOutcome::interrupted_in_setup(
-                &during,
-                truth.depth(),
-                setup_s,
-            ));
-        }
-        other => other?,
+    let (servo, desired_pixels) = match interrupted_or(prepared, &truth, started)? {
+        Ok(prepared) => prepared,
+        Err(outcome) => return Ok(outcome),
     };
     let mut run = FreeFlyingLoop {
         core: LoopCore::new(servo, truth, cfg.latency_frames, cfg.stop),

@@ -587,6 +587,25 @@ impl<'a> ServoSetup<'a> {
     }
 }
 
+/// What a bed does with its set-up's result: the prepared pipeline (`Ok(Ok(…))`), the
+/// outcome of a set-up the caller interrupted (`Ok(Err(outcome))`: no frames, z₁* from
+/// `truth`, the set-up's wall time since `started`), or the set-up's error.
+pub(crate) fn interrupted_or<T>(
+    prepared: Result<T, SimError>,
+    truth: &super::core::Truth,
+    started: std::time::Instant,
+) -> Result<Result<T, super::RunOutcome>, SimError> {
+    match prepared {
+        Ok(prepared) => Ok(Ok(prepared)),
+        Err(SimError::Interrupted { during }) => Ok(Err(super::RunOutcome::interrupted_in_setup(
+            &during,
+            truth.depth(),
+            started.elapsed().as_secs_f64(),
+        ))),
+        Err(e) => Err(e),
+    }
+}
+
 /// Capture the reference image at `reference_pose`, check the `initial` view (with the arm's
 /// visuals where it starts, so a link in front of the lens is found now), measure the
 /// desired images (one for regulation, one per frame for tracking; a tracking source
