@@ -8,7 +8,7 @@ use homography_servo::na::{Isometry3, Vector3};
 use homography_servo::robot::{
     Arm, CameraMount, LimitOverride, MappingConfig, PhysicsConfig, TwistMapper, KEEP_AWAY,
 };
-use homography_servo::scenario::{CameraMountConfig, JointOverrideConfig, Scenario};
+use homography_servo::scenario::Scenario;
 use homography_servo::sim::runner::{
     arm_loop_config, check_scenario, intrinsics_of, load_arm, outside_view_of, run_scenario,
     scene_points, target_of, ArmSnapshot, FeatureMode, RunOptions,
@@ -52,7 +52,7 @@ fn mount_on_the_flange_reproduces_the_shipped_scenario() {
     };
     let (t, r) = (joint("camera_mount"), joint("camera_optical_joint"));
     assert_eq!((t.rpy.0, r.xyz.0), ([0.0; 3], [0.0; 3]));
-    mounted.robot.as_mut().unwrap().camera_mount = Some(CameraMountConfig {
+    mounted.robot.as_mut().unwrap().camera_mount = Some(CameraMount {
         parent: "ee_link".into(),
         xyz: t.xyz.0,
         rpy: r.rpy.0,
@@ -141,10 +141,10 @@ fn check_rejects_a_desired_pose_blocked_by_a_limit_and_names_the_joint() {
     blocked.initial.ik_seed = Some(q0);
     blocked.robot.as_mut().unwrap().joint_overrides.insert(
         "elbow_joint".into(),
-        JointOverrideConfig {
+        LimitOverride {
             lower: Some(e0 - 0.01),
             upper: Some(e0 + 0.01),
-            ..JointOverrideConfig::default()
+            ..LimitOverride::default()
         },
     );
     let e = chain(&check_scenario(&blocked, &dir).unwrap_err());
@@ -158,7 +158,7 @@ fn check_rejects_a_desired_pose_blocked_by_a_limit_and_names_the_joint() {
         .as_mut()
         .unwrap()
         .joint_overrides
-        .insert("elbow".into(), JointOverrideConfig::default());
+        .insert("elbow".into(), LimitOverride::default());
     let e = typo.validate(&dir).unwrap_err().to_string();
     assert!(e.contains("robot.joint_overrides.elbow"), "{e}");
     // Holding a joint of the camera chain is refused with its key.
@@ -588,7 +588,7 @@ fn describe_names_the_mount_instead_of_the_camera_link() {
     let mut s = regulation();
     let d = s.describe();
     assert!(d.contains("camera link `camera_optical_frame`"), "{d}");
-    s.robot.as_mut().unwrap().camera_mount = Some(CameraMountConfig {
+    s.robot.as_mut().unwrap().camera_mount = Some(CameraMount {
         parent: "ee_link".into(),
         xyz: [0.02, 0.0, 0.0],
         rpy: [

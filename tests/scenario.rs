@@ -2,8 +2,7 @@
 //! `--set` overrides work.
 
 use homography_servo::scenario::{
-    DesiredMotion, EstimatorForm, Gain, InitialDepth, Scenario, ScenarioError, SimMode,
-    TargetPattern,
+    DesiredMotion, EstimatorForm, Gain, InitialDepth, PatternKind, Scenario, ScenarioError, SimMode,
 };
 use std::path::PathBuf;
 
@@ -128,7 +127,7 @@ fn shipped_scenarios_say_what_they_are_about() {
         .urdf
         .ends_with("arm7.urdf"));
     let ex = shipped("example.toml");
-    assert_eq!(ex.target.pattern, TargetPattern::FourDots);
+    assert_eq!(ex.target.pattern, PatternKind::FourDots);
     assert_eq!(ex.estimator.form, EstimatorForm::Integral);
     assert_eq!(ex.control.k_v, Gain::PerAxis([1.0; 3]));
 }

@@ -2,7 +2,7 @@
 //! free-flying camera bed, with the full homography front end in the loop.
 //! Thresholds are floors; every test prints what it reaches.
 
-use homography_servo::control::{EstimatorConfig, Gains, RegressorForm};
+use homography_servo::control::{EstimatorConfig, EstimatorForm, Gains};
 use homography_servo::na::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use homography_servo::outcome::StopReason;
 use homography_servo::report::TelemetryRow;
@@ -191,15 +191,17 @@ fn rotation_decay_is_exactly_geometric() {
     assert!((run.rows[100].rotation_error_deg - predicted).abs() < 1e-9);
 }
 
-fn thirty_hz(noise: f64, form: RegressorForm) -> FreeFlyingConfig {
+/// The reference set-up at 30 Hz with the estimator's `form` over `window_frames`.
+fn thirty_hz(noise: f64, (form, window_frames): (EstimatorForm, u32)) -> FreeFlyingConfig {
     let mut cfg = FreeFlyingConfig::reference_setup();
     cfg.camera_rate_hz = 30.0;
     cfg.pixel_noise_px = noise;
     cfg.servo.estimator = EstimatorConfig {
         form,
+        window_frames,
         gamma2: match form {
-            RegressorForm::Integral { window_frames } => (30.0 / window_frames as f64).powi(2),
-            RegressorForm::SavitzkyGolay { .. } => 1.0,
+            EstimatorForm::Integral => (30.0 / window_frames as f64).powi(2),
+            EstimatorForm::SavitzkyGolay => 1.0,
         },
         ..cfg.servo.estimator
     };
@@ -211,8 +213,9 @@ fn thirty_hz(noise: f64, form: RegressorForm) -> FreeFlyingConfig {
 fn thirty_hz_camera_identifies_depth() {
     for (noise, tol) in [(0.0, 0.02), (0.5, 0.05)] {
         for form in [
-            RegressorForm::Integral { window_frames: 10 },
-            RegressorForm::SavitzkyGolay { half_window: 4 },
+            (EstimatorForm::Integral, 10),
+            // Half window 4.
+            (EstimatorForm::SavitzkyGolay, 9),
         ] {
             let run = run_free_flying(&thirty_hz(noise, form)).unwrap();
             let l = run.last().unwrap();
@@ -231,7 +234,7 @@ fn thirty_hz_camera_identifies_depth() {
 
 #[test]
 fn runs_are_deterministic_and_latency_is_tolerated() {
-    let mut cfg = thirty_hz(0.5, RegressorForm::Integral { window_frames: 10 });
+    let mut cfg = thirty_hz(0.5, (EstimatorForm::Integral, 10));
     cfg.latency_frames = 1;
     let a = run_free_flying(&cfg).unwrap();
     let b = run_free_flying(&cfg).unwrap();
@@ -248,7 +251,7 @@ fn runs_are_deterministic_and_latency_is_tolerated() {
         "another seed, other noise"
     );
     // Noise-free with one frame of latency: still converges.
-    let mut clean = thirty_hz(0.0, RegressorForm::Integral { window_frames: 10 });
+    let mut clean = thirty_hz(0.0, (EstimatorForm::Integral, 10));
     clean.latency_frames = 1;
     let run = run_free_flying(&clean).unwrap();
     let l = run.last().unwrap();

@@ -10,9 +10,21 @@ use crate::geometry::{skew, Twist};
 use crate::na::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-/// How Y_k = ė_v(t_k) − φ(t_k) is obtained for the history stack.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "form", rename_all = "kebab-case", deny_unknown_fields)]
+/// How the depth estimator obtains ė_v for the history stack (`estimator.form`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EstimatorForm {
+    /// Integrate (12) over a window: no derivative, better at camera rates (see
+    /// `docs/conventions.md`).
+    #[default]
+    Integral,
+    /// Centred Savitzky–Golay derivative of the recorded e_v.
+    SavitzkyGolay,
+}
+
+/// How Y_k = ė_v(t_k) − φ(t_k) is obtained, resolved from [`EstimatorConfig::form`] and
+/// [`EstimatorConfig::window_frames`] by [`EstimatorConfig::regressor`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RegressorForm {
     /// Integral form over a window of `window_frames` frame intervals: Y = (e_v(t) −
     /// e_v(t−Δ) − ∫φ)/Δ, U = (∫ −α_1 L_v v_c)/Δ (no derivative; averages pixel noise).
@@ -30,21 +42,48 @@ pub enum RegressorForm {
     },
 }
 
-/// Settings of the concurrent-learning depth estimator.
+/// The initial depth estimate ẑ₁*(0), as [`EstimatorConfig::initial_depth`] reads it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum InitialDepth {
+    /// ẑ₁*(0) in metres.
+    Absolute(f64),
+    /// ẑ₁*(0) = ratio · z₁* (whoever knows the truth resolves it:
+    /// [`EstimatorConfig::with_true_depth`]).
+    Ratio(f64),
+}
+
+/// A candidate (Y, U) enters the history stack only when ‖Y‖² exceeds this (units of Y²):
+/// a sample this weak says nothing about z₁* and would only take a slot while the stack
+/// fills. It is a filter on one sample, not the finite-excitation test on λ_z = Σ‖Y_k‖²
+/// ([`EstimatorConfig::excitation_threshold`]); the two were one setting once, and this is
+/// the value both had by default.
+pub const MIN_SAMPLE_EXCITATION: f64 = 1e-3;
+
+/// Settings of the concurrent-learning depth estimator; also the scenario's `[estimator]`
+/// table (unknown keys refused, every key optional), so its [`Default`] is the one
+/// definition of the defaults.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct EstimatorConfig {
-    /// γ_1 > 0 (order 1e-6 with pixel units).
+    /// γ₁ > 0, the adaptation gain (pixel units make it small: order 1e-6).
     pub gamma1: f64,
-    /// γ_2 ≥ 0; 0 gives the classical gradient law.
+    /// γ₂ ≥ 0, the weight of the recorded data; 0 = classical gradient law. With the
+    /// integral form, Y is about window times smaller, so γ₂ must grow about 1/Δ².
     pub gamma2: f64,
-    /// History stack size N.
-    pub stack_size: usize,
-    /// ẑ_1*(0), metres.
-    pub z_hat0: f64,
-    /// How Y_k is measured.
-    pub form: RegressorForm,
-    /// A sample enters the stack only if ‖Y‖² exceeds this (finite-excitation threshold).
-    pub min_excitation: f64,
+    /// N ≥ 1: history-stack slots.
+    pub stack_size: u32,
+    /// ẑ₁*(0) in metres (absolute). At most one of `z_hat0` and `z_hat0_ratio`.
+    pub z_hat0: Option<f64>,
+    /// ẑ₁*(0) as a multiple of the true z₁* (for experiments); 0.5 when neither is given.
+    pub z_hat0_ratio: Option<f64>,
+    /// "integral" or "savitzky-golay".
+    pub form: EstimatorForm,
+    /// Window in frames: the integration window Δ (integral, ≥ 1) or the Savitzky–Golay
+    /// window (odd, ≥ 5; its half window is `window_frames / 2`).
+    pub window_frames: u32,
+    /// Finite-excitation threshold on λ_z = Σ‖Y_k‖² (units of Y²): the excitation time T is
+    /// the first time λ_z exceeds it ([`DepthEstimator::excitation_time`]). > 0.
+    pub excitation_threshold: f64,
 }
 
 impl Default for EstimatorConfig {
@@ -53,15 +92,53 @@ impl Default for EstimatorConfig {
             gamma1: 2e-6,
             gamma2: 1.0,
             stack_size: 20,
-            z_hat0: 0.25,
-            form: RegressorForm::Integral { window_frames: 10 },
-            min_excitation: 1e-9,
+            z_hat0: None,
+            z_hat0_ratio: None,
+            form: EstimatorForm::Integral,
+            window_frames: 10,
+            excitation_threshold: 1e-3,
         }
     }
 }
 
 impl EstimatorConfig {
-    /// Check ranges.
+    /// ẑ₁*(0): `z_hat0` if given, else `z_hat0_ratio`, else 0.5 z₁* (the reference set-up
+    /// of `docs/conventions.md`). Scenario validation refuses both being given.
+    pub fn initial_depth(&self) -> InitialDepth {
+        match (self.z_hat0, self.z_hat0_ratio) {
+            (Some(z), _) => InitialDepth::Absolute(z),
+            (None, Some(r)) => InitialDepth::Ratio(r),
+            (None, None) => InitialDepth::Ratio(0.5),
+        }
+    }
+
+    /// These settings with ẑ₁*(0) in metres, a ratio resolved against the true z₁* (the
+    /// runner knows it): what [`DepthEstimator::new`] needs.
+    pub fn with_true_depth(self, depth_true: f64) -> Self {
+        let z = match self.initial_depth() {
+            InitialDepth::Absolute(z) => z,
+            InitialDepth::Ratio(r) => r * depth_true,
+        };
+        Self {
+            z_hat0: Some(z),
+            z_hat0_ratio: None,
+            ..self
+        }
+    }
+
+    /// How Y_k is measured: the integral form over `window_frames` (at least 1), or the
+    /// Savitzky–Golay derivative over the half window `window_frames / 2` (at least 1).
+    pub fn regressor(&self) -> RegressorForm {
+        let w = self.window_frames.max(1) as usize;
+        match self.form {
+            EstimatorForm::Integral => RegressorForm::Integral { window_frames: w },
+            EstimatorForm::SavitzkyGolay => RegressorForm::SavitzkyGolay {
+                half_window: (w / 2).max(1),
+            },
+        }
+    }
+
+    /// Check ranges (the estimator's own; scenario validation names the keys).
     pub fn validate(&self) -> Result<(), ControlError> {
         let bad = |field, value: f64, why| Err(ControlError::InvalidConfig { field, value, why });
         if !(self.gamma1.is_finite() && self.gamma1 > 0.0) {
@@ -73,21 +150,27 @@ impl EstimatorConfig {
         if self.stack_size == 0 {
             return bad("stack_size", 0.0, "must be ≥ 1");
         }
-        if !self.z_hat0.is_finite() {
-            return bad("z_hat0", self.z_hat0, "must be finite");
-        }
-        if !(self.min_excitation.is_finite() && self.min_excitation >= 0.0) {
-            return bad("min_excitation", self.min_excitation, "must be ≥ 0");
-        }
-        match self.form {
-            RegressorForm::Integral { window_frames: 0 } => {
-                bad("window_frames", 0.0, "must be ≥ 1")
+        match self.initial_depth() {
+            InitialDepth::Absolute(z) if !z.is_finite() => {
+                return bad("z_hat0", z, "must be finite")
             }
-            RegressorForm::SavitzkyGolay { half_window: 0 } => {
-                bad("half_window", 0.0, "must be ≥ 1")
+            InitialDepth::Ratio(r) => {
+                return bad(
+                    "z_hat0_ratio",
+                    r,
+                    "must be resolved against the true depth (EstimatorConfig::with_true_depth)",
+                )
             }
-            _ => Ok(()),
+            InitialDepth::Absolute(_) => {}
         }
+        if !(self.excitation_threshold.is_finite() && self.excitation_threshold >= 0.0) {
+            return bad(
+                "excitation_threshold",
+                self.excitation_threshold,
+                "must be ≥ 0",
+            );
+        }
+        Ok(())
     }
 }
 
@@ -206,13 +289,14 @@ pub struct DepthEstimator {
 }
 
 impl DepthEstimator {
-    /// A new estimator at ẑ_1* = `config.z_hat0`.
+    /// A new estimator at ẑ_1* = `config.z_hat0` (a ratio must have been resolved:
+    /// [`EstimatorConfig::with_true_depth`]).
     pub fn new(config: EstimatorConfig) -> Result<Self, ControlError> {
         config.validate()?;
         Ok(Self {
             config,
-            depth_estimate: config.z_hat0,
-            history_stack: HistoryStack::new(config.stack_size),
+            depth_estimate: config.z_hat0.unwrap_or_default(),
+            history_stack: HistoryStack::new(config.stack_size as usize),
             records: VecDeque::new(),
             excitation_time: None,
         })
@@ -228,7 +312,9 @@ impl DepthEstimator {
         self.history_stack.lambda_z()
     }
 
-    /// The time T at which λ_z first became positive (Assumption 1), if it has.
+    /// The finite-excitation time T (Assumption 1): the time of the first frame after which
+    /// λ_z exceeded [`EstimatorConfig::excitation_threshold`], if it has. The one
+    /// computation of T (the summary's `excitation_time_s` reports it).
     pub fn excitation_time(&self) -> Option<f64> {
         self.excitation_time
     }
@@ -277,16 +363,16 @@ impl DepthEstimator {
             u: -(al * s.twist.v),
         };
         self.records.push_back(rec);
-        let candidate = match self.config.form {
+        let candidate = match self.config.regressor() {
             RegressorForm::Integral { window_frames } => self.integral_sample(window_frames),
             RegressorForm::SavitzkyGolay { half_window } => self.savitzky_golay_sample(half_window),
         };
         if let Some(c) = candidate {
-            if c.y.norm_squared() > self.config.min_excitation {
+            if c.y.norm_squared() > MIN_SAMPLE_EXCITATION {
                 self.history_stack.offer(c);
             }
         }
-        if self.excitation_time.is_none() && self.lambda_z() > self.config.min_excitation {
+        if self.excitation_time.is_none() && self.lambda_z() > self.config.excitation_threshold {
             self.excitation_time = Some(s.t);
         }
         Ok(())
@@ -421,7 +507,7 @@ mod tests {
             gamma1: 1.0,
             gamma2: 1.0,
             stack_size: 3,
-            z_hat0: 0.1,
+            z_hat0: Some(0.1),
             ..Default::default()
         };
         let mut est = DepthEstimator::new(cfg).unwrap();

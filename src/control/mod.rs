@@ -20,7 +20,8 @@ pub mod trajectory;
 
 pub use classic::{classic_25d_law, ibvs_law, pbvs_law, point_interaction};
 pub use estimator::{
-    DepthEstimator, EstimatorConfig, EstimatorSample, HistoryStack, RegressorForm, StackSample,
+    DepthEstimator, EstimatorConfig, EstimatorForm, EstimatorSample, HistoryStack, InitialDepth,
+    RegressorForm, StackSample, MIN_SAMPLE_EXCITATION,
 };
 pub use law::{
     control_law, rotation_command, ControlOutput, DepthSource, Gains, IbvsInteraction, LawConfig,

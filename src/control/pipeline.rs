@@ -545,7 +545,10 @@ impl VisualServo {
         }
         match law.depth_source {
             DepthSource::True => law.depth_true.unwrap_or(f64::NAN),
-            DepthSource::Estimate | DepthSource::Fixed => self.config.estimator.z_hat0,
+            // Resolved: the estimator refused a config without it.
+            DepthSource::Estimate | DepthSource::Fixed => {
+                self.config.estimator.z_hat0.unwrap_or(f64::NAN)
+            }
         }
     }
 
@@ -839,7 +842,7 @@ mod tests {
             intrinsics: a,
             gains: Gains::default(),
             estimator: EstimatorConfig {
-                z_hat0: 0.3,
+                z_hat0: Some(0.3),
                 ..Default::default()
             },
             estimate: EstimateOptions::default(),

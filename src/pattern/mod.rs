@@ -52,7 +52,8 @@ pub const DARK_OLIVE: [u8; 3] = [90, 90, 10];
 /// Black (not quite 0, so the colour still has a measurable darkness profile).
 pub const BLACK: [u8; 3] = [20, 20, 20];
 
-/// The dot layouts the crate knows.
+/// The dot layouts the crate knows; also the scenario's `target.pattern` ("four-dots",
+/// "grid3x3" or "picture").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum PatternKind {
@@ -64,6 +65,18 @@ pub enum PatternKind {
     Grid3x3,
     /// A picture ([`Target::picture`]) covering the plane, no dots.
     Picture,
+}
+
+impl PatternKind {
+    /// Number of dots (features) of the pattern (0 for a picture: its points are found in
+    /// the images).
+    pub fn feature_count(&self) -> usize {
+        match self {
+            PatternKind::FourDots => 4,
+            PatternKind::Grid3x3 => 9,
+            PatternKind::Picture => 0,
+        }
+    }
 }
 
 /// One dot of the target.

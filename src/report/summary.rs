@@ -17,8 +17,10 @@ pub struct SummaryInputs {
     pub stop: Stop,
     /// The scenario's stop criteria (they define `converged`).
     pub criteria: StopCriteria,
-    /// λ_z threshold of the finite-excitation test.
-    pub excitation_threshold: f64,
+    /// The finite-excitation time T, as the depth estimator found it (the one computation
+    /// of T: [`crate::control::DepthEstimator::excitation_time`]); `None` when λ_z never
+    /// exceeded the threshold (or the law does not run the estimator).
+    pub excitation_time_s: Option<f64>,
     /// Scene-reconstruction RMS error over the features at the end, mm (runner computes).
     pub reconstruction_rms_error_mm: Option<f64>,
     /// Scene-reconstruction maximum error at the end, mm.
@@ -99,7 +101,8 @@ pub struct Summary {
     pub depth_relative_error: Option<f64>,
     /// Time after which the relative depth error stays below 1 %.
     pub time_to_depth_1pct_s: Option<f64>,
-    /// First time λ_z exceeded the excitation threshold (finite excitation holds).
+    /// First time λ_z exceeded the excitation threshold (finite excitation holds): the
+    /// depth estimator's T.
     pub excitation_time_s: Option<f64>,
     /// Scene-reconstruction RMS error, mm.
     pub reconstruction_rms_error_mm: Option<f64>,
@@ -209,10 +212,6 @@ impl Summary {
         let last = rows.last();
         let simulated = last.and_then(|r| finite(r.t)).unwrap_or(0.0);
         let frame_errors: Vec<FrameErrors> = rows.iter().map(TelemetryRow::frame_errors).collect();
-        let excitation_time_s = rows
-            .iter()
-            .find(|r| r.lambda_z.is_finite() && r.lambda_z > inputs.excitation_threshold)
-            .and_then(|r| finite(r.t));
         let max_violation = if inputs.joint_limits.is_empty() {
             None
         } else {
@@ -255,7 +254,7 @@ impl Summary {
             depth_estimate_m: last.and_then(|r| finite(r.z_hat)),
             depth_relative_error: last.and_then(|r| finite(relative_depth_error(r))),
             time_to_depth_1pct_s: time_below(&times, &depth, 0.01),
-            excitation_time_s,
+            excitation_time_s: inputs.excitation_time_s.and_then(finite),
             reconstruction_rms_error_mm: inputs.reconstruction_rms_error_mm.and_then(finite),
             reconstruction_max_error_mm: inputs.reconstruction_max_error_mm.and_then(finite),
             max_joint_limit_violation_rad: max_violation,
@@ -292,7 +291,7 @@ mod tests {
             scenario: "synthetic".into(),
             stop: Stop::duration_elapsed(),
             criteria: StopCriteria::default(),
-            excitation_threshold: 1e-3,
+            excitation_time_s: Some(0.5),
             reconstruction_rms_error_mm: Some(0.5),
             reconstruction_max_error_mm: None,
             joint_limits: vec![(-1.0, 1.0), (-0.19, 1.0)],

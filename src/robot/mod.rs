@@ -34,6 +34,7 @@ pub use arm::{read_urdf, Arm, ArmState, VisualInstance, KEEP_AWAY, MOUNT_LINK};
 pub use mapping::{JointCommand, MappingConfig, TwistMapper};
 
 use crate::na::Isometry3;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -199,26 +200,37 @@ pub struct PhysicsConfig {
 /// The camera's optical frame (z forward, x right, y down) at `xyz`, `rpy` (URDF origin
 /// convention) from the link `parent`: a massless link named [`MOUNT_LINK`] on a fixed
 /// joint, as if the URDF had it.
-#[derive(Debug, Clone, PartialEq)]
+///
+/// Also the scenario's `[robot.camera_mount]` table (and `target.mount`, the same shape
+/// eye-to-hand): unknown keys are refused, `xyz` and `rpy` default to zero.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CameraMount {
     /// The link carrying the camera.
     pub parent: String,
-    /// Offset from the parent link's frame, metres.
+    /// Offset from the parent link's frame, metres. Default [0, 0, 0].
+    #[serde(default)]
     pub xyz: [f64; 3],
     /// Roll, pitch, yaw of the optical frame in the parent link's frame, radians.
+    /// Default [0, 0, 0].
+    #[serde(default)]
     pub rpy: [f64; 3],
 }
 
 /// Limits of one joint set from the configuration; `None` keeps the URDF's value.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+///
+/// Also the scenario's `robot.joint_overrides.NAME` table: a key left out keeps the URDF's
+/// limit, unknown keys are refused.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct LimitOverride {
     /// Lower position limit (rad or m).
     pub lower: Option<f64>,
     /// Upper position limit (rad or m).
     pub upper: Option<f64>,
-    /// Velocity limit (rad/s or m/s).
+    /// Velocity limit (rad/s or m/s), > 0.
     pub velocity: Option<f64>,
-    /// Effort limit (N·m or N).
+    /// Effort limit (N·m or N), > 0.
     pub effort: Option<f64>,
 }
 

@@ -20,11 +20,11 @@ pub use error::{Problem, ScenarioError};
 pub use features::{FeaturesConfig, FrontEndKind};
 pub use motion::{standoff_pose, DesiredMotion};
 pub use sections::{
-    default_target_pose, ArmConfiguration, CalibrationConfig, CameraConfig, CameraMountConfig,
+    default_target_pose, ArmConfiguration, CalibrationConfig, CameraConfig, CameraMount,
     ControlConfig, DesiredConfig, DesiredKind, DroppedFramePolicy, EstimatorConfig, EstimatorForm,
-    FeatureLossPolicy, Gain, InitialConfig, InitialDepth, JointOverrideConfig, OutputConfig,
-    OutsideViewConfig, PoseConfig, ReferenceConfig, ReferenceKind, RobotConfig, SimConfig, SimMode,
-    StopCriteria, TargetConfig, TargetPattern, Waypoint,
+    FeatureLossPolicy, Gain, InitialConfig, InitialDepth, LimitOverride, OutputConfig,
+    OutsideViewConfig, PatternKind, PoseConfig, ReferenceConfig, ReferenceKind, RobotConfig,
+    SimConfig, SimMode, StopCriteria, TargetConfig, Waypoint,
 };
 
 use crate::na::Isometry3;
@@ -72,7 +72,7 @@ impl Scenario {
     /// Whether the target is a picture (`target.pattern = "picture"`, measured by a picture
     /// front end) rather than dots.
     pub fn target_is_picture(&self) -> bool {
-        self.target.pattern == TargetPattern::Picture
+        self.target.pattern == PatternKind::Picture
     }
 
     /// Read and parse a scenario file. Errors name the file, the line/column and key.
@@ -316,7 +316,7 @@ impl Scenario {
             (Some(m), ArmConfiguration::EyeToHand) => format!("on link `{}`", m.parent),
             _ => format!("at xyz {:?}", t.pose.xyz),
         };
-        if t.pattern != TargetPattern::Picture {
+        if t.pattern != PatternKind::Picture {
             return format!(
                 "  target: {} dots, {} m square {place}\n",
                 t.pattern.feature_count(),
@@ -490,7 +490,7 @@ mod tests {
         assert_eq!(s.camera.rate_hz, 60.0);
         assert_eq!(s.control.prior_normal, Some([0.0, 0.0, -1.0]));
         assert_eq!(s.sim.physics_rate_hz, 1200.0);
-        assert_eq!(s.target.pattern, TargetPattern::Grid3x3);
+        assert_eq!(s.target.pattern, PatternKind::Grid3x3);
         assert_eq!(s.target.dot_centres().len(), 9);
     }
 }

@@ -103,7 +103,7 @@ pub struct RobotConfig {
     /// The camera's optical frame at an offset from a link, without editing the URDF
     /// (`camera_link` is then unused). Default: none (the optical frame is `camera_link`).
     #[serde(default)]
-    pub camera_mount: Option<CameraMountConfig>,
+    pub camera_mount: Option<CameraMount>,
     /// Preferred joint posture (one angle per controlled joint of the camera chain, the
     /// `<mimic>` joints, which follow their leader, not counted): inverse
     /// kinematics picks, among its solutions, the one closest to it that keeps away from
@@ -113,42 +113,18 @@ pub struct RobotConfig {
     /// Per joint (URDF name): limits replacing the URDF's `<limit>` and soft limits.
     /// Default: none.
     #[serde(default)]
-    pub joint_overrides: BTreeMap<String, JointOverrideConfig>,
+    pub joint_overrides: BTreeMap<String, LimitOverride>,
     /// Per joint off the camera chain (URDF name): the position it is held at, e.g. a
     /// gripper opening; `<mimic>` joints follow. Default: none (0 clamped into the limits).
     #[serde(default)]
     pub fixed_joints: BTreeMap<String, f64>,
 }
 
-/// `[robot.camera_mount]`: the optical frame (z forward, x right, y down) at `xyz`, `rpy`
-/// (URDF origin convention) from the link `parent`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CameraMountConfig {
-    /// The URDF link carrying the camera.
-    pub parent: String,
-    /// Offset from the parent link's frame, metres. Default [0, 0, 0].
-    #[serde(default)]
-    pub xyz: [f64; 3],
-    /// Roll, pitch, yaw of the optical frame in the parent link's frame, radians.
-    /// Default [0, 0, 0].
-    #[serde(default)]
-    pub rpy: [f64; 3],
-}
-
-/// `robot.joint_overrides.NAME`: limits of one joint; a field left out keeps the URDF's.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct JointOverrideConfig {
-    /// Lower position limit (rad or m).
-    pub lower: Option<f64>,
-    /// Upper position limit (rad or m).
-    pub upper: Option<f64>,
-    /// Velocity limit (rad/s or m/s), > 0.
-    pub velocity: Option<f64>,
-    /// Effort limit (N·m or N), > 0.
-    pub effort: Option<f64>,
-}
+/// `[robot.camera_mount]` (and `target.mount`): the library's own type, one definition of
+/// its keys and defaults.
+pub use crate::robot::CameraMount;
+/// `robot.joint_overrides.NAME`: limits of one joint, the library's own type.
+pub use crate::robot::LimitOverride;
 
 /// The default of `robot.camera_link`.
 pub(crate) fn default_camera_link() -> String {
@@ -244,30 +220,8 @@ impl CameraConfig {
     }
 }
 
-/// The printed pattern on the target plane.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum TargetPattern {
-    /// Four dots on the corners of a `size_m` square (the paper's four coplanar points).
-    #[default]
-    FourDots,
-    /// Nine dots on a 3×3 grid spanning a `size_m` square.
-    Grid3x3,
-    /// The picture `texture` (PNG or JPEG), `size_m` wide, its height by its aspect ratio.
-    Picture,
-}
-
-impl TargetPattern {
-    /// Number of dots (features) of the pattern (0 for a picture: its points are found in
-    /// the images).
-    pub fn feature_count(&self) -> usize {
-        match self {
-            TargetPattern::FourDots => 4,
-            TargetPattern::Grid3x3 => 9,
-            TargetPattern::Picture => 0,
-        }
-    }
-}
+/// The printed pattern on the target plane (`target.pattern`): the library's own type.
+pub use crate::pattern::PatternKind;
 
 /// `[target]`: the planar object the camera looks at.
 ///
@@ -284,14 +238,14 @@ pub struct TargetConfig {
     pub dot_radius_m: f64,
     /// Dot layout: "four-dots" or "grid3x3"; or "picture" (no dots: `texture` printed on
     /// the plane).
-    pub pattern: TargetPattern,
+    pub pattern: PatternKind,
     /// Optional PNG drawn on the plane behind the dots, relative to the scenario file; with
     /// `pattern = "picture"`, the picture itself (PNG or JPEG, required).
     pub texture: Option<PathBuf>,
     /// With `sim.configuration = "eye-to-hand"`: the target frame rigidly on the link
     /// `parent` at `xyz`, `rpy` (URDF origin convention), so it moves with the arm; `pose`
     /// is then unused. Required there, refused eye-in-hand. Default: none.
-    pub mount: Option<CameraMountConfig>,
+    pub mount: Option<CameraMount>,
 }
 
 impl Default for TargetConfig {
@@ -300,7 +254,7 @@ impl Default for TargetConfig {
             pose: default_target_pose(),
             size_m: 0.1,
             dot_radius_m: 0.01,
-            pattern: TargetPattern::FourDots,
+            pattern: PatternKind::FourDots,
             texture: None,
             mount: None,
         }
@@ -338,7 +292,7 @@ impl TargetConfig {
         base_dir: &std::path::Path,
     ) -> Result<crate::pattern::Target, crate::pattern::TargetError> {
         let mut target = self.target_without_picture(base_dir);
-        if self.pattern == TargetPattern::Picture {
+        if self.pattern == PatternKind::Picture {
             let path = self.texture_path(base_dir).ok_or_else(|| {
                 crate::pattern::TargetError::NoPicture("target.texture is not set".into())
             })?;
@@ -355,16 +309,12 @@ impl TargetConfig {
     }
 
     fn target_without_picture(&self, base_dir: &std::path::Path) -> crate::pattern::Target {
-        let picture = self.pattern == TargetPattern::Picture;
+        let picture = self.pattern == PatternKind::Picture;
         crate::pattern::Target {
             pose: self.pose.to_isometry(),
             size_m: self.size_m,
             dot_radius_m: self.dot_radius_m,
-            pattern: match self.pattern {
-                TargetPattern::FourDots => crate::pattern::PatternKind::FourDots,
-                TargetPattern::Grid3x3 => crate::pattern::PatternKind::Grid3x3,
-                TargetPattern::Picture => crate::pattern::PatternKind::Picture,
-            },
+            pattern: self.pattern,
             texture_path: if picture {
                 None
             } else {
@@ -593,78 +543,9 @@ impl ControlConfig {
     }
 }
 
-/// How the depth estimator obtains ė_v for the history stack.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum EstimatorForm {
-    /// Integrate (12) over a window: no derivative, better at camera rates (see
-    /// `docs/conventions.md`).
-    #[default]
-    Integral,
-    /// Centred Savitzky–Golay derivative of the recorded e_v.
-    SavitzkyGolay,
-}
-
-/// `[estimator]`: the concurrent-learning depth update (15).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct EstimatorConfig {
-    /// γ₁ > 0, the adaptation gain (pixel units make it small: order 1e-6).
-    pub gamma1: f64,
-    /// γ₂ ≥ 0, the weight of the recorded data; 0 = classical gradient law. With the
-    /// integral form, Y is about window times smaller, so γ₂ must grow about 1/Δ².
-    pub gamma2: f64,
-    /// N ≥ 1: history-stack slots.
-    pub stack_size: u32,
-    /// ẑ₁*(0) in metres (absolute). At most one of `z_hat0` and `z_hat0_ratio`.
-    pub z_hat0: Option<f64>,
-    /// ẑ₁*(0) as a multiple of the true z₁* (for experiments); 0.5 when neither is given.
-    pub z_hat0_ratio: Option<f64>,
-    /// "integral" or "savitzky-golay".
-    pub form: EstimatorForm,
-    /// Window in frames: the integration window Δ (integral, ≥ 1) or the Savitzky–Golay
-    /// window (odd, ≥ 5).
-    pub window_frames: u32,
-    /// Finite-excitation threshold on λ_z = Σ‖Y_k‖² (units of Y²): the excitation time T is
-    /// the first time λ_z exceeds it. > 0.
-    pub excitation_threshold: f64,
-}
-
-impl Default for EstimatorConfig {
-    fn default() -> Self {
-        Self {
-            gamma1: 2e-6,
-            gamma2: 1.0,
-            stack_size: 20,
-            z_hat0: None,
-            z_hat0_ratio: None,
-            form: EstimatorForm::Integral,
-            window_frames: 10,
-            excitation_threshold: 1e-3,
-        }
-    }
-}
-
-/// The initial depth estimate ẑ₁*(0), resolved from `[estimator]`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum InitialDepth {
-    /// ẑ₁*(0) in metres.
-    Absolute(f64),
-    /// ẑ₁*(0) = ratio · z₁* (the runner knows the truth).
-    Ratio(f64),
-}
-
-impl EstimatorConfig {
-    /// ẑ₁*(0): `z_hat0` if given, else `z_hat0_ratio`, else 0.5 z₁* (the reference set-up of `docs/conventions.md`).
-    /// Validation refuses both being given.
-    pub fn initial_depth(&self) -> InitialDepth {
-        match (self.z_hat0, self.z_hat0_ratio) {
-            (Some(z), _) => InitialDepth::Absolute(z),
-            (None, Some(r)) => InitialDepth::Ratio(r),
-            (None, None) => InitialDepth::Ratio(0.5),
-        }
-    }
-}
+/// `[estimator]`: the concurrent-learning depth update (15); the library's own type, so
+/// every default is defined once, in [`crate::control::estimator`].
+pub use crate::control::{EstimatorConfig, EstimatorForm, InitialDepth};
 
 /// What is simulated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]

@@ -270,9 +270,9 @@ impl Scenario {
         c.positive("target.dot_radius_m", t.dot_radius_m);
         // Neighbouring dot centres are size (four dots) or size/2 (3×3 grid) apart.
         let spacing = match t.pattern {
-            TargetPattern::FourDots => t.size_m,
-            TargetPattern::Grid3x3 => t.size_m / 2.0,
-            TargetPattern::Picture => return self.check_picture(c, base_dir),
+            PatternKind::FourDots => t.size_m,
+            PatternKind::Grid3x3 => t.size_m / 2.0,
+            PatternKind::Picture => return self.check_picture(c, base_dir),
         };
         if t.size_m > 0.0 && t.dot_radius_m > 0.0 && 2.0 * t.dot_radius_m >= spacing {
             c.add(

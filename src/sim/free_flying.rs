@@ -132,7 +132,7 @@ impl FreeFlyingConfig {
                 intrinsics,
                 gains: Gains::default(),
                 estimator: EstimatorConfig {
-                    z_hat0: 0.5 * z_true,
+                    z_hat0: Some(0.5 * z_true),
                     ..Default::default()
                 },
                 estimate: EstimateOptions::default(),

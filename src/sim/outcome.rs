@@ -18,7 +18,8 @@ pub struct RunOutcome {
     pub stop: Stop,
     /// True z₁*: depth of feature 1 in the reference camera F*, metres.
     pub depth_true: f64,
-    /// Finite-excitation time T (first λ_z above the threshold).
+    /// Finite-excitation time T (first λ_z above `excitation_threshold`), the estimator's:
+    /// [`crate::control::DepthEstimator::excitation_time`].
     pub excitation_time: Option<f64>,
     /// RMS reconstruction error over the features at the last processed frame, metres.
     pub reconstruction_rms_m: Option<f64>,

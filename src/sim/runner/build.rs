@@ -4,14 +4,12 @@
 use std::path::Path;
 
 use crate::camera::Intrinsics;
-use crate::control::{EstimatorConfig, Gains, PictureConfig, RegressorForm, ServoConfig};
+use crate::control::{Gains, PictureConfig, ServoConfig};
 use crate::homography::{EstimateOptions, NormalTrackerConfig, RansacOptions};
 use crate::na::{Isometry3, Point2, Point3, Vector3};
 use crate::pattern::Target;
-use crate::robot::{Arm, CameraMount, LimitOverride, MappingConfig, PhysicsConfig, RobotError};
-use crate::scenario::{
-    ArmConfiguration, CameraMountConfig, EstimatorForm, InitialDepth, ReferenceKind, Scenario,
-};
+use crate::robot::{Arm, CameraMount, MappingConfig, PhysicsConfig, RobotError};
+use crate::scenario::{ArmConfiguration, ReferenceKind, Scenario};
 use crate::sim::arm::{ArmLoopConfig, InitialCondition};
 use crate::sim::{
     CameraModel, Configuration, DesiredMotion, EyeToHand, FreeFlyingConfig, PictureSetup,
@@ -62,33 +60,12 @@ pub(super) fn gains_of(s: &Scenario) -> Gains {
     }
 }
 
-pub(super) fn estimator_of(s: &Scenario, depth_true: f64) -> EstimatorConfig {
-    let e = &s.estimator;
-    let w = e.window_frames.max(1) as usize;
-    EstimatorConfig {
-        gamma1: e.gamma1,
-        gamma2: e.gamma2,
-        stack_size: e.stack_size as usize,
-        z_hat0: match e.initial_depth() {
-            InitialDepth::Absolute(z) => z,
-            InitialDepth::Ratio(r) => r * depth_true,
-        },
-        form: match e.form {
-            EstimatorForm::Integral => RegressorForm::Integral { window_frames: w },
-            EstimatorForm::SavitzkyGolay => RegressorForm::SavitzkyGolay {
-                half_window: (w / 2).max(1),
-            },
-        },
-        min_excitation: e.excitation_threshold,
-    }
-}
-
 /// The pipeline settings of a scenario, given the true z_1* (for `z_hat0_ratio`).
 pub(super) fn servo_config_of(s: &Scenario, depth_true: f64) -> ServoConfig {
     ServoConfig {
         intrinsics: believed_intrinsics_of(s),
         gains: gains_of(s),
-        estimator: estimator_of(s, depth_true),
+        estimator: s.estimator.with_true_depth(depth_true),
         estimate: EstimateOptions::default(),
         tracker: NormalTrackerConfig {
             // Default: the plane faces the reference camera (+z in F*).
@@ -117,7 +94,7 @@ pub(super) fn desired_of(s: &Scenario) -> Result<DesiredMotion, RunError> {
 
 /// The frame the arm's kinematics end at, when it is a mount: `target.mount` eye-to-hand
 /// (the arm's tool frame is then the target frame), else `robot.camera_mount`.
-fn tool_mount_of(s: &Scenario) -> Option<&CameraMountConfig> {
+fn tool_mount_of(s: &Scenario) -> Option<&CameraMount> {
     match s.sim.configuration {
         ArmConfiguration::EyeInHand => s.robot.as_ref()?.camera_mount.as_ref(),
         ArmConfiguration::EyeToHand => s.target.mount.as_ref(),
@@ -168,24 +145,8 @@ pub fn load_arm(s: &Scenario, base_dir: &Path) -> Result<Arm, RunError> {
             .iter()
             .map(|p| Scenario::resolve_path(base_dir, p))
             .collect(),
-        camera_mount: tool_mount_of(s).map(|m| CameraMount {
-            parent: m.parent.clone(),
-            xyz: m.xyz,
-            rpy: m.rpy,
-        }),
-        joint_overrides: robot
-            .joint_overrides
-            .iter()
-            .map(|(name, o)| {
-                let o = LimitOverride {
-                    lower: o.lower,
-                    upper: o.upper,
-                    velocity: o.velocity,
-                    effort: o.effort,
-                };
-                (name.clone(), o)
-            })
-            .collect(),
+        camera_mount: tool_mount_of(s).cloned(),
+        joint_overrides: robot.joint_overrides.clone(),
         fixed_joints: robot.fixed_joints.clone(),
         ..PhysicsConfig::default()
     };

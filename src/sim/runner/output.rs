@@ -343,7 +343,7 @@ impl Outputs {
                 scenario: s.origin().to_string(),
                 stop: stop.clone(),
                 criteria: s.stop,
-                excitation_threshold: s.estimator.excitation_threshold,
+                excitation_time_s: outcome.excitation_time,
                 reconstruction_rms_error_mm: outcome.reconstruction_rms_m.map(|v| v * 1e3),
                 reconstruction_max_error_mm: outcome.reconstruction_max_m.map(|v| v * 1e3),
                 joint_limits: fin.joints.iter().map(|j| (j.lower, j.upper)).collect(),
