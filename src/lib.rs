@@ -28,3 +28,10 @@ pub mod scenario;
 pub mod sensor;
 pub mod sim;
 pub mod study;
+
+/// The README's Rust blocks (its library example) as doctests: `cargo test --doc` compiles
+/// and runs them. The README's other blocks are labelled (`sh`, `text`, `toml`, `console`)
+/// so that they are not taken for Rust.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;
