@@ -53,7 +53,7 @@ fn setup(noise_px: f64, duration_s: f64) -> FreeFlyingConfig {
         .initial_pose
         .inverse_transform_point(&cfg.points_world[0])
         .z;
-    cfg.servo.estimator.z_hat0 = 0.5 * z_true;
+    cfg.servo.estimator.z_hat0 = Some(0.5 * z_true);
     cfg.servo.estimator.gamma2 = 5.0;
     cfg.picture = Some(p);
     cfg.camera_rate_hz = 30.0;
@@ -128,7 +128,7 @@ fn a_start_with_part_of_the_picture_out_of_view_converges() {
         .initial_pose
         .inverse_transform_point(&cfg.points_world[0])
         .z;
-    cfg.servo.estimator.z_hat0 = 0.5 * z_true;
+    cfg.servo.estimator.z_hat0 = Some(0.5 * z_true);
     let run = run_free_flying(&cfg).unwrap();
     report("partial start", &run);
     let p = run.picture.as_ref().unwrap();
