@@ -481,6 +481,82 @@ impl DepthEstimator {
 mod tests {
     use super::*;
 
+    /// Frames whose e_v grows by `slope` per second (Y = slope along x, U = 0).
+    fn ramp(est: &mut DepthEstimator, slope: f64, frames: usize) {
+        for k in 0..frames {
+            let t = 0.1 * k as f64;
+            let errors = ErrorSignals {
+                p_e: Vector3::zeros(),
+                e_v: Vector3::new(slope * t, 0.0, 0.0),
+                theta: Vector3::zeros(),
+                e_omega: Vector3::zeros(),
+                m1: Vector3::zeros(),
+                alpha1: 1.0,
+                l_v: Matrix3::identity(),
+            };
+            est.observe(&EstimatorSample {
+                t,
+                errors,
+                p_ed: Vector3::zeros(),
+                p_ed_dot: Vector3::zeros(),
+                twist: Twist::zero(),
+                twist_integral: Twist::zero(),
+            })
+            .unwrap();
+        }
+    }
+
+    #[test]
+    fn excitation_time_is_the_threshold_on_lambda_z_not_the_sample_filter() {
+        let cfg = EstimatorConfig {
+            z_hat0: Some(0.5),
+            window_frames: 1,
+            ..Default::default()
+        };
+        // ‖Y‖² = 100 per sample: stored, and λ_z passes the default threshold at once.
+        let mut est = DepthEstimator::new(cfg).unwrap();
+        ramp(&mut est, 10.0, 5);
+        assert_eq!(est.history_stack().samples().len(), 4);
+        assert_eq!(est.excitation_time(), Some(0.1));
+        // A threshold λ_z never reaches: no T, yet the samples are stored all the same.
+        let high = EstimatorConfig {
+            excitation_threshold: 1e9,
+            ..cfg
+        };
+        let mut est = DepthEstimator::new(high).unwrap();
+        ramp(&mut est, 10.0, 5);
+        assert_eq!(est.history_stack().samples().len(), 4);
+        assert_eq!(est.excitation_time(), None);
+        // Samples at or under MIN_SAMPLE_EXCITATION are not stored, whatever the threshold.
+        let low = EstimatorConfig {
+            excitation_threshold: 0.0,
+            ..cfg
+        };
+        let mut est = DepthEstimator::new(low).unwrap();
+        ramp(&mut est, MIN_SAMPLE_EXCITATION.sqrt() * 0.5, 5);
+        assert!(est.history_stack().samples().is_empty());
+        assert_eq!(est.excitation_time(), None);
+    }
+
+    #[test]
+    fn a_ratio_must_be_resolved_against_the_truth() {
+        let cfg = EstimatorConfig::default();
+        assert!(DepthEstimator::new(cfg).is_err(), "z_hat0 unresolved");
+        let resolved = cfg.with_true_depth(0.6);
+        assert_eq!((resolved.z_hat0, resolved.z_hat0_ratio), (Some(0.3), None));
+        let est = DepthEstimator::new(resolved).unwrap();
+        assert_eq!(est.depth_estimate(), 0.3);
+        assert_eq!(
+            EstimatorConfig {
+                form: EstimatorForm::SavitzkyGolay,
+                window_frames: 9,
+                ..cfg
+            }
+            .regressor(),
+            RegressorForm::SavitzkyGolay { half_window: 4 }
+        );
+    }
+
     #[test]
     fn history_stack_maximises_lambda_z() {
         let mut s = HistoryStack::new(2);
