@@ -102,7 +102,8 @@ pub struct Summary {
     /// Time after which the relative depth error stays below 1 %.
     pub time_to_depth_1pct_s: Option<f64>,
     /// First time λ_z exceeded the excitation threshold (finite excitation holds): the
-    /// depth estimator's T.
+    /// depth estimator's T, the time of the image whose sample passed (with
+    /// `camera.latency_frames` = L, L frames before the telemetry row that first shows it).
     pub excitation_time_s: Option<f64>,
     /// Scene-reconstruction RMS error, mm.
     pub reconstruction_rms_error_mm: Option<f64>,
