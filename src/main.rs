@@ -227,18 +227,6 @@ fn ensure_runtime_dir() {
     }
 }
 
-/// On a CPU rasteriser (llvmpipe) the camera draws only the tracked windows of a frame, a
-/// few thousand pixels, and handing them to rasteriser threads costs more than it saves:
-/// with `LP_NUM_THREADS` unset, images up to one megapixel are drawn on the calling thread
-/// (measured: the default scenario 18.5× → 20× real time on 2 cores). Set
-/// `LP_NUM_THREADS` to override; GPUs ignore it.
-fn prefer_inline_rasteriser(s: &Scenario) {
-    let pixels = s.camera.width as u64 * s.camera.height as u64;
-    if std::env::var_os("LP_NUM_THREADS").is_none() && pixels <= 1_000_000 {
-        std::env::set_var("LP_NUM_THREADS", "0");
-    }
-}
-
 /// SIGINT and SIGTERM set this flag; the run stops at its next frame and writes results.
 fn feature_mode(projected: bool) -> FeatureMode {
     if projected {
@@ -490,7 +478,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 check_out(out)?;
             }
             let s = load_scenario(&scenario, &set)?;
-            prefer_inline_rasteriser(&s);
+            runner::prefer_inline_rasteriser(&s);
             let opts = RunOptions {
                 out_dir: out.clone(),
                 frames,

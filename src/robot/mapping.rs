@@ -424,6 +424,19 @@ mod tests {
         );
     }
 
+    /// The fastest joint of `qdot`, relative to its velocity limit, is exactly at it.
+    fn assert_one_joint_at_its_velocity_limit(a: &Arm, qdot: &[f64]) {
+        let worst = qdot
+            .iter()
+            .zip(a.joint_limits())
+            .map(|(v, l)| v.abs() / l.velocity)
+            .fold(0.0, f64::max);
+        assert!(
+            (worst - 1.0).abs() < 1e-9,
+            "one joint at its limit: {worst}"
+        );
+    }
+
     #[test]
     fn velocity_scaling_preserves_direction() {
         let a = arm("arm6.urdf");
@@ -435,16 +448,7 @@ mod tests {
         let s = c.velocity_scale;
         assert!((c.achieved_twist.v - t.v * s).norm() < 1e-9 * t.v.norm());
         assert!((c.achieved_twist.w - t.w * s).norm() < 1e-9 * t.w.norm());
-        let worst = c
-            .qdot
-            .iter()
-            .zip(a.joint_limits())
-            .map(|(v, l)| v.abs() / l.velocity)
-            .fold(0.0, f64::max);
-        assert!(
-            (worst - 1.0).abs() < 1e-9,
-            "one joint at its limit: {worst}"
-        );
+        assert_one_joint_at_its_velocity_limit(&a, &c.qdot);
     }
 
     #[test]
@@ -465,16 +469,7 @@ mod tests {
             (c.qdot[5] / c.qdot[0] - -2.0).abs() < 1e-12,
             "direction kept"
         );
-        let worst = c
-            .qdot
-            .iter()
-            .zip(a.joint_limits())
-            .map(|(v, l)| v.abs() / l.velocity)
-            .fold(0.0, f64::max);
-        assert!(
-            (worst - 1.0).abs() < 1e-9,
-            "one joint at its limit: {worst}"
-        );
+        assert_one_joint_at_its_velocity_limit(&a, &c.qdot);
         // At a position limit, heading into it: held.
         let mut at_limit = q;
         at_limit[1] = a.joint_limits()[1].upper - 1e-3;

@@ -378,7 +378,8 @@ pub(super) fn name_the_untrackable(
 /// On a CPU rasteriser (llvmpipe) the camera draws only the tracked windows of a frame, a
 /// few thousand pixels, and handing them to rasteriser threads costs more than it saves:
 /// with `LP_NUM_THREADS` unset, images up to one megapixel are drawn on the calling thread
-/// (as the CLI does). Call before the first renderer is made; GPUs ignore it.
+/// (measured: the default scenario 18.5× → 20× real time on 2 cores). The CLI and the
+/// Python package call it before the first renderer is made; GPUs ignore it.
 pub fn prefer_inline_rasteriser(s: &Scenario) {
     let pixels = s.camera.width as u64 * s.camera.height as u64;
     if std::env::var_os("LP_NUM_THREADS").is_none() && pixels <= 1_000_000 {
