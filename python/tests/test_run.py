@@ -85,7 +85,7 @@ CHILD = """
 import sys, homography_servo as hs
 print("started", flush=True)
 try:
-    hs.run(sys.argv[1], set={"sim.duration_s": 120.0}, projected=True, out=sys.argv[2])
+    hs.run(sys.argv[1], set={"sim.duration_s": 3000.0}, projected=True, out=sys.argv[2])
     print("not interrupted")
 except KeyboardInterrupt as e:
     print("interrupted", e.run.stop_reason, len(e.run.telemetry["t"]), flush=True)
@@ -102,7 +102,13 @@ def test_ctrl_c_keeps_the_results_and_raises_keyboard_interrupt(tmp_path):
         cwd=ROOT,
     )
     assert child.stdout.readline().strip() == "started"
-    time.sleep(1.5)
+    # Interrupt once the run is under way: its telemetry streams into the staging folder.
+    streaming = out / ".homography-servo-staging" / ".telemetry.partial.csv"
+    deadline = time.monotonic() + 60
+    while not streaming.is_file() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert streaming.is_file(), "the run never started streaming its telemetry"
+    time.sleep(0.3)
     child.send_signal(signal.SIGINT)
     stdout, stderr = child.communicate(timeout=60)
     words = stdout.split()
