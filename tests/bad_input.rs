@@ -422,3 +422,40 @@ fn a_link_beside_a_dot_in_a_rendered_run_is_named_like_in_a_projected_run() {
         );
     }
 }
+
+#[test]
+fn urdf_faults_are_named_as_the_urdf_writes_them() {
+    let full = std::fs::read_to_string(common::repo().join("robots/arm6.urdf")).unwrap();
+    let first_axis = full.find("<axis xyz=\"").unwrap();
+    let end = first_axis + full[first_axis..].find("/>").unwrap() + 2;
+    let cases = [
+        (
+            format!(
+                "{}<axis xyz=\"0 0 0\"/>{}",
+                &full[..first_axis],
+                &full[end..]
+            ),
+            "<axis xyz=\"0 0 0\"> is not a direction",
+        ),
+        (
+            full.replacen("type=\"revolute\"", "type=\"wobbly\"", 1),
+            "unknown variant `wobbly`",
+        ),
+    ];
+    for (k, (urdf, shown)) in cases.into_iter().enumerate() {
+        let path = empty_dir(&format!("bad-input-urdf-fault-{k}")).join("arm6.urdf");
+        std::fs::write(&path, urdf).unwrap();
+        let s = scenario(
+            "regulation.toml",
+            &[&format!("robot.urdf=\"{}\"", path.display())],
+        );
+        setup_env();
+        let e = match s.validate(&s.default_base_dir()) {
+            Err(e) => e.to_string(),
+            Ok(()) => error_chain(&check_scenario(&s, &s.default_base_dir()).unwrap_err()),
+        };
+        assert!(e.contains(shown), "{e}");
+        assert!(!e.contains("[["), "{e}");
+        assert_eq!(e.matches(shown).count(), 1, "said once: {e}");
+    }
+}

@@ -382,7 +382,10 @@ fn check_joint(path: &str, j: &urdf_rs::Joint) -> Result<(), RobotError> {
         return Err(invalid(
             path,
             el,
-            format!("joint type {:?} is not supported", j.joint_type),
+            format!(
+                "joint type \"{}\" is not supported",
+                format!("{:?}", j.joint_type).to_lowercase()
+            ),
         ));
     }
     if is_movable(&j.joint_type) {
@@ -391,7 +394,10 @@ fn check_joint(path: &str, j: &urdf_rs::Joint) -> Result<(), RobotError> {
             return Err(invalid(
                 path,
                 el,
-                format!("<axis xyz> {a:?} is not a direction"),
+                format!(
+                    "<axis xyz=\"{} {} {}\"> is not a direction",
+                    j.axis.xyz[0], j.axis.xyz[1], j.axis.xyz[2]
+                ),
             ));
         }
     }
@@ -477,7 +483,10 @@ fn check_inertial(path: &str, l: &urdf_rs::Link) -> Result<(), RobotError> {
         return Err(invalid(
             path,
             el,
-            format!("<inertia> is not positive semi-definite (principal moments {eig:?})"),
+            format!(
+                "<inertia> is not positive semi-definite (principal moments {:.3e}, {:.3e}, {:.3e})",
+                eig[0], eig[1], eig[2]
+            ),
         ));
     }
     Ok(())

@@ -1193,7 +1193,11 @@ fn error_chain(e: &dyn std::error::Error) -> String {
     let mut msg = e.to_string();
     let mut cause = e.source();
     while let Some(c) = cause {
-        msg.push_str(&format!(": {c}"));
+        // A cause its parent's message already shows is not repeated.
+        let text = c.to_string();
+        if !msg.contains(&text) {
+            msg.push_str(&format!(": {text}"));
+        }
         cause = c.source();
     }
     msg
