@@ -292,7 +292,14 @@ impl SweepSpec {
             .and_then(|n| n.checked_mul(self.seed_count()));
         match n {
             Some(n) if n <= MAX_RUNS => Ok(n),
-            _ => Err(self.key_error("grid", format!("the sweep has more than {MAX_RUNS} runs"))),
+            _ => Err(self.key_error(
+                "grid",
+                format!(
+                    "the sweep has more than {MAX_RUNS} runs (grid points × random.draws = {} × seeds = {})",
+                    self.draws,
+                    self.seed_count()
+                ),
+            )),
         }
     }
 
