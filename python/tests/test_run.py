@@ -82,7 +82,10 @@ def test_the_gil_is_released_while_running():
 
 
 CHILD = """
-import sys, homography_servo as hs
+import signal, sys, homography_servo as hs
+# A shell that starts jobs in the background leaves SIGINT ignored in them, and Python then
+# keeps it ignored: restore the handler that raises KeyboardInterrupt.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 print("started", flush=True)
 try:
     hs.run(sys.argv[1], set={"sim.duration_s": 3000.0}, projected=True, out=sys.argv[2])
