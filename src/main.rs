@@ -22,7 +22,7 @@ use homography_servo::sim::runner::{self, FeatureMode, RunError, RunOptions};
 use homography_servo::study::sweep::{self, Shard, SweepEvent, SweepOptions, SweepSpec};
 use homography_servo::study::{self, CompareOptions};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -164,7 +164,7 @@ impl std::error::Error for Usage {
 }
 
 /// Load a scenario, apply `--set` overrides and validate it against its own directory.
-fn load_scenario(path: &PathBuf, set: &[String]) -> anyhow::Result<Scenario> {
+fn load_scenario(path: &Path, set: &[String]) -> anyhow::Result<Scenario> {
     let mut scenario = Scenario::from_file(path)?;
     scenario.apply_overrides(set).map_err(|e| Usage(e.into()))?;
     scenario.validate(&scenario.default_base_dir())?;
@@ -283,7 +283,8 @@ fn main() -> ExitCode {
     }
 }
 
-/// `sweep`: run the sweep with a progress bar over runs, then print the aggregate table.
+/// `sweep`: run the sweep with a progress bar over runs, then print the aggregate table;
+/// exit 4 when interrupted before it completed.
 fn run_sweep_command(args: SweepArgs) -> anyhow::Result<()> {
     let SweepArgs {
         sweep: file,
@@ -296,12 +297,7 @@ fn run_sweep_command(args: SweepArgs) -> anyhow::Result<()> {
     let file = &file;
     check_out(&out)?;
     let spec = SweepSpec::from_file(file)?;
-    let features = if projected {
-        FeatureMode::Projected
-    } else {
-        FeatureMode::Rendered
-    };
-    let mut opts = SweepOptions::new(&out, features);
+    let mut opts = SweepOptions::new(&out, feature_mode(projected));
     if let Some(j) = jobs {
         opts.jobs = j;
     }
@@ -310,13 +306,7 @@ fn run_sweep_command(args: SweepArgs) -> anyhow::Result<()> {
     // Ctrl-C / SIGTERM: start no further run; the runs in flight finish and are recorded,
     // so a rerun resumes where this one stopped.
     opts.stop = install_interrupt();
-    let bar = ProgressBar::hidden();
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:40} {pos}/{len} runs [{elapsed_precise}, ETA {eta_precise}] {msg}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let bar = sweep_bar();
     let report = sweep::run_sweep(&spec, &opts, &mut |ev| match *ev {
         SweepEvent::Planned {
             total_runs,
@@ -343,20 +333,7 @@ fn run_sweep_command(args: SweepArgs) -> anyhow::Result<()> {
     })
     .with_context(|| format!("sweep {}", file.display()))?;
     bar.finish_and_clear();
-    let per_min = if report.wall_time_s > 0.0 {
-        report.ran as f64 * 60.0 / report.wall_time_s
-    } else {
-        0.0
-    };
-    println!(
-        "ran {} runs ({} failed) in {:.1} s ({per_min:.1} runs/min); {} skipped as recorded",
-        report.ran, report.failed, report.wall_time_s, report.skipped
-    );
-    match &report.aggregate_md {
-        Some(md) => println!("{md}"),
-        None => println!("incomplete: rerun the same command to finish the remaining runs"),
-    }
-    println!("results in {}", out.display());
+    print_sweep_report(&report, &out);
     if !report.complete && opts.stop.load(Ordering::SeqCst) {
         let recorded = report.skipped + report.ran;
         return Err(Ended {
@@ -371,6 +348,36 @@ fn run_sweep_command(args: SweepArgs) -> anyhow::Result<()> {
         .into());
     }
     Ok(())
+}
+
+/// The sweep's progress bar over runs, hidden until the sweep says how many it runs.
+fn sweep_bar() -> ProgressBar {
+    let bar = ProgressBar::hidden();
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} runs [{elapsed_precise}, ETA {eta_precise}] {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+/// What a sweep ran, its rate, the aggregate table (or how to finish it) and where.
+fn print_sweep_report(report: &sweep::SweepReport, out: &Path) {
+    let per_min = if report.wall_time_s > 0.0 {
+        report.ran as f64 * 60.0 / report.wall_time_s
+    } else {
+        0.0
+    };
+    println!(
+        "ran {} runs ({} failed) in {:.1} s ({per_min:.1} runs/min); {} skipped as recorded",
+        report.ran, report.failed, report.wall_time_s, report.skipped
+    );
+    match &report.aggregate_md {
+        Some(md) => println!("{md}"),
+        None => println!("incomplete: rerun the same command to finish the remaining runs"),
+    }
+    println!("results in {}", out.display());
 }
 
 /// `merge`: combine shard folders; an error when runs are still missing.
@@ -405,67 +412,17 @@ fn run_merge_command(out: PathBuf, dirs: &[PathBuf]) -> anyhow::Result<()> {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Sweep(args) => run_sweep_command(args)?,
-        Command::Merge { out, dirs } => run_merge_command(out, &dirs)?,
-        Command::Check { scenario, set } => {
-            let s = load_scenario(&scenario, &set)?;
-            println!("{}", s.describe());
-            let notes = runner::check_scenario(&s, &s.default_base_dir())
-                .with_context(|| format!("checking {}", scenario.display()))?;
-            for n in notes {
-                println!("  {n}");
-            }
-            println!("ok: {} is valid", scenario.display());
-        }
+        Command::Sweep(args) => run_sweep_command(args),
+        Command::Merge { out, dirs } => run_merge_command(out, &dirs),
+        Command::Check { scenario, set } => run_check_command(&scenario, &set),
         Command::Compare {
             scenario,
             laws,
             projected,
             set,
             out,
-        } => {
-            check_out(&out)?;
-            let s = load_scenario(&scenario, &set)?;
-            let interrupt = install_interrupt();
-            let opts = CompareOptions {
-                laws: laws.0,
-                features: feature_mode(projected),
-                out_dir: out.clone(),
-                workers: 0,
-                interrupt: Some(interrupt.clone()),
-            };
-            let cmp = study::compare(&s, &s.default_base_dir(), &opts)
-                .with_context(|| format!("comparing laws on {}", scenario.display()))?;
-            print!(
-                "{}",
-                homography_servo::report::comparison_markdown(&cmp.rows)
-            );
-            println!("results in {}", out.display());
-            let interrupted = cmp.outcomes.iter().any(|o| {
-                o.run
-                    .as_ref()
-                    .is_ok_and(|r| r.summary.stop_reason == StopReason::Interrupted)
-            });
-            if interrupted || interrupt.load(Ordering::SeqCst) {
-                return Err(Ended {
-                    code: exit::INTERRUPTED,
-                    message: format!(
-                        "comparison interrupted: the runs so far are written in {}",
-                        out.display()
-                    ),
-                }
-                .into());
-            }
-        }
-        Command::Render { scenario, out, set } => {
-            check_out(&out)?;
-            let s = load_scenario(&scenario, &set)?;
-            let files = runner::render_scenario(&s, &s.default_base_dir(), &out)
-                .with_context(|| format!("rendering {}", scenario.display()))?;
-            for f in files {
-                println!("wrote {}", f.display());
-            }
-        }
+        } => run_compare_command(&scenario, laws.0, feature_mode(projected), &set, &out),
+        Command::Render { scenario, out, set } => run_render_command(&scenario, &out, &set),
         Command::Run {
             scenario,
             out,
@@ -488,8 +445,75 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             };
             let output = run_with_bar(&s, &opts)
                 .with_context(|| format!("running {}", scenario.display()))?;
-            report_run(&output, out.as_deref())?;
+            report_run(&output, out.as_deref())
         }
+    }
+}
+
+/// `check`: the scenario described, then the notes of its checks and first-frame dry run.
+fn run_check_command(scenario: &Path, set: &[String]) -> anyhow::Result<()> {
+    let s = load_scenario(scenario, set)?;
+    println!("{}", s.describe());
+    let notes = runner::check_scenario(&s, &s.default_base_dir())
+        .with_context(|| format!("checking {}", scenario.display()))?;
+    for n in notes {
+        println!("  {n}");
+    }
+    println!("ok: {} is valid", scenario.display());
+    Ok(())
+}
+
+/// `compare`: every law on the scenario, the table printed; exit 4 when interrupted.
+fn run_compare_command(
+    scenario: &Path,
+    laws: Vec<LawKind>,
+    features: FeatureMode,
+    set: &[String],
+    out: &Path,
+) -> anyhow::Result<()> {
+    check_out(out)?;
+    let s = load_scenario(scenario, set)?;
+    let interrupt = install_interrupt();
+    let opts = CompareOptions {
+        laws,
+        features,
+        out_dir: out.to_path_buf(),
+        workers: 0,
+        interrupt: Some(interrupt.clone()),
+    };
+    let cmp = study::compare(&s, &s.default_base_dir(), &opts)
+        .with_context(|| format!("comparing laws on {}", scenario.display()))?;
+    print!(
+        "{}",
+        homography_servo::report::comparison_markdown(&cmp.rows)
+    );
+    println!("results in {}", out.display());
+    let interrupted = cmp.outcomes.iter().any(|o| {
+        o.run
+            .as_ref()
+            .is_ok_and(|r| r.summary.stop_reason == StopReason::Interrupted)
+    });
+    if interrupted || interrupt.load(Ordering::SeqCst) {
+        return Err(Ended {
+            code: exit::INTERRUPTED,
+            message: format!(
+                "comparison interrupted: the runs so far are written in {}",
+                out.display()
+            ),
+        }
+        .into());
+    }
+    Ok(())
+}
+
+/// `render`: the first camera frame and an outside view into `out`.
+fn run_render_command(scenario: &Path, out: &Path, set: &[String]) -> anyhow::Result<()> {
+    check_out(out)?;
+    let s = load_scenario(scenario, set)?;
+    let files = runner::render_scenario(&s, &s.default_base_dir(), out)
+        .with_context(|| format!("rendering {}", scenario.display()))?;
+    for f in files {
+        println!("wrote {}", f.display());
     }
     Ok(())
 }

@@ -84,13 +84,10 @@ fn names(dir: &Path) -> Vec<String> {
 
 /// A sweep file on the default scenario: `draws` random starts of `duration_s` each.
 fn sweep_file(dir: &Path, name: &str, draws: u32, duration_s: f64) -> PathBuf {
-    let p = dir.join(name);
-    let text = format!(
-        "scenario = {:?}\n[set]\n\"sim.duration_s\" = {duration_s}\n[random]\ndraws = {draws}\n\"initial.camera_pose.xyz.1\" = {{ uniform = [0.08, 0.14] }}\n",
-        regulation_path().display().to_string()
+    let body = format!(
+        "[set]\n\"sim.duration_s\" = {duration_s}\n[random]\ndraws = {draws}\n\"initial.camera_pose.xyz.1\" = {{ uniform = [0.08, 0.14] }}\n"
     );
-    std::fs::write(&p, text).unwrap();
-    p
+    common::write_sweep_file(dir, name, &body)
 }
 
 fn sweep(file: &Path, out: &Path, extra: &[&str]) -> Output {

@@ -228,15 +228,11 @@ fn a_comparison_page_shows_the_laws_side_by_side() {
 #[test]
 fn a_sweep_page_has_the_aggregate_table_and_its_plots() {
     let dir = common::empty_dir("report-sweep");
-    let file = dir.join("sweep.toml");
-    std::fs::write(
-        &file,
-        format!(
-            "scenario = {:?}\n[set]\n\"sim.duration_s\" = 0.4\n[grid]\n\"camera.pixel_noise_px\" = [0.0, 0.3]\n",
-            regulation_path().display().to_string()
-        ),
-    )
-    .unwrap();
+    let file = common::write_sweep_file(
+        &dir,
+        "sweep.toml",
+        "[set]\n\"sim.duration_s\" = 0.4\n[grid]\n\"camera.pixel_noise_px\" = [0.0, 0.3]\n",
+    );
     let out = dir.join("out");
     let o = cli(&[
         "sweep",

@@ -18,13 +18,7 @@ use common::EXE;
 
 /// Write a sweep file on the default scenario with `body` after the `scenario` line.
 fn sweep_file(dir: &Path, body: &str) -> PathBuf {
-    let p = dir.join("sweep.toml");
-    let text = format!(
-        "scenario = {:?}\n{body}",
-        common::regulation_path().display().to_string()
-    );
-    std::fs::write(&p, text).unwrap();
-    p
+    common::write_sweep_file(dir, "sweep.toml", body)
 }
 
 /// 2 noise levels × 2 patterns × 2 random starts × 2 seeds = 16 runs of 0.5 s.
@@ -404,15 +398,7 @@ fn bad_sweep_files_give_errors_naming_the_key_before_any_run() {
 #[test]
 fn a_sweep_file_with_an_unknown_key_is_named_once() {
     let dir = common::empty_dir("sweep-bad-key");
-    let file = dir.join("bad.toml");
-    std::fs::write(
-        &file,
-        format!(
-            "scenario = {:?}\nbogus = 3\n",
-            common::regulation_path().display().to_string()
-        ),
-    )
-    .unwrap();
+    let file = common::write_sweep_file(&dir, "bad.toml", "bogus = 3\n");
     let out = dir.join("out");
     let o = common::cli(&[
         "sweep",

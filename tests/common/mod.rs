@@ -127,6 +127,18 @@ pub fn error_chain(e: &dyn std::error::Error) -> String {
     text
 }
 
+/// Write `dir/name`, a sweep file on the default scenario with `body` after its
+/// `scenario` line.
+pub fn write_sweep_file(dir: &Path, name: &str, body: &str) -> PathBuf {
+    let p = dir.join(name);
+    let text = format!(
+        "scenario = {:?}\n{body}",
+        regulation_path().display().to_string()
+    );
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
 /// `sweep FILE --out OUT --projected EXTRA…` with the binary, waited for.
 pub fn sweep_projected(file: &Path, out: &Path, extra: &[&str]) -> Output {
     let mut args = vec![

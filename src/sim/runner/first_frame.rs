@@ -20,7 +20,7 @@ use std::sync::Arc;
 use crate::outcome::StopReason;
 use crate::scenario::Scenario;
 
-use super::{run_unblamed, FeatureMode, RunError, RunOptions};
+use super::{run_checked, FeatureMode, RunError, RunOptions};
 
 /// Why the first frame fails.
 #[derive(Debug, thiserror::Error)]
@@ -119,7 +119,8 @@ fn attempt(s: &Scenario, base_dir: &Path, features: FeatureMode) -> Result<(), F
         }
         frame += 1;
     };
-    let out = run_unblamed(s, base_dir, &opts, &mut progress)
+    // `s` passed the preflight (or is such a scenario with an imperfection removed).
+    let out = run_checked(s, base_dir, &opts, &mut progress, std::time::Instant::now())
         .map_err(|e| FirstFrameFailure::SetUp(Box::new(e)))?;
     let reason = out.summary.stop_reason;
     if reason != StopReason::Interrupted && !reason.is_normal_end() {

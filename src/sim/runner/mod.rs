@@ -389,6 +389,18 @@ fn run_unblamed(
     let wall = Instant::now();
     check_options(s, opts)?;
     preflight(s, base_dir)?;
+    run_checked(s, base_dir, opts, progress, wall)
+}
+
+/// A run of a scenario that passed [`preflight`], with options that passed
+/// [`check_options`]; its wall time counted from `wall`.
+fn run_checked(
+    s: &Scenario,
+    base_dir: &Path,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(f64, f64),
+    wall: Instant,
+) -> Result<RunOutput, RunError> {
     let target = target_of(s, base_dir);
     let mut outputs = Outputs::prepare(s, opts)?;
     let mut watch = RunWatch::new(s, opts, progress);
