@@ -1,5 +1,6 @@
 //! The ESM front end in the loop: scenarios/picture.toml rendered (llvmpipe) on the 6-DOF
-//! arm, the camera's images tracked by the direct tracker against the reference image.
+//! arm and the far start on the arm and on the free-flying bed, the camera's images tracked
+//! by the direct tracker against the reference image.
 //! Per-frame telemetry carries the tracker's statistics, and a tracker that diverges ends
 //! the run as `features-lost` with its reason.
 
@@ -88,4 +89,61 @@ fn esm_converges_from_far_on_a_picture_larger_than_the_image() {
     );
     assert_eq!(summary.stop_reason, StopReason::DurationElapsed);
     assert!(mm <= 0.05 && deg <= 0.01, "final {mm} mm / {deg}°");
+}
+
+/// scenarios/esm-far-free-flying.toml: the far start of esm-far.toml on the free-flying bed,
+/// the picture rendered and tracked by ESM every frame. The first row shows the start is
+/// the far one (0.5 m and about 28° from the goal); the run must converge.
+#[test]
+fn esm_converges_from_far_on_the_free_flying_bed() {
+    let s = common::scenario("esm-far-free-flying.toml", &[]);
+    let out = common::run_with(&s, FeatureMode::Rendered);
+    let summary = &out.summary;
+    let first = &out.rows[0];
+    assert!(
+        (first.translation_error_mm - 500.0).abs() < 10.0
+            && (first.rotation_error_deg - 27.8).abs() < 0.5,
+        "start {} mm / {}°",
+        first.translation_error_mm,
+        first.rotation_error_deg
+    );
+    let (mm, deg) = (
+        summary.final_translation_error_mm.unwrap(),
+        summary.final_rotation_error_deg.unwrap(),
+    );
+    println!(
+        "ESM from far, free-flying: {:?}, final {mm:.4} mm / {deg:.5}°, 1 mm after {:?} s",
+        summary.stop_reason, summary.time_to_1mm_s
+    );
+    assert_eq!(summary.stop_reason, StopReason::DurationElapsed);
+    assert!(mm <= 0.05 && deg <= 0.01, "final {mm} mm / {deg}°");
+    // Every frame was rendered and tracked by ESM, not projected.
+    assert!(
+        summary.stage_times_s.render > 0.0,
+        "{:?}",
+        summary.stage_times_s
+    );
+    let iterated = out.rows.iter().filter_map(|r| r.tracking);
+    let tracked = iterated.filter(|t| t.iterations >= 1).count();
+    assert!(
+        tracked + 1 >= out.rows.len(),
+        "{tracked} of {}",
+        out.rows.len()
+    );
+}
+
+/// The free-flying bed with `--projected` projects the picture's grid instead: nothing is
+/// drawn, and no frame reports a direct tracker's iterations.
+#[test]
+fn a_projected_free_flying_picture_run_draws_nothing() {
+    let s = common::scenario("esm-far-free-flying.toml", &["sim.duration_s=1.0"]);
+    let out = common::run_with(&s, FeatureMode::Projected);
+    assert_eq!(out.summary.stage_times_s.render, 0.0);
+    let tracked: Vec<_> = out.rows.iter().filter_map(|r| r.tracking).collect();
+    assert!(tracked.len() + 1 >= out.rows.len());
+    assert!(
+        tracked.iter().all(|t| t.iterations == 0),
+        "{:?}",
+        tracked[0]
+    );
 }

@@ -13,7 +13,7 @@ use crate::camera::Intrinsics;
 use crate::control::{EstimatorConfig, Gains, LawConfig, RealisedMotion, ServoConfig, ServoError};
 use crate::geometry::{log_so3, se3_exp_body, Twist};
 use crate::homography::{EstimateOptions, NormalTrackerConfig};
-use crate::na::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use crate::na::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
 use crate::outcome::{Stop, StopCriteria};
 use crate::report::TelemetryRow;
 
@@ -189,6 +189,19 @@ pub fn run_free_flying_observed(
     cfg: &FreeFlyingConfig,
     observer: &mut dyn RunObserver,
 ) -> Result<RunOutcome, SimError> {
+    let mut projected = projected_source(cfg);
+    run_free_flying_with(cfg, projected.as_mut(), observer)
+}
+
+/// [`run_free_flying_observed`] with the caller's feature source instead of the ideal
+/// projection: a rendered picture tracked by its front end, or a source of the caller's
+/// own. The source sees the true camera (with its lens); the bed undistorts what it
+/// reports through the believed lens, as for the projection.
+pub fn run_free_flying_with(
+    cfg: &FreeFlyingConfig,
+    features: &mut (dyn FeatureSource + Send),
+    observer: &mut dyn RunObserver,
+) -> Result<RunOutcome, SimError> {
     let started = std::time::Instant::now();
     if !(cfg.pixel_noise_px.is_finite() && cfg.pixel_noise_px >= 0.0) {
         return Err(SimError::InvalidConfig {
@@ -199,9 +212,8 @@ pub fn run_free_flying_observed(
     let dt_nominal = 1.0 / cfg.camera_rate_hz;
     let timing = Timing::new(cfg.camera_rate_hz, cfg.duration_s, dt_nominal)?;
     timing.check_latency(cfg.latency_frames)?;
-    let mut projected = projected_source(cfg);
     let mut source = Undistorted {
-        inner: projected.as_mut(),
+        inner: features,
         believed: cfg.servo.intrinsics,
         lens: cfg.camera.believed_distortion,
     };
@@ -240,23 +252,36 @@ pub fn run_free_flying_observed(
         desired_poses: Vec::with_capacity(timing.frames + 1),
     };
     run.core.times.setup = started.elapsed().as_secs_f64();
+    let rendered_in_setup = source.render_seconds();
     let stop = run.frames(&mut source, cfg, timing, observer);
-    let (reconstruction_rms_m, reconstruction_max_m) = run.core.reconstruction_errors();
-    Ok(RunOutcome {
-        depth_true: run.core.truth.depth(),
-        frames_dropped: run.dropout.dropped,
-        rows: run.rows,
-        stop,
-        excitation_time: run.core.servo.estimator().excitation_time(),
-        reconstruction_rms_m,
-        reconstruction_max_m,
-        max_joint_limit_violation: None,
-        camera_poses: run.camera_poses,
-        desired_poses: run.desired_poses,
-        desired_features: desired_pixels.iter().map(|p| [p.x, p.y]).collect(),
-        stage_times: run.core.times,
-        picture: run.core.picture_outcome(),
-    })
+    // The source's drawing counts as the render stage, not as detection.
+    let times = &mut run.core.times;
+    times.render = source.render_seconds() - rendered_in_setup;
+    times.detect = (times.detect - times.render).max(0.0);
+    Ok(run.into_outcome(stop, desired_pixels))
+}
+
+impl FreeFlyingLoop {
+    /// The run's outcome once it stopped with `stop`; `desired_pixels` are the features of
+    /// the first desired image.
+    fn into_outcome(self, stop: Stop, desired_pixels: Vec<Point2<f64>>) -> RunOutcome {
+        let (reconstruction_rms_m, reconstruction_max_m) = self.core.reconstruction_errors();
+        RunOutcome {
+            depth_true: self.core.truth.depth(),
+            frames_dropped: self.dropout.dropped,
+            rows: self.rows,
+            stop,
+            excitation_time: self.core.servo.estimator().excitation_time(),
+            reconstruction_rms_m,
+            reconstruction_max_m,
+            max_joint_limit_violation: None,
+            camera_poses: self.camera_poses,
+            desired_poses: self.desired_poses,
+            desired_features: desired_pixels.iter().map(|p| [p.x, p.y]).collect(),
+            stage_times: self.core.times,
+            picture: self.core.picture_outcome(),
+        }
+    }
 }
 
 /// The state of a free-flying run between frames.

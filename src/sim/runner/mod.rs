@@ -44,7 +44,7 @@ pub use session::{prefer_inline_rasteriser, telemetry_columns, Session};
 
 use super::arm::{run_arm, View};
 pub use super::rendered::RenderedFeatures;
-use super::{run_free_flying_observed, RunOutcome, SimError};
+use super::{run_free_flying_observed, run_free_flying_with, RunOutcome, SimError};
 
 /// Errors that keep a run from starting; each names the stage and what went wrong.
 #[derive(Debug, thiserror::Error)]
@@ -407,11 +407,7 @@ fn run_checked(
     let (outcome, mut renderer, adapter, joints, start) = match s.sim.mode {
         SimMode::Arm => run_on_arm(s, base_dir, opts, &target, &mut outputs, &mut watch)?,
         SimMode::FreeFlying => {
-            let cfg = free_flying_config(s, base_dir)?;
-            outputs.start_telemetry(&[], cfg.points_world.len(), cfg.picture.is_some())?;
-            watch.telemetry = outputs.telemetry.take();
-            let outcome = run_free_flying_observed(&cfg, &mut watch)?;
-            (outcome, None, None, ArmJoints::default(), None)
+            run_free_flying_scenario(s, base_dir, opts, &target, &mut outputs, &mut watch)?
         }
     };
     outputs.telemetry = watch.telemetry.take();
@@ -499,11 +495,45 @@ fn run_on_arm(
     watch.telemetry = outputs.telemetry.take();
     let target = &cfg.configuration.scene_target(target);
     let start = session::scene_start(&cfg, target);
-    let mut src = session::ArmSource::of(s, opts.features, target, &cfg)?;
+    let scene = (&cfg.points_world[..], cfg.picture.as_ref());
+    let mut src = session::SceneSource::of(s, opts.features, target, scene)?;
     let adapter = src.adapter();
     let outcome = run_arm(&mut arm, &mut src, &cfg, watch)
         .map_err(|e| session::name_the_untrackable(e, s, opts.features, target))?;
     Ok((outcome, src.into_renderer(), adapter, joints, start))
+}
+
+/// Run the free-flying bed on the scenario. A picture is rendered and tracked by its front
+/// end, as on the arm (unless `--projected`: then its grid is projected); dots are always
+/// projected there, the bed being the ideal camera of the dot patterns.
+fn run_free_flying_scenario(
+    s: &Scenario,
+    base_dir: &Path,
+    opts: &RunOptions,
+    target: &Target,
+    outputs: &mut Outputs,
+    watch: &mut RunWatch<'_>,
+) -> Result<ArmResult, RunError> {
+    let cfg = free_flying_config(s, base_dir)?;
+    outputs.start_telemetry(&[], cfg.points_world.len(), cfg.picture.is_some())?;
+    watch.telemetry = outputs.telemetry.take();
+    let rendered = cfg.picture.is_some() && opts.features == FeatureMode::Rendered;
+    if !rendered {
+        let outcome = run_free_flying_observed(&cfg, watch)?;
+        return Ok((outcome, None, None, ArmJoints::default(), None));
+    }
+    let scene = (&cfg.points_world[..], cfg.picture.as_ref());
+    let mut src = session::SceneSource::of(s, opts.features, target, scene)?;
+    let adapter = src.adapter();
+    let outcome = run_free_flying_with(&cfg, &mut src, watch)
+        .map_err(|e| session::name_the_untrackable(e, s, opts.features, target))?;
+    Ok((
+        outcome,
+        src.into_renderer(),
+        adapter,
+        ArmJoints::default(),
+        None,
+    ))
 }
 
 /// A reference image the front end cannot track at all, named by its picture file.

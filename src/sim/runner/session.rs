@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::control::Observation;
-use crate::na::Isometry3;
+use crate::na::{Isometry3, Point3};
 use crate::outcome::Stop;
 use crate::pattern::Target;
 use crate::report::{telemetry_header, TelemetryRow, TRACKING_COLUMNS};
@@ -18,7 +18,7 @@ use crate::sensor::Degradation;
 use crate::sim::arm::{ArmLoopConfig, FrameCommand, ProjectedFeatures, View};
 use crate::sim::rendered::{NoisyRendered, ProjectedNoise};
 use crate::sim::stepper::{ArmStepper, StepError, StepObservation};
-use crate::sim::{Configuration, FeatureLoss, FeatureSource, SimError};
+use crate::sim::{Configuration, FeatureLoss, FeatureSource, PictureSetup, SimError};
 
 use super::output::{Finish, Outputs};
 use super::{
@@ -67,7 +67,8 @@ impl Session {
         let joints = arm_joints(&arm, &cfg);
         let scene_target = cfg.configuration.scene_target(&target);
         let start = scene_start(&cfg, &scene_target);
-        let source = ArmSource::of(s, features, &scene_target, &cfg)?;
+        let scene = (&cfg.points_world[..], cfg.picture.as_ref());
+        let source = SceneSource::of(s, features, &scene_target, scene)?;
         let adapter = source.adapter();
         let stepper = ArmStepper::start(arm, Box::new(source), cfg)
             .map_err(|e| name_the_untrackable(e, s, features, &scene_target))
@@ -240,9 +241,10 @@ pub(super) fn scene_start(cfg: &ArmLoopConfig, scene_target: &Target) -> Option<
     }
 }
 
-/// The scenario's feature source for the arm loop: projected or rendered, dots or a
-/// picture (the one [`run_scenario`](super::run_scenario) and [`Session`] both use).
-pub(super) enum ArmSource {
+/// The scenario's feature source: projected or rendered, dots or a picture (the one the
+/// arm loop of [`run_scenario`](super::run_scenario) and [`Session`] use, and the
+/// free-flying bed for a rendered picture).
+pub(super) enum SceneSource {
     /// The dots projected with A.
     Projected(ProjectedFeatures),
     /// A picture's grid projected with A.
@@ -253,20 +255,21 @@ pub(super) enum ArmSource {
     Picture(crate::sim::RenderedPicture),
 }
 
-impl ArmSource {
-    /// The source of `s` with `features` over the scene's `target`.
+impl SceneSource {
+    /// The source of `s` with `features` over the scene's `target`, whose dots are
+    /// `points_world` (world frame) or whose picture is set up as `picture`.
     pub(super) fn of(
         s: &Scenario,
         features: FeatureMode,
         target: &Target,
-        cfg: &ArmLoopConfig,
+        (points_world, picture): (&[Point3<f64>], Option<&PictureSetup>),
     ) -> Result<Self, RunError> {
         let intr = intrinsics_of(s);
         let (noise, seed) = (s.camera.pixel_noise_px, s.sim.seed);
         let degradation = Degradation::new(s.camera.blur_px, s.camera.image_noise, seed);
-        Ok(match (&cfg.picture, features) {
+        Ok(match (picture, features) {
             (None, FeatureMode::Projected) => Self::Projected(
-                ProjectedFeatures::new(intr, cfg.points_world.clone(), noise, seed)
+                ProjectedFeatures::new(intr, points_world.to_vec(), noise, seed)
                     .with_distortion(s.camera.distortion),
             ),
             (Some(picture), FeatureMode::Projected) => Self::ProjectedPicture(
@@ -335,7 +338,7 @@ impl ArmSource {
     }
 }
 
-impl FeatureSource for ArmSource {
+impl FeatureSource for SceneSource {
     fn observe(&mut self, view: &View<'_>) -> Result<Observation, FeatureLoss> {
         self.source().observe(view)
     }
@@ -375,14 +378,18 @@ pub(super) fn name_the_untrackable(
     }
 }
 
-/// On a CPU rasteriser (llvmpipe) the camera draws only the tracked windows of a frame, a
-/// few thousand pixels, and handing them to rasteriser threads costs more than it saves:
-/// with `LP_NUM_THREADS` unset, images up to one megapixel are drawn on the calling thread
-/// (measured: the default scenario 18.5× → 20× real time on 2 cores). The CLI and the
-/// Python package call it before the first renderer is made; GPUs ignore it.
+/// On a CPU rasteriser (llvmpipe) the camera of a dot pattern draws only the tracked
+/// windows of a frame, a few thousand pixels, and handing them to rasteriser threads costs
+/// more than it saves: with `LP_NUM_THREADS` unset, images of dots up to one megapixel are
+/// drawn on the calling thread (measured: the default scenario 18.5× → 20× real time on 2
+/// cores). A picture is drawn whole every frame, and there the threads win (measured on 2
+/// cores: the picture scenario's render stage 1.72 s inline against 1.03 s threaded), so
+/// picture scenarios keep llvmpipe's threads. The CLI and the Python package call it
+/// before the first renderer is made; GPUs ignore it.
 pub fn prefer_inline_rasteriser(s: &Scenario) {
     let pixels = s.camera.width as u64 * s.camera.height as u64;
-    if std::env::var_os("LP_NUM_THREADS").is_none() && pixels <= 1_000_000 {
+    let windows_only = !s.target_is_picture() && pixels <= 1_000_000;
+    if std::env::var_os("LP_NUM_THREADS").is_none() && windows_only {
         std::env::set_var("LP_NUM_THREADS", "0");
     }
 }
