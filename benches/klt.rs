@@ -90,8 +90,7 @@ fn bench(c: &mut Criterion) {
             ..PointsConfig::default()
         };
         let mut tracker = PointTracker::new(&reference, &region, config).unwrap();
-        tracker.track(&frame_a, Some(&g_a)).unwrap();
-        let n = tracker.reference_points().len();
+        let n = tracker.track(&frame_a, Some(&g_a)).unwrap().quality.points;
         c.bench_function(
             &format!("points: track one 640x480 frame, {n} points"),
             |b| {

@@ -292,6 +292,8 @@ struct Transfer<'a> {
     /// Pixels per normalised unit: 1/s of each image.
     w_ref: f64,
     w_cur: f64,
+    /// Each correspondence's weight in the cost (all 1 when `None`).
+    weights: Option<&'a [f64]>,
 }
 
 impl Transfer<'_> {
@@ -299,7 +301,9 @@ impl Transfer<'_> {
     fn eval(&self, g: &Matrix3<f64>, mut normal: Option<(&mut Mat9, &mut Vec9)>) -> Option<f64> {
         let g_inv = g.try_inverse()?;
         let mut cost = 0.0;
-        for (qs, q) in self.q_ref.iter().zip(self.q_cur) {
+        for (i, (qs, q)) in self.q_ref.iter().zip(self.q_cur).enumerate() {
+            // 1 exactly without weights: every product below is then what it was unweighted.
+            let w = self.weights.map_or(1.0, |w| w[i]);
             // Forward: q ≈ π(Ĝ q*).
             let x = g * qs;
             let y = g_inv * q;
@@ -314,7 +318,7 @@ impl Transfer<'_> {
                 self.w_ref * (qs.x / qs.z - y.x / y.z),
                 self.w_ref * (qs.y / qs.z - y.y / y.z),
             ];
-            cost += rf[0] * rf[0] + rf[1] * rf[1] + rb[0] * rb[0] + rb[1] * rb[1];
+            cost += w * (rf[0] * rf[0] + rf[1] * rf[1] + rb[0] * rb[0] + rb[1] * rb[1]);
             if let Some((jtj, jtr)) = normal.as_mut() {
                 // dπ/dx rows.
                 let dpx = [
@@ -341,10 +345,10 @@ impl Transfer<'_> {
                         }
                     }
                     // Rank-one updates of the lower triangle (mirrored in `refine`).
-                    jtj.syger(1.0, &jf, &jf, 1.0);
-                    jtj.syger(1.0, &jb, &jb, 1.0);
-                    jtr.axpy(rf[k], &jf, 1.0);
-                    jtr.axpy(rb[k], &jb, 1.0);
+                    jtj.syger(w, &jf, &jf, 1.0);
+                    jtj.syger(w, &jb, &jb, 1.0);
+                    jtr.axpy(w * rf[k], &jf, 1.0);
+                    jtr.axpy(w * rb[k], &jb, 1.0);
                 }
             }
         }
@@ -495,6 +499,36 @@ pub fn estimate_projective(
     current: &[Point2<f64>],
     opts: &EstimateOptions,
 ) -> Result<ProjectiveHomography, HomographyError> {
+    estimate_weighted(reference, current, None, opts)
+}
+
+/// [`estimate_projective`] with a weight per correspondence in the refinement: the
+/// Levenberg–Marquardt step minimises Σ w_i (‖r_i,fwd‖² + ‖r_i,bwd‖²), so that a
+/// correspondence known to be more precise counts more (a weight proportional to the
+/// inverse variance of its pixels gives the maximum-likelihood G). RANSAC is unweighted.
+/// Weights must be finite, positive and as many as the correspondences.
+pub fn estimate_projective_weighted(
+    reference: &[Point2<f64>],
+    current: &[Point2<f64>],
+    weights: &[f64],
+    opts: &EstimateOptions,
+) -> Result<ProjectiveHomography, HomographyError> {
+    if weights.len() != reference.len() || !weights.iter().all(|w| w.is_finite() && *w > 0.0) {
+        return Err(HomographyError::Degenerate(format!(
+            "{} weights for {} correspondences, each must be finite and positive",
+            weights.len(),
+            reference.len()
+        )));
+    }
+    estimate_weighted(reference, current, Some(weights), opts)
+}
+
+fn estimate_weighted(
+    reference: &[Point2<f64>],
+    current: &[Point2<f64>],
+    weights: Option<&[f64]>,
+    opts: &EstimateOptions,
+) -> Result<ProjectiveHomography, HomographyError> {
     check_points(reference, current)?;
     let (t_ref, s_ref) = hartley(reference);
     let (t_cur, s_cur) = hartley(current);
@@ -508,7 +542,8 @@ pub fn estimate_projective(
         None => vec![true; n],
     };
     // Without outliers the normalised points are used as they are (no copy).
-    let (ir, ic): (Points<'_>, Points<'_>) = if inliers.iter().all(|&k| k) {
+    let all = inliers.iter().all(|&k| k);
+    let (ir, ic): (Points<'_>, Points<'_>) = if all {
         (q_ref.as_slice().into(), q_cur.as_slice().into())
     } else {
         let pick = |q: &[Vector3<f64>]| -> Vec<Vector3<f64>> {
@@ -516,14 +551,22 @@ pub fn estimate_projective(
         };
         (pick(&q_ref).into(), pick(&q_cur).into())
     };
+    let inlier_weights: Option<Vec<f64>> =
+        weights.map(|w| (0..n).filter(|&i| inliers[i]).map(|i| w[i]).collect());
     let tr = Transfer {
         q_ref: &ir,
         q_cur: &ic,
         w_ref: 1.0 / s_ref,
         w_cur: 1.0 / s_cur,
+        weights: inlier_weights.as_deref(),
     };
     let g_norm = fit(&ir, &ic, &tr, opts).ok_or_else(degenerate)?;
-    let cost = tr.eval(&g_norm, None).ok_or_else(degenerate)?;
+    // The RMS reported is of the unweighted transfer errors.
+    let plain = Transfer {
+        weights: None,
+        ..tr
+    };
+    let cost = plain.eval(&g_norm, None).ok_or_else(degenerate)?;
     let g = t_cur.try_inverse().ok_or_else(degenerate)? * g_norm * t_ref;
     let gn = g.norm();
     if !(gn.is_finite() && gn > 0.0) {

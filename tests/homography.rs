@@ -1,12 +1,15 @@
 //! Homography estimation and decomposition against ground truth: exact round trips, the
-//! peers' trap geometries, degenerate inputs, and a seeded noise study.
+//! peers' trap geometries, degenerate inputs, a seeded noise study, and the weighted fit
+//! against the unweighted one under unequal noise.
 
 use homography_servo::camera::Intrinsics;
 use homography_servo::geometry::{exp_so3, rotation_angle_between};
 use homography_servo::homography::{
-    decompose, estimate_projective, measure, positive_depth, EstimateOptions, EuclideanHomography,
-    HomographyError, NormalTracker, NormalTrackerConfig, RansacOptions,
+    decompose, estimate_projective, estimate_projective_weighted, measure, positive_depth,
+    EstimateOptions, EuclideanHomography, HomographyError, NormalTracker, NormalTrackerConfig,
+    RansacOptions,
 };
+use homography_servo::na::Matrix3;
 use homography_servo::na::{Point2, Rotation3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -481,5 +484,109 @@ fn seeded_noise_study() {
             assert!(percentile(&mut er, 0.5) < 8.0 * sigma, "rotation median");
             assert!(percentile(&mut ea, 0.5) < 0.05 * sigma, "alpha median");
         }
+    }
+}
+
+/// The worst of four image corners moved by `g` against `truth`, pixels.
+fn corner_transfer(g: &Matrix3<f64>, truth: &Matrix3<f64>) -> f64 {
+    let map = |h: &Matrix3<f64>, x: f64, y: f64| {
+        let v = h * Vector3::new(x, y, 1.0);
+        Point2::new(v.x / v.z, v.y / v.z)
+    };
+    [(0.0, 0.0), (639.0, 0.0), (639.0, 479.0), (0.0, 479.0)]
+        .iter()
+        .map(|&(x, y)| (map(g, x, y) - map(truth, x, y)).norm())
+        .fold(0.0, f64::max)
+}
+
+/// Correspondences with the true G and the weights of the maximum-likelihood fit.
+struct Draw {
+    truth: Matrix3<f64>,
+    reference: Vec<Point2<f64>>,
+    current: Vec<Point2<f64>>,
+    weights: Vec<f64>,
+}
+
+/// 150 correspondences of a plane, each with its own pixel noise σ_i between 0.02 and 0.6 px
+/// (seeded), and the weights 1/σ_i² of the maximum-likelihood fit.
+fn unequal_noise(rng: &mut ChaCha8Rng) -> Draw {
+    let truth = Matrix3::new(0.93, 0.06, 21.0, -0.04, 1.05, -13.0, 6e-5, -9e-5, 1.0);
+    let (mut reference, mut current, mut weights) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..150 {
+        let p = Point2::new(rng.gen_range(20.0..620.0), rng.gen_range(20.0..460.0));
+        let v = truth * Vector3::new(p.x, p.y, 1.0);
+        let sigma: f64 = 0.02 * 30f64.powf(rng.gen::<f64>());
+        let n = Normal::new(0.0, sigma).unwrap();
+        current.push(Point2::new(
+            v.x / v.z + n.sample(rng),
+            v.y / v.z + n.sample(rng),
+        ));
+        reference.push(p);
+        weights.push(1.0 / (sigma * sigma));
+    }
+    Draw {
+        truth,
+        reference,
+        current,
+        weights,
+    }
+}
+
+/// Weights 1/σ² under unequal noise put G nearer the truth than the unweighted fit, over
+/// 20 seeded draws (the median corner error at least halved); equal weights change nothing.
+#[test]
+fn weighting_by_inverse_variance_beats_the_unweighted_fit_under_unequal_noise() {
+    let mut rng = ChaCha8Rng::seed_from_u64(41);
+    let opts = EstimateOptions::default();
+    let (mut plain, mut weighted) = (Vec::new(), Vec::new());
+    for _ in 0..20 {
+        let Draw {
+            truth,
+            reference,
+            current,
+            weights,
+        } = unequal_noise(&mut rng);
+        let g0 = estimate_projective(&reference, &current, &opts).unwrap().g;
+        let g1 = estimate_projective_weighted(&reference, &current, &weights, &opts)
+            .unwrap()
+            .g;
+        let same = vec![2.5; weights.len()];
+        let g2 = estimate_projective_weighted(&reference, &current, &same, &opts)
+            .unwrap()
+            .g;
+        assert!(
+            corner_transfer(&g2, &g0) < 1e-6,
+            "{}",
+            corner_transfer(&g2, &g0)
+        );
+        plain.push(corner_transfer(&g0, &truth));
+        weighted.push(corner_transfer(&g1, &truth));
+    }
+    let (p, w) = (percentile(&mut plain, 0.5), percentile(&mut weighted, 0.5));
+    println!("median corner error: unweighted {p:.4} px, weighted {w:.4} px");
+    assert!(w < 0.5 * p, "weighted {w} px against unweighted {p} px");
+}
+
+/// Weights that are missing, zero, negative or not finite are refused, never used.
+#[test]
+fn bad_weights_are_refused() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let Draw {
+        reference,
+        current,
+        weights,
+        ..
+    } = unequal_noise(&mut rng);
+    let opts = EstimateOptions::default();
+    let mut bad = vec![weights[..10].to_vec()];
+    for v in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        let mut w = weights.clone();
+        w[7] = v;
+        bad.push(w);
+    }
+    for w in bad {
+        let e = estimate_projective_weighted(&reference, &current, &w, &opts).unwrap_err();
+        assert!(matches!(e, HomographyError::Degenerate(_)), "{e}");
+        assert!(e.to_string().contains("weights"), "{e}");
     }
 }

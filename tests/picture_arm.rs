@@ -97,19 +97,29 @@ fn the_picture_scenario_meets_its_goals_and_writes_its_scene() {
     assert!(body[..points].iter().all(|l| !l.ends_with(" 255 0 255")));
 }
 
+/// With 2 % intensity noise and 1 px of blur on every image (the reference and the desired
+/// images included), three seeds each end within the goal of 0.2 mm. Measured with the
+/// release CLI over seeds 0–7: 0.039–0.134 mm (median 0.085 mm).
 #[test]
-fn noise_and_blur_leave_the_pose_within_a_third_of_a_millimetre() {
-    // Measured here: 0.26 mm / 0.029° (seed 0), 0.20 mm (seed 1), 0.10 mm (seed 2); noise
-    // alone 0.056 mm, blur alone 0.059 mm. The goal of 0.2 mm is not met on every seed.
-    let s = scenario(
-        "picture.toml",
-        &["camera.image_noise=0.02", "camera.blur_px=1.0"],
-    );
-    let (out, _) = run_rendered(&s, "picture-arm-noise");
-    report("noise 0.02, blur 1.0", &out);
-    assert_eq!(out.summary.stop_reason, StopReason::DurationElapsed);
-    assert!(out.summary.final_translation_error_mm.unwrap() <= 0.3);
-    assert!(out.summary.final_rotation_error_deg.unwrap() <= 0.03);
+fn noise_and_blur_leave_the_pose_within_two_tenths_of_a_millimetre() {
+    for seed in 0..3 {
+        let s = scenario(
+            "picture.toml",
+            &[
+                "camera.image_noise=0.02",
+                "camera.blur_px=1.0",
+                &format!("sim.seed={seed}"),
+            ],
+        );
+        let (out, _) = run_rendered(&s, &format!("picture-arm-noise-{seed}"));
+        report(&format!("noise 0.02, blur 1.0, seed {seed}"), &out);
+        assert_eq!(out.summary.stop_reason, StopReason::DurationElapsed);
+        let (mm, deg) = (
+            out.summary.final_translation_error_mm.unwrap(),
+            out.summary.final_rotation_error_deg.unwrap(),
+        );
+        assert!(mm <= 0.2 && deg <= 0.02, "seed {seed}: {mm} mm / {deg}°");
+    }
 }
 
 /// A picture made here: 120 random ellipses of random grey-coloured light on a mid

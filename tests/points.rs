@@ -232,6 +232,60 @@ fn homography_does_not_drift_over_an_approach() {
     );
 }
 
+/// Two trackers reaching one view by different paths (one from the far start, one from the
+/// reference pose itself) measure it on the same points, so their homographies agree far
+/// better than either's own error: the points used depend on the view, not on the path.
+#[test]
+fn the_points_of_a_view_do_not_depend_on_the_path_to_it() {
+    let tex = picture(13);
+    let n = 40;
+    let view = 30;
+    let measure_along = |frames: Vec<usize>| {
+        let mut t = tracker(&tex);
+        let mut last = None;
+        for (i, k) in frames.into_iter().enumerate() {
+            let pose = approach(k, n);
+            let prediction = (i == 0 && k == 0).then(|| rough(&true_g(&pose)));
+            let image = render(&tex, &plane_to_image(&pose));
+            last = Some(t.track(&image, prediction.as_ref()).unwrap());
+        }
+        last.unwrap()
+    };
+    let from_start = measure_along((0..=view).collect());
+    let from_reference = measure_along((view..n).rev().collect());
+    let shared = from_start
+        .reference
+        .iter()
+        .filter(|p| from_reference.reference.contains(p))
+        .count();
+    let truth = true_g(&approach(view, n));
+    let (ga, gb) = (
+        from_start.homography.unwrap(),
+        from_reference.homography.unwrap(),
+    );
+    let apart = transfer_error(&ga, &gb);
+    eprintln!(
+        "same view by two paths: {shared} of {} / {} points shared, homographies {apart:.5} px \
+         apart, {:.4} / {:.4} px from the truth",
+        from_start.reference.len(),
+        from_reference.reference.len(),
+        transfer_error(&ga, &truth),
+        transfer_error(&gb, &truth)
+    );
+    let most = from_start
+        .reference
+        .len()
+        .max(from_reference.reference.len());
+    assert!(
+        shared * 100 >= most * 98,
+        "{shared} of {most} points shared"
+    );
+    assert!(
+        apart <= 0.0005,
+        "the two paths' homographies are {apart} px apart"
+    );
+}
+
 /// `image` with white Gaussian noise of `sigma` grey levels added (Box–Muller, seeded).
 fn noisy(image: &Gray, sigma: f32, seed: u64) -> Gray {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);

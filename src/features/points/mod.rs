@@ -2,35 +2,56 @@
 //! into each new image by pyramidal Lucas–Kanade, **anchored to the reference**, and the
 //! homography G (p ∝ G p*) over all of them by the crate's RANSAC + Levenberg–Marquardt.
 //!
+//! Once, on the reference image: the **pool**, its corners inside the picture's region,
+//! `min_distance_px` apart and spread over grid cells, at most [`POOL_PER_POINT`] ×
+//! `max_points`, each with its reference window (sampled once from the reference pyramid).
+//! A point can only ever be tracked where the reference image shows it, so the pool holds
+//! every point the tracker will use.
+//!
 //! Per image ([`PointTracker::track`]):
 //! 1. **Prediction** Ĝ: the caller's, else a constant-velocity extrapolation of the last
 //!    two estimates, Ĝ = G_k G_{k−1}⁻¹ G_k (the last estimate alone after a gap; the
 //!    identity before the first, the reference being the first image).
-//! 2. **Anchored tracking.** Each point keeps its reference window (sampled once from the
-//!    reference pyramid). It is tracked into the current pyramid from Ĝ p* under the affine
-//!    window p + J d, J = ∂π(Ĝ p̃)/∂p at p* ([`klt`]): the reference patch warped by the
-//!    prediction's local affine map, inverse compositional with a brightness offset. The
-//!    result is measured against the reference every frame, so errors do not accumulate
-//!    (frame-to-frame KLT drifts by 1–2 px over 100 frames of a 25° approach).
+//! 2. **The points of this view.** Every pool point that Ĝ puts inside the image (with a
+//!    window's margin) is a candidate of the grid cell (`grid_cell_px`) it falls in. Each
+//!    cell holding candidates gets an equal share of `max_points`, taken in pool order:
+//!    the first of its candidates that track (below), trying at most twice its share.
+//!    Which points are used is a function of the view alone, never of the path the camera
+//!    took to it, so two trackers that reach the same view by different paths (the
+//!    teaching tracker at the desired image, the run's at the end of the run) measure it on
+//!    the same points: each point's own small bias (of interpolation, of the window model)
+//!    is then the same in both, and cancels in the law's comparison of the two. Points
+//!    leaving the view, hidden or failing are replaced by the next ones of their cell.
+//! 3. **Anchored tracking.** Each point is tracked into the current pyramid from Ĝ p*
+//!    under the affine window p + J d, J = ∂π(Ĝ p̃)/∂p at p* ([`klt`]): the reference patch
+//!    warped by the prediction's local affine map, inverse compositional with a brightness
+//!    offset. The result is measured against the reference every frame, so errors do not
+//!    accumulate (frame-to-frame KLT drifts by 1–2 px over 100 frames of a 25° approach).
 //!    The coarse levels are used only when the motion needs them: after an image whose
 //!    prediction was off by less than a quarter window (median), full resolution alone;
 //!    by less than three quarters, two levels; else (and with a caller's prediction, and
 //!    again whenever fewer levels give no homography) all `levels`.
-//! 3. **Forward–backward check.** The current window around the result is tracked back
+//! 4. **Forward–backward check.** The current window around the result is tracked back
 //!    into the reference from Ĝ⁻¹ of the result; a point whose return lands more than
-//!    `fb_threshold_px` (current-image pixels, through J) from p* is dropped this frame,
-//!    and so is one whose photometric residual (RMS about its mean) exceeds
+//!    `fb_threshold_px` (current-image pixels, through J) from p* fails this image, and so
+//!    does one whose photometric residual (RMS about its mean) exceeds
 //!    `max_residual_ratio` times its reference window's standard deviation.
-//! 4. **Homography** over the tracked points with seeded RANSAC (`ransac_threshold_px`)
-//!    and LM on the inliers. The inliers must number `min_points` and their convex hull
-//!    must span `min_area_fraction` of the image, else [`TrackError::TooFewPoints`].
-//! 5. **Upkeep.** A point failing (lost, rejected by the check or an outlier) in more than
-//!    `max_misses` consecutive images where it should be visible is dropped. Grid cells of
-//!    the current image (`grid_cell_px`) holding no tracked point get new corners, detected
-//!    in the current image; their reference coordinates are G⁻¹ p, kept only inside the
-//!    reference region, and their windows are taken from the reference image.
+//! 5. **Homography** over the tracked points with RANSAC (`ransac_threshold_px`, one fixed
+//!    seed), then Levenberg–Marquardt on the inliers, each weighted by its corner's
+//!    Shi–Tomasi score λ_min in the reference image: Lucas–Kanade's error variance goes
+//!    as σ²/λ of the window's structure tensor, so the score is the weight of the
+//!    maximum-likelihood fit along a point's least certain direction (an unweighted fit
+//!    lets the weakest corners, which pass every check at a tenth of a pixel, set G).
+//!    Last, a robust refit on the inliers within [`REFIT_SIGMAS`] σ̂ of that fit. The
+//!    inliers must number `min_points` and their convex hull must span
+//!    `min_area_fraction` of the image, else [`TrackError::TooFewPoints`].
 //!
-//! Deterministic: no threads, RANSAC seeded with the image's index.
+//!    Measured on the picture scenario's desired view (640 × 480, 2 % noise and 1 px blur
+//!    on every image), the corners of the picture moved by one image's G scatter by
+//!    0.107 px RMS with an unweighted fit, 0.035 px weighted, 0.029 px with the refit, and
+//!    0.021 px with 15 px windows (11 px before).
+//!
+//! Deterministic: no threads, RANSAC seeded alike for every image.
 
 mod corners;
 mod klt;
@@ -40,7 +61,7 @@ use super::front_end::hull_area;
 use super::front_end::Region;
 use super::front_end::{FrontEnd, Measurement, Quality, TrackError};
 use super::raster::Gray;
-use crate::homography::{estimate_projective, EstimateOptions, RansacOptions};
+use crate::homography::{estimate_projective_weighted, EstimateOptions, RansacOptions};
 use crate::na::{Matrix2, Matrix3, Point2};
 use klt::Patch;
 use serde::{Deserialize, Serialize};
@@ -50,8 +71,19 @@ use shape::{local_jacobian, transfer};
 /// says: below it a "corner" is sensor noise.
 pub const MIN_CORNER_SCORE: f32 = 4.0;
 
-/// Most points kept, in view or not, as a multiple of `max_points`.
-const KEPT_PER_POINT: usize = 3;
+/// Most points in the pool, as a multiple of `max_points`.
+pub const POOL_PER_POINT: usize = 3;
+
+/// The robust refit keeps the inliers within this many σ̂ of the fit ([`robust_refit`]).
+const REFIT_SIGMAS: f64 = 3.0;
+
+/// ... and never trims below this transfer error, px (noise-free synthetic data fits to
+/// 1e-10 px, where a bound of a few σ̂ would drop good points at random).
+const REFIT_FLOOR_PX: f64 = 1e-3;
+
+/// The seed of every image's RANSAC: the same for all, so that the inliers of a view do not
+/// depend on how many images came before it.
+const RANSAC_SEED: u64 = 0x706f_696e_7473;
 
 /// A Lucas–Kanade level stops when an update moves the point by less than this, px.
 const STOP_PX: f64 = 0.01;
@@ -69,15 +101,17 @@ const BACK_ITERATIONS: usize = 4;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PointsConfig {
-    /// Most points tracked at once (default 200).
+    /// Most points tracked in one image (default 200); the pool of the reference image
+    /// holds up to [`POOL_PER_POINT`] times as many.
     pub max_points: usize,
     /// Smallest distance between two points, pixels (default 12).
     pub min_distance_px: f64,
     /// A corner's Shi–Tomasi score must reach this fraction of the reference image's best
     /// (default 0.02), and at least [`MIN_CORNER_SCORE`].
     pub quality_level: f64,
-    /// Side of the Lucas–Kanade window, pixels, odd (default 11; 15 lowers the error under
-    /// noise by about a sixth at about twice the cost).
+    /// Side of the Lucas–Kanade window, pixels, odd (default 15: under 2 % noise and 1 px
+    /// blur its homography scatters by 0.021 px against 0.029 px with 11 px windows, for
+    /// about 1.5 times the tracking time).
     pub window_px: usize,
     /// Pyramid levels, 1 = full resolution only (default 3: a basin of about ±20 px).
     pub levels: usize,
@@ -95,11 +129,9 @@ pub struct PointsConfig {
     pub min_points: usize,
     /// Smallest area of the inliers' convex hull, as a fraction of the image (default 0.05).
     pub min_area_fraction: f64,
-    /// Side of the grid cells of the current image that are refilled with new corners
-    /// when they hold no point, pixels (default 64).
+    /// Side of the grid cells of the current image over which the tracked points are
+    /// shared out, pixels (default 64).
     pub grid_cell_px: usize,
-    /// Consecutive failed images after which a point is dropped (default 3).
-    pub max_misses: usize,
 }
 
 impl Default for PointsConfig {
@@ -108,7 +140,7 @@ impl Default for PointsConfig {
             max_points: 200,
             min_distance_px: 12.0,
             quality_level: 0.02,
-            window_px: 11,
+            window_px: 15,
             levels: 3,
             iterations: 10,
             fb_threshold_px: 0.5,
@@ -117,7 +149,6 @@ impl Default for PointsConfig {
             min_points: 12,
             min_area_fraction: 0.05,
             grid_cell_px: 64,
-            max_misses: 3,
         }
     }
 }
@@ -213,19 +244,20 @@ pub enum PointsError {
     Track(#[from] TrackError),
 }
 
-/// One tracked point: its reference window and its recent record.
-#[derive(Debug, Clone)]
-struct Track {
-    patch: Patch,
-    misses: usize,
+/// A pool point predicted inside the current image: where its search starts.
+struct Candidate {
+    /// Index into the pool.
+    index: usize,
+    /// Ĝ p*, the predicted pixel.
+    start: Point2<f64>,
+    /// ∂π(Ĝ p̃)/∂p at p*, the window's predicted affine shape.
+    j: Matrix2<f64>,
 }
 
 /// The outcome of tracking the points into one image.
 struct Tracked {
-    /// Index into the tracks, and the current pixel.
+    /// Index into the pool, and the current pixel.
     found: Vec<(usize, Point2<f64>)>,
-    /// Indices of the tracks that should have been found and were not.
-    failed: Vec<usize>,
     /// Median distance from the predicted to the tracked pixel, px (0 with none found).
     correction_px: f64,
 }
@@ -236,14 +268,14 @@ pub struct PointTracker {
     config: PointsConfig,
     reference: Vec<Gray>,
     region: Region,
-    /// Score a corner must reach, from the reference image.
-    threshold: f32,
-    tracks: Vec<Track>,
+    /// The reference image's corners with their windows, best first (spread over cells).
+    pool: Vec<Patch>,
+    /// Each pool point's Shi–Tomasi score λ_min in the reference image.
+    scores: Vec<f64>,
     /// The last two estimates, newest first.
     history: Vec<Matrix3<f64>>,
     /// The last image's median correction of the prediction, px (`None` after a failure).
     last_correction_px: Option<f64>,
-    frame: u64,
 }
 
 impl PointTracker {
@@ -262,13 +294,12 @@ impl PointTracker {
             config,
             reference: pyramid,
             region,
-            threshold: MIN_CORNER_SCORE,
-            tracks: Vec::new(),
+            pool: Vec::new(),
+            scores: Vec::new(),
             history: Vec::new(),
             last_correction_px: None,
-            frame: 0,
         };
-        tracker.seed_corners()?;
+        tracker.seed_pool()?;
         Ok(tracker)
     }
 
@@ -277,9 +308,9 @@ impl PointTracker {
         &self.config
     }
 
-    /// The reference pixels p* of the points now tracked.
+    /// The reference pixels p* of the pool's points, best first.
     pub fn reference_points(&self) -> Vec<Point2<f64>> {
-        self.tracks.iter().map(|t| t.patch.center()).collect()
+        self.pool.iter().map(Patch::center).collect()
     }
 
     /// The last homography estimated (p ∝ G p*), if any.
@@ -297,44 +328,43 @@ impl PointTracker {
         (self.radius() as f64 + 1.0) * std::f64::consts::SQRT_2
     }
 
-    /// Detect the first corners in the reference image, spread over grid cells.
-    fn seed_corners(&mut self) -> Result<(), PointsError> {
+    /// Detect the pool in the reference image (module doc, step 0): the corners inside the
+    /// region, `min_distance_px` apart, spread over grid cells, at most
+    /// [`POOL_PER_POINT`] × `max_points`.
+    fn seed_pool(&mut self) -> Result<(), PointsError> {
         let img = &self.reference[0];
         let rect = [0, 0, img.width(), img.height()];
         let all = corners::detect(img, rect, MIN_CORNER_SCORE);
         let best = all.first().map_or(0.0, |c| c.score);
-        self.threshold = (self.config.quality_level as f32 * best).max(MIN_CORNER_SCORE);
-        let strong: Vec<_> = all
-            .into_iter()
-            .filter(|c| c.score >= self.threshold)
-            .collect();
+        let threshold = (self.config.quality_level as f32 * best).max(MIN_CORNER_SCORE);
+        let strong: Vec<_> = all.into_iter().filter(|c| c.score >= threshold).collect();
         let spread = spread_over_cells(&strong, self.config.grid_cell_px as f64);
         let margin = self.region_margin();
         let picked = corners::select(
             &spread,
             &[],
             self.config.min_distance_px,
-            self.config.max_points,
+            POOL_PER_POINT * self.config.max_points,
             |p| self.region.contains(p, margin),
         );
         let radius = self.radius();
-        let tracks: Vec<Track> = picked
+        let (pool, scores): (Vec<Patch>, Vec<f64>) = picked
             .iter()
-            .filter_map(|c| Patch::new(&self.reference, c.p, radius))
-            .map(|patch| Track { patch, misses: 0 })
-            .collect();
-        if tracks.len() < self.config.min_points {
+            .filter_map(|c| Some((Patch::new(&self.reference, c.p, radius)?, c.score as f64)))
+            .unzip();
+        if pool.len() < self.config.min_points {
             return Err(TrackError::Reference {
                 reason: format!(
                     "{} trackable corners inside the picture's region, need at least {} \
                      (features.points.min_points)",
-                    tracks.len(),
+                    pool.len(),
                     self.config.min_points
                 ),
             }
             .into());
         }
-        self.tracks = tracks;
+        self.pool = pool;
+        self.scores = scores;
         Ok(())
     }
 
@@ -353,40 +383,60 @@ impl PointTracker {
         }
     }
 
-    /// Track every point expected inside `pyramid` (module doc, steps 2–3).
-    fn track_points(&self, pyramid: &[Gray], g: &Matrix3<f64>) -> Tracked {
-        let mut out = Tracked {
-            found: Vec::new(),
-            failed: Vec::new(),
-            correction_px: 0.0,
-        };
-        let mut corrections = Vec::new();
+    /// The pool points that `g` puts inside `img` with a window's margin, grouped by the
+    /// grid cell of the image they fall in (cells in raster order, points in pool order).
+    fn candidates(&self, img: &Gray, g: &Matrix3<f64>) -> Vec<Vec<Candidate>> {
+        let cell = self.config.grid_cell_px;
+        let (cols, rows) = (img.width().div_ceil(cell), img.height().div_ceil(cell));
+        let mut cells: Vec<Vec<Candidate>> = (0..cols * rows).map(|_| Vec::new()).collect();
         let margin = self.radius() as f64 + 1.0;
-        let img = &pyramid[0];
-        for (i, t) in self.tracks.iter().enumerate() {
-            let p_star = t.patch.center();
-            let (Some(start), Some(j)) = (transfer(g, &p_star), local_jacobian(g, &p_star)) else {
+        for (index, patch) in self.pool.iter().enumerate() {
+            let p_star = patch.center();
+            let Some(start) = transfer(g, &p_star) else {
                 continue;
             };
             let inside = img.contains(start.x - margin, start.y - margin)
                 && img.contains(start.x + margin, start.y + margin);
-            if !inside {
+            let Some(j) = inside.then(|| local_jacobian(g, &p_star)).flatten() else {
                 continue;
-            }
-            match self.track_one(&t.patch, pyramid, start, &j) {
-                Some(p) => {
-                    corrections.push((p - start).norm());
-                    out.found.push((i, p));
+            };
+            let (cx, cy) = (start.x as usize / cell, start.y as usize / cell);
+            cells[(cy * cols + cx).min(cols * rows - 1)].push(Candidate { index, start, j });
+        }
+        cells
+    }
+
+    /// Track the points of each cell into `pyramid` (module doc, steps 2–3): in pool order
+    /// until the cell has its share of `max_points` (spread over the cells that hold any
+    /// candidate), trying at most twice that many.
+    fn track_points(&self, pyramid: &[Gray], g: &Matrix3<f64>) -> Tracked {
+        let cells = self.candidates(&pyramid[0], g);
+        let occupied = cells.iter().filter(|c| !c.is_empty()).count().max(1);
+        let share = self.config.max_points.div_ceil(occupied).max(1);
+        let mut found = Vec::new();
+        let mut corrections = Vec::new();
+        for cell in &cells {
+            let mut kept = 0;
+            for c in cell.iter().take(2 * share) {
+                if kept == share {
+                    break;
                 }
-                None => out.failed.push(i),
+                if let Some(p) = self.track_one(&self.pool[c.index], pyramid, c.start, &c.j) {
+                    corrections.push((p - c.start).norm());
+                    found.push((c.index, p));
+                    kept += 1;
+                }
             }
         }
         corrections.sort_by(f64::total_cmp);
-        out.correction_px = corrections
+        let correction_px = corrections
             .get(corrections.len() / 2)
             .copied()
             .unwrap_or(0.0);
-        out
+        Tracked {
+            found,
+            correction_px,
+        }
     }
 
     /// One point forward from `start`, then back into the reference; the current pixel
@@ -422,7 +472,7 @@ impl PointTracker {
         ((j * (back - p_star)).norm() <= c.fb_threshold_px).then_some(forward)
     }
 
-    /// The homography over the tracked points and its inlier mask (module doc, step 4).
+    /// The homography over the tracked points and its inlier mask (module doc, step 5).
     fn fit(&self, found: &[(usize, Point2<f64>)]) -> Result<(Matrix3<f64>, Vec<bool>), TrackError> {
         let too_few = |inliers: usize, area_px: f64| TrackError::TooFewPoints {
             points: found.len(),
@@ -434,11 +484,9 @@ impl PointTracker {
         if found.len() < self.config.min_points.max(4) {
             return Err(too_few(0, 0.0));
         }
-        let reference: Vec<_> = found
-            .iter()
-            .map(|(i, _)| self.tracks[*i].patch.center())
-            .collect();
+        let reference: Vec<_> = found.iter().map(|(i, _)| self.pool[*i].center()).collect();
         let current: Vec<_> = found.iter().map(|(_, p)| *p).collect();
+        let weights: Vec<f64> = found.iter().map(|(i, _)| self.scores[*i]).collect();
         let opts = EstimateOptions {
             refine: true,
             max_iterations: 10,
@@ -446,141 +494,77 @@ impl PointTracker {
                 threshold_px: self.config.ransac_threshold_px,
                 max_iterations: 500,
                 confidence: 0.999,
-                seed: self.frame,
+                seed: RANSAC_SEED,
             }),
         };
-        let est = estimate_projective(&reference, &current, &opts).map_err(|_| too_few(0, 0.0))?;
+        let est = estimate_projective_weighted(&reference, &current, &weights, &opts)
+            .map_err(|_| too_few(0, 0.0))?;
+        let (g, inliers) = robust_refit(est.g, est.inliers, (&reference, &current), &weights);
         let inl: Vec<_> = (0..found.len())
-            .filter(|&k| est.inliers[k])
+            .filter(|&k| inliers[k])
             .map(|k| current[k])
             .collect();
         let area = hull_area(&inl);
         if inl.len() < self.config.min_points || area < self.min_area_px() {
             return Err(too_few(inl.len(), area));
         }
-        Ok((est.g, est.inliers))
+        Ok((g, inliers))
     }
 
     fn min_area_px(&self) -> f64 {
         let img = &self.reference[0];
         self.config.min_area_fraction * (img.width() * img.height()) as f64
     }
+}
 
-    /// Count the misses of an image that gave a homography and drop the tracks that failed
-    /// too often (module doc, step 5). An image without one counts against no point: a
-    /// blank or hidden frame says nothing about which points are good.
-    fn keep_record(&mut self, tracked: &Tracked, inliers: &[bool]) {
-        for &i in &tracked.failed {
-            self.tracks[i].misses += 1;
-        }
-        for (k, (i, _)) in tracked.found.iter().enumerate() {
-            let t = &mut self.tracks[*i];
-            t.misses = if inliers[k] { 0 } else { t.misses + 1 };
-        }
-        let max = self.config.max_misses;
-        self.tracks.retain(|t| t.misses <= max);
+/// G refitted on the inliers whose transfer error ‖π(G p*) − p‖ is within
+/// [`REFIT_SIGMAS`] σ̂ of the fit, σ̂ = median ‖·‖ / √(2 ln 2) (the scale of a 2-D Gaussian
+/// whose error norms have that median): RANSAC's threshold keeps points a pixel off, and
+/// under image noise a few such points, tracked onto the wrong texture, would pull G by
+/// hundredths of a pixel. Returns `g` and `inliers` as they were when too few points would
+/// remain or the refit fails.
+fn robust_refit(
+    g: Matrix3<f64>,
+    inliers: Vec<bool>,
+    (reference, current): (&[Point2<f64>], &[Point2<f64>]),
+    weights: &[f64],
+) -> (Matrix3<f64>, Vec<bool>) {
+    let errors: Vec<f64> = reference
+        .iter()
+        .zip(current)
+        .map(|(r, c)| transfer(&g, r).map_or(f64::INFINITY, |q| (q - c).norm()))
+        .collect();
+    let mut kept: Vec<f64> = (0..errors.len())
+        .filter(|&i| inliers[i])
+        .map(|i| errors[i])
+        .collect();
+    if kept.len() < 4 {
+        return (g, inliers);
     }
-
-    /// New corners in the cells of `image` that hold none of `current` (module doc, step 5),
-    /// while fewer than `max_points` are in view (`in_view` now) and fewer than
-    /// [`KEPT_PER_POINT`] × `max_points` are kept in all (those out of view wait to return).
-    fn refill(&mut self, image: &Gray, g: &Matrix3<f64>, current: &[Point2<f64>], in_view: usize) {
-        let Some(g_inv) = g.try_inverse() else {
-            return;
-        };
-        let cell = self.config.grid_cell_px;
-        let (cols, rows) = (image.width().div_ceil(cell), image.height().div_ceil(cell));
-        let mut occupied = vec![false; cols * rows];
-        for p in current {
-            let (cx, cy) = (
-                (p.x.max(0.0) as usize) / cell,
-                (p.y.max(0.0) as usize) / cell,
-            );
-            if cx < cols && cy < rows {
-                occupied[cy * cols + cx] = true;
-            }
-        }
-        let per_cell = self.config.max_points.div_ceil(cols * rows).max(1);
-        let mut taken: Vec<Point2<f64>> = current.to_vec();
-        let (max, kept_max) = (
-            self.config.max_points,
-            KEPT_PER_POINT * self.config.max_points,
-        );
-        let before = self.tracks.len();
-        for k in (0..cols * rows).filter(|&k| !occupied[k]) {
-            if in_view + self.tracks.len() - before >= max || self.tracks.len() >= kept_max {
-                break;
-            }
-            let rect = [
-                (k % cols) * cell,
-                (k / cols) * cell,
-                (k % cols + 1) * cell,
-                (k / cols + 1) * cell,
-            ];
-            if !self.cell_meets_region(&rect, &g_inv) {
-                continue;
-            }
-            let added = self.add_corners_in(image, rect, &g_inv, &taken, per_cell);
-            taken.extend(added);
-        }
+    kept.sort_by(f64::total_cmp);
+    let sigma = kept[kept.len() / 2] / (2.0 * std::f64::consts::LN_2).sqrt();
+    let bound = (REFIT_SIGMAS * sigma).max(REFIT_FLOOR_PX);
+    let keep: Vec<bool> = (0..errors.len())
+        .map(|i| inliers[i] && errors[i] <= bound)
+        .collect();
+    let pick = |v: &[Point2<f64>]| -> Vec<Point2<f64>> {
+        (0..v.len()).filter(|&i| keep[i]).map(|i| v[i]).collect()
+    };
+    let w: Vec<f64> = (0..weights.len())
+        .filter(|&i| keep[i])
+        .map(|i| weights[i])
+        .collect();
+    if w.len() < 4 || w.len() == kept.len() {
+        return (g, inliers);
     }
-
-    /// Whether any corner or the centre of the rectangle maps into the reference region.
-    fn cell_meets_region(&self, rect: &[usize; 4], g_inv: &Matrix3<f64>) -> bool {
-        let (x0, y0, x1, y1) = (
-            rect[0] as f64,
-            rect[1] as f64,
-            rect[2] as f64,
-            rect[3] as f64,
-        );
-        let probes = [
-            (x0, y0),
-            (x1, y0),
-            (x0, y1),
-            (x1, y1),
-            (0.5 * (x0 + x1), 0.5 * (y0 + y1)),
-        ];
-        probes.iter().any(|&(x, y)| {
-            transfer(g_inv, &Point2::new(x, y)).is_some_and(|q| self.region.contains(&q, 0.0))
-        })
-    }
-
-    /// Up to `count` corners of `image` in `rect`, away from `taken`, whose reference
-    /// pixels G⁻¹ p lie inside the region with a usable reference window; their current
-    /// pixels.
-    fn add_corners_in(
-        &mut self,
-        image: &Gray,
-        rect: [usize; 4],
-        g_inv: &Matrix3<f64>,
-        taken: &[Point2<f64>],
-        count: usize,
-    ) -> Vec<Point2<f64>> {
-        let candidates = corners::detect(image, rect, self.threshold);
-        let margin = self.region_margin();
-        let radius = self.radius();
-        let mut patches = Vec::new();
-        let picked = corners::select(
-            &candidates,
-            taken,
-            self.config.min_distance_px,
-            count,
-            |p| {
-                let Some(q) = transfer(g_inv, p).filter(|q| self.region.contains(q, margin)) else {
-                    return false;
-                };
-                match Patch::new(&self.reference, q, radius) {
-                    Some(patch) => {
-                        patches.push(patch);
-                        true
-                    }
-                    None => false,
-                }
-            },
-        );
-        self.tracks
-            .extend(patches.into_iter().map(|patch| Track { patch, misses: 0 }));
-        picked.iter().map(|c| c.p).collect()
+    let opts = EstimateOptions {
+        refine: true,
+        max_iterations: 10,
+        ransac: None,
+    };
+    match estimate_projective_weighted(&pick(reference), &pick(current), &w, &opts) {
+        Ok(refit) => (refit.g, keep),
+        Err(_) => (g, inliers),
     }
 }
 
@@ -622,7 +606,6 @@ impl FrontEnd for PointTracker {
                 want_h: reference.height(),
             });
         }
-        self.frame += 1;
         let g_pred = prediction.copied().unwrap_or_else(|| self.predict());
         let full = self.config.levels;
         let levels = match prediction {
@@ -644,12 +627,8 @@ impl FrontEnd for PointTracker {
         };
         self.last_correction_px = Some(tracked.correction_px);
         let measurement = self.measurement(&tracked, &inliers, g);
-        self.keep_record(&tracked, &inliers);
         self.history.insert(0, g);
         self.history.truncate(2);
-        let current: Vec<_> = tracked.found.iter().map(|(_, p)| *p).collect();
-        let in_view = tracked.found.len() + tracked.failed.len();
-        self.refill(image, &g, &current, in_view);
         Ok(measurement)
     }
 }
@@ -692,7 +671,7 @@ impl PointTracker {
         let (mut reference, mut current) = (Vec::new(), Vec::new());
         for (k, (i, p)) in tracked.found.iter().enumerate() {
             if inliers[k] {
-                reference.push(self.tracks[*i].patch.center());
+                reference.push(self.pool[*i].center());
                 current.push(*p);
             }
         }
