@@ -1,6 +1,6 @@
 //! Picture targets servoed on the arm with the rendered camera and the natural-feature
 //! front end ("points"): the shipped picture scenario against its goals, a degraded
-//! camera, a picture generated here and never shipped, a start that sees only part of
+//! camera, teaching with averaged captures, a picture generated here and never shipped, a start that sees only part of
 //! the picture, a link crossing the view, a picture too plain to track, and `scene.ply`.
 
 mod common;
@@ -120,6 +120,48 @@ fn noise_and_blur_leave_the_pose_within_two_tenths_of_a_millimetre() {
         );
         assert!(mm <= 0.2 && deg <= 0.02, "seed {seed}: {mm} mm / {deg}°");
     }
+}
+
+/// Teaching with averaged captures averages a picture's images. Clean, eight captures are
+/// the same image, so the run is the single capture's to the last bit; under 5 % noise and
+/// 1 px blur, the reference and desired images each the mean of 16 captures end the run
+/// nearer than single captures, by more than half (measured with the release CLI, seeds
+/// 0–2: 0.017–0.065 mm against 0.25–0.56 mm).
+#[test]
+fn averaged_captures_of_a_picture_average_its_images() {
+    let clean = |captures: u32| {
+        let (r, d) = (
+            format!("reference.capture_frames={captures}"),
+            format!("desired.capture_frames={captures}"),
+        );
+        let s = scenario("picture.toml", &["sim.duration_s=1.0", &r, &d]);
+        run_rendered(&s, &format!("picture-arm-captures-clean-{captures}")).0
+    };
+    let (one, eight) = (clean(1), clean(8));
+    assert_eq!(one.rows.len(), eight.rows.len());
+    for (a, b) in one.rows.iter().zip(&eight.rows) {
+        assert_eq!(a.twist_cmd, b.twist_cmd, "t = {}", a.t);
+        assert_eq!(a.features, b.features, "t = {}", a.t);
+    }
+    let noisy = |captures: u32| {
+        let (r, d) = (
+            format!("reference.capture_frames={captures}"),
+            format!("desired.capture_frames={captures}"),
+        );
+        let s = scenario(
+            "picture.toml",
+            &["camera.image_noise=0.05", "camera.blur_px=1.0", &r, &d],
+        );
+        let (out, _) = run_rendered(&s, &format!("picture-arm-captures-{captures}"));
+        report(&format!("noise 0.05, blur 1.0, {captures} captures"), &out);
+        assert_eq!(out.summary.stop_reason, StopReason::DurationElapsed);
+        out.summary.final_translation_error_mm.unwrap()
+    };
+    let (single, mean) = (noisy(1), noisy(16));
+    assert!(
+        mean < 0.5 * single,
+        "16 captures {mean} mm, one {single} mm"
+    );
 }
 
 /// A picture made here: 120 random ellipses of random grey-coloured light on a mid

@@ -79,12 +79,68 @@ impl RenderedPicture {
 
     /// The camera's grey image of `view` (the visuals in view drawn, then degraded).
     fn grey(&mut self, view: &View<'_>) -> Result<Gray, FeatureLoss> {
+        let mut image = self.drawn(view)?;
+        self.degradation.apply(&mut image);
+        Ok(Gray::from_rgba(&image))
+    }
+
+    /// `view` drawn, before the camera's degradation.
+    fn drawn(&mut self, view: &View<'_>) -> Result<image::RgbaImage, FeatureLoss> {
         let t0 = std::time::Instant::now();
         let drawn = self.inner.camera_image(view);
         self.render_seconds += t0.elapsed().as_secs_f64();
-        let mut image = drawn.map_err(FeatureLoss::Render)?;
-        self.degradation.apply(&mut image);
-        Ok(Gray::from_rgba(&image))
+        drawn.map_err(FeatureLoss::Render)
+    }
+
+    /// The mean of `n` grey images of `view`, each degraded with its own noise (one
+    /// drawing: the scene does not change between captures); `None` once `go_on(i)` says
+    /// stop before capture i. Without degradation every capture is the same image, and
+    /// it is drawn once.
+    fn mean_grey(
+        &mut self,
+        view: &View<'_>,
+        n: usize,
+        go_on: &mut dyn FnMut(usize) -> bool,
+    ) -> Result<Option<Gray>, FeatureLoss> {
+        if !go_on(0) {
+            return Ok(None);
+        }
+        let drawn = self.drawn(view)?;
+        let degrade = |d: &mut Degradation| {
+            let mut image = drawn.clone();
+            d.apply(&mut image);
+            Gray::from_rgba(&image)
+        };
+        let mut sum = degrade(&mut self.degradation);
+        if self.degradation.is_none() {
+            return Ok(Some(sum));
+        }
+        for i in 1..n {
+            if !go_on(i) {
+                return Ok(None);
+            }
+            let next = degrade(&mut self.degradation);
+            for (s, v) in sum.data_mut().iter_mut().zip(next.data()) {
+                *s += v;
+            }
+        }
+        let k = n.max(1) as f32;
+        for s in sum.data_mut() {
+            *s /= k;
+        }
+        Ok(Some(sum))
+    }
+
+    /// Build the run's and the teaching front ends on the reference image `grey`, seen
+    /// from `t_wc`.
+    fn build_front_ends(&mut self, grey: &Gray, t_wc: &Isometry3<f64>) -> Result<(), FeatureLoss> {
+        let region = self.outline(t_wc);
+        let build = |f: &FrontEndFactory| f(grey, &region);
+        let run = build(&self.factory).map_err(|e| self.lost(e))?;
+        let teach = build(&self.factory).map_err(|e| self.lost(e))?;
+        self.run = Some(run);
+        self.teach = Some(teach);
+        Ok(())
     }
 
     /// The picture's outline in the image of a camera at `t_wc`, through the lens.
@@ -111,6 +167,11 @@ impl RenderedPicture {
     /// Track `view` with the run's (`teaching` false) or the teaching front end.
     fn track(&mut self, view: &View<'_>, teaching: bool) -> Result<Observation, FeatureLoss> {
         let grey = self.grey(view)?;
+        self.track_grey(&grey, teaching)
+    }
+
+    /// Track the image `grey` with the run's (`teaching` false) or the teaching front end.
+    fn track_grey(&mut self, grey: &Gray, teaching: bool) -> Result<Observation, FeatureLoss> {
         let front_end = if teaching {
             &mut self.teach
         } else {
@@ -124,7 +185,7 @@ impl RenderedPicture {
                 },
             });
         };
-        let measured = front_end.track(&grey, None);
+        let measured = front_end.track(grey, None);
         measured.map(Observation::Picture).map_err(|e| self.lost(e))
     }
 }
@@ -135,14 +196,50 @@ impl FeatureSource for RenderedPicture {
     fn observe(&mut self, view: &View<'_>) -> Result<Observation, FeatureLoss> {
         if self.run.is_none() {
             let grey = self.grey(view)?;
-            let region = self.outline(&view.t_wc);
-            let build = |f: &FrontEndFactory| f(&grey, &region);
-            let run = build(&self.factory).map_err(|e| self.lost(e))?;
-            let teach = build(&self.factory).map_err(|e| self.lost(e))?;
-            self.run = Some(run);
-            self.teach = Some(teach);
+            self.build_front_ends(&grey, &view.t_wc)?;
         }
         self.track(view, false)
+    }
+
+    /// The mean of `n` degraded images of `view` tracked once; the first call builds the
+    /// front ends on it (the reference image is then the mean of its captures).
+    fn observe_mean(
+        &mut self,
+        view: &View<'_>,
+        n: usize,
+        go_on: &mut dyn FnMut(usize) -> bool,
+    ) -> Result<Option<Observation>, FeatureLoss> {
+        let Some(grey) = self.mean_grey(view, n, go_on)? else {
+            return Ok(None);
+        };
+        if self.run.is_none() {
+            self.build_front_ends(&grey, &view.t_wc)?;
+        }
+        self.track_grey(&grey, false).map(Some)
+    }
+
+    /// The teaching front end carried along `path` on single images, then the mean of
+    /// `n` images at its end tracked once.
+    fn observe_taught_mean(
+        &mut self,
+        path: &[Isometry3<f64>],
+        n: usize,
+        go_on: &mut dyn FnMut(usize) -> bool,
+    ) -> Result<Option<Observation>, FeatureLoss> {
+        let Some((end, before)) = path.split_last() else {
+            return Err(FeatureLoss::OutOfView { id: 0 });
+        };
+        for pose in before {
+            self.track(&View::target_only(*pose), true)?;
+        }
+        let Some(grey) = self.mean_grey(&View::target_only(*end), n, go_on)? else {
+            return Ok(None);
+        };
+        self.track_grey(&grey, true).map(Some)
+    }
+
+    fn averages_images(&self) -> bool {
+        true
     }
 
     fn observe_taught(&mut self, path: &[Isometry3<f64>]) -> Result<Observation, FeatureLoss> {

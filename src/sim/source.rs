@@ -153,6 +153,43 @@ pub trait FeatureSource {
         Ok(())
     }
 
+    /// The mean of `n` captures of `view` (teaching with averaged captures); `go_on(i)`
+    /// is asked before capture i and `Ok(None)` returned once it says stop. The default
+    /// averages `n` observations ([`mean_of_observations`]); a source that tracks drawn
+    /// images averages the images and measures their mean once.
+    fn observe_mean(
+        &mut self,
+        view: &View<'_>,
+        n: usize,
+        go_on: &mut dyn FnMut(usize) -> bool,
+    ) -> Result<Option<Observation>, FeatureLoss> {
+        mean_of_observations(|| self.observe(view), n, go_on)
+    }
+
+    /// [`FeatureSource::observe_taught`] with the view at the end of `path` the mean of
+    /// `n` captures, as [`FeatureSource::observe_mean`]. The default measures the first
+    /// capture along the path and the others at its end.
+    fn observe_taught_mean(
+        &mut self,
+        path: &[Isometry3<f64>],
+        n: usize,
+        go_on: &mut dyn FnMut(usize) -> bool,
+    ) -> Result<Option<Observation>, FeatureLoss> {
+        let end = path.last().copied();
+        let mut first = Some(path);
+        mean_of_observations(
+            || self.observe_taught(first.take().unwrap_or(end.as_slice())),
+            n,
+            go_on,
+        )
+    }
+
+    /// Whether [`FeatureSource::observe_mean`] averages images rather than observations
+    /// (then a wrapper that transforms observations applies itself to the one mean).
+    fn averages_images(&self) -> bool {
+        false
+    }
+
     /// Wall time spent rendering so far, seconds (the rest of `observe` is detection).
     fn render_seconds(&self) -> f64 {
         0.0
@@ -342,6 +379,44 @@ impl FeatureSource for Undistorted<'_> {
         self.inner.carry(path)
     }
 
+    /// A source averaging images gives one mean observation, undistorted once; others
+    /// have each capture undistorted, then averaged.
+    fn observe_mean(
+        &mut self,
+        view: &View<'_>,
+        n: usize,
+        go_on: &mut dyn FnMut(usize) -> bool,
+    ) -> Result<Option<Observation>, FeatureLoss> {
+        if !self.inner.averages_images() {
+            return mean_of_observations(|| self.observe(view), n, go_on);
+        }
+        let mean = self.inner.observe_mean(view, n, go_on)?;
+        mean.map(|m| self.undistorted(m)).transpose()
+    }
+
+    fn observe_taught_mean(
+        &mut self,
+        path: &[Isometry3<f64>],
+        n: usize,
+        go_on: &mut dyn FnMut(usize) -> bool,
+    ) -> Result<Option<Observation>, FeatureLoss> {
+        if !self.inner.averages_images() {
+            let end = path.last().copied();
+            let mut first = Some(path);
+            return mean_of_observations(
+                || self.observe_taught(first.take().unwrap_or(end.as_slice())),
+                n,
+                go_on,
+            );
+        }
+        let mean = self.inner.observe_taught_mean(path, n, go_on)?;
+        mean.map(|m| self.undistorted(m)).transpose()
+    }
+
+    fn averages_images(&self) -> bool {
+        self.inner.averages_images()
+    }
+
     fn render_seconds(&self) -> f64 {
         self.inner.render_seconds()
     }
@@ -382,24 +457,23 @@ impl Dropout {
 
 /// The average of `n` captures: the dots' pixels averaged; a picture's current pixels
 /// averaged when every capture tracked the same reference points (the projected grid),
-/// else the last capture (a tracker already filters its images). `go_on` is asked before
-/// every capture: its error ends the captures; a capture's loss is the `which` camera's.
-fn averaged(
+/// else the last capture. `go_on(i)` is asked before capture i: `Ok(None)` once it says
+/// stop.
+pub fn mean_of_observations(
     mut capture: impl FnMut() -> Result<Observation, FeatureLoss>,
     n: usize,
-    mut go_on: impl FnMut(usize) -> Result<(), SimError>,
-    which: &str,
-) -> Result<Observation, SimError> {
-    let not_in_view = |loss| SimError::NotInView {
-        which: which.to_string(),
-        loss,
-    };
-    go_on(0)?;
-    let mut sum = capture().map_err(not_in_view)?;
+    go_on: &mut dyn FnMut(usize) -> bool,
+) -> Result<Option<Observation>, FeatureLoss> {
+    if !go_on(0) {
+        return Ok(None);
+    }
+    let mut sum = capture()?;
     let mut count = 1usize;
     for i in 1..n {
-        go_on(i)?;
-        let next = capture().map_err(not_in_view)?;
+        if !go_on(i) {
+            return Ok(None);
+        }
+        let next = capture()?;
         match (&mut sum, next) {
             (Observation::Dots(sum), Observation::Dots(px)) => {
                 for (s, p) in sum.iter_mut().zip(px) {
@@ -422,7 +496,7 @@ fn averaged(
         }
     }
     let k = count as f64;
-    Ok(match sum {
+    Ok(Some(match sum {
         Observation::Dots(px) => {
             Observation::Dots(px.into_iter().map(|p| Point2::from(p.coords / k)).collect())
         }
@@ -432,7 +506,7 @@ fn averaged(
             }
             Observation::Picture(m)
         }
-    })
+    }))
 }
 
 /// The largest step of a teaching path: 5 mm and 1° between consecutive images, well
@@ -536,10 +610,20 @@ impl<'a> ServoSetup<'a> {
 
     /// `Err(Interrupted)` once the caller raised the flag.
     fn check_interrupt(&self, during: impl FnOnce() -> String) -> Result<(), SimError> {
-        match self.interrupt {
-            Some(f) if f.load(Ordering::SeqCst) => Err(SimError::Interrupted { during: during() }),
-            _ => Ok(()),
+        match self.interrupted() {
+            true => Err(self.stopped(during())),
+            false => Ok(()),
         }
+    }
+
+    /// Whether the caller raised the flag.
+    fn interrupted(&self) -> bool {
+        self.interrupt.is_some_and(|f| f.load(Ordering::SeqCst))
+    }
+
+    /// The set-up stopped by the caller `during` what it was doing.
+    fn stopped(&self, during: String) -> SimError {
+        SimError::Interrupted { during }
     }
 
     /// The same set-up for a picture target.
@@ -622,16 +706,17 @@ pub(crate) fn prepare_servo(
         move |loss| SimError::NotInView { which, loss }
     };
     let reference_view = View::target_only(*reference_pose);
-    let reference = averaged(
-        || source.observe(&reference_view),
-        setup.reference_captures,
-        |i| {
-            setup.check_interrupt(|| {
-                format!("reference captures, {i} of {}", setup.reference_captures)
-            })
-        },
-        "reference",
-    )?;
+    let n_ref = setup.reference_captures;
+    let mut stopped_at = 0;
+    let reference = source
+        .observe_mean(&reference_view, n_ref, &mut |i| {
+            stopped_at = i;
+            !setup.interrupted()
+        })
+        .map_err(not_in_view("reference"))?;
+    let Some(reference) = reference else {
+        return Err(setup.stopped(format!("reference captures, {stopped_at} of {n_ref}")));
+    };
     setup.check_interrupt(|| "teaching the initial view".into())?;
     source
         .carry(&teaching_path(reference_pose, &initial.t_wc))
@@ -649,15 +734,12 @@ pub(crate) fn prepare_servo(
     let mut from = *reference_pose;
     for (k, pose) in poses.iter().enumerate() {
         let path = teaching_path(&from, pose);
-        let mut first = Some(path.as_slice());
-        let shot = averaged(
-            || source.observe_taught(first.take().unwrap_or(std::slice::from_ref(pose))),
-            n,
-            |_| {
-                setup.check_interrupt(|| format!("desired images, {k} of {} measured", poses.len()))
-            },
-            "desired",
-        )?;
+        let shot = source
+            .observe_taught_mean(&path, n, &mut |_| !setup.interrupted())
+            .map_err(not_in_view("desired"))?;
+        let Some(shot) = shot else {
+            return Err(setup.stopped(format!("desired images, {k} of {} measured", poses.len())));
+        };
         desired_images.push(shot);
         from = *pose;
     }

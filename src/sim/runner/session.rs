@@ -351,6 +351,33 @@ impl FeatureSource for SceneSource {
         self.source().carry(path)
     }
 
+    fn observe_mean(
+        &mut self,
+        view: &View<'_>,
+        n: usize,
+        go_on: &mut dyn FnMut(usize) -> bool,
+    ) -> Result<Option<Observation>, FeatureLoss> {
+        self.source().observe_mean(view, n, go_on)
+    }
+
+    fn observe_taught_mean(
+        &mut self,
+        path: &[Isometry3<f64>],
+        n: usize,
+        go_on: &mut dyn FnMut(usize) -> bool,
+    ) -> Result<Option<Observation>, FeatureLoss> {
+        self.source().observe_taught_mean(path, n, go_on)
+    }
+
+    fn averages_images(&self) -> bool {
+        match self {
+            Self::Projected(p) => p.averages_images(),
+            Self::ProjectedPicture(p) => p.averages_images(),
+            Self::Dots(d) => d.averages_images(),
+            Self::Picture(p) => p.averages_images(),
+        }
+    }
+
     fn render_seconds(&self) -> f64 {
         match self {
             Self::Projected(p) => p.render_seconds(),
