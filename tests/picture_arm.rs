@@ -99,7 +99,7 @@ fn the_picture_scenario_meets_its_goals_and_writes_its_scene() {
 
 /// With 2 % intensity noise and 1 px of blur on every image (the reference and the desired
 /// images included), three seeds each end within the goal of 0.2 mm. Measured with the
-/// release CLI over seeds 0–7: 0.039–0.134 mm (median 0.085 mm).
+/// release CLI over seeds 0–7: 0.013–0.123 mm (median 0.094 mm).
 #[test]
 fn noise_and_blur_leave_the_pose_within_two_tenths_of_a_millimetre() {
     for seed in 0..3 {
@@ -126,7 +126,7 @@ fn noise_and_blur_leave_the_pose_within_two_tenths_of_a_millimetre() {
 /// the same image, so the run is the single capture's to the last bit; under 5 % noise and
 /// 1 px blur, the reference and desired images each the mean of 16 captures end the run
 /// nearer than single captures, by more than half (measured with the release CLI, seeds
-/// 0–2: 0.017–0.065 mm against 0.25–0.56 mm).
+/// 0–2: 0.017–0.065 mm against 0.20–0.78 mm).
 #[test]
 fn averaged_captures_of_a_picture_average_its_images() {
     let clean = |captures: u32| {
