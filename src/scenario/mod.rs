@@ -237,13 +237,19 @@ impl Scenario {
             e.window_frames,
             e.initial_depth()
         ));
-        s.push_str(&format!(
-            "  sim: {} s at {} Hz physics ({} steps per frame), seed {}",
-            self.sim.duration_s,
-            self.sim.physics_rate_hz,
-            self.sim.steps_per_frame(self.camera.rate_hz),
-            self.sim.seed
-        ));
+        s.push_str(&match self.sim.mode {
+            SimMode::Arm => format!(
+                "  sim: {} s at {} Hz physics ({} steps per frame), seed {}",
+                self.sim.duration_s,
+                self.sim.physics_rate_hz,
+                self.sim.steps_per_frame(self.camera.rate_hz),
+                self.sim.seed
+            ),
+            SimMode::FreeFlying => format!(
+                "  sim: {} s, the camera moved exactly by the command (no physics), seed {}",
+                self.sim.duration_s, self.sim.seed
+            ),
+        });
         s
     }
 }

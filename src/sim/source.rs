@@ -175,13 +175,7 @@ pub trait FeatureSource {
         n: usize,
         go_on: &mut dyn FnMut(usize) -> bool,
     ) -> Result<Option<Observation>, FeatureLoss> {
-        let end = path.last().copied();
-        let mut first = Some(path);
-        mean_of_observations(
-            || self.observe_taught(first.take().unwrap_or(end.as_slice())),
-            n,
-            go_on,
-        )
+        mean_of_taught_observations(self, path, n, go_on)
     }
 
     /// Whether [`FeatureSource::observe_mean`] averages images rather than observations
@@ -401,13 +395,7 @@ impl FeatureSource for Undistorted<'_> {
         go_on: &mut dyn FnMut(usize) -> bool,
     ) -> Result<Option<Observation>, FeatureLoss> {
         if !self.inner.averages_images() {
-            let end = path.last().copied();
-            let mut first = Some(path);
-            return mean_of_observations(
-                || self.observe_taught(first.take().unwrap_or(end.as_slice())),
-                n,
-                go_on,
-            );
+            return mean_of_taught_observations(self, path, n, go_on);
         }
         let mean = self.inner.observe_taught_mean(path, n, go_on)?;
         mean.map(|m| self.undistorted(m)).transpose()
@@ -507,6 +495,23 @@ pub fn mean_of_observations(
             Observation::Picture(m)
         }
     }))
+}
+
+/// [`mean_of_observations`] of `source`'s taught observations: the first capture along
+/// `path`, the others at its end.
+pub fn mean_of_taught_observations<S: FeatureSource + ?Sized>(
+    source: &mut S,
+    path: &[Isometry3<f64>],
+    n: usize,
+    go_on: &mut dyn FnMut(usize) -> bool,
+) -> Result<Option<Observation>, FeatureLoss> {
+    let end = path.last().copied();
+    let mut first = Some(path);
+    mean_of_observations(
+        || source.observe_taught(first.take().unwrap_or(end.as_slice())),
+        n,
+        go_on,
+    )
 }
 
 /// The largest step of a teaching path: 5 mm and 1° between consecutive images, well
