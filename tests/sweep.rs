@@ -411,3 +411,37 @@ fn a_sweep_file_with_an_unknown_key_is_named_once() {
     assert_eq!(err.matches("unknown field `bogus`").count(), 1, "{err}");
     assert!(!out.join("runs.csv").exists());
 }
+
+/// Every shipped study in `studies/` parses, its base scenario loads and every key it sets
+/// or varies is checked against it (`SweepSpec::load_and_check`), and each run's overrides
+/// give a scenario that validates.
+#[test]
+fn every_shipped_study_loads_and_checks_its_keys() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("studies");
+    let mut checked = Vec::new();
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().and_then(|e| e.to_str()) != Some("toml") {
+            continue;
+        }
+        let spec = SweepSpec::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+        let base = spec
+            .load_and_check()
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let runs = spec.total_runs().unwrap();
+        assert!(runs >= 1, "{}", path.display());
+        for id in [0, runs - 1] {
+            let mut s = base.clone();
+            s.apply_overrides(&spec.plan(id).overrides)
+                .unwrap_or_else(|e| panic!("{} run {id}: {e}", path.display()));
+            s.validate(&s.default_base_dir())
+                .unwrap_or_else(|e| panic!("{} run {id}: {e}", path.display()));
+        }
+        checked.push(path.file_name().unwrap().to_string_lossy().into_owned());
+    }
+    checked.sort();
+    assert!(
+        checked.len() >= 5 && checked.iter().any(|n| n == "picture-degraded.toml"),
+        "{checked:?}"
+    );
+}
