@@ -7,7 +7,25 @@
 mod common;
 
 use homography_servo::outcome::StopReason;
-use homography_servo::sim::runner::FeatureMode;
+use homography_servo::sim::runner::{FeatureMode, RunOutput};
+
+/// Print `label`'s final pose error and assert the goal: the run went its whole length and
+/// ended within 0.05 mm / 0.01°.
+fn assert_regulated(label: &str, out: &RunOutput) {
+    let summary = &out.summary;
+    let (mm, deg) = (
+        summary.final_translation_error_mm.unwrap(),
+        summary.final_rotation_error_deg.unwrap(),
+    );
+    println!(
+        "{label}: {:?}, final {mm:.4} mm / {deg:.5}°, 1 mm after {:?} s, {} frames",
+        summary.stop_reason,
+        summary.time_to_1mm_s,
+        out.rows.len()
+    );
+    assert_eq!(summary.stop_reason, StopReason::DurationElapsed);
+    assert!(mm <= 0.05 && deg <= 0.01, "final {mm} mm / {deg}°");
+}
 
 /// 10 simulated seconds of the picture regulation with ESM: the final pose error, and every
 /// frame's iterations, photometric RMS and outlier fraction recorded.
@@ -15,18 +33,7 @@ use homography_servo::sim::runner::FeatureMode;
 fn esm_regulates_the_picture_scenario_on_the_arm() {
     let s = common::scenario("picture.toml", &["features.front_end=\"esm\""]);
     let out = common::run_with(&s, FeatureMode::Rendered);
-    let summary = &out.summary;
-    let (mm, deg) = (
-        summary.final_translation_error_mm.unwrap(),
-        summary.final_rotation_error_deg.unwrap(),
-    );
-    println!(
-        "ESM on the arm: {:?}, final {mm:.4} mm / {deg:.5}°, {} frames",
-        summary.stop_reason,
-        out.rows.len()
-    );
-    assert_eq!(summary.stop_reason, StopReason::DurationElapsed);
-    assert!(mm <= 0.05 && deg <= 0.01, "final {mm} mm / {deg}°");
+    assert_regulated("ESM on the arm", &out);
     let tracked: Vec<_> = out.rows.iter().filter_map(|r| r.tracking).collect();
     assert!(
         tracked.len() + 1 >= out.rows.len(),
@@ -78,17 +85,7 @@ fn a_diverging_tracker_ends_the_run_as_features_lost_with_its_reason() {
 fn esm_converges_from_far_on_a_picture_larger_than_the_image() {
     let s = common::scenario("esm-far.toml", &[]);
     let out = common::run_with(&s, FeatureMode::Rendered);
-    let summary = &out.summary;
-    let (mm, deg) = (
-        summary.final_translation_error_mm.unwrap(),
-        summary.final_rotation_error_deg.unwrap(),
-    );
-    println!(
-        "ESM from far: {:?}, final {mm:.4} mm / {deg:.5}°, 1 mm after {:?} s",
-        summary.stop_reason, summary.time_to_1mm_s
-    );
-    assert_eq!(summary.stop_reason, StopReason::DurationElapsed);
-    assert!(mm <= 0.05 && deg <= 0.01, "final {mm} mm / {deg}°");
+    assert_regulated("ESM from far", &out);
 }
 
 /// scenarios/esm-far-free-flying.toml: the far start of esm-far.toml on the free-flying bed,
@@ -107,16 +104,7 @@ fn esm_converges_from_far_on_the_free_flying_bed() {
         first.translation_error_mm,
         first.rotation_error_deg
     );
-    let (mm, deg) = (
-        summary.final_translation_error_mm.unwrap(),
-        summary.final_rotation_error_deg.unwrap(),
-    );
-    println!(
-        "ESM from far, free-flying: {:?}, final {mm:.4} mm / {deg:.5}°, 1 mm after {:?} s",
-        summary.stop_reason, summary.time_to_1mm_s
-    );
-    assert_eq!(summary.stop_reason, StopReason::DurationElapsed);
-    assert!(mm <= 0.05 && deg <= 0.01, "final {mm} mm / {deg}°");
+    assert_regulated("ESM from far, free-flying", &out);
     // Every frame was rendered and tracked by ESM, not projected.
     assert!(
         summary.stage_times_s.render > 0.0,

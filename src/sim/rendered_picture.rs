@@ -79,9 +79,14 @@ impl RenderedPicture {
 
     /// The camera's grey image of `view` (the visuals in view drawn, then degraded).
     fn grey(&mut self, view: &View<'_>) -> Result<Gray, FeatureLoss> {
-        let mut image = self.drawn(view)?;
+        let drawn = self.drawn(view)?;
+        Ok(self.degraded(drawn))
+    }
+
+    /// `image` through the camera's degradation (its next noise draw), in grey levels.
+    fn degraded(&mut self, mut image: image::RgbaImage) -> Gray {
         self.degradation.apply(&mut image);
-        Ok(Gray::from_rgba(&image))
+        Gray::from_rgba(&image)
     }
 
     /// `view` drawn, before the camera's degradation.
@@ -106,25 +111,20 @@ impl RenderedPicture {
             return Ok(None);
         }
         let drawn = self.drawn(view)?;
-        let degrade = |d: &mut Degradation| {
-            let mut image = drawn.clone();
-            d.apply(&mut image);
-            Gray::from_rgba(&image)
-        };
-        let mut sum = degrade(&mut self.degradation);
-        if self.degradation.is_none() {
-            return Ok(Some(sum));
+        if n <= 1 || self.degradation.is_none() {
+            return Ok(Some(self.degraded(drawn)));
         }
+        let mut sum = self.degraded(drawn.clone());
         for i in 1..n {
             if !go_on(i) {
                 return Ok(None);
             }
-            let next = degrade(&mut self.degradation);
+            let next = self.degraded(drawn.clone());
             for (s, v) in sum.data_mut().iter_mut().zip(next.data()) {
                 *s += v;
             }
         }
-        let k = n.max(1) as f32;
+        let k = n as f32;
         for s in sum.data_mut() {
             *s /= k;
         }
@@ -194,11 +194,11 @@ impl FeatureSource for RenderedPicture {
     /// The first call builds the front ends on the reference image; every call then tracks
     /// the view with the run's front end.
     fn observe(&mut self, view: &View<'_>) -> Result<Observation, FeatureLoss> {
+        let grey = self.grey(view)?;
         if self.run.is_none() {
-            let grey = self.grey(view)?;
             self.build_front_ends(&grey, &view.t_wc)?;
         }
-        self.track(view, false)
+        self.track_grey(&grey, false)
     }
 
     /// The mean of `n` degraded images of `view` tracked once; the first call builds the

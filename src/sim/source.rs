@@ -616,7 +616,7 @@ impl<'a> ServoSetup<'a> {
     /// `Err(Interrupted)` once the caller raised the flag.
     fn check_interrupt(&self, during: impl FnOnce() -> String) -> Result<(), SimError> {
         match self.interrupted() {
-            true => Err(self.stopped(during())),
+            true => Err(SimError::Interrupted { during: during() }),
             false => Ok(()),
         }
     }
@@ -624,11 +624,6 @@ impl<'a> ServoSetup<'a> {
     /// Whether the caller raised the flag.
     fn interrupted(&self) -> bool {
         self.interrupt.is_some_and(|f| f.load(Ordering::SeqCst))
-    }
-
-    /// The set-up stopped by the caller `during` what it was doing.
-    fn stopped(&self, during: String) -> SimError {
-        SimError::Interrupted { during }
     }
 
     /// The same set-up for a picture target.
@@ -720,7 +715,8 @@ pub(crate) fn prepare_servo(
         })
         .map_err(not_in_view("reference"))?;
     let Some(reference) = reference else {
-        return Err(setup.stopped(format!("reference captures, {stopped_at} of {n_ref}")));
+        let during = format!("reference captures, {stopped_at} of {n_ref}");
+        return Err(SimError::Interrupted { during });
     };
     setup.check_interrupt(|| "teaching the initial view".into())?;
     source
@@ -743,7 +739,8 @@ pub(crate) fn prepare_servo(
             .observe_taught_mean(&path, n, &mut |_| !setup.interrupted())
             .map_err(not_in_view("desired"))?;
         let Some(shot) = shot else {
-            return Err(setup.stopped(format!("desired images, {k} of {} measured", poses.len())));
+            let during = format!("desired images, {k} of {} measured", poses.len());
+            return Err(SimError::Interrupted { during });
         };
         desired_images.push(shot);
         from = *pose;

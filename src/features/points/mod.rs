@@ -262,16 +262,23 @@ struct Tracked {
     correction_px: f64,
 }
 
+/// A corner of the reference image the tracker may use.
+#[derive(Debug, Clone)]
+struct PoolPoint {
+    /// Its reference window.
+    patch: Patch,
+    /// Its Shi–Tomasi score λ_min in the reference image: its weight in the fit.
+    score: f64,
+}
+
 /// The point tracker (see the module doc).
 #[derive(Debug, Clone)]
 pub struct PointTracker {
     config: PointsConfig,
     reference: Vec<Gray>,
     region: Region,
-    /// The reference image's corners with their windows, best first (spread over cells).
-    pool: Vec<Patch>,
-    /// Each pool point's Shi–Tomasi score λ_min in the reference image.
-    scores: Vec<f64>,
+    /// The reference image's corners, best first (spread over cells).
+    pool: Vec<PoolPoint>,
     /// The last two estimates, newest first.
     history: Vec<Matrix3<f64>>,
     /// The last image's median correction of the prediction, px (`None` after a failure).
@@ -295,7 +302,6 @@ impl PointTracker {
             reference: pyramid,
             region,
             pool: Vec::new(),
-            scores: Vec::new(),
             history: Vec::new(),
             last_correction_px: None,
         };
@@ -310,7 +316,7 @@ impl PointTracker {
 
     /// The reference pixels p* of the pool's points, best first.
     pub fn reference_points(&self) -> Vec<Point2<f64>> {
-        self.pool.iter().map(Patch::center).collect()
+        self.pool.iter().map(|p| p.patch.center()).collect()
     }
 
     /// The last homography estimated (p ∝ G p*), if any.
@@ -348,10 +354,16 @@ impl PointTracker {
             |p| self.region.contains(p, margin),
         );
         let radius = self.radius();
-        let (pool, scores): (Vec<Patch>, Vec<f64>) = picked
+        let pool: Vec<PoolPoint> = picked
             .iter()
-            .filter_map(|c| Some((Patch::new(&self.reference, c.p, radius)?, c.score as f64)))
-            .unzip();
+            .filter_map(|c| {
+                let patch = Patch::new(&self.reference, c.p, radius)?;
+                Some(PoolPoint {
+                    patch,
+                    score: c.score as f64,
+                })
+            })
+            .collect();
         if pool.len() < self.config.min_points {
             return Err(TrackError::Reference {
                 reason: format!(
@@ -364,7 +376,6 @@ impl PointTracker {
             .into());
         }
         self.pool = pool;
-        self.scores = scores;
         Ok(())
     }
 
@@ -390,8 +401,8 @@ impl PointTracker {
         let (cols, rows) = (img.width().div_ceil(cell), img.height().div_ceil(cell));
         let mut cells: Vec<Vec<Candidate>> = (0..cols * rows).map(|_| Vec::new()).collect();
         let margin = self.radius() as f64 + 1.0;
-        for (index, patch) in self.pool.iter().enumerate() {
-            let p_star = patch.center();
+        for (index, point) in self.pool.iter().enumerate() {
+            let p_star = point.patch.center();
             let Some(start) = transfer(g, &p_star) else {
                 continue;
             };
@@ -421,7 +432,7 @@ impl PointTracker {
                 if kept == share {
                     break;
                 }
-                if let Some(p) = self.track_one(&self.pool[c.index], pyramid, c.start, &c.j) {
+                if let Some(p) = self.track_one(&self.pool[c.index].patch, pyramid, c.start, &c.j) {
                     corrections.push((p - c.start).norm());
                     found.push((c.index, p));
                     kept += 1;
@@ -484,9 +495,12 @@ impl PointTracker {
         if found.len() < self.config.min_points.max(4) {
             return Err(too_few(0, 0.0));
         }
-        let reference: Vec<_> = found.iter().map(|(i, _)| self.pool[*i].center()).collect();
+        let reference: Vec<_> = found
+            .iter()
+            .map(|(i, _)| self.pool[*i].patch.center())
+            .collect();
         let current: Vec<_> = found.iter().map(|(_, p)| *p).collect();
-        let weights: Vec<f64> = found.iter().map(|(i, _)| self.scores[*i]).collect();
+        let weights: Vec<f64> = found.iter().map(|(i, _)| self.pool[*i].score).collect();
         let opts = EstimateOptions {
             refine: true,
             max_iterations: 10,
@@ -671,7 +685,7 @@ impl PointTracker {
         let (mut reference, mut current) = (Vec::new(), Vec::new());
         for (k, (i, p)) in tracked.found.iter().enumerate() {
             if inliers[k] {
-                reference.push(self.pool[*i].center());
+                reference.push(self.pool[*i].patch.center());
                 current.push(*p);
             }
         }
