@@ -53,16 +53,105 @@ impl Degradation {
     /// Degrade `img` in place.
     pub fn apply(&mut self, img: &mut RgbaImage) {
         if self.blur_px > 0.0 {
-            *img = imageproc::filter::gaussian_blur_f32(img, self.blur_px as f32);
+            gaussian_blur(img, self.blur_px as f32);
         }
         if let Some(n) = &self.noise {
             for px in img.pixels_mut() {
                 let d = n.sample(&mut self.rng);
                 for c in &mut px.0[..3] {
-                    *c = (*c as f64 + d).round().clamp(0.0, 255.0) as u8;
+                    *c = grey_level(*c as f64 + d);
                 }
             }
         }
+    }
+}
+
+/// `x` rounded half away from zero and clamped to a grey level, 0 to 255:
+/// `x.round().clamp(0.0, 255.0) as u8` for finite `x`, without the call to `round` that
+/// the x86-64 baseline makes of it (the noise rounds every channel of every pixel). Exact:
+/// x − ⌊x⌋ is exact in `f64` for 0 ≤ x < 2⁵², so comparing it with ½ decides the rounding.
+#[inline]
+fn grey_level(x: f64) -> u8 {
+    if !(x >= 0.5) {
+        return 0;
+    }
+    if x >= 254.5 {
+        return 255;
+    }
+    let floor = x as u32;
+    (floor + u32::from(x - floor as f64 >= 0.5)) as u8
+}
+
+/// The normalised Gaussian kernel of σ = `sigma` px over the radius ⌈2σ⌉:
+/// g(i) = exp(−i²/2σ²) / (√(2π) σ), divided by its sum.
+fn gaussian_kernel(sigma: f32) -> Vec<f32> {
+    let radius = (2.0 * sigma).ceil() as usize;
+    let g = |x: f32| {
+        ((2.0 * std::f32::consts::PI).sqrt() * sigma).recip()
+            * (-x.powi(2) / (2.0 * sigma.powi(2))).exp()
+    };
+    let mut kernel = vec![0.0; 2 * radius + 1];
+    for i in 0..=radius {
+        kernel[radius + i] = g(i as f32);
+        kernel[radius - i] = g(i as f32);
+    }
+    let sum: f32 = kernel.iter().sum();
+    kernel.iter_mut().for_each(|k| *k /= sum);
+    kernel
+}
+
+/// Blur every channel of `img` in place by the Gaussian of σ = `sigma` px: the separable
+/// correlation with [`gaussian_kernel`], rows then columns, each pass summing the taps in
+/// order in `f32`, edges extended, and truncated to a grey level after each pass (`as u8`: truncation, saturating at 0 and
+/// 255). The same
+/// arithmetic as `imageproc::filter::gaussian_blur_f32` to the bit (a test compares them),
+/// laid out so that each tap is one pass over a whole row that the compiler vectorises.
+fn gaussian_blur(img: &mut RgbaImage, sigma: f32) {
+    let kernel = gaussian_kernel(sigma);
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    if w == 0 || h == 0 {
+        return;
+    }
+    let half = kernel.len() / 2;
+    let row_len = 4 * w;
+    // The rows pass's grey levels, kept as f32 (exact) for the columns pass.
+    let mut rows = vec![0.0f32; row_len * h];
+    let mut acc = vec![0.0f32; row_len];
+    let mut line = vec![0.0f32; row_len + 8 * half];
+    for (src, out) in img
+        .as_raw()
+        .chunks_exact(row_len)
+        .zip(rows.chunks_exact_mut(row_len))
+    {
+        // The row with its edge pixels repeated `half` times on each side, as f32.
+        let (first, last) = (&src[..4], &src[row_len - 4..]);
+        let (left, rest) = line.split_at_mut(4 * half);
+        let (middle, right) = rest.split_at_mut(row_len);
+        for (v, &c) in left.iter_mut().zip(first.iter().cycle()) {
+            *v = c as f32;
+        }
+        middle.iter_mut().zip(src).for_each(|(v, &c)| *v = c as f32);
+        for (v, &c) in right.iter_mut().zip(last.iter().cycle()) {
+            *v = c as f32;
+        }
+        acc.iter_mut().for_each(|a| *a = 0.0);
+        for (t, &k) in kernel.iter().enumerate() {
+            let shifted = &line[4 * t..4 * t + row_len];
+            acc.iter_mut().zip(shifted).for_each(|(a, &v)| *a += v * k);
+        }
+        out.iter_mut()
+            .zip(&acc)
+            .for_each(|(o, &a)| *o = (a as u8) as f32);
+    }
+    let dst: &mut [u8] = img;
+    for (y, out) in dst.chunks_exact_mut(row_len).enumerate() {
+        acc.iter_mut().for_each(|a| *a = 0.0);
+        for (t, &k) in kernel.iter().enumerate() {
+            let r = (y + t).saturating_sub(half).min(h - 1);
+            let src = &rows[r * row_len..(r + 1) * row_len];
+            acc.iter_mut().zip(src).for_each(|(a, &v)| *a += v * k);
+        }
+        out.iter_mut().zip(&acc).for_each(|(o, &a)| *o = a as u8);
     }
 }
 
@@ -98,6 +187,46 @@ mod tests {
         assert!(a
             .pixels()
             .all(|p| p.0[0] == p.0[1] && p.0[1] == p.0[2] && p.0[3] == 255));
+    }
+
+    /// The blur is imageproc's `gaussian_blur_f32` to the bit, at several σ, on image sizes
+    /// down to narrower than the kernel, and on noise (every grey level, every channel).
+    #[test]
+    fn the_blur_is_imageprocs_gaussian_to_the_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for (w, h) in [(97, 61), (3, 40), (40, 2), (1, 1), (640, 8)] {
+            let img = RgbaImage::from_fn(w, h, |_, _| {
+                image::Rgba(rand::Rng::gen::<[u8; 4]>(&mut rng))
+            });
+            for sigma in [0.3f32, 1.0, 1.7, 2.5] {
+                let want = imageproc::filter::gaussian_blur_f32(&img, sigma);
+                let mut got = img.clone();
+                gaussian_blur(&mut got, sigma);
+                assert!(got == want, "{w}x{h}, sigma {sigma}");
+            }
+        }
+    }
+
+    /// The noise's rounding is `round().clamp(0, 255)`: at, above and below every half
+    /// level, out of range and at the ends.
+    #[test]
+    fn grey_levels_round_half_away_from_zero_and_clamp() {
+        let mut xs = vec![-1e9, -300.5, -0.5, -0.0, 0.0, 254.5, 255.0, 255.5, 1e9];
+        for k in -3..=258 {
+            let half = k as f64 + 0.5;
+            for x in [
+                half,
+                half.next_up(),
+                half.next_down(),
+                k as f64,
+                k as f64 + 0.25,
+            ] {
+                xs.push(x);
+            }
+        }
+        for x in xs {
+            assert_eq!(grey_level(x), x.round().clamp(0.0, 255.0) as u8, "{x}");
+        }
     }
 
     #[test]

@@ -102,6 +102,11 @@ pub trait FrontEnd: Send {
         image: &Gray,
         prediction: Option<&Matrix3<f64>>,
     ) -> Result<Measurement, TrackError>;
+
+    /// A copy of this front end in its present state: a second tracker of the same
+    /// reference without building it again (the pool of corners, the template and its
+    /// pyramid are the costly part of a front end).
+    fn boxed_clone(&self) -> Box<dyn FrontEnd>;
 }
 
 /// Area of the convex hull of `points` (px² for pixels): how much of the image a set of

@@ -131,15 +131,13 @@ impl RenderedPicture {
         Ok(Some(sum))
     }
 
-    /// Build the run's and the teaching front ends on the reference image `grey`, seen
-    /// from `t_wc`.
+    /// Build the run's front end on the reference image `grey`, seen from `t_wc`, and the
+    /// teaching one as its copy.
     fn build_front_ends(&mut self, grey: &Gray, t_wc: &Isometry3<f64>) -> Result<(), FeatureLoss> {
         let region = self.outline(t_wc);
-        let build = |f: &FrontEndFactory| f(grey, &region);
-        let run = build(&self.factory).map_err(|e| self.lost(e))?;
-        let teach = build(&self.factory).map_err(|e| self.lost(e))?;
+        let run = (self.factory)(grey, &region).map_err(|e| self.lost(e))?;
+        self.teach = Some(run.boxed_clone());
         self.run = Some(run);
-        self.teach = Some(teach);
         Ok(())
     }
 

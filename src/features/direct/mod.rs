@@ -577,6 +577,10 @@ impl DirectTracker {
 }
 
 impl FrontEnd for DirectTracker {
+    fn boxed_clone(&self) -> Box<dyn FrontEnd> {
+        Box::new(self.clone())
+    }
+
     fn name(&self) -> &'static str {
         self.method.name()
     }

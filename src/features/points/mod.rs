@@ -602,6 +602,10 @@ fn spread_over_cells(candidates: &[corners::Corner], cell: f64) -> Vec<corners::
 }
 
 impl FrontEnd for PointTracker {
+    fn boxed_clone(&self) -> Box<dyn FrontEnd> {
+        Box::new(self.clone())
+    }
+
     fn name(&self) -> &'static str {
         "points"
     }
