@@ -56,28 +56,32 @@ impl Degradation {
             gaussian_blur(img, self.blur_px as f32);
         }
         if let Some(n) = &self.noise {
-            for px in img.pixels_mut() {
-                let d = n.sample(&mut self.rng);
-                for c in &mut px.0[..3] {
-                    *c = grey_level(*c as f64 + d);
+            // The draws of a block of pixels first (in pixel order), then their sums.
+            let mut draws = [0.0f64; NOISE_BLOCK];
+            for block in img.chunks_mut(4 * NOISE_BLOCK) {
+                let d = &mut draws[..block.len() / 4];
+                d.iter_mut().for_each(|d| *d = n.sample(&mut self.rng));
+                for (px, &d) in block.chunks_exact_mut(4).zip(d.iter()) {
+                    for c in &mut px[..3] {
+                        *c = grey_level(*c as f64 + d);
+                    }
                 }
             }
         }
     }
 }
 
+/// Pixels whose noise is drawn before it is added.
+const NOISE_BLOCK: usize = 256;
+
 /// `x` rounded half away from zero and clamped to a grey level, 0 to 255:
 /// `x.round().clamp(0.0, 255.0) as u8` for finite `x`, without the call to `round` that
-/// the x86-64 baseline makes of it (the noise rounds every channel of every pixel). Exact:
-/// x − ⌊x⌋ is exact in `f64` for 0 ≤ x < 2⁵², so comparing it with ½ decides the rounding.
+/// the x86-64 baseline makes of it (the noise rounds every channel of every pixel), and
+/// without branches. Exact: rounding commutes with clamping to whole bounds, and for
+/// 0 ≤ x ≤ 255 the fraction x − ⌊x⌋ is exact in `f64`, so comparing it with ½ decides.
 #[inline]
 fn grey_level(x: f64) -> u8 {
-    if !(x >= 0.5) {
-        return 0;
-    }
-    if x >= 254.5 {
-        return 255;
-    }
+    let x = x.clamp(0.0, 255.0);
     let floor = x as u32;
     (floor + u32::from(x - floor as f64 >= 0.5)) as u8
 }
