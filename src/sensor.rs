@@ -18,6 +18,10 @@ pub struct Degradation {
     /// σ of the intensity noise as a fraction of full scale (0 = none).
     noise: Option<Normal<f64>>,
     rng: ChaCha8Rng,
+    /// The blur's rows pass, kept from image to image.
+    rows: Vec<f32>,
+    /// One image's noise draws, kept from image to image.
+    draws: Vec<f64>,
 }
 
 impl Degradation {
@@ -42,6 +46,8 @@ impl Degradation {
             },
             noise,
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x696d_6167_655f_6e6f),
+            rows: Vec::new(),
+            draws: Vec::new(),
         }
     }
 
@@ -53,26 +59,34 @@ impl Degradation {
     /// Degrade `img` in place.
     pub fn apply(&mut self, img: &mut RgbaImage) {
         if self.blur_px > 0.0 {
-            gaussian_blur(img, self.blur_px as f32);
+            gaussian_blur(img, self.blur_px as f32, &mut self.rows);
         }
         if let Some(n) = &self.noise {
-            // The draws of a block of pixels first (in pixel order), then their sums.
-            let mut draws = [0.0f64; NOISE_BLOCK];
-            for block in img.chunks_mut(4 * NOISE_BLOCK) {
-                let d = &mut draws[..block.len() / 4];
-                d.iter_mut().for_each(|d| *d = n.sample(&mut self.rng));
-                for (px, &d) in block.chunks_exact_mut(4).zip(d.iter()) {
-                    for c in &mut px[..3] {
-                        *c = grey_level(*c as f64 + d);
+            // The draws in pixel order on this thread (the seeded sequence), then their sums
+            // row by row on the threads.
+            self.draws.clear();
+            let pixels = img.width() as usize * img.height() as usize;
+            self.draws
+                .extend((0..pixels).map(|_| n.sample(&mut self.rng)));
+            let row_len = 4 * img.width() as usize;
+            let draws = &self.draws;
+            let dst: &mut [u8] = img;
+            crate::parallel::rows_on_threads(
+                crate::parallel::threads(),
+                dst,
+                row_len,
+                |y0, out| {
+                    let first = y0 * row_len / 4;
+                    for (px, &d) in out.chunks_exact_mut(4).zip(&draws[first..]) {
+                        for c in &mut px[..3] {
+                            *c = grey_level(*c as f64 + d);
+                        }
                     }
-                }
-            }
+                },
+            );
         }
     }
 }
-
-/// Pixels whose noise is drawn before it is added.
-const NOISE_BLOCK: usize = 256;
 
 /// `x` rounded half away from zero and clamped to a grey level, 0 to 255:
 /// `x.round().clamp(0.0, 255.0) as u8` for finite `x`, without the call to `round` that
@@ -109,24 +123,36 @@ fn gaussian_kernel(sigma: f32) -> Vec<f32> {
 /// order in `f32`, edges extended, and truncated to a grey level after each pass (`as u8`: truncation, saturating at 0 and
 /// 255). The same
 /// arithmetic as `imageproc::filter::gaussian_blur_f32` to the bit (a test compares them),
-/// laid out so that each tap is one pass over a whole row that the compiler vectorises.
-fn gaussian_blur(img: &mut RgbaImage, sigma: f32) {
+/// laid out so that each tap is one pass over a whole row that the compiler vectorises, and
+/// the rows shared among threads ([`crate::parallel::rows_on_threads`]).
+fn gaussian_blur(img: &mut RgbaImage, sigma: f32, rows: &mut Vec<f32>) {
     let kernel = gaussian_kernel(sigma);
     let (w, h) = (img.width() as usize, img.height() as usize);
     if w == 0 || h == 0 {
         return;
     }
-    let half = kernel.len() / 2;
     let row_len = 4 * w;
+    let threads = crate::parallel::threads();
     // The rows pass's grey levels, kept as f32 (exact) for the columns pass.
-    let mut rows = vec![0.0f32; row_len * h];
+    rows.resize(row_len * h, 0.0);
+    let src = img.as_raw();
+    crate::parallel::rows_on_threads(threads, rows, row_len, |y0, out| {
+        let block = &src[y0 * row_len..y0 * row_len + out.len()];
+        blur_rows(block, out, &kernel, row_len);
+    });
+    let dst: &mut [u8] = img;
+    crate::parallel::rows_on_threads(threads, dst, row_len, |y0, out| {
+        blur_columns(rows, (y0, out), &kernel, (row_len, h));
+    });
+}
+
+/// The rows pass over whole rows `src` (RGBA, `row_len` bytes each) into `out`: each
+/// channel correlated with `kernel` along the row, edges extended, truncated.
+fn blur_rows(src: &[u8], out: &mut [f32], kernel: &[f32], row_len: usize) {
+    let half = kernel.len() / 2;
     let mut acc = vec![0.0f32; row_len];
     let mut line = vec![0.0f32; row_len + 8 * half];
-    for (src, out) in img
-        .as_raw()
-        .chunks_exact(row_len)
-        .zip(rows.chunks_exact_mut(row_len))
-    {
+    for (src, out) in src.chunks_exact(row_len).zip(out.chunks_exact_mut(row_len)) {
         // The row with its edge pixels repeated `half` times on each side, as f32.
         let (first, last) = (&src[..4], &src[row_len - 4..]);
         let (left, rest) = line.split_at_mut(4 * half);
@@ -147,11 +173,23 @@ fn gaussian_blur(img: &mut RgbaImage, sigma: f32) {
             .zip(&acc)
             .for_each(|(o, &a)| *o = (a as u8) as f32);
     }
-    let dst: &mut [u8] = img;
-    for (y, out) in dst.chunks_exact_mut(row_len).enumerate() {
+}
+
+/// The columns pass: output rows `y0 ..` of the `h` rows (`out`, `row_len` bytes each)
+/// from the rows pass's `rows`, each value correlated with `kernel` down its column, edges
+/// extended, truncated.
+fn blur_columns(
+    rows: &[f32],
+    (y0, out): (usize, &mut [u8]),
+    kernel: &[f32],
+    (row_len, h): (usize, usize),
+) {
+    let half = kernel.len() / 2;
+    let mut acc = vec![0.0f32; row_len];
+    for (dy, out) in out.chunks_exact_mut(row_len).enumerate() {
         acc.iter_mut().for_each(|a| *a = 0.0);
         for (t, &k) in kernel.iter().enumerate() {
-            let r = (y + t).saturating_sub(half).min(h - 1);
+            let r = (y0 + dy + t).saturating_sub(half).min(h - 1);
             let src = &rows[r * row_len..(r + 1) * row_len];
             acc.iter_mut().zip(src).for_each(|(a, &v)| *a += v * k);
         }
@@ -205,7 +243,7 @@ mod tests {
             for sigma in [0.3f32, 1.0, 1.7, 2.5] {
                 let want = imageproc::filter::gaussian_blur_f32(&img, sigma);
                 let mut got = img.clone();
-                gaussian_blur(&mut got, sigma);
+                gaussian_blur(&mut got, sigma, &mut Vec::new());
                 assert!(got == want, "{w}x{h}, sigma {sigma}");
             }
         }

@@ -52,7 +52,7 @@
 //!    0.021 px with 15 px windows (11 px before).
 //!
 //! Deterministic: each grid cell is tracked on its own (the cells are shared among up to
-//! [`MAX_THREADS`] threads, and the result does not depend on how many), RANSAC seeded
+//! [`parallel::MAX_THREADS`] threads, and the result does not depend on how many), RANSAC seeded
 //! alike for every image.
 
 mod corners;
@@ -65,6 +65,7 @@ use super::front_end::{FrontEnd, Measurement, Quality, TrackError};
 use super::raster::Gray;
 use crate::homography::{estimate_projective_weighted, EstimateOptions, RansacOptions};
 use crate::na::{Matrix2, Matrix3, Point2};
+use crate::parallel;
 use klt::Patch;
 use serde::{Deserialize, Serialize};
 use shape::{local_jacobian, transfer};
@@ -420,13 +421,14 @@ impl PointTracker {
     }
 
     /// Track the points of each cell into `pyramid` (module doc, steps 2–3), the cells
-    /// shared among threads ([`map_in_parallel`]; each cell is tracked alone, so the
+    /// shared among threads ([`parallel::map_on_threads`]; each cell is tracked alone, so the
     /// result does not depend on the number of threads).
     fn track_points(&self, pyramid: &[Gray], g: &Matrix3<f64>) -> Tracked {
         let cells = self.candidates(&pyramid[0], g);
         let occupied = cells.iter().filter(|c| !c.is_empty()).count().max(1);
         let share = self.config.max_points.div_ceil(occupied).max(1);
-        let per_cell = map_in_parallel(&cells, |cell| self.track_cell(cell, pyramid, share));
+        let track = |cell: &Vec<Candidate>| self.track_cell(cell, pyramid, share);
+        let per_cell = parallel::map_on_threads(parallel::threads(), &cells, track);
         let mut found = Vec::new();
         let mut corrections = Vec::new();
         for (index, p, correction) in per_cell.into_iter().flatten() {
@@ -597,48 +599,6 @@ fn robust_refit(
     }
 }
 
-/// Most threads a tracker uses for one image.
-const MAX_THREADS: usize = 4;
-
-/// Fewest items worth handing to a second thread.
-const MIN_PARALLEL_ITEMS: usize = 8;
-
-/// `f` of every item, in order, the items split into contiguous runs over up to
-/// [`MAX_THREADS`] scoped threads (as many as the machine has cores). Each result depends on
-/// its item alone, so the output is the same whatever the number of threads.
-fn map_in_parallel<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    map_on_threads(cores.min(MAX_THREADS), items, f)
-}
-
-/// [`map_in_parallel`] on at most `threads` threads (fewer when there are fewer than
-/// [`MIN_PARALLEL_ITEMS`] items per thread).
-fn map_on_threads<T: Sync, R: Send>(
-    threads: usize,
-    items: &[T],
-    f: impl Fn(&T) -> R + Sync,
-) -> Vec<R> {
-    let threads = threads.min(items.len() / MIN_PARALLEL_ITEMS).max(1);
-    if threads == 1 {
-        return items.iter().map(&f).collect();
-    }
-    let run = items.len().div_ceil(threads);
-    let f = &f;
-    std::thread::scope(|scope| {
-        let handles: Vec<_> = items
-            .chunks(run)
-            .skip(1)
-            .map(|chunk| scope.spawn(move || chunk.iter().map(f).collect::<Vec<R>>()))
-            .collect();
-        let mut out: Vec<R> = items[..run.min(items.len())].iter().map(f).collect();
-        for h in handles {
-            // A panic in `f` is a bug; resume it on this thread.
-            out.extend(h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
-        }
-        out
-    })
-}
-
 /// The candidates reordered so that each grid cell's best comes first, then each cell's
 /// second best, and so on (strongest first within a round): a greedy pick then spreads
 /// over the image instead of crowding where the contrast is highest.
@@ -761,25 +721,6 @@ impl PointTracker {
             current,
             homography: Some(g),
             quality,
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The cells' results come back in order and complete whatever the number of threads,
-    /// including runs that do not divide the items evenly and more threads than runs.
-    #[test]
-    fn parallel_maps_keep_the_order_for_any_number_of_threads() {
-        for n in [0, 1, 7, 8, 17, 37, 64] {
-            let items: Vec<u64> = (0..n).collect();
-            let want: Vec<u64> = items.iter().map(|v| v * v + 3).collect();
-            for threads in 1..=6 {
-                let got = map_on_threads(threads, &items, |v| v * v + 3);
-                assert_eq!(got, want, "{n} items on {threads} threads");
-            }
         }
     }
 }
