@@ -250,9 +250,9 @@ pub(super) enum SceneSource {
     /// A picture's grid projected with A.
     ProjectedPicture(crate::sim::ProjectedPicture),
     /// The dots rendered and detected.
-    Dots(NoisyRendered),
+    Dots(Box<NoisyRendered>),
     /// A picture rendered and tracked by its front end.
-    Picture(crate::sim::RenderedPicture),
+    Picture(Box<crate::sim::RenderedPicture>),
 }
 
 impl SceneSource {
@@ -276,12 +276,12 @@ impl SceneSource {
                 crate::sim::ProjectedPicture::new(intr, picture.grid_world.clone(), noise, seed)
                     .with_distortion(s.camera.distortion),
             ),
-            (None, FeatureMode::Rendered) => Self::Dots(NoisyRendered {
+            (None, FeatureMode::Rendered) => Self::Dots(Box::new(NoisyRendered {
                 inner: RenderedFeatures::new(target.clone(), intr, s.camera.samples)?
                     .with_distortion(s.camera.distortion)?
                     .with_degradation(degradation),
                 noise: ProjectedNoise::new(noise, seed),
-            }),
+            })),
             (Some(picture), FeatureMode::Rendered) => {
                 let kind = s.features.front_end_for(true).map_err(RunError::Options)?;
                 let factory = front_ends::factory_of(kind, s).ok_or_else(|| {
@@ -291,7 +291,7 @@ impl SceneSource {
                     ))
                 })?;
                 let inner = RenderedFeatures::new(target.clone(), intr, s.camera.samples)?;
-                Self::Picture(
+                Self::Picture(Box::new(
                     crate::sim::RenderedPicture::new(
                         inner,
                         intr,
@@ -301,7 +301,7 @@ impl SceneSource {
                     )
                     .with_distortion(s.camera.distortion)?
                     .with_degradation(degradation),
-                )
+                ))
             }
         })
     }
@@ -332,8 +332,8 @@ impl SceneSource {
         match self {
             Self::Projected(p) => p,
             Self::ProjectedPicture(p) => p,
-            Self::Dots(d) => d,
-            Self::Picture(p) => p,
+            Self::Dots(d) => d.as_mut(),
+            Self::Picture(p) => p.as_mut(),
         }
     }
 }
