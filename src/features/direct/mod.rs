@@ -86,7 +86,10 @@ pub struct DirectConfig {
     /// (1: full resolution only). Default 4.
     pub levels: usize,
     /// Most template pixels on the full-resolution level: those of highest score (see
-    /// `selection_blur_px`), spread over a 16 × 16 grid of the region. Default 6000.
+    /// `selection_blur_px`), spread over a 16 × 16 grid of the region. Default 6000. More
+    /// pixels lower the error under strong image noise, at a cost in time (`picture.toml`
+    /// under 5 % noise and 1 px blur, twelve seeds: median 0.125 mm with 6000, 0.095 mm with
+    /// 30000, which takes 1.6 times as long).
     pub max_pixels: usize,
     /// Most template pixels on each coarser level (chosen the same way): they only bring
     /// the estimate into the next level's basin. Default 1000.
