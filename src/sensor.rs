@@ -10,6 +10,9 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
+/// The largest blur σ, px (`camera.blur_px` allows up to 20).
+pub const MAX_BLUR_PX: f64 = 100.0;
+
 /// Blur then noise, applied to every rendered camera image.
 #[derive(Debug, Clone)]
 pub struct Degradation {
@@ -33,14 +36,15 @@ impl Degradation {
     /// Gaussian blur of σ = `blur_px` pixels, then Gaussian intensity noise of σ =
     /// `image_noise` × full scale on every pixel (one draw per pixel, added to R, G and B
     /// alike: a grey-level sensor), drawn from `seed`. Non-positive or non-finite values
-    /// mean none.
+    /// mean none; a blur over [`MAX_BLUR_PX`] is that much (a kernel wider than any image
+    /// would only cost time).
     pub fn new(blur_px: f64, image_noise: f64, seed: u64) -> Self {
         let noise = (image_noise.is_finite() && image_noise > 0.0)
             .then(|| Normal::new(0.0, image_noise * 255.0).ok())
             .flatten();
         Self {
             blur_px: if blur_px.is_finite() && blur_px > 0.0 {
-                blur_px
+                blur_px.min(MAX_BLUR_PX)
             } else {
                 0.0
             },
@@ -120,11 +124,11 @@ fn gaussian_kernel(sigma: f32) -> Vec<f32> {
 
 /// Blur every channel of `img` in place by the Gaussian of σ = `sigma` px: the separable
 /// correlation with [`gaussian_kernel`], rows then columns, each pass summing the taps in
-/// order in `f32`, edges extended, and truncated to a grey level after each pass (`as u8`: truncation, saturating at 0 and
-/// 255). The same
-/// arithmetic as `imageproc::filter::gaussian_blur_f32` to the bit (a test compares them),
-/// laid out so that each tap is one pass over a whole row that the compiler vectorises, and
-/// the rows shared among threads ([`crate::parallel::rows_on_threads`]).
+/// order in `f32`, edges extended, and truncated to a grey level after each pass (`as u8`:
+/// truncation, saturating at 0 and 255). The same arithmetic as
+/// `imageproc::filter::gaussian_blur_f32` to the bit (a test compares them), laid out so
+/// that each tap is one pass over a whole row that the compiler vectorises, and the rows
+/// shared among threads ([`crate::parallel::rows_on_threads`]).
 fn gaussian_blur(img: &mut RgbaImage, sigma: f32, rows: &mut Vec<f32>) {
     let kernel = gaussian_kernel(sigma);
     let (w, h) = (img.width() as usize, img.height() as usize);
@@ -286,5 +290,9 @@ mod tests {
         let mut same = sharp.clone();
         Degradation::none().apply(&mut same);
         assert_eq!(same, sharp);
+        // An absurd blur is capped, not an allocation of the size of its kernel.
+        let mut flat = RgbaImage::new(8, 8);
+        Degradation::new(1e30, 0.0, 0).apply(&mut flat);
+        assert!(flat.pixels().all(|p| p.0 == [0; 4]));
     }
 }
