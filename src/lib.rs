@@ -20,7 +20,7 @@ pub mod homography;
 pub mod mesh;
 pub mod occlusion;
 pub mod outcome;
-mod parallel;
+pub mod parallel;
 pub mod pattern;
 pub mod render;
 pub mod report;
