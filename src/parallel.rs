@@ -29,16 +29,25 @@ pub fn map_on_threads<T: Sync, R: Send>(
     }
     let run = items.len().div_ceil(threads);
     let f = &f;
+    let map = move |chunk: &[T]| chunk.iter().map(f).collect::<Vec<R>>();
     std::thread::scope(|scope| {
-        let handles: Vec<_> = items
+        // A run whose thread the system refuses is computed here instead.
+        let pending: Vec<Result<_, Vec<R>>> = items
             .chunks(run)
             .skip(1)
-            .map(|chunk| scope.spawn(move || chunk.iter().map(f).collect::<Vec<R>>()))
+            .map(|chunk| {
+                std::thread::Builder::new()
+                    .spawn_scoped(scope, move || map(chunk))
+                    .map_err(|_| map(chunk))
+            })
             .collect();
-        let mut out: Vec<R> = items[..run].iter().map(f).collect();
-        for h in handles {
-            // A panic in `f` is a bug; resume it on this thread.
-            out.extend(h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
+        let mut out = map(&items[..run]);
+        for p in pending {
+            match p {
+                // A panic in `f` is a bug; resume it on this thread.
+                Ok(h) => out.extend(h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))),
+                Err(done) => out.extend(done),
+            }
         }
         out
     })
@@ -61,16 +70,27 @@ pub fn rows_on_threads<T: Send>(
     }
     let per = rows.div_ceil(threads);
     let f = &f;
-    std::thread::scope(|scope| {
-        let mut blocks = data.chunks_mut(per * row_len).enumerate();
+    let block_len = per * row_len;
+    let refused: Vec<usize> = std::thread::scope(|scope| {
+        let mut blocks = data.chunks_mut(block_len).enumerate();
         let first = blocks.next();
-        for (i, block) in blocks {
-            scope.spawn(move || f(i * per, block));
-        }
+        let refused = blocks
+            .filter_map(|(i, block)| {
+                let spawned =
+                    std::thread::Builder::new().spawn_scoped(scope, move || f(i * per, block));
+                spawned.is_err().then_some(i)
+            })
+            .collect();
         if let Some((_, block)) = first {
             f(0, block);
         }
+        refused
     });
+    // A block whose thread the system refused is done here, once the others are.
+    for i in refused {
+        let end = ((i + 1) * block_len).min(data.len());
+        f(i * per, &mut data[i * block_len..end]);
+    }
 }
 
 #[cfg(test)]
