@@ -9,11 +9,16 @@ pub const MAX_THREADS: usize = 4;
 /// Fewest items (or rows) worth handing to a second thread.
 pub const MIN_ITEMS_PER_THREAD: usize = 8;
 
-/// The threads a call may use: the machine's cores, at most [`MAX_THREADS`].
+/// The threads a call may use: the machine's cores, at most [`MAX_THREADS`]. Asked of the
+/// system once per process (the answer reads the scheduler's affinity and the cgroup's
+/// quota, about 25 µs a call).
 pub fn threads() -> usize {
-    std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .min(MAX_THREADS)
+    static THREADS: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *THREADS.get_or_init(|| {
+        std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .min(MAX_THREADS)
+    })
 }
 
 /// `f` of every item, in order, the items split into contiguous runs over up to `threads`
