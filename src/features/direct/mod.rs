@@ -116,7 +116,11 @@ pub struct DirectConfig {
     pub coarse_tolerance_px: f64,
     /// Robust loss. Default "tukey".
     pub robust: Robust,
-    /// Floor of the robust scale σ, grey levels. Default 1.
+    /// Floor of the robust scale σ, grey levels. Default 1. The scale otherwise follows
+    /// each image's residuals, so an image less noisy than the others (a desired image
+    /// averaged over captures) is weighted otherwise and measured with a bias of its own; a
+    /// floor at the residual scale of the noisiest images (√2 × their noise σ) weighs them
+    /// all alike.
     pub min_scale: f64,
     /// Estimate a gain and a bias (α I + β) with the warp. Default true.
     pub gain_bias: bool,
