@@ -271,6 +271,26 @@ fn folders_of_another_kind_are_refused_and_left_as_they_are() {
         Some(0),
         "a comparison reruns into its folder"
     );
+    // `render` writes a folder of its own kind, and not into a run's.
+    common::setup_env();
+    let render = |out: &Path| cli(&["render", reg, "--out", out.to_str().unwrap()]);
+    refused(render(&run_dir), &run_dir, "a run's results", "run");
+    let render_dir = dir.join("render");
+    let o = render(&render_dir);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let manifest = std::fs::read_to_string(render_dir.join(".homography-servo-files")).unwrap();
+    assert!(
+        manifest.contains("# kind = render\ncamera_0000.png\noutside_0000.png\n"),
+        "{manifest}"
+    );
+    refused(
+        run(&render_dir, &[]),
+        &render_dir,
+        "a scenario's first camera frame and outside view",
+        "render",
+    );
+    let o = render(&render_dir);
+    assert_eq!(o.status.code(), Some(0), "a render redraws into its folder");
     // `merge` into a run's folder, and into a folder holding another sweep.
     let merge = |out: &Path| cli(&["merge", out.to_str().unwrap(), sweep_dir.to_str().unwrap()]);
     refused(merge(&run_dir), &run_dir, "a run's results", "run");

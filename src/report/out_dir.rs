@@ -42,6 +42,8 @@ pub enum FolderKind {
     Comparison,
     /// Sweep shards combined (`merge OUT`).
     Merge,
+    /// A scenario's first camera frame and outside view (`render --out`).
+    Render,
 }
 
 impl FolderKind {
@@ -52,6 +54,7 @@ impl FolderKind {
             FolderKind::Sweep => "sweep",
             FolderKind::Comparison => "comparison",
             FolderKind::Merge => "merge",
+            FolderKind::Render => "render",
         }
     }
 
@@ -61,6 +64,7 @@ impl FolderKind {
             FolderKind::Sweep,
             FolderKind::Comparison,
             FolderKind::Merge,
+            FolderKind::Render,
         ]
         .into_iter()
         .find(|k| k.name() == s.trim())
@@ -73,6 +77,7 @@ impl FolderKind {
             FolderKind::Sweep => "a sweep's results",
             FolderKind::Comparison => "a comparison of control laws",
             FolderKind::Merge => "merged sweep shards",
+            FolderKind::Render => "a scenario's first camera frame and outside view",
         }
     }
 
@@ -83,6 +88,7 @@ impl FolderKind {
             FolderKind::Sweep => "sweep",
             FolderKind::Comparison => "compare",
             FolderKind::Merge => "merge",
+            FolderKind::Render => "render",
         }
     }
 

@@ -29,7 +29,9 @@ use crate::na::Isometry3;
 use crate::outcome::StageTimes;
 use crate::pattern::Target;
 use crate::render::RenderError;
-use crate::report::{save_png_atomic, ReportError, Summary, TelemetryRow};
+use crate::report::{
+    claim, mark_folder, save_png_atomic, FolderKind, ReportError, Summary, TelemetryRow,
+};
 use crate::robot::RobotError;
 use crate::scenario::{Scenario, ScenarioError, SimMode};
 
@@ -319,14 +321,16 @@ fn picture_view_note(
     Ok(format!("picture in view: {}", parts.join("; ")))
 }
 
-/// Render the scenario's first camera frame and an outside view into `out_dir`.
+/// Render the scenario's first camera frame and an outside view into `out_dir`, a folder
+/// of kind `render` held under its lock while the two images are written
+/// ([`crate::report::claim`]).
 pub fn render_scenario(
     s: &Scenario,
     base_dir: &Path,
     out_dir: &Path,
 ) -> Result<Vec<PathBuf>, RunError> {
     check_scenario(s, base_dir)?;
-    std::fs::create_dir_all(out_dir).map_err(|e| ReportError::io(out_dir, e))?;
+    let _lock = claim(out_dir, FolderKind::Render)?;
     let target = target_of(s, base_dir);
     let intr = intrinsics_of(s);
     let mut arm = match s.sim.mode {
@@ -351,7 +355,9 @@ pub fn render_scenario(
     let outside = outside::render_outside_view(&mut rf.renderer, &view, &visuals, (&pose0, &intr))?;
     let p_out = out_dir.join("outside_0000.png");
     save_png_atomic(&outside.into(), &p_out)?;
-    Ok(vec![p_cam, p_out])
+    let files = vec![p_cam, p_out];
+    mark_folder(out_dir, FolderKind::Render, &files)?;
+    Ok(files)
 }
 
 /// Run a scenario end to end.
