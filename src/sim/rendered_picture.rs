@@ -141,6 +141,15 @@ impl RenderedPicture {
         Ok(())
     }
 
+    /// Track `grey`, seen from `t_wc`, with the run's front end, first building the front
+    /// ends on it when none is built yet (it is then the reference image).
+    fn measure(&mut self, grey: &Gray, t_wc: &Isometry3<f64>) -> Result<Observation, FeatureLoss> {
+        if self.run.is_none() {
+            self.build_front_ends(grey, t_wc)?;
+        }
+        self.track_grey(grey, false)
+    }
+
     /// The picture's outline in the image of a camera at `t_wc`, through the lens.
     fn outline(&self, t_wc: &Isometry3<f64>) -> Vec<Point2<f64>> {
         self.outline_world
@@ -193,10 +202,7 @@ impl FeatureSource for RenderedPicture {
     /// the view with the run's front end.
     fn observe(&mut self, view: &View<'_>) -> Result<Observation, FeatureLoss> {
         let grey = self.grey(view)?;
-        if self.run.is_none() {
-            self.build_front_ends(&grey, &view.t_wc)?;
-        }
-        self.track_grey(&grey, false)
+        self.measure(&grey, &view.t_wc)
     }
 
     /// The mean of `n` degraded images of `view` tracked once; the first call builds the
@@ -210,10 +216,7 @@ impl FeatureSource for RenderedPicture {
         let Some(grey) = self.mean_grey(view, n, go_on)? else {
             return Ok(None);
         };
-        if self.run.is_none() {
-            self.build_front_ends(&grey, &view.t_wc)?;
-        }
-        self.track_grey(&grey, false).map(Some)
+        self.measure(&grey, &view.t_wc).map(Some)
     }
 
     /// The teaching front end carried along `path` on single images, then the mean of

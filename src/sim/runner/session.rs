@@ -336,6 +336,16 @@ impl SceneSource {
             Self::Picture(p) => p.as_mut(),
         }
     }
+
+    /// [`SceneSource::source`], to read.
+    fn source_ref(&self) -> &(dyn FeatureSource + Send) {
+        match self {
+            Self::Projected(p) => p,
+            Self::ProjectedPicture(p) => p,
+            Self::Dots(d) => d.as_ref(),
+            Self::Picture(p) => p.as_ref(),
+        }
+    }
 }
 
 impl FeatureSource for SceneSource {
@@ -370,21 +380,11 @@ impl FeatureSource for SceneSource {
     }
 
     fn averages_images(&self) -> bool {
-        match self {
-            Self::Projected(p) => p.averages_images(),
-            Self::ProjectedPicture(p) => p.averages_images(),
-            Self::Dots(d) => d.averages_images(),
-            Self::Picture(p) => p.averages_images(),
-        }
+        self.source_ref().averages_images()
     }
 
     fn render_seconds(&self) -> f64 {
-        match self {
-            Self::Projected(p) => p.render_seconds(),
-            Self::ProjectedPicture(p) => p.render_seconds(),
-            Self::Dots(d) => d.render_seconds(),
-            Self::Picture(p) => p.render_seconds(),
-        }
+        self.source_ref().render_seconds()
     }
 }
 
