@@ -27,6 +27,7 @@ pub mod report;
 pub mod robot;
 pub mod scenario;
 pub mod sensor;
+pub mod servo;
 pub mod sim;
 pub mod study;
 

@@ -94,6 +94,30 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Run a scenario's servo over a folder of camera frames (PNG or JPEG, sorted by
+    /// name): a run's `raw/` or a real camera's. Writes telemetry.csv, summary.json, the
+    /// plots and report.html.
+    Replay {
+        /// The folder of frames.
+        frames: PathBuf,
+        /// The scenario whose camera, front end, law and set-up the servo has.
+        #[arg(long)]
+        scenario: PathBuf,
+        /// A CSV file whose `t` column times the frames (default: the twists file's `t`,
+        /// else the camera rate from 0).
+        #[arg(long)]
+        times: Option<PathBuf>,
+        /// A CSV file of realised camera twists, `t,vreal_x,…,wreal_z` (and the
+        /// integrals `vint_x,…,wint_z` when given): a run's telemetry.csv or raw/motion.csv.
+        #[arg(long)]
+        twists: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Override a field of the scenario (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
     /// Run a sweep file: many runs over a grid and random draws, on all cores. Rerunning
     /// into the same folder resumes it.
     Sweep(SweepArgs),
@@ -423,6 +447,23 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             out,
         } => run_compare_command(&scenario, laws.0, feature_mode(projected), &set, &out),
         Command::Render { scenario, out, set } => run_render_command(&scenario, &out, &set),
+        Command::Replay {
+            frames,
+            scenario,
+            times,
+            twists,
+            out,
+            set,
+        } => {
+            let opts = runner::ReplayOptions {
+                frames,
+                times,
+                twists,
+                out_dir: Some(out),
+                interrupt: Some(install_interrupt()),
+            };
+            run_replay_command(&scenario, &set, &opts)
+        }
         Command::Run {
             scenario,
             out,
@@ -516,6 +557,46 @@ fn run_render_command(scenario: &Path, out: &Path, set: &[String]) -> anyhow::Re
         println!("wrote {}", f.display());
     }
     Ok(())
+}
+
+/// `replay`: the servo over the frames, the summary printed; exit 1 when a frame could
+/// not be read or the pipeline failed on one, 4 when interrupted (results written).
+fn run_replay_command(
+    scenario: &Path,
+    set: &[String],
+    opts: &runner::ReplayOptions,
+) -> anyhow::Result<()> {
+    if let Some(out) = &opts.out_dir {
+        check_out(out)?;
+    }
+    let s = load_scenario(scenario, set)?;
+    runner::prefer_inline_rasteriser(&s);
+    let output = runner::replay(&s, &s.default_base_dir(), opts).with_context(|| {
+        format!(
+            "replaying {} with {}",
+            opts.frames.display(),
+            scenario.display()
+        )
+    })?;
+    let summary = serde_json::to_string_pretty(&output.summary)?;
+    println!("{summary}");
+    if let Some(out) = &opts.out_dir {
+        eprintln!(
+            "results in {} ({} files)",
+            out.display(),
+            output.files.len()
+        );
+    }
+    let code = match output.summary.end {
+        runner::ReplayEnd::Completed => return Ok(()),
+        runner::ReplayEnd::Interrupted => exit::INTERRUPTED,
+        runner::ReplayEnd::Failed => exit::ERROR,
+    };
+    Err(Ended {
+        code,
+        message: output.summary.message.clone(),
+    }
+    .into())
 }
 
 /// Run with a progress bar on stderr.

@@ -103,6 +103,23 @@ pub trait FrontEnd: Send {
         prediction: Option<&Matrix3<f64>>,
     ) -> Result<Measurement, TrackError>;
 
+    /// [`FrontEnd::track`] of a colour image as the camera delivers it. The picture
+    /// trackers read its luma ([`Gray::from_rgba`]); the dots read the colours themselves.
+    fn track_rgba(
+        &mut self,
+        image: &image::RgbaImage,
+        prediction: Option<&Matrix3<f64>>,
+    ) -> Result<Measurement, TrackError> {
+        self.track(&Gray::from_rgba(image), prediction)
+    }
+
+    /// The regions (inclusive pixel corners `[x0, y0, x1, y1]`) of the next `width` ×
+    /// `height` image that this front end reads first, so that a renderer may draw only
+    /// them; `None` (the default) when it reads the whole image.
+    fn regions(&self, _width: u32, _height: u32) -> Option<Vec<[u32; 4]>> {
+        None
+    }
+
     /// A copy of this front end in its present state: a second tracker of the same
     /// reference without building it again (the pool of corners, the template and its
     /// pyramid are the costly part of a front end).

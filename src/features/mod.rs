@@ -37,6 +37,7 @@
 
 mod blob;
 pub mod direct;
+pub mod dots;
 pub mod front_end;
 pub mod persp;
 pub mod points;

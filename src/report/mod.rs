@@ -24,6 +24,7 @@ mod joints;
 mod out_dir;
 mod pages;
 mod plots;
+mod raw;
 mod scene;
 mod scene_plot;
 mod summary;
@@ -55,6 +56,10 @@ pub use plots::{
     font_available, plot_camera_path, plot_depth, plot_errors, plot_feature_paths,
     plot_reconstruction, registered_font, write_standard_plots, ErrorMarks, PlotInputs,
     PlotOptions,
+};
+pub use raw::{
+    raw_frame_name, read_times, read_twists, RawFrameWriter, RealisedRow, INTEGRAL_COLUMNS,
+    REALISED_COLUMNS,
 };
 pub use scene::{scene_ply, write_scene_ply, ScenePlyPoint, TRUTH_RGB};
 pub use summary::{time_below, PictureCounts, Summary, SummaryInputs};

@@ -44,6 +44,8 @@ pub enum FolderKind {
     Merge,
     /// A scenario's first camera frame and outside view (`render --out`).
     Render,
+    /// The servo run over a folder of camera frames (`replay --out`).
+    Replay,
 }
 
 impl FolderKind {
@@ -55,6 +57,7 @@ impl FolderKind {
             FolderKind::Comparison => "comparison",
             FolderKind::Merge => "merge",
             FolderKind::Render => "render",
+            FolderKind::Replay => "replay",
         }
     }
 
@@ -65,6 +68,7 @@ impl FolderKind {
             FolderKind::Comparison,
             FolderKind::Merge,
             FolderKind::Render,
+            FolderKind::Replay,
         ]
         .into_iter()
         .find(|k| k.name() == s.trim())
@@ -78,6 +82,7 @@ impl FolderKind {
             FolderKind::Comparison => "a comparison of control laws",
             FolderKind::Merge => "merged sweep shards",
             FolderKind::Render => "a scenario's first camera frame and outside view",
+            FolderKind::Replay => "a replay of camera frames through the servo",
         }
     }
 
@@ -89,6 +94,7 @@ impl FolderKind {
             FolderKind::Comparison => "compare",
             FolderKind::Merge => "merge",
             FolderKind::Render => "render",
+            FolderKind::Replay => "replay",
         }
     }
 
@@ -499,7 +505,11 @@ fn swap_in(dir: &Path) -> Result<(), ReportError> {
         }
     }
     if first.is_some() {
-        Manifest::write(&staged_manifest, FolderKind::Run, &moved)?;
+        Manifest::write(
+            &staged_manifest,
+            new.kind.unwrap_or(FolderKind::Run),
+            &moved,
+        )?;
     }
     let manifest = dir.join(MANIFEST);
     std::fs::rename(&staged_manifest, &manifest).map_err(|e| ReportError::io(&manifest, e))?;
@@ -551,6 +561,7 @@ pub struct OutDir {
     written: BTreeSet<PathBuf>,
     finished: bool,
     lock: Option<FolderLock>,
+    kind: FolderKind,
 }
 
 impl OutDir {
@@ -558,7 +569,12 @@ impl OutDir {
     /// is writable (by creating the staging folder and a probe file in it) and list what
     /// is there. Nothing of the previous run is touched until [`OutDir::finish`].
     pub fn prepare(root: &Path) -> Result<(Self, PreviousRun), ReportError> {
-        let lock = claim(root, FolderKind::Run)?;
+        Self::prepare_as(root, FolderKind::Run)
+    }
+
+    /// [`OutDir::prepare`] for a writer of `kind` (a run's or a replay's results).
+    pub fn prepare_as(root: &Path, kind: FolderKind) -> Result<(Self, PreviousRun), ReportError> {
+        let lock = claim(root, kind)?;
         let staging = root.join(STAGING);
         let not_writable = |source| FolderError::NotWritable {
             dir: root.to_path_buf(),
@@ -589,6 +605,7 @@ impl OutDir {
             written: BTreeSet::new(),
             finished: false,
             lock: Some(lock),
+            kind,
         };
         Ok((dir, previous))
     }
@@ -652,7 +669,7 @@ impl OutDir {
                 None => true,
             }
         });
-        Manifest::write(&staging.join(MANIFEST), FolderKind::Run, &self.written)?;
+        Manifest::write(&staging.join(MANIFEST), self.kind, &self.written)?;
         self.finished = true;
         let swapped = swap_in(&self.dest);
         self.base = self.dest.clone();

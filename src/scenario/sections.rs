@@ -643,6 +643,11 @@ pub struct OutputConfig {
     /// Largest `animation.gif`, KiB (≥ 64): frames are dropped evenly (each shown longer)
     /// until the file fits, so it stays small enough for an e-mail or a README.
     pub animation_max_kib: u32,
+    /// Write every image the front end read, without overlays, into `raw/` (one PNG per
+    /// camera frame, `frame_NNNNN.png`) with the realised camera motion at each
+    /// (`raw/motion.csv`), so that `replay` can run the servo over them again. Arm runs
+    /// with a rendered camera; the camera is then measured inline (no camera thread).
+    pub raw_frames: bool,
 }
 
 impl Default for OutputConfig {
@@ -655,6 +660,7 @@ impl Default for OutputConfig {
             animation: false,
             animation_every: 5,
             animation_max_kib: 4096,
+            raw_frames: false,
         }
     }
 }

@@ -232,6 +232,51 @@ impl ArmLoop {
         interrupt: Option<&AtomicBool>,
     ) -> Result<Started, SimError> {
         let started = Instant::now();
+        let (prepared, truth, timing) = Self::prepare(arm, source, cfg, interrupt)?;
+        let (servo, desired_pixels) = match interrupted_or(prepared, &truth, started)? {
+            Ok(prepared) => prepared,
+            Err(outcome) => return Ok(Started::Interrupted(Box::new(outcome))),
+        };
+        let overlapped = cfg.overlap_camera && cfg.latency_frames >= 1;
+        // Overlapped, each image reaches the queue one frame after its capture.
+        let queue_latency = cfg.latency_frames - usize::from(overlapped);
+        let mut run = ArmLoop {
+            core: LoopCore::new(servo, truth, queue_latency, cfg.stop),
+            dropout: Dropout::new(cfg.camera.dropout_probability, cfg.seed),
+            outcome_rows: Vec::with_capacity(timing.frames + 1),
+            camera_poses: Vec::with_capacity(timing.frames + 1),
+            desired_poses: Vec::with_capacity(timing.frames + 1),
+            qdot_cmd: vec![0.0; arm.dof()],
+            integral: Twist::zero(),
+            max_violation: violation(arm, &arm.state().q),
+            timing,
+            overlapped,
+            rendered_in_setup: source.render_seconds(),
+            servo_now: None,
+        };
+        run.core.times.setup = started.elapsed().as_secs_f64();
+        Ok(Started::Ready(Box::new(run), desired_pixels))
+    }
+
+    /// Place the arm at its initial condition and prepare the pipeline from `source` (the
+    /// reference image, the initial view, the desired images): the set-up of
+    /// [`ArmLoop::start`], which a servo fed from outside shares. Returns the prepared
+    /// pipeline with the first desired image's pixels (or the set-up's error, an interrupt
+    /// among them), the ground truth and the loop's timing.
+    #[allow(clippy::type_complexity)]
+    pub(crate) fn prepare(
+        arm: &mut Arm,
+        source: &mut (dyn FeatureSource + Send),
+        cfg: &ArmLoopConfig,
+        interrupt: Option<&AtomicBool>,
+    ) -> Result<
+        (
+            Result<(crate::control::VisualServo, Vec<Point2<f64>>), SimError>,
+            Truth,
+            Timing,
+        ),
+        SimError,
+    > {
         let timing = Timing::new(cfg.camera_rate_hz, cfg.duration_s, arm.dt())?;
         timing.check_latency(cfg.latency_frames)?;
         TwistMapper::new(cfg.mapping)?;
@@ -267,29 +312,7 @@ impl ArmLoop {
             cfg.points_world.clone(),
             reference_pose,
         );
-        let (servo, desired_pixels) = match interrupted_or(prepared, &truth, started)? {
-            Ok(prepared) => prepared,
-            Err(outcome) => return Ok(Started::Interrupted(Box::new(outcome))),
-        };
-        let overlapped = cfg.overlap_camera && cfg.latency_frames >= 1;
-        // Overlapped, each image reaches the queue one frame after its capture.
-        let queue_latency = cfg.latency_frames - usize::from(overlapped);
-        let mut run = ArmLoop {
-            core: LoopCore::new(servo, truth, queue_latency, cfg.stop),
-            dropout: Dropout::new(cfg.camera.dropout_probability, cfg.seed),
-            outcome_rows: Vec::with_capacity(timing.frames + 1),
-            camera_poses: Vec::with_capacity(timing.frames + 1),
-            desired_poses: Vec::with_capacity(timing.frames + 1),
-            qdot_cmd: vec![0.0; arm.dof()],
-            integral: Twist::zero(),
-            max_violation: violation(arm, &arm.state().q),
-            timing,
-            overlapped,
-            rendered_in_setup: source.render_seconds(),
-            servo_now: None,
-        };
-        run.core.times.setup = started.elapsed().as_secs_f64();
-        Ok(Started::Ready(Box::new(run), desired_pixels))
+        Ok((prepared, truth, timing))
     }
 
     /// `source` as the pipeline sees it: undistorted with the believed lens.
@@ -480,6 +503,11 @@ impl ArmLoop {
         let view = conf.view(&tool);
         let visuals = conf.scene_visuals(&tool, arm.visuals());
         self.capture(camera, t, (view, visuals), realised)?;
+        if let (true, Camera::Inline(source)) = (observer.wants_raw_frames(), &*camera) {
+            if let Some(image) = source.last_image() {
+                observer.on_raw_frame(index, t, image, &realised)?;
+            }
+        }
         let desired_pose = cfg.desired.pose_at(t);
         let mut row = self
             .core

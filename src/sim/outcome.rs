@@ -158,6 +158,25 @@ pub trait RunObserver {
     fn setup_interrupt(&self) -> Option<&AtomicBool> {
         None
     }
+
+    /// Whether [`RunObserver::on_raw_frame`] should be called (it costs a copy of each
+    /// image).
+    fn wants_raw_frames(&self) -> bool {
+        false
+    }
+
+    /// Called at every camera frame measured in the loop with the image its front end
+    /// read and the realised motion handed to the pipeline with it (before any carried
+    /// over from lost frames).
+    fn on_raw_frame(
+        &mut self,
+        _index: usize,
+        _t: f64,
+        _image: &image::RgbaImage,
+        _realised: &crate::control::RealisedMotion,
+    ) -> Result<(), Stop> {
+        Ok(())
+    }
 }
 
 /// An observer that watches nothing.

@@ -130,6 +130,31 @@ impl FeatureSource for RenderedFeatures {
     fn render_seconds(&self) -> f64 {
         self.render_seconds
     }
+
+    /// The frame buffer the detector read: the tracked windows drawn into it when it
+    /// found the dots there (older frames outside them), else the whole frame.
+    fn last_image(&self) -> Option<&image::RgbaImage> {
+        Some(&self.image)
+    }
+}
+
+impl RenderedFeatures {
+    /// The dot detector and the target, as a front end of their own in the detector's
+    /// present state, the reference image's dots at `reference`. It searches the tracked
+    /// windows first, as this source does, only when the camera does not degrade its
+    /// images.
+    pub(crate) fn into_front_end(
+        self,
+        reference: Vec<Point2<f64>>,
+    ) -> crate::features::dots::DotsFrontEnd {
+        let windows_first = self.degradation.is_none();
+        crate::features::dots::DotsFrontEnd::new(
+            self.detector,
+            self.target,
+            reference,
+            windows_first,
+        )
+    }
 }
 
 impl RenderedFeatures {
@@ -268,5 +293,10 @@ impl FeatureSource for NoisyRendered {
 
     fn render_seconds(&self) -> f64 {
         self.inner.render_seconds
+    }
+
+    /// The frame buffer the detector read (before the noise added to its centres).
+    fn last_image(&self) -> Option<&image::RgbaImage> {
+        self.inner.last_image()
     }
 }

@@ -37,6 +37,9 @@ pub struct RenderedPicture {
     run: Option<Box<dyn FrontEnd>>,
     teach: Option<Box<dyn FrontEnd>>,
     render_seconds: f64,
+    /// The last degraded image the front end read, when images are kept.
+    last: Option<image::RgbaImage>,
+    keep: bool,
 }
 
 impl RenderedPicture {
@@ -61,6 +64,8 @@ impl RenderedPicture {
             run: None,
             teach: None,
             render_seconds: 0.0,
+            last: None,
+            keep: false,
         }
     }
 
@@ -86,7 +91,17 @@ impl RenderedPicture {
     /// `image` through the camera's degradation (its next noise draw), in grey levels.
     fn degraded(&mut self, mut image: image::RgbaImage) -> Gray {
         self.degradation.apply(&mut image);
-        Gray::from_rgba(&image)
+        let grey = Gray::from_rgba(&image);
+        if self.keep {
+            self.last = Some(image);
+        }
+        grey
+    }
+
+    /// The run's front end, in the state the set-up left it (`None` before the reference
+    /// image was measured).
+    pub(crate) fn into_front_end(self) -> Option<Box<dyn FrontEnd>> {
+        self.run
     }
 
     /// `view` drawn, before the camera's degradation.
@@ -260,5 +275,17 @@ impl FeatureSource for RenderedPicture {
 
     fn render_seconds(&self) -> f64 {
         self.render_seconds
+    }
+
+    fn keep_images(&mut self, keep: bool) {
+        self.keep = keep;
+        if !keep {
+            self.last = None;
+        }
+    }
+
+    /// The last single (not averaged) image tracked, degraded, as 8-bit RGBA.
+    fn last_image(&self) -> Option<&image::RgbaImage> {
+        self.last.as_ref()
     }
 }

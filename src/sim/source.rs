@@ -188,6 +188,18 @@ pub trait FeatureSource {
     fn render_seconds(&self) -> f64 {
         0.0
     }
+
+    /// Keep the image the front end read at each observation, for
+    /// [`FeatureSource::last_image`] (sources that draw no image ignore it).
+    fn keep_images(&mut self, _keep: bool) {}
+
+    /// The image the front end read at the last observation, exactly (after the camera's
+    /// blur and noise; for the dots, the frame buffer whose tracked windows were drawn):
+    /// what a servo fed from outside must be handed to measure the same. `None` for a
+    /// projected source, or when images are not kept.
+    fn last_image(&self) -> Option<&image::RgbaImage> {
+        None
+    }
 }
 
 /// Ideal features: the points projected with A (through the lens distortion, if any),
@@ -326,15 +338,8 @@ pub(crate) struct Undistorted<'a> {
 impl Undistorted<'_> {
     /// `pixels` undistorted, or the first that cannot be.
     fn undistort(&self, pixels: &[Point2<f64>]) -> Result<Vec<Point2<f64>>, FeatureLoss> {
-        pixels
-            .iter()
-            .enumerate()
-            .map(|(i, p)| {
-                self.believed
-                    .undistort_pixel(p, &self.lens)
-                    .ok_or(FeatureLoss::NotUndistortable { id: i, pixel: *p })
-            })
-            .collect()
+        crate::servo::undistort_pixels(pixels, &self.believed, &self.lens)
+            .map_err(|(id, pixel)| FeatureLoss::NotUndistortable { id, pixel })
     }
 
     /// The observation with its pixels undistorted: the dots', or both sides of a
@@ -407,6 +412,14 @@ impl FeatureSource for Undistorted<'_> {
 
     fn render_seconds(&self) -> f64 {
         self.inner.render_seconds()
+    }
+
+    fn keep_images(&mut self, keep: bool) {
+        self.inner.keep_images(keep)
+    }
+
+    fn last_image(&self) -> Option<&image::RgbaImage> {
+        self.inner.last_image()
     }
 }
 

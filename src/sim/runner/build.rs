@@ -259,7 +259,7 @@ pub fn arm_loop_config(
         camera: camera_model_of(s),
         configuration,
         seed: s.sim.seed,
-        overlap_camera: s.sim.overlap_camera,
+        overlap_camera: s.sim.overlap_camera && !s.output.raw_frames,
         picture,
     })
 }

@@ -15,6 +15,8 @@ mod output;
 mod outside;
 mod picture_view;
 mod reach;
+mod replay;
+mod servo;
 mod session;
 
 pub use first_frame::{Culprit, FirstFrameFailure};
@@ -42,6 +44,8 @@ pub use outside::{
     framed_view, outside_intrinsics, outside_view_of, scene_points, ArmSnapshot, OutsideView,
 };
 pub use reach::describe_joints;
+pub use replay::{replay, ReplayEnd, ReplayOptions, ReplayOutput, ReplaySummary};
+pub use servo::servo_of_scenario;
 pub use session::{prefer_inline_rasteriser, telemetry_columns, Session};
 
 use super::arm::{run_arm, View};
@@ -430,6 +434,7 @@ fn run_checked(
         initial_camera: start.as_ref().map(|st| st.camera),
         adapter,
         write_error: watch.write_error.take(),
+        raw: watch.raw.take(),
     };
     Ok(outputs.finish(s, outcome, finish))
 }
@@ -441,6 +446,7 @@ fn check_options(s: &Scenario, opts: &RunOptions) -> Result<(), RunError> {
             "--animation needs --out: animation.gif is written into the output folder".into(),
         ));
     }
+    check_raw_frames(s, opts)?;
     if !opts.frames {
         return Ok(());
     }
@@ -454,6 +460,21 @@ fn check_options(s: &Scenario, opts: &RunOptions) -> Result<(), RunError> {
         None
     };
     why.map_or(Ok(()), |w| Err(RunError::Options(w)))
+}
+
+/// `output.raw_frames` needs images the loop measures: a rendered camera on the arm bed.
+fn check_raw_frames(s: &Scenario, opts: &RunOptions) -> Result<(), RunError> {
+    let why = match (s.output.raw_frames, opts.features, s.sim.mode) {
+        (false, ..) => return Ok(()),
+        (true, FeatureMode::Projected, _) => "--projected draws no images",
+        (true, _, SimMode::FreeFlying) => {
+            "the free-flying bed does not write them (use sim.mode = \"arm\")"
+        }
+        (true, FeatureMode::Rendered, SimMode::Arm) => return Ok(()),
+    };
+    Err(RunError::Options(format!(
+        "output.raw_frames = true needs the arm bed's rendered camera: {why}"
+    )))
 }
 
 /// The controlled joints of a run's arm, for the results (none on the free-flying bed).
@@ -503,6 +524,10 @@ fn run_on_arm(
     let start = session::scene_start(&cfg, target);
     let scene = (&cfg.points_world[..], cfg.picture.as_ref());
     let mut src = session::SceneSource::of(s, opts.features, target, scene)?;
+    if s.output.raw_frames {
+        watch.raw = outputs.start_raw_frames()?;
+        crate::sim::FeatureSource::keep_images(&mut src, watch.raw.is_some());
+    }
     let adapter = src.adapter();
     let outcome = run_arm(&mut arm, &mut src, &cfg, watch)
         .map_err(|e| session::name_the_untrackable(e, s, opts.features, target))?;

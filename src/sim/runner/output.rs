@@ -7,13 +7,14 @@ use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
+use crate::control::RealisedMotion;
 use crate::na::{Isometry3, Point2};
 use crate::outcome::{Stage, Stop, StopReason};
 use crate::pattern::Target;
 use crate::report::{
     save_png_atomic, write_run_page, write_scene_ply, write_standard_plots, ErrorMarks, JointInfo,
-    OutDir, PictureCounts, PlotInputs, PlotOptions, ReportError, RunPage, ScenePlyPoint, Summary,
-    SummaryInputs, TelemetryRow, TelemetryWriter, REPORT_PAGE, TRUTH_RGB,
+    OutDir, PictureCounts, PlotInputs, PlotOptions, RawFrameWriter, ReportError, RunPage,
+    ScenePlyPoint, Summary, SummaryInputs, TelemetryRow, TelemetryWriter, REPORT_PAGE, TRUTH_RGB,
 };
 use crate::scenario::Scenario;
 use crate::sim::{FrameEvent, PictureOutcome, RunObserver, RunOutcome, View};
@@ -50,6 +51,8 @@ pub(super) struct RunWatch<'a> {
     pub anim: Vec<FrameDump>,
     /// When the first frame began: set-up ends there.
     pub first_frame: Option<Instant>,
+    /// Streams the raw frames (`output.raw_frames` with an output folder).
+    pub raw: Option<RawFrameWriter>,
 }
 
 impl<'a> RunWatch<'a> {
@@ -74,6 +77,7 @@ impl<'a> RunWatch<'a> {
             },
             anim: Vec::new(),
             first_frame: None,
+            raw: None,
         }
     }
 }
@@ -132,11 +136,41 @@ impl RunObserver for RunWatch<'_> {
         let Some(w) = self.telemetry.as_mut() else {
             return Ok(());
         };
-        w.write_row(row).map_err(|e| {
+        let written = w.write_row(row);
+        self.written_or_stop(written, row.t)
+    }
+
+    fn wants_raw_frames(&self) -> bool {
+        self.raw.is_some()
+    }
+
+    fn on_raw_frame(
+        &mut self,
+        index: usize,
+        t: f64,
+        image: &image::RgbaImage,
+        realised: &RealisedMotion,
+    ) -> Result<(), Stop> {
+        let Some(w) = self.raw.as_mut() else {
+            return Ok(());
+        };
+        let motion = (
+            realised.twist.to_array(),
+            realised.twist_integral.to_array(),
+        );
+        let written = w.write(index, t, image, motion);
+        self.written_or_stop(written, t)
+    }
+}
+
+impl RunWatch<'_> {
+    /// A failed write at time `t` as the run's write-failed stop, the error kept.
+    fn written_or_stop(&mut self, written: Result<(), ReportError>, t: f64) -> Result<(), Stop> {
+        written.map_err(|e| {
             let stop = Stop::failed(
                 StopReason::WriteFailed,
                 Stage::Output,
-                format!("stopped at t = {:.3} s: {e}", row.t),
+                format!("stopped at t = {t:.3} s: {e}"),
             );
             self.write_error = Some(e);
             stop
@@ -172,6 +206,8 @@ pub(super) struct Finish<'a> {
     pub initial_camera: Option<Isometry3<f64>>,
     pub adapter: Option<String>,
     pub write_error: Option<ReportError>,
+    /// The raw frames written during the run, to be finished and recorded.
+    pub raw: Option<RawFrameWriter>,
 }
 
 impl Outputs {
@@ -228,6 +264,16 @@ impl Outputs {
             )?);
         }
         Ok(())
+    }
+
+    /// The raw frames' writer (`raw/motion.csv` and the frames beside it), when the run
+    /// has an output folder.
+    pub fn start_raw_frames(&mut self) -> Result<Option<RawFrameWriter>, RunError> {
+        let Some(dir) = self.dir.as_mut() else {
+            return Ok(None);
+        };
+        let path = dir.file("raw/motion.csv")?;
+        Ok(Some(RawFrameWriter::create(&path)?))
     }
 
     /// Write everything the run produced (telemetry, frames, the animation, plots, the
@@ -304,6 +350,12 @@ impl Outputs {
         };
         if let Some(w) = self.telemetry.take() {
             keep(w.finish().map(|_| ()));
+        }
+        if let Some(w) = fin.raw.take() {
+            keep(
+                w.finish()
+                    .map(|files| files.iter().for_each(|f| dir.record(f))),
+            );
         }
         if let Some(rf) = fin.renderer.as_deref_mut() {
             let dumps = std::mem::take(&mut fin.dumps);

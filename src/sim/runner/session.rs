@@ -155,6 +155,7 @@ impl Session {
             initial_camera: self.start.as_ref().map(|st| st.camera),
             adapter: self.adapter.clone(),
             write_error,
+            raw: None,
         };
         Ok(outputs.finish(s, self.stepper.outcome(), finish))
     }
@@ -319,6 +320,27 @@ impl SceneSource {
         }
     }
 
+    /// The front end the set-up left measuring the camera's images (the dots' detector
+    /// with its tracking state, or a picture's run tracker), for a servo fed from outside;
+    /// `reference` are the dots' pixels in F*. A projected source has none.
+    pub(super) fn into_front_end(
+        self,
+        reference: Vec<crate::na::Point2<f64>>,
+    ) -> Result<Box<dyn crate::features::front_end::FrontEnd>, RunError> {
+        let none = || {
+            RunError::Options(
+                "a projected scene has no camera images: a servo fed with images needs the \
+                 rendered camera"
+                    .into(),
+            )
+        };
+        match self {
+            Self::Projected(_) | Self::ProjectedPicture(_) => Err(none()),
+            Self::Dots(d) => Ok(Box::new(d.inner.into_front_end(reference))),
+            Self::Picture(p) => p.into_front_end().ok_or_else(none),
+        }
+    }
+
     /// The renderer, for the frame dumps after the run.
     pub(super) fn into_renderer(self) -> Option<RenderedFeatures> {
         match self {
@@ -385,6 +407,14 @@ impl FeatureSource for SceneSource {
 
     fn render_seconds(&self) -> f64 {
         self.source_ref().render_seconds()
+    }
+
+    fn keep_images(&mut self, keep: bool) {
+        self.source().keep_images(keep)
+    }
+
+    fn last_image(&self) -> Option<&image::RgbaImage> {
+        self.source_ref().last_image()
     }
 }
 
