@@ -21,7 +21,7 @@ use crate::RunError;
 
 /// What the paper's law would command now, from the image processed this frame.
 #[pyclass(module = "homography_servo", frozen, get_all)]
-pub struct Servo {
+pub struct LawCommand {
     /// The law's camera twist [v_x, v_y, v_z, ω_x, ω_y, ω_z] (m/s, rad/s, optical frame).
     twist: Py<PyArray1<f64>>,
     /// e_v = p_e − p_ed (pixels, pixels, log ratio).
@@ -33,9 +33,9 @@ pub struct Servo {
 }
 
 #[pymethods]
-impl Servo {
+impl LawCommand {
     fn __repr__(&self) -> String {
-        format!("Servo(depth_estimate={})", self.depth_estimate)
+        format!("LawCommand(depth_estimate={})", self.depth_estimate)
     }
 }
 
@@ -66,7 +66,11 @@ pub struct Observation {
     camera_pose: Py<PyArray2<f64>>,
     /// What the paper's law would command now (None when no image was processed).
     #[pyo3(get)]
-    servo: Option<Py<Servo>>,
+    servo: Option<Py<LawCommand>>,
+    /// The camera twist the arm realised at this frame, [v_x, v_y, v_z, ω_x, ω_y, ω_z] in
+    /// the camera frame (m/s, rad/s): what to hand `Servo.update` as `realised_twist`.
+    #[pyo3(get)]
+    realised_twist: Py<PyArray1<f64>>,
     sim: Option<Py<Sim>>,
     view: Option<(Isometry3<f64>, Vec<VisualInstance>)>,
     image: Option<Py<PyArray3<u8>>>,
@@ -356,7 +360,7 @@ fn observation(
     let servo = match &obs.servo {
         Some(s) => Some(Py::new(
             py,
-            Servo {
+            LawCommand {
                 twist: PyArray1::from_slice(py, &s.twist.to_array()).unbind(),
                 e_v: PyArray1::from_slice(py, &s.e_v).unbind(),
                 e_omega: PyArray1::from_slice(py, &s.e_omega).unbind(),
@@ -374,6 +378,7 @@ fn observation(
         joints: PyArray1::from_vec(py, obs.joints).unbind(),
         camera_pose: matrix4(&obs.camera_pose).into_pyarray(py).unbind(),
         servo,
+        realised_twist: PyArray1::from_slice(py, &obs.realised_twist).unbind(),
         view: sim.is_some().then_some(obs.view),
         sim,
         image: None,

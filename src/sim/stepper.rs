@@ -61,6 +61,9 @@ pub struct StepObservation {
     pub servo: Option<ServoReport>,
     /// The scene camera and the visuals in its scene, to render this frame's picture.
     pub view: (Isometry3<f64>, Vec<VisualInstance>),
+    /// The camera twist the arm realised at this frame (encoders through the Jacobian), in
+    /// the law's frame F: [v_x, v_y, v_z, ω_x, ω_y, ω_z], m/s and rad/s.
+    pub realised_twist: [f64; 6],
 }
 
 /// The arm loop, stepped by the caller.
@@ -226,6 +229,7 @@ impl ArmStepper {
                 conf.view(&tool),
                 conf.scene_visuals(&tool, self.arm.visuals()),
             ),
+            realised_twist: row.map_or([0.0; 6], |r| r.twist_real),
         }
     }
 

@@ -124,14 +124,14 @@ pub fn replay(
     check_rows(
         &frames,
         &opts.frames,
-        "--times",
-        times.as_ref().map(Vec::len),
+        "--twists",
+        twists.as_ref().map(Vec::len),
     )?;
     check_rows(
         &frames,
         &opts.frames,
-        "--twists",
-        twists.as_ref().map(Vec::len),
+        "--times",
+        times.as_ref().map(Vec::len),
     )?;
     check_headers(&frames, (s.camera.width, s.camera.height))?;
     let mut out = match &opts.out_dir {
