@@ -344,7 +344,7 @@ impl Servo {
 
     /// Refuses a time that is not finite or does not come after the previous image's.
     fn check_time(&self, t: f64) -> Result<(), ServoRefusal> {
-        let after = self.previous.map_or(true, |(t0, _)| t > t0);
+        let after = self.previous.is_none_or(|(t0, _)| t > t0);
         if t.is_finite() && after {
             return Ok(());
         }

@@ -174,8 +174,7 @@ mod tests {
         let detector = FeatureDetector::new(FeatureConfig::default()).unwrap();
         let blank = RgbaImage::from_pixel(64, 48, image::Rgba([255, 255, 255, 255]));
         let err = DotsFrontEnd::on_reference(detector.clone(), target.clone(), &blank)
-            .err()
-            .expect("a blank image has no dots");
+            .expect_err("a blank image has no dots");
         assert!(err.to_string().contains("reference image"), "{err}");
         let mut fe = DotsFrontEnd::new(detector, target, vec![Point2::origin(); 4], true);
         let err = fe.track_rgba(&blank, None).unwrap_err();

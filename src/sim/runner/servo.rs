@@ -40,8 +40,8 @@ pub fn servo_of_scenario(s: &Scenario, base_dir: &Path) -> Result<Servo, RunErro
         super::first_frame::blame_set_up(s, base_dir, FeatureMode::Rendered, e)
     };
     let (prepared, _truth, timing) =
-        ArmLoop::prepare(&mut arm, &mut source, &cfg, None).map_err(|e| blame(e))?;
-    let (pipeline, _desired) = prepared.map_err(|e| blame(e))?;
+        ArmLoop::prepare(&mut arm, &mut source, &cfg, None).map_err(&blame)?;
+    let (pipeline, _desired) = prepared.map_err(&blame)?;
     source.keep_images(false);
     let front_end = source.into_front_end(pipeline.reference_pixels().to_vec())?;
     Servo::new(ServoParts {
