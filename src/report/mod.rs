@@ -43,8 +43,9 @@ pub use comparison::{
 };
 pub use html::{base64, Page};
 pub use out_dir::{
-    check_is_folder, claim, folder_kind, mark_folder, partial_path, save_png_atomic, write_atomic,
-    FolderError, FolderKind, FolderLock, OutDir, PreviousRun, LOCK, MANIFEST, STAGING,
+    check_is_folder, claim, folder_kind, mark_folder, partial_path, save_png_atomic,
+    save_rgba_png_atomic, write_atomic, FolderError, FolderKind, FolderLock, OutDir, PreviousRun,
+    LOCK, MANIFEST, STAGING,
 };
 pub use pages::{
     comparison_columns, summary_rows, write_comparison_page, write_run_page, write_sweep_page,

@@ -218,12 +218,21 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
 
 /// Encode `img` as PNG and write it with [`write_atomic`].
 pub fn save_png_atomic(img: &image::DynamicImage, path: &Path) -> Result<(), ReportError> {
+    save_encoded_atomic(path, |out| img.write_to(out, image::ImageFormat::Png))
+}
+
+/// [`save_png_atomic`] of an RGBA image, without converting (copying) it first.
+pub fn save_rgba_png_atomic(img: &image::RgbaImage, path: &Path) -> Result<(), ReportError> {
+    save_encoded_atomic(path, |out| img.write_to(out, image::ImageFormat::Png))
+}
+
+/// The bytes `encode` writes, written to `path` with [`write_atomic`].
+fn save_encoded_atomic(
+    path: &Path,
+    encode: impl FnOnce(&mut std::io::Cursor<&mut Vec<u8>>) -> image::ImageResult<()>,
+) -> Result<(), ReportError> {
     let mut bytes = Vec::new();
-    img.write_to(
-        &mut std::io::Cursor::new(&mut bytes),
-        image::ImageFormat::Png,
-    )
-    .map_err(|e| ReportError::Image {
+    encode(&mut std::io::Cursor::new(&mut bytes)).map_err(|e| ReportError::Image {
         path: path.to_path_buf(),
         source: e,
     })?;

@@ -7,7 +7,7 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use super::{partial_path, save_png_atomic, ReportError};
+use super::{partial_path, save_rgba_png_atomic, ReportError};
 
 /// The columns of the realised twist: at the frame instant, in the camera frame F.
 pub const REALISED_COLUMNS: [&str; 6] = [
@@ -71,7 +71,7 @@ impl RawFrameWriter {
         (twist, integral): ([f64; 6], [f64; 6]),
     ) -> Result<(), ReportError> {
         let png = self.folder.join(raw_frame_name(index));
-        save_png_atomic(&image::DynamicImage::ImageRgba8(image.clone()), &png)?;
+        save_rgba_png_atomic(image, &png)?;
         self.files.push(png);
         let cells: Vec<String> = std::iter::once(t)
             .chain(twist)

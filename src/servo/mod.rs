@@ -368,7 +368,7 @@ impl Servo {
                     source,
                 })?;
         undistort_measurement(measured, &self.believed, &self.lens)
-            .map_err(|pixel| ServoRefusal::NotUndistortable { pixel })
+            .map_err(|(_, pixel)| ServoRefusal::NotUndistortable { pixel })
     }
 
     /// The pipeline's observation of a measurement: a picture's correspondences, or the
@@ -423,17 +423,18 @@ pub fn undistort_pixels(
 /// A measurement with both sides of its correspondences undistorted (a front end tracks
 /// the distorted images and hands out distorted pixels; the pipeline re-estimates G from
 /// the undistorted correspondences, which for a direct tracker warping through the same
-/// lens gives back its own G of ideal pixels). Unchanged for a zero lens.
+/// lens gives back its own G of ideal pixels). Unchanged for a zero lens; else the index
+/// (in its list) and the pixel of the first that cannot be undistorted.
 pub fn undistort_measurement(
     mut m: Measurement,
     believed: &Intrinsics,
     lens: &Distortion,
-) -> Result<Measurement, Point2<f64>> {
+) -> Result<Measurement, (usize, Point2<f64>)> {
     if lens.is_zero() {
         return Ok(m);
     }
-    m.reference = undistort_pixels(&m.reference, believed, lens).map_err(|(_, p)| p)?;
-    m.current = undistort_pixels(&m.current, believed, lens).map_err(|(_, p)| p)?;
+    m.reference = undistort_pixels(&m.reference, believed, lens)?;
+    m.current = undistort_pixels(&m.current, believed, lens)?;
     m.homography = None;
     Ok(m)
 }

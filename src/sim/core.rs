@@ -233,14 +233,7 @@ impl LoopCore {
         }
         if let Some(tracked) = &out.tracked {
             let q = tracked.quality;
-            row.tracking = Some(TrackingStats {
-                points: q.points,
-                inliers: q.inliers,
-                area_px: q.area_px,
-                iterations: q.iterations,
-                photometric_rms: q.photometric_rms.unwrap_or(f64::NAN),
-                outlier_fraction: q.outlier_fraction.unwrap_or(f64::NAN),
-            });
+            row.tracking = Some(tracking_stats(&q));
             self.tracked_min = Some(self.tracked_min.map_or(q.inliers, |m| m.min(q.inliers)));
         }
         row.e_v = out.errors.e_v.into();
@@ -456,5 +449,17 @@ impl Timing {
             });
         }
         Ok(())
+    }
+}
+
+/// A front end's statistics as telemetry's tracking columns (NaN where it has none).
+pub(crate) fn tracking_stats(q: &crate::features::front_end::Quality) -> TrackingStats {
+    TrackingStats {
+        points: q.points,
+        inliers: q.inliers,
+        area_px: q.area_px,
+        iterations: q.iterations,
+        photometric_rms: q.photometric_rms.unwrap_or(f64::NAN),
+        outlier_fraction: q.outlier_fraction.unwrap_or(f64::NAN),
     }
 }

@@ -4,7 +4,7 @@
 
 pub mod arm;
 mod configuration;
-mod core;
+pub(crate) mod core;
 mod free_flying;
 mod outcome;
 mod picture;

@@ -343,22 +343,17 @@ impl Undistorted<'_> {
     }
 
     /// The observation with its pixels undistorted: the dots', or both sides of a
-    /// picture's correspondences (a front end tracks the distorted images and hands out
-    /// distorted pixels; the pipeline re-estimates G from the undistorted correspondences,
-    /// which for a direct tracker warping through the same believed lens gives back its own
-    /// G of ideal pixels).
+    /// picture's correspondences ([`crate::servo::undistort_measurement`]).
     fn undistorted(&self, observation: Observation) -> Result<Observation, FeatureLoss> {
         if self.lens.is_zero() {
             return Ok(observation);
         }
         Ok(match observation {
             Observation::Dots(px) => Observation::Dots(self.undistort(&px)?),
-            Observation::Picture(mut m) => {
-                m.reference = self.undistort(&m.reference)?;
-                m.current = self.undistort(&m.current)?;
-                m.homography = None;
-                Observation::Picture(m)
-            }
+            Observation::Picture(m) => Observation::Picture(
+                crate::servo::undistort_measurement(m, &self.believed, &self.lens)
+                    .map_err(|(id, pixel)| FeatureLoss::NotUndistortable { id, pixel })?,
+            ),
         })
     }
 }

@@ -21,7 +21,7 @@ use crate::geometry::Twist;
 use crate::na::Vector3;
 use crate::report::{
     plot_depth, plot_errors, read_times, read_twists, write_atomic, ErrorMarks, FolderKind, OutDir,
-    Page, PlotOptions, RealisedRow, TelemetryRow, TelemetryWriter, TrackingStats,
+    Page, PlotOptions, RealisedRow, TelemetryRow, TelemetryWriter,
 };
 use crate::scenario::Scenario;
 use crate::servo::{Servo, ServoCommand, ServoRefusal};
@@ -395,15 +395,7 @@ impl Loop {
         let r = out.measurement.solution.rotation;
         row.camera_in_reference_estimate = (-(r.transpose() * out.reconstruction.x_f)).into();
         if let Some(tracked) = &out.tracked {
-            let q = tracked.quality;
-            row.tracking = Some(TrackingStats {
-                points: q.points,
-                inliers: q.inliers,
-                area_px: q.area_px,
-                iterations: q.iterations,
-                photometric_rms: q.photometric_rms.unwrap_or(f64::NAN),
-                outlier_fraction: q.outlier_fraction.unwrap_or(f64::NAN),
-            });
+            row.tracking = Some(crate::sim::core::tracking_stats(&tracked.quality));
         }
         self.summary.final_e_v_norm = Some(out.errors.e_v.norm());
         self.summary.final_e_omega_norm = Some(out.errors.e_omega.norm());
