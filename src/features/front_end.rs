@@ -73,6 +73,9 @@ pub enum TrackError {
         /// What is missing, with the count found and the count needed.
         reason: String,
     },
+    /// The dot detector did not find every dot (the dots front end needs them all).
+    #[error("the dots were not all found: {0}")]
+    Dots(#[source] super::FeatureError),
     /// The image does not have the reference's size.
     #[error("image is {got_w}×{got_h} px, the reference is {want_w}×{want_h} px")]
     ImageSize {
@@ -85,6 +88,15 @@ pub enum TrackError {
         /// Reference height.
         want_h: usize,
     },
+}
+
+/// How much of an image a camera drew for a front end ([`FrontEnd::track_drawn`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Drawn {
+    /// Only the regions the front end asked for ([`FrontEnd::regions`]).
+    Regions,
+    /// The whole image, after the regions did not suffice.
+    Whole,
 }
 
 /// A tracker of the picture target: built on the reference image, then asked to measure
@@ -111,6 +123,20 @@ pub trait FrontEnd: Send {
         prediction: Option<&Matrix3<f64>>,
     ) -> Result<Measurement, TrackError> {
         self.track(&Gray::from_rgba(image), prediction)
+    }
+
+    /// [`FrontEnd::track_rgba`] of an image that a camera drew only in part: with
+    /// [`Drawn::Regions`] only the regions [`FrontEnd::regions`] gave are fresh (the rest
+    /// may hold older frames), so the front end reads nothing else and refuses the image
+    /// when they do not suffice (the camera then draws the whole frame and calls again
+    /// with [`Drawn::Whole`]). The default, for front ends that read whole images, is
+    /// [`FrontEnd::track_rgba`].
+    fn track_drawn(
+        &mut self,
+        image: &image::RgbaImage,
+        _drawn: Drawn,
+    ) -> Result<Measurement, TrackError> {
+        self.track_rgba(image, None)
     }
 
     /// The regions (inclusive pixel corners `[x0, y0, x1, y1]`) of the next `width` ×

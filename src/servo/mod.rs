@@ -152,6 +152,10 @@ pub enum ServoRefusal {
     /// The homography, the signals or the law failed on a measured image.
     #[error(transparent)]
     Pipeline(ServoError),
+    /// The servo was built without a front end (or lent it out), so it takes
+    /// measurements ([`Servo::step`]), not images.
+    #[error("this servo has no front end to measure images with: hand it measurements")]
+    NoFrontEnd,
 }
 
 impl ServoRefusal {
@@ -167,7 +171,10 @@ impl ServoRefusal {
 
 /// The homography-based servo: see the module documentation.
 pub struct Servo {
-    front_end: Box<dyn FrontEnd>,
+    /// The front end measuring images; `None` for a servo handed measurements instead
+    /// ([`Servo::without_front_end`]), or while the front end is lent out
+    /// ([`Servo::take_front_end`]).
+    front_end: Option<Box<dyn FrontEnd>>,
     pipeline: VisualServo,
     believed: Intrinsics,
     lens: Distortion,
@@ -183,7 +190,7 @@ pub struct Servo {
 impl fmt::Debug for Servo {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("Servo")
-            .field("front_end", &self.front_end.name())
+            .field("front_end", &self.front_end_name())
             .field("frame_dt", &self.frame_dt)
             .field("depth_estimate", &self.depth_estimate())
             .finish_non_exhaustive()
@@ -193,28 +200,69 @@ impl fmt::Debug for Servo {
 impl Servo {
     /// The servo of `parts`; refuses a non-positive or non-finite camera period.
     pub fn new(parts: ServoParts) -> Result<Self, ServoRefusal> {
-        if !(parts.frame_dt.is_finite() && parts.frame_dt > 0.0) {
+        let mut servo =
+            Self::without_front_end(parts.pipeline, parts.believed, parts.lens, parts.frame_dt)?;
+        servo.front_end = Some(parts.front_end);
+        Ok(servo)
+    }
+
+    /// A servo without a front end, handed measurements already made ([`Servo::step`]):
+    /// a tracker of the caller's own, or a simulated camera that projects its points.
+    /// [`Servo::update`] refuses images until one is given ([`Servo::set_front_end`]).
+    pub fn without_front_end(
+        pipeline: VisualServo,
+        believed: Intrinsics,
+        lens: Distortion,
+        frame_dt: f64,
+    ) -> Result<Self, ServoRefusal> {
+        if !(frame_dt.is_finite() && frame_dt > 0.0) {
             return Err(ServoRefusal::Input {
                 what: "the camera period",
-                value: parts.frame_dt.to_string(),
+                value: frame_dt.to_string(),
                 why: "it must be a positive number of seconds",
             });
         }
         Ok(Self {
-            front_end: parts.front_end,
-            pipeline: parts.pipeline,
-            believed: parts.believed,
-            lens: parts.lens,
-            frame_dt: parts.frame_dt,
+            front_end: None,
+            pipeline,
+            believed,
+            lens,
+            frame_dt,
             carried: Twist::zero(),
             previous: None,
             last_command: Twist::zero(),
         })
     }
 
-    /// The front end's name ("dots", "points", "esm", "inverse-compositional").
+    /// The front end's name ("dots", "points", "esm", "inverse-compositional"), or
+    /// "none" without one.
     pub fn front_end_name(&self) -> &'static str {
-        self.front_end.name()
+        self.front_end.as_ref().map_or("none", |f| f.name())
+    }
+
+    /// The front end, to measure an image a camera drew for it (the simulator's camera
+    /// draws the regions it asks for); `None` without one.
+    pub fn front_end_mut(&mut self) -> Option<&mut (dyn FrontEnd + 'static)> {
+        self.front_end.as_deref_mut()
+    }
+
+    /// The front end taken out (to measure on another thread, say); the servo refuses
+    /// images until it is given back with [`Servo::set_front_end`].
+    pub fn take_front_end(&mut self) -> Option<Box<dyn FrontEnd>> {
+        self.front_end.take()
+    }
+
+    /// Measure the images from now on with `front_end`.
+    pub fn set_front_end(&mut self, front_end: Box<dyn FrontEnd>) {
+        self.front_end = Some(front_end);
+    }
+
+    /// An image that gave no measurement (the camera dropped it, or a tracker of the
+    /// caller's own lost the target): its realised motion is carried into the next
+    /// processed image's interval, as for a refused frame, since eq. 15 integrates
+    /// between the images the estimator sees.
+    pub fn carry_over(&mut self, realised: &RealisedMotion) {
+        self.carry(realised);
     }
 
     /// The pipeline (its estimator, trajectory and reference pixels).
@@ -240,7 +288,7 @@ impl Servo {
     /// The regions of the next image the front end reads first (`None`: all of it).
     pub fn regions(&self) -> Option<Vec<[u32; 4]>> {
         let (w, h) = self.image_size();
-        self.front_end.regions(w, h)
+        self.front_end.as_ref()?.regions(w, h)
     }
 
     /// One camera image taken at `t` (seconds, increasing), with the camera twist realised
@@ -360,13 +408,13 @@ impl Servo {
 
     /// The front end's measurement of `image`, its pixels undistorted.
     fn measure(&mut self, image: &RgbaImage) -> Result<Measurement, ServoRefusal> {
-        let measured =
-            self.front_end
-                .track_rgba(image, None)
-                .map_err(|source| ServoRefusal::Frame {
-                    front_end: self.front_end.name(),
-                    source,
-                })?;
+        let front_end = self.front_end.as_mut().ok_or(ServoRefusal::NoFrontEnd)?;
+        let measured = front_end
+            .track_rgba(image, None)
+            .map_err(|source| ServoRefusal::Frame {
+                front_end: front_end.name(),
+                source,
+            })?;
         undistort_measurement(measured, &self.believed, &self.lens)
             .map_err(|(_, pixel)| ServoRefusal::NotUndistortable { pixel })
     }

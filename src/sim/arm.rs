@@ -13,7 +13,7 @@ use crate::outcome::{Stage, Stop, StopCriteria, StopReason};
 use crate::report::TelemetryRow;
 use crate::robot::{Arm, JointCommand, MappingConfig, TwistMapper, VisualInstance};
 
-use super::core::{LoopCore, Timing, Truth};
+use super::core::{servo_of_run, LoopCore, Timing, Truth};
 use super::outcome::{FrameEvent, RunObserver, RunOutcome};
 use super::source::{
     interrupted_or, prepare_servo, CameraModel, Dropout, PictureSetup, ServoSetup, Undistorted,
@@ -233,10 +233,12 @@ impl ArmLoop {
     ) -> Result<Started, SimError> {
         let started = Instant::now();
         let (prepared, truth, timing) = Self::prepare(arm, source, cfg, interrupt)?;
-        let (servo, desired_pixels) = match interrupted_or(prepared, &truth, started)? {
+        let (pipeline, desired_pixels) = match interrupted_or(prepared, &truth, started)? {
             Ok(prepared) => prepared,
             Err(outcome) => return Ok(Started::Interrupted(Box::new(outcome))),
         };
+        let lens = (cfg.servo.intrinsics, cfg.camera.believed_distortion);
+        let servo = servo_of_run(pipeline, source, lens, timing.frame_dt)?;
         let overlapped = cfg.overlap_camera && cfg.latency_frames >= 1;
         // Overlapped, each image reaches the queue one frame after its capture.
         let queue_latency = cfg.latency_frames - usize::from(overlapped);
@@ -367,7 +369,7 @@ impl ArmLoop {
             depth_true: self.core.truth.depth(),
             rows: self.outcome_rows.clone(),
             stop,
-            excitation_time: self.core.servo.estimator().excitation_time(),
+            excitation_time: self.core.servo.pipeline().estimator().excitation_time(),
             reconstruction_rms_m,
             reconstruction_max_m,
             max_joint_limit_violation: Some(self.max_violation),
@@ -452,25 +454,38 @@ impl ArmLoop {
     ) -> Stop {
         let (requests, jobs) = std::sync::mpsc::channel::<Request>();
         let (done, results) = std::sync::mpsc::channel::<Observed>();
+        // The servo lends its front end to the camera thread, which measures each image
+        // as it is drawn, and takes it back when the run ends.
+        let mut lent = self.core.servo.take_front_end();
         std::thread::scope(|scope| {
-            scope.spawn(move || {
+            let camera_thread = scope.spawn(move || {
                 while let Ok((t_wc, visuals)) = jobs.recv() {
                     let t0 = Instant::now();
-                    let observed = source.observe(&View {
+                    let view = View {
                         t_wc,
                         visuals: &visuals,
-                    });
+                    };
+                    let observed = match lent.as_deref_mut() {
+                        Some(front_end) => source.observe_with(&view, front_end),
+                        None => source.observe(&view),
+                    };
                     if done.send((observed, t0.elapsed().as_secs_f64())).is_err() {
                         break;
                     }
                 }
+                lent
             });
             let mut camera = Camera::Overlapped {
                 requests,
                 results,
                 pending: None,
             };
-            self.frames(arm, &mut camera, mapper, cfg, observer)
+            let stop = self.frames(arm, &mut camera, mapper, cfg, observer);
+            drop(camera);
+            if let Ok(Some(front_end)) = camera_thread.join() {
+                self.core.servo.set_front_end(front_end);
+            }
+            stop
         })
     }
 
@@ -521,7 +536,7 @@ impl ArmLoop {
         row.qd = state.qdot;
         self.camera_poses.push(judged);
         self.desired_poses.push(desired_pose);
-        let processed = self.core.process(t, self.timing.frame_dt, &mut row);
+        let processed = self.core.process(t, &mut row);
         let law = processed.map(|out| {
             let law = out.as_ref().map(|o| conf.tool_twist(&tool, &o.command));
             self.servo_now = out;
@@ -643,10 +658,14 @@ impl ArmLoop {
         match camera {
             Camera::Inline(source) => {
                 let t0 = Instant::now();
-                let observed = source.observe(&View {
+                let view = View {
                     t_wc,
                     visuals: &visuals,
-                });
+                };
+                let observed = match self.core.servo.front_end_mut() {
+                    Some(front_end) => source.observe_with(&view, front_end),
+                    None => source.observe(&view),
+                };
                 self.core.times.detect += t0.elapsed().as_secs_f64();
                 let observed = self.dropout.apply(t, observed);
                 self.core.push(t, observed, realised);

@@ -6,12 +6,12 @@ use std::time::Instant;
 
 use crate::camera::Intrinsics;
 use crate::control::{Observation, RealisedMotion, ServoError, ServoOutput, VisualServo};
-use crate::geometry::Twist;
 use crate::na::{Isometry3, Point2, Point3, Vector3};
 use crate::outcome::{
     ConvergenceMonitor, DroppedFramePolicy, Stage, StageTimes, Stop, StopCriteria, StopReason,
 };
 use crate::report::{TelemetryRow, TrackingStats};
+use crate::servo::{Servo, ServoRefusal};
 
 use super::outcome::{PictureOutcome, ScenePoint};
 use super::source::FeatureLoss;
@@ -93,9 +93,11 @@ impl Truth {
     }
 }
 
-/// Per-frame pipeline state shared by the free-flying bed and the arm loop.
+/// Per-frame pipeline state shared by the free-flying bed and the arm loop: the servo
+/// (the one a camera outside the simulator feeds), the latency queue in front of it, and
+/// what the simulator judges it by.
 pub(crate) struct LoopCore {
-    pub servo: VisualServo,
+    pub servo: Servo,
     /// The ground truth of the scene.
     pub truth: Truth,
     queue: VecDeque<InFlight>,
@@ -105,9 +107,6 @@ pub(crate) struct LoopCore {
     lost_frames: usize,
     initial_translation_mm: Option<f64>,
     monitor: ConvergenceMonitor,
-    /// The realised motion over frames whose images were lost, carried into the next
-    /// processed image's interval.
-    carried: Twist,
     /// The last successful pipeline output (for the final reconstruction).
     pub last_out: Option<ServoOutput>,
     /// Wall time of the stages this core runs.
@@ -117,7 +116,7 @@ pub(crate) struct LoopCore {
 }
 
 impl LoopCore {
-    pub fn new(servo: VisualServo, truth: Truth, latency: usize, criteria: StopCriteria) -> Self {
+    pub fn new(servo: Servo, truth: Truth, latency: usize, criteria: StopCriteria) -> Self {
         let n_features = truth.points_world.len();
         Self {
             servo,
@@ -129,7 +128,6 @@ impl LoopCore {
             lost_frames: 0,
             initial_translation_mm: None,
             monitor: ConvergenceMonitor::new(criteria),
-            carried: Twist::zero(),
             last_out: None,
             times: StageTimes::default(),
             tracked_min: None,
@@ -147,8 +145,8 @@ impl LoopCore {
             rotation_error_deg: re.to_degrees(),
             depth_true: self.truth.depth(),
             image_error_px: self.truth.image_error_px(camera, desired),
-            z_hat: self.servo.estimator().depth_estimate(),
-            lambda_z: self.servo.estimator().lambda_z(),
+            z_hat: self.servo.pipeline().estimator().depth_estimate(),
+            lambda_z: self.servo.pipeline().estimator().lambda_z(),
             features: vec![None; self.n_features],
             reconstruction_error_mm: vec![f64::NAN; self.n_features],
             camera_in_reference_estimate: [f64::NAN; 3],
@@ -168,16 +166,11 @@ impl LoopCore {
         self.queue.push_back((t_img, observed, realised));
     }
 
-    /// Run the pipeline, at frame time `t`, on the queued image now due (more than
+    /// Run the servo, at frame time `t`, on the queued image now due (more than
     /// `latency` images queued). Returns the pipeline output, or `None` when no image is
     /// due (latency warm-up) or its features were lost within the policy's grace: the
     /// caller then commands zero velocity.
-    pub fn process(
-        &mut self,
-        t: f64,
-        frame_dt: f64,
-        row: &mut TelemetryRow,
-    ) -> Result<Option<ServoOutput>, Stop> {
+    pub fn process(&mut self, t: f64, row: &mut TelemetryRow) -> Result<Option<ServoOutput>, Stop> {
         if self.queue.len() <= self.latency {
             return Ok(None);
         }
@@ -189,7 +182,7 @@ impl LoopCore {
             Err(loss) => {
                 // The motion of a frame without features belongs to the next processed
                 // interval: the estimator integrates between the images it sees.
-                self.carry(&realised);
+                self.servo.carry_over(&realised);
                 if let Some(kept) = self.kept_for_dropped(&loss, row) {
                     return Ok(kept);
                 }
@@ -201,33 +194,31 @@ impl LoopCore {
             row.features_valid = true;
         }
         let t0 = Instant::now();
-        let mut with_carried = realised;
-        with_carried.twist_integral.v += self.carried.v;
-        with_carried.twist_integral.w += self.carried.w;
-        let step = self
-            .servo
-            .step_observed(t_img, &observation, &with_carried, frame_dt);
+        let step = self.servo.step(t_img, &observation, realised);
         self.times.control += t0.elapsed().as_secs_f64();
         let out = match step {
-            Err(ServoError::Tracking(source)) => {
-                self.carry(&realised);
-                let loss = FeatureLoss::Tracking {
-                    front_end: "the homography's inliers",
-                    source,
-                };
+            Ok(out) => out,
+            Err(ServoRefusal::Frame { front_end, source }) => {
+                let loss = FeatureLoss::Tracking { front_end, source };
                 return self.lost(t_img, loss).map(|_| None);
             }
-            step => step.map_err(|e| {
-                Stop::failed(
+            Err(ServoRefusal::Pipeline(e)) => {
+                return Err(Stop::failed(
                     StopReason::PipelineFailed,
                     stage_of(&e),
                     format!("{} failed at t = {t:.3} s: {e}", stage_of(&e)),
-                )
-            })?,
+                ))
+            }
+            Err(other) => {
+                return Err(Stop::failed(
+                    StopReason::PipelineFailed,
+                    Stage::Control,
+                    format!("the servo refused the frame at t = {t:.3} s: {other}"),
+                ))
+            }
         };
-        self.carried = Twist::zero();
         self.lost_frames = 0;
-        if self.servo.is_picture() {
+        if self.servo.pipeline().is_picture() {
             row.features = out.features.iter().map(|p| Some([p.x, p.y])).collect();
             row.features_valid = true;
         }
@@ -262,12 +253,6 @@ impl LoopCore {
             row.twist_cmd = last.command.to_array();
         }
         Some(self.last_out.clone())
-    }
-
-    /// Add a frame's realised motion to what the next processed interval carries.
-    fn carry(&mut self, realised: &RealisedMotion) {
-        self.carried.v += realised.twist_integral.v;
-        self.carried.w += realised.twist_integral.w;
     }
 
     /// Reconstruction errors per feature and the camera position recovered in F*:
@@ -367,7 +352,7 @@ impl LoopCore {
     /// for dots): each inlier reconstructed, with the true plane point at its reference
     /// pixel.
     pub fn picture_outcome(&self) -> Option<PictureOutcome> {
-        if !self.servo.is_picture() {
+        if !self.servo.pipeline().is_picture() {
             return None;
         }
         let tracked = self.last_out.as_ref().and_then(|o| o.tracked.as_ref());
@@ -450,6 +435,29 @@ impl Timing {
         }
         Ok(())
     }
+}
+
+/// The servo of a run: the pipeline the set-up prepared, measuring with the front end
+/// the source's set-up left in the state the first frame should find it (none for a
+/// projection, whose observations the loop hands the servo), believing `believed` and
+/// `lens`, its estimator integrated over `frame_dt`.
+pub(crate) fn servo_of_run(
+    pipeline: VisualServo,
+    source: &mut dyn super::FeatureSource,
+    (believed, lens): (Intrinsics, crate::camera::Distortion),
+    frame_dt: f64,
+) -> Result<Servo, super::SimError> {
+    let front_end = source.take_front_end(pipeline.reference_pixels());
+    let mut servo = Servo::without_front_end(pipeline, believed, lens, frame_dt).map_err(|e| {
+        super::SimError::InvalidConfig {
+            field: "camera_rate_hz",
+            why: e.to_string(),
+        }
+    })?;
+    if let Some(front_end) = front_end {
+        servo.set_front_end(front_end);
+    }
+    Ok(servo)
 }
 
 /// A front end's statistics as telemetry's tracking columns (NaN where it has none).

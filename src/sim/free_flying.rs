@@ -1,7 +1,7 @@
 //! The ideal free-flying camera bed: a fast mode, like ViSP's vpSimulatorCamera but with
 //! the full homography front end in the loop.
 
-use super::core::{LoopCore, Timing, Truth};
+use super::core::{servo_of_run, LoopCore, Timing, Truth};
 use super::outcome::{FrameEvent, NoObserver, RunObserver, RunOutcome};
 pub use super::source::CameraModel;
 use super::source::{
@@ -237,10 +237,12 @@ pub fn run_free_flying_with(
         cfg.points_world.clone(),
         reference_pose,
     );
-    let (servo, desired_pixels) = match interrupted_or(prepared, &truth, started)? {
+    let (pipeline, desired_pixels) = match interrupted_or(prepared, &truth, started)? {
         Ok(prepared) => prepared,
         Err(outcome) => return Ok(outcome),
     };
+    let lens = (cfg.servo.intrinsics, cfg.camera.believed_distortion);
+    let servo = servo_of_run(pipeline, &mut source, lens, timing.frame_dt)?;
     let mut run = FreeFlyingLoop {
         core: LoopCore::new(servo, truth, cfg.latency_frames, cfg.stop),
         dropout: Dropout::new(cfg.camera.dropout_probability, cfg.seed),
@@ -271,7 +273,7 @@ impl FreeFlyingLoop {
             frames_dropped: self.dropout.dropped,
             rows: self.rows,
             stop,
-            excitation_time: self.core.servo.estimator().excitation_time(),
+            excitation_time: self.core.servo.pipeline().estimator().excitation_time(),
             reconstruction_rms_m,
             reconstruction_max_m,
             max_joint_limit_violation: None,
@@ -309,7 +311,7 @@ impl FreeFlyingLoop {
         let dt = timing.frame_dt;
         for k in 0..=timing.frames {
             let t = k as f64 * dt;
-            if let Err(stop) = self.frame(k, t, dt, source, cfg, observer) {
+            if let Err(stop) = self.frame(k, t, source, cfg, observer) {
                 return stop;
             }
             if k == timing.frames {
@@ -329,7 +331,6 @@ impl FreeFlyingLoop {
         &mut self,
         index: usize,
         t: f64,
-        dt: f64,
         source: &mut dyn FeatureSource,
         cfg: &FreeFlyingConfig,
         observer: &mut dyn RunObserver,
@@ -342,7 +343,11 @@ impl FreeFlyingLoop {
             target_pose: None,
         })?;
         let t0 = std::time::Instant::now();
-        let observed = source.observe(&View::target_only(self.pose));
+        let view = View::target_only(self.pose);
+        let observed = match self.core.servo.front_end_mut() {
+            Some(front_end) => source.observe_with(&view, front_end),
+            None => source.observe(&view),
+        };
         self.core.times.detect += t0.elapsed().as_secs_f64();
         let observed = self.dropout.apply(t, observed);
         let realised = RealisedMotion {
@@ -354,7 +359,7 @@ impl FreeFlyingLoop {
         self.camera_poses.push(self.pose);
         self.desired_poses.push(desired_pose);
         self.core.push(t, observed, realised);
-        let processed = self.core.process(t, dt, &mut row);
+        let processed = self.core.process(t, &mut row);
         let verdict = match processed {
             Ok(out) => {
                 self.command = out.map_or_else(Twist::zero, |o| o.command);

@@ -1,10 +1,13 @@
 //! The rendered feature source: the wgpu camera view of the target, the dot detector on
 //! it, and optional seeded pixel noise on the detected centres.
 //!
-//! While the detector tracks the dots, a frame draws and reads back only the windows it will
-//! look in ([`FeatureDetector::tracked_windows`]), into one image kept between frames; the
-//! pixels there are the ones a whole frame has, so the result is the whole frame's. When
-//! the tracked search fails, the whole frame is drawn and searched. A degraded camera
+//! The detector is a front end ([`DotsFrontEnd`]): the source keeps its own for the set-up's
+//! images and hands a copy to the servo, which measures the run's frames with it
+//! ([`FeatureSource::observe_with`]). While it tracks the dots, a frame draws and reads back
+//! only the regions it asks for ([`FrontEnd::regions`]: the windows it will look in), into
+//! one image kept between frames; the pixels there are the ones a whole frame has, so the
+//! result is the whole frame's. When the tracked search fails, the whole frame is drawn and
+//! searched ([`Drawn`]). A degraded camera
 //! ([`crate::sensor::Degradation`]: intensity noise, blur) always draws whole frames, so
 //! that the blur never reads pixels of an older frame.
 //! Through a lens ([`RenderedFeatures::with_distortion`]) the renderer draws the true
@@ -18,6 +21,8 @@
 
 use crate::camera::{Distortion, Intrinsics};
 use crate::control::Observation;
+use crate::features::dots::DotsFrontEnd;
+use crate::features::front_end::{Drawn, FrontEnd, TrackError};
 use crate::features::{FeatureConfig, FeatureDetector};
 use crate::na::{Isometry3, Point2};
 use crate::occlusion::Occlusion;
@@ -32,8 +37,16 @@ use crate::sensor::Degradation;
 
 /// Renders the camera view and detects the dots.
 pub struct RenderedFeatures {
-    pub(crate) renderer: Renderer,
-    detector: FeatureDetector,
+    camera: DotCamera,
+    /// The dot detector as a front end: the set-up's own, measuring the reference and
+    /// desired images (the run's is a copy the servo owns: [`FeatureSource::take_front_end`]).
+    dots: DotsFrontEnd,
+}
+
+/// The camera of [`RenderedFeatures`]: the renderer, the frame buffer it draws into and
+/// what the lens and the sensor do, without the detector that reads the frames.
+struct DotCamera {
+    renderer: Renderer,
     target: Target,
     intrinsics: Intrinsics,
     /// The frame buffer, reused; outside the tracked windows it may hold older frames.
@@ -60,21 +73,23 @@ impl RenderedFeatures {
         let detector =
             FeatureDetector::new(FeatureConfig::default()).map_err(RunError::Detector)?;
         let occlusion = Occlusion::new(&intrinsics, &Distortion::default(), config.near);
-        Ok(Self {
+        let dots = DotsFrontEnd::new(detector, target.clone(), Vec::new(), true);
+        let camera = DotCamera {
             occlusion,
             renderer,
-            detector,
             target,
             intrinsics,
             image: image::RgbaImage::new(0, 0),
             degradation: Degradation::none(),
             render_seconds: 0.0,
-        })
+        };
+        Ok(Self { camera, dots })
     }
 
     /// The same source with a degraded camera (intensity noise, blur).
     pub fn with_degradation(mut self, degradation: Degradation) -> Self {
-        self.degradation = degradation;
+        self.dots.set_windows_first(degradation.is_none());
+        self.camera.degradation = degradation;
         self
     }
 
@@ -82,21 +97,22 @@ impl RenderedFeatures {
     /// renderer draws the dots where the lens puts them, and the detector's bias correction
     /// follows the lens, so the detections estimate A distort(m) of each dot centre.
     pub fn with_distortion(mut self, distortion: Distortion) -> Result<Self, RunError> {
-        self.renderer.set_distortion(distortion)?;
-        self.detector.set_lens(self.intrinsics, distortion);
-        self.occlusion = Occlusion::new(&self.intrinsics, &distortion, self.renderer.near());
+        let camera = &mut self.camera;
+        camera.renderer.set_distortion(distortion)?;
+        self.dots.set_lens(camera.intrinsics, distortion);
+        camera.occlusion = Occlusion::new(&camera.intrinsics, &distortion, camera.renderer.near());
         Ok(self)
     }
 
     /// The adapter in use.
     pub fn adapter_info(&self) -> String {
-        self.renderer.adapter_info()
+        self.camera.renderer.adapter_info()
     }
 
     /// The picture of `view` as this source draws it (the arm's visuals in view included),
     /// before the camera's degradation; a fresh image.
     pub fn camera_image(&mut self, view: &View<'_>) -> Result<image::RgbaImage, RenderError> {
-        let intr = self.intrinsics;
+        let intr = self.camera.intrinsics;
         self.camera_image_at(&intr, view)
     }
 
@@ -108,17 +124,19 @@ impl RenderedFeatures {
         intrinsics: &Intrinsics,
         view: &View<'_>,
     ) -> Result<image::RgbaImage, RenderError> {
-        let occluders = self.occlusion.in_view(&view.t_wc, view.visuals);
+        let camera = &mut self.camera;
+        let occluders = camera.occlusion.in_view(&view.t_wc, view.visuals);
         let draws: Vec<MeshDraw<'_>> = occluders.iter().map(|v| MeshDraw::from(*v)).collect();
         let mut image = image::RgbaImage::new(0, 0);
-        self.renderer
+        camera
+            .renderer
             .render_camera_among(intrinsics, &view.t_wc, &draws, &mut image)?;
         Ok(image)
     }
 
     /// The renderer (for outside views).
     pub fn renderer_mut(&mut self) -> &mut Renderer {
-        &mut self.renderer
+        &mut self.camera.renderer
     }
 }
 
@@ -128,59 +146,75 @@ impl FeatureSource for RenderedFeatures {
     }
 
     fn render_seconds(&self) -> f64 {
-        self.render_seconds
+        self.camera.render_seconds
     }
 
     /// The frame buffer the detector read: the tracked windows drawn into it when it
     /// found the dots there (older frames outside them), else the whole frame.
     fn last_image(&self) -> Option<&image::RgbaImage> {
-        Some(&self.image)
+        Some(&self.camera.image)
+    }
+
+    /// A copy of the set-up's detector, in its present tracking state, with the dots of
+    /// F* at `reference`.
+    fn take_front_end(&mut self, reference: &[Point2<f64>]) -> Option<Box<dyn FrontEnd>> {
+        let dots = self.dots.clone().with_reference(reference.to_vec());
+        Some(Box::new(dots))
+    }
+
+    fn observe_with(
+        &mut self,
+        view: &View<'_>,
+        front_end: &mut dyn FrontEnd,
+    ) -> Result<Observation, FeatureLoss> {
+        self.camera
+            .observe_dots_with(view, front_end)
+            .map(Observation::Dots)
+    }
+}
+
+/// A front end's refusal of the dots as a feature loss: the detector's own error when the
+/// dots front end reports one.
+fn dots_loss(front_end: &dyn FrontEnd, e: TrackError) -> FeatureLoss {
+    match e {
+        TrackError::Dots(e) => FeatureLoss::Undetected(e),
+        source => FeatureLoss::Tracking {
+            front_end: front_end.name(),
+            source,
+        },
     }
 }
 
 impl RenderedFeatures {
-    /// The dot detector and the target, as a front end of their own in the detector's
-    /// present state, the reference image's dots at `reference`. It searches the tracked
-    /// windows first, as this source does, only when the camera does not degrade its
-    /// images.
-    pub(crate) fn into_front_end(
-        self,
-        reference: Vec<Point2<f64>>,
-    ) -> crate::features::dots::DotsFrontEnd {
-        let windows_first = self.degradation.is_none();
-        crate::features::dots::DotsFrontEnd::new(
-            self.detector,
-            self.target,
-            reference,
-            windows_first,
-        )
-    }
-}
-
-impl RenderedFeatures {
-    /// The dots' pixels in `view`: the tracked windows drawn and searched first, then the
-    /// whole frame.
+    /// The dots' pixels in `view`, measured by the set-up's own detector.
     fn observe_dots(&mut self, view: &View<'_>) -> Result<Vec<Point2<f64>>, FeatureLoss> {
+        self.camera.observe_dots_with(view, &mut self.dots)
+    }
+}
+
+impl DotCamera {
+    /// The dots' pixels in `view` measured by `front_end`: the regions it reads (the
+    /// tracked windows) drawn and searched first, then the whole frame.
+    fn observe_dots_with(
+        &mut self,
+        view: &View<'_>,
+        front_end: &mut dyn FrontEnd,
+    ) -> Result<Vec<Point2<f64>>, FeatureLoss> {
         let t_wc = &view.t_wc;
         let occluders = self.occlusion.in_view(t_wc, view.visuals);
         if !occluders.is_empty() {
-            return self.observe_among(t_wc, &occluders);
+            return self.observe_among(t_wc, &occluders, front_end);
         }
         let (w, h) = (self.intrinsics.width, self.intrinsics.height);
         let mut whole = false;
-        let windows = if self.degradation.is_none() {
-            self.detector.tracked_windows(&self.target, w, h)
-        } else {
-            None
-        };
-        if let Some(windows) = windows {
+        if let Some(windows) = front_end.regions(w, h) {
             let rects: Vec<PixelRect> = windows
                 .iter()
                 .map(|b| PixelRect::from_corners(b[0], b[1], b[2], b[3]))
                 .collect();
             let partial = self.render(t_wc, Some(&rects))?;
-            if let Some(f) = self.detector.detect_tracked(&self.image, &self.target) {
-                return Ok(f.pixels);
+            if let Ok(m) = front_end.track_drawn(&self.image, Drawn::Regions) {
+                return Ok(m.current);
             }
             whole = !partial;
         }
@@ -188,19 +222,20 @@ impl RenderedFeatures {
             self.render(t_wc, None)?;
             self.degradation.apply(&mut self.image);
         }
-        self.detector
-            .detect_full(&self.image, &self.target)
-            .map(|f| f.pixels)
-            .map_err(FeatureLoss::Undetected)
+        front_end
+            .track_drawn(&self.image, Drawn::Whole)
+            .map(|m| m.current)
+            .map_err(|e| dots_loss(front_end, e))
     }
 
-    /// The view with some of the arm's visuals in it: the whole frame drawn with them, the
-    /// tracked windows searched first, then the whole image. A failure where the visuals
-    /// hide dots is an occlusion.
+    /// The view with some of the arm's visuals in it: the whole frame drawn with them and
+    /// measured by `front_end` (the tracked windows first, then the whole image). A failure
+    /// where the visuals hide dots is an occlusion.
     fn observe_among(
         &mut self,
         t_wc: &Isometry3<f64>,
         occluders: &[&VisualInstance],
+        front_end: &mut dyn FrontEnd,
     ) -> Result<Vec<Point2<f64>>, FeatureLoss> {
         let draws: Vec<MeshDraw<'_>> = occluders.iter().map(|v| MeshDraw::from(*v)).collect();
         let t0 = std::time::Instant::now();
@@ -210,32 +245,28 @@ impl RenderedFeatures {
         self.render_seconds += t0.elapsed().as_secs_f64();
         drawn.map_err(FeatureLoss::Render)?;
         self.degradation.apply(&mut self.image);
-        if self.degradation.is_none() {
-            if let Some(f) = self.detector.detect_tracked(&self.image, &self.target) {
-                return Ok(f.pixels);
+        let measured = front_end.track_rgba(&self.image, None);
+        measured.map(|m| m.current).map_err(|e| {
+            // The detector failed with links in view: look closer than the coarse
+            // test before calling the loss anything but an occlusion.
+            let mut hidden = self.occlusion.hidden_dots(t_wc, &self.target, occluders);
+            if hidden.is_empty() {
+                hidden = self
+                    .occlusion
+                    .hidden_dots_fine(t_wc, &self.target, occluders);
             }
-        }
-        self.detector
-            .detect_full(&self.image, &self.target)
-            .map(|f| f.pixels)
-            .map_err(|e| {
-                // The detector failed with links in view: look closer than the coarse
-                // test before calling the loss anything but an occlusion.
-                let mut hidden = self.occlusion.hidden_dots(t_wc, &self.target, occluders);
-                if hidden.is_empty() {
-                    hidden = self
-                        .occlusion
-                        .hidden_dots_fine(t_wc, &self.target, occluders);
-                }
-                if hidden.is_empty() {
-                    FeatureLoss::Undetected(e)
-                } else {
-                    FeatureLoss::Occluded {
-                        hidden,
-                        detector: Some(e),
-                    }
-                }
-            })
+            match (hidden.is_empty(), e) {
+                (true, e) => dots_loss(front_end, e),
+                (false, TrackError::Dots(e)) => FeatureLoss::Occluded {
+                    hidden,
+                    detector: Some(e),
+                },
+                (false, _) => FeatureLoss::Occluded {
+                    hidden,
+                    detector: None,
+                },
+            }
+        })
     }
 
     /// Draw (the `rects` of) the camera view into the kept image; timed as rendering.
@@ -270,6 +301,18 @@ impl ProjectedNoise {
             rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed),
         }
     }
+
+    /// `px` with the next draws added, x then y of each pixel in turn.
+    fn added(&mut self, mut px: Vec<Point2<f64>>) -> Vec<Point2<f64>> {
+        use rand_distr::Distribution;
+        if let Some(n) = &self.noise {
+            for p in &mut px {
+                p.x += n.sample(&mut self.rng);
+                p.y += n.sample(&mut self.rng);
+            }
+        }
+        px
+    }
 }
 
 /// [`RenderedFeatures`] with seeded Gaussian noise on the detected centres.
@@ -280,19 +323,26 @@ pub(crate) struct NoisyRendered {
 
 impl FeatureSource for NoisyRendered {
     fn observe(&mut self, view: &View<'_>) -> Result<Observation, FeatureLoss> {
-        use rand_distr::Distribution;
-        let mut px = self.inner.observe_dots(view)?;
-        if let Some(n) = &self.noise.noise {
-            for p in &mut px {
-                p.x += n.sample(&mut self.noise.rng);
-                p.y += n.sample(&mut self.noise.rng);
-            }
-        }
-        Ok(Observation::Dots(px))
+        let px = self.inner.observe_dots(view)?;
+        Ok(Observation::Dots(self.noise.added(px)))
+    }
+
+    fn take_front_end(&mut self, reference: &[Point2<f64>]) -> Option<Box<dyn FrontEnd>> {
+        self.inner.take_front_end(reference)
+    }
+
+    /// The dots measured by `front_end`, then the noise added to their centres.
+    fn observe_with(
+        &mut self,
+        view: &View<'_>,
+        front_end: &mut dyn FrontEnd,
+    ) -> Result<Observation, FeatureLoss> {
+        let px = self.inner.camera.observe_dots_with(view, front_end)?;
+        Ok(Observation::Dots(self.noise.added(px)))
     }
 
     fn render_seconds(&self) -> f64 {
-        self.inner.render_seconds
+        self.inner.render_seconds()
     }
 
     /// The frame buffer the detector read (before the noise added to its centres).

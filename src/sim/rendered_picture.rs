@@ -98,12 +98,6 @@ impl RenderedPicture {
         grey
     }
 
-    /// The run's front end, in the state the set-up left it (`None` before the reference
-    /// image was measured).
-    pub(crate) fn into_front_end(self) -> Option<Box<dyn FrontEnd>> {
-        self.run
-    }
-
     /// `view` drawn, before the camera's degradation.
     fn drawn(&mut self, view: &View<'_>) -> Result<image::RgbaImage, FeatureLoss> {
         let t0 = std::time::Instant::now();
@@ -271,6 +265,28 @@ impl FeatureSource for RenderedPicture {
             self.track(&View::target_only(*pose), false)?;
         }
         Ok(())
+    }
+
+    /// The run's front end, in the state the set-up left it (`None` before the reference
+    /// image was measured); the teaching one stays.
+    fn take_front_end(&mut self, _reference: &[Point2<f64>]) -> Option<Box<dyn FrontEnd>> {
+        self.run.take()
+    }
+
+    /// The camera's grey image of `view` (drawn whole, degraded) tracked by `front_end`.
+    fn observe_with(
+        &mut self,
+        view: &View<'_>,
+        front_end: &mut dyn FrontEnd,
+    ) -> Result<Observation, FeatureLoss> {
+        let grey = self.grey(view)?;
+        front_end
+            .track(&grey, None)
+            .map(Observation::Picture)
+            .map_err(|source| FeatureLoss::Tracking {
+                front_end: front_end.name(),
+                source,
+            })
     }
 
     fn render_seconds(&self) -> f64 {

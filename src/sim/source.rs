@@ -3,7 +3,7 @@
 
 use crate::camera::{Distortion, Intrinsics};
 use crate::control::{Observation, PictureConfig, ServoConfig, VisualServo};
-use crate::features::front_end::TrackError;
+use crate::features::front_end::{FrontEnd, TrackError};
 use crate::features::FeatureError;
 use crate::na::{Isometry3, Point2, Point3};
 use crate::occlusion::{HiddenDot, Occlusion};
@@ -189,6 +189,25 @@ pub trait FeatureSource {
         0.0
     }
 
+    /// The front end the set-up left measuring this source's images, handed to the servo
+    /// that measures the run's ([`FeatureSource::observe_with`]); `reference` are the
+    /// features' pixels in F*. `None` (the default) for a source that measures without
+    /// images (a projection).
+    fn take_front_end(&mut self, _reference: &[Point2<f64>]) -> Option<Box<dyn FrontEnd>> {
+        None
+    }
+
+    /// What the camera `view` shows, measured by `front_end` (the servo's): the source
+    /// draws what the front end reads ([`FrontEnd::regions`]) and hands it the image. The
+    /// default, for sources that draw no image, is [`FeatureSource::observe`].
+    fn observe_with(
+        &mut self,
+        view: &View<'_>,
+        _front_end: &mut dyn FrontEnd,
+    ) -> Result<Observation, FeatureLoss> {
+        self.observe(view)
+    }
+
     /// Keep the image the front end read at each observation, for
     /// [`FeatureSource::last_image`] (sources that draw no image ignore it).
     fn keep_images(&mut self, _keep: bool) {}
@@ -371,6 +390,19 @@ impl FeatureSource for Undistorted<'_> {
 
     fn carry(&mut self, path: &[Isometry3<f64>]) -> Result<(), FeatureLoss> {
         self.inner.carry(path)
+    }
+
+    fn take_front_end(&mut self, reference: &[Point2<f64>]) -> Option<Box<dyn FrontEnd>> {
+        self.inner.take_front_end(reference)
+    }
+
+    fn observe_with(
+        &mut self,
+        view: &View<'_>,
+        front_end: &mut dyn FrontEnd,
+    ) -> Result<Observation, FeatureLoss> {
+        let observed = self.inner.observe_with(view, front_end)?;
+        self.undistorted(observed)
     }
 
     /// A source averaging images gives one mean observation, undistorted once; others

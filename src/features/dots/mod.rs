@@ -9,7 +9,7 @@
 
 use image::RgbaImage;
 
-use super::front_end::{FrontEnd, Measurement, Quality, TrackError};
+use super::front_end::{Drawn, FrontEnd, Measurement, Quality, TrackError};
 use super::raster::Gray;
 use super::{FeatureDetector, FeatureError, Features};
 use crate::na::{Matrix3, Point2};
@@ -60,6 +60,28 @@ impl DotsFrontEnd {
         Ok(Self::new(detector, target, found.pixels, true))
     }
 
+    /// The same front end with the dots of F* at `reference`.
+    pub fn with_reference(mut self, reference: Vec<Point2<f64>>) -> Self {
+        self.reference = reference;
+        self
+    }
+
+    /// Detect through a lens: the detector's bias correction follows `distortion` of a
+    /// camera with `intrinsics`.
+    pub fn set_lens(
+        &mut self,
+        intrinsics: crate::camera::Intrinsics,
+        distortion: crate::camera::Distortion,
+    ) {
+        self.detector.set_lens(intrinsics, distortion);
+    }
+
+    /// Search the tracked windows before the whole image (`true`), or always the whole
+    /// image.
+    pub fn set_windows_first(&mut self, windows_first: bool) {
+        self.windows_first = windows_first;
+    }
+
     /// The detector, with its tracking state.
     pub fn detector(&self) -> &FeatureDetector {
         &self.detector
@@ -104,9 +126,7 @@ impl DotsFrontEnd {
 
 /// The detector's refusal as a front end's: every dot is needed.
 fn lost(e: FeatureError) -> TrackError {
-    TrackError::Diverged {
-        reason: format!("the dots were not all found: {e}"),
-    }
+    TrackError::Dots(e)
 }
 
 impl FrontEnd for DotsFrontEnd {
@@ -131,6 +151,24 @@ impl FrontEnd for DotsFrontEnd {
         _prediction: Option<&Matrix3<f64>>,
     ) -> Result<Measurement, TrackError> {
         let found = self.detect(image).map_err(lost)?;
+        Ok(self.measurement(found))
+    }
+
+    /// The tracked windows alone ([`Drawn::Regions`]: the rest of the image may be older),
+    /// or the whole image alone ([`Drawn::Whole`]: drawn after the windows failed).
+    fn track_drawn(&mut self, image: &RgbaImage, drawn: Drawn) -> Result<Measurement, TrackError> {
+        let found = match drawn {
+            Drawn::Regions => self
+                .detector
+                .detect_tracked(image, &self.target)
+                .ok_or_else(|| TrackError::Diverged {
+                    reason: "the dots were not all found in their tracked windows".into(),
+                })?,
+            Drawn::Whole => self
+                .detector
+                .detect_full(image, &self.target)
+                .map_err(lost)?,
+        };
         Ok(self.measurement(found))
     }
 

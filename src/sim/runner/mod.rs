@@ -356,7 +356,8 @@ pub fn render_scenario(
     let points = scene_points(&target, &snapshot.iter().collect::<Vec<_>>(), &[pose0]);
     let view = outside_view_of(s, &intr, &points)?;
     let visuals = snapshot.map(|a| a.visuals).unwrap_or_default();
-    let outside = outside::render_outside_view(&mut rf.renderer, &view, &visuals, (&pose0, &intr))?;
+    let outside =
+        outside::render_outside_view(rf.renderer_mut(), &view, &visuals, (&pose0, &intr))?;
     let p_out = out_dir.join("outside_0000.png");
     save_png_atomic(&outside.into(), &p_out)?;
     let files = vec![p_cam, p_out];

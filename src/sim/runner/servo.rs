@@ -43,7 +43,15 @@ pub fn servo_of_scenario(s: &Scenario, base_dir: &Path) -> Result<Servo, RunErro
         ArmLoop::prepare(&mut arm, &mut source, &cfg, None).map_err(&blame)?;
     let (pipeline, _desired) = prepared.map_err(&blame)?;
     source.keep_images(false);
-    let front_end = source.into_front_end(pipeline.reference_pixels().to_vec())?;
+    let front_end = source
+        .take_front_end(pipeline.reference_pixels())
+        .ok_or_else(|| {
+            RunError::Options(
+                "a projected scene has no camera images: a servo fed with images needs the \
+                 rendered camera"
+                    .into(),
+            )
+        })?;
     Servo::new(ServoParts {
         front_end,
         pipeline,

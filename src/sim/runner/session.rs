@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::control::Observation;
+use crate::features::front_end::FrontEnd;
+use crate::na::Point2;
 use crate::na::{Isometry3, Point3};
 use crate::outcome::Stop;
 use crate::pattern::Target;
@@ -320,27 +322,6 @@ impl SceneSource {
         }
     }
 
-    /// The front end the set-up left measuring the camera's images (the dots' detector
-    /// with its tracking state, or a picture's run tracker), for a servo fed from outside;
-    /// `reference` are the dots' pixels in F*. A projected source has none.
-    pub(super) fn into_front_end(
-        self,
-        reference: Vec<crate::na::Point2<f64>>,
-    ) -> Result<Box<dyn crate::features::front_end::FrontEnd>, RunError> {
-        let none = || {
-            RunError::Options(
-                "a projected scene has no camera images: a servo fed with images needs the \
-                 rendered camera"
-                    .into(),
-            )
-        };
-        match self {
-            Self::Projected(_) | Self::ProjectedPicture(_) => Err(none()),
-            Self::Dots(d) => Ok(Box::new(d.inner.into_front_end(reference))),
-            Self::Picture(p) => p.into_front_end().ok_or_else(none),
-        }
-    }
-
     /// The renderer, for the frame dumps after the run.
     pub(super) fn into_renderer(self) -> Option<RenderedFeatures> {
         match self {
@@ -381,6 +362,18 @@ impl FeatureSource for SceneSource {
 
     fn carry(&mut self, path: &[Isometry3<f64>]) -> Result<(), FeatureLoss> {
         self.source().carry(path)
+    }
+
+    fn take_front_end(&mut self, reference: &[Point2<f64>]) -> Option<Box<dyn FrontEnd>> {
+        self.source().take_front_end(reference)
+    }
+
+    fn observe_with(
+        &mut self,
+        view: &View<'_>,
+        front_end: &mut dyn FrontEnd,
+    ) -> Result<Observation, FeatureLoss> {
+        self.source().observe_with(view, front_end)
     }
 
     fn observe_mean(
