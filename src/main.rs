@@ -189,10 +189,25 @@ impl std::error::Error for Usage {
 
 /// Load a scenario, apply `--set` overrides and validate it against its own directory.
 fn load_scenario(path: &Path, set: &[String]) -> anyhow::Result<Scenario> {
-    let mut scenario = Scenario::from_file(path)?;
-    scenario.apply_overrides(set).map_err(|e| Usage(e.into()))?;
+    let scenario = parse_scenario(path, set)?;
     scenario.validate(&scenario.default_base_dir())?;
     Ok(scenario)
+}
+
+/// Load a scenario and apply `--set` overrides, without validating it (its plan does).
+fn parse_scenario(path: &Path, set: &[String]) -> anyhow::Result<Scenario> {
+    let mut scenario = Scenario::from_file(path)?;
+    scenario.apply_overrides(set).map_err(|e| Usage(e.into()))?;
+    Ok(scenario)
+}
+
+/// Plan the set-up of `s`, loaded from `path`, once ([`runner::Plan`]): its validation
+/// errors read as [`load_scenario`]'s, the checks' as `doing` the file ("running …").
+fn plan_of(s: &Scenario, path: &Path, doing: &str) -> anyhow::Result<runner::Plan> {
+    runner::Plan::new(s, &s.default_base_dir()).map_err(|e| match e {
+        RunError::Scenario(e) => anyhow::Error::from(e),
+        e => anyhow::Error::from(e).context(format!("{doing} {}", path.display())),
+    })
 }
 
 /// Refuse an `--out` that is a file (or lies under one) before any work, naming the file.
@@ -475,7 +490,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if let Some(out) = &out {
                 check_out(out)?;
             }
-            let s = load_scenario(&scenario, &set)?;
+            let s = parse_scenario(&scenario, &set)?;
             runner::prefer_inline_rasteriser(&s);
             let opts = RunOptions {
                 out_dir: out.clone(),
@@ -484,7 +499,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 features: feature_mode(projected),
                 interrupt: Some(install_interrupt()),
             };
-            let output = run_with_bar(&s, &opts)
+            let mut plan = plan_of(&s, &scenario, "running")?;
+            let output = run_with_bar(&mut plan, &opts)
                 .with_context(|| format!("running {}", scenario.display()))?;
             report_run(&output, out.as_deref())
         }
@@ -493,9 +509,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 
 /// `check`: the scenario described, then the notes of its checks and first-frame dry run.
 fn run_check_command(scenario: &Path, set: &[String]) -> anyhow::Result<()> {
-    let s = load_scenario(scenario, set)?;
+    let s = parse_scenario(scenario, set)?;
+    let planned = runner::Plan::new(&s, &s.default_base_dir());
+    if let Err(RunError::Scenario(e)) = planned {
+        return Err(e.into());
+    }
     println!("{}", s.describe());
-    let notes = runner::check_scenario(&s, &s.default_base_dir())
+    let notes = planned
+        .and_then(|mut plan| runner::check_plan(&mut plan))
         .with_context(|| format!("checking {}", scenario.display()))?;
     for n in notes {
         println!("  {n}");
@@ -550,8 +571,9 @@ fn run_compare_command(
 /// `render`: the first camera frame and an outside view into `out`.
 fn run_render_command(scenario: &Path, out: &Path, set: &[String]) -> anyhow::Result<()> {
     check_out(out)?;
-    let s = load_scenario(scenario, set)?;
-    let files = runner::render_scenario(&s, &s.default_base_dir(), out)
+    let s = parse_scenario(scenario, set)?;
+    let mut plan = plan_of(&s, scenario, "rendering")?;
+    let files = runner::render_plan(&mut plan, out)
         .with_context(|| format!("rendering {}", scenario.display()))?;
     for f in files {
         println!("wrote {}", f.display());
@@ -600,13 +622,13 @@ fn run_replay_command(
 }
 
 /// Run with a progress bar on stderr.
-fn run_with_bar(s: &Scenario, opts: &RunOptions) -> Result<runner::RunOutput, RunError> {
+fn run_with_bar(plan: &mut runner::Plan, opts: &RunOptions) -> Result<runner::RunOutput, RunError> {
     let bar = ProgressBar::new(1000);
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {percent:>3}% sim {msg} [{elapsed_precise}]")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let result = runner::run_scenario_with_progress(s, &s.default_base_dir(), opts, &mut |t, d| {
+    let result = runner::run_plan_with_progress(plan, opts, &mut |t, d| {
         bar.set_position(((t / d).clamp(0.0, 1.0) * 1000.0) as u64);
         bar.set_message(format!("{t:.2} s"));
     });

@@ -5,8 +5,12 @@ use super::limits::{self, *};
 use super::sections::*;
 use super::Scenario;
 use crate::na::{Isometry3, Point3};
+use crate::pattern::Target;
 use crate::robot::{camera_chain, is_movable, CameraChain};
 use std::path::Path;
+
+/// The scenario's target as loaded once for the checks (or why its picture does not load).
+type TargetLoad = Result<Target, crate::pattern::TargetError>;
 
 /// A value as a scenario file writes it (TOML: `0.5`, `[1.0, 2.0]`, `{ xyz = [...] }`),
 /// a text (a path, a description of a derived value) as it is, `none` for an absent one.
@@ -90,12 +94,19 @@ impl Scenario {
     /// reference pose, the desired poses sampled over the run). All problems are reported
     /// together in one [`ScenarioError::Invalid`].
     pub fn validate(&self, base_dir: &Path) -> Result<(), ScenarioError> {
+        self.validated_target(base_dir).map(|_| ())
+    }
+
+    /// [`Scenario::validate`], returning the target it built to check the views (its
+    /// picture decoded once), so that a run shares it instead of decoding it again.
+    pub fn validated_target(&self, base_dir: &Path) -> Result<Target, ScenarioError> {
         let mut c = Checker {
             problems: Vec::new(),
         };
+        let loaded = self.target.load_target(base_dir);
         let dof = self.check_robot(&mut c, base_dir);
         self.check_camera(&mut c);
-        self.check_target(&mut c, base_dir);
+        self.check_target(&mut c, base_dir, &loaded);
         self.check_features(&mut c);
         self.check_initial(&mut c, dof);
         self.check_reference(&mut c);
@@ -110,14 +121,19 @@ impl Scenario {
             self.check_budget(&mut c, dof);
             self.check_windows(&mut c);
         }
+        let target = match loaded {
+            Ok(target) => target,
+            // The picture's check reported why it does not load.
+            Err(_) => self.target.to_target(base_dir),
+        };
         if c.problems.is_empty() {
             match self.sim.configuration {
-                ArmConfiguration::EyeInHand => self.check_visibility(&mut c, base_dir),
-                ArmConfiguration::EyeToHand => self.check_fixed_camera_view(&mut c, base_dir),
+                ArmConfiguration::EyeInHand => self.check_visibility(&mut c, &target),
+                ArmConfiguration::EyeToHand => self.check_fixed_camera_view(&mut c, &target),
             }
         }
         if c.problems.is_empty() {
-            Ok(())
+            Ok(target)
         } else {
             Err(ScenarioError::Invalid {
                 origin: self.origin.clone(),
@@ -263,7 +279,7 @@ impl Scenario {
         }
     }
 
-    fn check_target(&self, c: &mut Checker, base_dir: &Path) {
+    fn check_target(&self, c: &mut Checker, base_dir: &Path, loaded: &TargetLoad) {
         let t = &self.target;
         c.finite_pose("target.pose", &t.pose);
         c.positive("target.size_m", t.size_m);
@@ -272,7 +288,7 @@ impl Scenario {
         let spacing = match t.pattern {
             PatternKind::FourDots => t.size_m,
             PatternKind::Grid3x3 => t.size_m / 2.0,
-            PatternKind::Picture => return self.check_picture(c, base_dir),
+            PatternKind::Picture => return self.check_picture(c, base_dir, loaded),
         };
         if t.size_m > 0.0 && t.dot_radius_m > 0.0 && 2.0 * t.dot_radius_m >= spacing {
             c.add(
@@ -307,7 +323,7 @@ impl Scenario {
     /// `pattern = "picture"`: `texture` names a PNG or JPEG that decodes, at least
     /// [`crate::pattern::MIN_PICTURE_SIDE`] pixels a side and at most
     /// [`crate::pattern::MAX_PICTURE_PIXELS`] pixels.
-    fn check_picture(&self, c: &mut Checker, base_dir: &Path) {
+    fn check_picture(&self, c: &mut Checker, base_dir: &Path, loaded: &TargetLoad) {
         let Some(tex) = &self.target.texture else {
             c.add(
                 "target.texture",
@@ -316,11 +332,11 @@ impl Scenario {
             );
             return;
         };
-        let Some(full) = c.file("target.texture", base_dir, tex) else {
+        if c.file("target.texture", base_dir, tex).is_none() {
             return;
-        };
-        if let Err(e) = crate::pattern::Picture::load(&full) {
-            c.add("target.texture", tex, error_chain(&e));
+        }
+        if let Err(e) = loaded {
+            c.add("target.texture", tex, error_chain(e));
         }
     }
 
@@ -581,9 +597,8 @@ impl Scenario {
 
     /// Every dot must be in front of the camera, on the printed side of the target, and
     /// inside the image, for every camera pose known before the run.
-    fn check_visibility(&self, c: &mut Checker, base_dir: &Path) {
+    fn check_visibility(&self, c: &mut Checker, target: &Target) {
         let a = self.camera.intrinsics();
-        let target = self.target.to_target(base_dir);
         let check = |c: &mut Checker, key: &str, what: String, cam: &Isometry3<f64>| {
             if let Err(why) = target.check_in_view(&a, cam) {
                 c.add(key, what, why.to_string());
@@ -1287,12 +1302,12 @@ impl Scenario {
     /// Eye-to-hand: the fixed camera sees every dot, in front and inside the image, with
     /// the target at `initial.target_pose` (when given) and at the desired target poses
     /// sampled over the run. (The start given by joints is checked by `check`.)
-    fn check_fixed_camera_view(&self, c: &mut Checker, base_dir: &Path) {
+    fn check_fixed_camera_view(&self, c: &mut Checker, target: &Target) {
         let Some(camera) = self.camera.pose.map(|p| p.to_isometry()) else {
             return;
         };
         let a = self.camera.intrinsics();
-        let mut target = self.target.to_target(base_dir);
+        let mut target = target.clone();
         let mut check = |c: &mut Checker, key: &str, what: String, pose: Isometry3<f64>| {
             target.pose = pose;
             let failed = target.check_in_view(&a, &camera);

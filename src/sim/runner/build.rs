@@ -232,10 +232,21 @@ pub fn arm_loop_config(
     base_dir: &Path,
     arm: &mut Arm,
 ) -> Result<ArmLoopConfig, RunError> {
-    let pose0 = initial_camera_pose(s, Some(arm))?;
+    initial_camera_pose(s, Some(arm))?;
+    arm_loop_config_of(s, &target_of(s, base_dir), arm)
+}
+
+/// [`arm_loop_config`] of an arm already at its initial joints, with the world target
+/// already built.
+pub(super) fn arm_loop_config_of(
+    s: &Scenario,
+    target: &Target,
+    arm: &Arm,
+) -> Result<ArmLoopConfig, RunError> {
+    let pose0 = arm.state().camera_pose;
     let configuration = configuration_of(s, &pose0);
     // Eye-to-hand the loop's scene holds the target still at its start pose.
-    let target = configuration.scene_target(&target_of(s, base_dir));
+    let target = configuration.scene_target(target);
     let picture = picture_setup_of(s, &target);
     let points = points_world_of(&target, picture.as_ref());
     let reference = reference_pose(s, &start_camera(&configuration, &pose0));
@@ -266,9 +277,16 @@ pub fn arm_loop_config(
 
 /// The free-flying bed's configuration of a scenario.
 pub fn free_flying_config(s: &Scenario, base_dir: &Path) -> Result<FreeFlyingConfig, RunError> {
-    let target = target_of(s, base_dir);
-    let picture = picture_setup_of(s, &target);
-    let points = points_world_of(&target, picture.as_ref());
+    free_flying_config_of(s, &target_of(s, base_dir))
+}
+
+/// [`free_flying_config`] with the world target already built.
+pub(super) fn free_flying_config_of(
+    s: &Scenario,
+    target: &Target,
+) -> Result<FreeFlyingConfig, RunError> {
+    let picture = picture_setup_of(s, target);
+    let points = points_world_of(target, picture.as_ref());
     let pose0 = initial_camera_pose(s, None)?;
     let reference = reference_pose(s, &pose0);
     let depth_true = reference.inverse_transform_point(&points[0]).z;

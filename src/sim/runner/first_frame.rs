@@ -20,7 +20,7 @@ use std::sync::Arc;
 use crate::outcome::StopReason;
 use crate::scenario::Scenario;
 
-use super::{run_checked, FeatureMode, RunError, RunOptions};
+use super::{run_planned, FeatureMode, Plan, RunError, RunOptions};
 
 /// Why the first frame fails.
 #[derive(Debug, thiserror::Error)]
@@ -58,15 +58,15 @@ impl std::fmt::Display for Culprit {
 }
 
 /// The dry run of `s`: a note on success, else the failure with the setting to blame.
-pub(super) fn dry_run(s: &Scenario, base_dir: &Path) -> Result<String, RunError> {
-    let Err(failure) = attempt(s, base_dir, FeatureMode::Rendered) else {
+pub(super) fn dry_run(plan: &mut Plan) -> Result<String, RunError> {
+    let Err(failure) = attempt(plan, FeatureMode::Rendered) else {
         return Ok(
             "first frame: the reference and desired images rendered and measured, the first image tracked and the law evaluated"
                 .into(),
         );
     };
     Err(RunError::FirstFrame {
-        culprit: culprit(s, base_dir, FeatureMode::Rendered),
+        culprit: culprit(plan.scenario(), plan.base_dir(), FeatureMode::Rendered),
         source: failure,
     })
 }
@@ -84,7 +84,7 @@ pub(super) fn blame_set_up(
         &e,
         RunError::Sim(SimError::NotInView { .. } | SimError::Servo(_))
     );
-    match culprit(s, base_dir, features).filter(|_| on_images) {
+    match on_images.then(|| culprit(s, base_dir, features)).flatten() {
         Some(culprit) => RunError::FirstFrame {
             culprit: Some(culprit),
             source: FirstFrameFailure::SetUp(Box::new(e)),
@@ -97,12 +97,18 @@ pub(super) fn blame_set_up(
 fn culprit(s: &Scenario, base_dir: &Path, features: FeatureMode) -> Option<Culprit> {
     suspects(s)
         .into_iter()
-        .find(|(_, without)| attempt(without, base_dir, features).is_ok())
+        .find(|(_, without)| {
+            // `s` passed the checks: `without` is such a scenario with an imperfection
+            // removed.
+            Plan::without_checks(without, base_dir)
+                .is_ok_and(|mut plan| attempt(&mut plan, features).is_ok())
+        })
         .map(|(culprit, _)| culprit)
 }
 
-/// One dry run of `s` with `features`.
-fn attempt(s: &Scenario, base_dir: &Path, features: FeatureMode) -> Result<(), FirstFrameFailure> {
+/// One dry run of `plan` with `features`.
+fn attempt(plan: &mut Plan, features: FeatureMode) -> Result<(), FirstFrameFailure> {
+    let s = &plan.scenario().clone();
     let stop = Arc::new(AtomicBool::new(false));
     let opts = RunOptions {
         features,
@@ -119,8 +125,7 @@ fn attempt(s: &Scenario, base_dir: &Path, features: FeatureMode) -> Result<(), F
         }
         frame += 1;
     };
-    // `s` passed the preflight (or is such a scenario with an imperfection removed).
-    let out = run_checked(s, base_dir, &opts, &mut progress, std::time::Instant::now())
+    let out = run_planned(plan, &opts, &mut progress, std::time::Instant::now())
         .map_err(|e| FirstFrameFailure::SetUp(Box::new(e)))?;
     let reason = out.summary.stop_reason;
     if reason != StopReason::Interrupted && !reason.is_normal_end() {

@@ -14,6 +14,7 @@ mod front_ends;
 mod output;
 mod outside;
 mod picture_view;
+mod plan;
 mod reach;
 mod replay;
 mod servo;
@@ -21,6 +22,7 @@ mod session;
 
 pub use first_frame::{Culprit, FirstFrameFailure};
 pub use picture_view::{picture_view, PictureView};
+pub use plan::Plan;
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -37,8 +39,8 @@ use crate::report::{
 use crate::robot::RobotError;
 use crate::scenario::{Scenario, ScenarioError, SimMode};
 
+use build::configuration_of;
 pub use build::{arm_loop_config, free_flying_config, intrinsics_of, load_arm, target_of};
-use build::{configuration_of, desired_of, initial_camera_pose, reference_pose, start_camera};
 use output::{Outputs, RunWatch};
 pub use outside::{
     framed_view, outside_intrinsics, outside_view_of, scene_points, ArmSnapshot, OutsideView,
@@ -233,76 +235,21 @@ pub struct RunOutput {
 /// front end and the pipeline, the same code a run executes; a failure names the
 /// setting to blame ([`RunError::FirstFrame`]).
 pub fn check_scenario(s: &Scenario, base_dir: &Path) -> Result<Vec<String>, RunError> {
-    let mut notes = preflight(s, base_dir)?;
-    notes.push(first_frame::dry_run(s, base_dir)?);
-    Ok(notes)
+    check_plan(&mut Plan::new(s, base_dir)?)
 }
 
-/// The checks `check` and `run` both make before anything runs: the scenario's
-/// validation, the target, the robot, reachability of the initial and desired poses, the
-/// arm's links in the camera's view, and the target in view of every camera.
-fn preflight(s: &Scenario, base_dir: &Path) -> Result<Vec<String>, RunError> {
-    s.validate(base_dir)?;
-    let mut notes = Vec::new();
-    let target = target_of(s, base_dir);
-    target.validate().map_err(RunError::Target)?;
-    let intr = intrinsics_of(s);
-    let mut arm = match s.sim.mode {
-        SimMode::Arm => {
-            let a = load_arm(s, base_dir)?;
-            notes.push(format!("robot: {} joints from {}", a.dof(), a.source()));
-            Some(a)
-        }
-        SimMode::FreeFlying => None,
-    };
-    let pose0 = initial_camera_pose(s, arm.as_mut())?;
-    let conf = configuration_of(s, &pose0);
-    let points = target.dot_centers_world();
-    let desired = desired_of(s)?;
-    if let Some(arm) = arm.as_mut() {
-        let q0 = arm.joint_state().0;
-        let (reach, sampled) = reach::reach_notes(s, arm, &q0, &desired)?;
-        notes.extend(reach);
-        notes.extend(reach::occlusion_notes(
-            arm,
-            ((&intr, &s.camera.distortion), &conf),
-            &target,
-            (&q0, &pose0),
-            &sampled,
-            &desired,
-        )?);
-    }
-    let reference = reference_pose(s, &start_camera(&conf, &pose0));
-    let dur = s.sim.duration_s;
-    // The cameras of the loop's scene (eye-in-hand the world itself; eye-to-hand the
-    // target held at its start pose and the camera that sees it as the fixed one does).
-    let scene = conf.scene_target(&target);
-    let cameras = [
-        ("reference", reference),
-        ("initial", start_camera(&conf, &pose0)),
-        ("desired (t = 0)", conf.desired_view_at(&desired, 0.0)),
-        ("desired (end)", conf.desired_view_at(&desired, dur)),
-    ];
-    for (which, pose) in cameras {
-        scene
-            .check_in_view(&intr, &pose)
-            .map_err(|reason| RunError::NotInView { which, reason })?;
-    }
-    if target.picture().is_some() {
-        notes.push(picture_view_note(s, &scene, &cameras)?);
-    } else {
-        notes.push(format!(
-            "target in view of the reference, initial and desired cameras ({} features)",
-            points.len()
-        ));
-    }
+/// [`check_scenario`] of a planned scenario: the plan's notes, then the first frame's dry
+/// run on the plan's arm.
+pub fn check_plan(plan: &mut Plan) -> Result<Vec<String>, RunError> {
+    let mut notes = plan.notes().to_vec();
+    notes.push(first_frame::dry_run(plan)?);
     Ok(notes)
 }
 
 /// How much of the picture each camera sees (`picture in view: reference 100 % of the
 /// picture, 60 % of the image; …`); a camera whose view covers less of the image than
 /// `features.min_area_fraction` refuses the scenario.
-fn picture_view_note(
+pub(super) fn picture_view_note(
     s: &Scenario,
     target: &Target,
     cameras: &[(&'static str, Isometry3<f64>)],
@@ -333,19 +280,21 @@ pub fn render_scenario(
     base_dir: &Path,
     out_dir: &Path,
 ) -> Result<Vec<PathBuf>, RunError> {
-    check_scenario(s, base_dir)?;
+    render_plan(&mut Plan::new(s, base_dir)?, out_dir)
+}
+
+/// [`render_scenario`] of a planned scenario.
+pub fn render_plan(plan: &mut Plan, out_dir: &Path) -> Result<Vec<PathBuf>, RunError> {
+    first_frame::dry_run(plan)?;
+    let s = &plan.scenario().clone();
     let _lock = claim(out_dir, FolderKind::Render)?;
-    let target = target_of(s, base_dir);
     let intr = intrinsics_of(s);
-    let mut arm = match s.sim.mode {
-        SimMode::Arm => Some(load_arm(s, base_dir)?),
-        SimMode::FreeFlying => None,
-    };
-    let tool0 = initial_camera_pose(s, arm.as_mut())?;
-    let (pose0, target) = configuration_of(s, &tool0).world_at(&tool0, &target);
+    let tool0 = plan.tool0();
+    let (pose0, target) = configuration_of(s, &tool0).world_at(&tool0, plan.target());
+    let arm = plan.arm_at_start()?;
     let mut rf = RenderedFeatures::new(target.clone(), intr, s.camera.samples)?
         .with_distortion(s.camera.distortion)?;
-    let snapshot = arm.as_ref().map(ArmSnapshot::of);
+    let snapshot = arm.map(|a| ArmSnapshot::of(a));
     let visuals = snapshot.as_ref().map_or(&[][..], |a| &a.visuals[..]);
     let cam = rf.camera_image(&View {
         t_wc: pose0,
@@ -386,39 +335,49 @@ pub fn run_scenario_with_progress(
     opts: &RunOptions,
     progress: &mut dyn FnMut(f64, f64),
 ) -> Result<RunOutput, RunError> {
-    run_unblamed(s, base_dir, opts, progress)
-        .map_err(|e| first_frame::blame_set_up(s, base_dir, opts.features, e))
+    check_options(s, opts)?;
+    run_blamed(&mut Plan::new(s, base_dir)?, opts, progress)
 }
 
-/// [`run_scenario_with_progress`] without the blame of a failing set-up.
-fn run_unblamed(
-    s: &Scenario,
-    base_dir: &Path,
+/// [`run_scenario_with_progress`] of a planned scenario, its wall time counted from the
+/// start of the plan.
+pub fn run_plan_with_progress(
+    plan: &mut Plan,
     opts: &RunOptions,
     progress: &mut dyn FnMut(f64, f64),
 ) -> Result<RunOutput, RunError> {
-    let wall = Instant::now();
-    check_options(s, opts)?;
-    preflight(s, base_dir)?;
-    run_checked(s, base_dir, opts, progress, wall)
+    check_options(plan.scenario(), opts)?;
+    run_blamed(plan, opts, progress)
 }
 
-/// A run of a scenario that passed [`preflight`], with options that passed
-/// [`check_options`]; its wall time counted from `wall`.
-fn run_checked(
-    s: &Scenario,
-    base_dir: &Path,
+/// A planned run with options that passed [`check_options`]; a set-up failing on the
+/// images names the setting to blame.
+fn run_blamed(
+    plan: &mut Plan,
+    opts: &RunOptions,
+    progress: &mut dyn FnMut(f64, f64),
+) -> Result<RunOutput, RunError> {
+    let wall = plan.started();
+    run_planned(plan, opts, progress, wall)
+        .map_err(|e| first_frame::blame_set_up(plan.scenario(), plan.base_dir(), opts.features, e))
+}
+
+/// A run of a planned scenario, with options that passed [`check_options`]; its wall time
+/// counted from `wall`.
+fn run_planned(
+    plan: &mut Plan,
     opts: &RunOptions,
     progress: &mut dyn FnMut(f64, f64),
     wall: Instant,
 ) -> Result<RunOutput, RunError> {
-    let target = target_of(s, base_dir);
+    let s = &plan.scenario().clone();
+    let target = plan.target().clone();
     let mut outputs = Outputs::prepare(s, opts)?;
     let mut watch = RunWatch::new(s, opts, progress);
     let (outcome, mut renderer, adapter, joints, start) = match s.sim.mode {
-        SimMode::Arm => run_on_arm(s, base_dir, opts, &target, &mut outputs, &mut watch)?,
+        SimMode::Arm => run_on_arm(plan, opts, &mut outputs, &mut watch)?,
         SimMode::FreeFlying => {
-            run_free_flying_scenario(s, base_dir, opts, &target, &mut outputs, &mut watch)?
+            run_free_flying_scenario(s, opts, &target, &mut outputs, &mut watch)?
         }
     };
     outputs.telemetry = watch.telemetry.take();
@@ -509,15 +468,18 @@ struct SceneStart {
 
 /// Load the arm, build its loop and run it with the scenario's feature source.
 fn run_on_arm(
-    s: &Scenario,
-    base_dir: &Path,
+    plan: &mut Plan,
     opts: &RunOptions,
-    target: &Target,
     outputs: &mut Outputs,
     watch: &mut RunWatch<'_>,
 ) -> Result<ArmResult, RunError> {
-    let mut arm = load_arm(s, base_dir)?;
-    let cfg = arm_loop_config(s, base_dir, &mut arm)?;
+    let s = &plan.scenario().clone();
+    let target = &plan.target().clone();
+    let arm = plan.arm_at_start()?.ok_or(RunError::Incomplete {
+        section: "[robot]",
+        why: "sim.mode = \"arm\" needs a [robot] section",
+    })?;
+    let cfg = build::arm_loop_config_of(s, target, arm)?;
     let joints = session::arm_joints(&arm, &cfg);
     outputs.start_telemetry(&joints.names, cfg.points_world.len(), cfg.picture.is_some())?;
     watch.telemetry = outputs.telemetry.take();
@@ -530,7 +492,7 @@ fn run_on_arm(
         crate::sim::FeatureSource::keep_images(&mut src, watch.raw.is_some());
     }
     let adapter = src.adapter();
-    let outcome = run_arm(&mut arm, &mut src, &cfg, watch)
+    let outcome = run_arm(arm, &mut src, &cfg, watch)
         .map_err(|e| session::name_the_untrackable(e, s, opts.features, target))?;
     Ok((outcome, src.into_renderer(), adapter, joints, start))
 }
@@ -540,13 +502,12 @@ fn run_on_arm(
 /// projected there, the bed being the ideal camera of the dot patterns.
 fn run_free_flying_scenario(
     s: &Scenario,
-    base_dir: &Path,
     opts: &RunOptions,
     target: &Target,
     outputs: &mut Outputs,
     watch: &mut RunWatch<'_>,
 ) -> Result<ArmResult, RunError> {
-    let cfg = free_flying_config(s, base_dir)?;
+    let cfg = build::free_flying_config_of(s, target)?;
     outputs.start_telemetry(&[], cfg.points_world.len(), cfg.picture.is_some())?;
     watch.telemetry = outputs.telemetry.take();
     let rendered = cfg.picture.is_some() && opts.features == FeatureMode::Rendered;

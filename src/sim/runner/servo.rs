@@ -10,10 +10,9 @@ use crate::servo::{Servo, ServoParts};
 use crate::sim::arm::ArmLoop;
 use crate::sim::{FeatureSource, SimError};
 
+use super::build::arm_loop_config_of;
 use super::session::{name_the_untrackable, SceneSource};
-use super::{
-    arm_loop_config, check_options, load_arm, target_of, FeatureMode, RunError, RunOptions,
-};
+use super::{check_options, FeatureMode, Plan, RunError, RunOptions};
 
 /// The servo of scenario `s` (paths relative to `base_dir`): the preflight of `check` and
 /// `run`, then the set-up of a run up to its first frame, so that the first image handed
@@ -28,11 +27,10 @@ pub fn servo_of_scenario(s: &Scenario, base_dir: &Path) -> Result<Servo, RunErro
                 .into(),
         ));
     }
-    super::preflight(s, base_dir)?;
-    let target = target_of(s, base_dir);
-    let mut arm = load_arm(s, base_dir)?;
-    let cfg = arm_loop_config(s, base_dir, &mut arm)?;
-    let scene_target = cfg.configuration.scene_target(&target);
+    let mut plan = Plan::new(s, base_dir)?;
+    let mut arm = plan.take_arm()?;
+    let cfg = arm_loop_config_of(s, plan.target(), &arm)?;
+    let scene_target = cfg.configuration.scene_target(plan.target());
     let scene = (&cfg.points_world[..], cfg.picture.as_ref());
     let mut source = SceneSource::of(s, FeatureMode::Rendered, &scene_target, scene)?;
     let blame = |e: SimError| {

@@ -24,9 +24,8 @@ use crate::sim::{Configuration, FeatureLoss, FeatureSource, PictureSetup, SimErr
 
 use super::output::{Finish, Outputs};
 use super::{
-    arm_loop_config, check_options, front_ends, intrinsics_of, load_arm, name_the_picture,
-    target_of, ArmJoints, FeatureMode, RenderedFeatures, RunError, RunOptions, RunOutput,
-    SceneStart,
+    check_options, front_ends, intrinsics_of, load_arm, name_the_picture, ArmJoints, FeatureMode,
+    RenderedFeatures, RunError, RunOptions, RunOutput, SceneStart,
 };
 
 /// A scenario's arm loop, stepped by the caller.
@@ -62,10 +61,10 @@ impl Session {
                 "stepping needs sim.mode = \"arm\": the free-flying bed runs whole (run)".into(),
             ));
         }
-        super::preflight(s, base_dir)?;
-        let target = target_of(s, base_dir);
-        let mut arm = load_arm(s, base_dir)?;
-        let cfg = arm_loop_config(s, base_dir, &mut arm)?;
+        let mut plan = super::Plan::new(s, base_dir)?;
+        let target = plan.target().clone();
+        let arm = plan.take_arm()?;
+        let cfg = super::build::arm_loop_config_of(s, &target, &arm)?;
         let joints = arm_joints(&arm, &cfg);
         let scene_target = cfg.configuration.scene_target(&target);
         let start = scene_start(&cfg, &scene_target);
