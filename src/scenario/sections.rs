@@ -532,13 +532,15 @@ impl Default for ControlConfig {
 }
 
 impl ControlConfig {
-    /// The law settings of the pipeline, given the true z₁* (the runner knows it).
-    pub fn law_config(&self, depth_true: f64) -> LawConfig {
+    /// The law settings of the pipeline, given the true z₁* where it is known (a
+    /// simulator knows it; a real camera does not, and then depth_source = "true" is
+    /// refused by [`LawConfig::validate`]).
+    pub fn law_config(&self, depth_true: Option<f64>) -> LawConfig {
         LawConfig {
             kind: self.law,
             depth_source: self.depth_source,
             ibvs_interaction: self.ibvs_interaction,
-            depth_true: Some(depth_true),
+            depth_true,
         }
     }
 }

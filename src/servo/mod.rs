@@ -20,7 +20,9 @@
 //!   the last command, which biases ẑ₁* when the arm lags or saturates (eq. 15 then fits
 //!   the command instead of the motion).
 
+mod builder;
 mod image_in;
+mod setup;
 
 use std::fmt;
 
@@ -32,7 +34,9 @@ use crate::features::front_end::{FrontEnd, Measurement, Quality, TrackError};
 use crate::geometry::Twist;
 use crate::na::{Matrix3, Point2, Vector3};
 
+pub use builder::{BuildError, DesiredImages, ServoBuilder, TargetInReference};
 pub use image_in::{image_from_bytes, ImageError};
+pub use setup::{picture_config, picture_front_end, servo_config, smoother_half_window};
 
 /// What a [`Servo`] is built from once its pipeline exists: the front end (built on the
 /// reference image and in the state the next image should find it), the pipeline with its

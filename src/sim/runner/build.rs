@@ -4,9 +4,8 @@
 use std::path::Path;
 
 use crate::camera::Intrinsics;
-use crate::control::{Gains, PictureConfig, ServoConfig};
-use crate::homography::{EstimateOptions, NormalTrackerConfig, RansacOptions};
-use crate::na::{Isometry3, Point2, Point3, Vector3};
+use crate::control::ServoConfig;
+use crate::na::{Isometry3, Point2, Point3};
 use crate::pattern::Target;
 use crate::robot::{Arm, CameraMount, MappingConfig, PhysicsConfig, RobotError};
 use crate::scenario::{ArmConfiguration, ReferenceKind, Scenario};
@@ -53,36 +52,21 @@ pub fn camera_model_of(s: &Scenario) -> CameraModel {
     }
 }
 
-pub(super) fn gains_of(s: &Scenario) -> Gains {
-    Gains {
-        k_omega: s.control.k_omega.diagonal(),
-        k_v: s.control.k_v.diagonal(),
-    }
-}
-
-/// The pipeline settings of a scenario, given the true z_1* (for `z_hat0_ratio`).
+/// The pipeline settings of a scenario, given the true z_1* (for `z_hat0_ratio` and the
+/// classic laws' "true" depth): [`crate::servo::servo_config`] of `[control]` and
+/// `[estimator]` with the believed intrinsics.
 pub(super) fn servo_config_of(s: &Scenario, depth_true: f64) -> ServoConfig {
-    ServoConfig {
-        intrinsics: believed_intrinsics_of(s),
-        gains: gains_of(s),
-        estimator: s.estimator.with_true_depth(depth_true),
-        estimate: EstimateOptions::default(),
-        tracker: NormalTrackerConfig {
-            // Default: the plane faces the reference camera (+z in F*).
-            prior: s
-                .control
-                .prior_normal
-                .map(Vector3::from)
-                .unwrap_or_else(Vector3::z),
-            ..Default::default()
-        },
-        law: s.control.law_config(depth_true),
-    }
+    crate::servo::servo_config(
+        believed_intrinsics_of(s),
+        &s.control,
+        s.estimator.with_true_depth(depth_true),
+        Some(depth_true),
+    )
 }
 
 /// Half window of the desired-trajectory smoother, frames.
 pub(super) fn half_window_of(s: &Scenario) -> usize {
-    (s.desired.smoother_window_frames as usize / 2).max(1)
+    crate::servo::smoother_half_window(s.desired.smoother_window_frames)
 }
 
 pub(super) fn desired_of(s: &Scenario) -> Result<DesiredMotion, RunError> {
@@ -312,18 +296,13 @@ pub fn picture_setup_of(s: &Scenario, target: &Target) -> Option<PictureSetup> {
             target.world_of_uv(&uv)
         })
         .collect();
-    let image_area = s.camera.width as f64 * s.camera.height as f64;
     Some(PictureSetup {
         virtual_world,
         grid_world,
-        config: PictureConfig {
-            ransac: RansacOptions {
-                threshold_px: s.features.ransac_threshold_px,
-                seed: s.sim.seed,
-                ..RansacOptions::default()
-            },
-            min_points: s.features.min_points,
-            min_area_px: s.features.min_area_fraction * image_area,
-        },
+        config: crate::servo::picture_config(
+            &s.features,
+            s.sim.seed,
+            (s.camera.width, s.camera.height),
+        ),
     })
 }
