@@ -33,7 +33,7 @@ use crate::control::{
     EstimatorConfig, InitialDepth, Observation, ServoConfig, ServoError, VisualServo,
 };
 use crate::features::dots::DotsFrontEnd;
-use crate::features::front_end::{FrontEnd, Region, TrackError};
+use crate::features::front_end::{polygon_area, FrontEnd, Region, TrackError};
 use crate::features::raster::Gray;
 use crate::features::{FeatureConfig, FeatureDetector};
 use crate::na::Point2;
@@ -396,7 +396,7 @@ impl ServoBuilder {
     ) -> Result<Start, BuildError> {
         let kind = self.front_end_kind(true)?;
         let size = (self.believed.width, self.believed.height);
-        check_region(corners, size)?;
+        check_region(corners, &self.believed)?;
         let virtual_reference = virtual_points(corners, &self.believed, &self.lens)?;
         let grey = Gray::from_rgba(reference);
         let lens = (self.believed, self.lens);
@@ -579,9 +579,11 @@ fn desired_timing(timed: &[(f64, RgbaImage)], frame_dt: f64) -> Result<(f64, f64
     }
 }
 
-/// The region must have four finite corners inside the `width` × `height` image, spanning
-/// an area.
-fn check_region(corners: &[Point2<f64>], (width, height): (u32, u32)) -> Result<(), BuildError> {
+/// The region must have four finite corners spanning an area, and overlap the image of
+/// `camera` (pixel centres at integers: the image spans −0.5 … width − 0.5). Corners may
+/// lie outside the image, as those of a picture larger than the view do: the front end
+/// tracks the part inside.
+fn check_region(corners: &[Point2<f64>], camera: &Intrinsics) -> Result<(), BuildError> {
     let bad = |why: String| BuildError::Region {
         corners: corners.iter().map(|p| [p.x, p.y]).collect(),
         why,
@@ -592,26 +594,57 @@ fn check_region(corners: &[Point2<f64>], (width, height): (u32, u32)) -> Result<
             corners.len()
         )));
     }
-    let inside = |p: &Point2<f64>| {
-        p.x.is_finite()
-            && p.y.is_finite()
-            && (0.0..=width as f64).contains(&p.x)
-            && (0.0..=height as f64).contains(&p.y)
-    };
-    if let Some((i, p)) = corners.iter().enumerate().find(|(_, p)| !inside(p)) {
+    if let Some((i, p)) = corners
+        .iter()
+        .enumerate()
+        .find(|(_, p)| !(p.x.is_finite() && p.y.is_finite()))
+    {
+        return Err(bad(format!("corner {i} ({}, {}) is not finite", p.x, p.y)));
+    }
+    if Region::new(corners).is_none() {
+        return Err(bad("its corners span no area".into()));
+    }
+    if polygon_area(&clipped_to_image(corners, camera)).abs() <= 0.0 {
         return Err(bad(format!(
-            "corner {i} ({}, {}) is outside the {width}×{height} image",
-            p.x, p.y
+            "it lies outside the {}×{} image",
+            camera.width, camera.height
         )));
     }
-    match Region::new(corners) {
-        Some(_) => Ok(()),
-        None => Err(bad("its corners span no area".into())),
-    }
+    Ok(())
 }
 
-/// The virtual points p_v* of a region: its corners undistorted with the believed lens,
-/// preceded by the crossing of their diagonals (c₀c₂ and c₁c₃), the picture's centre p₁*.
+/// The polygon `vertices` clipped to the image of `camera` (Sutherland–Hodgman against
+/// the four edges x = −0.5, x = width − 0.5, y = −0.5, y = height − 0.5).
+fn clipped_to_image(vertices: &[Point2<f64>], camera: &Intrinsics) -> Vec<Point2<f64>> {
+    let (x1, y1) = (camera.width as f64 - 0.5, camera.height as f64 - 0.5);
+    // Each edge as (axis, bound, keep the side below the bound).
+    let edges = [
+        (0, -0.5, false),
+        (0, x1, true),
+        (1, -0.5, false),
+        (1, y1, true),
+    ];
+    let mut poly = vertices.to_vec();
+    for (axis, bound, below) in edges {
+        let inside = |p: &Point2<f64>| (p[axis] <= bound) == below || p[axis] == bound;
+        let mut out = Vec::with_capacity(poly.len() + 1);
+        for i in 0..poly.len() {
+            let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+            if inside(&a) {
+                out.push(a);
+            }
+            if inside(&a) != inside(&b) {
+                let s = (bound - a[axis]) / (b[axis] - a[axis]);
+                out.push(a + (b - a) * s);
+            }
+        }
+        poly = out;
+    }
+    poly
+}
+
+/// The virtual points p_v* of a region: its corners undistorted with the believed lens
+/// (as given under a zero lens), preceded by the crossing of their diagonals (c₀c₂ and c₁c₃), the picture's centre p₁*.
 fn virtual_points(
     corners: &[Point2<f64>],
     believed: &Intrinsics,
@@ -621,11 +654,14 @@ fn virtual_points(
         corners: corners.iter().map(|p| [p.x, p.y]).collect(),
         why,
     };
-    let ideal = undistort_pixels(corners, believed, lens).map_err(|(i, _)| {
-        bad(format!(
-            "corner {i} cannot be undistorted with the believed lens"
-        ))
-    })?;
+    let ideal = match lens.is_zero() {
+        true => corners.to_vec(),
+        false => undistort_pixels(corners, believed, lens).map_err(|(i, _)| {
+            bad(format!(
+                "corner {i} cannot be undistorted with the believed lens"
+            ))
+        })?,
+    };
     let centre = diagonal_crossing(&ideal).ok_or_else(|| {
         bad("its diagonals do not cross inside it (not a convex quadrilateral)".into())
     })?;
@@ -653,6 +689,7 @@ fn diagonal_crossing(c: &[Point2<f64>]) -> Option<Point2<f64>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::na::Vector2;
 
     fn square() -> Vec<Point2<f64>> {
         vec![
@@ -683,37 +720,59 @@ mod tests {
     }
 
     #[test]
-    fn a_region_needs_four_corners_inside_the_image() {
-        let e = check_region(&square()[..3], (640, 480)).unwrap_err();
+    fn a_region_needs_four_corners_overlapping_the_image() {
+        let vga = Intrinsics::centered(800.0, 640, 480);
+        let e = check_region(&square()[..3], &vga).unwrap_err();
         assert!(e.to_string().contains("3 corners given"), "{e}");
-        let mut out = square();
-        out[2] = Point2::new(700.0, 300.0);
-        let e = check_region(&out, (640, 480)).unwrap_err();
+        let far: Vec<_> = square()
+            .iter()
+            .map(|p| p + Vector2::new(900.0, 0.0))
+            .collect();
+        let e = check_region(&far, &vga).unwrap_err();
         assert!(
-            e.to_string()
-                .contains("corner 2 (700, 300) is outside the 640×480 image"),
+            e.to_string().contains("lies outside the 640×480 image"),
             "{e}"
         );
+        assert!(e.to_string().contains("[1000.0, 100.0]"), "{e}");
+        // Partly outside, as a picture larger than the view: accepted.
+        let mut part = square();
+        part[1] = Point2::new(700.0, -50.0);
+        assert!(check_region(&part, &vga).is_ok());
         let mut nan = square();
         nan[0].x = f64::NAN;
-        assert!(check_region(&nan, (640, 480)).is_err());
+        let e = check_region(&nan, &vga).unwrap_err();
+        assert!(
+            e.to_string().contains("corner 0 (NaN, 100) is not finite"),
+            "{e}"
+        );
         let flat = vec![Point2::new(1.0, 1.0); 4];
-        let e = check_region(&flat, (640, 480)).unwrap_err();
+        let e = check_region(&flat, &vga).unwrap_err();
         assert!(e.to_string().contains("no area"), "{e}");
-        assert!(check_region(&square(), (640, 480)).is_ok());
+        assert!(check_region(&square(), &vga).is_ok());
     }
 
-    /// The virtual points are the centre then the corners, through a zero lens unchanged
-    /// (up to the rounding of A⁻¹ and back).
+    /// Clipping keeps a region inside the image whole and cuts one across its edge.
+    #[test]
+    fn clipping_to_the_image_cuts_at_its_edges() {
+        let vga = Intrinsics::centered(800.0, 640, 480);
+        assert!((polygon_area(&clipped_to_image(&square(), &vga)).abs() - 40_000.0).abs() < 1e-9);
+        let across: Vec<_> = square()
+            .iter()
+            .map(|p| p - Vector2::new(200.0, 0.0))
+            .collect();
+        // x from −100 to 100, kept from −0.5: 100.5 × 200 px².
+        let area = polygon_area(&clipped_to_image(&across, &vga)).abs();
+        assert!((area - 100.5 * 200.0).abs() < 1e-9, "{area}");
+    }
+
+    /// The virtual points are the centre then the corners, through a zero lens unchanged.
     #[test]
     fn virtual_points_are_the_centre_then_the_corners() {
         let a = Intrinsics::centered(800.0, 640, 480);
         let v = virtual_points(&square(), &a, &Distortion::default()).unwrap();
         assert_eq!(v.len(), 5);
         assert!((v[0] - Point2::new(200.0, 200.0)).norm() < 1e-12);
-        for (p, q) in v[1..].iter().zip(square()) {
-            assert!((p - q).norm() < 1e-9, "{p} vs {q}");
-        }
+        assert_eq!(&v[1..], &square()[..]);
     }
 
     #[test]
