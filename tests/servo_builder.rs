@@ -247,7 +247,11 @@ fn fed_a_scenarios_images_the_builder_gives_its_first_command() {
     assert!(scale > 1e-3, "the first command is not at rest: {ta:?}");
     assert!(worst <= 1e-6 * scale, "{ta:?} vs {tb:?}");
     let de_v = (a.e_v() - b.e_v()).amax();
-    println!("e_v {:?} vs {:?}: largest difference {de_v:.2e}", a.e_v(), b.e_v());
+    println!(
+        "e_v {:?} vs {:?}: largest difference {de_v:.2e}",
+        a.e_v(),
+        b.e_v()
+    );
     assert!(de_v < 1e-4, "e_v {} vs {}", a.e_v(), b.e_v());
     assert_eq!(a.depth_estimate(), b.depth_estimate());
 }

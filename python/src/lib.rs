@@ -2,6 +2,7 @@
 //! types (scenarios, commands, telemetry, errors) and calls the library; the runs, the
 //! step-wise loop and the files written are the library's, shared with the CLI.
 
+mod builder;
 mod convert;
 mod servo;
 mod sim;

@@ -133,32 +133,85 @@ pub struct Servo {
 #[pymethods]
 impl Servo {
     /// The servo of `scenario` (a Scenario or a path; `set` a dict of dotted keys, or
-    /// keyword arguments with `__` for the dots: `camera__rate_hz=15`). Raises
-    /// ScenarioError or RunError as `run` does.
+    /// keyword arguments with `__` for the dots: `camera__rate_hz=15`), raising
+    /// ScenarioError or RunError as `run` does; or, without a scenario, the servo of a real
+    /// camera from keyword arguments named as the scenario's keys: `intrinsics` (fx, fy,
+    /// u0, v0, skew, width, height), `reference` (F*, a numpy image), `region` (a
+    /// picture's 4 corners in F*, in order) or `target` (a dot pattern, as `[target]`),
+    /// `desired` (one image, or a list of (t, image)), `shown` (images tracked before the
+    /// desired ones), `approach` (images from F* to the start), `front_end`, `features`,
+    /// `control`, `estimator` (dicts of those sections; `estimator.z_hat0` in metres is
+    /// needed), `distortion` ([k1, k2, p1, p2] believed), `rate_hz`, `seed`; raising
+    /// ServoError naming the key.
     #[new]
-    #[pyo3(signature = (scenario, *, set=None, **overrides))]
+    #[pyo3(signature = (scenario=None, *, set=None, intrinsics=None, reference=None,
+        region=None, target=None, desired=None, shown=None, approach=None, front_end=None,
+        features=None, control=None, estimator=None, distortion=None, rate_hz=None,
+        seed=None, **overrides))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
-        scenario: &Bound<'_, PyAny>,
+        scenario: Option<&Bound<'_, PyAny>>,
         set: Option<&Bound<'_, PyDict>>,
+        intrinsics: Option<&Bound<'_, PyAny>>,
+        reference: Option<&Bound<'_, PyAny>>,
+        region: Option<&Bound<'_, PyAny>>,
+        target: Option<&Bound<'_, PyDict>>,
+        desired: Option<&Bound<'_, PyAny>>,
+        shown: Option<&Bound<'_, PyAny>>,
+        approach: Option<&Bound<'_, PyAny>>,
+        front_end: Option<String>,
+        features: Option<&Bound<'_, PyDict>>,
+        control: Option<&Bound<'_, PyDict>>,
+        estimator: Option<&Bound<'_, PyDict>>,
+        distortion: Option<&Bound<'_, PyAny>>,
+        rate_hz: Option<f64>,
+        seed: Option<u64>,
         overrides: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let merged = PyDict::new(py);
-        if let Some(set) = set {
-            merged.update(set.as_mapping())?;
-        }
-        if let Some(kw) = overrides {
-            for (k, v) in kw.iter() {
-                let key: String = k.extract()?;
-                merged.set_item(key.replace("__", "."), v)?;
+        let kw = crate::builder::Kwargs {
+            intrinsics,
+            reference,
+            region,
+            target,
+            desired,
+            shown,
+            approach,
+            front_end,
+            sections: [features, control, estimator],
+            distortion,
+            rate_hz,
+            seed,
+        };
+        let inner = match (scenario, intrinsics) {
+            (Some(scenario), None) => {
+                if let Some(key) = kw.first_given() {
+                    return Err(ServoError::new_err(format!(
+                        "{key}: a servo of a scenario takes its settings from the scenario \
+                         (set=...); {key} is for a servo built from intrinsics and images"
+                    )));
+                }
+                Self::of_scenario(py, scenario, set, overrides)?
             }
-        }
-        let s = scenario_arg(scenario, Some(&merged))?;
-        let (sc, base) = (s.inner.clone(), s.base_dir.clone());
-        runner::prefer_inline_rasteriser(&sc);
-        let inner = py
-            .detach(move || runner::servo_of_scenario(&sc, &base))
-            .map_err(|e| run_err(&e))?;
+            (None, Some(_)) => {
+                if let Some(key) = overrides.and_then(|o| o.keys().iter().next()) {
+                    return Err(ServoError::new_err(format!(
+                        "{key}: not a keyword of a servo built without a scenario"
+                    )));
+                }
+                crate::builder::servo_of(py, &kw)?
+            }
+            (Some(_), Some(_)) => {
+                return Err(ServoError::new_err(
+                    "intrinsics: give a scenario or the camera's intrinsics (and images), not both",
+                ))
+            }
+            (None, None) => {
+                return Err(ServoError::new_err(
+                    "intrinsics: give a scenario, or the camera's intrinsics with the reference and desired images",
+                ))
+            }
+        };
         Ok(Self {
             inner: Mutex::new(inner),
         })
@@ -223,6 +276,30 @@ impl Servo {
 }
 
 impl Servo {
+    /// The servo of a scenario with its overrides (`set`, then the keywords).
+    fn of_scenario(
+        py: Python<'_>,
+        scenario: &Bound<'_, PyAny>,
+        set: Option<&Bound<'_, PyDict>>,
+        overrides: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Inner> {
+        let merged = PyDict::new(py);
+        if let Some(set) = set {
+            merged.update(set.as_mapping())?;
+        }
+        if let Some(kw) = overrides {
+            for (k, v) in kw.iter() {
+                let key: String = k.extract()?;
+                merged.set_item(key.replace("__", "."), v)?;
+            }
+        }
+        let s = scenario_arg(scenario, Some(&merged))?;
+        let (sc, base) = (s.inner.clone(), s.base_dir.clone());
+        runner::prefer_inline_rasteriser(&sc);
+        py.detach(move || runner::servo_of_scenario(&sc, &base))
+            .map_err(|e| run_err(&e))
+    }
+
     fn lock(&self) -> PyResult<std::sync::MutexGuard<'_, Inner>> {
         self.inner
             .lock()
@@ -232,7 +309,7 @@ impl Servo {
 
 /// A numpy uint8 image (H×W, H×W×3, H×W×4) as RGBA; other dtypes and shapes are refused
 /// naming what was given.
-fn image_of(image: &Bound<'_, PyAny>) -> PyResult<image::RgbaImage> {
+pub(crate) fn image_of(image: &Bound<'_, PyAny>) -> PyResult<image::RgbaImage> {
     let array: PyReadonlyArrayDyn<'_, u8> = image.extract().map_err(|_| {
         let what = image
             .getattr("dtype")
