@@ -2,7 +2,7 @@
 
 from os import PathLike
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -119,15 +119,38 @@ class Command:
     @property
     def quality(self) -> Dict[str, object]: ...
 
-class Servo:
-    """The scenario's servo fed camera images (a real robot's loop, or a Sim as a black box)."""
+_Image = npt.NDArray[np.uint8]
 
+class Servo:
+    """The image-fed servo (a real robot's loop, or a Sim as a black box): a scenario's, or
+    one built from keyword arguments named as the scenario's keys, without a scenario."""
+
+    @overload
     def __init__(
         self,
         scenario: _ScenarioArg,
         *,
         set: Optional[Mapping[str, _Value]] = None,
         **overrides: _Value,
+    ) -> None: ...
+    @overload
+    def __init__(
+        self,
+        *,
+        intrinsics: Mapping[str, float],
+        reference: _Image,
+        region: Optional[Sequence[Sequence[float]]] = None,
+        target: Optional[Mapping[str, _Value]] = None,
+        desired: Union[_Image, Sequence[Tuple[float, _Image]]],
+        shown: Optional[Sequence[_Image]] = None,
+        approach: Optional[Sequence[_Image]] = None,
+        front_end: Optional[str] = None,
+        features: Optional[Mapping[str, Any]] = None,
+        control: Optional[Mapping[str, Any]] = None,
+        estimator: Optional[Mapping[str, Any]] = None,
+        distortion: Optional[Sequence[float]] = None,
+        rate_hz: Optional[float] = None,
+        seed: Optional[int] = None,
     ) -> None: ...
     def update(
         self,
