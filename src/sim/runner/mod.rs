@@ -480,7 +480,7 @@ fn run_on_arm(
         why: "sim.mode = \"arm\" needs a [robot] section",
     })?;
     let cfg = build::arm_loop_config_of(s, target, arm)?;
-    let joints = session::arm_joints(&arm, &cfg);
+    let joints = session::arm_joints(arm, &cfg);
     outputs.start_telemetry(&joints.names, cfg.points_world.len(), cfg.picture.is_some())?;
     watch.telemetry = outputs.telemetry.take();
     let target = &cfg.configuration.scene_target(target);
