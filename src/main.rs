@@ -111,6 +111,11 @@ enum Command {
         /// integrals `vint_x,…,wint_z` when given): a run's telemetry.csv or raw/motion.csv.
         #[arg(long)]
         twists: Option<PathBuf>,
+        /// A CSV file of the frames' ground truth (`t`, `translation_error_mm`,
+        /// `rotation_error_deg`, `depth_true`, `image_error_px`, `cam_ref_x..z`), one row
+        /// per frame: a simulated run's telemetry.csv.
+        #[arg(long)]
+        truth: Option<PathBuf>,
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
@@ -467,6 +472,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             scenario,
             times,
             twists,
+            truth,
             out,
             set,
         } => {
@@ -474,6 +480,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 frames,
                 times,
                 twists,
+                truth,
                 out_dir: Some(out),
                 interrupt: Some(install_interrupt()),
             };

@@ -84,6 +84,59 @@ fn a_dot_runs_raw_frames_replayed_give_its_commands_to_the_bit() {
     assert!(dz < 0.05, "{dz}");
 }
 
+/// A run's own telemetry as the truth file: the replay's ground-truth cells and final
+/// errors are the run's; a truth file with too few rows, or at other times, is refused
+/// naming `--truth` before any frame is replayed.
+#[test]
+fn a_replay_given_its_runs_telemetry_as_truth_reports_the_runs_errors() {
+    let (s, out) = run_with_raw_frames("regulation.toml", &["sim.duration_s=0.5"]);
+    let run = read_telemetry_csv(out.join("telemetry.csv")).unwrap().rows;
+    let opts = ReplayOptions {
+        frames: out.join("raw"),
+        twists: Some(out.join("raw/motion.csv")),
+        truth: Some(out.join("telemetry.csv")),
+        out_dir: Some(fresh_dir("servo-truth")),
+        ..Default::default()
+    };
+    let replayed = replay(&s, &s.default_base_dir(), &opts).unwrap();
+    assert_same_commands(&run, &replayed.rows);
+    for (a, b) in run.iter().zip(&replayed.rows) {
+        assert_eq!(a.translation_error_mm, b.translation_error_mm);
+        assert_eq!(a.rotation_error_deg, b.rotation_error_deg);
+        assert_eq!(a.depth_true, b.depth_true);
+        assert_eq!(a.camera_in_reference, b.camera_in_reference);
+    }
+    let last = run.last().unwrap();
+    let summary = &replayed.summary;
+    assert_eq!(
+        summary.final_translation_error_mm,
+        Some(last.translation_error_mm)
+    );
+    assert_eq!(summary.depth_true, Some(last.depth_true));
+    let text = std::fs::read_to_string(out.join("telemetry.csv")).unwrap();
+    let short = out.join("short-truth.csv");
+    let head: Vec<&str> = text.lines().take(4).collect();
+    std::fs::write(&short, head.join("\n") + "\n").unwrap();
+    let shifted = out.join("shifted-times.csv");
+    let times: String = run.iter().map(|r| format!("{}\n", r.t + 0.25)).collect();
+    std::fs::write(&shifted, format!("t\n{times}")).unwrap();
+    let refused = |opts: ReplayOptions| {
+        let e = replay(&s, &s.default_base_dir(), &opts).unwrap_err();
+        assert!(e.to_string().contains("--truth"), "{e}");
+        e.to_string()
+    };
+    let e = refused(ReplayOptions {
+        truth: Some(short),
+        ..opts.clone()
+    });
+    assert!(e.contains("3 rows"), "{e}");
+    let e = refused(ReplayOptions {
+        times: Some(shifted),
+        ..opts
+    });
+    assert!(e.contains("row 1 is at t = 0 s"), "{e}");
+}
+
 #[test]
 fn a_picture_runs_raw_frames_replayed_through_esm_give_its_commands_to_the_bit() {
     let (s, out) = run_with_raw_frames("picture.toml", &["features.front_end=\"esm\""]);

@@ -59,8 +59,8 @@ pub use plots::{
     PlotOptions,
 };
 pub use raw::{
-    raw_frame_name, read_times, read_twists, RawFrameWriter, RealisedRow, INTEGRAL_COLUMNS,
-    REALISED_COLUMNS,
+    raw_frame_name, read_times, read_truth, read_twists, RawFrameWriter, RealisedRow, TruthRow,
+    INTEGRAL_COLUMNS, REALISED_COLUMNS, TRUTH_COLUMNS,
 };
 pub use scene::{scene_ply, write_scene_ply, ScenePlyPoint, TRUTH_RGB};
 pub use summary::{time_below, PictureCounts, Summary, SummaryInputs};

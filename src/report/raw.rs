@@ -125,6 +125,51 @@ pub fn read_times(path: &Path) -> Result<Vec<f64>, ReportError> {
     (0..table.rows.len()).map(|r| table.number(r, t)).collect()
 }
 
+/// The ground-truth columns a replay takes from a truth file (a run's `telemetry.csv`):
+/// the pose error against the desired pose, z₁*, the image error, and the camera's
+/// position in F*.
+pub const TRUTH_COLUMNS: [&str; 7] = [
+    "translation_error_mm",
+    "rotation_error_deg",
+    "depth_true",
+    "image_error_px",
+    "cam_ref_x",
+    "cam_ref_y",
+    "cam_ref_z",
+];
+
+/// One frame's ground truth, as [`TRUTH_COLUMNS`] name it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TruthRow {
+    /// The frame's time, seconds.
+    pub t: f64,
+    /// The values of [`TRUTH_COLUMNS`], in that order.
+    pub values: [f64; 7],
+}
+
+/// The ground truth of a CSV file with a header holding `t` and [`TRUTH_COLUMNS`] (a
+/// run's `telemetry.csv`), one row per frame; every value must be finite.
+pub fn read_truth(path: &Path) -> Result<Vec<TruthRow>, ReportError> {
+    let table = Table::read(path)?;
+    let t = table.column("t")?;
+    let columns: Vec<usize> = TRUTH_COLUMNS
+        .iter()
+        .map(|c| table.column(c))
+        .collect::<Result<_, _>>()?;
+    (0..table.rows.len())
+        .map(|r| {
+            let mut values = [0.0; 7];
+            for (v, &c) in values.iter_mut().zip(&columns) {
+                *v = table.number(r, c)?;
+            }
+            Ok(TruthRow {
+                t: table.number(r, t)?,
+                values,
+            })
+        })
+        .collect()
+}
+
 /// The realised twists of a CSV file with a header holding `t` and
 /// [`REALISED_COLUMNS`] (and optionally [`INTEGRAL_COLUMNS`]): a run's `telemetry.csv`
 /// or `raw/motion.csv`. Every value must be finite.

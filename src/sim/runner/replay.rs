@@ -1,7 +1,8 @@
 //! `replay`: the servo of a scenario run over a folder of camera frames (a run's `raw/`,
 //! or a real camera's), timed by a CSV file or the camera rate and fed the realised twists
 //! of another, with the results a run writes: `telemetry.csv` (the run's columns, the
-//! ground truth's cells empty), `summary.json`, the plots and `report.html`.
+//! ground truth's cells empty unless a truth file gives them: a simulated run's own
+//! `telemetry.csv`), `summary.json`, the plots and `report.html`.
 //!
 //! Frames are the folder's PNG and JPEG files sorted by name. Every frame's header is read
 //! before the servo is built, so a frame of the wrong size or one that is no image is
@@ -20,8 +21,8 @@ use crate::control::RealisedMotion;
 use crate::geometry::Twist;
 use crate::na::Vector3;
 use crate::report::{
-    plot_depth, plot_errors, read_times, read_twists, write_atomic, ErrorMarks, FolderKind, OutDir,
-    Page, PlotOptions, RealisedRow, TelemetryRow, TelemetryWriter,
+    plot_depth, plot_errors, read_times, read_truth, read_twists, write_atomic, ErrorMarks,
+    FolderKind, OutDir, Page, PlotOptions, RealisedRow, TelemetryRow, TelemetryWriter, TruthRow,
 };
 use crate::scenario::Scenario;
 use crate::servo::{Servo, ServoCommand, ServoRefusal};
@@ -38,6 +39,9 @@ pub struct ReplayOptions {
     pub times: Option<PathBuf>,
     /// A CSV file of realised twists, one row per frame (default: the last command).
     pub twists: Option<PathBuf>,
+    /// A CSV file of the frames' ground truth ([`crate::report::TRUTH_COLUMNS`]), one row
+    /// per frame at the frames' times: a simulated run's `telemetry.csv`.
+    pub truth: Option<PathBuf>,
     /// Where the results go.
     pub out_dir: Option<PathBuf>,
     /// Raised to stop at the next frame.
@@ -83,6 +87,14 @@ pub struct ReplaySummary {
     pub realised_from_file: bool,
     /// Whether that file held the exact integrals (else the trapezoid rule).
     pub exact_integrals: bool,
+    /// The last frame's translation error against the desired pose, mm (with a truth
+    /// file).
+    pub final_translation_error_mm: Option<f64>,
+    /// The last frame's rotation error against the desired pose, degrees (with a truth
+    /// file).
+    pub final_rotation_error_deg: Option<f64>,
+    /// The true z₁*, metres (with a truth file).
+    pub depth_true: Option<f64>,
     /// Wall time, seconds.
     pub wall_s: f64,
 }
@@ -133,6 +145,13 @@ pub fn replay(
         "--times",
         times.as_ref().map(Vec::len),
     )?;
+    let truth = opts.truth.as_deref().map(read_truth).transpose()?;
+    check_rows(
+        &frames,
+        &opts.frames,
+        "--truth",
+        truth.as_ref().map(Vec::len),
+    )?;
     check_headers(&frames, (s.camera.width, s.camera.height))?;
     let mut out = match &opts.out_dir {
         Some(root) => Some(OutDir::prepare_as(root, FolderKind::Replay)?.0),
@@ -152,8 +171,10 @@ pub fn replay(
     let feed = Feed {
         times: times.as_deref(),
         twists: twists.as_deref(),
+        truth: truth.as_deref(),
         frame_dt: servo.frame_dt(),
     };
+    feed.check_truth_times(opts.truth.as_deref())?;
     let mut state = Loop::new(&servo, frames.len(), twists.as_ref());
     state.run(&mut servo, &frames, &feed, opts, writer.as_mut());
     state.summary.wall_s = wall.elapsed().as_secs_f64();
@@ -234,10 +255,45 @@ fn check_headers(frames: &[PathBuf], (w, h): (u32, u32)) -> Result<(), RunError>
 struct Feed<'a> {
     times: Option<&'a [f64]>,
     twists: Option<&'a [RealisedRow]>,
+    truth: Option<&'a [TruthRow]>,
     frame_dt: f64,
 }
 
 impl Feed<'_> {
+    /// A truth file's rows must be at the frames' times (to a nanosecond).
+    fn check_truth_times(&self, path: Option<&Path>) -> Result<(), RunError> {
+        let (Some(truth), Some(path)) = (self.truth, path) else {
+            return Ok(());
+        };
+        match truth
+            .iter()
+            .enumerate()
+            .find(|(k, row)| (row.t - self.t(*k)).abs() > 1e-9)
+        {
+            Some((k, row)) => Err(RunError::Options(format!(
+                "--truth {}: row {} is at t = {} s, its frame at t = {} s",
+                path.display(),
+                k + 1,
+                row.t,
+                self.t(k)
+            ))),
+            None => Ok(()),
+        }
+    }
+
+    /// Frame `k`'s ground truth written into its row.
+    fn fill_truth(&self, k: usize, row: &mut TelemetryRow) {
+        let Some(truth) = self.truth.and_then(|t| t.get(k)) else {
+            return;
+        };
+        let [te, re, depth, image, x, y, z] = truth.values;
+        row.translation_error_mm = te;
+        row.rotation_error_deg = re;
+        row.depth_true = depth;
+        row.image_error_px = image;
+        row.camera_in_reference = [x, y, z];
+    }
+
     fn t(&self, k: usize) -> f64 {
         self.times.map_or(k as f64 * self.frame_dt, |t| t[k])
     }
@@ -277,6 +333,9 @@ impl Loop {
                 final_depth_estimate: servo.depth_estimate(),
                 realised_from_file: twists.is_some(),
                 exact_integrals: twists.is_some_and(|r| r.iter().all(|r| r.integral.is_some())),
+                final_translation_error_mm: None,
+                final_rotation_error_deg: None,
+                depth_true: None,
                 wall_s: 0.0,
             },
         }
@@ -351,6 +410,12 @@ impl Loop {
         self.summary.processed += 1;
         self.summary.final_depth_estimate = servo.depth_estimate();
         let mut row = self.empty_row(t, servo, realised.map(|r| r.0));
+        feed.fill_truth(k, &mut row);
+        if feed.truth.is_some() {
+            self.summary.final_translation_error_mm = Some(row.translation_error_mm);
+            self.summary.final_rotation_error_deg = Some(row.rotation_error_deg);
+            self.summary.depth_true = Some(row.depth_true);
+        }
         match updated {
             Ok(cmd) => self.record(&mut row, &cmd),
             Err(refusal) if refusal.is_frame() => self.refuse(path, &refusal),
@@ -439,7 +504,7 @@ fn write_page(path: &Path, state: &Loop, (errors, depth): (&Path, &Path)) -> Res
     let s = &state.summary;
     let mut page = Page::new("homography-servo replay");
     page.heading("Replay")
-        .paragraph(&format!("{:?}: {}", s.end, s.message).to_lowercase(), None);
+        .paragraph(&format!("{}: {}", end_name(s.end), s.message), None);
     let cell = |v: Option<f64>| v.map_or_else(|| "—".to_string(), |v| format!("{v:.6}"));
     let rows = vec![
         vec!["front end".to_string(), s.front_end.clone()],
@@ -451,6 +516,15 @@ fn write_page(path: &Path, state: &Loop, (errors, depth): (&Path, &Path)) -> Res
         vec![
             "final depth estimate [m]".into(),
             cell(Some(s.final_depth_estimate)),
+        ],
+        vec!["true depth [m]".into(), cell(s.depth_true)],
+        vec![
+            "final translation error [mm]".into(),
+            cell(s.final_translation_error_mm),
+        ],
+        vec![
+            "final rotation error [deg]".into(),
+            cell(s.final_rotation_error_deg),
         ],
         vec![
             "realised twists".into(),
@@ -466,4 +540,13 @@ fn write_page(path: &Path, state: &Loop, (errors, depth): (&Path, &Path)) -> Res
     page.image("the depth estimate", depth)?;
     page.write(path)?;
     Ok(())
+}
+
+/// How a replay ended, as `summary.json` spells it.
+fn end_name(end: ReplayEnd) -> &'static str {
+    match end {
+        ReplayEnd::Completed => "completed",
+        ReplayEnd::Interrupted => "interrupted",
+        ReplayEnd::Failed => "failed",
+    }
 }
