@@ -147,6 +147,17 @@ pub struct Intrinsics {
     pub height: u32,
 }
 
+/// `fx = 800, fy = 800, u0 = 319.5, v0 = 239.5, skew = 0, 640 × 480 px`.
+impl std::fmt::Display for Intrinsics {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "fx = {}, fy = {}, u0 = {}, v0 = {}, skew = {}, {} × {} px",
+            self.fx, self.fy, self.u0, self.v0, self.skew, self.width, self.height
+        )
+    }
+}
+
 impl Intrinsics {
     /// A camera with square pixels, no skew and the principal point at the image centre.
     pub fn centered(f: f64, width: u32, height: u32) -> Self {
@@ -163,10 +174,22 @@ impl Intrinsics {
 
     /// Check that A is usable (finite, positive focal lengths, non-zero size).
     pub fn validate(&self) -> Result<(), CameraError> {
-        let vals = [self.fx, self.fy, self.u0, self.v0, self.skew];
-        if vals.iter().any(|v| !v.is_finite()) {
+        let named = [
+            ("fx", self.fx),
+            ("fy", self.fy),
+            ("u0", self.u0),
+            ("v0", self.v0),
+            ("skew", self.skew),
+        ];
+        let bad: Vec<String> = named
+            .iter()
+            .filter(|(_, v)| !v.is_finite())
+            .map(|(name, v)| format!("{name} = {v}"))
+            .collect();
+        if !bad.is_empty() {
             return Err(CameraError::InvalidIntrinsics(format!(
-                "non-finite entry in {self:?}"
+                "{} not finite ({self})",
+                bad.join(", ")
             )));
         }
         if self.fx <= 0.0 || self.fy <= 0.0 {
@@ -321,6 +344,22 @@ impl Intrinsics {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A non-finite intrinsic is named with its value, the intrinsics written as a
+    /// scenario has them (no Rust `Debug` text).
+    #[test]
+    fn a_non_finite_intrinsic_is_named() {
+        let a = Intrinsics {
+            fx: f64::NAN,
+            ..Intrinsics::centered(800.0, 640, 480)
+        };
+        let e = a.validate().unwrap_err().to_string();
+        assert!(e.contains("fx = NaN not finite"), "{e}");
+        assert!(
+            e.contains("640 × 480 px") && !e.contains("Intrinsics {"),
+            "{e}"
+        );
+    }
 
     fn vga() -> Intrinsics {
         Intrinsics {

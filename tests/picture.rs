@@ -545,6 +545,9 @@ fn scenarios_with_a_bad_picture_are_refused_naming_the_file() {
     std::fs::create_dir_all(&dir).unwrap();
     let bytes = std::fs::read(texture("chelsea.png")).unwrap();
     std::fs::write(dir.join("cut.png"), &bytes[..bytes.len() / 3]).unwrap();
+    // A JPEG cut to a third decodes without an error, its missing rows filled in.
+    let jpeg = std::fs::read(texture("astronaut.jpg")).unwrap();
+    std::fs::write(dir.join("cut.jpg"), &jpeg[..jpeg.len() / 3]).unwrap();
     RgbaImage::from_pixel(16, 16, Rgba([0, 0, 0, 255]))
         .save(dir.join("small.png"))
         .unwrap();
@@ -552,6 +555,7 @@ fn scenarios_with_a_bad_picture_are_refused_naming_the_file() {
     let urdf = repo().join("robots/arm6.urdf");
     for (file, expect) in [
         ("cut.png", "does not decode"),
+        ("cut.jpg", "cut short"),
         ("small.png", "16x16"),
         ("missing.jpg", "does not exist"),
     ] {

@@ -55,6 +55,7 @@ impl Picture {
     pub fn load(path: impl AsRef<Path>) -> Result<Self, TargetError> {
         let path = path.as_ref();
         let (w, h) = Self::probe(path)?;
+        check_jpeg_complete(path)?;
         let decoded = open_reader(path)?
             .decode()
             .map_err(|source| TargetError::PictureDecode {
@@ -166,6 +167,41 @@ impl Picture {
 }
 
 /// Open a picture file with its format guessed from its first bytes (PNG or JPEG only).
+/// How far from its end a JPEG's end-of-image marker may lie (trailing bytes some writers
+/// add after it).
+const JPEG_TAIL: u64 = 4096;
+
+/// A JPEG (by its first bytes, FF D8) must end with its end-of-image marker FF D9 within
+/// its last [`JPEG_TAIL`] bytes: the decoder fills the rows of a file cut short with grey
+/// and reports no error, so a truncated picture is refused here, by name.
+fn check_jpeg_complete(path: &Path) -> Result<(), TargetError> {
+    use std::io::{Read, Seek, SeekFrom};
+    let io = |source| TargetError::PictureRead {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut file = std::fs::File::open(path).map_err(io)?;
+    let mut head = [0u8; 2];
+    if file.read_exact(&mut head).is_err() || head != [0xFF, 0xD8] {
+        return Ok(());
+    }
+    let len = file.metadata().map_err(io)?.len();
+    file.seek(SeekFrom::Start(len.saturating_sub(JPEG_TAIL)))
+        .map_err(io)?;
+    let mut tail = Vec::new();
+    file.read_to_end(&mut tail).map_err(io)?;
+    if tail.windows(2).any(|w| w == [0xFF, 0xD9]) {
+        return Ok(());
+    }
+    Err(TargetError::Texture {
+        path: path.to_path_buf(),
+        msg: format!(
+            "is a JPEG cut short: no end-of-image marker (FF D9) in its last {JPEG_TAIL} bytes \
+             ({len} bytes in all), so rows of the picture are missing"
+        ),
+    })
+}
+
 fn open_reader(
     path: &Path,
 ) -> Result<image::ImageReader<std::io::BufReader<std::fs::File>>, TargetError> {
@@ -186,7 +222,13 @@ fn open_reader(
         Some(image::ImageFormat::Png | image::ImageFormat::Jpeg) => Ok(reader),
         Some(f) => Err(TargetError::Texture {
             path: path.to_path_buf(),
-            msg: format!("is a {f:?} image; a picture must be PNG or JPEG"),
+            msg: format!(
+                "is a {} image; a picture must be PNG or JPEG",
+                f.extensions_str()
+                    .first()
+                    .map_or("other", |e| e)
+                    .to_uppercase()
+            ),
         }),
         None => Err(TargetError::Texture {
             path: path.to_path_buf(),

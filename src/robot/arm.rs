@@ -650,7 +650,7 @@ impl Arm {
 
     /// The 6×n Jacobian of the camera frame at `q` over the controlled joints: world frame,
     /// linear rows first, reference point the camera origin (so `[v; ω] = J q̇`). With
-    /// `<mimic>` joints on the chain, `J = J_full M` (see [`ChainMap::reduce`]).
+    /// `<mimic>` joints on the chain, `J = J_full M` (see `ChainMap::reduce`).
     pub fn camera_jacobian(&self, q: &[f64]) -> DMatrix<f64> {
         self.kinematics_at(q, |k| k.map.reduce(k::jacobian(&k.chain)))
     }
@@ -777,7 +777,7 @@ fn multibody_mut(joints: &mut MultibodyJointSet, handle: MultibodyJointHandle) -
     mb
 }
 
-/// Read and parse the URDF file at `path` (urdf-rs), errors as [`parse_error`] gives them.
+/// Read and parse the URDF file at `path` (urdf-rs), errors as `parse_error` gives them.
 pub fn read_urdf(path: &std::path::Path) -> Result<urdf_rs::Robot, RobotError> {
     urdf_rs::read_file(path).map_err(|source| {
         let shown = path.display().to_string();

@@ -19,7 +19,7 @@
 //! camera frame is the URDF link named by `camera_link` (or the mount) in the optical
 //! convention (z forward, x right, y down). Jacobians are 6×n, world frame, linear rows first,
 //! reference point the camera origin. Conversions to rapier's glam types live in
-//! [`convert`] alone.
+//! `convert` alone.
 
 mod arm;
 pub(crate) mod convert;

@@ -139,13 +139,21 @@ impl Scenario {
             if path.iter().any(|p| p.is_empty()) {
                 return Err(fail(format!("bad key path `{key}`")));
             }
-            let value = parse_value(value.trim());
-            set_path(&mut tree, &path, value).map_err(fail)?;
+            let text = value.trim();
+            let parsed = parse_value(text);
+            // Digits TOML cannot hold as an integer fall back to text.
+            let too_large = matches!(parsed, toml::Value::String(_)) && is_integer_text(text);
+            set_path(&mut tree, &path, parsed).map_err(fail)?;
             // Check this override on its own, so the error names the key that broke.
             deserialize_tree(&tree).map_err(|(k, m)| {
                 let k = k.unwrap_or_else(|| key.to_string());
                 if m.contains("unknown field") {
                     fail(format!("unknown key `{key}` ({m})"))
+                } else if too_large {
+                    fail(format!(
+                        "in `{k}`: {text} is out of range (integers lie within ±{})",
+                        i64::MAX
+                    ))
                 } else {
                     fail(format!("in `{k}`: {m}"))
                 }
@@ -226,16 +234,19 @@ impl Scenario {
         s.push_str(&self.describe_start_and_goal());
         let e = &self.estimator;
         s.push_str(&format!(
-            "  control: law {}, K_ω {:?}, K_v {:?}; estimator γ₁ {} γ₂ {} N {} ({:?}, {} frames), ẑ₁*(0) {:?}\n",
+            "  control: law {}, K_ω {:?}, K_v {:?}; estimator γ₁ {} γ₂ {} N {} ({} form, {} frames), ẑ₁*(0) {}\n",
             self.control.law,
             self.control.k_omega.diagonal(),
             self.control.k_v.diagonal(),
             e.gamma1,
             e.gamma2,
             e.stack_size,
-            e.form,
+            schema_name(&e.form),
             e.window_frames,
-            e.initial_depth()
+            match e.initial_depth() {
+                crate::control::InitialDepth::Absolute(z) => format!("= {z} m"),
+                crate::control::InitialDepth::Ratio(r) => format!("= {r} × z₁*"),
+            }
         ));
         s.push_str(&match self.sim.mode {
             SimMode::Arm => format!(
@@ -440,9 +451,67 @@ fn deserialize_tree(tree: &toml::Table) -> Result<Scenario, (Option<String>, Str
     error::from_toml::<Scenario>(&text).map_err(|(key, e)| (key, e.message().trim().to_string()))
 }
 
+/// Whether `text` is an integer written in digits (with a sign, perhaps).
+fn is_integer_text(text: &str) -> bool {
+    let digits = text.strip_prefix(['-', '+']).unwrap_or(text);
+    !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit())
+}
+
+/// An enum value as the scenario file spells it (its serde name: "integral",
+/// "four-dots"), for messages; empty for a value that is not a plain name.
+pub fn schema_name<T: serde::Serialize>(value: &T) -> String {
+    serde_json::to_value(value)
+        .ok()
+        .and_then(|v| v.as_str().map(String::from))
+        .unwrap_or_default()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The description names the estimator's settings as a scenario writes them, with
+    /// no Rust `Debug` text.
+    #[test]
+    fn the_description_spells_settings_as_the_file_does() {
+        let mut s = Scenario::from_str("", "empty").unwrap();
+        let line = s.describe();
+        assert!(
+            line.contains("(integral form, 10 frames), ẑ₁*(0) = 0.5 × z₁*"),
+            "{line}"
+        );
+        assert!(
+            !line.contains("Ratio(") && !line.contains("Integral"),
+            "{line}"
+        );
+        s.apply_overrides(&["estimator.z_hat0=0.3", "estimator.form=\"savitzky-golay\""])
+            .unwrap();
+        let line = s.describe();
+        assert!(line.contains("(savitzky-golay form"), "{line}");
+        assert!(line.contains("ẑ₁*(0) = 0.3 m"), "{line}");
+    }
+
+    /// An integer beyond what TOML holds is refused as out of range, naming the key,
+    /// not as text of the wrong type; a negative one where none may be keeps serde's
+    /// reason.
+    #[test]
+    fn an_integer_too_large_is_out_of_range_naming_the_key() {
+        let mut s = Scenario::from_str("", "empty").unwrap();
+        let e = s
+            .apply_overrides(&["camera.width=18446744073709551616"])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("`camera.width`") && e.contains("out of range"),
+            "{e}"
+        );
+        assert!(!e.contains("invalid type: string"), "{e}");
+        let e = s
+            .apply_overrides(&["camera.width=-1"])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("-1") && !e.contains("out of range"), "{e}");
+    }
 
     #[test]
     fn defaults_parse_from_empty_text() {

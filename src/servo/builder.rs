@@ -93,10 +93,7 @@ impl DesiredImages {
 #[derive(Debug, thiserror::Error)]
 pub enum BuildError {
     /// The believed intrinsics are not usable.
-    #[error(
-        "the believed intrinsics ({}): {source}",
-        describe_intrinsics(intrinsics)
-    )]
+    #[error("the believed intrinsics ({intrinsics}): {source}")]
     Intrinsics {
         /// The intrinsics given.
         intrinsics: Intrinsics,
@@ -441,7 +438,7 @@ impl ServoBuilder {
             what: "the dot pattern",
             value: format!(
                 "{} (size_m {}, dot_radius_m {})",
-                pattern_name(dots.pattern),
+                crate::scenario::schema_name(&dots.pattern),
                 dots.size_m,
                 dots.dot_radius_m
             ),
@@ -692,23 +689,6 @@ fn diagonal_crossing(c: &[Point2<f64>]) -> Option<Point2<f64>> {
     let u = cross(c[1] - c[0], d0) / denom;
     let inside = |x: f64| x > 0.0 && x < 1.0;
     (inside(s) && inside(u)).then(|| c[0] + d0 * s)
-}
-
-/// The intrinsics as a scenario writes them: `fx = …, fy = …, u0 = …, v0 = …, skew = …,
-/// W × H px`.
-fn describe_intrinsics(a: &Intrinsics) -> String {
-    format!(
-        "fx = {}, fy = {}, u0 = {}, v0 = {}, skew = {}, {} × {} px",
-        a.fx, a.fy, a.u0, a.v0, a.skew, a.width, a.height
-    )
-}
-
-/// A pattern's name as `target.pattern` spells it ("four-dots", "grid3x3", "picture").
-fn pattern_name(kind: crate::pattern::PatternKind) -> String {
-    serde_json::to_value(kind)
-        .ok()
-        .and_then(|v| v.as_str().map(String::from))
-        .unwrap_or_default()
 }
 
 #[cfg(test)]

@@ -155,7 +155,7 @@ pub trait FeatureSource {
 
     /// The mean of `n` captures of `view` (teaching with averaged captures); `go_on(i)`
     /// is asked before capture i and `Ok(None)` returned once it says stop. The default
-    /// averages `n` observations ([`mean_of_observations`]); a source that tracks drawn
+    /// averages `n` observations (`mean_of_observations`); a source that tracks drawn
     /// images averages the images and measures their mean once.
     fn observe_mean(
         &mut self,
@@ -561,8 +561,8 @@ pub const TEACH_STEP_M: f64 = 0.005;
 /// The largest rotation of a teaching path step, radians (1°).
 pub const TEACH_STEP_RAD: f64 = std::f64::consts::PI / 180.0;
 
-/// Poses from `from` to `to` (excluded, included), no step longer than [`TEACH_STEP_M`]
-/// nor turning more than [`TEACH_STEP_RAD`]: translation interpolated linearly, rotation
+/// Poses from `from` to `to` (excluded, included), no step longer than `TEACH_STEP_M`
+/// nor turning more than `TEACH_STEP_RAD`: translation interpolated linearly, rotation
 /// along the geodesic (slerp).
 pub fn teaching_path(from: &Isometry3<f64>, to: &Isometry3<f64>) -> Vec<Isometry3<f64>> {
     let delta = from.inverse() * to;

@@ -1,5 +1,5 @@
 //! The arm loop one camera frame per call, for a caller that drives it (the Python
-//! `Sim`): the same [`ArmLoop`] frames as [`run_arm`](super::arm::run_arm), with the camera
+//! `Sim`): the same `ArmLoop` frames as [`run_arm`](super::arm::run_arm), with the camera
 //! inline, each frame's command the law's or the caller's.
 //!
 //! A frame is sensed (picture taken, due image processed, the law's twist known) before

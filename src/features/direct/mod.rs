@@ -10,7 +10,7 @@
 //!   precomputed, the baseline.
 //!
 //! Both minimise Σ ρ(α I(w(G, p*)) + β − T(p*)) over the selected template pixels p* that
-//! fall inside the current image (see [`solve`] for the step), with G ∈ SL(3) updated as
+//! fall inside the current image (see `solve` for the step), with G ∈ SL(3) updated as
 //! G ← G K⁻¹ exp(Σ xᵢ Aᵢ) K ([`sl3`]), α, β the gain and bias, and ρ Tukey's or Huber's
 //! loss on a MAD scale. Each image is tracked coarse to fine over a pyramid ending at full
 //! resolution, starting from the caller's prediction or, failing one, from the previous G

@@ -23,7 +23,7 @@
 //!    is then the same in both, and cancels in the law's comparison of the two. Points
 //!    leaving the view, hidden or failing are replaced by the next ones of their cell.
 //! 3. **Anchored tracking.** Each point is tracked into the current pyramid from Ĝ p*
-//!    under the affine window p + J d, J = ∂π(Ĝ p̃)/∂p at p* ([`klt`]): the reference patch
+//!    under the affine window p + J d, J = ∂π(Ĝ p̃)/∂p at p* (`klt`): the reference patch
 //!    warped by the prediction's local affine map, inverse compositional with a brightness
 //!    offset. The result is measured against the reference every frame, so errors do not
 //!    accumulate (frame-to-frame KLT drifts by 1–2 px over 100 frames of a 25° approach).
@@ -42,7 +42,7 @@
 //!    as σ²/λ of the window's structure tensor, so the score is the weight of the
 //!    maximum-likelihood fit along a point's least certain direction (an unweighted fit
 //!    lets the weakest corners, which pass every check at a tenth of a pixel, set G).
-//!    Last, a robust refit on the inliers within [`REFIT_SIGMAS`] σ̂ of that fit. The
+//!    Last, a robust refit on the inliers within `REFIT_SIGMAS` σ̂ of that fit. The
 //!    inliers must number `min_points` and their convex hull must span
 //!    `min_area_fraction` of the image, else [`TrackError::TooFewPoints`].
 //!

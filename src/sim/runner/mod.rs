@@ -87,7 +87,7 @@ pub enum RunError {
     /// The arm cannot be placed at a pose the run needs.
     #[error("{what} cannot be reached")]
     Unreachable {
-        /// Which pose, in words ("[initial] camera_pose", "desired camera pose at t = …").
+        /// Which pose, in words ("\[initial\] camera_pose", "desired camera pose at t = …").
         what: String,
         /// Why (IK, limits).
         #[source]

@@ -138,7 +138,7 @@ fn box_corners(lo: [f64; 3], hi: [f64; 3]) -> impl Iterator<Item = Point3<f64>> 
 /// The default framing of `points` for the outside camera `intr`: (eye, look-at point).
 ///
 /// The look-at point is the centre `c` of the points' bounding box and `r` the largest
-/// distance of a point from it (at least 0.05 m). The eye is on [`VIEW_DIRECTION`] from
+/// distance of a point from it (at least 0.05 m). The eye is on `VIEW_DIRECTION` from
 /// `c` at `d = r / (0.9 sin θ)`, θ the narrower half field of view (to the nearest image
 /// border). The sphere of radius `r` about `c` is then seen under the half angle
 /// `asin(0.9 sin θ) < θ`: it, and so every point, lies inside the picture. `None` when
