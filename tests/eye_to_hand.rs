@@ -378,3 +378,21 @@ fn a_hand_eye_error_still_converges_the_image_and_the_mapping_uses_the_believed_
     let depth = m.depth_relative_error.unwrap();
     assert!(depth > 1e-3 && depth < 0.03, "{m:?}");
 }
+
+/// A target mounted on a link the arm cannot move (the root, or the base fixed to it) is
+/// refused naming `target.mount.parent`, not blamed on the URDF.
+#[test]
+fn a_mount_on_an_unmoved_link_names_the_key() {
+    for parent in ["world", "base_link"] {
+        let mut s = eye_to_hand(&[]);
+        if let Some(m) = s.target.mount.as_mut() {
+            m.parent = parent.into();
+        }
+        let e = s.validate(&s.default_base_dir()).unwrap_err().to_string();
+        assert!(
+            e.contains("target.mount.parent") && e.contains(parent) && e.contains("no movable"),
+            "{e}"
+        );
+        assert!(!e.contains("invalid URDF") && !e.contains("camera_mount_optical_frame"));
+    }
+}

@@ -508,3 +508,55 @@ fn cli_check_accepts_valid_and_rejects_invalid_scenarios() {
     let stderr = common::failed(&check("sim.physics_rate_hz=1000"));
     assert!(stderr.contains("sim.physics_rate_hz"), "{stderr}");
 }
+
+/// `min_points` and `min_area_fraction` are `[features]`'s, for every front end: written
+/// under `[features.points]` they are refused naming the key, not silently overwritten.
+#[test]
+fn inlier_bounds_are_one_key_each() {
+    let text = "[features]\nmin_points = 20\n[features.points]\nmin_points = 5\n";
+    let e = Scenario::from_str(text, "twice.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("features.points") && e.contains("min_points"),
+        "{e}"
+    );
+    let text = "[features.points]\nmin_area_fraction = 0.2\n";
+    let e = Scenario::from_str(text, "twice.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("min_area_fraction"), "{e}");
+    let s = Scenario::from_str("[features]\nmin_points = 20\n", "once.toml").unwrap();
+    assert_eq!(s.features.points_config().min_points, 20);
+}
+
+/// Sizes that would eat the machine or never finish a set-up are refused naming the key
+/// and the bound: a huge projected grid, millions of tracker iterations or points.
+#[test]
+fn unbounded_front_end_sizes_are_refused_naming_the_bound() {
+    let base = repo().join("scenarios");
+    for (set, key, bound) in [
+        ("features.grid=[100000, 100000]", "features.grid", "65536"),
+        ("features.grid=[2000, 2000]", "features.grid", "65536"),
+        (
+            "features.points.iterations=1000000000",
+            "features.points.iterations",
+            "1000",
+        ),
+        (
+            "features.points.max_points=10000000",
+            "features.points.max_points",
+            "20000",
+        ),
+        (
+            "features.direct.max_iterations=1000000",
+            "features.direct.max_iterations",
+            "1000",
+        ),
+    ] {
+        let mut s = shipped("picture.toml");
+        s.apply_overrides(&[set]).unwrap();
+        let e = s.validate(&base).unwrap_err().to_string();
+        assert!(e.contains(key) && e.contains(bound), "{set}: {e}");
+    }
+}

@@ -134,8 +134,17 @@ fn toml_literal(value: &Bound<'_, PyAny>) -> PyResult<String> {
         }
         .into());
     }
-    if value.is_instance_of::<PyInt>() {
-        return Ok(value.extract::<i64>()?.to_string());
+    // Python's int and anything that is one by `__index__` (numpy's integers): written in
+    // full, so that a value beyond TOML's range is refused by the scenario naming the key.
+    let integer = match value.is_instance_of::<PyInt>() {
+        true => Some(value.clone()),
+        false if value.hasattr("__index__")? && !value.is_instance_of::<PyFloat>() => {
+            Some(value.call_method0("__index__")?)
+        }
+        false => None,
+    };
+    if let Some(integer) = integer {
+        return Ok(integer.str()?.to_string());
     }
     if value.is_instance_of::<PyFloat>() {
         let v: f64 = value.extract()?;

@@ -24,6 +24,16 @@ def test_a_bad_key_raises_scenario_error_naming_it():
         hs.run(DEFAULT, set={"camera.bogus": 1})
 
 
+def test_integers_set_as_integers_and_too_large_ones_name_the_key():
+    s = hs.Scenario.from_file(DEFAULT)
+    s.set("camera.width", np.int64(640))
+    s.set("camera.height", np.uint16(480))
+    assert "width = 640" in s.to_toml() and "height = 480" in s.to_toml()
+    s.validate()
+    with pytest.raises(hs.ScenarioError, match=r"camera.width.*out of range"):
+        s.set("camera.width", 2**70)
+
+
 def test_a_wrong_type_raises_scenario_error():
     s = hs.Scenario.from_file(DEFAULT)
     with pytest.raises(hs.ScenarioError, match="pixel_noise_px"):

@@ -21,6 +21,10 @@ pub const MAX_PHYSICS_STEPS: f64 = 1e9;
 /// image buffers, bytes.
 pub const MAX_MEMORY_BYTES: f64 = 4.0 * 1024.0 * 1024.0 * 1024.0;
 
+/// Most plane points of a picture's projected grid (`features.grid`, both sides
+/// multiplied): each is projected and enters RANSAC every frame.
+pub const MAX_GRID_POINTS: usize = 65_536;
+
 /// The smallest dot the detector finds reliably: radius in pixels at the farthest camera
 /// pose known before the run.
 pub const MIN_DOT_RADIUS_PX: f64 = 1.0;

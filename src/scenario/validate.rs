@@ -172,7 +172,14 @@ impl Scenario {
         if let Err(e) = f.points_config().validate() {
             c.add(format!("features.points.{}", e.key), e.value, e.reason);
         }
-        if f.grid.iter().any(|&n| n < 2) || f.grid[0] * f.grid[1] < f.min_points {
+        let grid_points = f.grid[0].saturating_mul(f.grid[1]);
+        if grid_points > MAX_GRID_POINTS {
+            c.add(
+                "features.grid",
+                f.grid,
+                format!("{grid_points} points in all, at most {MAX_GRID_POINTS}"),
+            );
+        } else if f.grid.iter().any(|&n| n < 2) || grid_points < f.min_points {
             c.add(
                 "features.grid",
                 f.grid,
@@ -839,6 +846,15 @@ fn check_camera_chain(
     link: &str,
 ) -> Option<CameraChain> {
     match camera_chain(model, link) {
+        Ok(chain) if chain.joints.is_empty() => {
+            c.add(
+                key,
+                link,
+                "no movable joint lies between the URDF's root link and this link: the arm \
+                 cannot move it (name a link the arm carries, e.g. its tool flange)",
+            );
+            None
+        }
         Ok(chain) => Some(chain),
         Err(reason) => {
             c.add(key, link, reason.to_string());

@@ -77,6 +77,10 @@ pub enum Robust {
     Tukey,
 }
 
+/// Most iterations per pyramid level a configuration may ask for: a converging level
+/// needs tens, so more only delays a frame that does not converge.
+pub const MAX_ITERATIONS: usize = 1000;
+
 /// Settings of the direct trackers (ESM and inverse compositional); the defaults need no
 /// tuning.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -220,8 +224,12 @@ impl DirectConfig {
         if !(self.margin_px.is_finite() && self.margin_px >= 0.0) {
             return bad("margin_px", self.margin_px.to_string(), "must be ≥ 0");
         }
-        if self.max_iterations == 0 {
-            return bad("max_iterations", "0".into(), "must be at least 1");
+        if !(1..=MAX_ITERATIONS).contains(&self.max_iterations) {
+            return bad(
+                "max_iterations",
+                self.max_iterations.to_string(),
+                "must be 1 to 1000 (MAX_ITERATIONS)",
+            );
         }
         for (key, v) in [
             ("tolerance_px", self.tolerance_px),

@@ -96,6 +96,14 @@ const STOP_PX: f64 = 0.01;
 /// `fb_threshold_px` from a failure.
 const BACK_STOP_PX: f64 = 0.05;
 
+/// Most Lucas–Kanade updates per level a configuration may ask for: a converging track
+/// needs a few, so more only delays a frame that does not converge.
+pub const MAX_ITERATIONS: usize = 1000;
+
+/// Most points tracked in one image a configuration may ask for (the pool holds
+/// [`POOL_PER_POINT`] times as many, each with its windows at every level).
+pub const MAX_POINTS: usize = 20_000;
+
 /// Most updates per level of the backward track.
 const BACK_ITERATIONS: usize = 4;
 
@@ -128,9 +136,15 @@ pub struct PointsConfig {
     pub max_residual_ratio: f64,
     /// RANSAC inlier threshold on the transfer error, pixels (default 1.0).
     pub ransac_threshold_px: f64,
-    /// Fewest inliers to report a homography (default 12).
+    /// Fewest inliers to report a homography (default 12). Not a key of
+    /// `[features.points]`: a scenario gives it once, as `features.min_points`, for every
+    /// front end.
+    #[serde(skip)]
     pub min_points: usize,
-    /// Smallest area of the inliers' convex hull, as a fraction of the image (default 0.05).
+    /// Smallest area of the inliers' convex hull, as a fraction of the image (default
+    /// 0.05). Not a key of `[features.points]`: a scenario gives it as
+    /// `features.min_area_fraction`.
+    #[serde(skip)]
     pub min_area_fraction: f64,
     /// Side of the grid cells of the current image over which the tracked points are
     /// shared out, pixels (default 64).
@@ -180,11 +194,11 @@ impl PointsConfig {
                 "must be at least 4",
             );
         }
-        if self.max_points < self.min_points {
+        if self.max_points < self.min_points || self.max_points > MAX_POINTS {
             return bad(
                 "max_points",
                 self.max_points.to_string(),
-                "must be at least min_points",
+                "must be at least min_points and at most 20000 (MAX_POINTS)",
             );
         }
         if self.window_px < 5 || self.window_px.is_multiple_of(2) || self.window_px > 63 {
@@ -197,8 +211,12 @@ impl PointsConfig {
         if !(1..=6).contains(&self.levels) {
             return bad("levels", self.levels.to_string(), "must be 1 to 6");
         }
-        if self.iterations == 0 {
-            return bad("iterations", "0".into(), "must be at least 1");
+        if !(1..=MAX_ITERATIONS).contains(&self.iterations) {
+            return bad(
+                "iterations",
+                self.iterations.to_string(),
+                "must be 1 to 1000 (MAX_ITERATIONS)",
+            );
         }
         if self.grid_cell_px < 8 {
             return bad(
@@ -371,7 +389,7 @@ impl PointTracker {
             return Err(TrackError::Reference {
                 reason: format!(
                     "{} trackable corners inside the picture's region, need at least {} \
-                     (features.points.min_points)",
+                     (features.min_points)",
                     pool.len(),
                     self.config.min_points
                 ),
