@@ -13,8 +13,7 @@ use homography_servo::na::Point2;
 use homography_servo::scenario::{FeaturesConfig, TargetConfig};
 use homography_servo::servo::{DesiredImages, ServoBuilder, TargetInReference};
 
-use crate::convert::{chain, vector};
-use crate::servo::image_of;
+use crate::convert::{chain, image_of, vector};
 use crate::ServoError;
 
 /// The keyword arguments of a servo built without a scenario.

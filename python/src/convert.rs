@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
@@ -247,4 +247,31 @@ pub fn to_python<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let text = serde_json::to_string(value).map_err(|e| RunError::new_err(e.to_string()))?;
     py.import("json")?.call_method1("loads", (text,))
+}
+
+/// A numpy uint8 image (H×W, H×W×3, H×W×4) as RGBA; other dtypes and shapes are refused
+/// naming what was given.
+pub(crate) fn image_of(image: &Bound<'_, PyAny>) -> PyResult<image::RgbaImage> {
+    let array: PyReadonlyArrayDyn<'_, u8> = image.extract().map_err(|_| {
+        let what = image
+            .getattr("dtype")
+            .map(|d| format!("an array of dtype {d}"))
+            .unwrap_or_else(|_| format!("a {}", image.get_type()));
+        crate::ServoError::new_err(format!(
+            "the image must be a numpy uint8 array (H×W grey, H×W×3 RGB or H×W×4 RGBA), not {what}"
+        ))
+    })?;
+    let shape = array.shape().to_vec();
+    let (h, w, c) = match shape[..] {
+        [h, w] => (h, w, 1),
+        [h, w, c] => (h, w, c),
+        _ => {
+            return Err(crate::ServoError::new_err(format!(
+                "the image has shape {shape:?}: it must be H×W, H×W×3 or H×W×4"
+            )))
+        }
+    };
+    let bytes: Vec<u8> = array.as_array().iter().copied().collect();
+    homography_servo::servo::image_from_bytes(w, h, c, &bytes)
+        .map_err(|e| crate::ServoError::new_err(e.to_string()))
 }

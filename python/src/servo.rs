@@ -4,17 +4,17 @@
 use std::sync::Mutex;
 
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use homography_servo::control::ServoOutput;
 use homography_servo::geometry::Twist;
 use homography_servo::na::{Matrix3, Vector3};
-use homography_servo::servo::{image_from_bytes, Servo as Inner, ServoRefusal};
+use homography_servo::servo::{Servo as Inner, ServoRefusal};
 use homography_servo::sim::runner;
 
-use crate::convert::{chain, run_err, scenario_arg, vector};
+use crate::convert::{chain, image_of, run_err, scenario_arg, vector};
 use crate::{FrameRefused, ServoError};
 
 /// What the law commands for one image, and what the pipeline computed on the way.
@@ -305,32 +305,6 @@ impl Servo {
             .lock()
             .map_err(|_| ServoError::new_err("the servo failed in another thread"))
     }
-}
-
-/// A numpy uint8 image (H×W, H×W×3, H×W×4) as RGBA; other dtypes and shapes are refused
-/// naming what was given.
-pub(crate) fn image_of(image: &Bound<'_, PyAny>) -> PyResult<image::RgbaImage> {
-    let array: PyReadonlyArrayDyn<'_, u8> = image.extract().map_err(|_| {
-        let what = image
-            .getattr("dtype")
-            .map(|d| format!("an array of dtype {d}"))
-            .unwrap_or_else(|_| format!("a {}", image.get_type()));
-        ServoError::new_err(format!(
-            "the image must be a numpy uint8 array (H×W grey, H×W×3 RGB or H×W×4 RGBA), not {what}"
-        ))
-    })?;
-    let shape = array.shape().to_vec();
-    let (h, w, c) = match shape[..] {
-        [h, w] => (h, w, 1),
-        [h, w, c] => (h, w, c),
-        _ => {
-            return Err(ServoError::new_err(format!(
-                "the image has shape {shape:?}: it must be H×W, H×W×3 or H×W×4"
-            )))
-        }
-    };
-    let bytes: Vec<u8> = array.as_array().iter().copied().collect();
-    image_from_bytes(w, h, c, &bytes).map_err(|e| ServoError::new_err(e.to_string()))
 }
 
 /// Six finite numbers as a twist.
