@@ -575,15 +575,23 @@ fn run_compare_command(
     Ok(())
 }
 
-/// `render`: the first camera frame and an outside view into `out`.
+/// `render`: the first camera frame and an outside view into `out`, then what the front
+/// end makes of the first frame (a failing one is drawn all the same, and said on stderr).
 fn run_render_command(scenario: &Path, out: &Path, set: &[String]) -> anyhow::Result<()> {
     check_out(out)?;
     let s = parse_scenario(scenario, set)?;
     let mut plan = plan_of(&s, scenario, "rendering")?;
-    let files = runner::render_plan(&mut plan, out)
+    let rendered = runner::render_plan(&mut plan, out)
         .with_context(|| format!("rendering {}", scenario.display()))?;
-    for f in files {
+    for f in &rendered.files {
         println!("wrote {}", f.display());
+    }
+    match rendered.first_frame {
+        Ok(note) => println!("{note}"),
+        Err(e) => {
+            let e = anyhow::Error::from(e);
+            eprintln!("warning: drawn, but {e:#}");
+        }
     }
     Ok(())
 }

@@ -8,7 +8,9 @@ mod common;
 use common::{empty_dir, fresh_dir, scenario, setup_env};
 use homography_servo::outcome::StopReason;
 use homography_servo::scenario::Scenario;
-use homography_servo::sim::runner::{check_scenario, run_scenario, RunOptions, RunOutput};
+use homography_servo::sim::runner::{
+    check_scenario, render_scenario, run_scenario, RunOptions, RunOutput,
+};
 use image::{Rgb, RgbImage};
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
@@ -309,5 +311,23 @@ fn a_picture_too_plain_to_track_is_refused_naming_the_file_and_the_count() {
     assert!(
         cause.contains("0 trackable corners") && cause.contains("need at least 12"),
         "{cause}"
+    );
+    // `render` draws the scene all the same, and says what the front end makes of it.
+    let out = empty_dir("picture-plain-render");
+    let rendered = render_scenario(&s, &s.default_base_dir(), &out).unwrap();
+    assert_eq!(rendered.files.len(), 2);
+    assert!(rendered.files.iter().all(|f| f.is_file()));
+    let verdict = rendered
+        .first_frame
+        .expect_err("the plain picture's first frame fails");
+    let mut chain = verdict.to_string();
+    let mut source = std::error::Error::source(&verdict);
+    while let Some(e) = source {
+        chain.push_str(&format!(": {e}"));
+        source = e.source();
+    }
+    assert!(
+        chain.contains("too plain for the points front end"),
+        "{chain}"
     );
 }

@@ -286,8 +286,11 @@ fn outputs_frames_and_the_render_command() {
     }
 
     let rdir = common::fresh_dir("render");
-    let files = homography_servo::sim::runner::render_scenario(&s, &base, &rdir).unwrap();
+    let rendered = homography_servo::sim::runner::render_scenario(&s, &base, &rdir).unwrap();
+    let files = rendered.files;
     assert_eq!(files.len(), 2);
+    let note = rendered.first_frame.unwrap();
+    assert!(note.starts_with("first frame:"), "{note}");
     let outside = image::open(&files[1]).unwrap().to_rgba8();
     let first = *outside.get_pixel(0, 0);
     assert!(

@@ -279,13 +279,31 @@ pub fn render_scenario(
     s: &Scenario,
     base_dir: &Path,
     out_dir: &Path,
-) -> Result<Vec<PathBuf>, RunError> {
+) -> Result<RenderOutput, RunError> {
     render_plan(&mut Plan::new(s, base_dir)?, out_dir)
 }
 
-/// [`render_scenario`] of a planned scenario.
-pub fn render_plan(plan: &mut Plan, out_dir: &Path) -> Result<Vec<PathBuf>, RunError> {
-    first_frame::dry_run(plan)?;
+/// What `render` drew, and what the front end makes of the first frame.
+#[derive(Debug)]
+pub struct RenderOutput {
+    /// The images written: the camera's first frame, then the outside view.
+    pub files: Vec<PathBuf>,
+    /// The first frame's dry run, as `check` makes it: its note, or why it fails. A scene
+    /// whose first frame fails is drawn all the same: looking at it is how a user finds
+    /// out why.
+    pub first_frame: Result<String, RunError>,
+}
+
+/// [`render_scenario`] of a planned scenario: the two images drawn, then the first frame
+/// dry-run on the plan's arm.
+pub fn render_plan(plan: &mut Plan, out_dir: &Path) -> Result<RenderOutput, RunError> {
+    let files = draw_first_frame(plan, out_dir)?;
+    let first_frame = first_frame::dry_run(plan);
+    Ok(RenderOutput { files, first_frame })
+}
+
+/// The camera's first frame and an outside view, written into `out_dir` under its lock.
+fn draw_first_frame(plan: &mut Plan, out_dir: &Path) -> Result<Vec<PathBuf>, RunError> {
     let s = &plan.scenario().clone();
     let _lock = claim(out_dir, FolderKind::Render)?;
     let intr = intrinsics_of(s);
