@@ -331,3 +331,38 @@ fn a_picture_too_plain_to_track_is_refused_naming_the_file_and_the_count() {
         "{chain}"
     );
 }
+
+/// Every cause of `e`, outermost first, joined.
+fn chain_of(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut source = e.source();
+    while let Some(cause) = source {
+        text.push_str(&format!(": {cause}"));
+        source = cause.source();
+    }
+    text
+}
+
+/// A front-end setting that makes tracking impossible is named as the cause, with its
+/// value, and the picture is not called too plain; a tracking failure is not called the
+/// camera not seeing the target.
+#[test]
+fn a_front_end_setting_that_cannot_track_is_named_not_the_picture() {
+    setup_env();
+    for (set, key) in [
+        ("features.points.min_distance_px=1e30", "features.points.min_distance_px = 1e30"),
+        ("features.direct.min_gradient=1e30", "features.direct.min_gradient = 1e30"),
+    ] {
+        let mut overrides = vec![set];
+        if set.contains("direct") {
+            overrides.push("features.front_end=\"esm\"");
+        }
+        let s = scenario("picture.toml", &overrides);
+        let e = check_scenario(&s, &s.default_base_dir()).expect_err(set);
+        let text = chain_of(&e);
+        assert!(text.contains(key) && text.contains("passes without it"), "{text}");
+        assert!(!text.contains("too plain"), "{text}");
+        assert!(!text.contains("does not see the whole target"), "{text}");
+        assert!(text.contains("the reference image is not tracked"), "{text}");
+    }
+}

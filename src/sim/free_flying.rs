@@ -31,9 +31,10 @@ pub enum SimError {
         /// What is wrong.
         why: String,
     },
-    /// The target is not (wholly) visible in an image the run needs before it starts: out
-    /// of view, undetectable, or hidden by the arm.
-    #[error("the {which} camera does not see the whole target: {loss}")]
+    /// The target is not (wholly) visible in an image the run needs before it starts (out
+    /// of view, undetectable, or hidden by the arm), or a picture's front end cannot track
+    /// that image.
+    #[error("{}", not_in_view_message(which, loss))]
     NotInView {
         /// "reference", "initial" or "desired".
         which: String,
@@ -51,6 +52,16 @@ pub enum SimError {
         /// What the set-up was doing, in words.
         during: String,
     },
+}
+
+/// "the desired camera does not see the whole target: …", or for a picture's front end
+/// that lost track (the picture may be wholly in view) "the desired image is not tracked:
+/// points: …".
+fn not_in_view_message(which: &str, loss: &FeatureLoss) -> String {
+    match loss {
+        FeatureLoss::Tracking { .. } => format!("the {which} image is not tracked: {loss}"),
+        loss => format!("the {which} camera does not see the whole target: {loss}"),
+    }
 }
 
 pub use crate::scenario::DesiredMotion;

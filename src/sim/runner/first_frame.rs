@@ -9,8 +9,9 @@
 //!
 //! When it fails, each camera imperfection the scenario sets (`calibration.*`,
 //! `camera.blur_px`, `camera.image_noise`, `camera.distortion`, `camera.pixel_noise_px`,
-//! `camera.dropout_probability`) is removed in turn and the dry run repeated: the first
-//! setting whose removal lets it pass is named as the cause. A `run` whose set-up fails on
+//! `camera.dropout_probability`), then each `[features]` setting that differs from its
+//! default, is removed (put back at its default) in turn and the dry run repeated: the
+//! first setting whose removal lets it pass is named as the cause. A `run` whose set-up fails on
 //! the images is blamed the same way, with its own feature source.
 
 use std::path::Path;
@@ -46,7 +47,7 @@ pub enum FirstFrameFailure {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Culprit {
     /// The key, as in the scenario file.
-    pub key: &'static str,
+    pub key: String,
     /// Its value, as the user wrote it (units in the key's documentation).
     pub value: String,
 }
@@ -65,14 +66,31 @@ pub(super) fn dry_run(plan: &mut Plan) -> Result<String, RunError> {
                 .into(),
         );
     };
-    Err(RunError::FirstFrame {
-        culprit: culprit(plan.scenario(), plan.base_dir(), FeatureMode::Rendered),
-        source: failure,
-    })
+    let culprit = culprit(plan.scenario(), plan.base_dir(), FeatureMode::Rendered);
+    let source = match failure {
+        FirstFrameFailure::SetUp(e) => {
+            FirstFrameFailure::SetUp(Box::new(unblamed_picture(*e, culprit.as_ref())))
+        }
+        other => other,
+    };
+    Err(RunError::FirstFrame { culprit, source })
+}
+
+/// A failure blamed on a front-end setting is not the picture's: its "too plain" is
+/// taken off, leaving what the front end reported.
+fn unblamed_picture(e: RunError, culprit: Option<&Culprit>) -> RunError {
+    match (e, culprit) {
+        (RunError::PictureUntrackable { source, .. }, Some(c))
+            if c.key.starts_with("features.") =>
+        {
+            RunError::Sim(*source)
+        }
+        (e, _) => e,
+    }
 }
 
 /// A run's set-up error `e`, with the setting to blame when it failed on the images and
-/// one camera imperfection explains it; other errors as they are.
+/// one camera imperfection or front-end setting explains it; other errors as they are.
 pub(super) fn blame_set_up(
     s: &Scenario,
     base_dir: &Path,
@@ -83,17 +101,19 @@ pub(super) fn blame_set_up(
     let on_images = matches!(
         &e,
         RunError::Sim(SimError::NotInView { .. } | SimError::Servo(_))
+            | RunError::PictureUntrackable { .. }
     );
     match on_images.then(|| culprit(s, base_dir, features)).flatten() {
         Some(culprit) => RunError::FirstFrame {
+            source: FirstFrameFailure::SetUp(Box::new(unblamed_picture(e, Some(&culprit)))),
             culprit: Some(culprit),
-            source: FirstFrameFailure::SetUp(Box::new(e)),
         },
         None => e,
     }
 }
 
-/// The first camera imperfection of `s` whose removal lets the first frame pass.
+/// The first camera imperfection or front-end setting of `s` whose removal lets the first
+/// frame pass.
 fn culprit(s: &Scenario, base_dir: &Path, features: FeatureMode) -> Option<Culprit> {
     suspects(s)
         .into_iter()
@@ -147,6 +167,7 @@ fn suspects(s: &Scenario) -> Vec<(Culprit, Scenario)> {
     let mut add = |key: &'static str, value: String, clear: &dyn Fn(&mut Scenario)| {
         let mut without = s.clone();
         clear(&mut without);
+        let key = key.to_string();
         out.push((Culprit { key, value }, without));
     };
     let cal = &s.calibration;
@@ -198,7 +219,63 @@ fn suspects(s: &Scenario) -> Vec<(Culprit, Scenario)> {
             &|w| w.camera.dropout_probability = 0.0,
         );
     }
+    out.extend(front_end_suspects(s));
     out
+}
+
+/// Each `[features]` setting `s` gives another value than the default (the front ends'
+/// own sections included), with `s` with that one key back at its default: a setting that
+/// makes tracking impossible is named, not blamed on the picture.
+fn front_end_suspects(s: &Scenario) -> Vec<(Culprit, Scenario)> {
+    let (Ok(given), Ok(default)) = (
+        toml::Value::try_from(&s.features),
+        toml::Value::try_from(crate::scenario::FeaturesConfig::default()),
+    ) else {
+        return Vec::new();
+    };
+    let mut changed = Vec::new();
+    differing_leaves("features", &given, &default, &mut changed);
+    changed
+        .into_iter()
+        .filter(|(key, _, _)| key != "features.front_end")
+        .filter_map(|(key, value, default)| {
+            let mut without = s.clone();
+            without
+                .apply_overrides(&[format!("{key}={default}")])
+                .ok()?;
+            Some((Culprit { key, value }, without))
+        })
+        .collect()
+}
+
+/// The keys (`prefix.…`) whose values differ between `given` and `default`, with both
+/// values as TOML writes them.
+fn differing_leaves(
+    prefix: &str,
+    given: &toml::Value,
+    default: &toml::Value,
+    out: &mut Vec<(String, String, String)>,
+) {
+    match (given, default) {
+        (toml::Value::Table(g), toml::Value::Table(d)) => {
+            for (k, gv) in g {
+                if let Some(dv) = d.get(k) {
+                    differing_leaves(&format!("{prefix}.{k}"), gv, dv, out);
+                }
+            }
+        }
+        (g, d) if g != d => out.push((prefix.to_string(), written(g), d.to_string())),
+        _ => {}
+    }
+}
+
+/// A value as a user would write it: TOML's text, a float far from 1 in exponent form
+/// (`1e30`, not thirty digits).
+fn written(v: &toml::Value) -> String {
+    match v {
+        toml::Value::Float(x) if *x != 0.0 && !(1e-4..1e6).contains(&x.abs()) => format!("{x:e}"),
+        v => v.to_string(),
+    }
 }
 
 /// Remove one believed intrinsic (the controller then believes the true value).
