@@ -375,6 +375,11 @@ fn run_sweep_command(args: SweepArgs) -> anyhow::Result<()> {
             }
         }
     })
+    .map_err(|e| match e {
+        // More shards than runs is a usage error, like a malformed --shard.
+        e @ sweep::SweepError::Shard { .. } => anyhow::Error::from(Usage(e.into())),
+        e => anyhow::Error::from(e),
+    })
     .with_context(|| format!("sweep {}", file.display()))?;
     bar.finish_and_clear();
     print_sweep_report(&report, &out);

@@ -350,8 +350,14 @@ fn chain_of(e: &dyn std::error::Error) -> String {
 fn a_front_end_setting_that_cannot_track_is_named_not_the_picture() {
     setup_env();
     for (set, key) in [
-        ("features.points.min_distance_px=1e30", "features.points.min_distance_px = 1e30"),
-        ("features.direct.min_gradient=1e30", "features.direct.min_gradient = 1e30"),
+        (
+            "features.points.min_distance_px=1e30",
+            "features.points.min_distance_px = 1e30",
+        ),
+        (
+            "features.direct.min_gradient=1e30",
+            "features.direct.min_gradient = 1e30",
+        ),
     ] {
         let mut overrides = vec![set];
         if set.contains("direct") {
@@ -360,9 +366,15 @@ fn a_front_end_setting_that_cannot_track_is_named_not_the_picture() {
         let s = scenario("picture.toml", &overrides);
         let e = check_scenario(&s, &s.default_base_dir()).expect_err(set);
         let text = chain_of(&e);
-        assert!(text.contains(key) && text.contains("passes without it"), "{text}");
+        assert!(
+            text.contains(key) && text.contains("passes without it"),
+            "{text}"
+        );
         assert!(!text.contains("too plain"), "{text}");
         assert!(!text.contains("does not see the whole target"), "{text}");
-        assert!(text.contains("the reference image is not tracked"), "{text}");
+        assert!(
+            text.contains("the reference image is not tracked"),
+            "{text}"
+        );
     }
 }

@@ -393,6 +393,47 @@ fn bad_sweep_files_give_errors_naming_the_key_before_any_run() {
     assert!(common::stderr(&o).contains("holds another sweep"));
     let o = cli(&["sweep", b.to_str().unwrap(), "--out", "x", "--shard", "3/2"]);
     assert!(common::stderr(&o).contains("3/2"));
+    // More shards than runs: some shard would hold none (an empty aggregate, exit 0).
+    let four = sweep_file(
+        &dir,
+        "[grid]\n\"camera.pixel_noise_px\" = [0.0, 0.1, 0.2, 0.3]\n",
+    );
+    let few = dir.join("few");
+    let o = cli(&[
+        "sweep",
+        four.to_str().unwrap(),
+        "--out",
+        few.to_str().unwrap(),
+        "--shard",
+        "5/8",
+    ]);
+    let stderr = common::stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("5/8") && stderr.contains("4 runs"),
+        "{stderr}"
+    );
+    assert!(!few.exists(), "a shard started");
+    // A folder that is no sweep's is named as such when merged.
+    let plain = dir.join("plain");
+    std::fs::create_dir_all(&plain).unwrap();
+    let merged = dir.join("merged-plain");
+    let o = cli(&["merge", merged.to_str().unwrap(), plain.to_str().unwrap()]);
+    let stderr = common::stderr(&o);
+    assert!(
+        stderr.contains("is not a sweep folder") && !stderr.contains("another sweep"),
+        "{stderr}"
+    );
+    // The size refusal names every factor of its product.
+    let huge = sweep_file(&dir, "seeds = [1, 2, 3]\n[grid]\n\"camera.pixel_noise_px\" = [0.0, 0.1]\n[random]\ndraws = 100000000\n\"estimator.stack_size\" = { uniform = [5, 20] }\n");
+    let o = cli(&[
+        "sweep",
+        huge.to_str().unwrap(),
+        "--out",
+        dir.join("huge").to_str().unwrap(),
+    ]);
+    let stderr = common::stderr(&o);
+    assert!(stderr.contains("= 2 × 100000000 × 3"), "{stderr}");
 }
 
 #[test]

@@ -150,6 +150,12 @@ pub enum SweepError {
         /// What is wrong.
         reason: String,
     },
+    /// A folder to merge is no sweep's.
+    #[error("{} is not a sweep folder: it has no {MANIFEST}", dir.display())]
+    NotSweep {
+        /// The folder.
+        dir: PathBuf,
+    },
     /// A folder holds results of another sweep.
     #[error("{} holds another sweep: {reason}", dir.display())]
     DifferentSweep {
@@ -549,6 +555,16 @@ pub fn run_sweep(
     progress: &mut (dyn FnMut(&SweepEvent) + Send),
 ) -> Result<SweepReport, SweepError> {
     let total_runs = spec.total_runs()?;
+    if opts.shard.count > total_runs {
+        return Err(SweepError::Shard {
+            given: format!("{}/{}", opts.shard.index, opts.shard.count),
+            reason: format!(
+                "the sweep has {total_runs} runs, fewer than the {} shards: some shards would \
+                 hold none (use at most {total_runs} shards)",
+                opts.shard.count
+            ),
+        });
+    }
     let base = spec.load_and_check()?;
     let manifest = Manifest::of(spec, opts.features)?;
     // One writer and one kind: held until the sweep returns (its runs' folders inside it
@@ -692,9 +708,8 @@ fn conflicting_column(a: &RunRecord, b: &RunRecord) -> Option<String> {
 pub fn merge_sweeps(out: &Path, dirs: &[PathBuf]) -> Result<MergeReport, SweepError> {
     let first_dir = dirs.first().ok_or(SweepError::NoFolders)?;
     let read_manifest = |dir: &Path| {
-        Manifest::read(dir)?.ok_or_else(|| SweepError::DifferentSweep {
+        Manifest::read(dir)?.ok_or_else(|| SweepError::NotSweep {
             dir: dir.to_path_buf(),
-            reason: format!("no {MANIFEST}: not a sweep folder"),
         })
     };
     let manifest = read_manifest(first_dir)?;

@@ -290,12 +290,16 @@ impl SweepSpec {
             .try_fold(1u64, |n, a| n.checked_mul(a.values.len() as u64))
             .and_then(|n| n.checked_mul(self.draws))
             .and_then(|n| n.checked_mul(self.seed_count()));
+        let grid_points = self
+            .grid
+            .iter()
+            .fold(1u64, |n, a| n.saturating_mul(a.values.len() as u64));
         match n {
             Some(n) if n <= MAX_RUNS => Ok(n),
             _ => Err(self.key_error(
                 "grid",
                 format!(
-                    "the sweep has more than {MAX_RUNS} runs (grid points × random.draws = {} × seeds = {})",
+                    "the sweep has more than {MAX_RUNS} runs (grid points × random.draws × seeds = {grid_points} × {} × {})",
                     self.draws,
                     self.seed_count()
                 ),
