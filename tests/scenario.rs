@@ -560,3 +560,50 @@ fn unbounded_front_end_sizes_are_refused_naming_the_bound() {
         assert!(e.contains(key) && e.contains(bound), "{set}: {e}");
     }
 }
+
+/// Finite is not sensible: a kilometre-wide target, a pose 1e30 m away, a calibration
+/// error of a metre and 172°, a circle the camera sees twice a turn are each refused
+/// naming the key and the bound.
+#[test]
+fn finite_but_senseless_values_are_refused_naming_the_key() {
+    let base = repo().join("scenarios");
+    let cases: [(&str, &[&str], &str, &str); 6] = [
+        ("regulation.toml", &["target.size_m=1e9"], "target.size_m", "at most 10 m"),
+        (
+            "eye-to-hand.toml",
+            &["camera.pose={ xyz = [1e30, 0.0, 0.0], rpy = [0.0, 0.0, 0.0] }"],
+            "camera.pose",
+            "1000 m",
+        ),
+        (
+            "eye-to-hand.toml",
+            &["target.mount={ parent = \"ee_link\", xyz = [1e30, 0.0, 0.0], rpy = [0.0, 0.0, 0.0] }"],
+            "target.mount",
+            "1000 m",
+        ),
+        (
+            "eye-to-hand.toml",
+            &["calibration.camera_pose_error={ xyz = [1.0, 0.0, 0.0], rpy = [3.0, 0.0, 0.0] }"],
+            "calibration.camera_pose_error",
+            "beyond 0.5 m or 45°",
+        ),
+        (
+            "regulation.toml",
+            &["calibration.camera_mount_error={ xyz = [0.0, 0.0, 0.0], rpy = [0.0, 1.5, 0.0] }"],
+            "calibration.camera_mount_error",
+            "85.9°",
+        ),
+        (
+            "tracking.toml",
+            &["desired.frequency_hz=1e6"],
+            "desired.frequency_hz",
+            "at most 3 Hz",
+        ),
+    ];
+    for (name, set, key, words) in cases {
+        let mut s = shipped(name);
+        s.apply_overrides(set).unwrap();
+        let e = s.validate(&base).unwrap_err().to_string();
+        assert!(e.contains(key) && e.contains(words), "{set:?}: {e}");
+    }
+}

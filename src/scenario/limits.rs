@@ -25,6 +25,23 @@ pub const MAX_MEMORY_BYTES: f64 = 4.0 * 1024.0 * 1024.0 * 1024.0;
 /// multiplied): each is projected and enters RANSAC every frame.
 pub const MAX_GRID_POINTS: usize = 65_536;
 
+/// Farthest a pose of the scene (camera, target, robot base, desired poses) may be from
+/// the world's origin, metres: a kilometre.
+pub const MAX_POSITION_M: f64 = 1000.0;
+
+/// Widest target, metres.
+pub const MAX_TARGET_SIZE_M: f64 = 10.0;
+
+/// Largest calibration error a scenario may simulate (`calibration.camera_mount_error`,
+/// `calibration.camera_pose_error`): its translation, metres, and its rotation, degrees.
+pub const MAX_CALIBRATION_ERROR_M: f64 = 0.5;
+/// See [`MAX_CALIBRATION_ERROR_M`].
+pub const MAX_CALIBRATION_ERROR_DEG: f64 = 45.0;
+
+/// Fewest camera frames per turn of a desired circle: below, the desired trajectory is not
+/// sampled but aliased.
+pub const MIN_FRAMES_PER_TURN: f64 = 10.0;
+
 /// The smallest dot the detector finds reliably: radius in pixels at the farthest camera
 /// pose known before the run.
 pub const MIN_DOT_RADIUS_PX: f64 = 1.0;

@@ -4,7 +4,7 @@ use super::error::{Problem, ScenarioError};
 use super::limits::{self, *};
 use super::sections::*;
 use super::Scenario;
-use crate::na::{Isometry3, Point3};
+use crate::na::{Isometry3, Point3, Vector3};
 use crate::pattern::Target;
 use crate::robot::{camera_chain, is_movable, CameraChain};
 use std::path::Path;
@@ -53,9 +53,46 @@ impl Checker {
         }
     }
 
+    /// A pose's numbers must be finite, and its position within [`MAX_POSITION_M`] of the
+    /// world's origin (finite is not sensible: 1e30 m is no place in a scene).
     fn finite_pose(&mut self, key: &str, p: &PoseConfig) {
         if !p.is_finite() {
             self.add(key, p, "every number of a pose must be finite");
+            return;
+        }
+        let distance = Vector3::from(p.xyz).norm();
+        if distance > MAX_POSITION_M {
+            self.add(
+                key,
+                p,
+                format!(
+                    "its position is {distance:e} m from the origin, beyond the {MAX_POSITION_M} m a scene may span"
+                ),
+            );
+        }
+    }
+
+    /// A calibration error pose (hand–eye, fixed camera) within [`MAX_CALIBRATION_ERROR_M`]
+    /// and [`MAX_CALIBRATION_ERROR_DEG`]: beyond, it is no calibration error but another
+    /// set-up.
+    fn calibration_error(&mut self, key: &str, p: &PoseConfig) {
+        self.finite_pose(key, p);
+        if !p.is_finite() {
+            return;
+        }
+        let pose = p.to_isometry();
+        let (metres, degrees) = (
+            pose.translation.vector.norm(),
+            pose.rotation.angle().to_degrees(),
+        );
+        if metres > MAX_CALIBRATION_ERROR_M || degrees > MAX_CALIBRATION_ERROR_DEG {
+            self.add(
+                key,
+                p,
+                format!(
+                    "an error of {metres:.3} m and {degrees:.1}°, beyond {MAX_CALIBRATION_ERROR_M} m or {MAX_CALIBRATION_ERROR_DEG}°"
+                ),
+            );
         }
     }
 
@@ -290,6 +327,15 @@ impl Scenario {
         let t = &self.target;
         c.finite_pose("target.pose", &t.pose);
         c.positive("target.size_m", t.size_m);
+        if t.size_m > MAX_TARGET_SIZE_M {
+            c.add(
+                "target.size_m",
+                t.size_m,
+                format!(
+                    "at most {MAX_TARGET_SIZE_M} m (a target the camera sees from metres away)"
+                ),
+            );
+        }
         c.positive("target.dot_radius_m", t.dot_radius_m);
         // Neighbouring dot centres are size (four dots) or size/2 (3×3 grid) apart.
         let spacing = match t.pattern {
@@ -444,7 +490,7 @@ impl Scenario {
             }
             DesiredKind::Circle => {
                 check_pose_like(c, d);
-                check_circle(c, d);
+                check_circle(c, d, self.camera.rate_hz);
                 refuse_waypoints(c, d);
             }
             DesiredKind::Waypoints => check_waypoints(c, d),
@@ -764,13 +810,22 @@ fn check_pose_like(c: &mut Checker, d: &DesiredConfig) {
     }
 }
 
-/// `kind = "circle"`: a positive radius and frequency, a yaw amplitude below π.
-fn check_circle(c: &mut Checker, d: &DesiredConfig) {
+/// `kind = "circle"`: a positive radius and frequency, a yaw amplitude below π; the camera
+/// (at `rate_hz`) sees at least [`MIN_FRAMES_PER_TURN`] frames a turn.
+fn check_circle(c: &mut Checker, d: &DesiredConfig, rate_hz: f64) {
     match d.radius_m {
         Some(r) => c.positive("desired.radius_m", r),
         None => c.add("desired.radius_m", "missing", "kind = \"circle\" needs it"),
     }
     match d.frequency_hz {
+        Some(f) if f * MIN_FRAMES_PER_TURN > rate_hz => c.add(
+            "desired.frequency_hz",
+            f,
+            format!(
+                "the camera (camera.rate_hz = {rate_hz}) would see fewer than {MIN_FRAMES_PER_TURN} frames a turn: at most {} Hz",
+                rate_hz / MIN_FRAMES_PER_TURN
+            ),
+        ),
         Some(f) => c.positive("desired.frequency_hz", f),
         None => c.add(
             "desired.frequency_hz",
@@ -1159,7 +1214,7 @@ impl Scenario {
             self.check_lens(c, "calibration.distortion", d, &a);
         }
         if let Some(m) = &cal.camera_mount_error {
-            c.finite_pose("calibration.camera_mount_error", m);
+            c.calibration_error("calibration.camera_mount_error", m);
             if self.sim.mode == SimMode::FreeFlying {
                 c.add(
                     "calibration.camera_mount_error",
@@ -1293,7 +1348,7 @@ impl Scenario {
             why,
         );
         if let Some(p) = &self.calibration.camera_pose_error {
-            c.finite_pose("calibration.camera_pose_error", p);
+            c.calibration_error("calibration.camera_pose_error", p);
         }
         if self.reference.kind == ReferenceKind::Pose {
             c.add(
