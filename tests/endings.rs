@@ -365,3 +365,47 @@ fn results_that_cannot_be_written_still_reach_stdout() {
     assert!(stdout.contains("\"failed_stage\": \"output\""), "{stdout}");
     assert!(stderr(&o).contains("telemetry.csv"), "{}", stderr(&o));
 }
+
+/// `summary.json` names the adapter and backend that drew a run (none for `--projected`),
+/// and a fallback from the first choice (Vulkan made unavailable here) is warned of with
+/// the reason, not taken in silence.
+#[test]
+fn the_renderer_is_named_and_a_fallback_warned_of() {
+    let short = [
+        "--set",
+        "sim.duration_s=0.3",
+        "--set",
+        "estimator.window_frames=3",
+    ];
+    let run = |out: &Path, extra: &[&str], vulkan: bool| -> Output {
+        let mut c = Command::new(EXE);
+        c.arg("run").arg(regulation_path()).arg("--out").arg(out);
+        c.args(short).args(extra);
+        if !vulkan {
+            c.env("VK_ICD_FILENAMES", "/nonexistent/icd.json");
+        }
+        c.output().unwrap()
+    };
+    let out = fresh_dir("renderer-named");
+    run(&out, &[], true);
+    let renderer = summary(&out)["renderer"]
+        .as_str()
+        .unwrap_or_default()
+        .to_string();
+    assert!(renderer.contains("driver"), "{renderer}");
+    let projected = fresh_dir("renderer-projected");
+    run(&projected, &["--projected"], true);
+    assert!(summary(&projected).get("renderer").is_none());
+    let fallback = fresh_dir("renderer-fallback");
+    let o = run(&fallback, &[], false);
+    let err = stderr(&o);
+    assert!(
+        err.contains("no adapter for vulkan") && err.contains("instead"),
+        "{err}"
+    );
+    let renderer = summary(&fallback)["renderer"]
+        .as_str()
+        .unwrap_or_default()
+        .to_string();
+    assert!(renderer.contains("(gl,"), "{renderer}");
+}

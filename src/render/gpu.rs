@@ -162,9 +162,12 @@ impl Renderer {
             None => vec![wgpu::Backends::PRIMARY, wgpu::Backends::SECONDARY],
         };
         let mut last_err = None;
+        // What did not come up, for the warning when a later choice does.
+        let mut failed: Vec<String> = Vec::new();
         for backends in &tries {
             let adapters = adapters_of(*backends);
             if adapters.is_empty() {
+                failed.push(format!("no adapter for {}", backend_names(*backends)));
                 continue;
             }
             for adapter in adapters {
@@ -178,15 +181,26 @@ impl Renderer {
                     trace: wgpu::Trace::Off,
                 }));
                 match dev {
-                    Ok((device, queue)) => return Self::with_device(config, (device, queue), info),
-                    Err(e) => last_err = Some(format!("{} ({:?}): {e}", info.name, info.backend)),
+                    Ok((device, queue)) => {
+                        warn_of_fallback(&failed, &info);
+                        return Self::with_device(config, (device, queue), info);
+                    }
+                    Err(e) => {
+                        let why = format!("{} ({}): {e}", info.name, info.backend.to_str());
+                        failed.push(why.clone());
+                        last_err = Some(why);
+                    }
                 }
             }
         }
         Err(match last_err {
             Some(e) => RenderError::Device(e),
             None => {
-                RenderError::NoAdapter(format!("wgpu enumerated no adapter for backends {tries:?}"))
+                let names: Vec<String> = tries.iter().map(|b| backend_names(*b)).collect();
+                RenderError::NoAdapter(format!(
+                    "wgpu enumerated no adapter for {}",
+                    names.join(", then ")
+                ))
             }
         })
     }
@@ -433,10 +447,10 @@ impl Renderer {
     /// (Vulkan, Cpu)`.
     pub fn adapter_info(&self) -> String {
         format!(
-            "{} ({:?}, {:?}, driver {} {})",
+            "{} ({}, {}, driver {} {})",
             self.info.name,
-            self.info.backend,
-            self.info.device_type,
+            self.info.backend.to_str(),
+            device_kind(self.info.device_type),
             self.info.driver,
             self.info.driver_info
         )
@@ -666,6 +680,50 @@ impl Renderer {
             );
         }
         texture.create_view(&Default::default())
+    }
+}
+
+/// The backends of `b` by name ("vulkan, metal, dx12").
+fn backend_names(b: wgpu::Backends) -> String {
+    let known = [
+        (wgpu::Backends::VULKAN, wgpu::Backend::Vulkan),
+        (wgpu::Backends::METAL, wgpu::Backend::Metal),
+        (wgpu::Backends::DX12, wgpu::Backend::Dx12),
+        (wgpu::Backends::GL, wgpu::Backend::Gl),
+        (wgpu::Backends::BROWSER_WEBGPU, wgpu::Backend::BrowserWebGpu),
+    ];
+    let names: Vec<&str> = known
+        .iter()
+        .filter(|(flag, _)| b.contains(*flag))
+        .map(|(_, backend)| backend.to_str())
+        .collect();
+    names.join(", ")
+}
+
+/// A warning, when an earlier choice of adapter did not come up, naming why and the one
+/// that draws instead: the backends' images differ (at about 1e-8 in a run's telemetry),
+/// so the switch must not pass in silence.
+fn warn_of_fallback(failed: &[String], chosen: &wgpu::AdapterInfo) {
+    if failed.is_empty() {
+        return;
+    }
+    tracing::warn!(
+        "{}; drawing with {} ({}) instead: its images differ slightly from the first \
+         choice's (about 1e-8 in the telemetry); summary.json names the renderer",
+        failed.join("; "),
+        chosen.name,
+        chosen.backend.to_str()
+    );
+}
+
+/// A device type in words.
+fn device_kind(t: wgpu::DeviceType) -> &'static str {
+    match t {
+        wgpu::DeviceType::Cpu => "software rasteriser",
+        wgpu::DeviceType::DiscreteGpu => "discrete GPU",
+        wgpu::DeviceType::IntegratedGpu => "integrated GPU",
+        wgpu::DeviceType::VirtualGpu => "virtual GPU",
+        wgpu::DeviceType::Other => "other device",
     }
 }
 

@@ -136,6 +136,11 @@ pub struct Summary {
     /// [0, 1] (a 48 × 48 grid over the picture, pinhole). Absent for dots.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub picture_in_view_initial: Option<f64>,
+    /// The adapter that drew the camera's images, with its backend and driver (absent when
+    /// nothing was drawn: `--projected`). The backends' images differ at about 1e-8 in
+    /// the telemetry, so a run names the one it used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub renderer: Option<String>,
 }
 
 /// The time after which `values` stays strictly below `threshold`: the time of the first
@@ -268,6 +273,7 @@ impl Summary {
             tracked_points_min: inputs.picture.and_then(|p| p.tracked_points_min),
             tracked_points_final: inputs.picture.and_then(|p| p.tracked_points_final),
             picture_in_view_initial: inputs.picture.and_then(|p| p.picture_in_view_initial),
+            renderer: None,
         }
     }
 

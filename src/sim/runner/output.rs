@@ -389,7 +389,7 @@ impl Outputs {
         stage_times: crate::outcome::StageTimes,
     ) -> Summary {
         let target = fin.target;
-        Summary::from_telemetry(
+        let mut summary = Summary::from_telemetry(
             &outcome.rows,
             &SummaryInputs {
                 scenario: s.origin().to_string(),
@@ -416,7 +416,9 @@ impl Outputs {
                         }),
                 }),
             },
-        )
+        );
+        summary.renderer = fin.adapter.clone();
+        summary
     }
 }
 
