@@ -14,6 +14,7 @@ pub use k::nalgebra as na;
 
 pub mod camera;
 pub mod control;
+pub mod error_text;
 pub mod features;
 pub mod geometry;
 pub mod homography;

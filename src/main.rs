@@ -307,16 +307,11 @@ fn main() -> ExitCode {
                 eprintln!("{ended}");
                 return ExitCode::from(ended.code);
             }
-            // The error chain, outermost first; a cause whose text its parent already
-            // shows (trailing newlines aside) is not repeated.
+            // The error chain, outermost first, by the library's one rule.
+            let causes = homography_servo::error_text::causes(e.as_ref());
             eprintln!("error: {e}");
-            let mut shown = e.to_string();
-            for cause in e.chain().skip(1) {
-                let text = cause.to_string().trim_end().to_string();
-                if !shown.contains(&text) {
-                    eprintln!("  caused by: {text}");
-                }
-                shown = text;
+            for text in causes.iter().skip(1) {
+                eprintln!("  caused by: {text}");
             }
             let usage = e.chain().any(|c| {
                 matches!(c.downcast_ref::<RunError>(), Some(RunError::Options(_)))

@@ -16,19 +16,7 @@ use crate::{RunError, ScenarioError};
 /// The error and its causes in one message, outermost first, a cause its parent already
 /// shows left out (as the CLI prints them).
 pub fn chain(e: &(dyn std::error::Error + 'static)) -> String {
-    let mut text = e.to_string();
-    let mut shown = text.clone();
-    let mut cause = e.source();
-    while let Some(c) = cause {
-        let t = c.to_string().trim_end().to_string();
-        if !shown.contains(&t) {
-            text.push_str(": ");
-            text.push_str(&t);
-        }
-        shown = t;
-        cause = c.source();
-    }
-    text
+    homography_servo::error_text::one_line(e)
 }
 
 /// A scenario error as `ScenarioError`.

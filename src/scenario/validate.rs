@@ -4,6 +4,7 @@ use super::error::{Problem, ScenarioError};
 use super::limits::{self, *};
 use super::sections::*;
 use super::Scenario;
+use crate::error_text::one_line as error_chain;
 use crate::na::{Isometry3, Point3, Vector3};
 use crate::pattern::Target;
 use crate::robot::{camera_chain, is_movable, CameraChain};
@@ -1272,21 +1273,6 @@ fn check_texture_size(c: &mut Checker, tex: &Path, (w, h): (u32, u32)) {
             format!("the image is {w} × {h} px: more than {pixels} pixels; scale it down"),
         );
     }
-}
-
-/// An error and its sources, joined by ": ".
-fn error_chain(e: &dyn std::error::Error) -> String {
-    let mut msg = e.to_string();
-    let mut cause = e.source();
-    while let Some(c) = cause {
-        // A cause its parent's message already shows is not repeated.
-        let text = c.to_string();
-        if !msg.contains(&text) {
-            msg.push_str(&format!(": {text}"));
-        }
-        cause = c.source();
-    }
-    msg
 }
 
 impl Scenario {

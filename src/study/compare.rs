@@ -266,16 +266,7 @@ pub fn comparison_row(scenario: &Scenario, outcome: &LawOutcome) -> ComparisonRo
 }
 
 fn failed_row(law: LawKind, e: &RunError) -> ComparisonRow {
-    let mut message = e.to_string();
-    let mut src = std::error::Error::source(e);
-    while let Some(cause) = src {
-        let text = cause.to_string();
-        if !message.contains(&text) {
-            message.push_str(": ");
-            message.push_str(&text);
-        }
-        src = cause.source();
-    }
+    let message = crate::error_text::one_line(e);
     // One line per row: a multi-line message (a list of problems) joined with "; ".
     let message = message
         .lines()

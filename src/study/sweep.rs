@@ -34,6 +34,7 @@ pub use table::{
     PIPELINE_FAILED, STOP_REASON,
 };
 
+use crate::error_text::one_line as error_chain;
 use crate::report::{
     claim as claim_folder, mark_folder, write_sweep_page, FolderKind, ReportError,
 };
@@ -430,18 +431,6 @@ fn mark(dir: &Path, kind: FolderKind, names: &[&str]) -> Result<(), SweepError> 
 
 fn mark_files(dir: &Path, kind: FolderKind, files: &[PathBuf]) -> Result<(), SweepError> {
     mark_folder(dir, kind, files).map_err(SweepError::Folder)
-}
-
-/// The error and its sources on one line.
-fn error_chain(e: &dyn std::error::Error) -> String {
-    let mut s = e.to_string();
-    let mut cur = e.source();
-    while let Some(c) = cur {
-        s.push_str(": ");
-        s.push_str(&c.to_string());
-        cur = c.source();
-    }
-    s
 }
 
 /// Run one planned run on a copy of the base scenario; errors and panics become a
