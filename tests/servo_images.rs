@@ -174,14 +174,19 @@ fn replay_refuses_an_empty_folder_a_bad_frame_and_a_short_twists_file_by_name() 
     let scenario_file = scenario_file.to_str().unwrap();
     let empty = common::empty_dir("servo-empty");
     let out = fresh_dir("servo-out");
-    let o = cli(&[
-        "replay",
-        empty.to_str().unwrap(),
-        "--scenario",
-        scenario_file,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    // `replay` of the folder `empty` into `out`, with `extra` arguments.
+    let replay_cli = |extra: &[&str]| {
+        let mut args = vec![
+            "replay",
+            empty.to_str().unwrap(),
+            "--scenario",
+            scenario_file,
+        ];
+        args.extend_from_slice(extra);
+        args.extend(["--out", out.to_str().unwrap()]);
+        cli(&args)
+    };
+    let o = replay_cli(&[]);
     let e = failed(&o);
     assert!(e.contains("holds no PNG or JPEG"), "{e}");
     assert_eq!(
@@ -190,14 +195,7 @@ fn replay_refuses_an_empty_folder_a_bad_frame_and_a_short_twists_file_by_name() 
         "a frames folder that cannot be replayed is a usage error"
     );
     std::fs::write(empty.join("frame_00000.png"), b"not a png").unwrap();
-    let e = failed(&cli(&[
-        "replay",
-        empty.to_str().unwrap(),
-        "--scenario",
-        scenario_file,
-        "--out",
-        out.to_str().unwrap(),
-    ]));
+    let e = failed(&replay_cli(&[]));
     assert!(
         e.contains("frame_00000.png") && e.contains("not an image"),
         "{e}"
@@ -205,14 +203,7 @@ fn replay_refuses_an_empty_folder_a_bad_frame_and_a_short_twists_file_by_name() 
     image::RgbaImage::new(64, 48)
         .save(empty.join("frame_00000.png"))
         .unwrap();
-    let e = failed(&cli(&[
-        "replay",
-        empty.to_str().unwrap(),
-        "--scenario",
-        scenario_file,
-        "--out",
-        out.to_str().unwrap(),
-    ]));
+    let e = failed(&replay_cli(&[]));
     assert!(e.contains("64×48") && e.contains("640×480"), "{e}");
     image::RgbaImage::new(640, 480)
         .save(empty.join("frame_00000.png"))
@@ -226,29 +217,13 @@ fn replay_refuses_an_empty_folder_a_bad_frame_and_a_short_twists_file_by_name() 
         "t,vreal_x,vreal_y,vreal_z,wreal_x,wreal_y,wreal_z\n0,0,0,0,0,0,0\n",
     )
     .unwrap();
-    let e = failed(&cli(&[
-        "replay",
-        empty.to_str().unwrap(),
-        "--scenario",
-        scenario_file,
-        "--twists",
-        twists.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]));
+    let e = failed(&replay_cli(&["--twists", twists.to_str().unwrap()]));
     assert!(
         e.contains("--twists has 1 rows") && e.contains("2 frames"),
         "{e}"
     );
     // Blank frames: every one refused, the replay completes and writes its results.
-    let o = cli(&[
-        "replay",
-        empty.to_str().unwrap(),
-        "--scenario",
-        scenario_file,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = replay_cli(&[]);
     let text = common::succeeded(&o);
     assert!(text.contains("\"refused\": 2"), "{text}");
     for f in [

@@ -153,7 +153,9 @@ impl RenderedPicture {
     /// Track `grey`, seen from `t_wc`, with the run's front end, first building the front
     /// ends on it when none is built yet (it is then the reference image).
     fn measure(&mut self, grey: &Gray, t_wc: &Isometry3<f64>) -> Result<Observation, FeatureLoss> {
-        if self.run.is_none() {
+        // Built once (both together): after the run's was handed to the servo, an image is
+        // refused rather than taken for a new reference.
+        if self.teach.is_none() {
             self.build_front_ends(grey, t_wc)?;
         }
         self.track_grey(grey, false)
@@ -188,16 +190,21 @@ impl RenderedPicture {
 
     /// Track the image `grey` with the run's (`teaching` false) or the teaching front end.
     fn track_grey(&mut self, grey: &Gray, teaching: bool) -> Result<Observation, FeatureLoss> {
+        let handed_over = self.teach.is_some();
         let front_end = if teaching {
             &mut self.teach
         } else {
             &mut self.run
         };
         let Some(front_end) = front_end.as_mut() else {
+            let reason = match handed_over {
+                true => "the run's front end was handed to the servo, which measures the run",
+                false => "no reference image was measured first",
+            };
             return Err(FeatureLoss::Tracking {
                 front_end: self.name,
                 source: TrackError::Reference {
-                    reason: "no reference image was measured first".into(),
+                    reason: reason.into(),
                 },
             });
         };

@@ -128,7 +128,7 @@ fn culprit(s: &Scenario, base_dir: &Path, features: FeatureMode) -> Option<Culpr
 
 /// One dry run of `plan` with `features`.
 fn attempt(plan: &mut Plan, features: FeatureMode) -> Result<(), FirstFrameFailure> {
-    let s = &plan.scenario().clone();
+    let last = plan.scenario().camera.latency_frames as usize;
     let stop = Arc::new(AtomicBool::new(false));
     let opts = RunOptions {
         features,
@@ -137,7 +137,6 @@ fn attempt(plan: &mut Plan, features: FeatureMode) -> Result<(), FirstFrameFailu
     };
     // The first image reaches the controller at frame `latency`; the run is stopped as
     // the frame after it begins, before that frame is measured.
-    let last = s.camera.latency_frames as usize;
     let mut frame = 0usize;
     let mut progress = |_: f64, _: f64| {
         if frame > last {

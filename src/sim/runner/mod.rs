@@ -304,12 +304,11 @@ pub fn render_plan(plan: &mut Plan, out_dir: &Path) -> Result<RenderOutput, RunE
 
 /// The camera's first frame and an outside view, written into `out_dir` under its lock.
 fn draw_first_frame(plan: &mut Plan, out_dir: &Path) -> Result<Vec<PathBuf>, RunError> {
-    let s = &plan.scenario().clone();
+    let tool0 = plan.tool0();
+    let (s, target, arm) = plan.at_start()?;
     let _lock = claim(out_dir, FolderKind::Render)?;
     let intr = intrinsics_of(s);
-    let tool0 = plan.tool0();
-    let (pose0, target) = configuration_of(s, &tool0).world_at(&tool0, plan.target());
-    let arm = plan.arm_at_start()?;
+    let (pose0, target) = configuration_of(s, &tool0).world_at(&tool0, target);
     let mut rf = RenderedFeatures::new(target.clone(), intr, s.camera.samples)?
         .with_distortion(s.camera.distortion)?;
     let snapshot = arm.map(|a| ArmSnapshot::of(a));
@@ -388,14 +387,14 @@ fn run_planned(
     progress: &mut dyn FnMut(f64, f64),
     wall: Instant,
 ) -> Result<RunOutput, RunError> {
-    let s = &plan.scenario().clone();
-    let target = plan.target().clone();
+    let (s, target, arm) = plan.at_start()?;
     let mut outputs = Outputs::prepare(s, opts)?;
     let mut watch = RunWatch::new(s, opts, progress);
-    let (outcome, mut renderer, adapter, joints, start) = match s.sim.mode {
-        SimMode::Arm => run_on_arm(plan, opts, &mut outputs, &mut watch)?,
-        SimMode::FreeFlying => {
-            run_free_flying_scenario(s, opts, &target, &mut outputs, &mut watch)?
+    let (outcome, mut renderer, adapter, joints, start) = match (s.sim.mode, arm) {
+        (SimMode::Arm, Some(arm)) => run_on_arm((s, target, arm), opts, &mut outputs, &mut watch)?,
+        (SimMode::Arm, None) => return Err(plan::no_arm()),
+        (SimMode::FreeFlying, _) => {
+            run_free_flying_scenario(s, opts, target, &mut outputs, &mut watch)?
         }
     };
     outputs.telemetry = watch.telemetry.take();
@@ -408,7 +407,7 @@ fn run_planned(
         inliers: std::mem::take(&mut watch.inliers),
         anim: std::mem::take(&mut watch.anim),
         renderer: renderer.as_mut(),
-        target: start.as_ref().map_or(&target, |st| &st.target),
+        target: start.as_ref().map_or(target, |st| &st.target),
         initial_camera: start.as_ref().map(|st| st.camera),
         adapter,
         write_error: watch.write_error.take(),
@@ -486,17 +485,11 @@ struct SceneStart {
 
 /// Load the arm, build its loop and run it with the scenario's feature source.
 fn run_on_arm(
-    plan: &mut Plan,
+    (s, target, arm): (&Scenario, &Target, &mut crate::robot::Arm),
     opts: &RunOptions,
     outputs: &mut Outputs,
     watch: &mut RunWatch<'_>,
 ) -> Result<ArmResult, RunError> {
-    let s = &plan.scenario().clone();
-    let target = &plan.target().clone();
-    let arm = plan.arm_at_start()?.ok_or(RunError::Incomplete {
-        section: "[robot]",
-        why: "sim.mode = \"arm\" needs a [robot] section",
-    })?;
     let cfg = build::arm_loop_config_of(s, target, arm)?;
     let joints = session::arm_joints(arm, &cfg);
     outputs.start_telemetry(&joints.names, cfg.points_world.len(), cfg.picture.is_some())?;

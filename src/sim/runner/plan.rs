@@ -157,26 +157,31 @@ impl Plan {
         self.tool0
     }
 
-    /// The arm put back at its initial joints, for a run (after an earlier run on the same
-    /// plan, say); `None` on the free-flying bed.
-    pub(super) fn arm_at_start(&mut self) -> Result<Option<&mut Arm>, RunError> {
-        let Some(arm) = self.arm.as_mut() else {
-            return Ok(None);
-        };
-        arm.set_configuration(&self.q0)
-            .map_err(|source| RunError::Unreachable {
-                what: "[initial] joints".into(),
-                source,
-            })?;
-        Ok(Some(arm))
+    /// The scenario, the target and the arm put back at its initial joints (`None` on the
+    /// free-flying bed), lent together for a run (after an earlier run on the same plan,
+    /// say).
+    pub(super) fn at_start(&mut self) -> Result<(&Scenario, &Target, Option<&mut Arm>), RunError> {
+        if let Some(arm) = self.arm.as_mut() {
+            arm.set_configuration(&self.q0)
+                .map_err(|source| RunError::Unreachable {
+                    what: "[initial] joints".into(),
+                    source,
+                })?;
+        }
+        Ok((&self.scenario, &self.target, self.arm.as_mut()))
     }
 
     /// The arm at its initial joints, taken out of the plan (for a loop that owns it).
     pub(super) fn take_arm(&mut self) -> Result<Arm, RunError> {
-        self.arm_at_start()?;
-        self.arm.take().ok_or(RunError::Incomplete {
-            section: "[robot]",
-            why: "sim.mode = \"arm\" needs a [robot] section",
-        })
+        self.at_start()?;
+        self.arm.take().ok_or_else(no_arm)
+    }
+}
+
+/// The error of an arm scenario without an arm (validation refuses it first).
+pub(super) fn no_arm() -> RunError {
+    RunError::Incomplete {
+        section: "[robot]",
+        why: "sim.mode = \"arm\" needs a [robot] section",
     }
 }
